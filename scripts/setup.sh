@@ -59,6 +59,9 @@ install_python_env() {
   # torch first and pinned: the CPU 2.13.0 wheel lies on disk; anything unpinned pulls a CUDA build.
   $VENV/bin/python -m pip install -q torch==2.13.0
   $VENV/bin/python -m pip install -q -e '.[dev]'
+  # The top-level packages live in the repo root; a .pth keeps packages added after the editable
+  # install importable without reinstalling.
+  "$VENV/bin/python" -c 'import site,sys; open(site.getsitepackages()[0]+"/tandem_repo_root.pth","w").write(sys.argv[1]+"\n")' "$PWD"
   echo "$want" > "$STAMP"
   log ".venv ready"
 }

@@ -1,0 +1,1 @@
+"""Tandem's composition root: the app, REST routes, WebSocket endpoints, sessions and workers."""
