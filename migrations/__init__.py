@@ -1,0 +1,1 @@
+"""Alembic migrations of Tandem's database (run them with ``tandem db upgrade``)."""
