@@ -1,0 +1,105 @@
+"""A small async REST helper for the session lifecycle (``/api/v1/sessions``).
+
+Only what an operator-side tool needs: create a session and get its join token, start, pause,
+reset, end, list, detail. Answers are returned as the server's JSON (dicts), because the REST
+schema belongs to the server (see its ``/openapi.json``); this helper only names the calls.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import httpx
+
+from clients.session.errors import RestError
+from clients.session.urls import API_PREFIX, http_base
+
+
+class SessionsApi:
+    """REST calls against the server at ``base_url``. Use ``async with SessionsApi(url) as api``."""
+
+    def __init__(self, base_url: str, *, timeout_s: float = 30.0, api_key: str | None = None) -> None:
+        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
+        self._http = httpx.AsyncClient(
+            base_url=http_base(base_url) + API_PREFIX,
+            timeout=timeout_s,
+            headers=headers,
+            trust_env=False,  # a local server must not be reached through an env proxy
+        )
+
+    async def __aenter__(self) -> "SessionsApi":
+        return self
+
+    async def __aexit__(self, *exc_info: object) -> None:
+        await self.aclose()
+
+    async def aclose(self) -> None:
+        await self._http.aclose()
+
+    async def create_session(
+        self,
+        *,
+        task: str,
+        robot: str | None = None,
+        mode: str = "teleop",
+        operator: str | None = None,
+        seed: int | None = None,
+        **extra: Any,
+    ) -> dict[str, Any]:
+        """Create a session; the answer carries its ``id`` and the operator join ``token``."""
+        body: dict[str, Any] = {"task": task, "mode": mode, **extra}
+        if robot is not None:
+            body["robot"] = robot
+        if operator is not None:
+            body["operator"] = operator
+        if seed is not None:
+            body["seed"] = seed
+        return await self._call("POST", "/sessions", json=body)
+
+    async def start(self, session_id: str) -> dict[str, Any]:
+        return await self._call("POST", f"/sessions/{session_id}/start")
+
+    async def pause(self, session_id: str) -> dict[str, Any]:
+        return await self._call("POST", f"/sessions/{session_id}/pause")
+
+    async def reset(self, session_id: str) -> dict[str, Any]:
+        return await self._call("POST", f"/sessions/{session_id}/reset")
+
+    async def end(self, session_id: str) -> dict[str, Any]:
+        return await self._call("POST", f"/sessions/{session_id}/end")
+
+    async def get(self, session_id: str) -> dict[str, Any]:
+        return await self._call("GET", f"/sessions/{session_id}")
+
+    async def list(self, **filters: Any) -> Any:
+        params = {k: v for k, v in filters.items() if v is not None}
+        return await self._call("GET", "/sessions", params=params)
+
+    async def _call(self, method: str, path: str, **kwargs: Any) -> Any:
+        try:
+            response = await self._http.request(method, path, **kwargs)
+        except httpx.HTTPError as exc:
+            raise RestError(f"{method} {path}: {type(exc).__name__}: {exc}") from None
+        if response.is_success:
+            if not response.content:
+                return {}
+            try:
+                return response.json()
+            except ValueError:
+                raise RestError(f"{method} {path}: answer is not JSON", response.status_code) from None
+        try:
+            detail: Any = response.json().get("detail", response.text)
+        except (ValueError, AttributeError):
+            detail = response.text
+        raise RestError(
+            f"{method} {path} -> HTTP {response.status_code}: {detail}", response.status_code, detail
+        )
+
+
+def session_credentials(created: dict[str, Any]) -> tuple[str, str]:
+    """(session id, operator token) from a create-session answer, whatever the key spelling."""
+    session_id = created.get("id") or created.get("session_id")
+    token = created.get("token") or created.get("operator_token") or created.get("join_token")
+    if not isinstance(session_id, str) or not isinstance(token, str):
+        raise RestError(f"create-session answer lacks an id and token: {sorted(created)}")
+    return session_id, token
