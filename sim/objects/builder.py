@@ -1,0 +1,66 @@
+"""Turn an `ObjectSpec` into a ManiSkill actor (imports sapien/mani_skill: keep it lazy)."""
+
+from __future__ import annotations
+
+import numpy as np
+import sapien
+
+import sim.assets  # noqa: F401  (MS_ASSET_DIR before mani_skill)
+from mani_skill.envs.scene import ManiSkillScene
+from mani_skill.utils.structs.actor import Actor
+from sim.objects.meshes import mesh_file
+from sim.objects.spec import ObjectSpec
+
+# Rubber-like grip: the Ability hand's fingers are force-limited, slippery objects drop.
+OBJECT_STATIC_FRICTION = 1.0
+OBJECT_DYNAMIC_FRICTION = 0.9
+
+# SAPIEN's cylinder and capsule lie along local x; a can stands along z in Tandem's convention.
+_X_TO_Z = sapien.Pose(q=[np.cos(-np.pi / 4), 0.0, np.sin(-np.pi / 4), 0.0])
+
+
+def object_material() -> sapien.physx.PhysxMaterial:
+    """Physics material shared by every object of the set."""
+    return sapien.physx.PhysxMaterial(
+        static_friction=OBJECT_STATIC_FRICTION,
+        dynamic_friction=OBJECT_DYNAMIC_FRICTION,
+        restitution=0.0,
+    )
+
+
+def build_object(
+    scene: ManiSkillScene,
+    spec: ObjectSpec,
+    name: str,
+    initial_pose: sapien.Pose | None = None,
+    *,
+    kinematic: bool = False,
+) -> Actor:
+    """Add `spec` to `scene` as a dynamic (or kinematic) actor called `name`."""
+    builder = scene.create_actor_builder()
+    material = object_material()
+    visual = sapien.render.RenderMaterial(base_color=list(spec.color))
+    d = spec.dims
+    density = spec.density
+    if spec.shape == "box":
+        builder.add_box_collision(half_size=d[:3], material=material, density=density)
+        builder.add_box_visual(half_size=d[:3], material=visual)
+    elif spec.shape == "cylinder":
+        builder.add_cylinder_collision(
+            _X_TO_Z, radius=d[0], half_length=d[1], material=material, density=density
+        )
+        builder.add_cylinder_visual(_X_TO_Z, radius=d[0], half_length=d[1], material=visual)
+    elif spec.shape == "sphere":
+        builder.add_sphere_collision(radius=d[0], material=material, density=density)
+        builder.add_sphere_visual(radius=d[0], material=visual)
+    elif spec.shape == "capsule":
+        builder.add_capsule_collision(
+            radius=d[0], half_length=d[1], material=material, density=density
+        )
+        builder.add_capsule_visual(radius=d[0], half_length=d[1], material=visual)
+    else:
+        path = str(mesh_file(spec))
+        builder.add_convex_collision_from_file(path, material=material, density=density)
+        builder.add_visual_from_file(path, material=visual)
+    builder.initial_pose = initial_pose if initial_pose is not None else sapien.Pose()
+    return builder.build_kinematic(name) if kinematic else builder.build(name)

@@ -1,0 +1,102 @@
+"""Tandem's object set: seeded families of primitives and procedural meshes, and its splits.
+
+The set is a pure function of `CATALOG_SEED`, so every process, machine and later run sees the
+same objects. The train / held-out split is decided per family by a hash of the object id, which
+keeps it stable when families grow and guarantees every family appears in both splits (a
+held-out set with no boxes in it would not test generalisation over boxes).
+
+Sizes are chosen to be graspable by both robots: widths 4-7 cm (panda opens to 8 cm), heights
+4-11 cm, light (density 400 kg/m^3).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from typing import Callable
+
+import numpy as np
+
+from sim.errors import SimError
+from sim.objects.spec import ObjectSpec, Split
+
+CATALOG_SEED = 20240613
+HELD_OUT_FRACTION = 0.25
+
+Sampler = Callable[[np.random.Generator], tuple[float, ...]]
+
+# family -> (count, sampler of dims). Ranges in metres; see ObjectSpec for what dims mean.
+_FAMILIES: dict[str, tuple[int, Sampler]] = {
+    "box": (4, lambda r: (r.uniform(0.02, 0.03), r.uniform(0.02, 0.03), r.uniform(0.02, 0.04))),
+    "cylinder": (4, lambda r: (r.uniform(0.022, 0.032), r.uniform(0.035, 0.055))),
+    "sphere": (3, lambda r: (r.uniform(0.025, 0.035),)),
+    "capsule": (3, lambda r: (r.uniform(0.02, 0.026), r.uniform(0.02, 0.035))),
+    "hex_prism": (4, lambda r: (r.uniform(0.024, 0.032), r.uniform(0.025, 0.045))),
+    "convex_hull": (
+        5,
+        lambda r: (r.uniform(0.022, 0.034), r.uniform(0.022, 0.034), r.uniform(0.022, 0.04)),
+    ),
+    "superellipsoid": (
+        5,
+        lambda r: (
+            r.uniform(0.022, 0.032), r.uniform(0.022, 0.032), r.uniform(0.025, 0.04),
+            r.uniform(0.3, 1.0), r.uniform(0.3, 1.0),
+        ),
+    ),
+}
+
+
+def _hash01(text: str) -> float:
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") / 2.0**64
+
+
+def _color(object_id: str) -> tuple[float, float, float, float]:
+    h = _hash01("color:" + object_id)
+    # A saturated hue per object so they are easy to tell apart in a viewer.
+    r, g, b = (0.5 + 0.45 * np.cos(2 * np.pi * (h + k / 3)) for k in range(3))
+    return (float(r), float(g), float(b), 1.0)
+
+
+@functools.cache
+def catalog() -> tuple[ObjectSpec, ...]:
+    """Every object in the set, in a stable order."""
+    objects: list[ObjectSpec] = []
+    for family_index, (family, (count, sample)) in enumerate(_FAMILIES.items()):
+        rng = np.random.default_rng([CATALOG_SEED, family_index])
+        ids = [f"{family}_{i:02d}" for i in range(count)]
+        n_held_out = max(1, round(HELD_OUT_FRACTION * count))
+        held_out = set(sorted(ids, key=lambda i: _hash01("split:" + i))[:n_held_out])
+        for i, object_id in enumerate(ids):
+            dims = tuple(round(float(v), 4) for v in sample(rng))
+            objects.append(
+                ObjectSpec(
+                    object_id=object_id,
+                    shape=family,  # type: ignore[arg-type]
+                    dims=dims,
+                    split="held_out" if object_id in held_out else "train",
+                    mesh_seed=CATALOG_SEED + 1000 * family_index + i,
+                    color=_color(object_id),
+                )
+            )
+    return tuple(objects)
+
+
+def objects_in_split(split: Split) -> tuple[ObjectSpec, ...]:
+    """Objects of one split ("train" or "held_out"), in catalog order."""
+    if split not in ("train", "held_out"):
+        raise SimError(f"unknown object split {split!r}; use 'train' or 'held_out'")
+    return tuple(o for o in catalog() if o.split == split)
+
+
+def get_object(object_id: str) -> ObjectSpec:
+    """The object with id `object_id`."""
+    for spec in catalog():
+        if spec.object_id == object_id:
+            return spec
+    raise SimError(f"unknown object {object_id!r}")
+
+
+def sample_object(split: Split, rng: np.random.Generator) -> ObjectSpec:
+    """One object of `split`, drawn uniformly with `rng`."""
+    candidates = objects_in_split(split)
+    return candidates[int(rng.integers(len(candidates)))]

@@ -1,0 +1,132 @@
+"""ManiSkill agents for Tandem's robots, registered under `RobotSpec.agent_uid`.
+
+Both agents expose a single control mode, `pd_joint_pos`: absolute joint-position targets for
+the arm and for the actuated hand/gripper joints, in `RobotSpec` action order. Absolute targets
+suit streaming teleoperation: a dropped or late command never accumulates into drift, and the
+latest target always wins.
+
+Importing this module imports mani_skill (heavy) and registers the agents; it is idempotent.
+"""
+
+from __future__ import annotations
+
+from copy import deepcopy
+from pathlib import Path
+
+import numpy as np
+
+import sim.assets  # noqa: F401  (sets MS_ASSET_DIR before mani_skill is imported)
+from mani_skill.agents.controllers import PDJointPosControllerConfig, deepcopy_dict
+from mani_skill.agents.registration import REGISTERED_AGENTS, register_agent
+from mani_skill.agents.robots.panda.panda import Panda
+from mani_skill.agents.robots.xarm.xarm7_ability import XArm7Ability
+from sim.robots.controllers import CoupledJointPosControllerConfig
+from sim.robots.specs import RobotSpec, get_robot_spec
+from sim.robots.urdf_copy import mimic_free_copy
+
+CONTROL_MODE = "pd_joint_pos"
+
+_XARM = get_robot_spec("xarm7_ability")
+_PANDA = get_robot_spec("panda")
+
+
+def _hand_controller(
+    spec: RobotSpec, stiffness: float, damping: float, force_limit: float
+) -> CoupledJointPosControllerConfig:
+    coupled = {c.name: (c.driver, c.multiplier, c.offset) for c in spec.coupled_joints}
+    return CoupledJointPosControllerConfig(
+        joint_names=list(spec.hand_joint_names) + list(coupled),
+        lower=None,
+        upper=None,
+        stiffness=stiffness,
+        damping=damping,
+        force_limit=force_limit,
+        normalize_action=False,
+        actuated=list(spec.hand_joint_names),
+        coupled=coupled,
+    )
+
+
+def _arm_controller(
+    spec: RobotSpec, stiffness: float, damping: float, force_limit: float
+) -> PDJointPosControllerConfig:
+    return PDJointPosControllerConfig(
+        list(spec.arm_joint_names),
+        lower=None,
+        upper=None,
+        stiffness=stiffness,
+        damping=damping,
+        force_limit=force_limit,
+        normalize_action=False,
+    )
+
+
+def _front_finger_config() -> dict:
+    finger = dict(material="front_finger", patch_radius=0.05, min_patch_radius=0.04)
+    return dict(
+        _materials=dict(
+            front_finger=dict(static_friction=2.0, dynamic_friction=1.5, restitution=0.0)
+        ),
+        # Upstream spells the thumb link "thumnb_L2", so its thumb never got the grippy material.
+        link={f"{f}_L2": dict(finger) for f in ("thumb", "index", "middle", "ring", "pinky")},
+    )
+
+
+if _XARM.agent_uid not in REGISTERED_AGENTS:
+
+    @register_agent()
+    class TandemXArm7Ability(XArm7Ability):
+        """xArm7 + Ability hand without URDF mimic tendons; finger q2 follows q1 in the controller."""
+
+        uid = _XARM.agent_uid
+        urdf_path = str(mimic_free_copy(Path(_XARM.urdf_path)))
+        urdf_config = _front_finger_config()
+        keyframes = {}  # upstream's keyframe ignores the finger coupling; tasks set rest_qpos()
+
+        @property
+        def _controller_configs(self) -> dict:
+            return deepcopy_dict(
+                {
+                    CONTROL_MODE: dict(
+                        arm=_arm_controller(_XARM, 1e3, 1e2, 500.0),
+                        hand=_hand_controller(_XARM, 1e3, 1e2, 50.0),
+                    )
+                }
+            )
+
+
+if _PANDA.agent_uid not in REGISTERED_AGENTS:
+
+    @register_agent()
+    class TandemPanda(Panda):
+        """Franka Panda with absolute targets for the arm and one absolute finger target."""
+
+        uid = _PANDA.agent_uid
+        urdf_config = deepcopy(Panda.urdf_config)
+        keyframes = {}
+
+        @property
+        def _controller_configs(self) -> dict:
+            return deepcopy_dict(
+                {
+                    CONTROL_MODE: dict(
+                        arm=_arm_controller(_PANDA, 1e3, 1e2, 100.0),
+                        gripper=_hand_controller(_PANDA, 1e3, 1e2, 100.0),
+                    )
+                }
+            )
+
+
+def full_qpos(spec: RobotSpec, active_joint_names: list[str], action: np.ndarray) -> np.ndarray:
+    """All active joint positions (articulation order) that realise `action` (action order).
+
+    Coupled joints get their linkage value, so a reset starts consistent with the controller.
+    """
+    values = dict(zip(spec.action_joint_names, np.asarray(action, dtype=np.float64)))
+    for joint in spec.coupled_joints:
+        values[joint.name] = joint.multiplier * values[joint.driver] + joint.offset
+    missing = [n for n in active_joint_names if n not in values]
+    if missing:
+        raise KeyError(f"no value for joints {missing}")
+    return np.array([values[n] for n in active_joint_names], dtype=np.float32)
+

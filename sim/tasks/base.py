@@ -1,0 +1,257 @@
+"""What every Tandem task shares: table scene, robot placement, seeding, success and failure.
+
+A task subclass builds its fixtures and decides where things go; this base class owns the rest:
+
+- the robot stands at `ROBOT_BASE_POSITION` facing +x over a table whose top is z = 0;
+- every reset is seeded (an unseeded reset draws a seed, so it is still reproducible from the
+  seed it reports in `episode_seed`); the target object is chosen from an object split by the
+  seed, and the scene is rebuilt only when the chosen object changes;
+- `evaluate()` computes `success` and a failure reason (`failure_reason`, a string) every step;
+- an optional depth camera with segmentation (`depth_camera=True`) feeds rendered point clouds.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+import sapien
+import torch
+
+import sim.assets  # noqa: F401  (MS_ASSET_DIR before mani_skill)
+import sim.robots.agents  # noqa: F401  (registers Tandem's agents)
+from mani_skill.envs.sapien_env import BaseEnv
+from mani_skill.sensors.camera import CameraConfig
+from mani_skill.utils.scene_builder.table import TableSceneBuilder
+from mani_skill.utils.structs.actor import Actor
+from mani_skill.utils.structs.types import SimConfig
+from sim.errors import SimError
+from sim.objects.builder import build_object
+from sim.objects.catalog import get_object, objects_in_split
+from sim.objects.meshes import rest_height
+from sim.objects.spec import ObjectSpec
+from sim.pointcloud import DEFAULT_CAMERA, CameraSpec
+from sim.robots.agents import full_qpos
+from sim.robots.specs import ROBOT_NAMES, RobotSpec, get_robot_spec
+
+AGENT_UIDS: dict[str, str] = {get_robot_spec(n).agent_uid: n for n in ROBOT_NAMES}
+DEPTH_CAMERA_NAME = "tandem_depth"
+
+
+def robot_spec_for_uid(agent_uid: str) -> RobotSpec:
+    """The `RobotSpec` behind a ManiSkill agent uid (or a Tandem robot name)."""
+    if agent_uid in AGENT_UIDS:
+        return get_robot_spec(AGENT_UIDS[agent_uid])
+    return get_robot_spec(agent_uid)
+
+
+def yaw_quaternion(yaw: float) -> list[float]:
+    """wxyz quaternion of a rotation by `yaw` about +z."""
+    return [float(np.cos(yaw / 2)), 0.0, 0.0, float(np.sin(yaw / 2))]
+
+
+class TandemTaskEnv(BaseEnv):
+    """Base of Tandem's tabletop tasks (single env, CPU physics)."""
+
+    SUPPORTED_ROBOTS: ClassVar[list[str]] = list(AGENT_UIDS)
+    SUPPORTED_REWARD_MODES = ("none", "sparse")
+
+    task_name: ClassVar[str] = ""
+    # Families the target object may be drawn from (None: any family of the split).
+    target_families: ClassVar[tuple[str, ...] | None] = None
+
+    ROBOT_BASE_POSITION: ClassVar[tuple[float, float, float]] = (-0.615, 0.0, 0.0)
+    FELL_BELOW_Z: ClassVar[float] = -0.05  # world z: below the table top means it fell off
+    REACH_RADIUS: ClassVar[float] = 0.8  # m from the robot base, in the table plane
+    STATIC_LINEAR_SPEED: ClassVar[float] = 0.02  # m/s
+    STATIC_ANGULAR_SPEED: ClassVar[float] = 0.5  # rad/s
+
+    def __init__(
+        self,
+        *args: Any,
+        robot_uids: str = "tandem_xarm7_ability",
+        depth_camera: bool = False,
+        camera: CameraSpec = DEFAULT_CAMERA,
+        object_split: str = "train",
+        **kwargs: Any,
+    ) -> None:
+        self.robot_spec: RobotSpec = robot_spec_for_uid(robot_uids)
+        self.camera_spec = camera
+        self._with_camera = depth_camera
+        self._object_split = object_split
+        self._candidates(object_split)  # validate early
+        self.target_spec: ObjectSpec = self._candidates(object_split)[0]
+        self._loaded_target: ObjectSpec | None = None
+        self._unseeded_rng = np.random.default_rng()
+        self.episode_seed: int = 0
+        self.failure_reason: str | None = None
+        self.is_success: bool = False
+        self.target: Actor
+        super().__init__(*args, robot_uids=robot_uids, **kwargs)
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def _default_sim_config(self) -> SimConfig:
+        return SimConfig(
+            sim_freq=int(self.robot_spec.sim_hz), control_freq=int(self.robot_spec.control_hz)
+        )
+
+    @property
+    def _default_sensor_configs(self) -> list[CameraConfig]:
+        if not self._with_camera:
+            return []
+        c = self.camera_spec
+        pose = sapien.Pose(p=list(c.eye), q=list(c.look_at_quaternion()))
+        return [CameraConfig(DEPTH_CAMERA_NAME, pose, c.width, c.height, c.fov_y, c.near, c.far)]
+
+    @property
+    def _default_human_render_camera_configs(self) -> list[CameraConfig]:
+        return []
+
+    # ------------------------------------------------------------------ seeding and objects
+    def _candidates(self, split: str) -> tuple[ObjectSpec, ...]:
+        objects = objects_in_split(split)  # type: ignore[arg-type]
+        if self.target_families is not None:
+            objects = tuple(o for o in objects if o.shape in self.target_families)
+        if not objects:
+            raise SimError(f"{self.task_name}: no target objects in split {split!r}")
+        return objects
+
+    def _choose_target(self, seed: int, options: dict) -> ObjectSpec:
+        if options.get("object_id") is not None:
+            spec = get_object(str(options["object_id"]))
+            if self.target_families is not None and spec.shape not in self.target_families:
+                raise SimError(
+                    f"{self.task_name}: object {spec.object_id} is a {spec.shape}; "
+                    f"this task takes {', '.join(self.target_families)}"
+                )
+            return spec
+        split = options.get("object_split", self._object_split)
+        candidates = self._candidates(split)
+        # A stream separate from the episode RNG: the object must not shift object placement.
+        rng = np.random.default_rng([seed, 0x0B1EC7])
+        return candidates[int(rng.integers(len(candidates)))]
+
+    def reset(self, seed: int | list[int] | None = None, options: dict | None = None):  # type: ignore[override]
+        options = dict(options or {})
+        if seed is None:
+            seed = int(self._unseeded_rng.integers(2**31))
+        elif np.iterable(seed):
+            seed = int(list(seed)[0])  # type: ignore[arg-type]
+        self.episode_seed = int(seed)
+        chosen = self._choose_target(self.episode_seed, options)
+        if chosen != self._loaded_target:
+            self.target_spec = chosen
+            options["reconfigure"] = True
+        return super().reset(seed=self.episode_seed, options=options)
+
+    # ------------------------------------------------------------------ scene
+    def _load_agent(self, options: dict) -> None:
+        super()._load_agent(options, sapien.Pose(p=list(self.ROBOT_BASE_POSITION)))
+
+    def _load_scene(self, options: dict) -> None:
+        self.table_scene = TableSceneBuilder(self)
+        self.table_scene.build()
+        self.target = build_object(
+            self.scene, self.target_spec, self.target_spec.object_id,
+            sapien.Pose(p=[0, 0, rest_height(self.target_spec)]),
+        )
+        self._loaded_target = self.target_spec
+        self._load_fixtures()
+
+    def _load_fixtures(self) -> None:
+        """Build the task's other actors (box, cube, container...)."""
+        raise NotImplementedError
+
+    def _place(self, rng: np.random.Generator) -> None:
+        """Put the target and fixtures at their seeded initial poses."""
+        raise NotImplementedError
+
+    def _initialize_episode(self, env_idx: torch.Tensor, options: dict) -> None:
+        spec = self.robot_spec
+        names = [j.name for j in self.agent.robot.get_active_joints()]
+        self.agent.reset(torch.from_numpy(full_qpos(spec, names, spec.rest_action))[None])
+        self.agent.robot.set_pose(sapien.Pose(p=list(self.ROBOT_BASE_POSITION)))
+        self._place(np.random.default_rng(self.episode_seed))
+        self.failure_reason = None
+        self.is_success = False
+
+    # ------------------------------------------------------------------ frames and queries
+    @property
+    def base_pose_world(self) -> sapien.Pose:
+        """Pose of the robot base frame in the world frame."""
+        raw = self.agent.robot.pose.raw_pose[0].cpu().numpy()
+        return sapien.Pose(p=raw[:3], q=raw[3:])
+
+    def actor_pose_world(self, actor: Actor) -> sapien.Pose:
+        """World pose of `actor` as a `sapien.Pose`."""
+        raw = actor.pose.raw_pose[0].cpu().numpy()
+        return sapien.Pose(p=raw[:3], q=raw[3:])
+
+    def task_actors(self) -> dict[str, Actor]:
+        """Name -> actor of every object the task reports (target first)."""
+        return {self.target_spec.object_id: self.target, **self._fixture_actors()}
+
+    def _fixture_actors(self) -> dict[str, Actor]:
+        raise NotImplementedError
+
+    def goal_pose_world(self) -> sapien.Pose | None:
+        """Where the target should end up (world frame), if the task has one place."""
+        return None
+
+    def robot_touches(self, actor: Actor) -> bool:
+        """Whether any robot link is in contact with `actor` right now."""
+        target = actor._objs[0]
+        robot_entities = {link._objs[0].entity for link in self.agent.robot.get_links()}
+        for contact in self.scene.px.get_contacts():
+            a, b = (body.entity for body in contact.bodies)
+            if (a is target and b in robot_entities) or (b is target and a in robot_entities):
+                if any(np.linalg.norm(p.impulse) > 1e-6 for p in contact.points):
+                    return True
+        return False
+
+    def is_static(self, actor: Actor) -> bool:
+        """Whether `actor` is (nearly) at rest."""
+        lin = float(torch.linalg.norm(actor.linear_velocity[0]))
+        ang = float(torch.linalg.norm(actor.angular_velocity[0]))
+        return lin < self.STATIC_LINEAR_SPEED and ang < self.STATIC_ANGULAR_SPEED
+
+    @staticmethod
+    def tilt(pose: sapien.Pose) -> float:
+        """Angle (rad) between the pose's local +z and world +z."""
+        z_axis = pose.to_transformation_matrix()[:3, 2]
+        return float(np.arccos(np.clip(z_axis[2], -1.0, 1.0)))
+
+    # ------------------------------------------------------------------ success and failure
+    def _failure(self) -> str | None:
+        base = np.asarray(self.ROBOT_BASE_POSITION)
+        for name, actor in self.task_actors().items():
+            if actor.px_body_type != "dynamic":
+                continue
+            p = self.actor_pose_world(actor).p
+            role = "object" if actor is self.target else name
+            if p[2] < self.FELL_BELOW_Z:
+                return f"{role}_fell_off_table"
+            if np.linalg.norm(p[:2] - base[:2]) > self.REACH_RADIUS:
+                return f"{role}_out_of_reach"
+        return self._task_failure()
+
+    def _task_failure(self) -> str | None:
+        return None
+
+    def _success(self) -> bool:
+        raise NotImplementedError
+
+    def evaluate(self) -> dict[str, torch.Tensor]:
+        self.failure_reason = self._failure()
+        self.is_success = self.failure_reason is None and self._success()
+        return {
+            "success": torch.tensor([self.is_success]),
+            "fail": torch.tensor([self.failure_reason is not None]),
+        }
+
+    def _get_obs_extra(self, info: dict) -> dict:
+        return {}
+
+    def compute_sparse_reward(self, obs: Any, action: torch.Tensor, info: dict) -> torch.Tensor:
+        return info["success"].float()
