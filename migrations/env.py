@@ -7,7 +7,7 @@ The URL comes from ``config.attributes`` (set by :mod:`storage.db.migrate`), fro
 from __future__ import annotations
 
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from logging.config import fileConfig
 from typing import Any
 
@@ -84,18 +84,18 @@ def run_on(connection: Connection) -> None:
     sqlite = connection.dialect.name == "sqlite"
     # SQLite ALTER TABLE is limited: batch mode rebuilds tables instead.
     configure(connection=connection, render_as_batch=sqlite)
-    with sqlite_foreign_keys_off(connection) if sqlite else nullcontext():
-        with context.begin_transaction():
-            if connection.dialect.name == "postgresql":
-                # Two servers starting at once must not both run the same migration.
-                connection.execute(
-                    text("SELECT pg_advisory_xact_lock(:key)"), {"key": PG_MIGRATION_LOCK_KEY}
-                )
-            context.run_migrations()
-            if sqlite:
-                violations = connection.exec_driver_sql("PRAGMA foreign_key_check").fetchall()
-                if violations:
-                    raise RuntimeError(f"migration left dangling foreign keys: {violations[:5]}")
+    keys_off = sqlite_foreign_keys_off(connection) if sqlite else nullcontext()
+    with keys_off, context.begin_transaction():
+        if connection.dialect.name == "postgresql":
+            # Two servers starting at once must not both run the same migration.
+            connection.execute(
+                text("SELECT pg_advisory_xact_lock(:key)"), {"key": PG_MIGRATION_LOCK_KEY}
+            )
+        context.run_migrations()
+        if sqlite:
+            violations = connection.exec_driver_sql("PRAGMA foreign_key_check").fetchall()
+            if violations:
+                raise RuntimeError(f"migration left dangling foreign keys: {violations[:5]}")
 
 
 @contextmanager
@@ -109,11 +109,6 @@ def sqlite_foreign_keys_off(connection: Connection) -> Iterator[None]:
         yield
     finally:
         raw.execute("PRAGMA foreign_keys = ON")
-
-
-@contextmanager
-def nullcontext() -> Iterator[None]:
-    yield
 
 
 if context.is_offline_mode():

@@ -17,7 +17,7 @@ from sqlalchemy.exc import ArgumentError
 
 from storage.errors import DatabaseConfigError
 
-SQLITE_FILENAME = "tandem.sqlite3"
+SQLITE_FILENAME = "tandem.db"  # the name server.settings also defaults to
 SQLITE_BUSY_TIMEOUT_MS = 10_000  # how long a writer waits for another writer's lock
 # Execution option that picks how a SQLite transaction begins: "IMMEDIATE" takes the write lock
 # up front (writers queue on the busy timeout instead of failing on lock upgrade), "DEFERRED"
@@ -114,5 +114,7 @@ def _configure_sqlite_connection(dbapi_connection: Any, _record: Any) -> None:
 def _begin_sqlite_transaction(connection: Any) -> None:
     mode = str(connection.get_execution_options().get(SQLITE_BEGIN_OPTION, "DEFERRED")).upper()
     if mode not in _SQLITE_BEGIN_MODES:
-        raise DatabaseConfigError(f"{SQLITE_BEGIN_OPTION} must be one of {sorted(_SQLITE_BEGIN_MODES)}")
+        raise DatabaseConfigError(
+            f"{SQLITE_BEGIN_OPTION} must be one of {sorted(_SQLITE_BEGIN_MODES)}"
+        )
     connection.exec_driver_sql(f"BEGIN {mode}")

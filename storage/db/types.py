@@ -6,7 +6,7 @@ repository code always sees aware UTC datetimes and plain JSON documents.
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Any
 
 from sqlalchemy import JSON, DateTime
@@ -19,7 +19,7 @@ from storage.errors import InvalidValueError
 
 def utc_now() -> datetime:
     """The current time as an aware UTC datetime (the only kind the database stores)."""
-    return datetime.now(timezone.utc)
+    return datetime.now(UTC)
 
 
 def require_utc(value: datetime, field: str) -> datetime:
@@ -28,7 +28,7 @@ def require_utc(value: datetime, field: str) -> datetime:
         raise InvalidValueError(f"{field} must be a datetime, got {type(value).__name__}")
     if value.tzinfo is None or value.utcoffset() is None:
         raise InvalidValueError(f"{field} must be time-zone aware (UTC), got naive {value}")
-    return value.astimezone(timezone.utc)
+    return value.astimezone(UTC)
 
 
 class UTCDateTime(TypeDecorator[datetime]):
@@ -51,8 +51,8 @@ class UTCDateTime(TypeDecorator[datetime]):
         if value is None:
             return None
         if value.tzinfo is None:
-            return value.replace(tzinfo=timezone.utc)
-        return value.astimezone(timezone.utc)
+            return value.replace(tzinfo=UTC)
+        return value.astimezone(UTC)
 
 
 class JSONDocument(TypeDecorator[Any]):

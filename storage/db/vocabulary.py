@@ -106,7 +106,6 @@ def validate_name(value: str, field: str, max_length: int = 128) -> str:
     """A non-blank label (task, robot, mode, operator name) of at most ``max_length`` chars."""
     if not isinstance(value, str) or not value.strip() or len(value) > max_length:
         raise InvalidValueError(
-            f"{field} must be a non-blank string of at most {max_length} characters; "
-            f"got {value!r}"
+            f"{field} must be a non-blank string of at most {max_length} characters; got {value!r}"
         )
     return value

@@ -1,0 +1,180 @@
+"""The database index: models, engine, repositories, schema upgrades.
+
+What the server calls (all blocking; run them off the event loop)::
+
+    url = resolve_database_url(settings.database_url, settings.data_dir)
+    upgrade_database(url)                       # on start, idempotent
+    db = Database.open(url)
+    with db.transaction() as tx:                # commit on success, roll back on error
+        ...repository functions below, each taking ``tx`` first...
+
+Repository functions flush but never commit and raise only :class:`storage.errors.StorageError`
+subclasses on bad input, missing rows, conflicts and invalid state transitions.
+"""
+
+from storage.db.control import (
+    append_control_segment,
+    append_event,
+    current_control_segment,
+    list_control_segments,
+    list_events,
+)
+from storage.db.database import Database
+from storage.db.datasets import (
+    add_episodes,
+    create_dataset,
+    dataset_episode_ids,
+    get_dataset,
+    get_dataset_by_name,
+    list_datasets,
+)
+from storage.db.engine import (
+    create_database_engine,
+    normalize_database_url,
+    resolve_database_url,
+    sqlite_url_for,
+)
+from storage.db.episodes import (
+    InterruptedRows,
+    count_episodes,
+    create_episode,
+    finish_episode,
+    get_episode,
+    list_episodes,
+    mark_episode_interrupted,
+    mark_unfinished_interrupted,
+)
+from storage.db.filters import EpisodeFilter, SessionFilter
+from storage.db.ids import new_id
+from storage.db.migrate import (
+    current_revision,
+    downgrade_database,
+    head_revision,
+    require_current_schema,
+    upgrade_database,
+)
+from storage.db.models import (
+    CollectionSession,
+    ControlSegment,
+    Dataset,
+    DatasetEpisode,
+    Device,
+    Episode,
+    Event,
+    Operator,
+    PolicyVersion,
+    TrainingRun,
+)
+from storage.db.operators import (
+    create_operator,
+    ensure_operator,
+    get_device,
+    get_operator,
+    get_operator_by_name,
+    list_devices,
+    list_operators,
+    register_device,
+    save_device_calibration,
+)
+from storage.db.policies import (
+    find_policy_version,
+    get_latest_policy_version,
+    get_policy_version,
+    list_policy_versions,
+    register_policy_version,
+)
+from storage.db.sessions import (
+    count_sessions,
+    create_session,
+    get_session,
+    list_sessions,
+    set_session_status,
+)
+from storage.db.training import (
+    create_training_run,
+    finish_training_run,
+    get_training_run,
+    list_training_runs,
+    start_training_run,
+)
+from storage.db.vocabulary import (
+    ControlSource,
+    EpisodeStatus,
+    SessionStatus,
+    TrainingRunStatus,
+    validate_trigger,
+)
+
+__all__ = [
+    "CollectionSession",
+    "ControlSegment",
+    "ControlSource",
+    "Database",
+    "Dataset",
+    "DatasetEpisode",
+    "Device",
+    "Episode",
+    "EpisodeFilter",
+    "EpisodeStatus",
+    "Event",
+    "InterruptedRows",
+    "Operator",
+    "PolicyVersion",
+    "SessionFilter",
+    "SessionStatus",
+    "TrainingRun",
+    "TrainingRunStatus",
+    "add_episodes",
+    "append_control_segment",
+    "append_event",
+    "count_episodes",
+    "count_sessions",
+    "create_database_engine",
+    "create_dataset",
+    "create_episode",
+    "create_operator",
+    "create_session",
+    "create_training_run",
+    "current_control_segment",
+    "current_revision",
+    "dataset_episode_ids",
+    "downgrade_database",
+    "ensure_operator",
+    "find_policy_version",
+    "finish_episode",
+    "finish_training_run",
+    "get_dataset",
+    "get_dataset_by_name",
+    "get_device",
+    "get_episode",
+    "get_latest_policy_version",
+    "get_operator",
+    "get_operator_by_name",
+    "get_policy_version",
+    "get_session",
+    "get_training_run",
+    "head_revision",
+    "list_control_segments",
+    "list_datasets",
+    "list_devices",
+    "list_episodes",
+    "list_events",
+    "list_operators",
+    "list_policy_versions",
+    "list_sessions",
+    "list_training_runs",
+    "mark_episode_interrupted",
+    "mark_unfinished_interrupted",
+    "new_id",
+    "normalize_database_url",
+    "register_device",
+    "register_policy_version",
+    "require_current_schema",
+    "resolve_database_url",
+    "save_device_calibration",
+    "set_session_status",
+    "sqlite_url_for",
+    "start_training_run",
+    "upgrade_database",
+    "validate_trigger",
+]

@@ -1,0 +1,202 @@
+"""Provenance in the index: control segments (who drove which steps) and events.
+
+The recording holds the per-step source; the segments summarise it as intervals so that
+"episodes with corrections" or "steps under the grasp policy" are SQL queries, not file scans.
+"""
+
+from __future__ import annotations
+
+import uuid
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from storage.db.models import CollectionSession, ControlSegment, Episode, Event, PolicyVersion
+from storage.db.rows import as_uuid, fetch, insert, json_object, non_negative_int, optional_float
+from storage.db.types import require_utc, utc_now
+from storage.db.vocabulary import (
+    ControlSource,
+    EpisodeStatus,
+    parse_enum,
+    validate_identifier,
+    validate_trigger,
+)
+from storage.errors import InvalidStateError, InvalidValueError
+
+CONTROL_CHANGE_EVENT = "control_change"
+FAILURE_EVENT = "failure"
+
+
+def append_control_segment(
+    db: Session,
+    episode_id: uuid.UUID | str,
+    *,
+    source: ControlSource | str,
+    trigger: str,
+    start_step: int,
+    start_sim_time: float | None = None,
+    started_at: datetime | None = None,
+    policy_version_id: uuid.UUID | str | None = None,
+    record_event: bool = True,
+) -> ControlSegment:
+    """Hand control to ``source`` from ``start_step`` on; the open segment ends there.
+
+    Segments tile the episode: the previous segment becomes ``[its start, start_step)``.
+    ``start_step`` may not go back before the open segment's start. With ``record_event`` a
+    ``control_change`` event (previous source, new source, trigger) is appended too.
+    """
+    control = parse_enum(ControlSource, source, "control source")
+    validate_trigger(trigger)
+    step = non_negative_int(start_step, "start_step")
+    sim_time = optional_float(start_sim_time, "start_sim_time")
+    moment = utc_now() if started_at is None else require_utc(started_at, "started_at")
+    episode = fetch(db, Episode, episode_id, for_update=True)
+    if episode.status != EpisodeStatus.RUNNING:
+        raise InvalidStateError(f"episode {episode.id} is {episode.status}, not running")
+    version_id = None
+    if policy_version_id is not None:
+        version_id = fetch(db, PolicyVersion, policy_version_id).id
+    previous = current_control_segment(db, episode.id)
+    if previous is not None:
+        if step < previous.start_step:
+            raise InvalidValueError(
+                f"start_step {step} is before the open segment's start {previous.start_step}"
+            )
+        _close(previous, step, sim_time, moment)
+    segment = ControlSegment(
+        episode_id=episode.id,
+        ordinal=0 if previous is None else previous.ordinal + 1,
+        source=control,
+        trigger=trigger,
+        start_step=step,
+        start_sim_time=sim_time,
+        started_at=moment,
+        policy_version_id=version_id,
+    )
+    insert(db, segment, f"control segment {segment.ordinal} of episode {episode.id} exists")
+    if record_event:
+        append_event(
+            db,
+            kind=CONTROL_CHANGE_EVENT,
+            episode_id=episode.id,
+            step=step,
+            sim_time=sim_time,
+            occurred_at=moment,
+            payload={
+                "source": control.value,
+                "previous_source": None if previous is None else previous.source.value,
+                "trigger": trigger,
+                "segment": segment.ordinal,
+            },
+        )
+    return segment
+
+
+def current_control_segment(db: Session, episode_id: uuid.UUID | str) -> ControlSegment | None:
+    """The open (last) segment of the episode, or ``None`` before the first."""
+    query = (
+        select(ControlSegment)
+        .where(ControlSegment.episode_id == as_uuid(episode_id, "episode_id"))
+        .where(ControlSegment.end_step.is_(None))
+        .order_by(ControlSegment.ordinal.desc())
+        .limit(1)
+    )
+    return db.scalars(query).one_or_none()
+
+
+def list_control_segments(db: Session, episode_id: uuid.UUID | str) -> list[ControlSegment]:
+    """The episode's segments in order."""
+    query = (
+        select(ControlSegment)
+        .where(ControlSegment.episode_id == as_uuid(episode_id, "episode_id"))
+        .order_by(ControlSegment.ordinal)
+    )
+    return list(db.scalars(query))
+
+
+def close_open_segment(
+    db: Session,
+    episode_id: uuid.UUID,
+    end_step: int,
+    end_sim_time: float | None,
+    ended_at: datetime,
+) -> None:
+    """End the open segment at ``end_step`` (the episode ended); used by ``storage.db.episodes``."""
+    segment = current_control_segment(db, episode_id)
+    if segment is not None:
+        # A crash can leave the index behind the recording in either direction; never let the
+        # segment end before it began.
+        _close(segment, max(end_step, segment.start_step), end_sim_time, ended_at)
+
+
+def append_event(
+    db: Session,
+    *,
+    kind: str,
+    session_id: uuid.UUID | str | None = None,
+    episode_id: uuid.UUID | str | None = None,
+    step: int | None = None,
+    sim_time: float | None = None,
+    payload: dict[str, Any] | None = None,
+    occurred_at: datetime | None = None,
+) -> Event:
+    """Record an event. Give ``episode_id`` (its session is implied) or just ``session_id``.
+
+    ``kind`` is a short identifier (``control_change``, ``takeover``, ``failure``,
+    ``operator_disconnected``...); a ``failure`` event must carry ``payload["reason"]``.
+    """
+    validate_identifier(kind, "event kind")
+    body = json_object(payload, "payload")
+    if kind == FAILURE_EVENT and not (isinstance(body.get("reason"), str) and body["reason"]):
+        raise InvalidValueError("a failure event's payload must carry a non-empty 'reason'")
+    if episode_id is None and session_id is None:
+        raise InvalidValueError("an event needs an episode_id or a session_id")
+    episode = None if episode_id is None else fetch(db, Episode, episode_id)
+    if episode is not None:
+        if session_id is not None and as_uuid(session_id, "session_id") != episode.session_id:
+            raise InvalidValueError(f"episode {episode.id} is not in session {session_id}")
+        owner = episode.session_id
+    else:
+        owner = fetch(db, CollectionSession, session_id).id  # type: ignore[arg-type]
+    event = Event(
+        session_id=owner,
+        episode_id=None if episode is None else episode.id,
+        kind=kind,
+        step=None if step is None else non_negative_int(step, "step"),
+        sim_time=optional_float(sim_time, "sim_time"),
+        occurred_at=utc_now() if occurred_at is None else require_utc(occurred_at, "occurred_at"),
+        payload=body,
+    )
+    return insert(db, event, "event id collision")
+
+
+def list_events(
+    db: Session,
+    *,
+    session_id: uuid.UUID | str | None = None,
+    episode_id: uuid.UUID | str | None = None,
+    kind: str | None = None,
+    limit: int | None = None,
+) -> list[Event]:
+    """Events of a session or an episode (or of a kind), in the order they happened."""
+    query = select(Event)
+    if session_id is not None:
+        query = query.where(Event.session_id == as_uuid(session_id, "session_id"))
+    if episode_id is not None:
+        query = query.where(Event.episode_id == as_uuid(episode_id, "episode_id"))
+    if kind is not None:
+        query = query.where(Event.kind == kind)
+    query = query.order_by(Event.occurred_at, Event.id)
+    if limit is not None:
+        query = query.limit(non_negative_int(limit, "limit"))
+    return list(db.scalars(query))
+
+
+def _close(
+    segment: ControlSegment, end_step: int, end_sim_time: float | None, at: datetime
+) -> None:
+    segment.end_step = end_step
+    segment.end_sim_time = end_sim_time
+    segment.ended_at = at

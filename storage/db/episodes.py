@@ -1,0 +1,275 @@
+"""Episodes: create, finish, mark interrupted, and list with the shared :class:`EpisodeFilter`."""
+
+from __future__ import annotations
+
+import uuid
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import Select, exists, func, select
+from sqlalchemy.orm import Session
+
+from storage.db.control import close_open_segment
+from storage.db.filters import EpisodeFilter, sort_key
+from storage.db.models import CollectionSession, ControlSegment, DatasetEpisode, Episode, Operator
+from storage.db.rows import fetch, insert, json_object, non_negative_int, optional_float
+from storage.db.sessions import FINAL_SESSION_STATUSES
+from storage.db.types import require_utc, utc_now
+from storage.db.vocabulary import (
+    FINISHED_EPISODE_STATUSES,
+    EpisodeStatus,
+    SessionStatus,
+    parse_enum,
+)
+from storage.errors import ConflictError, InvalidStateError, InvalidValueError
+
+_CREATE_ATTEMPTS = 3  # two writers racing for the same index_in_session: retry on the loser
+
+
+def create_episode(
+    db: Session,
+    session_id: uuid.UUID | str,
+    *,
+    seed: int | None = None,
+    reset_options: dict[str, Any] | None = None,
+    control_hz: float | None = None,
+    recording_key: str | None = None,
+    started_at: datetime | None = None,
+    extra: dict[str, Any] | None = None,
+) -> Episode:
+    """A new ``running`` episode, next in its session; task/robot/mode come from the session."""
+    session = fetch(db, CollectionSession, session_id)
+    if session.status in FINAL_SESSION_STATUSES:
+        raise InvalidStateError(f"session {session.id} is {session.status}; no new episodes")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+        raise InvalidValueError(f"seed must be an integer, got {seed!r}")
+    hz = optional_float(control_hz, "control_hz")
+    if hz is not None and hz <= 0:
+        raise InvalidValueError(f"control_hz must be positive, got {control_hz}")
+    for attempt in range(_CREATE_ATTEMPTS):
+        next_index = db.scalar(
+            select(func.coalesce(func.max(Episode.index_in_session) + 1, 0)).where(
+                Episode.session_id == session.id
+            )
+        )
+        row = Episode(
+            session_id=session.id,
+            index_in_session=int(next_index or 0),
+            task=session.task,
+            robot=session.robot,
+            mode=session.mode,
+            seed=seed,
+            reset_options=json_object(reset_options, "reset_options"),
+            control_hz=hz,
+            recording_key=_key(recording_key),
+            status=EpisodeStatus.RUNNING,
+            step_count=0,
+            started_at=utc_now() if started_at is None else require_utc(started_at, "started_at"),
+            extra=json_object(extra, "extra"),
+        )
+        try:
+            return insert(db, row, f"episode {next_index} of session {session.id} exists")
+        except ConflictError:
+            if attempt == _CREATE_ATTEMPTS - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+def get_episode(db: Session, episode_id: uuid.UUID | str) -> Episode:
+    return fetch(db, Episode, episode_id)
+
+
+def list_episodes(db: Session, criteria: EpisodeFilter | None = None) -> list[Episode]:
+    """Episodes matching ``criteria``, sorted and paged as it says."""
+    criteria = criteria or EpisodeFilter()
+    return list(db.scalars(_order_and_page(_where(select(Episode), criteria), criteria)))
+
+
+def count_episodes(db: Session, criteria: EpisodeFilter | None = None) -> int:
+    """How many episodes match ``criteria`` (limit and offset ignored)."""
+    criteria = criteria or EpisodeFilter()
+    return int(db.scalar(_where(select(func.count()).select_from(Episode), criteria)) or 0)
+
+
+def finish_episode(
+    db: Session,
+    episode_id: uuid.UUID | str,
+    *,
+    status: EpisodeStatus | str,
+    step_count: int,
+    ended_at: datetime | None = None,
+    sim_duration_s: float | None = None,
+    failure_reason: str | None = None,
+    recording_key: str | None = None,
+) -> Episode:
+    """End a running episode as succeeded, failed or aborted; its open segment is closed."""
+    outcome = parse_enum(EpisodeStatus, status, "episode status")
+    if outcome not in FINISHED_EPISODE_STATUSES:
+        raise InvalidValueError(
+            f"finish_episode takes succeeded, failed or aborted, not {outcome} "
+            "(use mark_episode_interrupted after a crash)"
+        )
+    episode = fetch(db, Episode, episode_id, for_update=True)
+    if episode.status != EpisodeStatus.RUNNING:
+        raise InvalidStateError(f"episode {episode.id} is already {episode.status}")
+    _end(episode, outcome, step_count, ended_at, sim_duration_s, failure_reason, recording_key)
+    close_open_segment(db, episode.id, episode.step_count, episode.sim_duration_s, episode.ended_at)  # type: ignore[arg-type]
+    db.flush()
+    return episode
+
+
+def mark_episode_interrupted(
+    db: Session,
+    episode_id: uuid.UUID | str,
+    *,
+    step_count: int | None = None,
+    reason: str | None = None,
+    recording_key: str | None = None,
+    ended_at: datetime | None = None,
+) -> Episode:
+    """Mark an episode a crash cut short, with what its recovered recording holds.
+
+    Idempotent: recovery that runs twice (the server died during recovery) updates the
+    interrupted episode again instead of failing. A finished episode is left alone
+    (:class:`InvalidStateError`): its outcome is known.
+    """
+    episode = fetch(db, Episode, episode_id, for_update=True)
+    if episode.status in FINISHED_EPISODE_STATUSES:
+        raise InvalidStateError(f"episode {episode.id} already finished as {episode.status}")
+    steps = episode.step_count if step_count is None else step_count
+    when = ended_at if ended_at is not None else episode.ended_at  # a second recovery keeps it
+    _end(
+        episode,
+        EpisodeStatus.INTERRUPTED,
+        steps,
+        when,
+        episode.sim_duration_s,
+        reason or episode.failure_reason,
+        recording_key or episode.recording_key,
+    )
+    close_open_segment(db, episode.id, episode.step_count, None, episode.ended_at)  # type: ignore[arg-type]
+    db.flush()
+    return episode
+
+
+@dataclass(frozen=True)
+class InterruptedRows:
+    """What :func:`mark_unfinished_interrupted` changed."""
+
+    episodes: list[Episode]
+    sessions: list[CollectionSession]
+
+
+def mark_unfinished_interrupted(
+    db: Session, *, reason: str, at: datetime | None = None
+) -> InterruptedRows:
+    """On server start: every still-running episode and live session becomes ``interrupted``.
+
+    Run it after recovering recordings (and marking those episodes with their recovered step
+    counts), so nothing stays ``running`` forever. It assumes one server owns the database: a
+    second server sharing it must not call this while the first has live sessions.
+    """
+    moment = utc_now() if at is None else require_utc(at, "at")
+    running = list(
+        db.scalars(select(Episode).where(Episode.status == EpisodeStatus.RUNNING).with_for_update())
+    )
+    for episode in running:
+        mark_episode_interrupted(db, episode.id, reason=reason, ended_at=moment)
+    live = list(
+        db.scalars(
+            select(CollectionSession)
+            .where(CollectionSession.status.not_in(FINAL_SESSION_STATUSES))
+            .with_for_update()
+        )
+    )
+    for session in live:
+        session.status = SessionStatus.INTERRUPTED
+        session.ended_at = moment
+        session.end_reason = reason
+    db.flush()
+    return InterruptedRows(episodes=running, sessions=live)
+
+
+def _end(
+    episode: Episode,
+    status: EpisodeStatus,
+    step_count: int,
+    ended_at: datetime | None,
+    sim_duration_s: float | None,
+    failure_reason: str | None,
+    recording_key: str | None,
+) -> None:
+    moment = utc_now() if ended_at is None else require_utc(ended_at, "ended_at")
+    if moment < episode.started_at:
+        raise InvalidValueError(
+            f"ended_at {moment} is before the episode started ({episode.started_at})"
+        )
+    duration = optional_float(sim_duration_s, "sim_duration_s")
+    if duration is not None and duration < 0:
+        raise InvalidValueError(f"sim_duration_s must be non-negative, got {duration}")
+    episode.status = status
+    episode.step_count = non_negative_int(step_count, "step_count")
+    episode.ended_at = moment
+    episode.sim_duration_s = duration
+    episode.failure_reason = failure_reason
+    if recording_key is not None:
+        episode.recording_key = _key(recording_key)
+
+
+def _key(recording_key: str | None) -> str | None:
+    if recording_key is not None and (not isinstance(recording_key, str) or not recording_key):
+        raise InvalidValueError(f"recording_key must be a non-empty string, got {recording_key!r}")
+    return recording_key
+
+
+def _where(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
+    if criteria.task is not None:
+        query = query.where(Episode.task == criteria.task)
+    if criteria.robot is not None:
+        query = query.where(Episode.robot == criteria.robot)
+    if criteria.mode is not None:
+        query = query.where(Episode.mode == criteria.mode)
+    if criteria.session_id is not None:
+        query = query.where(Episode.session_id == criteria.session_id)
+    if criteria.operator_id is not None or criteria.operator is not None:
+        sessions = select(CollectionSession.id)
+        if criteria.operator_id is not None:
+            sessions = sessions.where(CollectionSession.operator_id == criteria.operator_id)
+        if criteria.operator is not None:
+            sessions = sessions.join(Operator, Operator.id == CollectionSession.operator_id).where(
+                Operator.name == criteria.operator
+            )
+        query = query.where(Episode.session_id.in_(sessions))
+    if criteria.dataset_id is not None:
+        members = select(DatasetEpisode.episode_id).where(
+            DatasetEpisode.dataset_id == criteria.dataset_id
+        )
+        query = query.where(Episode.id.in_(members))
+    if criteria.status:
+        query = query.where(Episode.status.in_(criteria.status))
+    if criteria.control_source is not None:
+        query = query.where(
+            exists().where(
+                ControlSegment.episode_id == Episode.id,
+                ControlSegment.source == criteria.control_source,
+            )
+        )
+    if criteria.started_after is not None:
+        query = query.where(Episode.started_at >= criteria.started_after)
+    if criteria.started_before is not None:
+        query = query.where(Episode.started_at < criteria.started_before)
+    return query
+
+
+def _order_and_page(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
+    name, descending = sort_key(criteria.sort)
+    column = getattr(Episode, name)
+    ordered = column.desc() if descending else column.asc()
+    tiebreak = Episode.id.desc() if descending else Episode.id.asc()
+    query = query.order_by(ordered.nulls_last(), tiebreak)  # same NULL order on both backends
+    if criteria.offset:
+        query = query.offset(criteria.offset)
+    if criteria.limit is not None:
+        query = query.limit(criteria.limit)
+    return query

@@ -1,0 +1,303 @@
+"""Filters that select sessions and episodes: one object shared by the REST API and exports.
+
+``EpisodeFilter`` is what ``GET /api/v1/episodes``, ``tandem export`` and dataset building all
+pass to :func:`storage.db.episodes.list_episodes`, so "the episodes I see in the API" and "the
+episodes I exported" are the same set by construction. Build one from typed values, or from
+strings (query parameters, CLI flags) with :meth:`EpisodeFilter.from_mapping`; bad values raise
+:class:`storage.errors.InvalidFilterError` naming the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import uuid
+from collections.abc import Callable, Collection, Mapping
+from dataclasses import dataclass, field
+from datetime import datetime
+from enum import StrEnum
+from typing import Any, TypeVar
+
+from storage.db.vocabulary import ControlSource, EpisodeStatus, SessionStatus
+from storage.errors import InvalidFilterError, InvalidValueError
+
+MAX_LIMIT = 10_000  # one page; exports that want everything pass limit=None
+E = TypeVar("E", bound=StrEnum)
+
+EPISODE_SORT_KEYS = frozenset({"started_at", "ended_at", "step_count", "task", "robot", "status"})
+SESSION_SORT_KEYS = frozenset({"created_at", "started_at", "ended_at", "task", "robot", "status"})
+
+
+@dataclass(frozen=True, kw_only=True)
+class EpisodeFilter:
+    """Which episodes, in what order, which page. Every criterion given must hold (AND).
+
+    - ``status``: any of these statuses (empty: all).
+    - ``control_source``: episodes with at least one control segment from this source, e.g.
+      ``human:correction`` for the DAgger corrections.
+    - ``started_after`` (inclusive) / ``started_before`` (exclusive): aware datetimes.
+    - ``operator`` is the operator's name; ``operator_id`` their id.
+    - ``sort``: a key from ``EPISODE_SORT_KEYS``, ``-`` in front for descending; ties are
+      broken by id, so pages never overlap or skip rows.
+    - ``limit``: at most this many rows (``None``: all); ``offset``: skip this many first.
+    """
+
+    task: str | None = None
+    robot: str | None = None
+    mode: str | None = None
+    operator: str | None = None
+    operator_id: uuid.UUID | None = None
+    session_id: uuid.UUID | None = None
+    dataset_id: uuid.UUID | None = None
+    status: tuple[EpisodeStatus, ...] = field(default=())
+    control_source: ControlSource | None = None
+    started_after: datetime | None = None
+    started_before: datetime | None = None
+    sort: str = "-started_at"
+    limit: int | None = 100
+    offset: int = 0
+
+    def __post_init__(self) -> None:
+        _check_strings(self, ("task", "robot", "mode", "operator"))
+        _check_uuids(self, ("operator_id", "session_id", "dataset_id"))
+        _set(self, "status", _enum_tuple(EpisodeStatus, self.status, "status"))
+        if self.control_source is not None:
+            _set(
+                self, "control_source", _enum(ControlSource, self.control_source, "control_source")
+            )
+        _check_time_range(self, "started_after", "started_before")
+        _check_page(self, EPISODE_SORT_KEYS)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> EpisodeFilter:
+        """Parse string values (query parameters, CLI flags); ``status`` may be comma-separated.
+
+        Unknown keys are refused so that a typo never silently widens the selection.
+        """
+        return _from_mapping(cls, values)
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-able dict that :meth:`from_mapping` turns back into an equal filter."""
+        return _to_dict(self)
+
+    def without_page(self) -> EpisodeFilter:
+        """The same criteria with no limit or offset (for counting, or selecting everything)."""
+        return dataclasses.replace(self, limit=None, offset=0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SessionFilter:
+    """Which sessions, in what order, which page; same rules as :class:`EpisodeFilter`.
+
+    ``created_after`` (inclusive) / ``created_before`` (exclusive) bound the creation time.
+    """
+
+    task: str | None = None
+    robot: str | None = None
+    mode: str | None = None
+    operator: str | None = None
+    operator_id: uuid.UUID | None = None
+    status: tuple[SessionStatus, ...] = field(default=())
+    created_after: datetime | None = None
+    created_before: datetime | None = None
+    sort: str = "-created_at"
+    limit: int | None = 100
+    offset: int = 0
+
+    def __post_init__(self) -> None:
+        _check_strings(self, ("task", "robot", "mode", "operator"))
+        _check_uuids(self, ("operator_id",))
+        _set(self, "status", _enum_tuple(SessionStatus, self.status, "status"))
+        _check_time_range(self, "created_after", "created_before")
+        _check_page(self, SESSION_SORT_KEYS)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> SessionFilter:
+        """Parse string values; see :meth:`EpisodeFilter.from_mapping`."""
+        return _from_mapping(cls, values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return _to_dict(self)
+
+    def without_page(self) -> SessionFilter:
+        return dataclasses.replace(self, limit=None, offset=0)
+
+
+def sort_key(sort: str) -> tuple[str, bool]:
+    """``"-started_at"`` -> ``("started_at", True)``: the column and whether descending."""
+    return (sort[1:], True) if sort.startswith("-") else (sort, False)
+
+
+# -- validation helpers -------------------------------------------------------------------------
+
+AnyFilter = EpisodeFilter | SessionFilter
+F = TypeVar("F", EpisodeFilter, SessionFilter)
+
+
+def _set(instance: AnyFilter, name: str, value: object) -> None:
+    object.__setattr__(instance, name, value)  # normalising a frozen dataclass in __post_init__
+
+
+def _check_strings(instance: AnyFilter, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(instance, name)
+        if value is not None and (not isinstance(value, str) or not value.strip()):
+            raise InvalidFilterError(f"{name} must be a non-blank string, got {value!r}")
+
+
+def _check_uuids(instance: AnyFilter, names: tuple[str, ...]) -> None:
+    for name in names:
+        value = getattr(instance, name)
+        if value is not None and not isinstance(value, uuid.UUID):
+            _set(instance, name, _parse_uuid(value, name))
+
+
+def _enum(enum_type: type[E], value: object, name: str) -> E:
+    try:
+        return enum_type(value)
+    except ValueError:
+        allowed = ", ".join(member.value for member in enum_type)
+        raise InvalidFilterError(f"{name} must be one of {allowed}; got {value!r}") from None
+
+
+def _enum_tuple(enum_type: type[E], values: object, name: str) -> tuple[E, ...]:
+    if values is None:
+        return ()
+    if isinstance(values, str):  # a single status, not a collection of characters
+        values = (values,)
+    if not isinstance(values, Collection):
+        raise InvalidFilterError(f"{name} must be a status or a collection of them, got {values!r}")
+    return tuple(dict.fromkeys(_enum(enum_type, value, name) for value in values))
+
+
+def _check_time_range(instance: AnyFilter, after: str, before: str) -> None:
+    for name in (after, before):
+        value = getattr(instance, name)
+        if value is None:
+            continue
+        if not isinstance(value, datetime):
+            raise InvalidFilterError(f"{name} must be a datetime, got {value!r}")
+        if value.tzinfo is None or value.utcoffset() is None:
+            raise InvalidFilterError(
+                f"{name} must be time-zone aware, got naive {value.isoformat()}"
+            )
+    low, high = getattr(instance, after), getattr(instance, before)
+    if low is not None and high is not None and low >= high:
+        raise InvalidFilterError(
+            f"{after} ({low.isoformat()}) must be before {before} ({high.isoformat()})"
+        )
+
+
+def _check_page(instance: AnyFilter, sort_keys: frozenset[str]) -> None:
+    if not isinstance(instance.sort, str) or sort_key(instance.sort)[0] not in sort_keys:
+        allowed = ", ".join(sorted(sort_keys))
+        raise InvalidFilterError(
+            f"sort must be one of {allowed} (prefix - for descending); got {instance.sort!r}"
+        )
+    limit = instance.limit
+    if limit is not None and (
+        isinstance(limit, bool) or not isinstance(limit, int) or not 1 <= limit <= MAX_LIMIT
+    ):
+        raise InvalidFilterError(
+            f"limit must be an integer from 1 to {MAX_LIMIT} or None; got {limit!r}"
+        )
+    offset = instance.offset
+    if isinstance(offset, bool) or not isinstance(offset, int) or offset < 0:
+        raise InvalidFilterError(f"offset must be a non-negative integer; got {offset!r}")
+
+
+# -- parsing from strings -----------------------------------------------------------------------
+
+
+def _parse_uuid(value: object, name: str) -> uuid.UUID:
+    try:
+        return uuid.UUID(str(value))
+    except ValueError:
+        raise InvalidFilterError(f"{name} must be a UUID, got {value!r}") from None
+
+
+def _parse_datetime(value: object, name: str) -> datetime:
+    if isinstance(value, datetime):
+        return value
+    try:
+        # Accept the "Z" suffix that browsers and JavaScript's toISOString() produce.
+        text = str(value).strip()
+        return datetime.fromisoformat(text[:-1] + "+00:00" if text.endswith("Z") else text)
+    except ValueError:
+        raise InvalidFilterError(
+            f"{name} must be an ISO 8601 time with a zone, got {value!r}"
+        ) from None
+
+
+def _parse_int(value: object, name: str) -> int:
+    if isinstance(value, int) and not isinstance(value, bool):
+        return value
+    try:
+        return int(str(value).strip())
+    except ValueError:
+        raise InvalidFilterError(f"{name} must be an integer, got {value!r}") from None
+
+
+def _parse_limit(value: object, name: str) -> int | None:
+    if value is None or (isinstance(value, str) and value.strip().lower() in {"", "none", "all"}):
+        return None
+    return _parse_int(value, name)
+
+
+def _parse_list(value: object, name: str) -> object:
+    if isinstance(value, str):
+        return tuple(part.strip() for part in value.split(",") if part.strip())
+    return value
+
+
+def _identity(value: object, name: str) -> object:
+    return value
+
+
+_PARSERS: dict[str, Callable[[object, str], object]] = {
+    "operator_id": _parse_uuid,
+    "session_id": _parse_uuid,
+    "dataset_id": _parse_uuid,
+    "status": _parse_list,
+    "started_after": _parse_datetime,
+    "started_before": _parse_datetime,
+    "created_after": _parse_datetime,
+    "created_before": _parse_datetime,
+    "limit": _parse_limit,
+    "offset": _parse_int,
+}
+
+
+def _from_mapping(cls: type[F], values: Mapping[str, Any]) -> F:
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise InvalidFilterError(
+            f"unknown filter field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+        )
+    parsed: dict[str, Any] = {}
+    for name, value in values.items():
+        if value is None and name != "limit":
+            continue
+        parsed[name] = _PARSERS.get(name, _identity)(value, name)
+    try:
+        return cls(**parsed)
+    except InvalidValueError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise InvalidFilterError(str(exc)) from None
+
+
+def _to_dict(instance: AnyFilter) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(instance):
+        value = getattr(instance, f.name)
+        if isinstance(value, tuple):
+            value = [str(member) for member in value]
+        elif isinstance(value, uuid.UUID):
+            value = str(value)
+        elif isinstance(value, datetime):
+            value = value.isoformat()
+        elif isinstance(value, StrEnum):
+            value = value.value
+        out[f.name] = value
+    return out

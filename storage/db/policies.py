@@ -1,0 +1,93 @@
+"""Policy versions: every trained checkpoint, numbered per policy kind."""
+
+from __future__ import annotations
+
+import uuid
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from storage.db.models import PolicyVersion
+from storage.db.rows import fetch, insert, json_object
+from storage.db.types import require_utc, utc_now
+from storage.db.vocabulary import validate_identifier
+from storage.errors import ConflictError, InvalidValueError, NotFoundError
+
+_REGISTER_ATTEMPTS = 5  # concurrent trainers finishing together race for the next number
+
+
+def register_policy_version(
+    db: Session,
+    *,
+    kind: str,
+    checkpoint_key: str,
+    metrics: dict[str, Any] | None = None,
+    parent_id: uuid.UUID | str | None = None,
+    created_at: datetime | None = None,
+) -> PolicyVersion:
+    """Record a new checkpoint of ``kind``; it gets the next version number (1, 2, ...).
+
+    ``checkpoint_key`` is the object-store key of the weights; ``parent_id`` the version it
+    was fine-tuned from (must be the same kind).
+    """
+    validate_identifier(kind, "policy kind")
+    if not isinstance(checkpoint_key, str) or not checkpoint_key:
+        raise InvalidValueError("checkpoint_key must be a non-empty object key")
+    body = json_object(metrics, "metrics")
+    parent = None if parent_id is None else fetch(db, PolicyVersion, parent_id)
+    if parent is not None and parent.kind != kind:
+        raise InvalidValueError(f"parent {parent.label} is not a {kind} policy")
+    moment = utc_now() if created_at is None else require_utc(created_at, "created_at")
+    for attempt in range(_REGISTER_ATTEMPTS):
+        latest = db.scalar(
+            select(func.max(PolicyVersion.version)).where(PolicyVersion.kind == kind)
+        )
+        row = PolicyVersion(
+            kind=kind,
+            version=int(latest or 0) + 1,
+            checkpoint_key=checkpoint_key,
+            metrics=body,
+            parent_id=None if parent is None else parent.id,
+            created_at=moment,
+        )
+        try:
+            return insert(db, row, f"{row.label} already exists")
+        except ConflictError:
+            if attempt == _REGISTER_ATTEMPTS - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+def get_policy_version(db: Session, version_id: uuid.UUID | str) -> PolicyVersion:
+    return fetch(db, PolicyVersion, version_id)
+
+
+def find_policy_version(db: Session, kind: str, version: int) -> PolicyVersion:
+    """The version numbered ``version`` of ``kind`` (what a ``kind@version`` label names)."""
+    row = db.scalars(
+        select(PolicyVersion).where(PolicyVersion.kind == kind, PolicyVersion.version == version)
+    ).one_or_none()
+    if row is None:
+        raise NotFoundError(f"no policy version {kind}@{version}")
+    return row
+
+
+def get_latest_policy_version(db: Session, kind: str) -> PolicyVersion | None:
+    """The highest-numbered version of ``kind``, or ``None`` if none was trained yet."""
+    query = (
+        select(PolicyVersion)
+        .where(PolicyVersion.kind == validate_identifier(kind, "policy kind"))
+        .order_by(PolicyVersion.version.desc())
+        .limit(1)
+    )
+    return db.scalars(query).one_or_none()
+
+
+def list_policy_versions(db: Session, *, kind: str | None = None) -> list[PolicyVersion]:
+    """All versions (of ``kind``), oldest first."""
+    query = select(PolicyVersion).order_by(PolicyVersion.kind, PolicyVersion.version)
+    if kind is not None:
+        query = query.where(PolicyVersion.kind == kind)
+    return list(db.scalars(query))
