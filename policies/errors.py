@@ -7,3 +7,15 @@ class PolicyError(Exception):
 
 class CheckpointError(PolicyError):
     """A checkpoint is missing, unreadable, or was trained for another model shape."""
+
+
+class PolicyInputError(PolicyError, ValueError):
+    """An observation handed to a policy has the wrong shape or non-finite values."""
+
+
+class DatasetError(PolicyError):
+    """Training data is missing, empty, or cannot be read into a training set."""
+
+
+class NoFeasibleGraspError(PolicyError):
+    """Every sampled grasp candidate was rejected as infeasible."""

@@ -1,0 +1,97 @@
+"""Switcher training data: episodes with a labelled switch frame, and their train/held-out split.
+
+An episode is what the switcher saw at every frame of one approach (object cloud in the robot
+base frame, joint positions, end-effector pose) plus the frame where control was handed to the
+grasp policy. Episodes come from storage (`policies.switcher.recorded`) or, for development and
+tests, from simulated operators (`policies.switcher.sim_episodes`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from policies.errors import DatasetError
+from policies.switcher.features import SwitcherFeatures, build_features
+from policies.switcher.labels import soft_switch_labels
+
+HELD_OUT_FRACTION = 0.2
+
+
+@dataclass(frozen=True)
+class SwitcherEpisode:
+    """One approach, frame by frame. Arrays are indexed by frame (T first)."""
+
+    episode_id: str
+    points: np.ndarray  # (T, N, 3) object cloud in the robot base frame
+    joint_q: np.ndarray  # (T, J) arm + hand joint positions
+    ee_pose: np.ndarray  # (T, 7) [xyz, wxyz] in the robot base frame
+    switch_frame: int  # frame at which control went to the grasp policy
+    control_dt: float  # seconds per frame
+    object_id: str = ""
+    source: str = ""  # "recording:<path>" or "sim-generator"
+
+    def __post_init__(self) -> None:
+        t = self.points.shape[0]
+        if self.points.ndim != 3 or self.points.shape[2] != 3:
+            raise DatasetError(f"{self.episode_id}: points must be (T, N, 3), got {self.points.shape}")
+        if self.joint_q.shape[0] != t or self.ee_pose.shape != (t, 7):
+            raise DatasetError(f"{self.episode_id}: points, joint_q and ee_pose disagree on T")
+        if not 0 <= self.switch_frame < t:
+            raise DatasetError(f"{self.episode_id}: switch frame {self.switch_frame} not in [0, {t})")
+        if self.control_dt <= 0:
+            raise DatasetError(f"{self.episode_id}: control_dt must be positive")
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames."""
+        return int(self.points.shape[0])
+
+    def labels(self) -> np.ndarray:
+        """(T,) soft labels around the switch frame."""
+        return soft_switch_labels(self.n_frames, self.switch_frame)
+
+    def features(self, variant: str) -> SwitcherFeatures:
+        """Network inputs of every frame for `variant`."""
+        return build_features(variant, self.points, self.joint_q, self.ee_pose)
+
+
+def _split_key(episode_id: str) -> float:
+    return int.from_bytes(hashlib.sha256(episode_id.encode()).digest()[:8], "big") / 2.0**64
+
+
+def split_episodes(
+    episodes: Sequence[SwitcherEpisode], held_out_fraction: float = HELD_OUT_FRACTION
+) -> tuple[list[SwitcherEpisode], list[SwitcherEpisode]]:
+    """(train, held_out): a deterministic split by a hash of the episode id, so adding episodes
+    never moves an old one from one side to the other."""
+    if not 0.0 < held_out_fraction < 1.0:
+        raise DatasetError(f"held-out fraction must be in (0, 1), got {held_out_fraction}")
+    if len(episodes) < 2:
+        raise DatasetError(f"need at least 2 episodes to split, got {len(episodes)}")
+    ordered = sorted(episodes, key=lambda e: _split_key(e.episode_id))
+    n_held_out = max(1, round(held_out_fraction * len(ordered)))
+    return ordered[n_held_out:], ordered[:n_held_out]
+
+
+@dataclass(frozen=True)
+class FrameSet:
+    """All frames of several episodes stacked for training: features and soft labels."""
+
+    points: np.ndarray | None  # (F, N, 3)
+    vectors: np.ndarray  # (F, D)
+    labels: np.ndarray  # (F,)
+
+
+def stack_frames(episodes: Sequence[SwitcherEpisode], variant: str) -> FrameSet:
+    """Every frame of `episodes` as one training set for `variant`."""
+    if not episodes:
+        raise DatasetError("no switcher episodes to train on")
+    feats = [e.features(variant) for e in episodes]
+    points = None if feats[0].points is None else np.concatenate([f.points for f in feats])
+    vectors = np.concatenate([f.vector for f in feats])
+    labels = np.concatenate([e.labels() for e in episodes])
+    return FrameSet(points, vectors, labels)

@@ -1,0 +1,66 @@
+"""Neural Teleop Table III: how far from the operator's switch frame the switcher switches.
+
+The seed's metric takes, per held-out episode, the frame with the highest predicted probability
+and reports the mean absolute difference to the ground-truth switch frame, in frames and in
+seconds. We also report what the deployed rule (first frame with p > threshold) does, because
+that is what a session sees: its error over the episodes where it fired, and how often it never
+fired at all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from policies.errors import DatasetError
+from policies.switcher.dataset import SwitcherEpisode
+from policies.switcher.detector import DEFAULT_THRESHOLD
+from policies.switcher.inference import frame_probabilities
+from policies.switcher.model import SwitcherNet
+
+
+@dataclass(frozen=True)
+class SwitcherEvaluation:
+    """Table III figures for one model over a set of episodes."""
+
+    variant: str
+    n_episodes: int
+    abs_frame_error: float  # mean |argmax p - switch frame|, frames
+    abs_time_error: float  # the same in seconds
+    median_frame_error: float
+    threshold_frame_error: float | None  # mean |first p > threshold - switch| where it fired
+    threshold_fire_rate: float  # fraction of episodes where p ever exceeded the threshold
+    threshold: float
+
+    def as_dict(self) -> dict:
+        """Plain-data form for JSON output."""
+        return dict(self.__dict__)
+
+
+def evaluate_switcher(
+    model: SwitcherNet, episodes: Sequence[SwitcherEpisode], threshold: float = DEFAULT_THRESHOLD
+) -> SwitcherEvaluation:
+    """Table III metrics of `model` over `episodes` (normally the held-out 20 %)."""
+    if not episodes:
+        raise DatasetError("no episodes to evaluate the switcher on")
+    frame_errors, time_errors, fired_errors = [], [], []
+    for episode in episodes:
+        p = frame_probabilities(model, episode.features(model.variant))
+        error = abs(int(np.argmax(p)) - episode.switch_frame)
+        frame_errors.append(error)
+        time_errors.append(error * episode.control_dt)
+        above = np.flatnonzero(p > threshold)
+        if above.size:
+            fired_errors.append(abs(int(above[0]) - episode.switch_frame))
+    return SwitcherEvaluation(
+        variant=model.variant,
+        n_episodes=len(episodes),
+        abs_frame_error=float(np.mean(frame_errors)),
+        abs_time_error=float(np.mean(time_errors)),
+        median_frame_error=float(np.median(frame_errors)),
+        threshold_frame_error=float(np.mean(fired_errors)) if fired_errors else None,
+        threshold_fire_rate=len(fired_errors) / len(episodes),
+        threshold=threshold,
+    )

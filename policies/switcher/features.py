@@ -1,0 +1,97 @@
+"""What the switcher sees, for the default model and for the three ablations of Table III.
+
+- ``default``: the object point cloud in the robot base frame, and the joint positions (arm and
+  hand), as in Neural Teleop eq. (4)-(5).
+- ``camera_frame``: the same cloud expressed in the camera frame ("Cam Coord PC"), joints kept.
+- ``mean_point``: the cloud replaced by its centroid, joints kept ("Mean Point").
+- ``ee_pose``: base-frame cloud, but the end-effector pose replaces the joint positions, so the
+  network no longer knows how the fingers are shaped ("EE Pose").
+
+Every variant maps a frame (or a batch of frames) to a `SwitcherFeatures`: an optional (…, N, 3)
+cloud for the PointNet and a flat vector for the MLP head.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from policies.errors import PolicyInputError
+from policies.geometry import look_at, pose7_to_matrix, rotation_to_6d, transform_points
+
+SwitcherVariant = Literal["default", "camera_frame", "mean_point", "ee_pose"]
+VARIANTS: tuple[SwitcherVariant, ...] = ("default", "camera_frame", "mean_point", "ee_pose")
+
+# The workcell's depth camera (`sim.pointcloud.DEFAULT_CAMERA`: eye (0.35, 0, 0.55), target
+# (-0.15, 0, 0.05) in the world, robot base at (-0.615, 0, 0)) expressed in the robot base frame:
+# in front of the robot looking back at the table, like the seed's RealSense L515. The ablation
+# only needs the cloud in *a* fixed camera frame; this is the one the points come from.
+DEFAULT_CAMERA_POSE: np.ndarray = look_at(
+    eye=np.array([0.965, 0.0, 0.55]), target=np.array([0.465, 0.0, 0.05])
+)
+
+
+@dataclass(frozen=True)
+class SwitcherFeatures:
+    """Network inputs: `points` (…, N, 3) or None, and `vector` (…, D), both float32."""
+
+    points: np.ndarray | None
+    vector: np.ndarray
+
+
+def uses_points(variant: SwitcherVariant) -> bool:
+    """Whether the variant runs a PointNet over a cloud (all but ``mean_point``)."""
+    return variant != "mean_point"
+
+
+def vector_dim(variant: SwitcherVariant, n_joints: int) -> int:
+    """Length of the MLP-head vector for `variant` with `n_joints` joint positions."""
+    if variant == "ee_pose":
+        return 9  # position + 6D rotation
+    if variant == "mean_point":
+        return 3 + n_joints
+    return n_joints
+
+
+def _check_variant(variant: str) -> SwitcherVariant:
+    if variant not in VARIANTS:
+        raise PolicyInputError(f"unknown switcher variant {variant!r}; known: {', '.join(VARIANTS)}")
+    return variant  # type: ignore[return-value]
+
+
+def ee_pose_vector(ee_pose: np.ndarray) -> np.ndarray:
+    """(…, 7) [xyz, wxyz] -> (…, 9) [xyz, 6D rotation]."""
+    m = pose7_to_matrix(ee_pose)
+    return np.concatenate([m[..., :3, 3], rotation_to_6d(m[..., :3, :3])], axis=-1)
+
+
+def build_features(
+    variant: str,
+    points_base: np.ndarray,
+    joint_q: np.ndarray,
+    ee_pose: np.ndarray,
+    camera_pose: np.ndarray = DEFAULT_CAMERA_POSE,
+) -> SwitcherFeatures:
+    """Features of frames with clouds `points_base` (…, N, 3) in the robot base frame, joint
+    positions `joint_q` (…, J) and end-effector poses `ee_pose` (…, 7)."""
+    variant = _check_variant(variant)
+    points_base = np.asarray(points_base, dtype=np.float64)
+    joint_q = np.asarray(joint_q, dtype=np.float64)
+    ee_pose = np.asarray(ee_pose, dtype=np.float64)
+    if points_base.ndim < 2 or points_base.shape[-1] != 3 or points_base.shape[-2] == 0:
+        raise PolicyInputError(f"points must be (…, N>0, 3), got {points_base.shape}")
+    for name, value in (("points", points_base), ("joint_q", joint_q), ("ee_pose", ee_pose)):
+        if not np.all(np.isfinite(value)):
+            raise PolicyInputError(f"{name} has non-finite entries")
+    if variant == "default":
+        return SwitcherFeatures(points_base.astype(np.float32), joint_q.astype(np.float32))
+    if variant == "camera_frame":
+        base_to_camera = np.linalg.inv(camera_pose)
+        points_cam = transform_points(base_to_camera, points_base)
+        return SwitcherFeatures(points_cam.astype(np.float32), joint_q.astype(np.float32))
+    if variant == "mean_point":
+        centroid = points_base.mean(axis=-2)
+        return SwitcherFeatures(None, np.concatenate([centroid, joint_q], axis=-1).astype(np.float32))
+    return SwitcherFeatures(points_base.astype(np.float32), ee_pose_vector(ee_pose).astype(np.float32))
