@@ -1,0 +1,31 @@
+"""Typed dependency aliases the routes declare (``manager: ManagerDep``)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends
+from starlette.requests import HTTPConnection
+
+from server.sessions.manager import SessionManager
+from server.sessions.session import LiveSession
+from server.settings import TandemSettings
+
+
+def get_settings(connection: HTTPConnection) -> TandemSettings:
+    return connection.app.state.settings
+
+
+def get_manager(connection: HTTPConnection) -> SessionManager:
+    return connection.app.state.manager
+
+
+SettingsDep = Annotated[TandemSettings, Depends(get_settings)]
+ManagerDep = Annotated[SessionManager, Depends(get_manager)]
+
+
+def get_session(session_id: str, manager: ManagerDep) -> LiveSession:
+    return manager.get(session_id)  # SessionNotFound -> 404 (see server.api.errors)
+
+
+SessionDep = Annotated[LiveSession, Depends(get_session)]

@@ -1,0 +1,120 @@
+"""``/api/v1/sessions``: create, list, detail, start, pause, reset, end."""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Body, Query, status
+
+from server.api.deps import ManagerDep, SessionDep
+from server.api.schemas import (
+    EpisodeOut,
+    ResetRequest,
+    SessionCreate,
+    SessionCreated,
+    SessionDetail,
+    SessionOut,
+    SessionPage,
+    SessionStatus,
+    WorkerOut,
+)
+from server.arbiter import AVAILABLE_MODES
+from server.catalog import ROBOTS, TASKS
+from server.sessions.manager import SessionQuery
+from server.sessions.session import LiveSession
+
+router = APIRouter(prefix="/sessions", tags=["sessions"])
+
+TaskName = Literal[TASKS]  # type: ignore[valid-type]  # 422s then list the valid names
+RobotName = Literal[ROBOTS]  # type: ignore[valid-type]
+ModeName = Literal[AVAILABLE_MODES]  # type: ignore[valid-type]
+
+
+def operator_path(session_id: str) -> str:
+    return f"/api/v1/sessions/{session_id}/operator"
+
+
+def session_out(session: LiveSession) -> SessionOut:
+    current = session.current_episode
+    return SessionOut(
+        id=session.id, task=session.task, robot=session.robot, mode=session.mode,
+        operator=session.operator, seed=session.seed, status=session.status,
+        failure=session.failure, created_at=session.created_at, ended_at=session.ended_at,
+        control_hz=session.control_hz, operator_connected=session.seat.connection is not None,
+        episode=current.index if current is not None else None,
+        episodes_count=len(session.episodes),
+    )
+
+
+def session_detail(session: LiveSession) -> SessionDetail:
+    worker = session.worker
+    report = session.loop_report
+    return SessionDetail(
+        **session_out(session).model_dump(),
+        episodes=[EpisodeOut(**vars(e)) for e in session.episodes],
+        worker=WorkerOut(
+            pid=worker.pid, alive=worker.alive, exit_code=worker.exit_code,
+            startup_s=session.startup_s, loop=vars(report) if report is not None else None,
+        ),
+    )
+
+
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionCreated)
+async def create_session(body: SessionCreate, manager: ManagerDep) -> SessionCreated:
+    """Create a session and spawn its worker; returns the operator join token (once)."""
+    session = await manager.create(body)
+    return SessionCreated(**session_out(session).model_dump(),
+                          operator_token=session.operator_token,
+                          operator_url=operator_path(session.id))
+
+
+@router.get("", response_model=SessionPage)
+async def list_sessions(
+    manager: ManagerDep,
+    status_: Annotated[SessionStatus | None, Query(alias="status")] = None,
+    task: TaskName | None = None,
+    robot: RobotName | None = None,
+    mode: ModeName | None = None,
+    operator: Annotated[str | None, Query(max_length=128)] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0)] = 0,
+) -> SessionPage:
+    """Sessions newest first, filtered (AND) and paginated."""
+    query = SessionQuery(status=status_, task=task, robot=robot, mode=mode, operator=operator,
+                         limit=limit, offset=offset)
+    items, total = manager.list(query)
+    return SessionPage(items=[session_out(s) for s in items], total=total, limit=limit,
+                       offset=offset)
+
+
+@router.get("/{session_id}", response_model=SessionDetail)
+async def get_session(session: SessionDep) -> SessionDetail:
+    return session_detail(session)
+
+
+@router.post("/{session_id}/start", response_model=SessionDetail)
+async def start_session(session: SessionDep, manager: ManagerDep) -> SessionDetail:
+    """Start (waiting for the worker to be ready) or resume a paused session."""
+    return session_detail(await manager.start(session.id))
+
+
+@router.post("/{session_id}/pause", response_model=SessionDetail)
+async def pause_session(session: SessionDep, manager: ManagerDep) -> SessionDetail:
+    """Freeze the simulation; the robot is held and nothing is recorded until start."""
+    return session_detail(await manager.pause(session.id))
+
+
+@router.post("/{session_id}/reset", response_model=SessionDetail)
+async def reset_session(
+    session: SessionDep, manager: ManagerDep,
+    body: Annotated[ResetRequest | None, Body()] = None,
+) -> SessionDetail:
+    """End the current episode (outcome ``aborted`` unless it already ended) and start the next."""
+    seed = body.seed if body is not None else None
+    return session_detail(await manager.reset(session.id, seed))
+
+
+@router.post("/{session_id}/end", response_model=SessionDetail)
+async def end_session(session: SessionDep, manager: ManagerDep) -> SessionDetail:
+    """End the session: the episode in progress ends ``aborted``, the worker stops."""
+    return session_detail(await manager.end(session.id))

@@ -1,0 +1,121 @@
+"""REST request and response bodies (their JSON Schemas are what `/openapi.json` publishes)."""
+
+from __future__ import annotations
+
+from datetime import datetime
+from enum import StrEnum
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from server.arbiter import AVAILABLE_MODES, PLANNED_MODES
+from server.catalog import ROBOTS, TASKS, DEFAULT_ROBOT
+
+
+class SessionStatus(StrEnum):
+    STARTING = "starting"  # worker process spawning, scene being built
+    READY = "ready"  # worker up, waiting for start
+    RUNNING = "running"
+    PAUSED = "paused"
+    ENDED = "ended"
+    FAILED = "failed"  # the worker crashed or never came up; what was recorded is kept
+
+
+LIVE_STATUSES = frozenset({SessionStatus.STARTING, SessionStatus.READY, SessionStatus.RUNNING,
+                           SessionStatus.PAUSED})
+
+
+def _one_of(kind: str, value: str, valid: tuple[str, ...]) -> str:
+    if value not in valid:
+        raise ValueError(f"unknown {kind} {value!r}; valid {kind}s: {', '.join(valid)}")
+    return value
+
+
+class SessionCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    task: str = Field(description=f"One of: {', '.join(TASKS)}.")
+    robot: str = Field(DEFAULT_ROBOT, description=f"One of: {', '.join(ROBOTS)}.")
+    mode: str = Field("teleop", description=f"One of: {', '.join(AVAILABLE_MODES)}.")
+    operator: str | None = Field(None, max_length=128, description="Operator name, for the index.")
+    seed: int = Field(0, ge=0, le=2**31 - 1, description="Episode i resets with seed + i.")
+
+    @field_validator("task")
+    @classmethod
+    def _known_task(cls, value: str) -> str:
+        return _one_of("task", value, TASKS)
+
+    @field_validator("robot")
+    @classmethod
+    def _known_robot(cls, value: str) -> str:
+        return _one_of("robot", value, ROBOTS)
+
+    @field_validator("mode")
+    @classmethod
+    def _available_mode(cls, value: str) -> str:
+        if value in PLANNED_MODES:
+            raise ValueError(
+                f"mode {value!r} is not available yet (it needs the grasp policy and switcher); "
+                f"available modes: {', '.join(AVAILABLE_MODES)}"
+            )
+        return _one_of("mode", value, AVAILABLE_MODES)
+
+
+class ResetRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    seed: int | None = Field(None, ge=0, le=2**31 - 1,
+                             description="Seed of the next episode; default: session seed + index.")
+
+
+class EpisodeOut(BaseModel):
+    index: int
+    seed: int
+    status: str = Field(description="running | succeeded | failed | aborted | interrupted")
+    reason: str | None = None
+    steps: int = 0
+    started_at: datetime
+    ended_at: datetime | None = None
+
+
+class WorkerOut(BaseModel):
+    pid: int | None
+    alive: bool
+    exit_code: int | None = None
+    startup_s: float | None = None
+    loop: dict[str, Any] | None = Field(None, description="Latest loop report of the worker.")
+
+
+class SessionOut(BaseModel):
+    id: str
+    task: str
+    robot: str
+    mode: str
+    operator: str | None
+    seed: int
+    status: SessionStatus
+    failure: str | None = None
+    created_at: datetime
+    ended_at: datetime | None = None
+    control_hz: float
+    operator_connected: bool
+    episode: int | None = Field(None, description="Index of the current episode.")
+    episodes_count: int
+
+
+class SessionDetail(SessionOut):
+    episodes: list[EpisodeOut]
+    worker: WorkerOut | None
+
+
+class SessionCreated(SessionOut):
+    operator_token: str = Field(description="Operator join token: send it in hello.token or as "
+                                            "`Authorization: Bearer`. Shown only once.")
+    operator_url: str = Field(description="WebSocket path for the operator connection.")
+
+
+class SessionPage(BaseModel):
+    items: list[SessionOut]
+    total: int
+    limit: int
+    offset: int

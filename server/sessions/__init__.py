@@ -1,0 +1,1 @@
+"""Sessions as the server process sees them: lifecycle, operator seat, journal, manager."""

@@ -1,0 +1,128 @@
+"""All sessions of this server: create, look up, list, drive their lifecycle, shut down."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import secrets
+from dataclasses import dataclass
+
+from server.api.schemas import SessionCreate, SessionStatus
+from server.errors import CapacityExceeded, InvalidSessionState, SessionNotFound
+from server.sessions.journal import Journal, MemoryJournal
+from server.sessions.session import LiveSession
+from server.settings import TandemSettings
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SessionQuery:
+    """List filters; every field is optional and they combine with AND."""
+
+    status: SessionStatus | None = None
+    task: str | None = None
+    robot: str | None = None
+    mode: str | None = None
+    operator: str | None = None
+    limit: int = 50
+    offset: int = 0
+
+
+class SessionManager:
+    def __init__(self, settings: TandemSettings, journal: Journal | None = None) -> None:
+        self.settings = settings
+        self.journal: Journal = journal or MemoryJournal()
+        self._sessions: dict[str, LiveSession] = {}
+
+    # ------------------------------------------------------------------ lookup
+
+    def get(self, session_id: str) -> LiveSession:
+        try:
+            return self._sessions[session_id]
+        except KeyError:
+            raise SessionNotFound(f"no session {session_id!r}") from None
+
+    def find(self, session_id: str) -> LiveSession | None:
+        return self._sessions.get(session_id)
+
+    def list(self, query: SessionQuery) -> tuple[list[LiveSession], int]:
+        """Newest first."""
+        matches = [
+            s for s in reversed(self._sessions.values())
+            if (query.status is None or s.status == query.status)
+            and (query.task is None or s.task == query.task)
+            and (query.robot is None or s.robot == query.robot)
+            and (query.mode is None or s.mode == query.mode)
+            and (query.operator is None or s.operator == query.operator)
+        ]
+        return matches[query.offset:query.offset + query.limit], len(matches)
+
+    @property
+    def live_count(self) -> int:
+        return sum(1 for s in self._sessions.values() if s.live)
+
+    # ------------------------------------------------------------------ lifecycle
+
+    async def create(self, request: SessionCreate) -> LiveSession:
+        if self.live_count >= self.settings.max_live_sessions:
+            raise CapacityExceeded(
+                f"{self.live_count} live sessions already run (TANDEM_MAX_LIVE_SESSIONS="
+                f"{self.settings.max_live_sessions}); end one first"
+            )
+        session = LiveSession(secrets.token_hex(8), request, self.settings, self.journal)
+        self._sessions[session.id] = session
+        session.spawn()
+        log.info("session %s created (%s/%s/%s), worker pid %s", session.id, session.task,
+                 session.robot, session.mode, session.worker.pid)
+        return session
+
+    async def start(self, session_id: str) -> LiveSession:
+        session = self.get(session_id)
+        async with session.lock:
+            if session.status in (SessionStatus.RUNNING,):
+                return session
+            if session.status == SessionStatus.STARTING:
+                await session.wait_ready()
+            if session.status == SessionStatus.READY:
+                await session.command("start")
+            elif session.status == SessionStatus.PAUSED:
+                await session.command("resume")
+            else:
+                raise InvalidSessionState(f"session {session_id} is {session.status.value}; "
+                                          "only a ready or paused session can start")
+            session.set_status(SessionStatus.RUNNING)
+            return session
+
+    async def pause(self, session_id: str) -> LiveSession:
+        session = self.get(session_id)
+        async with session.lock:
+            if session.status == SessionStatus.PAUSED:
+                return session
+            if session.status != SessionStatus.RUNNING:
+                raise InvalidSessionState(f"session {session_id} is {session.status.value}; "
+                                          "only a running session can pause")
+            await session.command("pause")
+            session.set_status(SessionStatus.PAUSED)
+            return session
+
+    async def reset(self, session_id: str, seed: int | None = None) -> LiveSession:
+        session = self.get(session_id)
+        async with session.lock:
+            if session.status not in (SessionStatus.RUNNING, SessionStatus.PAUSED):
+                raise InvalidSessionState(f"session {session_id} is {session.status.value}; "
+                                          "only a running or paused session can reset")
+            await session.command("reset", seed=seed)
+            return session
+
+    async def end(self, session_id: str) -> LiveSession:
+        session = self.get(session_id)
+        async with session.lock:
+            await session.end()
+            return session
+
+    async def shutdown(self) -> None:
+        """End every live session (workers close their recordings) before the server exits."""
+        live = [s for s in self._sessions.values() if s.live]
+        await asyncio.gather(*(s.end() for s in live), return_exceptions=True)
+        self.journal.close()

@@ -1,0 +1,148 @@
+"""What the server and a session worker say to each other over their pipes.
+
+Operator messages are forwarded already decoded and validated (`protocol` models), stamped with
+the server's receive time on `time.monotonic()` — CLOCK_MONOTONIC is one clock for every process
+on the machine, so the worker can difference it against its own actuation time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from protocol import Alignment, ControllerInput, DeviceInfo, HandInput, Intent, State
+from protocol.limits import Limits
+
+SAMPLE_SLOT = "operator-sample"
+STATE_SLOT = "state"
+
+
+@dataclass(frozen=True)
+class WorkerConfig:
+    """Everything a worker needs to build its session; picklable for the spawn start method."""
+
+    session_id: str
+    task: str
+    robot: str
+    mode: str
+    seed: int
+    limits: Limits
+    episode_time_limit_s: float
+    recordings_dir: str | None
+    """None disables recording."""
+    record_points: int = 512
+    record_points_every: int = 1
+    operator: str | None = None
+
+
+# --------------------------------------------------------------------------- server -> worker
+
+
+@dataclass(frozen=True)
+class OperatorSample:
+    """A pose-stream message. Latest wins: the server coalesces these, the worker keeps one."""
+
+    message: ControllerInput | HandInput
+    received_at: float  # server time.monotonic() at receive
+
+
+@dataclass(frozen=True)
+class OperatorIntent:
+    """An intent. Never coalesced, never dropped: each one is handled once, in order."""
+
+    message: Intent
+    received_at: float
+
+
+@dataclass(frozen=True)
+class OperatorPresence:
+    """The operator seat changed: someone connected (with or without a device description)."""
+
+    connected: bool
+    device: DeviceInfo | None = None
+    connection_id: int = 0
+
+
+CommandKind = Literal["start", "pause", "resume", "reset", "end", "abandon"]
+"""``abandon``: the operator did not come back within the grace period; end the episode."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """A lifecycle command from the REST API. Answered by exactly one `CommandResult`."""
+
+    kind: CommandKind
+    request_id: int
+    seed: int | None = None
+    options: dict[str, Any] | None = None
+
+
+# --------------------------------------------------------------------------- worker -> server
+
+
+@dataclass(frozen=True)
+class WorkerReady:
+    pid: int
+    joint_names: list[str]
+    control_hz: float
+    alignments: dict[str, Alignment]
+    """Tracking-frame -> robot-base alignment per device frame convention (``y_up``, ``z_up``)."""
+    startup_s: float
+
+
+@dataclass(frozen=True)
+class StateUpdate:
+    """One control step's state; ``state.seq`` and ``state.t`` are restamped per connection."""
+
+    state: State
+
+
+@dataclass(frozen=True)
+class WorkerEvent:
+    """A session event (episode start/end, control change, ...), for the operator and the index."""
+
+    kind: str
+    step: int | None
+    episode: int | None
+    data: dict[str, Any] = field(default_factory=dict)
+    wall_time: float = 0.0  # time.time() when it happened
+
+
+@dataclass(frozen=True)
+class OperatorNotice:
+    """A non-fatal error for the operator (e.g. an intent the current mode does not support)."""
+
+    code: str
+    message: str
+    ref_seq: int | None = None
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    request_id: int
+    ok: bool
+    error: str | None = None
+    episode: int | None = None
+
+
+@dataclass(frozen=True)
+class LoopReport:
+    """Periodic loop health, for the session detail and the loop benchmark."""
+
+    ticks: int
+    steps: int
+    overruns: int
+    max_lateness_ms: float
+    tick_ms_p50: float
+    tick_ms_p99: float
+    latency_ms_p50: float | None
+    latency_ms_p99: float | None
+    coalesced_samples: int
+
+
+@dataclass(frozen=True)
+class WorkerFatal:
+    """Sent just before a worker exits because of an exception it could not handle."""
+
+    message: str
+    traceback: str

@@ -1,0 +1,1 @@
+"""Operator WebSocket endpoint: auth, handshake, limits, and forwarding to the session worker."""

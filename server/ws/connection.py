@@ -1,0 +1,126 @@
+"""One operator WebSocket's outgoing side: a sender task, per-connection seq, latest-wins state.
+
+Messages are stamped with this connection's ``seq`` and the server clock as they are written, so
+``seq`` counts exactly what this client received. State goes through a one-message slot (a slow
+client gets the newest state, never a backlog); everything else queues in order, bounded.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import time
+from collections import deque
+from dataclasses import dataclass
+
+from pydantic import BaseModel
+from starlette.websockets import WebSocket
+
+from protocol import ErrorMessage, Event, State, encode
+
+MAX_QUEUED_MESSAGES = 512
+_connection_ids = itertools.count(1)
+
+
+@dataclass(frozen=True)
+class _Close:
+    code: int
+    reason: str
+
+
+class OperatorConnection:
+    def __init__(self, websocket: WebSocket) -> None:
+        self.websocket = websocket
+        self.id = next(_connection_ids)
+        self.binary = False
+        self._seq = itertools.count(0)
+        self._state: State | None = None
+        self._queue: deque[BaseModel | _Close] = deque()
+        self._wake = asyncio.Event()
+        self._closing: _Close | None = None
+        self.closed = asyncio.Event()
+        self.dropped_messages = 0
+        self.sent_states = 0
+        self._task: asyncio.Task[None] | None = None
+
+    def start(self) -> None:
+        self._task = asyncio.get_running_loop().create_task(self._run(), name=f"ws-send-{self.id}")
+
+    @property
+    def is_closing(self) -> bool:
+        return self._closing is not None
+
+    # ------------------------------------------------------------------ queueing (never blocks)
+
+    def send_state(self, state: State) -> None:
+        if self._closing is None:
+            self._state = state
+            self._wake.set()
+
+    def send(self, message: BaseModel) -> None:
+        if self._closing is not None:
+            return
+        if len(self._queue) >= MAX_QUEUED_MESSAGES:
+            self._queue.popleft()  # a client that stops reading loses its oldest messages
+            self.dropped_messages += 1
+        self._queue.append(message)
+        self._wake.set()
+
+    def error(self, code: str, message: str, *, ref_seq: int | None = None, fatal: bool = False
+              ) -> None:
+        self.send(ErrorMessage(seq=0, t=0.0, code=code, message=message, ref_seq=ref_seq,
+                               fatal=fatal))
+
+    def event(self, kind: str, *, step: int | None = None, episode: int | None = None,
+              data: dict | None = None) -> None:
+        self.send(Event(seq=0, t=0.0, kind=kind, step=step, episode=episode, data=data or {}))
+
+    def close(self, code: int, reason: str = "") -> None:
+        """Send what is queued, then close with `code`. Idempotent; the first code wins."""
+        if self._closing is None:
+            self._closing = _Close(code, reason[:120])  # a close reason must fit in 123 bytes
+            self._queue.append(self._closing)
+            self._wake.set()
+
+    async def wait_closed(self, timeout: float) -> None:
+        try:
+            await asyncio.wait_for(self.closed.wait(), timeout)
+        except TimeoutError:
+            if self._task is not None:
+                self._task.cancel()
+
+    # ------------------------------------------------------------------ the sender task
+
+    async def _run(self) -> None:
+        try:
+            while True:
+                await self._wake.wait()
+                self._wake.clear()
+                while self._queue:
+                    item = self._queue.popleft()
+                    if isinstance(item, _Close):
+                        await self._close_socket(item)
+                        return
+                    await self._write(item)
+                state, self._state = self._state, None
+                if state is not None:
+                    await self._write(state)
+                    self.sent_states += 1
+        except Exception:
+            pass  # the client went away; the receive side sees the disconnect
+        finally:
+            self.closed.set()
+
+    async def _write(self, message: BaseModel) -> None:
+        stamped = message.model_copy(update={"seq": next(self._seq), "t": time.time()})
+        data = encode(stamped, binary=self.binary)
+        if isinstance(data, bytes):
+            await self.websocket.send_bytes(data)
+        else:
+            await self.websocket.send_text(data)
+
+    async def _close_socket(self, close: _Close) -> None:
+        try:
+            await self.websocket.close(code=close.code, reason=close.reason)
+        except Exception:
+            pass
