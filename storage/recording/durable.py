@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from storage.recording.errors import InvalidRecordError
+
 #: Suffix of a recording that is still being written (or was cut short by a crash).
 PARTIAL_SUFFIX = ".partial"
 #: Suffix of a file that recovery is writing; never left behind once recovery returns.
@@ -23,7 +25,7 @@ def partial_path(final: Path) -> Path:
 def final_path_of_partial(partial: Path) -> Path:
     """Inverse of :func:`partial_path`."""
     if not partial.name.endswith(PARTIAL_SUFFIX):
-        raise ValueError(f"{partial} is not a partial recording")
+        raise InvalidRecordError(f"{partial} is not a partial recording (*{PARTIAL_SUFFIX})")
     return partial.with_name(partial.name[: -len(PARTIAL_SUFFIX)])
 
 

@@ -197,6 +197,15 @@ class EpisodeRecorder:
         return self._steps_dropped
 
     @property
+    def pending_steps(self) -> int:
+        """Steps queued but not yet encoded (at most ``max_pending``)."""
+        return self._pending_steps
+
+    @property
+    def max_pending(self) -> int:
+        return self._max_pending
+
+    @property
     def closed(self) -> bool:
         return self._closed
 
