@@ -61,12 +61,12 @@ class Database:
 
     @contextmanager
     def read(self) -> Iterator[Session]:
-        """A read-only unit of work (it is rolled back at the end; writes are discarded)."""
+        """A read-only unit of work: its transaction is rolled back at the end.
+
+        Closing (not ``rollback()``) ends it, so the rows read stay loaded and usable.
+        """
         with self._read_sessions() as session:
-            try:
-                yield session
-            finally:
-                session.rollback()
+            yield session
 
     def close(self) -> None:
         """Close every pooled connection."""

@@ -45,11 +45,9 @@ def normalize_database_url(database_url: str) -> str:
     """Validate the URL and pick our drivers: ``postgresql://`` means psycopg 3, not psycopg2."""
     url = _parse(database_url)
     backend = url.get_backend_name()
-    if backend == "postgres":  # Heroku-style scheme; SQLAlchemy only knows "postgresql"
+    if backend in ("postgresql", "postgres"):  # "postgres://": the Heroku-style scheme
+        # psycopg 3 is the driver we ship; SQLAlchemy 2.0 would otherwise pick psycopg2.
         url = url.set(drivername="postgresql+psycopg")
-    elif backend == "postgresql":
-        if url.get_driver_name() != "psycopg":
-            url = url.set(drivername="postgresql+psycopg")
     elif backend == "sqlite":
         if url.database in (None, "", ":memory:"):
             raise DatabaseConfigError(

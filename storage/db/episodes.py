@@ -208,13 +208,16 @@ def _end(
     duration = optional_float(sim_duration_s, "sim_duration_s")
     if duration is not None and duration < 0:
         raise InvalidValueError(f"sim_duration_s must be non-negative, got {duration}")
+    steps = non_negative_int(step_count, "step_count")
+    key = _key(recording_key)
+    # Everything is validated above: a refused call must leave the row untouched.
     episode.status = status
-    episode.step_count = non_negative_int(step_count, "step_count")
+    episode.step_count = steps
     episode.ended_at = moment
     episode.sim_duration_s = duration
     episode.failure_reason = failure_reason
-    if recording_key is not None:
-        episode.recording_key = _key(recording_key)
+    if key is not None:
+        episode.recording_key = key
 
 
 def _key(recording_key: str | None) -> str | None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import uuid
 from datetime import datetime
 from typing import Any
@@ -15,7 +16,7 @@ from storage.db.types import require_utc, utc_now
 from storage.db.vocabulary import validate_identifier
 from storage.errors import ConflictError, InvalidValueError, NotFoundError
 
-_REGISTER_ATTEMPTS = 5  # concurrent trainers finishing together race for the next number
+_REGISTER_ATTEMPTS = 3  # the lock below makes a lost race rare; retry covers the rest
 
 
 def register_policy_version(
@@ -40,6 +41,7 @@ def register_policy_version(
     if parent is not None and parent.kind != kind:
         raise InvalidValueError(f"parent {parent.label} is not a {kind} policy")
     moment = utc_now() if created_at is None else require_utc(created_at, "created_at")
+    _serialise_numbering(db, kind)
     for attempt in range(_REGISTER_ATTEMPTS):
         latest = db.scalar(
             select(func.max(PolicyVersion.version)).where(PolicyVersion.kind == kind)
@@ -91,3 +93,14 @@ def list_policy_versions(db: Session, *, kind: str | None = None) -> list[Policy
     if kind is not None:
         query = query.where(PolicyVersion.kind == kind)
     return list(db.scalars(query))
+
+
+def _serialise_numbering(db: Session, kind: str) -> None:
+    # Reading max(version) and inserting max+1 races between concurrent trainers. PostgreSQL:
+    # a transaction-scoped advisory lock per kind makes them take turns (retrying on the unique
+    # violation alone can lose repeatedly under contention). SQLite: Database.transaction
+    # already holds the database write lock from BEGIN IMMEDIATE.
+    bind = db.get_bind()
+    if bind.dialect.name == "postgresql":
+        digest = hashlib.blake2b(f"policy_versions:{kind}".encode(), digest_size=8).digest()
+        db.execute(select(func.pg_advisory_xact_lock(int.from_bytes(digest, "big", signed=True))))

@@ -1,0 +1,10 @@
+"""Migration tests run on SQLite and on PostgreSQL (see tests/fixtures/databases.py)."""
+
+from tests.fixtures.databases import (  # noqa: F401  (fixtures)
+    database,
+    database_url,
+    migrated_database_url,
+    postgres_template,
+    sqlite_template,
+)
+from tests.fixtures.postgres import postgres_server  # noqa: F401  (fixture)
