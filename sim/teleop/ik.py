@@ -121,6 +121,11 @@ class ArmIK:
         `q`: (dof,) current arm joints in `joint_names` order; `target`: 4x4 ``T_base_ee`` in the
         robot base frame. The result respects joint position limits and ``|q_next - q| <=
         velocity_limit * dt``.
+
+        Driving a position-controlled arm, pass the previous *command* as `q`, not the measured
+        joints: the measurement lags the command, and stepping from it would throttle the arm
+        below its velocity limit. Re-sync to the measured joints when the two drift apart (the
+        arm blocked by contact), or the command winds up and jumps once the arm is free.
         """
         q = self._checked_joints(q)
         target_pose = as_pose(target, "IK target")

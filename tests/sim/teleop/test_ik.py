@@ -168,3 +168,30 @@ def test_slightly_out_of_limit_joints_are_clipped_not_rejected() -> None:
     q[elbow] = ik.upper[elbow] + 0.01  # what PhysX can report at a limit
     q_next = ik.step(q, ik.forward(q), ik.spec.control_dt)
     assert q_next[elbow] <= ik.upper[elbow]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["xarm7_ability", "panda"])
+def test_drives_the_simulated_robot_onto_a_6dof_target(robot: str) -> None:
+    """End to end through A's Workcell: IK commands go to the PD joint controllers and physics;
+    the EE pose the simulator reports (SAPIEN link pose) settles on the target."""
+    from sim.teleop.transforms import pose_from_position_quaternion
+    from sim.workcell import Workcell
+
+    ik = ArmIK.for_robot(robot)
+    with Workcell("pick_place", robot) as workcell:
+        obs = workcell.reset(seed=0)
+        reported = pose_from_position_quaternion(obs.ee_pose[:3], obs.ee_pose[3:])
+        start = ik.forward(obs.arm_q)
+        assert _pose_errors(start, reported)[0] < 1e-5  # same model as the simulated robot
+        target = make_pose(_rotation((0.3, -0.2, 1.0), 20.0) @ start[:3, :3],
+                           start[:3, 3] + (0.05, -0.04, 0.05))
+        hand = np.asarray(workcell.spec.rest_hand_q)
+        command = obs.arm_q.copy()
+        for _ in range(60):  # 3 s at 20 Hz
+            command = ik.step(command, target, workcell.spec.control_dt)
+            obs = workcell.step(np.concatenate([command, hand]))
+        reached = pose_from_position_quaternion(obs.ee_pose[:3], obs.ee_pose[3:])
+    position_error, angle_error = _pose_errors(reached, target)
+    assert position_error < POSITION_TOLERANCE_M
+    assert angle_error < ORIENTATION_TOLERANCE_DEG
