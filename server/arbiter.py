@@ -48,11 +48,15 @@ class Transition:
 
 
 _S = ControlSource
+# Triggers use the provenance vocabulary of the recordings and the index (manual | switcher |
+# failure:<reason> | takeover:<how>): a hold because input stopped is a failure of the human
+# source; a pause is someone's manual decision. "episode_end" only ever appears between
+# episodes, where nothing is recorded.
 _HOLD_REASONS: Mapping[Signal, str] = {
-    Signal.INPUT_STALE: "stale_input",
-    Signal.OPERATOR_LEFT: "disconnected",
-    Signal.PAUSED: "paused",
-    Signal.EPISODE_OVER: "episode_over",
+    Signal.INPUT_STALE: "failure:stale_input",
+    Signal.OPERATOR_LEFT: "failure:operator_disconnected",
+    Signal.PAUSED: "manual",
+    Signal.EPISODE_OVER: "episode_end",
 }
 
 

@@ -8,7 +8,7 @@ from sim.robots.specs import get_robot_spec
 TASKS: tuple[str, ...] = list_tasks()
 ROBOTS: tuple[str, ...] = list_robots()
 
-__all__ = ["DEFAULT_ROBOT", "ROBOTS", "TASKS", "control_hz", "action_joint_names"]
+__all__ = ["DEFAULT_ROBOT", "ROBOTS", "TASKS", "action_joint_names", "control_hz"]
 
 
 def control_hz(robot: str) -> float:

@@ -67,7 +67,7 @@ class TandemSettings(BaseSettings):
     log_level: str = "info"
 
     @model_validator(mode="after")
-    def _fill_defaults(self) -> "TandemSettings":
+    def _fill_defaults(self) -> TandemSettings:
         self.data_dir = self.data_dir.expanduser().absolute()
         if self.database_url is None:
             self.database_url = f"sqlite:///{self.data_dir / 'tandem.db'}"

@@ -9,7 +9,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from server.arbiter import AVAILABLE_MODES, PLANNED_MODES
-from server.catalog import ROBOTS, TASKS, DEFAULT_ROBOT
+from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
 
 
 class SessionStatus(StrEnum):

@@ -14,7 +14,7 @@ from typing import Any
 from protocol import Alignment, CloseCode, ErrorMessage
 from server.api.schemas import LIVE_STATUSES, SessionCreate, SessionStatus
 from server.catalog import action_joint_names, control_hz
-from server.errors import InvalidSessionState, WorkerFailed, WorkerStartTimeout
+from server.errors import InvalidSessionState, ServerError, WorkerFailed, WorkerStartTimeout
 from server.sessions.journal import Journal
 from server.sessions.seat import OperatorSeat
 from server.settings import TandemSettings
@@ -162,7 +162,7 @@ class LiveSession:
         if self.worker.alive and self.ready.is_set():
             try:
                 await self.command("end", timeout=self.settings.worker_stop_timeout_s)
-            except Exception as exc:  # a worker that cannot end cleanly is stopped anyway
+            except ServerError as exc:  # a worker that cannot end cleanly is stopped anyway
                 log.warning("session %s: clean end failed: %s", self.id, exc)
         self.set_status(SessionStatus.ENDED)
         await self.worker.stop(self.settings.worker_stop_timeout_s)

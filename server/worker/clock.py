@@ -38,12 +38,14 @@ class FixedRateClock:
         """When the current tick was due."""
         return self._t0 + self._index * self.period
 
-    def wait_next(self, sleeper: Callable[[float], None] | None = None) -> float:
-        """Sleep until the next tick is due and return its due time.
+    def rebase(self) -> None:
+        """Restart the schedule from now: used after work that is not a control step (an env
+        reset takes a few control periods), so that it is not counted as loop overruns."""
+        self._t0 = self._now()
+        self._index = 0
 
-        `sleeper` (default: `time.sleep`) may return early — e.g. a wait that wakes for a command;
-        the clock then sleeps again for what is left, so a tick never starts before it is due.
-        """
+    def wait_next(self) -> float:
+        """Sleep until the next tick is due and return its due time (late: don't sleep)."""
         now = self._now()
         next_due = self._t0 + (self._index + 1) * self.period
         if now > next_due:
@@ -54,7 +56,6 @@ class FixedRateClock:
             self._index += behind
             return self._t0 + self._index * self.period
         self._index += 1
-        sleep = sleeper or self._sleep
         while (remaining := next_due - self._now()) > 0:
-            sleep(remaining)
+            self._sleep(remaining)
         return next_due

@@ -13,7 +13,7 @@ import signal
 from collections.abc import Callable
 from typing import Any
 
-from server.worker.ipc import AsyncPipeReader, AsyncPipeWriter
+from server.worker.ipc import AsyncPipeReader, AsyncPipeWriter, IpcError
 from server.worker.messages import WorkerConfig
 
 # spawn, not fork: the server process runs an event loop and threads, and each worker must build
@@ -78,7 +78,7 @@ class WorkerHandle:
             return False
         try:
             self._writer.send(message, coalesce)
-        except Exception:
+        except (IpcError, OSError):
             return False
         return True
 

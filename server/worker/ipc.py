@@ -97,7 +97,7 @@ class AsyncPipeReader:
             return False
         try:
             messages = self._decoder.feed(data)
-        except Exception:  # a corrupt stream from a dying worker is handled like EOF
+        except Exception:  # noqa: BLE001 - a corrupt stream from a dying worker counts as EOF
             self.close()
             self._on_eof()
             return False

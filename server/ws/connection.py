@@ -14,11 +14,13 @@ from collections import deque
 from dataclasses import dataclass
 
 from pydantic import BaseModel
-from starlette.websockets import WebSocket
+from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from protocol import ErrorMessage, Event, State, encode
 
 MAX_QUEUED_MESSAGES = 512
+# What sending on a socket the client has left raises (Starlette, uvicorn's transports).
+_GONE = (WebSocketDisconnect, RuntimeError, OSError)
 _connection_ids = itertools.count(1)
 
 
@@ -106,7 +108,7 @@ class OperatorConnection:
                 if state is not None:
                     await self._write(state)
                     self.sent_states += 1
-        except Exception:
+        except _GONE:
             pass  # the client went away; the receive side sees the disconnect
         finally:
             self.closed.set()
@@ -122,5 +124,5 @@ class OperatorConnection:
     async def _close_socket(self, close: _Close) -> None:
         try:
             await self.websocket.close(code=close.code, reason=close.reason)
-        except Exception:
-            pass
+        except _GONE:
+            pass  # already closed by the client

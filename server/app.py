@@ -1,0 +1,45 @@
+"""The FastAPI application factory: `create_app(settings)` is THE app (`tandem serve` runs it)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+
+from server.api.errors import install_error_handlers
+from server.api.routes import health, sessions
+from server.sessions.manager import SessionManager
+from server.settings import TandemSettings
+from server.startup import prepare_storage
+from server.ws import operator
+
+log = logging.getLogger(__name__)
+API_PREFIX = "/api/v1"
+
+
+def create_app(settings: TandemSettings | None = None) -> FastAPI:
+    settings = settings or TandemSettings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        journal = await prepare_storage(settings)
+        app.state.manager = SessionManager(settings, journal)
+        try:
+            yield
+        finally:
+            await app.state.manager.shutdown()
+
+    app = FastAPI(
+        title="Tandem",
+        summary="Human-in-the-loop data collection for dexterous manipulation.",
+        version="0.1.0",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    install_error_handlers(app)
+    app.include_router(health.router)
+    app.include_router(sessions.router, prefix=API_PREFIX)
+    app.include_router(operator.router, prefix=API_PREFIX)
+    return app

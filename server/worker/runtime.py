@@ -1,0 +1,446 @@
+"""One session's control loop: operator input -> arbiter -> teleop mapping -> physics -> record.
+
+`SessionRuntime` is the whole per-step logic of a worker and does no process or pipe handling,
+so tests can drive it in-process with a real `Workcell`. Per control step it
+
+1. applies what arrived (operator presence, lifecycle commands, intents — each intent once);
+2. raises the liveness signal (fresh input / stale input / operator gone) into the arbiter;
+3. maps the LATEST operator sample to joint targets when the human drives, else holds the last
+   targets (the robot stands still; physics goes on);
+4. steps the workcell, stamps input-to-actuation latency, hands the step to the recorder (a
+   non-blocking call), decides whether the episode is over, and publishes the state.
+
+Nothing in a step waits for the network, the disk or the database: the outlet and the recorder
+queue and return.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from protocol import IntentKind
+from server.arbiter import ControlArbiter, Signal, Transition
+from server.worker.clock import FixedRateClock
+from server.worker.episode import ABORTED, FAILED, SUCCEEDED, Episode, task_outcome
+from server.worker.mailbox import InputMailbox, MailboxBatch
+from server.worker.messages import (
+    STATE_SLOT,
+    Command,
+    CommandResult,
+    LoopReport,
+    OperatorIntent,
+    OperatorNotice,
+    OperatorPresence,
+    OperatorSample,
+    StateUpdate,
+    WorkerConfig,
+    WorkerEvent,
+)
+from server.worker.recording import EpisodeRecording, flatten_env_state
+from server.worker.state import build_state
+from server.worker.teleop import TeleopMapper
+from sim.errors import NonFiniteStateError, SimError
+from sim.registry import env_id
+from sim.workcell import Observation, Workcell
+
+log = logging.getLogger(__name__)
+
+REPORT_INTERVAL_S = 1.0
+_STATS_WINDOW = 4096
+_ASSISTED_INTENTS = frozenset({IntentKind.REQUEST_GRASP, IntentKind.TAKE_OVER,
+                               IntentKind.HAND_BACK})
+
+
+class Outlet(Protocol):
+    """Where the worker's messages go (the pipe to the server, or a list in tests)."""
+
+    def send(self, message: Any, coalesce: str | None = None) -> None: ...
+
+
+def _percentile(values: deque[float], q: float) -> float | None:
+    return float(np.percentile(np.fromiter(values, float), q)) if values else None
+
+
+class SessionRuntime:
+    def __init__(
+        self,
+        config: WorkerConfig,
+        workcell: Workcell,
+        mapper: TeleopMapper,
+        outlet: Outlet,
+        *,
+        now: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.config = config
+        self.workcell = workcell
+        self.mapper = mapper
+        self.outlet = outlet
+        self._now = now
+        self.control_hz = workcell.control_hz
+        self.stale_s = config.limits.stale_input_ms / 1000.0
+        self.arbiter = ControlArbiter(config.mode, initial_trigger="failure:no_input")
+        self.clock = FixedRateClock(self.control_hz, now=now)
+        self.started = False
+        self.paused = False
+        self.finished = False
+        self.episode: Episode | None = None
+        self._next_index = 0
+        self.connected = False
+        self.connection_id = 0
+        self.device_kind: str | None = None
+        self._applied: OperatorSample | None = None  # the sample the last step applied
+        self._applied_key: tuple[int, int] | None = None  # (connection, seq) already measured
+        self._latency_ms: float | None = None
+        self._input_age_ms: float | None = None
+        self.recording: EpisodeRecording | None = None
+        self._closers: list[Any] = []
+        self.ticks = 0
+        self.steps = 0
+        self.sim_errors = 0
+        self._latencies: deque[float] = deque(maxlen=_STATS_WINDOW)
+        self._tick_ms: deque[float] = deque(maxlen=_STATS_WINDOW)
+        self._last_report = now()
+        self._coalesced_samples: Callable[[], int] = lambda: 0
+        self.obs: Observation = workcell.reset(self._seed_for(0))
+
+    # ------------------------------------------------------------------ the loop
+
+    def run(self, mailbox: InputMailbox) -> None:
+        """Tick at the control rate until an ``end`` command or the server goes away."""
+        self._coalesced_samples = lambda: mailbox.replaced_samples
+        self.clock.rebase()
+        while not self.finished:
+            batch = mailbox.take()
+            if batch.server_gone:
+                log.warning("server went away; ending session %s", self.config.session_id)
+                self.end_session("server_gone")
+                break
+            self.tick(batch)
+            self.clock.wait_next()
+        self.join_recordings()
+
+    def tick(self, batch: MailboxBatch) -> None:
+        started = self._now()
+        for presence in batch.presence:
+            self._presence(presence)
+        for command in batch.commands:
+            self._command(command)
+        for intent in batch.intents:
+            self._intent(intent)
+        if not self.finished:
+            self._control_step(batch.sample)
+        self.ticks += 1
+        self._tick_ms.append((self._now() - started) * 1000.0)
+        if self._now() - self._last_report >= REPORT_INTERVAL_S:
+            self.outlet.send(self.report())
+            self._last_report = self._now()
+
+    # ------------------------------------------------------------------ inputs
+
+    def _presence(self, presence: OperatorPresence) -> None:
+        if presence.connected:
+            if presence.connection_id != self.connection_id or not self.connected:
+                self.mapper.forget_operator()  # a new connection starts with the clutch open
+                self._applied, self._applied_key = None, None
+            self.connection_id, self.connected = presence.connection_id, True
+            if presence.device is not None:
+                self.device_kind = presence.device.kind
+                self.mapper.set_device_frame(presence.device.frame)
+        elif presence.connection_id == self.connection_id:
+            self.connected = False
+            self.mapper.forget_operator()
+
+    def _command(self, command: Command) -> None:
+        ok, error = True, None
+        if command.kind == "start":
+            if not self.started:
+                self.started = True
+                self._begin_episode(reset=False)
+        elif command.kind == "pause":
+            self.paused = True
+        elif command.kind == "resume":
+            self.paused = False
+            self.clock.rebase()
+        elif command.kind == "reset":
+            if self.started:
+                self._next_episode(command.seed)
+            else:
+                ok, error = False, "the session has not started"
+        elif command.kind == "abandon":
+            if self.episode is not None and self.episode.active:
+                self._end_episode(ABORTED, "operator_lost")
+        elif command.kind == "end":
+            self.end_session("session_end")
+        else:
+            ok, error = False, f"unknown command {command.kind!r}"
+        episode = self.episode.index if self.episode is not None else None
+        self.outlet.send(CommandResult(command.request_id, ok, error, episode))
+
+    def _intent(self, item: OperatorIntent) -> None:
+        intent, seq = item.message.intent, item.message.seq
+        episode = self.episode
+        if self.recording is not None and episode is not None and episode.active:
+            self.recording.event("intent", episode.steps,
+                                 {"intent": intent.value, "seq": seq,
+                                  "source": item.message.source})
+        if intent == IntentKind.CLUTCH_ENGAGE:
+            self.mapper.set_clutch_latch(True)
+        elif intent == IntentKind.CLUTCH_RELEASE:
+            self.mapper.set_clutch_latch(False)
+        elif intent == IntentKind.RESET:
+            if self.started:
+                self._next_episode(None)
+            else:
+                self._notice("not_started", "reset before the session started", seq)
+        elif intent in (IntentKind.MARK_SUCCESS, IntentKind.MARK_FAILURE,
+                        IntentKind.END_EPISODE):
+            if episode is None or not episode.active:
+                self._notice("no_episode", f"{intent.value}: no episode is running", seq)
+            elif intent == IntentKind.MARK_SUCCESS:
+                self._end_episode(SUCCEEDED, "operator_mark")
+            elif intent == IntentKind.MARK_FAILURE:
+                self._end_episode(FAILED, "operator_mark")
+            else:
+                self._end_episode(SUCCEEDED if self.obs.success else ABORTED, "operator_end")
+        elif intent in _ASSISTED_INTENTS:
+            self._notice("not_available", f"{intent.value} needs an assisted mode; this "
+                         f"session's mode is {self.config.mode}", seq)
+
+    def _notice(self, code: str, message: str, ref_seq: int | None = None) -> None:
+        self.outlet.send(OperatorNotice(code, message, ref_seq))
+
+    # ------------------------------------------------------------------ episodes
+
+    def _seed_for(self, index: int) -> int:
+        return self.config.seed + index
+
+    def _next_episode(self, seed: int | None) -> None:
+        if self.episode is not None and self.episode.active:
+            self._end_episode(ABORTED, "reset")
+        self._begin_episode(reset=True, seed=seed)
+
+    def _begin_episode(self, *, reset: bool, seed: int | None = None) -> None:
+        index = self._next_index
+        self._next_index += 1
+        seed = self._seed_for(index) if seed is None else seed
+        if reset:
+            self.obs = self.workcell.reset(seed)
+        self.episode = Episode(index, seed)
+        self.arbiter = ControlArbiter(self.config.mode, initial_trigger="failure:no_input")
+        self.mapper.reset(self.obs.arm_q, self.obs.hand_q)
+        self._applied, self._applied_key = None, None
+        self.recording = self._open_recording(self.episode)
+        self._emit("episode_start", {
+            "seed": seed, "episode_id": self._episode_id(index), "task": self.config.task,
+            "robot": self.config.robot, "target_object": self.obs.target_object,
+            "recording": str(self.recording.path) if self.recording is not None else None,
+        })
+        self.clock.rebase()  # a reset is not a control step: do not count it as an overrun
+
+    def _end_episode(self, outcome: str, reason: str | None) -> None:
+        episode = self.episode
+        if episode is None or not episode.active:
+            return
+        episode.finish(outcome, reason)
+        self._emit("episode_end", {
+            "outcome": outcome, "reason": reason, "steps": episode.steps,
+            "sim_time": self.obs.sim_time, "duration_s": time.time() - episode.started_wall,
+            "success": bool(self.obs.success),
+        })
+        if self.recording is not None:
+            recording, self.recording = self.recording, None
+            final_state = flatten_env_state(self.workcell.save_state()["sim"])
+            index = episode.index
+            self._closers.append(recording.close_in_background(
+                outcome, reason, final_state,
+                lambda summary, error: self._recording_closed(index, summary, error)))
+        self._transition(self.arbiter.apply(Signal.EPISODE_OVER), recorded=False)
+
+    def end_session(self, reason: str) -> None:
+        if self.episode is not None and self.episode.active:
+            self._end_episode(ABORTED, reason)
+        self.finished = True
+
+    def _episode_id(self, index: int) -> str:
+        return f"{self.config.session_id}-{index:04d}"
+
+    def _open_recording(self, episode: Episode) -> EpisodeRecording | None:
+        if self.config.recordings_dir is None:
+            return None
+        from storage.recording import EpisodeMeta
+
+        spec = self.workcell.spec
+        meta = EpisodeMeta(
+            episode_id=self._episode_id(episode.index), session_id=self.config.session_id,
+            task=self.config.task, env_id=env_id(self.config.task), robot=self.config.robot,
+            mode=self.config.mode, control_mode="pd_joint_pos", control_hz=self.control_hz,
+            joint_names=list(self.obs.joint_names), seed=episode.seed,
+            env_kwargs={"robot_uids": spec.agent_uid, "object_split": "train"},
+            operator_id=self.config.operator, device=self.device_kind,
+            max_episode_steps=int(self.config.episode_time_limit_s * self.control_hz),
+            extra={"action_joint_names": list(spec.action_joint_names),
+                   "episode_index": episode.index, "target_object": self.obs.target_object},
+        )
+        try:
+            return EpisodeRecording(Path(self.config.recordings_dir), meta)
+        except Exception as exc:  # recording trouble must not stop the robot; say so
+            log.exception("cannot open the recording of episode %s", meta.episode_id)
+            self._notice("recording_failed", f"episode {episode.index} is not recorded: {exc}")
+            return None
+
+    def _recording_closed(self, index: int, summary: Any, error: str | None) -> None:
+        data: dict[str, Any] = {"error": error}
+        if summary is not None:
+            data.update(path=str(summary.path), steps_written=summary.steps_written,
+                        steps_dropped=summary.steps_dropped, bytes=summary.bytes_written)
+        # Called on the closer thread: the outlet is thread-safe.
+        self.outlet.send(WorkerEvent("recording_closed", None, index, data, time.time()))
+
+    def join_recordings(self, timeout: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout
+        for thread in self._closers:
+            thread.join(max(0.0, deadline - time.monotonic()))
+        self._closers.clear()
+
+    # ------------------------------------------------------------------ control step
+
+    def _liveness(self, sample: OperatorSample | None, now: float) -> Signal:
+        if not self.connected:
+            return Signal.OPERATOR_LEFT
+        if sample is None or now - sample.received_at > self.stale_s:
+            return Signal.INPUT_STALE
+        return Signal.INPUT_FRESH
+
+    def _transition(self, transition: Transition | None, *, recorded: bool = True) -> None:
+        if transition is None:
+            return
+        if not self.arbiter.human_drives:
+            self.mapper.release()  # a hold opens the clutch: no jump when input comes back
+        data = {"source": transition.target.value, "trigger": transition.trigger,
+                "previous": transition.source.value, "signal": transition.signal.value}
+        step = self.episode.steps if self.episode is not None else None
+        if recorded and self.recording is not None and step is not None:
+            self.recording.event("control_change", step, data)
+        self._emit("control", data)
+
+    def _control_step(self, sample: OperatorSample | None) -> None:
+        episode = self.episode
+        stepping = self.started and not self.paused and episode is not None and episode.active
+        if not stepping:
+            if self.paused and episode is not None and episode.active:
+                self._transition(self.arbiter.apply(Signal.PAUSED))
+            self._publish(None)
+            return
+        assert episode is not None
+        now = self._now()
+        self._transition(self.arbiter.apply(self._liveness(sample, now)))
+        applied = sample if self.arbiter.human_drives else None
+        try:
+            action = self.mapper.apply(applied) if applied is not None else self.mapper.hold()
+        except SimError as exc:  # e.g. an IK solve failure: hold this step, tell the operator
+            self.sim_errors += 1
+            self._notice("teleop_error", f"input not applied: {exc}",
+                         applied.message.seq if applied is not None else None)
+            action, applied = self.mapper.hold(), None
+        before = self.obs
+        points = env_state = None
+        if self.recording is not None:
+            if self.config.record_points and episode.steps % self.config.record_points_every == 0:
+                points = self.workcell.object_points(self.config.record_points)
+            env_state = flatten_env_state(self.workcell.save_state()["sim"])
+        actuated_at = self._now()
+        try:
+            self.obs = self.workcell.step(action)
+        except NonFiniteStateError as exc:
+            self._notice("sim_error", f"the simulation became unstable: {exc}")
+            self._end_episode(FAILED, "non_finite_state")
+            self._publish(None)
+            return
+        self.steps += 1
+        self.mapper.observe(self.obs.arm_q)
+        self._measure(applied, actuated_at)
+        self._record(episode, before, action, applied, points, env_state)
+        episode.steps += 1
+        ended = task_outcome(self.obs.success, self.obs.failure, self.obs.sim_time,
+                             self.config.episode_time_limit_s)
+        self._publish(applied)
+        if ended is not None:
+            self._end_episode(*ended)
+
+    def _measure(self, applied: OperatorSample | None, actuated_at: float) -> None:
+        self._latency_ms = None
+        self._input_age_ms = None
+        self._applied = applied
+        if applied is None:
+            return
+        self._input_age_ms = (actuated_at - applied.received_at) * 1000.0
+        key = (self.connection_id, applied.message.seq)
+        if key != self._applied_key:  # first actuation of this sample: that is the latency
+            self._applied_key = key
+            self._latency_ms = self._input_age_ms
+            self._latencies.append(self._latency_ms)
+
+    def _record(self, episode: Episode, before: Observation, action: np.ndarray,
+                applied: OperatorSample | None, points: np.ndarray | None,
+                env_state: dict[str, np.ndarray] | None) -> None:
+        if self.recording is None:
+            return
+        from storage.recording import StepRecord
+
+        message = applied.message if applied is not None else None
+        self.recording.write(StepRecord(
+            episode_step=episode.steps, sim_time=before.sim_time, wall_time_ns=time.time_ns(),
+            control_source=self.arbiter.source.value, trigger=self.arbiter.trigger,
+            operator_seq=message.seq if message is not None else None,
+            operator_client_time=message.t if message is not None else None,
+            operator_input=message.model_dump(mode="json") if message is not None else None,
+            action=np.asarray(action, dtype=np.float64).copy(), policy_proposal=None,
+            switch_prob=None, policy_version=None, switcher_version=None,
+            latency_ms=self._latency_ms, qpos=before.qpos, qvel=before.qvel,
+            ee_pose=before.ee_pose, object_poses=before.objects, points=points,
+            env_state=env_state,
+        ))
+
+    # ------------------------------------------------------------------ outputs
+
+    def _emit(self, kind: str, data: dict[str, Any]) -> None:
+        episode = self.episode
+        self.outlet.send(WorkerEvent(
+            kind, episode.steps if episode is not None else None,
+            episode.index if episode is not None else None, data, time.time()))
+
+    def _publish(self, applied: OperatorSample | None) -> None:
+        if not self.connected:
+            return  # nobody to show it to; saves the CPU that concurrent sessions need
+        obs = self.obs
+        episode = self.episode
+        message = applied.message if applied is not None else None
+        state = build_state(
+            step=obs.step, episode=episode.index if episode is not None else None,
+            sim_time=obs.sim_time, qpos=np.concatenate([obs.arm_q, obs.hand_q]),
+            ee_pose=obs.ee_pose, objects=obs.objects, source=self.arbiter.source,
+            trigger=self.arbiter.trigger, clutch=self.mapper.clutch_engaged,
+            loop_overruns=self.clock.overruns, input_age_ms=self._input_age_ms,
+            latency_ms=self._latency_ms,
+            echo_seq=message.seq if message is not None else None,
+            echo_t=message.t if message is not None else None,
+        )
+        self.outlet.send(StateUpdate(state), coalesce=STATE_SLOT)
+
+    def report(self) -> LoopReport:
+        return LoopReport(
+            ticks=self.ticks, steps=self.steps, overruns=self.clock.overruns,
+            max_lateness_ms=self.clock.max_lateness_s * 1000.0,
+            tick_ms_p50=_percentile(self._tick_ms, 50) or 0.0,
+            tick_ms_p99=_percentile(self._tick_ms, 99) or 0.0,
+            latency_ms_p50=_percentile(self._latencies, 50),
+            latency_ms_p99=_percentile(self._latencies, 99),
+            coalesced_samples=self._coalesced_samples(),
+        )
