@@ -6,7 +6,7 @@
 - :mod:`clients.session.errors` — every error is a :class:`ClientError`.
 """
 
-from clients.session.client import ClientOptions, SessionClient, TERMINAL_CLOSE_CODES
+from clients.session.client import TERMINAL_CLOSE_CODES, ClientOptions, SessionClient
 from clients.session.errors import (
     AuthRejected,
     ClientError,
@@ -23,6 +23,7 @@ from clients.session.stats import ClientStats, Percentiles, RoundTripSamples
 from clients.session.urls import http_base, operator_ws_url
 
 __all__ = [
+    "TERMINAL_CLOSE_CODES",
     "AuthRejected",
     "ClientError",
     "ClientOptions",
@@ -38,7 +39,6 @@ __all__ = [
     "ServerReportedError",
     "SessionClient",
     "SessionsApi",
-    "TERMINAL_CLOSE_CODES",
     "http_base",
     "operator_ws_url",
     "session_credentials",

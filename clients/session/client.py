@@ -28,13 +28,24 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, Self
 
 from pydantic import ValidationError
 from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake, InvalidStatus
 
 import protocol
+from clients.session.errors import (
+    AuthRejected,
+    ClientProtocolError,
+    ClientTimeout,
+    ConnectError,
+    ConnectionLost,
+    InvalidInput,
+    ServerReportedError,
+)
+from clients.session.stats import ClientStats
+from clients.session.urls import operator_ws_url
 from protocol import (
     CloseCode,
     ControllerInput,
@@ -52,17 +63,6 @@ from protocol import (
     State,
     Welcome,
 )
-from clients.session.errors import (
-    AuthRejected,
-    ClientProtocolError,
-    ClientTimeout,
-    ConnectError,
-    ConnectionLost,
-    InvalidInput,
-    ServerReportedError,
-)
-from clients.session.stats import ClientStats
-from clients.session.urls import operator_ws_url
 
 log = logging.getLogger(__name__)
 
@@ -177,7 +177,7 @@ class SessionClient:
 
     # ------------------------------------------------------------------ lifecycle
 
-    async def __aenter__(self) -> "SessionClient":
+    async def __aenter__(self) -> Self:
         await self.connect()
         return self
 
@@ -297,7 +297,7 @@ class SessionClient:
         try:
             await self._write(Ping(seq=seq, t=self._clock()))
             return await asyncio.wait_for(future, timeout)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             raise ClientTimeout(f"no pong within {timeout} s") from None
         finally:
             self._pongs.pop(seq, None)
@@ -313,7 +313,7 @@ class SessionClient:
                     self._state_changed.wait_for(lambda: self._state_count > seen or self.closed),
                     timeout,
                 )
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 raise ClientTimeout(f"no state within {timeout} s") from None
         if self._state_count <= seen:
             self._raise_if_gone()
@@ -329,7 +329,7 @@ class SessionClient:
             remaining = None if deadline is None else max(0.0, deadline - self._clock())
             try:
                 await asyncio.wait_for(self._event_arrived.wait(), remaining)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 raise ClientTimeout(f"no event within {timeout} s") from None
         return self._events.popleft()
 
@@ -343,7 +343,7 @@ class SessionClient:
         """Return once connected (e.g. after a resume); raise if the client is lost for good."""
         try:
             await asyncio.wait_for(self._wait_connected_or_lost(), timeout)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             raise ClientTimeout(f"not reconnected within {timeout} s") from None
         self._raise_if_gone()
 
@@ -369,7 +369,7 @@ class SessionClient:
             if status in (401, 403, 404):
                 raise AuthRejected(f"server refused the upgrade with HTTP {status}") from None
             raise ConnectError(f"server refused the upgrade with HTTP {status}") from None
-        except (OSError, InvalidHandshake, asyncio.TimeoutError) as exc:
+        except (TimeoutError, OSError, InvalidHandshake) as exc:
             raise ConnectError(f"cannot open {self.url}: {type(exc).__name__}: {exc}") from None
         hello = Hello(
             v=protocol.PROTOCOL_VERSION,
@@ -384,7 +384,7 @@ class SessionClient:
         try:
             await ws.send(protocol.encode(hello, binary=self.options.binary))
             raw = await asyncio.wait_for(ws.recv(), self.options.open_timeout_s)
-        except asyncio.TimeoutError:
+        except TimeoutError:
             await ws.close(CloseCode.NORMAL, "no welcome")
             raise ConnectError(f"no welcome within {self.options.open_timeout_s} s") from None
         except ConnectionClosed as exc:
@@ -489,12 +489,14 @@ class SessionClient:
         self._state = state
         self._state_count += 1
         self.stats.states += 1
-        if state.echo_seq is not None and state.echo_t is not None:
-            if state.echo_seq != self._last_echo_seq:
-                # Only the first state that echoes an input measures its round trip; later ones
-                # repeat it while no newer input arrived and would inflate the figure.
-                self._last_echo_seq = state.echo_seq
-                self.stats.input_rtt.add(self._clock() - state.echo_t)
+        fresh_echo = state.echo_seq is not None and state.echo_seq != self._last_echo_seq
+        if fresh_echo and state.echo_t is not None:
+            # Only the first state that echoes an input measures its round trip; later ones
+            # repeat it while no newer input arrived and would inflate the figure.
+            self._last_echo_seq = state.echo_seq
+            self.stats.input_rtt.add(self._clock() - state.echo_t)
+            if state.timing.latency_ms is not None:
+                self.stats.server_latency.add(state.timing.latency_ms / 1000.0)
         self._state_dirty = True
 
     def _on_event(self, event: Event) -> None:

@@ -7,7 +7,8 @@ schema belongs to the server (see its ``/openapi.json``); this helper only names
 
 from __future__ import annotations
 
-from typing import Any
+import asyncio
+from typing import Any, Self
 
 import httpx
 
@@ -27,7 +28,7 @@ class SessionsApi:
             trust_env=False,  # a local server must not be reached through an env proxy
         )
 
-    async def __aenter__(self) -> "SessionsApi":
+    async def __aenter__(self) -> Self:
         return self
 
     async def __aexit__(self, *exc_info: object) -> None:
@@ -62,11 +63,31 @@ class SessionsApi:
     async def pause(self, session_id: str) -> dict[str, Any]:
         return await self._call("POST", f"/sessions/{session_id}/pause")
 
-    async def reset(self, session_id: str) -> dict[str, Any]:
-        return await self._call("POST", f"/sessions/{session_id}/reset")
+    async def reset(self, session_id: str, *, seed: int | None = None) -> dict[str, Any]:
+        """End the current episode and start the next (seeded ``seed``, default seed + index)."""
+        return await self._call("POST", f"/sessions/{session_id}/reset", json={"seed": seed})
 
     async def end(self, session_id: str) -> dict[str, Any]:
         return await self._call("POST", f"/sessions/{session_id}/end")
+
+    async def wait_until(
+        self, session_id: str, statuses: tuple[str, ...] = ("ready", "running"),
+        *, timeout_s: float = 120.0, poll_s: float = 0.2,
+    ) -> dict[str, Any]:
+        """Poll the session until its status is one of ``statuses`` (a worker takes seconds to
+        build its scene). Raises :class:`RestError` if it fails, ends or the time runs out."""
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + timeout_s
+        while True:
+            detail = await self.get(session_id)
+            status = detail.get("status")
+            if status in statuses:
+                return detail
+            if status in ("failed", "ended"):
+                raise RestError(f"session {session_id} is {status}: {detail.get('failure')}")
+            if loop.time() > deadline:
+                raise RestError(f"session {session_id} still {status} after {timeout_s} s")
+            await asyncio.sleep(poll_s)
 
     async def get(self, session_id: str) -> dict[str, Any]:
         return await self._call("GET", f"/sessions/{session_id}")
@@ -97,9 +118,8 @@ class SessionsApi:
 
 
 def session_credentials(created: dict[str, Any]) -> tuple[str, str]:
-    """(session id, operator token) from a create-session answer, whatever the key spelling."""
-    session_id = created.get("id") or created.get("session_id")
-    token = created.get("token") or created.get("operator_token") or created.get("join_token")
+    """(session id, operator join token) from a create-session answer."""
+    session_id, token = created.get("id"), created.get("operator_token")
     if not isinstance(session_id, str) or not isinstance(token, str):
-        raise RestError(f"create-session answer lacks an id and token: {sorted(created)}")
+        raise RestError(f"create-session answer lacks 'id' and 'operator_token': {sorted(created)}")
     return session_id, token

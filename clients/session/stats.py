@@ -50,7 +50,7 @@ class RoundTripSamples:
         if math.isfinite(seconds) and seconds >= 0.0:
             self._samples.append(seconds)
 
-    def extend(self, other: "RoundTripSamples") -> None:
+    def extend(self, other: RoundTripSamples) -> None:
         for value in other.values():
             self.add(value)
 
@@ -75,6 +75,8 @@ class ClientStats:
 
     ping_rtt: RoundTripSamples
     input_rtt: RoundTripSamples
+    server_latency: RoundTripSamples
+    """Server receive -> actuation latency the server reports in ``State.timing`` (seconds)."""
     sent: int = 0
     received: int = 0
     states: int = 0
@@ -84,5 +86,5 @@ class ClientStats:
     resumes: int = 0
 
     @classmethod
-    def empty(cls) -> "ClientStats":
-        return cls(RoundTripSamples(), RoundTripSamples())
+    def empty(cls) -> ClientStats:
+        return cls(RoundTripSamples(), RoundTripSamples(), RoundTripSamples())

@@ -1,0 +1,168 @@
+"""One episode from the operator's side: wait for it to start, do the task, wait for its end.
+
+The server decides when an episode ends (task success or failure, its time limit, an operator
+intent) and says so with an ``episode_end`` event carrying the outcome; the operator never
+judges success itself. If the plan finishes and no end comes, the operator looks again and
+retries the task (the object may have bounced out of the box) until its patience runs out, then
+ends the episode with an intent, as a person would press "give up".
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from dataclasses import dataclass, field
+
+from clients.session.client import SessionClient
+from clients.session.errors import ClientTimeout
+from clients.sim_operator.errors import EpisodeRunError
+from clients.sim_operator.grasp import GraspStrategy
+from clients.sim_operator.plans import PlanReport, TaskLayout, pick_and_place
+from clients.sim_operator.runtime import OperatorRuntime
+from protocol import Event, IntentKind
+
+log = logging.getLogger(__name__)
+
+EPISODE_START = "episode_start"
+EPISODE_END = "episode_end"
+SUCCEEDED = "succeeded"
+EPISODE_OVER_TRIGGER = "episode_over"
+
+
+@dataclass(frozen=True)
+class EpisodeLimits:
+    start_timeout_s: float = 30.0
+    """How long to wait for the server to start an episode before calling it a run failure."""
+    patience_s: float = 90.0
+    """How long the operator tries before ending the episode themselves."""
+    end_wait_s: float = 4.0
+    """After placing, how long to wait for the server's verdict before looking again."""
+    end_timeout_s: float = 15.0
+    """After asking to end, how long the server may take to end the episode."""
+
+
+@dataclass
+class EpisodeResult:
+    episode: int | None
+    seed: int | None
+    outcome: str
+    """The server's outcome: ``succeeded``, ``failed`` or ``aborted``."""
+    reason: str | None
+    wall_s: float
+    """From the episode-start event to the episode-end event, on the operator's clock."""
+    steps: int | None
+    plan_runs: int
+    plan: PlanReport = field(default_factory=PlanReport)
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == SUCCEEDED
+
+
+class EventWatch:
+    """Reads the client's event queue; keeps the episode events, logs the others."""
+
+    def __init__(self, client: SessionClient) -> None:
+        self.client = client
+
+    async def next_of(self, kind: str, timeout_s: float | None) -> Event:
+        loop = asyncio.get_running_loop()
+        deadline = None if timeout_s is None else loop.time() + timeout_s
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - loop.time())
+            event = await self.client.next_event(timeout=remaining)
+            if event.kind == kind:
+                return event
+            log.debug("event %s %s", event.kind, event.data)
+
+
+async def run_episode(
+    client: SessionClient,
+    runtime: OperatorRuntime,
+    layout: TaskLayout,
+    strategy: GraspStrategy,
+    limits: EpisodeLimits,
+    *,
+    already_started: Event | None = None,
+) -> EpisodeResult:
+    """Play one episode. Raises :class:`EpisodeRunError` (or a ``ClientError``) if it cannot run."""
+    watch = EventWatch(client)
+    loop = asyncio.get_running_loop()
+    start = already_started
+    if start is None:
+        try:
+            start = await watch.next_of(EPISODE_START, limits.start_timeout_s)
+        except ClientTimeout:
+            raise EpisodeRunError(
+                f"the server started no episode within {limits.start_timeout_s} s") from None
+    started_at = loop.time()
+    runtime.reset_episode(start.episode)
+    await _wait_for_episode_state(client, runtime, start.episode)
+    await runtime.wait(runtime.skill.reaction_delay_s)
+    await runtime.engage()
+
+    end_task = asyncio.ensure_future(watch.next_of(EPISODE_END, None))
+    report = PlanReport()
+    plan: asyncio.Future[PlanReport] | None = None
+    plan_runs = 0
+    try:
+        while not end_task.done():
+            plan_runs += 1
+            plan = asyncio.ensure_future(pick_and_place(runtime, layout, strategy, report))
+            await asyncio.wait({plan, end_task}, return_when=asyncio.FIRST_COMPLETED)
+            if end_task.done():
+                break
+            plan.result()  # re-raise what stopped the plan (connection lost, stream failed)
+            await asyncio.wait({end_task}, timeout=limits.end_wait_s)
+            if end_task.done():
+                break
+            if loop.time() - started_at > limits.patience_s:
+                log.info("operator gives up on episode %s", start.episode)
+                await client.send_intent(IntentKind.END_EPISODE, source="ui")
+                await asyncio.wait({end_task}, timeout=limits.end_timeout_s)
+                if not end_task.done():
+                    raise EpisodeRunError("the server did not end the episode when asked")
+                break
+            # No verdict: open, lift away and look again (the plan starts with a fresh look).
+            report.notes.append(f"no verdict after plan run {plan_runs}; trying again")
+            report.grasped = report.placed = False
+            report.grasp_attempts = 0
+        end = end_task.result()
+    finally:
+        for task in (end_task, plan):
+            if task is not None and not task.done():
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await task
+    wall = loop.time() - started_at
+    await runtime.release()
+    return EpisodeResult(
+        episode=end.episode,
+        seed=_int_or_none(start.data.get("seed")),
+        outcome=str(end.data.get("outcome", "unknown")),
+        reason=end.data.get("reason"),
+        wall_s=wall,
+        steps=_int_or_none(end.data.get("steps")),
+        plan_runs=plan_runs,
+        plan=report,
+    )
+
+
+async def _wait_for_episode_state(client: SessionClient, runtime: OperatorRuntime,
+                                  episode: int | None, timeout_s: float = 10.0) -> None:
+    """Wait for a state of the new episode (the reset scene), not one from before the reset."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while True:
+        state = client.state
+        if state is not None and (episode is None or state.episode == episode):
+            await runtime.wait_for_state()
+            return
+        if loop.time() > deadline:
+            raise EpisodeRunError(f"no state of episode {episode} within {timeout_s} s")
+        await client.next_state(timeout=timeout_s)
+
+
+def _int_or_none(value: object) -> int | None:
+    return value if isinstance(value, int) else None

@@ -1,0 +1,129 @@
+"""A synthetic human hand: 21 keypoints (protocol order) from open (0) to a closed fist (1).
+
+Built like a hand, not like a lookup table: each finger is a chain of three bones of an average
+adult right hand, rooted at its knuckle on a slightly arched palm; closing flexes the MCP, PIP
+and DIP joints together (about 80, 100 and 60 degrees at a fist, the coupled synergy of a power
+grasp) and brings the splayed fingers together. The thumb swings from the palm's side into
+opposition across it while its MCP and IP joints flex. Bone lengths therefore never change with
+closure — the invariant a tracker's hand obeys too — and the retargeter sees a plausible hand.
+
+Wrist frame (metres), the hand frame of ``docs/protocol.md`` / ``sim.teleop.hand_keypoints``:
+origin at the wrist; +x the palm normal, out of the palm (the side the fingers close towards);
++z from the wrist towards the middle knuckle (along the fingers); +y = z x x, towards the thumb
+of a right hand. A left hand is the mirror image (y flipped, so +y points to its little finger).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from clients.sim_operator.errors import SimOperatorError
+from clients.sim_operator.rotations import axis_angle_to_matrix
+from protocol.hand import HAND_KEYPOINT_NAMES, NUM_HAND_KEYPOINTS
+
+PALMAR = np.array([1.0, 0.0, 0.0])  # out of the palm
+RADIAL = np.array([0.0, 1.0, 0.0])  # towards the thumb (right hand)
+DISTAL = np.array([0.0, 0.0, 1.0])  # along the fingers
+
+
+@dataclass(frozen=True)
+class FingerGeometry:
+    knuckle: tuple[float, float, float]  # (radial, palmar, distal) of the MCP joint
+    bones: tuple[float, float, float]  # proximal, middle, distal phalanx lengths
+    splay_deg: float  # spread towards the thumb at an open hand
+
+
+# Average adult proportions (hand length ~0.19 m), after anthropometric tables.
+FINGERS: dict[str, FingerGeometry] = {
+    "index": FingerGeometry((0.024, 0.004, 0.090), (0.040, 0.024, 0.020), 8.0),
+    "middle": FingerGeometry((0.002, 0.005, 0.094), (0.045, 0.028, 0.021), 0.0),
+    "ring": FingerGeometry((-0.018, 0.004, 0.088), (0.042, 0.027, 0.020), -7.0),
+    "pinky": FingerGeometry((-0.036, 0.002, 0.078), (0.033, 0.019, 0.018), -15.0),
+}
+THUMB_CMC = (0.022, 0.012, 0.028)
+THUMB_BONES = (0.046, 0.032, 0.028)  # metacarpal, proximal, distal
+
+# Joint flexion at a full fist (degrees): MCP, PIP, DIP; thumb MCP, IP.
+FIST_FLEXION_DEG = (80.0, 100.0, 60.0)
+THUMB_FIST_FLEXION_DEG = (35.0, 55.0)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _frame(radial: float, palmar: float, distal: float) -> np.ndarray:
+    return radial * RADIAL + palmar * PALMAR + distal * DISTAL
+
+
+class SyntheticHand:
+    """Keypoints of a right (or mirrored left) hand for a closure in [0, 1]."""
+
+    def __init__(self, handedness: str = "right", size: float = 1.0) -> None:
+        if handedness not in ("right", "left"):
+            raise SimOperatorError(f"handedness must be 'right' or 'left', not {handedness!r}")
+        if not 0.5 <= size <= 1.5:
+            raise SimOperatorError(f"hand size factor {size} is not a human hand")
+        self.handedness = handedness
+        self.size = size
+
+    def keypoints(self, closure: float) -> np.ndarray:
+        """(21, 3) keypoints in the wrist frame, in ``protocol.hand.HAND_KEYPOINT_NAMES`` order."""
+        if not np.isfinite(closure):
+            raise SimOperatorError(f"closure must be finite, got {closure}")
+        c = float(np.clip(closure, 0.0, 1.0))
+        points = np.zeros((NUM_HAND_KEYPOINTS, 3))
+        points[1:5] = self._thumb(c)
+        for index, name in enumerate(("index", "middle", "ring", "pinky")):
+            start = 5 + 4 * index
+            points[start:start + 4] = self._finger(FINGERS[name], c)
+        points *= self.size
+        if self.handedness == "left":
+            points[:, 1] *= -1.0
+        return points
+
+    def _finger(self, finger: FingerGeometry, c: float) -> np.ndarray:
+        knuckle = _frame(*finger.knuckle)
+        # Fingers close together as they flex (splay fades out), rotating about the palm normal.
+        splay = np.deg2rad(finger.splay_deg * (1.0 - c))
+        direction = axis_angle_to_matrix(PALMAR, -splay) @ DISTAL
+        # Flexion turns each bone about the axis across the finger, towards the palm side.
+        flex_axis = _unit(np.cross(direction, PALMAR))
+        joints = [knuckle]
+        angle = 0.0
+        for bone, fist_deg in zip(finger.bones, FIST_FLEXION_DEG):
+            angle += np.deg2rad(fist_deg) * c
+            bone_direction = axis_angle_to_matrix(flex_axis, angle) @ direction
+            joints.append(joints[-1] + bone * bone_direction)
+        return np.array(joints)
+
+    def _thumb(self, c: float) -> np.ndarray:
+        cmc = _frame(*THUMB_CMC)
+        # Open: the thumb lies beside the palm, pointing radially and distally. Closed: it has
+        # swung into opposition, across and in front of the palm.
+        open_direction = _unit(_frame(0.70, 0.15, 0.70))
+        opposed_direction = _unit(_frame(0.15, 0.75, 0.65))
+        metacarpal = _unit((1.0 - c) * open_direction + c * opposed_direction)
+        # The thumb's own flexion folds it towards the little finger (ulnar) and the palm.
+        fold = _unit(_frame(-0.8, 0.6, 0.0))
+        flex_axis = _unit(np.cross(metacarpal, fold))
+        joints = [cmc, cmc + THUMB_BONES[0] * metacarpal]
+        angle = 0.0
+        for bone, fist_deg in zip(THUMB_BONES[1:], THUMB_FIST_FLEXION_DEG):
+            angle += np.deg2rad(fist_deg) * c
+            direction = axis_angle_to_matrix(flex_axis, angle) @ metacarpal
+            joints.append(joints[-1] + bone * direction)
+        return np.array(joints)
+
+
+def bone_pairs() -> list[tuple[int, int]]:
+    """(parent, child) keypoint indices of every bone, protocol order."""
+    pairs = [(0, 1), (1, 2), (2, 3), (3, 4)]
+    for start in (5, 9, 13, 17):
+        pairs += [(0, start), (start, start + 1), (start + 1, start + 2), (start + 2, start + 3)]
+    return pairs
+
+
+assert len(HAND_KEYPOINT_NAMES) == NUM_HAND_KEYPOINTS == 21

@@ -1,0 +1,169 @@
+"""Per-task plans: what a person does to solve each task, step by step, watching the scene.
+
+Every Tandem task is "pick the object, put it somewhere": into the box (``pick_place``), onto the
+cube (``stack``), into the container (``insertion``). A plan reaches above the object (aiming
+imprecisely, sometimes badly: a skill's mistake rate), descends, closes the hand, lifts, and
+*looks*: if the object did not come up, it opens the hand and tries again with a fresh look.
+Then it carries the object over the goal, lowers it, opens the hand and retreats. Placement
+uses where the object is *seen* in the hand, as a person corrects for a grasp that is off-centre.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from clients.sim_operator.errors import SimOperatorError
+from clients.sim_operator.grasp import GraspStrategy, object_half_height
+from clients.sim_operator.runtime import OperatorRuntime
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TaskLayout:
+    """What a person is told about a task: which object goes where, and how high the goal is."""
+
+    task: str
+    goal: str
+    """Name of the goal fixture in ``State.objects``; the target is the other object."""
+    goal_surface: str
+    """``floor``: the goal's origin is its floor (box, container); ``top``: the goal is an object
+    resting on the table whose top is twice its centre height (the cube)."""
+    rim_height: float
+    """Height above the goal's origin the carried object must clear (box and cup walls)."""
+    release_gap: float
+    """Height above the goal surface at which the object's bottom is released."""
+    place_precision: float
+    """Settle tolerance for the final placement (the container leaves ~1 cm of clearance)."""
+
+    def target_name(self, object_names: list[str]) -> str:
+        others = [name for name in object_names if name != self.goal]
+        if self.goal not in object_names or len(others) != 1:
+            raise SimOperatorError(
+                f"{self.task}: expected the goal {self.goal!r} and one object, got {object_names}"
+            )
+        return others[0]
+
+    def surface_z(self, goal_position: np.ndarray) -> float:
+        if self.goal_surface == "top":
+            return 2.0 * float(goal_position[2])
+        return float(goal_position[2])
+
+
+LAYOUTS: dict[str, TaskLayout] = {
+    "pick_place": TaskLayout("pick_place", "box", "floor", rim_height=0.05, release_gap=0.02,
+                             place_precision=0.02),
+    "stack": TaskLayout("stack", "cube", "top", rim_height=0.0, release_gap=0.008,
+                        place_precision=0.008),
+    "insertion": TaskLayout("insertion", "container", "floor", rim_height=0.05,
+                            release_gap=0.01, place_precision=0.006),
+}
+
+
+def get_layout(task: str) -> TaskLayout:
+    try:
+        return LAYOUTS[task]
+    except KeyError:
+        raise SimOperatorError(f"the simulated operator knows no task {task!r}; "
+                               f"known: {', '.join(LAYOUTS)}") from None
+
+
+@dataclass
+class PlanReport:
+    grasped: bool = False
+    placed: bool = False
+    grasp_attempts: int = 0
+    gross_misses: int = 0
+    """Grasp attempts the skill's mistake rate spoiled on purpose."""
+    failed_grasps: int = 0
+    """Attempts after which the operator saw the object had not come up."""
+    object_half_height: float | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+CARRY_CLEARANCE = 0.04  # m the object's bottom clears the rim (or the goal top) while carrying
+RETREAT_HEIGHT = 0.08
+HOLD_CHECK_FRACTION = 0.5  # the object must rise by this share of the lift to count as held
+
+
+def _aim_error(runtime: OperatorRuntime, gross: bool) -> np.ndarray:
+    skill = runtime.skill
+    error = np.zeros(3)
+    error[:2] = runtime.rng.normal(0.0, skill.aim_error_m, size=2)
+    if gross:
+        angle = runtime.rng.uniform(0.0, 2.0 * np.pi)
+        error[:2] += skill.gross_miss_m * np.array([np.cos(angle), np.sin(angle)])
+    return error
+
+
+async def pick_and_place(runtime: OperatorRuntime, layout: TaskLayout,
+                         strategy: GraspStrategy, report: PlanReport) -> PlanReport:
+    """Run the whole plan once (grasp with retries, carry, place, retreat)."""
+    target = layout.target_name(list(runtime.seen().state.objects))
+    if not await _grasp(runtime, target, strategy, report):
+        return report
+    await _place(runtime, layout, target, report)
+    return report
+
+
+async def _grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
+                 report: PlanReport) -> bool:
+    skill = runtime.skill
+    while report.grasp_attempts < skill.max_grasp_attempts:
+        report.grasp_attempts += 1
+        await runtime.hesitate()
+        seen = runtime.seen().object(target)
+        if report.object_half_height is None:
+            # Judged while it stands on the table; in the hand its height is hard to read.
+            report.object_half_height = object_half_height(seen.position)
+        gross = bool(runtime.rng.random() < skill.mistake_rate)
+        report.gross_misses += int(gross)
+        aimed = seen.position + _aim_error(runtime, gross)
+        grasp_position, grasp_rotation = strategy.grasp_pose(aimed, seen.rotation)
+        above = grasp_position + np.array([0.0, 0.0, strategy.approach_height])
+        await runtime.move_to(above, grasp_rotation)
+        await runtime.move_to(grasp_position, grasp_rotation)
+        await runtime.set_hand(strategy.closure)
+        await runtime.wait(0.2)  # feel the grip settle before pulling
+        start_z = float(runtime.seen().object(target).position[2])
+        await runtime.move_to(grasp_position + np.array([0.0, 0.0, strategy.lift_height]))
+        await runtime.wait(runtime.skill.reaction_delay_s)
+        risen = float(runtime.seen().object(target).position[2]) - start_z
+        if risen > HOLD_CHECK_FRACTION * strategy.lift_height:
+            report.grasped = True
+            return True
+        report.failed_grasps += 1
+        report.notes.append(f"attempt {report.grasp_attempts}: object rose {risen * 100:.1f} cm")
+        await runtime.set_hand(0.0)
+        await runtime.move_to(runtime.goal[0] + np.array([0.0, 0.0, 0.03]), settle=False)
+    return False
+
+
+async def _place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
+                 report: PlanReport) -> None:
+    skill = runtime.skill
+    view = runtime.seen()
+    obj, ee = view.object(target), view.ee
+    half = report.object_half_height or 0.03
+    in_hand = obj.position - ee.position  # where the object hangs below the palm, as seen
+    goal = view.object(layout.goal)
+    surface = layout.surface_z(goal.position)
+    aim = goal.position.copy()
+    aim[:2] += runtime.rng.normal(0.0, skill.aim_error_m * 0.5, size=2)
+    release_centre = np.array([aim[0], aim[1], surface + layout.release_gap + half])
+    carry_centre = release_centre + np.array(
+        [0.0, 0.0, max(layout.rim_height, 0.0) + CARRY_CLEARANCE])
+    rotation = runtime.goal[1]
+    await runtime.move_to(carry_centre - in_hand, rotation)
+    # Look again before lowering: the carried object may have swung in the hand.
+    view = runtime.seen()
+    in_hand = view.object(target).position - view.ee.position
+    await runtime.move_to(release_centre - in_hand, rotation, tolerance=layout.place_precision)
+    await runtime.set_hand(0.0)
+    await runtime.wait(0.3)
+    await runtime.move_to(runtime.goal[0] + np.array([0.0, 0.0, RETREAT_HEIGHT]), settle=False)
+    report.placed = True
+
