@@ -48,7 +48,8 @@ class TandemSettings(BaseSettings):
     database_url: str | None = None
     """SQLAlchemy URL; default: SQLite file ``<data_dir>/tandem.db``."""
     object_store_url: str | None = None
-    """Local directory or ``s3://bucket/prefix``; default: ``<data_dir>/objects``."""
+    """Local directory or ``s3://bucket/prefix``; default: the data directory itself, so a
+    recording's key ``recordings/<session>/<episode>.mcap`` is the file the worker wrote."""
     limits: LimitSettings = Field(default_factory=LimitSettings)
 
     max_live_sessions: int = Field(8, gt=0)
@@ -72,7 +73,7 @@ class TandemSettings(BaseSettings):
         if self.database_url is None:
             self.database_url = f"sqlite:///{self.data_dir / 'tandem.db'}"
         if self.object_store_url is None:
-            self.object_store_url = str(self.data_dir / "objects")
+            self.object_store_url = str(self.data_dir)
         return self
 
     @property

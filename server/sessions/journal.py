@@ -8,14 +8,20 @@ implementation that does I/O hands it to a thread of its own.
 
 from __future__ import annotations
 
+import uuid
 from typing import TYPE_CHECKING, Protocol
 
 if TYPE_CHECKING:
+    from server.api.schemas import SessionCreate
     from server.sessions.session import EpisodeInfo, LiveSession
     from server.worker.messages import WorkerEvent
 
 
 class Journal(Protocol):
+    async def register(self, request: SessionCreate) -> str:
+        """Reserve the new session's id (the database assigns it when there is one)."""
+        ...
+
     def session_created(self, session: LiveSession) -> None: ...
     def session_status(self, session: LiveSession) -> None: ...
     def session_failed(self, session: LiveSession, reason: str) -> None: ...
@@ -27,6 +33,9 @@ class Journal(Protocol):
 
 class MemoryJournal:
     """Keeps nothing beyond what `LiveSession` holds: sessions last as long as the process."""
+
+    async def register(self, request: SessionCreate) -> str:
+        return uuid.uuid4().hex
 
     def session_created(self, session: LiveSession) -> None:
         pass

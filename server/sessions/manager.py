@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import secrets
 from dataclasses import dataclass
 
 from server.api.schemas import SessionCreate, SessionStatus
@@ -34,6 +33,7 @@ class SessionManager:
         self.settings = settings
         self.journal: Journal = journal or MemoryJournal()
         self._sessions: dict[str, LiveSession] = {}
+        self._creating = 0
 
     # ------------------------------------------------------------------ lookup
 
@@ -65,12 +65,17 @@ class SessionManager:
     # ------------------------------------------------------------------ lifecycle
 
     async def create(self, request: SessionCreate) -> LiveSession:
-        if self.live_count >= self.settings.max_live_sessions:
+        if self.live_count + self._creating >= self.settings.max_live_sessions:
             raise CapacityExceeded(
                 f"{self.live_count} live sessions already run (TANDEM_MAX_LIVE_SESSIONS="
                 f"{self.settings.max_live_sessions}); end one first"
             )
-        session = LiveSession(secrets.token_hex(8), request, self.settings, self.journal)
+        self._creating += 1  # counted while the id is reserved, so parallel creates obey the cap
+        try:
+            session_id = await self.journal.register(request)
+        finally:
+            self._creating -= 1
+        session = LiveSession(session_id, request, self.settings, self.journal)
         self._sessions[session.id] = session
         session.spawn()
         log.info("session %s created (%s/%s/%s), worker pid %s", session.id, session.task,

@@ -241,6 +241,7 @@ class SessionRuntime:
             "seed": seed, "episode_id": self._episode_id(index), "task": self.config.task,
             "robot": self.config.robot, "target_object": self.obs.target_object,
             "recording": str(self.recording.path) if self.recording is not None else None,
+            "control": {"source": self.arbiter.source.value, "trigger": self.arbiter.trigger},
         })
         self.clock.rebase()  # a reset is not a control step: do not count it as an overrun
 

@@ -1,0 +1,230 @@
+"""The durable journal: sessions, episodes, control segments and events in the storage database.
+
+Every call from the event loop only enqueues a closure; ONE writer thread runs them in order,
+each in its own transaction, so the index is written in the order things happened and the event
+loop never waits for the database. A failed write is logged and the next one goes on: the
+recordings (written by the workers) are the primary data, the index can be rebuilt from them.
+
+Finished recordings are published to the object store under ``recordings/<session>/<file>``.
+With the default local store rooted at the data directory that key IS the file the worker wrote,
+so nothing is copied; with S3 the file is uploaded.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import logging
+import queue
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
+
+from storage.db import (
+    Database,
+    append_control_segment,
+    append_event,
+    create_episode,
+    create_session,
+    ensure_operator,
+    finish_episode,
+    mark_episode_interrupted,
+)
+from storage.db.sessions import set_session_status
+from storage.errors import StorageError
+from storage.objectstore import LocalObjectStore, ObjectStore
+
+if TYPE_CHECKING:
+    from sqlalchemy.orm import Session
+
+    from server.api.schemas import SessionCreate
+    from server.sessions.session import EpisodeInfo, LiveSession
+    from server.worker.messages import WorkerEvent
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+# server.api.schemas.SessionStatus -> storage.db.vocabulary.SessionStatus
+_DB_STATUS = {"starting": None, "ready": None, "running": "running", "paused": "paused",
+              "ended": "ended", "failed": "failed"}
+
+
+@dataclass
+class _EpisodeRow:
+    id: Any
+    running: bool = True
+
+
+@dataclass
+class _SessionRows:
+    episodes: dict[int, _EpisodeRow] = field(default_factory=dict)
+
+
+def recording_key(session_id: str, path: Path) -> str:
+    return f"recordings/{session_id}/{path.name}"
+
+
+class DatabaseJournal:
+    def __init__(self, database: Database, store: ObjectStore | None, recordings_dir: Path
+                 ) -> None:
+        self.db = database
+        self.store = store
+        self.recordings_dir = recordings_dir
+        self._rows: dict[str, _SessionRows] = {}
+        self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue()
+        self.failed_writes = 0
+        self._thread = threading.Thread(target=self._run, name="tandem-journal", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ the writer thread
+
+    def _run(self) -> None:
+        while (job := self._queue.get()) is not None:
+            try:
+                job()
+            except Exception:  # one bad write must not stop the journal
+                self.failed_writes += 1
+                log.exception("journal write failed")
+
+    def _submit(self, work: Callable[[Session], T]) -> concurrent.futures.Future[T]:
+        future: concurrent.futures.Future[T] = concurrent.futures.Future()
+
+        def job() -> None:
+            try:
+                with self.db.transaction() as tx:
+                    result = work(tx)
+            except BaseException as exc:
+                future.set_exception(exc)
+                raise
+            future.set_result(result)
+
+        self._queue.put(job)
+        return future
+
+    def close(self) -> None:
+        self._queue.put(None)
+        self._thread.join(30.0)
+        self.db.close()
+
+    # ------------------------------------------------------------------ Journal
+
+    async def register(self, request: SessionCreate) -> str:
+        """Create the session row; its id becomes the session id everywhere."""
+        def create(tx: Session) -> str:
+            operator_id = None
+            if request.operator is not None:
+                operator_id = ensure_operator(tx, request.operator).id
+            row = create_session(tx, task=request.task, robot=request.robot, mode=request.mode,
+                                 operator_id=operator_id, seed=request.seed)
+            return str(row.id)
+
+        session_id = await asyncio.wrap_future(self._submit(create))
+        self._rows[session_id] = _SessionRows()
+        return session_id
+
+    def session_created(self, session: LiveSession) -> None:
+        pass  # the row exists since `register`
+
+    def session_status(self, session: LiveSession) -> None:
+        status = _DB_STATUS[session.status.value]
+        if status is not None:
+            reason = session.failure
+            self._submit(lambda tx: set_session_status(tx, session.id, status, reason=reason))
+
+    def session_failed(self, session: LiveSession, reason: str) -> None:
+        """The worker died: recover its recordings, mark the episode interrupted."""
+        rows = self._rows.get(session.id)
+        directory = self.recordings_dir / session.id
+
+        def recover(tx: Session) -> None:
+            from storage.recording import recover_interrupted
+
+            for recovered in recover_interrupted(directory):
+                index = (recovered.meta.extra or {}).get("episode_index") if recovered.meta else None
+                row = rows.episodes.get(index) if rows is not None and index is not None else None
+                key = self._publish(session.id, recovered.path)
+                if row is None:
+                    continue
+                try:  # idempotent for an episode already marked interrupted
+                    mark_episode_interrupted(tx, row.id, step_count=recovered.steps_recovered,
+                                             reason=reason[:200], recording_key=key)
+                except StorageError:  # it finished while its file was being closed
+                    log.warning("episode %s finished before the crash; kept as is", row.id)
+                row.running = False
+                log.warning("session %s: recovered %s (%d steps)", session.id, recovered.path,
+                            recovered.steps_recovered)
+
+        self._submit(recover)
+
+    def episode_started(self, session: LiveSession, episode: EpisodeInfo) -> None:
+        rows = self._rows.setdefault(session.id, _SessionRows())
+        control_hz = session.control_hz
+        key = recording_key(session.id, Path(f"{session.id}-{episode.index:04d}.mcap"))
+
+        def start(tx: Session) -> None:
+            row = create_episode(tx, session.id, seed=episode.seed, control_hz=control_hz,
+                                 recording_key=key, extra={"index": episode.index})
+            rows.episodes[episode.index] = _EpisodeRow(row.id)
+
+        self._submit(start)
+
+    def episode_ended(self, session: LiveSession, episode: EpisodeInfo) -> None:
+        rows = self._rows.get(session.id)
+        if rows is None:
+            return
+        status, steps, reason = episode.status, episode.steps, episode.reason
+
+        def end(tx: Session) -> None:
+            row = rows.episodes.get(episode.index)
+            if row is None or not row.running:
+                return
+            if status == "interrupted":
+                mark_episode_interrupted(tx, row.id, step_count=steps, reason=reason)
+            else:
+                finish_episode(tx, row.id, status=status, step_count=steps,
+                               failure_reason=reason if status != "succeeded" else None)
+            row.running = False
+
+        self._submit(end)
+
+    def event(self, session: LiveSession, event: WorkerEvent) -> None:
+        rows = self._rows.get(session.id)
+        if rows is None:
+            return
+        data = dict(event.data)
+
+        def record(tx: Session) -> None:
+            row = rows.episodes.get(event.episode) if event.episode is not None else None
+            if event.kind == "episode_start" and row is not None:
+                control = data.get("control") or {}
+                if control:
+                    append_control_segment(tx, row.id, source=control["source"],
+                                           trigger=control["trigger"], start_step=0)
+            if event.kind == "control":
+                if row is not None and row.running and data.get("signal") != "episode_over":
+                    append_control_segment(tx, row.id, source=data["source"],
+                                           trigger=data["trigger"], start_step=event.step or 0)
+                return
+            if event.kind == "recording_closed" and data.get("path"):
+                self._publish(session.id, Path(data["path"]))
+            append_event(tx, kind=event.kind, session_id=session.id,
+                         episode_id=row.id if row is not None else None, step=event.step,
+                         payload=data)
+
+        self._submit(record)
+
+    # ------------------------------------------------------------------ object store
+
+    def _publish(self, session_id: str, path: Path) -> str | None:
+        key = recording_key(session_id, path)
+        if self.store is None or not path.exists():
+            return key
+        if isinstance(self.store, LocalObjectStore) and self.store.path(key) == path.resolve():
+            return key  # the spool file is already the object
+        try:
+            self.store.put_file(key, path)
+        except (StorageError, OSError):
+            log.exception("could not publish %s to the object store", path)
+        return key
