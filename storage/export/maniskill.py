@@ -1,0 +1,161 @@
+"""Export recordings as a ManiSkill trajectory dataset (``name.h5`` + ``name.json``).
+
+The files follow what ManiSkill's ``RecordEpisode`` writes, so ManiSkill's own tools read them
+(``python -m mani_skill.trajectory.replay_trajectory --traj-path name.h5``): per episode a group
+``traj_<i>`` with ``actions`` (T, A) float32, ``terminated``/``truncated`` (T,) and, when the
+recording holds an env state for every step plus the final one, ``env_states`` (T + 1 states,
+nested like ``env.get_state_dict()``). The JSON holds ``env_info`` (``env_id``, ``env_kwargs``,
+``max_episode_steps``) and per episode its seed, reset kwargs, control mode and length, which
+is what replaying the actions from ``env.reset(seed=..., options=...)`` needs.
+
+ManiSkill's format has only a file-level ``source_type``; the per-step provenance is kept in
+each group's ``tandem`` subgroup (``control_source``, ``intervention``, ``policy_proposal``...)
+so a replayed dataset still says who drove each step.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from storage.export.episode_arrays import EpisodeArrays, load_episode_arrays
+from storage.export.errors import ExportError
+from storage.recording.env_state import unflatten_env_state
+
+
+@dataclass(frozen=True)
+class ManiSkillExport:
+    """What :func:`export_maniskill` wrote."""
+
+    h5_path: Path
+    json_path: Path
+    episodes: int
+    with_env_states: int  # episodes that carry T + 1 env states
+
+
+def _env_kwargs(episode: EpisodeArrays) -> dict[str, Any]:
+    return {**episode.meta.env_kwargs, "control_mode": episode.meta.control_mode}
+
+
+def _env_states(episode: EpisodeArrays) -> list[dict[str, np.ndarray]] | None:
+    if episode.final_env_state is None or any(s is None for s in episode.env_states):
+        return None
+    states = [*episode.env_states, episode.final_env_state]
+    keys = set(states[0])  # type: ignore[arg-type]
+    if any(set(s) != keys for s in states):  # type: ignore[arg-type]
+        return None
+    return states  # type: ignore[return-value]
+
+
+def _write_nested(group: h5py.Group, nested: dict[str, Any]) -> None:
+    for key, value in nested.items():
+        if isinstance(value, dict):
+            _write_nested(group.create_group(key, track_order=True), value)
+        else:
+            group.create_dataset(key, data=value)
+
+
+def _check_replayable(episode: EpisodeArrays) -> None:
+    if episode.meta.seed is None:
+        raise ExportError(f"{episode.path}: no reset seed recorded; it cannot be replayed")
+    expected = np.arange(episode.episode_step[0], episode.episode_step[0] + episode.length)
+    if episode.episode_step[0] != 0 or not np.array_equal(episode.episode_step, expected):
+        raise ExportError(
+            f"{episode.path}: steps are missing (dropped or cut); replaying its actions from the "
+            "seed would not reproduce it"
+        )
+
+
+def export_maniskill(
+    recordings: Sequence[str | os.PathLike[str]],
+    h5_path: str | os.PathLike[str],
+    *,
+    source_desc: str | None = None,
+) -> ManiSkillExport:
+    """Write ``recordings`` as one ManiSkill trajectory file ``h5_path`` (+ the ``.json``).
+
+    All episodes must share ``env_id``, ``env_kwargs`` and ``control_mode`` (ManiSkill keeps
+    one ``env_info`` per file), have a seed and no missing steps.
+    """
+    if not recordings:
+        raise ExportError("nothing to export: no recordings given")
+    h5_path = Path(h5_path)
+    if h5_path.suffix != ".h5":
+        raise ExportError(f"the trajectory file must end in .h5, got {h5_path}")
+    json_path = h5_path.with_suffix(".json")
+    if h5_path.exists() or json_path.exists():
+        raise ExportError(f"{h5_path} or its .json already exists")
+    episodes = [load_episode_arrays(path) for path in recordings]
+    first = episodes[0]
+    env_info = {"env_id": first.meta.env_id, "env_kwargs": _env_kwargs(first),
+                "max_episode_steps": first.meta.max_episode_steps}
+    for episode in episodes:
+        _check_replayable(episode)
+        if (episode.meta.env_id, _env_kwargs(episode)) != (env_info["env_id"],
+                                                           env_info["env_kwargs"]):
+            raise ExportError(f"{episode.path}: env {episode.meta.env_id} {_env_kwargs(episode)} "
+                              f"differs from the first episode's; export them separately")
+
+    h5_path.parent.mkdir(parents=True, exist_ok=True)
+    json_episodes = []
+    with_states = 0
+    with h5py.File(h5_path, "w") as h5:
+        for index, episode in enumerate(episodes):
+            group = h5.create_group(f"traj_{index}", track_order=True)
+            length = episode.length
+            ended = episode.outcome in ("succeeded", "failed")
+            terminated = np.zeros(length, dtype=bool)
+            truncated = np.zeros(length, dtype=bool)
+            terminated[-1] = ended
+            truncated[-1] = not ended
+            group.create_dataset("actions", data=episode.action.astype(np.float32))
+            group.create_dataset("terminated", data=terminated)
+            group.create_dataset("truncated", data=truncated)
+            states = _env_states(episode)
+            if states is not None:
+                stacked = {key: np.stack([s[key] for s in states]) for key in states[0]}
+                _write_nested(group.create_group("env_states", track_order=True),
+                              unflatten_env_state(stacked))
+                with_states += 1
+            provenance = group.create_group("tandem", track_order=True)
+            provenance.create_dataset("control_source",
+                                      data=np.array(episode.control_source, dtype="S"))
+            provenance.create_dataset("trigger", data=np.array(episode.trigger, dtype="S"))
+            provenance.create_dataset("intervention", data=episode.intervention)
+            provenance.create_dataset("policy_proposal", data=episode.policy_proposal)
+            provenance.create_dataset("switch_prob", data=episode.switch_prob)
+            provenance.create_dataset("sim_time", data=episode.sim_time)
+            provenance.create_dataset("wall_time_ns", data=episode.wall_time_ns)
+            seed = int(episode.meta.seed)  # type: ignore[arg-type]
+            reset_kwargs: dict[str, Any] = {"seed": seed}
+            if episode.meta.reset_options:
+                reset_kwargs["options"] = episode.meta.reset_options
+            json_episodes.append({
+                "episode_id": index,
+                "episode_seed": seed,
+                "reset_kwargs": reset_kwargs,
+                "control_mode": episode.meta.control_mode,
+                "elapsed_steps": length,
+                "success": episode.outcome == "succeeded",
+                "info": {"tandem_episode_id": episode.meta.episode_id,
+                         "tandem_session_id": episode.meta.session_id,
+                         "outcome": episode.outcome,
+                         "intervention_steps": int(episode.intervention.sum())},
+            })
+    json_path.write_text(json.dumps({
+        "env_info": env_info,
+        "episodes": json_episodes,
+        "source_type": "teleoperation",
+        "source_desc": source_desc or (
+            "Tandem human-in-the-loop collection: human teleoperation, autonomous policies and "
+            "human corrections; per-step control source in traj_<i>/tandem/control_source"),
+    }, indent=2))
+    return ManiSkillExport(h5_path=h5_path, json_path=json_path, episodes=len(episodes),
+                           with_env_states=with_states)
