@@ -82,8 +82,10 @@ def run_online() -> None:
 
 def run_on(connection: Connection) -> None:
     sqlite = connection.dialect.name == "sqlite"
-    # SQLite ALTER TABLE is limited: batch mode rebuilds tables instead.
-    configure(connection=connection, render_as_batch=sqlite)
+    # SQLite ALTER TABLE is limited: batch mode rebuilds tables instead. Tandem's SQLite engine
+    # issues BEGIN itself, which makes SQLite DDL transactional: the whole upgrade commits or
+    # rolls back as one, as on PostgreSQL (alembic assumes otherwise for SQLite by default).
+    configure(connection=connection, render_as_batch=sqlite, transactional_ddl=True)
     keys_off = sqlite_foreign_keys_off(connection) if sqlite else nullcontext()
     with keys_off, context.begin_transaction():
         if connection.dialect.name == "postgresql":

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import shutil
 import uuid
+from pathlib import Path
 
+import pytest
+from alembic import command
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
@@ -30,7 +34,7 @@ from storage.db import (
     upgrade_database,
 )
 from storage.db.engine import create_database_engine
-from storage.db.migrate import alembic_config
+from storage.db.migrate import MIGRATIONS_DIR, alembic_config
 from storage.db.models import Base
 
 TABLES = {
@@ -135,3 +139,39 @@ def test_upgrade_downgrade_upgrade_round_trip_on_seeded_data(database_url: str) 
         assert [e.id for e in episodes] == [again]
         assert tx.execute(text("SELECT count(*) FROM dataset_episodes")).scalar() == 1
     assert current_revision(database_url) == head_revision()
+
+
+BROKEN_REVISION = """
+import sqlalchemy as sa
+from alembic import op
+
+revision = "9999"
+down_revision = "{head}"
+branch_labels = None
+depends_on = None
+
+
+def upgrade() -> None:
+    op.create_table("half_done", sa.Column("id", sa.Integer, primary_key=True))
+    raise RuntimeError("migration bug")
+
+
+def downgrade() -> None:
+    op.drop_table("half_done")
+"""
+
+
+def test_a_failing_upgrade_changes_nothing(database_url: str, tmp_path: Path) -> None:
+    # A copy of the real scripts plus a revision that fails halfway: the whole upgrade, from an
+    # empty database, must roll back as one transaction on both backends.
+    scripts = tmp_path / "migrations"
+    shutil.copytree(MIGRATIONS_DIR, scripts, ignore=shutil.ignore_patterns("__pycache__"))
+    (scripts / "versions" / "9999_broken.py").write_text(
+        BROKEN_REVISION.format(head=head_revision())
+    )
+    config = alembic_config(database_url)
+    config.set_main_option("script_location", str(scripts))
+    with pytest.raises(RuntimeError, match="migration bug"):
+        command.upgrade(config, "head")
+    assert _tables(database_url) == set()
+    assert current_revision(database_url) is None
