@@ -34,6 +34,9 @@ class OperatorDevice(ABC):
     """Comfortable hand position in the tracking frame (standing, hand at waist-chest height)."""
     neutral_rotation: ClassVar[tuple[tuple[float, float, float], ...]]
 
+    needs_engage_intent: ClassVar[bool] = False
+    """True if the clutch is an intent (re-sent after the server opened it), not a held button."""
+
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
         self.engaged = False
@@ -82,6 +85,7 @@ class ControllerDevice(OperatorDevice):
 class VRHandDevice(OperatorDevice):
     name = "vr"
     kind = "vr_hand"
+    needs_engage_intent = True
     neutral_position = (0.10, 1.00, -0.30)
     # Palm down, fingers forward. Columns are the wrist axes in the tracking frame: +x (palm
     # normal) = -y_xr (down), +y (thumb side) = -x_xr, +z (fingers) = -z_xr (forward).

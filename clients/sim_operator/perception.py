@@ -82,6 +82,11 @@ class DelayedView:
             chosen = view
         return chosen
 
+    @property
+    def episode(self) -> int | None:
+        """The episode whose states are recorded (None: any)."""
+        return self._episode
+
     def latest(self) -> SceneView:
         if not self._history:
             raise SimOperatorError("no state seen yet")

@@ -31,7 +31,7 @@ from clients.sim_operator.alignment import TrackingAlignment
 from clients.sim_operator.devices import OperatorDevice
 from clients.sim_operator.errors import EpisodeRunError, SimOperatorError
 from clients.sim_operator.min_jerk import MinJerkReach, fitts_duration
-from clients.sim_operator.perception import DelayedView, SceneView
+from clients.sim_operator.perception import DelayedView, SceneView, SeenPose
 from clients.sim_operator.rotations import axis_angle_to_matrix, rotation_angle
 from clients.sim_operator.skill import SkillPreset
 from clients.sim_operator.tremor import PhysiologicalTremor
@@ -102,7 +102,11 @@ class OperatorRuntime:
         self._closure_duration = 1e-6
         self._tick_waiters: list[asyncio.Future[None]] = []
         self._failure: BaseException | None = None
+        self._suspended = False  # the server opened the clutch under us (a hold)
+        self._watched: object = None
+        self._last_engage_request = -1e9
         self.samples_sent = 0
+        self.reanchors = 0
 
     # ------------------------------------------------------------------ the stream
 
@@ -114,6 +118,7 @@ class OperatorRuntime:
             while True:
                 now = self.clock()
                 self.view.record(self.client.state, now)
+                await self._watch_clutch(now)
                 position, rotation, closure = self._sample(now)
                 if await self.device.send(self.client, position, rotation, closure) is not None:
                     self.samples_sent += 1
@@ -131,8 +136,47 @@ class OperatorRuntime:
             self._wake(exc)
             raise
 
+    async def _watch_clutch(self, now: float) -> None:
+        """Notice when the server opened the clutch (a hold: stale input, a reconnect) and
+        re-anchor when it engages again, as a person stops when the robot stops, then goes on.
+
+        The server re-engages at the device pose it receives then; our hand is held still
+        meanwhile, so anchoring at that pose and the robot's pose then keeps the mapping exact.
+        """
+        state = self.client.state
+        if self._anchor is None or state is None or state is self._watched:
+            return
+        self._watched = state
+        if self.view.episode is not None and state.episode != self.view.episode:
+            return
+        if not state.clutch:
+            if not self._suspended:
+                log.info("the server released the clutch at step %d (%s %s); holding still",
+                         state.step, state.control.source, state.control.trigger)
+                self._suspended = True
+            if self.device.needs_engage_intent and now - self._last_engage_request > 1.0:
+                self._last_engage_request = now
+                await self.device.engage(self.client)
+            return
+        if self._suspended:
+            ee = SeenPose.from_wire(state.ee_pose)
+            self._anchor = ClutchAnchor(self._device_position.copy(),
+                                        self._device_rotation.copy(), ee.position, ee.rotation)
+            self._suspended = False
+            self.reanchors += 1
+            if self._reach is not None:
+                # Restart the interrupted movement from where the robot stopped.
+                reach, _ = self._reach
+                duration = self.movement_time(
+                    float(np.linalg.norm(reach.end_position - ee.position)),
+                    rotation_angle(ee.rotation, reach.end_rotation), self.skill.settle_tolerance_m)
+                self._reach = (MinJerkReach(ee.position, reach.end_position, ee.rotation,
+                                            reach.end_rotation, duration), now)
+
     def _sample(self, now: float) -> tuple[np.ndarray, np.ndarray, float]:
-        if self._anchor is not None and self.device.engaged:
+        if self._suspended:
+            position, rotation = self._device_position, self._device_rotation
+        elif self._anchor is not None and self.device.engaged:
             goal_position, goal_rotation = self._commanded_ee(now)
             position, rotation = self.alignment.device_pose_for(
                 goal_position + self._bias, goal_rotation,
@@ -234,6 +278,7 @@ class OperatorRuntime:
             await self.device.release(self.client)
         self._anchor = None
         self._reach = None
+        self._suspended = False
         start = self.clock()
         self._free_move = (MinJerkReach(
             self._device_position, self._neutral_position,
@@ -274,18 +319,28 @@ class OperatorRuntime:
         self._reach = (MinJerkReach(start_position, target_position, start_rotation,
                                     target_rotation, duration), now)
         self._goal_position, self._goal_rotation = target_position, target_rotation
-        while self.clock() - now < duration:
+        while self._suspended or not self._reach_done():
             await self._next_tick()
         self._reach = None
         if not settle:
             return MoveResult(False, self._seen_error())
         return await self._settle(tol)
 
+    def _reach_done(self) -> bool:
+        if self._reach is None:
+            return True
+        reach, started = self._reach
+        return reach.done(self.clock() - started)
+
     async def _settle(self, tolerance: float) -> MoveResult:
         """Watch the robot and nudge the hand until the robot is seen at the goal."""
         deadline = self.clock() + self.skill.settle_timeout_s
         dt = 1.0 / self.rate_hz
         while True:
+            if self._suspended:
+                deadline += 1.0 / self.rate_hz  # waiting for the robot is not correcting
+                await self._next_tick()
+                continue
             seen = self.seen().ee
             error = self._goal_position - seen.position
             distance = float(np.linalg.norm(error))
@@ -329,4 +384,5 @@ class OperatorRuntime:
         self.view.clear(episode)
         self._anchor = None
         self._reach = None
+        self._suspended = False
         self._bias = np.zeros(3)
