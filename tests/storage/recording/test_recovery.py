@@ -130,3 +130,19 @@ def test_nested_directories_and_missing_directory(tmp_path: Path, partial_bytes:
     assert recover_interrupted(tmp_path / "absent") == []
     with pytest.raises(InvalidRecordError, match="partial"):
         recover_file(nested / "e.mcap")
+
+
+def test_an_independent_mcap_checker_accepts_recovered_files(tmp_path: Path,
+                                                             partial_bytes: bytes) -> None:
+    """rerun's MCAP checker (Rust, not the Python mcap library) reads the rewritten file."""
+    import subprocess
+    import sys
+
+    rerun = Path(sys.executable).parent / "rerun"
+    (tmp_path / "e.mcap.partial").write_bytes(partial_bytes[: len(partial_bytes) * 2 // 3])
+    [recovered] = recover_interrupted(tmp_path)
+    checked = subprocess.run([rerun, "mcap", "check", recovered.path], capture_output=True,
+                             text=True, timeout=120)
+    assert checked.returncode == 0, checked.stdout + checked.stderr
+    lines = [line for line in checked.stdout.splitlines() if "/tandem/step" in line]
+    assert lines and lines[0].split()[0] == "ok"
