@@ -173,7 +173,8 @@ def _merge_stats(per_episode: list[dict[str, Any]], counts: list[int]) -> dict[s
     weights = np.asarray(counts, dtype=np.float64)
     merged: dict[str, Any] = {}
     for key in per_episode[0]:
-        values = {name: np.array([ep[key][name] for ep in per_episode]) for name in per_episode[0][key]}
+        values = {name: np.array([ep[key][name] for ep in per_episode])
+                  for name in per_episode[0][key]}
         mean = np.average(values["mean"], axis=0, weights=weights)
         variance = np.average(values["std"] ** 2 + (values["mean"] - mean) ** 2, axis=0,
                               weights=weights)
@@ -196,7 +197,8 @@ def _write_tasks(root: Path, tasks: list[str]) -> None:
             "the LeRobot export needs pandas (pip install 'tandem[lerobot]')") from exc
     path = root / "meta" / "tasks.parquet"
     path.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame({"task_index": np.arange(len(tasks), dtype=np.int64)}, index=tasks).to_parquet(path)
+    frame = pd.DataFrame({"task_index": np.arange(len(tasks), dtype=np.int64)}, index=tasks)
+    frame.to_parquet(path)
 
 
 def _check_compatible(first: EpisodeArrays, other: EpisodeArrays) -> None:

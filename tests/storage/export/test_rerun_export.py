@@ -20,10 +20,10 @@ def test_rrd_verifies_and_holds_the_episode(tmp_path: Path,
                                             make_recording: Callable[..., Path]) -> None:
     rrd = export_rerun(make_recording("a", 15), tmp_path / "view" / "a.rrd")
     verify = subprocess.run([RERUN, "rrd", "verify", rrd], capture_output=True, text=True,
-                            timeout=120)
+                            timeout=120, check=False)
     assert verify.returncode == 0, verify.stderr
     printed = subprocess.run([RERUN, "rrd", "print", rrd], capture_output=True, text=True,
-                             timeout=120).stdout
+                             timeout=120, check=False).stdout
     rows: dict[str, int] = {}
     for n, path in re.findall(r"with (\d+) rows \([^)]*\) - (\S+)", printed):
         rows[path] = rows.get(path, 0) + int(n)  # an entity may span several chunks

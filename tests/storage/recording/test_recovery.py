@@ -142,7 +142,7 @@ def test_an_independent_mcap_checker_accepts_recovered_files(tmp_path: Path,
     (tmp_path / "e.mcap.partial").write_bytes(partial_bytes[: len(partial_bytes) * 2 // 3])
     [recovered] = recover_interrupted(tmp_path)
     checked = subprocess.run([rerun, "mcap", "check", recovered.path], capture_output=True,
-                             text=True, timeout=120)
+                             text=True, timeout=120, check=False)
     assert checked.returncode == 0, checked.stdout + checked.stderr
     lines = [line for line in checked.stdout.splitlines() if "/tandem/step" in line]
     assert lines and lines[0].split()[0] == "ok"
