@@ -38,11 +38,22 @@ This is the MANO-style convention of dex-retargeting, and it is the frame of the
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+# The device tables live in the protocol (bridges may not import sim); re-exported here so the
+# retargeting code and its callers keep one import path.
+from protocol.hand_layouts import (
+    ARKIT_JOINT_NAMES,
+    LAYOUTS,
+    OPENXR_JOINT_NAMES,
+    VISIONOS_JOINT_NAMES,
+    WEBXR_JOINT_NAMES,
+    HandLayout,
+    InvalidHandJoints,
+)
+from protocol.hand_layouts import keypoints_from as _protocol_keypoints_from
 from sim.teleop.errors import InvalidKeypointsError
 
 Handedness = Literal["right", "left"]
@@ -60,82 +71,21 @@ WRIST = 0
 INDEX_MCP, MIDDLE_MCP, PINKY_MCP = 5, 9, 17
 FINGERTIPS: tuple[int, ...] = (4, 8, 12, 16, 20)  # thumb, index, middle, ring, pinky
 
-_FINGERS_OPENXR = ("INDEX", "MIDDLE", "RING", "LITTLE")
-OPENXR_JOINT_NAMES: tuple[str, ...] = (
-    "PALM", "WRIST",
-    "THUMB_METACARPAL", "THUMB_PROXIMAL", "THUMB_DISTAL", "THUMB_TIP",
-    *(f"{finger}_{bone}" for finger in _FINGERS_OPENXR
-      for bone in ("METACARPAL", "PROXIMAL", "INTERMEDIATE", "DISTAL", "TIP")),
-)
-WEBXR_JOINT_NAMES: tuple[str, ...] = OPENXR_JOINT_NAMES[1:]
-_FINGERS_VISIONOS = ("indexFinger", "middleFinger", "ringFinger", "littleFinger")
-VISIONOS_JOINT_NAMES: tuple[str, ...] = (
-    "wrist",
-    "thumbKnuckle", "thumbIntermediateBase", "thumbIntermediateTip", "thumbTip",
-    *(f"{finger}{part}" for finger in _FINGERS_VISIONOS
-      for part in ("Metacarpal", "Knuckle", "IntermediateBase", "IntermediateTip", "Tip")),
-)
-ARKIT_JOINT_NAMES: tuple[str, ...] = VISIONOS_JOINT_NAMES + ("forearmWrist", "forearmArm")
-
-
-@dataclass(frozen=True)
-class HandLayout:
-    """A device's joint set and, for each of the 21 keypoints, which of its joints to take."""
-
-    name: str
-    joint_names: tuple[str, ...]
-    keypoint_joints: tuple[str, ...]  # 21 names from joint_names, in KEYPOINT_NAMES order
-
-    def __post_init__(self) -> None:
-        assert len(self.keypoint_joints) == NUM_KEYPOINTS, self.name
-
-    @property
-    def num_joints(self) -> int:
-        return len(self.joint_names)
-
-    @property
-    def indices(self) -> np.ndarray:
-        """(21,) index into the device's joints of each keypoint."""
-        return np.array([self.joint_names.index(name) for name in self.keypoint_joints])
-
-
-def _openxr_keypoints() -> tuple[str, ...]:
-    thumb = ("THUMB_METACARPAL", "THUMB_PROXIMAL", "THUMB_DISTAL", "THUMB_TIP")
-    fingers = tuple(f"{finger}_{bone}" for finger in _FINGERS_OPENXR
-                    for bone in ("PROXIMAL", "INTERMEDIATE", "DISTAL", "TIP"))
-    return ("WRIST", *thumb, *fingers)
-
-
-def _visionos_keypoints() -> tuple[str, ...]:
-    thumb = ("thumbKnuckle", "thumbIntermediateBase", "thumbIntermediateTip", "thumbTip")
-    fingers = tuple(f"{finger}{part}" for finger in _FINGERS_VISIONOS
-                    for part in ("Knuckle", "IntermediateBase", "IntermediateTip", "Tip"))
-    return ("wrist", *thumb, *fingers)
-
-
-LAYOUTS: dict[str, HandLayout] = {
-    layout.name: layout
-    for layout in (
-        HandLayout("mediapipe", KEYPOINT_NAMES, KEYPOINT_NAMES),
-        HandLayout("openxr", OPENXR_JOINT_NAMES, _openxr_keypoints()),
-        HandLayout("webxr", WEBXR_JOINT_NAMES, _openxr_keypoints()),
-        HandLayout("visionos", VISIONOS_JOINT_NAMES, _visionos_keypoints()),
-        HandLayout("arkit", ARKIT_JOINT_NAMES, _visionos_keypoints()),
-    )
-}
+__all__ = [
+    "ARKIT_JOINT_NAMES", "FINGERTIPS", "KEYPOINT_NAMES", "LAYOUTS", "NUM_KEYPOINTS",
+    "OPENXR_JOINT_NAMES", "VISIONOS_JOINT_NAMES", "WEBXR_JOINT_NAMES", "HandLayout", "Handedness",
+    "from_mediapipe", "from_openxr", "from_visionos", "from_webxr", "hand_frame",
+    "keypoints_from", "to_hand_frame",
+]
 
 
 def keypoints_from(joints: np.ndarray, layout: str) -> np.ndarray:
     """The 21 keypoint positions ``(..., 21, 3)`` of a device's joints in `layout`
     (one of `LAYOUTS`: mediapipe, openxr, webxr, visionos (avp_stream), arkit)."""
     try:
-        hand_layout = LAYOUTS[layout]
-    except KeyError:
-        raise InvalidKeypointsError(
-            f"unknown hand layout {layout!r}; known: {', '.join(LAYOUTS)}"
-        ) from None
-    positions = _positions(joints, hand_layout)
-    return positions[..., hand_layout.indices, :]
+        return _protocol_keypoints_from(joints, layout)
+    except InvalidHandJoints as exc:
+        raise InvalidKeypointsError(str(exc)) from None
 
 
 def from_mediapipe(joints: np.ndarray) -> np.ndarray:
@@ -200,20 +150,3 @@ def _single_hand(keypoints: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(points)):
         raise InvalidKeypointsError("keypoints have non-finite entries")
     return points
-
-
-def _positions(joints: np.ndarray, layout: HandLayout) -> np.ndarray:
-    array = np.asarray(joints, dtype=np.float64)
-    n = layout.num_joints
-    if array.ndim >= 3 and array.shape[-3:] == (n, 4, 4):
-        positions = array[..., :3, 3]
-    elif array.ndim >= 2 and array.shape[-2:] == (n, 3):
-        positions = array
-    else:
-        raise InvalidKeypointsError(
-            f"{layout.name} hand needs {n} joints as (..., {n}, 3) positions or (..., {n}, 4, 4) "
-            f"poses, got shape {array.shape}"
-        )
-    if not np.all(np.isfinite(positions)):
-        raise InvalidKeypointsError(f"{layout.name} hand joints have non-finite entries")
-    return positions
