@@ -113,8 +113,10 @@ def finish_episode(
     episode = fetch(db, Episode, episode_id, for_update=True)
     if episode.status != EpisodeStatus.RUNNING:
         raise InvalidStateError(f"episode {episode.id} is already {episode.status}")
-    _end(episode, outcome, step_count, ended_at, sim_duration_s, failure_reason, recording_key)
-    close_open_segment(db, episode.id, episode.step_count, episode.sim_duration_s, episode.ended_at)  # type: ignore[arg-type]
+    moment = _end(
+        episode, outcome, step_count, ended_at, sim_duration_s, failure_reason, recording_key
+    )
+    close_open_segment(db, episode.id, episode.step_count, episode.sim_duration_s, moment)
     db.flush()
     return episode
 
@@ -139,7 +141,10 @@ def mark_episode_interrupted(
         raise InvalidStateError(f"episode {episode.id} already finished as {episode.status}")
     steps = episode.step_count if step_count is None else step_count
     when = ended_at if ended_at is not None else episode.ended_at  # a second recovery keeps it
-    _end(
+    when = utc_now() if when is None else require_utc(when, "ended_at")
+    # Recovery must never fail on clock skew (a worker's clock ahead of the server's).
+    when = max(when, episode.started_at)
+    moment = _end(
         episode,
         EpisodeStatus.INTERRUPTED,
         steps,
@@ -148,7 +153,7 @@ def mark_episode_interrupted(
         reason or episode.failure_reason,
         recording_key or episode.recording_key,
     )
-    close_open_segment(db, episode.id, episode.step_count, None, episode.ended_at)  # type: ignore[arg-type]
+    close_open_segment(db, episode.id, episode.step_count, None, moment)
     db.flush()
     return episode
 
@@ -199,7 +204,7 @@ def _end(
     sim_duration_s: float | None,
     failure_reason: str | None,
     recording_key: str | None,
-) -> None:
+) -> datetime:
     moment = utc_now() if ended_at is None else require_utc(ended_at, "ended_at")
     if moment < episode.started_at:
         raise InvalidValueError(
@@ -218,6 +223,7 @@ def _end(
     episode.failure_reason = failure_reason
     if key is not None:
         episode.recording_key = key
+    return moment
 
 
 def _key(recording_key: str | None) -> str | None:

@@ -20,7 +20,7 @@ _COUNTER_BITS = 12  # RFC 9562 "rand_a": used as a counter so ids from one proce
 
 
 def new_id() -> uuid.UUID:
-    """A fresh UUIDv7: 48-bit Unix milliseconds, a 12-bit per-millisecond counter, 62 random bits."""
+    """A fresh UUIDv7: 48-bit Unix milliseconds, a 12-bit counter within the ms, 62 random bits."""
     global _last_ms, _last_counter
     with _lock:
         now_ms = time.time_ns() // 1_000_000

@@ -93,7 +93,8 @@ class S3ObjectStore(ObjectStore):
     def open(self, key: str) -> BinaryIO:
         name = self._name(key)
         response = self._call(key, lambda: self.client.get_object(Bucket=self.bucket, Key=name))
-        return io.BufferedReader(_StreamingReader(response["Body"]), buffer_size=1 << 20)  # type: ignore[return-value]
+        reader = io.BufferedReader(_StreamingReader(response["Body"]), buffer_size=1 << 20)
+        return reader  # type: ignore[return-value]  # BufferedReader is a BinaryIO at runtime
 
     def stat(self, key: str) -> ObjectInfo:
         name = self._name(key)

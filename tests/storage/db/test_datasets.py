@@ -1,10 +1,13 @@
 import uuid
 
 import pytest
+from sqlalchemy.orm import Session
 
 from storage.db import (
+    CollectionSession,
     ControlSource,
     Database,
+    Episode,
     EpisodeFilter,
     add_episodes,
     append_control_segment,
@@ -20,7 +23,9 @@ from storage.errors import ConflictError, NotFoundError
 from tests.storage.db.helpers import at, new_episode, new_session
 
 
-def _episode(tx, session, start: float, source: str, status: str = "succeeded"):  # type: ignore[no-untyped-def]
+def _episode(
+    tx: Session, session: CollectionSession, start: float, source: str, status: str = "succeeded"
+) -> Episode:
     episode = new_episode(tx, session, started_at=at(start))
     append_control_segment(tx, episode.id, source=source, trigger="manual", start_step=0)
     finish_episode(tx, episode.id, status=status, step_count=10, ended_at=at(start + 1))

@@ -231,3 +231,12 @@ def test_pages_cover_every_episode_exactly_once(database: Database) -> None:
             page = list_episodes(tx, EpisodeFilter(sort="-step_count", limit=4, offset=offset))
             seen.extend(e.id for e in page)
     assert sorted(seen) == sorted(ids.values())
+
+
+def test_interrupting_tolerates_a_clock_behind_the_episode_start(database: Database) -> None:
+    # The worker that started the episode had a clock ahead of the recovering server's.
+    with database.transaction() as tx:
+        episode = new_episode(tx, new_session(tx), started_at=at(100))
+        swept = mark_unfinished_interrupted(tx, reason="server restarted", at=at(50))
+    assert [e.id for e in swept.episodes] == [episode.id]
+    assert swept.episodes[0].ended_at == at(100)
