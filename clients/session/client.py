@@ -426,6 +426,10 @@ class SessionClient:
         while True:
             try:
                 async for raw in ws:
+                    if isinstance(raw, str):
+                        self.stats.text_frames += 1
+                    else:
+                        self.stats.binary_frames += 1
                     self._dispatch(self._decode_or_keep(raw))
                     if self._state_dirty:
                         await self._notify_state()

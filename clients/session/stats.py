@@ -79,6 +79,10 @@ class ClientStats:
     """Server receive -> actuation latency the server reports in ``State.timing`` (seconds)."""
     sent: int = 0
     received: int = 0
+    text_frames: int = 0
+    """Frames received as WebSocket text (JSON)."""
+    binary_frames: int = 0
+    """Frames received as WebSocket binary (the compact encoding)."""
     states: int = 0
     dropped_while_disconnected: int = 0
     events_dropped: int = 0

@@ -40,6 +40,8 @@ class OperatorDevice(ABC):
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
         self.engaged = False
+        self.grasp_style = "power"
+        """How a tracked hand closes: ``power`` (fist) or ``pinch`` (for a parallel gripper)."""
 
     async def announce(self, client: SessionClient, rate_hz: float, operator: str | None) -> None:
         await client.send_device(self.kind, frame="y_up", model="tandem-sim-operator",
@@ -109,7 +111,7 @@ class VRHandDevice(OperatorDevice):
     async def send(
         self, client: SessionClient, position: np.ndarray, rotation: np.ndarray, closure: float
     ) -> int | None:
-        keypoints = self.hand.keypoints(closure)
+        keypoints = self.hand.keypoints(closure, self.grasp_style)
         if self.keypoint_noise_m > 0:
             keypoints[1:] += self.rng.normal(0.0, self.keypoint_noise_m, size=(20, 3))
         return await client.send_hand((position, matrix_to_quaternion(rotation)), keypoints,

@@ -35,6 +35,8 @@ class GraspStrategy:
     lift_height: float
     closure: float
     """Hand closure to hold with (1 = fully closed)."""
+    hand_style: str
+    """How a person closes a tracked hand to work this robot's hand (``power`` or ``pinch``)."""
     yaw_symmetry: float | None
     """Align the hand with the object's yaw modulo this angle (pi/2 for a parallel gripper on a
     box); ``None`` keeps the hand's yaw (a power grasp around any shape)."""
@@ -76,6 +78,7 @@ STRATEGIES: dict[str, GraspStrategy] = {
         approach_height=0.10,
         lift_height=0.12,
         closure=1.0,
+        hand_style="pinch",
         yaw_symmetry=np.pi / 2,
     ),
 }

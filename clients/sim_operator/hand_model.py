@@ -1,4 +1,8 @@
-"""A synthetic human hand: 21 keypoints (protocol order) from open (0) to a closed fist (1).
+"""A synthetic human hand: 21 keypoints (protocol order) from open (0) to closed (1).
+
+Two ways of closing, as people grasp: a ``power`` grasp (a fist around a handle, what the
+Ability hand mirrors) and a ``pinch`` (thumb tip to index tip, what a person does to work a
+parallel gripper: the server reads the thumb-index distance).
 
 Built like a hand, not like a lookup table: each finger is a chain of three bones of an average
 adult right hand, rooted at its knuckle on a slightly arched palm; closing flexes the MCP, PIP
@@ -48,6 +52,10 @@ THUMB_BONES = (0.046, 0.032, 0.028)  # metacarpal, proximal, distal
 # Joint flexion at a full fist (degrees): MCP, PIP, DIP; thumb MCP, IP.
 FIST_FLEXION_DEG = (80.0, 100.0, 60.0)
 THUMB_FIST_FLEXION_DEG = (35.0, 55.0)
+# A closed pinch: the index bends moderately to meet the thumb, the other fingers curl away.
+PINCH_INDEX_FLEXION_DEG = (40.0, 45.0, 20.0)
+PINCH_OTHER_FINGERS_CLOSURE = 0.6
+GRASP_STYLES = ("power", "pinch")
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -69,22 +77,34 @@ class SyntheticHand:
         self.handedness = handedness
         self.size = size
 
-    def keypoints(self, closure: float) -> np.ndarray:
+    def keypoints(self, closure: float, style: str = "power") -> np.ndarray:
         """(21, 3) keypoints in the wrist frame, in ``protocol.hand.HAND_KEYPOINT_NAMES`` order."""
         if not np.isfinite(closure):
             raise SimOperatorError(f"closure must be finite, got {closure}")
+        if style not in GRASP_STYLES:
+            raise SimOperatorError(f"grasp style must be one of {GRASP_STYLES}, not {style!r}")
         c = float(np.clip(closure, 0.0, 1.0))
         points = np.zeros((NUM_HAND_KEYPOINTS, 3))
-        points[1:5] = self._thumb(c)
         for index, name in enumerate(("index", "middle", "ring", "pinky")):
             start = 5 + 4 * index
-            points[start:start + 4] = self._finger(FINGERS[name], c)
+            if style == "power":
+                points[start:start + 4] = self._finger(FINGERS[name], c)
+            elif name == "index":
+                points[start:start + 4] = self._finger(FINGERS[name], c, PINCH_INDEX_FLEXION_DEG)
+            else:
+                points[start:start + 4] = self._finger(FINGERS[name],
+                                                       c * PINCH_OTHER_FINGERS_CLOSURE)
+        if style == "power":
+            points[1:5] = self._thumb(c)
+        else:
+            points[1:5] = self._pinching_thumb(c, points[8])
         points *= self.size
         if self.handedness == "left":
             points[:, 1] *= -1.0
         return points
 
-    def _finger(self, finger: FingerGeometry, c: float) -> np.ndarray:
+    def _finger(self, finger: FingerGeometry, c: float,
+                flexion_deg: tuple[float, float, float] = FIST_FLEXION_DEG) -> np.ndarray:
         knuckle = _frame(*finger.knuckle)
         # Fingers close together as they flex (splay fades out), rotating about the palm normal.
         splay = np.deg2rad(finger.splay_deg * (1.0 - c))
@@ -93,7 +113,7 @@ class SyntheticHand:
         flex_axis = _unit(np.cross(direction, PALMAR))
         joints = [knuckle]
         angle = 0.0
-        for bone, fist_deg in zip(finger.bones, FIST_FLEXION_DEG):
+        for bone, fist_deg in zip(finger.bones, flexion_deg):
             angle += np.deg2rad(fist_deg) * c
             bone_direction = axis_angle_to_matrix(flex_axis, angle) @ direction
             joints.append(joints[-1] + bone * bone_direction)
@@ -116,6 +136,38 @@ class SyntheticHand:
             direction = axis_angle_to_matrix(flex_axis, angle) @ metacarpal
             joints.append(joints[-1] + bone * direction)
         return np.array(joints)
+
+
+    def _pinching_thumb(self, c: float, index_tip: np.ndarray) -> np.ndarray:
+        """The thumb reaching for the index tip: its tip goes from the open pose to the index
+        tip; the two distal bones are solved as a two-bone chain so lengths stay exact."""
+        open_thumb = self._thumb(0.0)
+        cmc = open_thumb[0]
+        pinch_direction = _unit(_frame(0.45, 0.50, 0.75))
+        metacarpal = _unit((1.0 - c) * _unit(open_thumb[1] - cmc) + c * pinch_direction)
+        mcp = cmc + THUMB_BONES[0] * metacarpal
+        target = (1.0 - c) * open_thumb[3] + c * index_tip
+        # The thumb's knuckle bulges away from the palm (radially and dorsally).
+        outward = _unit(_frame(0.7, -0.7, 0.0))
+        ip, tip = _two_bone_chain(mcp, target, THUMB_BONES[1], THUMB_BONES[2], outward)
+        return np.array([cmc, mcp, ip, tip])
+
+
+def _two_bone_chain(base: np.ndarray, target: np.ndarray, first: float, second: float,
+                    bend: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Joint and tip of a two-bone chain from ``base`` towards ``target`` (reached if it can
+    be), the joint bulging towards ``bend``."""
+    offset = target - base
+    distance = float(np.linalg.norm(offset))
+    direction = offset / distance if distance > 1e-9 else _unit(bend)
+    reach = float(np.clip(distance, abs(first - second) + 1e-6, first + second - 1e-6))
+    along = (first * first - second * second + reach * reach) / (2.0 * reach)
+    height = float(np.sqrt(max(0.0, first * first - along * along)))
+    side = bend - np.dot(bend, direction) * direction
+    side = _unit(side) if np.linalg.norm(side) > 1e-9 else _unit(np.cross(direction, DISTAL))
+    joint = base + along * direction + height * side
+    tip = joint + second * _unit(base + reach * direction - joint)
+    return joint, tip
 
 
 def bone_pairs() -> list[tuple[int, int]]:

@@ -122,13 +122,14 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
                               TrackingAlignment.from_welcome(welcome.alignment), rng,
                               rate_hz=config.rate_hz)
     strategy = get_strategy(welcome.robot)
+    device.grasp_style = strategy.hand_style
     layout = get_layout(welcome.task)
     stream = asyncio.create_task(runtime.run(), name="sim-operator-stream")
     pinger = asyncio.create_task(_ping_forever(client, config.ping_interval_s))
     try:
         await device.announce(client, config.rate_hz, config.operator)
-        if detail.get("status") == "ready":
-            await api.start(session_id)
+        if detail.get("status") in ("ready", "paused"):
+            await api.start(session_id)  # starts a ready session, resumes a paused one
         running = await _running_episode(client, welcome.episode)
         for index in range(config.episodes):
             already: Event | None = None

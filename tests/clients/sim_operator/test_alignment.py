@@ -7,10 +7,10 @@ The server's mapping is re-implemented here from its documented formula (docs/pr
 import numpy as np
 import pytest
 
-from protocol import Alignment
 from clients.sim_operator.alignment import TrackingAlignment
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.rotations import axis_angle_to_matrix, rotation_angle
+from protocol import Alignment
 
 OPENXR_TO_ROBOT = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from protocol.hand import FINGERTIP_INDICES, NUM_HAND_KEYPOINTS
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.hand_model import SyntheticHand, bone_pairs
+from protocol.hand import FINGERTIP_INDICES, NUM_HAND_KEYPOINTS
 
 CLOSURES = np.linspace(0.0, 1.0, 11)
 FINGER_TIPS = (8, 12, 16, 20)
@@ -89,3 +89,20 @@ def test_fingertip_indices_match_the_protocol() -> None:
         chain = range(tip - 3, tip + 1)
         assert max(chain, key=lambda i: np.linalg.norm(points[i])) == tip
     assert tips.min() > 0.09
+
+
+def test_pinch_brings_thumb_and_index_tips_together() -> None:
+    hand = SyntheticHand()
+    distances = [np.linalg.norm(p[4] - p[8]) for p in
+                 (hand.keypoints(float(c), "pinch") for c in CLOSURES)]
+    assert distances[0] > 0.09  # open: the gap a pinch detector reads as open
+    assert distances[-1] < 0.015  # closed: tips touching
+    assert np.all(np.diff(distances) < 0)
+    reference = [np.linalg.norm(hand.keypoints(0.0)[a] - hand.keypoints(0.0)[b])
+                 for a, b in bone_pairs()]
+    for closure in CLOSURES:
+        points = hand.keypoints(float(closure), "pinch")
+        assert np.allclose([np.linalg.norm(points[a] - points[b]) for a, b in bone_pairs()],
+                           reference, atol=1e-9)
+    with pytest.raises(SimOperatorError):
+        hand.keypoints(0.5, "claw")
