@@ -12,6 +12,12 @@ Repository functions flush but never commit and raise only :class:`storage.error
 subclasses on bad input, missing rows, conflicts and invalid state transitions.
 """
 
+from storage.db.calibration import (
+    Calibration,
+    CalibrationRecord,
+    get_calibration,
+    save_calibration,
+)
 from storage.db.control import (
     append_control_segment,
     append_event,
@@ -106,6 +112,8 @@ from storage.db.vocabulary import (
 )
 
 __all__ = [
+    "Calibration",
+    "CalibrationRecord",
     "CollectionSession",
     "ControlSegment",
     "ControlSource",
@@ -143,6 +151,7 @@ __all__ = [
     "find_policy_version",
     "finish_episode",
     "finish_training_run",
+    "get_calibration",
     "get_dataset",
     "get_dataset_by_name",
     "get_device",
@@ -171,6 +180,7 @@ __all__ = [
     "register_policy_version",
     "require_current_schema",
     "resolve_database_url",
+    "save_calibration",
     "save_device_calibration",
     "set_session_status",
     "sqlite_url_for",

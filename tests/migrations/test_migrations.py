@@ -48,6 +48,7 @@ TABLES = {
     "datasets",
     "dataset_episodes",
     "training_runs",
+    "calibrations",
 }
 
 
