@@ -44,10 +44,18 @@ def _env_kwargs(episode: EpisodeArrays) -> dict[str, Any]:
     return {**episode.meta.env_kwargs, "control_mode": episode.meta.control_mode}
 
 
+def _unbatched(array: np.ndarray) -> np.ndarray:
+    # A state taken straight from get_state_dict() keeps its batch of one env: (1, D) -> (D,),
+    # the per-env layout of ManiSkill's own trajectory files.
+    return array[0] if array.ndim >= 2 and array.shape[0] == 1 else array
+
+
 def _env_states(episode: EpisodeArrays) -> list[dict[str, np.ndarray]] | None:
     if episode.final_env_state is None or any(s is None for s in episode.env_states):
         return None
-    states = [*episode.env_states, episode.final_env_state]
+    states = [{key: _unbatched(np.asarray(value)) for key, value in state.items()}
+              for state in [*episode.env_states, episode.final_env_state]
+              if state is not None]
     keys = set(states[0])  # type: ignore[arg-type]
     if any(set(s) != keys for s in states):  # type: ignore[arg-type]
         return None

@@ -14,6 +14,7 @@ import dataclasses
 import json
 import multiprocessing
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -33,17 +34,21 @@ def _session(args: tuple[str, int, int, float]) -> dict[str, float]:
                                synthetic_meta(f"bench-{index}"))
     time.sleep(max(0.0, start_at - time.time()))
     began = time.perf_counter()
+    write_s = np.empty(steps)
     for i in range(steps):
         step = dataclasses.replace(pool[i % len(pool)], episode_step=i,
                                    wall_time_ns=time.time_ns())
         while recorder.pending_steps >= recorder.max_pending:
             time.sleep(0.0005)
+        called = time.perf_counter()
         recorder.write(step)
+        write_s[i] = time.perf_counter() - called
     summary = recorder.close("succeeded")
     elapsed = time.perf_counter() - began
     return {"steps": summary.steps_written, "dropped": summary.steps_dropped,
-            "elapsed_s": elapsed, "bytes": summary.bytes_written, "began": began,
-            "ended": began + elapsed}
+            "elapsed_s": elapsed, "bytes": summary.bytes_written,
+            "write_us_p50": float(np.percentile(write_s, 50) * 1e6),
+            "write_us_p99": float(np.percentile(write_s, 99) * 1e6)}
 
 
 def measure(sessions: int, steps: int) -> dict[str, float]:
@@ -64,6 +69,9 @@ def measure(sessions: int, steps: int) -> dict[str, float]:
         "steps_per_s_total": total_steps / wall,
         "steps_per_s_per_session_min": min(r["steps"] / r["elapsed_s"] for r in results),
         "bytes_per_step": sum(r["bytes"] for r in results) / total_steps,
+        # Time the control loop spends in write() (queueing only; never disk).
+        "write_us_p50": statistics.median(r["write_us_p50"] for r in results),
+        "write_us_p99_max": max(r["write_us_p99"] for r in results),
         "cpu_count": os.cpu_count() or 0,
     }
 

@@ -63,7 +63,7 @@ class KillReport:
             "lost_s_max": max(lost_s),
             "lost_s_mean": statistics.fmean(lost_s),
             "lost_s_median": statistics.median(lost_s),
-            "all_recovered_readable": True,
+            "steps_submitted_total": sum(r.submitted for r in self.rounds),
             "all_contiguous": all(r.contiguous for r in self.rounds),
             "rounds": [asdict(r) for r in self.rounds],
         }

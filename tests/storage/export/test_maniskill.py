@@ -19,7 +19,8 @@ from storage.recording.env_state import flatten_env_state
 from storage.recording.step import EpisodeMeta
 
 
-def _step(index: int, env: Any, action: np.ndarray, source: str) -> StepRecord:
+def _step(index: int, env: Any, action: np.ndarray, source: str, env_index: int | None
+          ) -> StepRecord:
     robot = env.agent.robot
     return StepRecord(
         episode_step=index, sim_time=index / env.control_freq, wall_time_ns=time.time_ns(),
@@ -30,23 +31,28 @@ def _step(index: int, env: Any, action: np.ndarray, source: str) -> StepRecord:
         ee_pose=robot.pose.raw_pose[0].numpy().astype(np.float64),
         object_poses={}, points=None,
         # The state the action was chosen in (before it), as the server records it.
-        env_state=flatten_env_state(env.get_state_dict()),
+        env_state=flatten_env_state(env.get_state_dict(), env_index=env_index),
     )
 
 
 def _record_live(path: Path, env: Any, meta: EpisodeMeta,
-                 policy: Callable[[Any, int], np.ndarray], steps: int) -> bool:
-    """Drive ``env`` with ``policy``, recording every step like a session worker does."""
+                 policy: Callable[[Any, int], np.ndarray], steps: int,
+                 env_index: int | None = 0) -> bool:
+    """Drive ``env`` with ``policy``, recording every step like a session worker does.
+
+    ``env_index=None`` records states still batched, (1, D), as ``get_state_dict`` gives them.
+    """
     env.reset(seed=meta.seed, options=meta.reset_options)
     recorder = EpisodeRecorder(path, meta)
     info: dict[str, Any] = {}
     for index in range(steps):
         action = policy(env, index).astype(np.float32)
-        recorder.write(_step(index, env, action, "human" if index < steps // 2 else "policy:task"))
+        source = "human" if index < steps // 2 else "policy:task"
+        recorder.write(_step(index, env, action, source, env_index))
         _, _, _, _, info = env.step(action)
     success = bool(info["success"])
     recorder.close("succeeded" if success else "failed",
-                   final_env_state=flatten_env_state(env.get_state_dict()))
+                   final_env_state=flatten_env_state(env.get_state_dict(), env_index=env_index))
     return success
 
 
@@ -85,7 +91,8 @@ def test_maniskill_replays_a_successful_export_to_success(tmp_path: Path,
         joint_names=[], seed=5, env_kwargs=env_kwargs, max_episode_steps=50)
     env = gym.make("PushCube-v1", control_mode="pd_ee_delta_pos", **env_kwargs)
     try:
-        assert _record_live(tmp_path / "push.mcap", env.unwrapped, meta, _push_cube_policy, 40)
+        assert _record_live(tmp_path / "push.mcap", env.unwrapped, meta, _push_cube_policy, 40,
+                            env_index=None)
     finally:
         env.close()
     h5 = tmp_path / "export" / "trajectories.h5"
