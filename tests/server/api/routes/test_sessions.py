@@ -1,0 +1,116 @@
+"""REST lifecycle and bad parameters, against a real `tandem serve`."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Iterator
+
+import httpx
+import pytest
+
+from protocol import CloseCode
+from tests.server.live_server import LiveServer
+from tests.server.operator_socket import OperatorSocket
+
+
+@pytest.fixture()
+def api(live_server: LiveServer) -> Iterator[httpx.Client]:
+    with httpx.Client(base_url=live_server.base_url, timeout=180) as client:
+        yield client
+
+
+def test_healthz_and_openapi(api: httpx.Client) -> None:
+    assert api.get("/healthz").json()["status"] == "ok"
+    spec = api.get("/openapi.json").json()
+    paths = spec["paths"]
+    for path in ("/api/v1/sessions", "/api/v1/sessions/{session_id}",
+                 "/api/v1/sessions/{session_id}/start", "/api/v1/sessions/{session_id}/pause",
+                 "/api/v1/sessions/{session_id}/reset", "/api/v1/sessions/{session_id}/end"):
+        assert path in paths, path
+
+
+@pytest.mark.parametrize(
+    ("body", "needle"),
+    [({"task": "juggle"}, "valid tasks: pick_place, stack, insertion"),
+     ({"task": "stack", "robot": "ur5"}, "valid robots: xarm7_ability, panda"),
+     ({"task": "stack", "mode": "autopilot"}, "valid modes: teleop"),
+     ({"task": "stack", "mode": "assist-neural"}, "not available yet"),
+     ({"task": "stack", "seed": -1}, "greater than or equal to 0"),
+     ({"task": "stack", "colour": "red"}, "Extra inputs are not permitted"),
+     ({}, "Field required")],
+)
+def test_create_rejects_bad_parameters_with_clear_422s(api: httpx.Client, body: dict,
+                                                       needle: str) -> None:
+    response = api.post("/api/v1/sessions", json=body)
+    assert response.status_code == 422
+    assert needle in response.text
+
+
+def test_bad_list_filters_are_422_and_unknown_ids_404(api: httpx.Client) -> None:
+    assert api.get("/api/v1/sessions", params={"task": "juggle"}).status_code == 422
+    assert api.get("/api/v1/sessions", params={"status": "sleeping"}).status_code == 422
+    assert api.get("/api/v1/sessions", params={"limit": 0}).status_code == 422
+    for method, path in (("GET", ""), ("POST", "/start"), ("POST", "/pause"),
+                         ("POST", "/reset"), ("POST", "/end")):
+        response = api.request(method, f"/api/v1/sessions/nope{path}")
+        assert response.status_code == 404
+        assert "no session 'nope'" in response.json()["detail"]
+
+
+def test_session_lifecycle(api: httpx.Client, live_server: LiveServer) -> None:
+    created = api.post("/api/v1/sessions",
+                       json={"task": "stack", "robot": "panda", "operator": "ada", "seed": 7})
+    assert created.status_code == 201
+    body = created.json()
+    session_id = body["id"]
+    assert body["status"] in ("starting", "ready") and body["operator_token"]
+    assert body["operator_url"] == f"/api/v1/sessions/{session_id}/operator"
+    assert "operator_token" not in api.get(f"/api/v1/sessions/{session_id}").json()
+
+    assert api.post(f"/api/v1/sessions/{session_id}/pause").status_code == 409  # not running
+
+    started = api.post(f"/api/v1/sessions/{session_id}/start").json()
+    assert started["status"] == "running" and started["episode"] == 0
+    assert started["episodes"][0]["seed"] == 7 and started["worker"]["alive"]
+    assert api.post(f"/api/v1/sessions/{session_id}/start").json()["status"] == "running"
+
+    assert api.post(f"/api/v1/sessions/{session_id}/pause").json()["status"] == "paused"
+    reset = api.post(f"/api/v1/sessions/{session_id}/reset", json={"seed": 42}).json()
+    assert reset["status"] == "paused" and reset["episode"] == 1
+    assert [e["status"] for e in reset["episodes"]] == ["aborted", "running"]
+    assert reset["episodes"][0]["reason"] == "reset" and reset["episodes"][1]["seed"] == 42
+    assert api.post(f"/api/v1/sessions/{session_id}/start").json()["status"] == "running"
+    detail = api.post(f"/api/v1/sessions/{session_id}/reset").json()
+    assert detail["episodes"][-1]["seed"] == 7 + 2  # default: session seed + index
+
+    listed = api.get("/api/v1/sessions", params={"status": "running", "robot": "panda",
+                                                 "operator": "ada"}).json()
+    assert [s["id"] for s in listed["items"]] == [session_id] and listed["total"] == 1
+    assert api.get("/api/v1/sessions", params={"task": "insertion", "robot": "panda"}
+                   ).json()["total"] == 0
+    everything = api.get("/api/v1/sessions", params={"limit": 1}).json()
+    assert len(everything["items"]) == 1 and everything["limit"] == 1
+    assert api.get("/api/v1/sessions", params={"offset": everything["total"]}
+                   ).json()["items"] == []
+
+    ended = api.post(f"/api/v1/sessions/{session_id}/end").json()
+    assert ended["status"] == "ended" and ended["ended_at"] is not None
+    assert ended["episodes"][-1]["status"] == "aborted"
+    assert ended["episodes"][-1]["reason"] == "session_end"
+    assert ended["worker"]["alive"] is False
+    assert api.post(f"/api/v1/sessions/{session_id}/end").json()["status"] == "ended"
+    for action in ("start", "pause", "reset"):
+        response = api.post(f"/api/v1/sessions/{session_id}/{action}")
+        assert response.status_code == 409 and "ended" in response.json()["detail"]
+
+    async def join_ended() -> int | None:
+        # The server closes at once: an ended session admits nobody, hello or not.
+        operator = await OperatorSocket.open(live_server.ws_url, session_id)
+        code, _ = await operator.closed()
+        return code
+
+    assert asyncio.run(join_ended()) == CloseCode.SESSION_NOT_FOUND
+
+    # The episodes are in the recordings directory, one MCAP file each.
+    recordings = sorted((live_server.data_dir / "recordings" / session_id).glob("*.mcap"))
+    assert len(recordings) == len(ended["episodes"])

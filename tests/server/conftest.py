@@ -1,0 +1,26 @@
+"""One real `tandem serve` for the socket tests of `tests/server` (started on first use)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from tests.server.live_server import LiveServer
+
+# Short limits so the liveness paths run in test time; documented defaults are tested in
+# test_settings.py.
+TEST_SERVER_ENV = {
+    "TANDEM_LIMITS__HELLO_TIMEOUT_S": "1",
+    "TANDEM_LIMITS__RESUME_GRACE_S": "3",
+    "TANDEM_LIMITS__RATE_VIOLATIONS_BEFORE_CLOSE": "2",
+    "TANDEM_LIMITS__MALFORMED_BEFORE_CLOSE": "5",
+    "TANDEM_RECORD_POINTS": "64",
+}
+
+
+@pytest.fixture(scope="session")
+def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    server = LiveServer(tmp_path_factory.mktemp("tandem-server"), TEST_SERVER_ENV)
+    with server.running():
+        yield server
