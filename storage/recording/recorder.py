@@ -165,6 +165,8 @@ class EpisodeRecorder:
             raise RecordingError(
                 f"{self._partial} exists: another recorder owns it, or it awaits recovery"
             ) from None
+        except OSError as exc:
+            raise RecordingError(f"cannot create {self._partial}: {exc}") from exc
         try:
             self._writer = Writer(self._file, chunk_size=chunk_size,
                                   compression=_COMPRESSION[compression])

@@ -157,6 +157,8 @@ def test_misuse_gets_clear_errors(tmp_path: Path) -> None:
         EpisodeRecorder(path, synthetic_meta())
     with pytest.raises(InvalidRecordError, match=".mcap"):
         EpisodeRecorder(tmp_path / "e.bag", synthetic_meta())
+    with pytest.raises(RecordingError, match="cannot create"):
+        EpisodeRecorder(tmp_path / "no" / "such" / "dir.mcap", synthetic_meta())
     assert read_recording_info(path).failure_reason == "object_dropped"
 
 
