@@ -59,6 +59,10 @@ install_python_env() {
   # torch first and pinned: the CPU 2.13.0 wheel lies on disk; anything unpinned pulls a CUDA build.
   $VENV/bin/python -m pip install -q torch==2.13.0
   $VENV/bin/python -m pip install -q -e '.[dev]'
+  # LeRobot is only needed by the test that loads our LeRobotDataset export with the real package.
+  # 0.4.4 is the last release for Python 3.11; it declares torch<2.11 and PyPI's torchvision is a
+  # CUDA build, so both go in without their dependency resolution (their runtime deps are in [dev]).
+  $VENV/bin/python -m pip install -q --no-deps lerobot==0.4.4 torchvision==0.28.0
   # The top-level packages live in the repo root; a .pth keeps packages added after the editable
   # install importable without reinstalling.
   "$VENV/bin/python" -c 'import site,sys; open(site.getsitepackages()[0]+"/tandem_repo_root.pth","w").write(sys.argv[1]+"\n")' "$PWD"
