@@ -26,7 +26,8 @@ class Signal(StrEnum):
     """What the worker observed or was asked. The liveness signals are raised every step."""
 
     INPUT_FRESH = "input_fresh"  # connected, running, latest input younger than stale_input_ms
-    INPUT_STALE = "input_stale"  # connected, but the latest input is too old (or none yet)
+    INPUT_STALE = "input_stale"  # connected, but the latest input is too old
+    NO_INPUT = "no_input"  # connected, but nothing to apply has arrived yet
     OPERATOR_LEFT = "operator_left"  # no operator connection
     PAUSED = "paused"  # the session is paused
     EPISODE_OVER = "episode_over"  # between episodes: the last one ended, the next not started
@@ -54,6 +55,7 @@ _S = ControlSource
 # episodes, where nothing is recorded.
 _HOLD_REASONS: Mapping[Signal, str] = {
     Signal.INPUT_STALE: "failure:stale_input",
+    Signal.NO_INPUT: "failure:no_input",
     Signal.OPERATOR_LEFT: "failure:operator_disconnected",
     Signal.PAUSED: "manual",
     Signal.EPISODE_OVER: "episode_end",

@@ -102,6 +102,7 @@ class SessionRuntime:
         self.recording: EpisodeRecording | None = None
         self._closers: list[Any] = []
         self.ticks = 0
+        self._reset_this_tick = False
         self.steps = 0
         self.sim_errors = 0
         self._latencies: deque[float] = deque(maxlen=_STATS_WINDOW)
@@ -137,7 +138,9 @@ class SessionRuntime:
         if not self.finished:
             self._control_step(batch.sample)
         self.ticks += 1
-        self._tick_ms.append((self._now() - started) * 1000.0)
+        if not self._reset_this_tick:  # an env reset is not a control step (see rebase)
+            self._tick_ms.append((self._now() - started) * 1000.0)
+        self._reset_this_tick = False
         if self._now() - self._last_report >= REPORT_INTERVAL_S:
             self.outlet.send(self.report())
             self._last_report = self._now()
@@ -244,6 +247,7 @@ class SessionRuntime:
             "control": {"source": self.arbiter.source.value, "trigger": self.arbiter.trigger},
         })
         self.clock.rebase()  # a reset is not a control step: do not count it as an overrun
+        self._reset_this_tick = True
 
     def _end_episode(self, outcome: str, reason: str | None) -> None:
         episode = self.episode
@@ -315,7 +319,9 @@ class SessionRuntime:
     def _liveness(self, sample: OperatorSample | None, now: float) -> Signal:
         if not self.connected:
             return Signal.OPERATOR_LEFT
-        if sample is None or now - sample.received_at > self.stale_s:
+        if sample is None:
+            return Signal.NO_INPUT
+        if now - sample.received_at > self.stale_s:
             return Signal.INPUT_STALE
         return Signal.INPUT_FRESH
 

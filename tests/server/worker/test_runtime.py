@@ -1,0 +1,235 @@
+"""SessionRuntime in-process with the real simulator: what one control step does, step by step."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from protocol import ControllerInput, Intent, Limits, Pose
+from server.worker.mailbox import MailboxBatch
+from server.worker.messages import (
+    Command,
+    CommandResult,
+    OperatorIntent,
+    OperatorNotice,
+    OperatorPresence,
+    OperatorSample,
+    StateUpdate,
+    WorkerConfig,
+    WorkerEvent,
+)
+from server.worker.runtime import SessionRuntime
+from server.worker.teleop import TeleopMapper
+from sim.workcell import Workcell
+
+
+class Collector:
+    """The outlet: keeps what the worker would send to the server."""
+
+    def __init__(self) -> None:
+        self.messages: list[Any] = []
+
+    def send(self, message: Any, coalesce: str | None = None) -> None:
+        self.messages.append(message)
+
+    def events(self, kind: str) -> list[WorkerEvent]:
+        return [m for m in self.messages if isinstance(m, WorkerEvent) and m.kind == kind]
+
+    def last_state(self) -> Any:
+        return next(m.state for m in reversed(self.messages) if isinstance(m, StateUpdate))
+
+
+@pytest.fixture(scope="module")
+def workcell() -> Iterator[Workcell]:
+    cell = Workcell("pick_place")
+    yield cell
+    cell.close()
+
+
+@pytest.fixture(scope="module")
+def mapper(workcell: Workcell) -> TeleopMapper:
+    return TeleopMapper(workcell.spec, 1.0 / workcell.control_hz)
+
+
+def make_runtime(workcell: Workcell, mapper: TeleopMapper, tmp_path: Path | None, **config: Any
+                 ) -> tuple[SessionRuntime, Collector]:
+    outlet = Collector()
+    settings = {"session_id": "test", "task": "pick_place", "robot": "xarm7_ability",
+                "mode": "teleop", "seed": 3, "limits": Limits(), "episode_time_limit_s": 60.0,
+                "recordings_dir": str(tmp_path) if tmp_path is not None else None,
+                "record_points": 32, **config}
+    runtime = SessionRuntime(WorkerConfig(**settings), workcell, mapper, outlet)
+    runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],
+                              commands=[Command("start", 1)]))
+    return runtime, outlet
+
+
+class Operator:
+    """Builds samples the way the server forwards them (stamped at receive)."""
+
+    def __init__(self) -> None:
+        self.seq = 0
+
+    def controller(self, p: list[float], grip: float = 1.0, trigger: float = 0.0,
+                   age_s: float = 0.0) -> OperatorSample:
+        self.seq += 1
+        message = ControllerInput(seq=self.seq, t=float(self.seq), pose=Pose(p=p), grip=grip,
+                                  trigger=trigger)
+        return OperatorSample(message, time.monotonic() - age_s)
+
+    def intent(self, kind: str) -> OperatorIntent:
+        self.seq += 1
+        return OperatorIntent(Intent(seq=self.seq, t=0.0, intent=kind), time.monotonic())
+
+
+def ee(runtime: SessionRuntime) -> np.ndarray:
+    return runtime.obs.ee_pose[:3].copy()
+
+
+def test_start_begins_episode_zero_with_the_session_seed(workcell, mapper) -> None:
+    runtime, outlet = make_runtime(workcell, mapper, None)
+    start = outlet.events("episode_start")
+    assert [(e.episode, e.data["seed"]) for e in start] == [(0, 3)]
+    assert start[0].data["control"] == {"source": "hold", "trigger": "failure:no_input"}
+    assert any(isinstance(m, CommandResult) and m.ok for m in outlet.messages)
+
+
+def test_the_clutch_moves_the_arm_and_release_freezes_it(workcell, mapper) -> None:
+    runtime, outlet = make_runtime(workcell, mapper, None)
+    operator = Operator()
+    start = ee(runtime)
+    for i in range(40):  # up 8 cm in the y-up tracking frame = +z in the robot base frame
+        runtime.tick(MailboxBatch(operator.controller([0.0, 0.002 * i, 0.0])))
+    for _ in range(10):  # the same (latest) sample again: the arm settles on the target
+        runtime.tick(MailboxBatch(operator.controller([0.0, 0.078, 0.0])))
+    moved = ee(runtime) - start
+    assert moved[2] == pytest.approx(0.078, abs=0.01)
+    assert np.abs(moved[:2]).max() < 0.01
+    state = outlet.last_state()
+    assert state.control.source == "human" and state.clutch is True
+    assert state.echo_seq == operator.seq and state.timing.input_age_ms is not None
+    # Release the grip and move the device: the arm stays.
+    held = ee(runtime)
+    for i in range(15):
+        runtime.tick(MailboxBatch(operator.controller([0.1, 0.0, 0.1 * i], grip=0.0)))
+    assert np.abs(ee(runtime) - held).max() < 3e-3
+    assert outlet.last_state().clutch is False
+
+
+def test_stale_input_and_disconnect_hold_the_robot(workcell, mapper) -> None:
+    runtime, outlet = make_runtime(workcell, mapper, None)
+    operator = Operator()
+    for i in range(10):
+        runtime.tick(MailboxBatch(operator.controller([0.0, 0.003 * i, 0.0])))
+    assert runtime.arbiter.source == "human"
+    old = operator.controller([0.0, 0.3, 0.0], age_s=0.25)  # older than stale_input_ms
+    before = runtime.mapper.hold()
+    runtime.tick(MailboxBatch(old))
+    assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("hold", "failure:stale_input")
+    np.testing.assert_array_equal(runtime.mapper.hold(), before)  # the command did not change
+    assert outlet.last_state().echo_seq is None and not runtime.mapper.clutch_engaged
+    runtime.tick(MailboxBatch(operator.controller([0.0, 0.3, 0.0]),
+                              presence=[OperatorPresence(False, connection_id=1)]))
+    assert runtime.arbiter.trigger == "failure:operator_disconnected"
+    controls = [e.data["trigger"] for e in outlet.events("control")]
+    assert controls == ["manual", "failure:stale_input", "failure:operator_disconnected"]
+
+
+def test_input_comes_back_without_a_jump(workcell, mapper) -> None:
+    runtime, _ = make_runtime(workcell, mapper, None)
+    operator = Operator()
+    for i in range(10):
+        runtime.tick(MailboxBatch(operator.controller([0.0, 0.003 * i, 0.0])))
+    for _ in range(5):
+        runtime.tick(MailboxBatch(None, presence=[]))  # the sample ages: stale -> hold
+    runtime.tick(MailboxBatch(operator.controller([0.0, 0.027, 0.0], age_s=1.0)))
+    held = ee(runtime)
+    # The operator's hand is 20 cm elsewhere when input returns: the clutch re-anchors there.
+    for _ in range(5):
+        runtime.tick(MailboxBatch(operator.controller([0.2, 0.2, 0.2])))
+    assert runtime.arbiter.source == "human"
+    assert np.abs(ee(runtime) - held).max() < 5e-3
+
+
+def test_latency_is_measured_at_the_first_actuation_of_each_sample(workcell, mapper) -> None:
+    runtime, outlet = make_runtime(workcell, mapper, None)
+    operator = Operator()
+    sample = operator.controller([0.0, 0.0, 0.0])
+    runtime.tick(MailboxBatch(sample))
+    first = outlet.last_state().timing
+    runtime.tick(MailboxBatch(sample))
+    second = outlet.last_state().timing
+    assert first.latency_ms is not None and first.latency_ms >= 0
+    assert second.latency_ms is None  # nothing new was actuated
+    assert second.input_age_ms > first.input_age_ms
+    assert runtime.report().latency_ms_p50 == pytest.approx(first.latency_ms)
+
+
+def test_intents_end_and_start_episodes(workcell, mapper) -> None:
+    runtime, outlet = make_runtime(workcell, mapper, None)
+    operator = Operator()
+    runtime.tick(MailboxBatch(operator.controller([0, 0, 0]), intents=[operator.intent("reset")]))
+    runtime.tick(MailboxBatch(None, intents=[operator.intent("end_episode")]))
+    runtime.tick(MailboxBatch(None, intents=[operator.intent("mark_success")]))  # none running
+    runtime.tick(MailboxBatch(None, intents=[operator.intent("reset")]))
+    runtime.tick(MailboxBatch(None, intents=[operator.intent("mark_success"),
+                                             operator.intent("take_over")]))
+    ends = [(e.episode, e.data["outcome"], e.data["reason"]) for e in outlet.events("episode_end")]
+    assert ends == [(0, "aborted", "reset"), (1, "aborted", "operator_end"),
+                    (2, "succeeded", "operator_mark")]
+    starts = [(e.episode, e.data["seed"]) for e in outlet.events("episode_start")]
+    assert starts == [(0, 3), (1, 4), (2, 5)]
+    notices = [m.code for m in outlet.messages if isinstance(m, OperatorNotice)]
+    assert notices == ["no_episode", "not_available"]
+
+
+def test_pause_freezes_the_simulation(workcell, mapper) -> None:
+    runtime, _ = make_runtime(workcell, mapper, None)
+    runtime.tick(MailboxBatch(None))
+    runtime.tick(MailboxBatch(None, commands=[Command("pause", 2)]))
+    paused_at = runtime.obs.step
+    for _ in range(3):
+        runtime.tick(MailboxBatch(None))
+    assert runtime.obs.step == paused_at
+    assert runtime.arbiter.trigger == "manual"
+    runtime.tick(MailboxBatch(None, commands=[Command("resume", 3)]))
+    assert runtime.obs.step == paused_at + 1
+
+
+def test_the_time_limit_fails_the_episode(workcell, mapper) -> None:
+    runtime, outlet = make_runtime(workcell, mapper, None, episode_time_limit_s=0.25)
+    for _ in range(8):
+        runtime.tick(MailboxBatch(None))
+    ends = outlet.events("episode_end")
+    assert [(e.data["outcome"], e.data["reason"], e.data["steps"]) for e in ends] == [
+        ("failed", "timeout", 5)]
+    assert runtime.obs.step == 5  # nothing steps between episodes
+
+
+def test_every_step_is_recorded_with_its_provenance(workcell, mapper, tmp_path) -> None:
+    from storage.recording import read_episode
+
+    runtime, outlet = make_runtime(workcell, mapper, tmp_path)
+    operator = Operator()
+    for i in range(6):  # after the start tick's step, which had no input yet: a hold
+        runtime.tick(MailboxBatch(operator.controller([0.0, 0.002 * i, 0.0], trigger=0.5)))
+    runtime.tick(MailboxBatch(None, commands=[Command("end", 9)]))
+    runtime.join_recordings()
+    closed = outlet.events("recording_closed")
+    assert closed and closed[0].data["error"] is None and closed[0].data["steps_written"] == 7
+    meta, steps, events = read_episode(closed[0].data["path"])
+    steps = list(steps)
+    assert meta.seed == 3 and meta.task == "pick_place" and meta.episode_id == "test-0000"
+    assert [s.control_source for s in steps] == ["hold"] + ["human"] * 6
+    assert steps[0].trigger == "failure:no_input" and steps[1].trigger == "manual"
+    assert [s.operator_seq for s in steps] == [None, 1, 2, 3, 4, 5, 6]
+    assert all(s.latency_ms is not None for s in steps[1:])
+    assert steps[3].operator_input["trigger"] == 0.5 and steps[3].points.shape == (32, 3)
+    assert steps[2].env_state
+    kinds = [e.kind for e in (events if isinstance(events, list) else list(events))]
+    assert "control_change" in kinds
