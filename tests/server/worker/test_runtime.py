@@ -92,7 +92,7 @@ def ee(runtime: SessionRuntime) -> np.ndarray:
 
 
 def test_start_begins_episode_zero_with_the_session_seed(workcell, mapper) -> None:
-    runtime, outlet = make_runtime(workcell, mapper, None)
+    _, outlet = make_runtime(workcell, mapper, None)
     start = outlet.events("episode_start")
     assert [(e.episode, e.data["seed"]) for e in start] == [(0, 3)]
     assert start[0].data["control"] == {"source": "hold", "trigger": "failure:no_input"}
