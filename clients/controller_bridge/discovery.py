@@ -1,0 +1,81 @@
+"""Which devices are here, said plainly: what was found, and for what was not, why not.
+
+Nothing here opens a device for use; it only looks (and imports the optional packages it
+needs, so a missing package is reported rather than raised).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Finding:
+    kind: str
+    found: bool
+    detail: str
+    """What was found (model, path) or why nothing was."""
+
+    def line(self) -> str:
+        return f"  {'found' if self.found else 'not found':9}  {self.kind:10}  {self.detail}"
+
+
+def find_keyboard() -> Finding:
+    if os.isatty(sys.stdin.fileno()) if hasattr(sys.stdin, "fileno") else False:
+        return Finding("keyboard", True, f"terminal {os.ttyname(sys.stdin.fileno())}")
+    return Finding("keyboard", False, "standard input is not a terminal (run the bridge in one)")
+
+
+def find_gamepads() -> list[Finding]:
+    try:
+        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+        import pygame
+    except ImportError:
+        return [Finding("gamepad", False, "pygame is not installed "
+                        "(pip install 'tandem-controller-bridge[gamepad]')")]
+    pygame.joystick.init()
+    try:
+        count = pygame.joystick.get_count()
+        if count == 0:
+            return [Finding("gamepad", False, "pygame sees no joystick (plugged in? paired?)")]
+        return [Finding("gamepad", True, f"#{i}: {pygame.joystick.Joystick(i).get_name()}")
+                for i in range(count)]
+    finally:
+        pygame.joystick.quit()
+
+
+def find_spacemice() -> list[Finding]:
+    try:
+        import evdev
+    except ImportError:
+        return [Finding("spacemouse", False, "python-evdev is not installed "
+                        "(pip install 'tandem-controller-bridge[spacemouse]'; Linux only)")]
+    from clients.controller_bridge.spacemouse import is_spacemouse
+
+    paths = list(evdev.list_devices())
+    found: list[Finding] = []
+    for path in paths:
+        try:
+            device = evdev.InputDevice(path)
+        except OSError:
+            continue
+        if is_spacemouse(device.name):
+            found.append(Finding("spacemouse", True, f"{device.name} at {path}"))
+        device.close()
+    if found:
+        return found
+    if not paths:
+        reason = "no readable /dev/input/event* (none present, or no permission to read them)"
+    else:
+        reason = f"none of the {len(paths)} readable input devices is a 3Dconnexion device"
+    return [Finding("spacemouse", False, reason)]
+
+
+def discover() -> list[Finding]:
+    return [find_keyboard(), *find_gamepads(), *find_spacemice()]
+
+
+def report(findings: list[Finding]) -> str:
+    return "\n".join(["devices:", *(f.line() for f in findings)])
