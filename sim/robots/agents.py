@@ -22,7 +22,7 @@ from mani_skill.agents.robots.panda.panda import Panda
 from mani_skill.agents.robots.xarm.xarm7_ability import XArm7Ability
 from sim.robots.controllers import CoupledJointPosControllerConfig
 from sim.robots.specs import RobotSpec, get_robot_spec
-from sim.robots.urdf_copy import mimic_free_copy
+from sim.robots.urdf_copy import joint_efforts, mimic_free_copy
 
 CONTROL_MODE = "pd_joint_pos"
 
@@ -31,11 +31,15 @@ _PANDA = get_robot_spec("panda")
 
 
 def _hand_controller(
-    spec: RobotSpec, stiffness: float, damping: float, force_limit: float
+    spec: RobotSpec, stiffness: float, damping: float, force_limit: float | None
 ) -> CoupledJointPosControllerConfig:
+    """`force_limit=None`: each joint's URDF effort limit (what the real motor can give)."""
     coupled = {c.name: (c.driver, c.multiplier, c.offset) for c in spec.coupled_joints}
+    joint_names = list(spec.hand_joint_names) + list(coupled)
+    if force_limit is None:
+        force_limit = joint_efforts(Path(spec.urdf_path), joint_names)  # type: ignore[assignment]
     return CoupledJointPosControllerConfig(
-        joint_names=list(spec.hand_joint_names) + list(coupled),
+        joint_names=joint_names,
         lower=None,
         upper=None,
         stiffness=stiffness,
@@ -89,7 +93,10 @@ if _XARM.agent_uid not in REGISTERED_AGENTS:
                 {
                     CONTROL_MODE: dict(
                         arm=_arm_controller(_XARM, 1e3, 1e2, 500.0),
-                        hand=_hand_controller(_XARM, 1e3, 1e2, 50.0),
+                        # Upstream allows 50 N·m per finger, 8x the motors' rating: fingers then
+                        # slap light objects away. The URDF efforts (6 N·m, thumb rotator 1.2)
+                        # are what the real hand can do.
+                        hand=_hand_controller(_XARM, 1e3, 1e2, None),
                     )
                 }
             )

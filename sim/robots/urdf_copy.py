@@ -48,3 +48,17 @@ def mimic_free_copy(source: Path) -> Path:
         tmp.write_text(strip_mimic(source))
         os.replace(tmp, target)
     return target
+
+
+def joint_efforts(urdf_path: Path, names: list[str]) -> list[float]:
+    """The `<limit effort>` of each joint in `names` (N·m or N), read from `urdf_path`."""
+    root = ET.parse(urdf_path).getroot()
+    efforts: dict[str, float] = {}
+    for joint in root.iter("joint"):
+        limit = joint.find("limit")
+        if limit is not None and limit.get("effort") is not None:
+            efforts[joint.get("name", "")] = float(limit.get("effort", "0"))
+    missing = [n for n in names if n not in efforts]
+    if missing:
+        raise SimError(f"{urdf_path} gives no effort limit for joints {missing}")
+    return [efforts[n] for n in names]
