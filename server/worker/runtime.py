@@ -100,6 +100,7 @@ class SessionRuntime:
         self._latency_ms: float | None = None
         self._input_age_ms: float | None = None
         self.recording: EpisodeRecording | None = None
+        self._extras: tuple[np.ndarray | None, dict[str, np.ndarray] | None] = (None, None)
         self._closers: list[Any] = []
         self.ticks = 0
         self._reset_this_tick = False
@@ -240,6 +241,7 @@ class SessionRuntime:
         self.mapper.reset(self.obs.arm_q, self.obs.hand_q)
         self._applied, self._applied_key = None, None
         self.recording = self._open_recording(self.episode)
+        self._extras = self._capture_extras(0)
         self._emit("episode_start", {
             "seed": seed, "episode_id": self._episode_id(index), "task": self.config.task,
             "robot": self.config.robot, "target_object": self.obs.target_object,
@@ -357,11 +359,7 @@ class SessionRuntime:
                          applied.message.seq if applied is not None else None)
             action, applied = self.mapper.hold(), None
         before = self.obs
-        points = env_state = None
-        if self.recording is not None:
-            if self.config.record_points and episode.steps % self.config.record_points_every == 0:
-                points = self.workcell.object_points(self.config.record_points)
-            env_state = flatten_env_state(self.workcell.save_state()["sim"])
+        points, env_state = self._extras  # of `before`, captured after the previous step
         actuated_at = self._now()
         try:
             self.obs = self.workcell.step(action)
@@ -380,6 +378,19 @@ class SessionRuntime:
         self._publish(applied)
         if ended is not None:
             self._end_episode(*ended)
+        else:
+            # The next step's record needs the point cloud and env state of the observation it
+            # acts on, i.e. this one: capturing them now, after the physics and the state
+            # message, keeps ~2 ms of work out of the next tick's input-to-actuation path.
+            self._extras = self._capture_extras(episode.steps)
+
+    def _capture_extras(self, step: int) -> tuple[np.ndarray | None, dict[str, np.ndarray] | None]:
+        if self.recording is None:
+            return None, None
+        points = None
+        if self.config.record_points and step % self.config.record_points_every == 0:
+            points = self.workcell.object_points(self.config.record_points)
+        return points, flatten_env_state(self.workcell.save_state()["sim"])
 
     def _measure(self, applied: OperatorSample | None, actuated_at: float) -> None:
         self._latency_ms = None

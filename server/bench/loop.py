@@ -1,0 +1,229 @@
+"""``tandem bench loop``: the session loop measured end to end, through real sockets.
+
+Two measurements against a real `tandem serve` (a private one on a free port unless ``--server``
+names one), with operators that are `clients.session.SessionClient`s streaming controller poses
+(clutch held, the arm moving along a circle, the trigger opening and closing the hand):
+
+1. **Latency** — one session, one operator at each ``--rates`` (default 30 and 90 Hz):
+   input-to-actuation latency as the server measures it (receive -> the step that applies it
+   starts the physics; ``state.timing.latency_ms``), round-trip time as the client measures it
+   (send -> the first state echoing that input), p50/p99, and loop overruns.
+2. **Capacity** — sessions added one at a time, every one with an operator at 30 Hz, until one of
+   them stops being real time: its achieved control rate falls below ``REALTIME_RATE_FRACTION``
+   of nominal or its p99 input-to-actuation exceeds one control period + ``LATENCY_SLACK_MS``.
+
+The private server records every step (MCAP with 512-point clouds), like a real deployment.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+REALTIME_RATE_FRACTION = 0.97
+LATENCY_SLACK_MS = 5.0
+WARMUP_S = 2.0
+
+
+@dataclass
+class Window:
+    """What one operator saw during one measurement window."""
+
+    rate_hz: float
+    seconds: float
+    steps: int
+    overruns: int
+    latency: dict[str, Any]
+    round_trip: dict[str, Any]
+    control_hz: float
+
+    @property
+    def step_rate_hz(self) -> float:
+        return self.steps / self.seconds if self.seconds > 0 else 0.0
+
+    def realtime(self) -> bool:
+        period_ms = 1000.0 / self.control_hz
+        p99 = self.latency.get("p99_ms")
+        return (self.step_rate_hz >= REALTIME_RATE_FRACTION * self.control_hz
+                and p99 is not None and p99 <= period_ms + LATENCY_SLACK_MS)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {**asdict(self), "step_rate_hz": round(self.step_rate_hz, 2),
+                "realtime": self.realtime()}
+
+
+@dataclass
+class LoopReport:
+    latency: list[dict[str, Any]] = field(default_factory=list)
+    capacity: list[dict[str, Any]] = field(default_factory=list)
+    max_realtime_sessions: int = 0
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+class StreamingOperator:
+    """One SessionClient streaming controller samples at a fixed rate until stopped."""
+
+    def __init__(self, client: Any, rate_hz: float, phase: float = 0.0) -> None:
+        self.client, self.rate_hz, self.phase = client, rate_hz, phase
+        self._task: asyncio.Task[None] | None = None
+        self._stop = asyncio.Event()
+
+    def start(self) -> None:
+        self._task = asyncio.get_running_loop().create_task(self._run())
+
+    async def stop(self) -> None:
+        self._stop.set()
+        if self._task is not None:
+            await self._task
+
+    async def _run(self) -> None:
+        period = 1.0 / self.rate_hz
+        t0 = time.monotonic()
+        k = 0
+        while not self._stop.is_set():
+            t = k * period
+            angle = self.phase + 2 * math.pi * 0.2 * t  # a 5 s circle, 5 cm radius
+            position = (0.05 * math.cos(angle) - 0.05, 0.05 * math.sin(angle), 0.0)
+            trigger = 0.5 - 0.5 * math.cos(2 * math.pi * 0.1 * t)
+            await self.client.send_controller((position, (1.0, 0.0, 0.0, 0.0)),
+                                              trigger=trigger, grip=1.0)
+            k += 1
+            delay = t0 + k * period - time.monotonic()
+            if delay > 0:
+                await asyncio.sleep(delay)
+            else:
+                k = math.ceil((time.monotonic() - t0) / period)  # behind: skip, never burst
+
+
+async def _measure(operators: list[StreamingOperator], seconds: float) -> list[Window]:
+    from clients.session.stats import ClientStats
+
+    starts = []
+    for operator in operators:
+        operator.client.stats = ClientStats.empty()
+        state = await operator.client.next_state(timeout=10)
+        starts.append((state.step, state.timing.loop_overruns, time.monotonic()))
+    await asyncio.sleep(seconds)
+    windows = []
+    for operator, (step0, overruns0, t0) in zip(operators, starts, strict=True):
+        state = await operator.client.next_state(timeout=10)
+        elapsed = time.monotonic() - t0
+        stats = operator.client.stats
+        windows.append(Window(
+            rate_hz=operator.rate_hz, seconds=round(elapsed, 3), steps=state.step - step0,
+            overruns=state.timing.loop_overruns - overruns0,
+            latency=stats.server_latency.summary().as_dict(),
+            round_trip=stats.input_rtt.summary().as_dict(),
+            control_hz=operator.client.welcome.control_hz,
+        ))
+    return windows
+
+
+async def _open_operator(api: Any, base_url: str, task: str, rate_hz: float, phase: float,
+                         binary: bool) -> tuple[str, StreamingOperator]:
+    from clients.session import ClientOptions, SessionClient
+
+    created = await api.create_session(task=task)
+    await api.start(created["id"])
+    client = SessionClient(base_url, created["id"], created["operator_token"],
+                           ClientOptions(binary=binary))
+    await client.connect()
+    await client.send_device("controller", rate_hz=rate_hz)
+    operator = StreamingOperator(client, rate_hz, phase)
+    operator.start()
+    return created["id"], operator
+
+
+async def _close(api: Any, opened: list[tuple[str, StreamingOperator]]) -> None:
+    for session_id, operator in opened:
+        await operator.stop()
+        await operator.client.close()
+        await api.end(session_id)
+
+
+async def run_benchmark(base_url: str, *, task: str, rates: list[float], seconds: float,
+                        max_sessions: int, binary: bool) -> LoopReport:
+    from clients.session import SessionsApi
+
+    report = LoopReport(settings={"task": task, "rates_hz": rates, "window_s": seconds,
+                                  "max_sessions": max_sessions, "binary": binary,
+                                  "cpu_count": os.cpu_count()})
+    async with SessionsApi(base_url, timeout_s=300) as api:
+        for rate in rates:
+            opened = [await _open_operator(api, base_url, task, rate, 0.0, binary)]
+            await asyncio.sleep(WARMUP_S)
+            (window,) = await _measure([opened[0][1]], seconds)
+            report.latency.append(window.as_dict())
+            _print_window(f"latency {rate:g} Hz", window)
+            await _close(api, opened)
+
+        opened = []
+        try:
+            for n in range(1, max_sessions + 1):
+                opened.append(await _open_operator(api, base_url, task, 30.0, n * 0.7, binary))
+                await asyncio.sleep(WARMUP_S)
+                windows = await _measure([op for _, op in opened], seconds)
+                ok = all(w.realtime() for w in windows)
+                report.capacity.append({"sessions": n, "realtime": ok,
+                                        "windows": [w.as_dict() for w in windows]})
+                worst = min(windows, key=lambda w: w.step_rate_hz)
+                _print_window(f"{n} session(s), slowest", worst)
+                if not ok:
+                    break
+                report.max_realtime_sessions = n
+        finally:
+            await _close(api, opened)
+    return report
+
+
+def _print_window(label: str, window: Window) -> None:
+    lat, rtt = window.latency, window.round_trip
+    print(f"{label:>24}: {window.step_rate_hz:5.1f} steps/s of {window.control_hz:g}, "
+          f"overruns {window.overruns}, input->actuation p50 {lat['p50_ms'] or 0:.1f} "
+          f"p99 {lat['p99_ms'] or 0:.1f} ms, round trip p50 {rtt['p50_ms'] or 0:.1f} "
+          f"p99 {rtt['p99_ms'] or 0:.1f} ms, realtime={window.realtime()}", flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    rates = [float(r) for r in args.rates.split(",")]
+    if args.server:
+        report = asyncio.run(run_benchmark(args.server, task=args.task, rates=rates,
+                                           seconds=args.seconds,
+                                           max_sessions=args.max_sessions, binary=args.binary))
+    else:
+        from server.launcher import ServerProcess
+
+        with tempfile.TemporaryDirectory(prefix="tandem-bench-") as data:
+            env = {"TANDEM_MAX_LIVE_SESSIONS": str(args.max_sessions + 1),
+                   "TANDEM_EPISODE_TIME_LIMIT_S": "3600"}
+            with ServerProcess(Path(data), env).running() as server:
+                report = asyncio.run(run_benchmark(
+                    server.base_url, task=args.task, rates=rates, seconds=args.seconds,
+                    max_sessions=args.max_sessions, binary=args.binary))
+    print(f"max concurrent real-time sessions: {report.max_realtime_sessions}")
+    if args.json:
+        print(json.dumps(asdict(report), indent=2))
+    return 0
+
+
+def register_subcommand(subparsers: Any) -> None:
+    parser = subparsers.add_parser(
+        "loop", help="session loop: input-to-actuation latency, round trip, capacity",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--server", default=None,
+                        help="base URL of a running server (default: start a private one)")
+    parser.add_argument("--task", default="pick_place")
+    parser.add_argument("--rates", default="30,90", help="operator stream rates, Hz")
+    parser.add_argument("--seconds", type=float, default=10.0, help="measurement window")
+    parser.add_argument("--max-sessions", type=int, default=8)
+    parser.add_argument("--binary", action="store_true", help="use the binary encoding")
+    parser.add_argument("--json", action="store_true", help="also print the report as JSON")
+    parser.set_defaults(func=run)
