@@ -25,7 +25,6 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Self
@@ -42,8 +41,8 @@ from clients.session.errors import (
     ConnectError,
     ConnectionLost,
     InvalidInput,
-    ServerReportedError,
 )
+from clients.session.inbox import Inbox
 from clients.session.stats import ClientStats
 from clients.session.urls import operator_ws_url
 from protocol import (
@@ -58,7 +57,6 @@ from protocol import (
     IntentKind,
     Limits,
     Ping,
-    Pong,
     Pose,
     State,
     Welcome,
@@ -133,20 +131,12 @@ class SessionClient:
         self._connected = asyncio.Event()
         self._closing = False
         self._lost: ConnectionLost | None = None
-        self._fatal: ServerReportedError | None = None
         self._welcome: Welcome | None = None
         self._resume_token: str | None = None
         self._device: dict[str, Any] | None = None
-        self._state: State | None = None
-        self._state_count = 0
-        self._state_changed = asyncio.Condition()
-        self._events: deque[Event] = deque()
-        self._event_arrived = asyncio.Event()
-        self._errors: deque[ErrorMessage] = deque(maxlen=self.options.max_kept_errors)
-        self._pongs: dict[int, asyncio.Future[float]] = {}
-        self._last_echo_seq: int | None = None
-        self._state_dirty = False
         self.stats = ClientStats.empty()
+        self._inbox = Inbox(self.stats, clock, max_pending_events=self.options.max_pending_events,
+                            max_kept_errors=self.options.max_kept_errors)
 
     # ------------------------------------------------------------------ properties
 
@@ -159,7 +149,7 @@ class SessionClient:
     @property
     def state(self) -> State | None:
         """The latest state received, or ``None`` before the first one."""
-        return self._state
+        return self._inbox.state
 
     @property
     def connected(self) -> bool:
@@ -168,7 +158,7 @@ class SessionClient:
     @property
     def errors(self) -> list[ErrorMessage]:
         """Non-fatal error messages the server sent, oldest first (bounded)."""
-        return list(self._errors)
+        return list(self._inbox.errors)
 
     @property
     def closed(self) -> bool:
@@ -205,9 +195,7 @@ class SessionClient:
             with contextlib.suppress(asyncio.CancelledError, Exception):
                 await reader
         self._connected.clear()
-        self._fail_pongs(ConnectionLost("client closed"))
-        await self._notify_state()
-        self._event_arrived.set()
+        self._inbox.close_with(ConnectionLost("client was closed"))
 
     async def resume(self) -> Welcome:
         """Reconnect now with the resume token (what ``auto_resume`` does by itself)."""
@@ -291,53 +279,29 @@ class SessionClient:
 
     async def ping(self, timeout: float = 5.0) -> float:
         """Protocol-level round trip in seconds (also recorded in ``stats.ping_rtt``)."""
-        future: asyncio.Future[float] = asyncio.get_running_loop().create_future()
         seq = self._next_seq()
-        self._pongs[seq] = future
+        future = self._inbox.expect_pong(seq)
         try:
             await self._write(Ping(seq=seq, t=self._clock()))
             return await asyncio.wait_for(future, timeout)
         except TimeoutError:
             raise ClientTimeout(f"no pong within {timeout} s") from None
         finally:
-            self._pongs.pop(seq, None)
+            self._inbox.forget_pong(seq)
 
     # ------------------------------------------------------------------ receiving
 
     async def next_state(self, timeout: float = 5.0) -> State:
         """Wait for a state newer than the latest one at the time of the call."""
-        seen = self._state_count
-        async with self._state_changed:
-            try:
-                await asyncio.wait_for(
-                    self._state_changed.wait_for(lambda: self._state_count > seen or self.closed),
-                    timeout,
-                )
-            except TimeoutError:
-                raise ClientTimeout(f"no state within {timeout} s") from None
-        if self._state_count <= seen:
-            self._raise_if_gone()
-        assert self._state is not None
-        return self._state
+        return await self._inbox.next_state(timeout)
 
     async def next_event(self, timeout: float | None = None) -> Event:
         """The oldest queued event, waiting up to ``timeout`` seconds (``None``: forever)."""
-        deadline = None if timeout is None else self._clock() + timeout
-        while not self._events:
-            self._raise_if_gone()
-            self._event_arrived.clear()
-            remaining = None if deadline is None else max(0.0, deadline - self._clock())
-            try:
-                await asyncio.wait_for(self._event_arrived.wait(), remaining)
-            except TimeoutError:
-                raise ClientTimeout(f"no event within {timeout} s") from None
-        return self._events.popleft()
+        return await self._inbox.next_event(timeout)
 
     def pop_events(self) -> list[Event]:
         """All queued events, oldest first, without waiting."""
-        events = list(self._events)
-        self._events.clear()
-        return events
+        return self._inbox.pop_events()
 
     async def wait_connected(self, timeout: float | None = None) -> None:
         """Return once connected (e.g. after a resume); raise if the client is lost for good."""
@@ -430,9 +394,12 @@ class SessionClient:
                         self.stats.text_frames += 1
                     else:
                         self.stats.binary_frames += 1
-                    self._dispatch(self._decode_or_keep(raw))
-                    if self._state_dirty:
-                        await self._notify_state()
+                    self._inbox.dispatch(self._decode_or_keep(raw))
+                    if self._inbox.welcome is not None:
+                        # A welcome mid-connection is a server bug; its token is the newest.
+                        self._welcome = self._inbox.welcome
+                        self._resume_token = self._welcome.resume_token
+                        self._inbox.welcome = None
             except ConnectionClosed:
                 pass
             if self._closing:
@@ -440,9 +407,10 @@ class SessionClient:
             code = ws.close_code
             reason = ws.close_reason or ""
             self._connected.clear()
-            self._fail_pongs(ConnectionLost("connection dropped before the pong", code, reason))
-            if self._fatal is not None:
-                self._lose(ConnectionLost(str(self._fatal), code, reason))
+            self._inbox.fail_pongs(ConnectionLost("connection dropped before the pong", code,
+                                                  reason))
+            if self._inbox.fatal is not None:
+                self._lose(ConnectionLost(str(self._inbox.fatal), code, reason))
                 return
             if code in TERMINAL_CLOSE_CODES or not self.options.auto_resume:
                 self._lose(ConnectionLost(
@@ -466,54 +434,6 @@ class SessionClient:
             # One bad frame from the server must not end the operator's session; log it.
             log.warning("%s", exc)
             return None
-
-    def _dispatch(self, message: Any) -> None:
-        self.stats.received += 1
-        if isinstance(message, State):
-            self._on_state(message)
-        elif isinstance(message, Event):
-            self._on_event(message)
-        elif isinstance(message, Pong):
-            future = self._pongs.get(message.echo_seq)
-            if future is not None and not future.done():
-                rtt = self._clock() - message.echo_t
-                self.stats.ping_rtt.add(rtt)
-                future.set_result(rtt)
-        elif isinstance(message, ErrorMessage):
-            self.stats.server_errors += 1
-            self._errors.append(message)
-            if message.fatal:
-                self._fatal = ServerReportedError(message.code, message.message)
-            log.info("server error %s: %s", message.code, message.message)
-        elif isinstance(message, Welcome):
-            # A welcome mid-connection would be a server bug; keep the newest token anyway.
-            self._welcome, self._resume_token = message, message.resume_token
-
-    def _on_state(self, state: State) -> None:
-        self._state = state
-        self._state_count += 1
-        self.stats.states += 1
-        fresh_echo = state.echo_seq is not None and state.echo_seq != self._last_echo_seq
-        if fresh_echo and state.echo_t is not None:
-            # Only the first state that echoes an input measures its round trip; later ones
-            # repeat it while no newer input arrived and would inflate the figure.
-            self._last_echo_seq = state.echo_seq
-            self.stats.input_rtt.add(self._clock() - state.echo_t)
-            if state.timing.latency_ms is not None:
-                self.stats.server_latency.add(state.timing.latency_ms / 1000.0)
-        self._state_dirty = True
-
-    def _on_event(self, event: Event) -> None:
-        if len(self._events) >= self.options.max_pending_events:
-            self._events.popleft()
-            self.stats.events_dropped += 1
-        self._events.append(event)
-        self._event_arrived.set()
-
-    async def _notify_state(self) -> None:
-        self._state_dirty = False
-        async with self._state_changed:
-            self._state_changed.notify_all()
 
     # ------------------------------------------------------------------ internals: resume
 
@@ -560,14 +480,7 @@ class SessionClient:
     def _lose(self, error: ConnectionLost) -> None:
         self._lost = error
         self._connected.clear()
-        self._event_arrived.set()
-        self._fail_pongs(error)
-        asyncio.get_running_loop().create_task(self._notify_state())
-
-    def _fail_pongs(self, error: Exception) -> None:
-        for future in self._pongs.values():
-            if not future.done():
-                future.set_exception(error)
+        self._inbox.close_with(error)
 
     async def _wait_connected_or_lost(self) -> None:
         while not self._connected.is_set() and not self.closed:
@@ -576,8 +489,8 @@ class SessionClient:
                 await asyncio.wait_for(self._connected.wait(), 0.05)
 
     def _raise_if_gone(self) -> None:
-        if self._fatal is not None and not self.connected:
-            raise self._fatal
+        if self._inbox.fatal is not None and not self.connected:
+            raise self._inbox.fatal
         if self._lost is not None:
             raise self._lost
         if self._closing:
