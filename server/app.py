@@ -13,6 +13,7 @@ from server.api.routes import health, sessions
 from server.sessions.manager import SessionManager
 from server.settings import TandemSettings
 from server.startup import prepare_storage
+from server.web import routes as web_routes
 from server.ws import operator
 
 log = logging.getLogger(__name__)
@@ -42,4 +43,5 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     app.include_router(health.router)
     app.include_router(sessions.router, prefix=API_PREFIX)
     app.include_router(operator.router, prefix=API_PREFIX)
+    app.include_router(web_routes.router)  # operator page, robot models, /api/v1/calibrations
     return app

@@ -28,6 +28,7 @@ class Signal(StrEnum):
     INPUT_FRESH = "input_fresh"  # connected, running, latest input younger than stale_input_ms
     INPUT_STALE = "input_stale"  # connected, but the latest input is too old
     NO_INPUT = "no_input"  # connected, but nothing to apply has arrived yet
+    TRACKING_LOST = "tracking_lost"  # the latest hand sample's tracking confidence is too low
     OPERATOR_LEFT = "operator_left"  # no operator connection
     PAUSED = "paused"  # the session is paused
     EPISODE_OVER = "episode_over"  # between episodes: the last one ended, the next not started
@@ -56,6 +57,7 @@ _S = ControlSource
 _HOLD_REASONS: Mapping[Signal, str] = {
     Signal.INPUT_STALE: "failure:stale_input",
     Signal.NO_INPUT: "failure:no_input",
+    Signal.TRACKING_LOST: "failure:tracking_lost",
     Signal.OPERATOR_LEFT: "failure:operator_disconnected",
     Signal.PAUSED: "manual",
     Signal.EPISODE_OVER: "episode_end",

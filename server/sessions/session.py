@@ -7,6 +7,7 @@ import hmac
 import itertools
 import logging
 import secrets
+import time
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
@@ -194,9 +195,18 @@ class LiveSession:
 
     def operator_connected(self, connection_id: int, resumed: bool) -> None:
         self.worker.send(OperatorPresence(True, connection_id=connection_id))
+        self._journal_operator("operator_connected", {"connection": connection_id,
+                                                      "resumed": resumed})
 
     def operator_disconnected(self, connection_id: int) -> None:
         self.worker.send(OperatorPresence(False, connection_id=connection_id))
+        self._journal_operator("operator_disconnected", {"connection": connection_id})
+
+    def _journal_operator(self, kind: str, data: dict[str, Any]) -> None:
+        current = self.current_episode
+        running = current is not None and current.status == "running"
+        self.journal.event(self, WorkerEvent(kind, None, current.index if running else None,
+                                             data, time.time()))
 
     def forward_device(self, message: Any, connection_id: int) -> None:
         self.worker.send(OperatorPresence(True, device=message, connection_id=connection_id))

@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from protocol import IntentKind
+from protocol import HandInput, IntentKind
 from server.arbiter import ControlArbiter, Signal, Transition
 from server.worker.clock import FixedRateClock
 from server.worker.episode import ABORTED, FAILED, SUCCEEDED, Episode, task_outcome
@@ -53,6 +53,9 @@ from sim.workcell import Observation, Workcell
 log = logging.getLogger(__name__)
 
 REPORT_INTERVAL_S = 1.0
+MIN_HAND_CONFIDENCE = 0.3
+"""Hand samples tracked with less confidence hold the robot: a hand tracker that lost the hand
+keeps extrapolating poses that nobody meant."""
 _STATS_WINDOW = 4096
 _ASSISTED_INTENTS = frozenset({IntentKind.REQUEST_GRASP, IntentKind.TAKE_OVER,
                                IntentKind.HAND_BACK})
@@ -325,6 +328,9 @@ class SessionRuntime:
             return Signal.NO_INPUT
         if now - sample.received_at > self.stale_s:
             return Signal.INPUT_STALE
+        message = sample.message
+        if isinstance(message, HandInput) and message.confidence < MIN_HAND_CONFIDENCE:
+            return Signal.TRACKING_LOST
         return Signal.INPUT_FRESH
 
     def _transition(self, transition: Transition | None, *, recorded: bool = True) -> None:

@@ -24,6 +24,7 @@ def test_starts_in_hold_and_fresh_input_hands_control_to_the_human() -> None:
 @pytest.mark.parametrize(("signal", "trigger"), [
     (Signal.INPUT_STALE, "failure:stale_input"),
     (Signal.NO_INPUT, "failure:no_input"),
+    (Signal.TRACKING_LOST, "failure:tracking_lost"),
     (Signal.OPERATOR_LEFT, "failure:operator_disconnected"),
     (Signal.PAUSED, "manual"),
     (Signal.EPISODE_OVER, "episode_end"),

@@ -233,3 +233,13 @@ def test_every_step_is_recorded_with_its_provenance(workcell, mapper, tmp_path) 
     assert steps[2].env_state
     kinds = [e.kind for e in (events if isinstance(events, list) else list(events))]
     assert "control_change" in kinds
+
+
+def test_a_hand_tracked_with_low_confidence_holds_the_robot(workcell, mapper) -> None:
+    from protocol import HandInput
+
+    runtime, _ = make_runtime(workcell, mapper, None)
+    keypoints = [[0.0, 0.0, 0.0]] * 21  # never retargeted: the confidence check comes first
+    lost = HandInput(seq=1, t=0.0, wrist=Pose(p=[0, 0, 0]), keypoints=keypoints, confidence=0.1)
+    runtime.tick(MailboxBatch(OperatorSample(lost, time.monotonic())))
+    assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("hold", "failure:tracking_lost")
