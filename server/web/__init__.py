@@ -1,0 +1,1 @@
+"""The browser operator page and the calibration API (`server.web.routes.router`)."""
