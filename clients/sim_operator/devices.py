@@ -57,9 +57,11 @@ class OperatorDevice(ABC):
 
     @abstractmethod
     async def send(
-        self, client: SessionClient, position: np.ndarray, rotation: np.ndarray, closure: float
+        self, client: SessionClient, position: np.ndarray, rotation: np.ndarray, closure: float,
+        thumb: float,
     ) -> int | None:
-        """Stream one sample: device pose (tracking frame) and hand closure in [0, 1]."""
+        """Stream one sample: device pose (tracking frame), hand closure in [0, 1] and, for a
+        tracked hand, the thumb's own closure (a controller has only the trigger)."""
 
 
 class ControllerDevice(OperatorDevice):
@@ -75,7 +77,8 @@ class ControllerDevice(OperatorDevice):
         self.engaged = False
 
     async def send(
-        self, client: SessionClient, position: np.ndarray, rotation: np.ndarray, closure: float
+        self, client: SessionClient, position: np.ndarray, rotation: np.ndarray, closure: float,
+        thumb: float,
     ) -> int | None:
         return await client.send_controller(
             (position, matrix_to_quaternion(rotation)),
@@ -109,9 +112,10 @@ class VRHandDevice(OperatorDevice):
         self.engaged = False
 
     async def send(
-        self, client: SessionClient, position: np.ndarray, rotation: np.ndarray, closure: float
+        self, client: SessionClient, position: np.ndarray, rotation: np.ndarray, closure: float,
+        thumb: float,
     ) -> int | None:
-        keypoints = self.hand.keypoints(closure, self.grasp_style)
+        keypoints = self.hand.keypoints(closure, self.grasp_style, thumb)
         if self.keypoint_noise_m > 0:
             keypoints[1:] += self.rng.normal(0.0, self.keypoint_noise_m, size=(20, 3))
         return await client.send_hand((position, matrix_to_quaternion(rotation)), keypoints,

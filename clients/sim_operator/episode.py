@@ -4,7 +4,7 @@ The server decides when an episode ends (task success or failure, its time limit
 intent) and says so with an ``episode_end`` event carrying the outcome; the operator never
 judges success itself. If the plan finishes and no end comes, the operator looks again and
 retries the task (the object may have bounced out of the box) until its patience runs out, then
-ends the episode with an intent, as a person would press "give up".
+marks the episode failed with an intent, as a person would press "give up".
 """
 
 from __future__ import annotations
@@ -118,8 +118,9 @@ async def run_episode(
             if end_task.done():
                 break
             if loop.time() - started_at > limits.patience_s:
+                # A person who gives up says the attempt failed (the record then says so too).
                 log.info("operator gives up on episode %s", start.episode)
-                await client.send_intent(IntentKind.END_EPISODE, source="ui")
+                await client.send_intent(IntentKind.MARK_FAILURE, source="ui")
                 await asyncio.wait({end_task}, timeout=limits.end_timeout_s)
                 if not end_task.done():
                     raise EpisodeRunError("the server did not end the episode when asked")
@@ -127,7 +128,6 @@ async def run_episode(
             # No verdict: open, lift away and look again (the plan starts with a fresh look).
             report.notes.append(f"no verdict after plan run {plan_runs}; trying again")
             report.grasped = report.placed = False
-            report.grasp_attempts = 0
         end = end_task.result()
     finally:
         for task in (end_task, plan):

@@ -77,10 +77,15 @@ class SyntheticHand:
         self.handedness = handedness
         self.size = size
 
-    def keypoints(self, closure: float, style: str = "power") -> np.ndarray:
-        """(21, 3) keypoints in the wrist frame, in ``protocol.hand.HAND_KEYPOINT_NAMES`` order."""
-        if not np.isfinite(closure):
-            raise SimOperatorError(f"closure must be finite, got {closure}")
+    def keypoints(self, closure: float, style: str = "power",
+                  thumb: float | None = None) -> np.ndarray:
+        """(21, 3) keypoints in the wrist frame, in ``protocol.hand.HAND_KEYPOINT_NAMES`` order.
+
+        ``thumb`` (power style only) moves the thumb on its own, e.g. into opposition while the
+        fingers stay open — the pre-shape people take before closing around an object.
+        """
+        if not np.isfinite(closure) or (thumb is not None and not np.isfinite(thumb)):
+            raise SimOperatorError(f"closure must be finite, got {closure}, thumb {thumb}")
         if style not in GRASP_STYLES:
             raise SimOperatorError(f"grasp style must be one of {GRASP_STYLES}, not {style!r}")
         c = float(np.clip(closure, 0.0, 1.0))
@@ -95,7 +100,7 @@ class SyntheticHand:
                 points[start:start + 4] = self._finger(FINGERS[name],
                                                        c * PINCH_OTHER_FINGERS_CLOSURE)
         if style == "power":
-            points[1:5] = self._thumb(c)
+            points[1:5] = self._thumb(c if thumb is None else float(np.clip(thumb, 0.0, 1.0)))
         else:
             points[1:5] = self._pinching_thumb(c, points[8])
         points *= self.size

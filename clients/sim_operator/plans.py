@@ -76,6 +76,7 @@ class PlanReport:
     grasped: bool = False
     placed: bool = False
     grasp_attempts: int = 0
+    """All grasp attempts in the episode (every plan run)."""
     gross_misses: int = 0
     """Grasp attempts the skill's mistake rate spoiled on purpose."""
     failed_grasps: int = 0
@@ -105,14 +106,14 @@ async def pick_and_place(runtime: OperatorRuntime, layout: TaskLayout,
     target = layout.target_name(list(runtime.seen().state.objects))
     if not await _grasp(runtime, target, strategy, report):
         return report
-    await _place(runtime, layout, target, report)
+    await _place(runtime, layout, target, strategy, report)
     return report
 
 
 async def _grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
                  report: PlanReport) -> bool:
     skill = runtime.skill
-    while report.grasp_attempts < skill.max_grasp_attempts:
+    for attempt in range(1, skill.max_grasp_attempts + 1):
         report.grasp_attempts += 1
         await runtime.hesitate()
         seen = runtime.seen().object(target)
@@ -125,8 +126,9 @@ async def _grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
         grasp_position, grasp_rotation = strategy.grasp_pose(aimed, seen.rotation)
         above = grasp_position + np.array([0.0, 0.0, strategy.approach_height])
         await runtime.move_to(above, grasp_rotation)
+        await runtime.set_hand(*strategy.preshape)
         await runtime.move_to(grasp_position, grasp_rotation)
-        await runtime.set_hand(strategy.closure)
+        await runtime.set_hand(*strategy.closed)
         await runtime.wait(0.2)  # feel the grip settle before pulling
         start_z = float(runtime.seen().object(target).position[2])
         await runtime.move_to(grasp_position + np.array([0.0, 0.0, strategy.lift_height]))
@@ -136,14 +138,14 @@ async def _grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
             report.grasped = True
             return True
         report.failed_grasps += 1
-        report.notes.append(f"attempt {report.grasp_attempts}: object rose {risen * 100:.1f} cm")
-        await runtime.set_hand(0.0)
+        report.notes.append(f"attempt {attempt}: object rose {risen * 100:.1f} cm")
+        await runtime.set_hand(*strategy.open_posture)
         await runtime.move_to(runtime.goal[0] + np.array([0.0, 0.0, 0.03]), settle=False)
     return False
 
 
 async def _place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
-                 report: PlanReport) -> None:
+                 strategy: GraspStrategy, report: PlanReport) -> None:
     skill = runtime.skill
     view = runtime.seen()
     obj, ee = view.object(target), view.ee
@@ -162,7 +164,7 @@ async def _place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
     view = runtime.seen()
     in_hand = view.object(target).position - view.ee.position
     await runtime.move_to(release_centre - in_hand, rotation, tolerance=layout.place_precision)
-    await runtime.set_hand(0.0)
+    await runtime.set_hand(*strategy.open_posture)
     await runtime.wait(0.3)
     await runtime.move_to(runtime.goal[0] + np.array([0.0, 0.0, RETREAT_HEIGHT]), settle=False)
     report.placed = True

@@ -96,10 +96,11 @@ class OperatorRuntime:
         self._goal_position = np.zeros(3)
         self._goal_rotation = np.eye(3)
         self._bias = np.zeros(3)
-        self._closure_from = 0.0
-        self._closure_to = 0.0
-        self._closure_start = 0.0
-        self._closure_duration = 1e-6
+        # Hand posture = (finger closure, thumb closure), both in [0, 1].
+        self._hand_from = np.zeros(2)
+        self._hand_to = np.zeros(2)
+        self._hand_start = 0.0
+        self._hand_duration = 1e-6
         self._tick_waiters: list[asyncio.Future[None]] = []
         self._failure: BaseException | None = None
         self._suspended = False  # the server opened the clutch under us (a hold)
@@ -119,8 +120,9 @@ class OperatorRuntime:
                 now = self.clock()
                 self.view.record(self.client.state, now)
                 await self._watch_clutch(now)
-                position, rotation, closure = self._sample(now)
-                if await self.device.send(self.client, position, rotation, closure) is not None:
+                position, rotation, (closure, thumb) = self._sample(now)
+                if await self.device.send(self.client, position, rotation, float(closure),
+                                          float(thumb)) is not None:
                     self.samples_sent += 1
                 self._wake(None)
                 deadline += period
@@ -173,7 +175,7 @@ class OperatorRuntime:
                 self._reach = (MinJerkReach(ee.position, reach.end_position, ee.rotation,
                                             reach.end_rotation, duration), now)
 
-    def _sample(self, now: float) -> tuple[np.ndarray, np.ndarray, float]:
+    def _sample(self, now: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._suspended:
             position, rotation = self._device_position, self._device_rotation
         elif self._anchor is not None and self.device.engaged:
@@ -195,7 +197,7 @@ class OperatorRuntime:
         rotvec = self.tremor.rotation_vector(now)
         angle = float(np.linalg.norm(rotvec))
         shaken_rotation = axis_angle_to_matrix(rotvec, angle) @ rotation if angle > 0 else rotation
-        return shaken_position, shaken_rotation, self._closure(now)
+        return shaken_position, shaken_rotation, self._posture(now)
 
     def _commanded_ee(self, now: float) -> tuple[np.ndarray, np.ndarray]:
         if self._reach is None:
@@ -203,9 +205,9 @@ class OperatorRuntime:
         reach, started = self._reach
         return reach.position(now - started), reach.rotation(now - started)
 
-    def _closure(self, now: float) -> float:
-        fraction = min(1.0, max(0.0, (now - self._closure_start) / self._closure_duration))
-        return self._closure_from + (self._closure_to - self._closure_from) * fraction
+    def _posture(self, now: float) -> np.ndarray:
+        fraction = min(1.0, max(0.0, (now - self._hand_start) / self._hand_duration))
+        return self._hand_from + (self._hand_to - self._hand_from) * fraction
 
     def _wake(self, error: BaseException | None) -> None:
         waiters, self._tick_waiters = self._tick_waiters, []
@@ -358,20 +360,22 @@ class OperatorRuntime:
     def _seen_error(self) -> float:
         return float(np.linalg.norm(self._goal_position - self.seen().ee.position))
 
-    async def set_hand(self, closure: float, duration_s: float | None = None) -> None:
-        """Open (0) or close (1) the hand over ``duration_s`` (default: the skill's)."""
+    async def set_hand(self, closure: float, thumb: float | None = None,
+                       duration_s: float | None = None) -> None:
+        """Open (0) or close (1) the hand over ``duration_s`` (default: the skill's);
+        ``thumb`` moves the thumb on its own (``None``: with the fingers)."""
         now = self.clock()
-        target = float(np.clip(closure, 0.0, 1.0))
-        current = self._closure(now)
+        target = np.clip([closure, closure if thumb is None else thumb], 0.0, 1.0)
+        current = self._posture(now)
         full = self.skill.hand_close_s if duration_s is None else duration_s
-        duration = max(1e-3, full * abs(target - current))
-        self._closure_from, self._closure_to = current, target
-        self._closure_start, self._closure_duration = now, duration
+        duration = max(1e-3, full * float(np.abs(target - current).max()))
+        self._hand_from, self._hand_to = current, target
+        self._hand_start, self._hand_duration = now, duration
         await self.wait(duration)
 
     @property
     def closure(self) -> float:
-        return self._closure(self.clock())
+        return float(self._posture(self.clock())[0])
 
     @property
     def goal(self) -> tuple[np.ndarray, np.ndarray]:
