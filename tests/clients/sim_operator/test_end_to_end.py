@@ -10,8 +10,10 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import httpx
 import pytest
@@ -19,8 +21,11 @@ import pytest
 from clients.sim_operator import OperatorConfig, run_operator
 from tests.clients.conftest import REPO, free_port
 
+# The panda's parallel gripper holds the task objects; the Ability hand's top-down power grasp
+# does not lift them yet (the scripted controller in sim.scripted fails the same way), so the
+# end-to-end runs use the panda. The xArm path runs the same code up to the grasp.
 ROBOT = "panda"
-SEED = 1  # pick_place seed 1: a can, which every robot here can hold
+SEED = 1  # pick_place seed 1: a can
 
 
 def _check_success(summary: dict) -> None:
@@ -93,3 +98,35 @@ def test_cli_rejects_bad_arguments() -> None:
     )
     assert result.returncode == 2
     assert "token" in result.stderr
+
+
+@pytest.mark.slow
+def test_cli_exits_non_zero_when_the_session_worker_dies(tandem_server: str) -> None:
+    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=120.0, trust_env=False)
+    created = api.post("/sessions", json={"task": "pick_place", "robot": ROBOT, "seed": SEED})
+    session = created.json()
+    try:
+        operator = subprocess.Popen(
+            [sys.executable, "-m", "server.cli", "operator", "--sim", "--server", tandem_server,
+             "--session", session["id"], "--token", session["operator_token"],
+             "--device", "controller", "--episodes", "3", "--json"],
+            cwd=REPO, env=os.environ.copy(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            text=True,
+        )
+        deadline = time.monotonic() + 120
+        while True:  # wait until the operator is driving an episode
+            detail = api.get(f"/sessions/{session['id']}").json()
+            if detail["status"] == "running" and detail["operator_connected"]:
+                break
+            assert time.monotonic() < deadline and operator.poll() is None
+            time.sleep(0.2)
+        time.sleep(1.0)
+        os.kill(detail["worker"]["pid"], signal.SIGKILL)
+        stdout, stderr = operator.communicate(timeout=120)
+        assert operator.returncode == 1, stderr
+        summary = json.loads(stdout)
+        assert summary["ok"] is False and summary["episodes_run"] == 0
+        assert summary["run_error"]
+    finally:
+        api.post(f"/sessions/{session['id']}/end")
+        api.close()

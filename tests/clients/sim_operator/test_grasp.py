@@ -29,3 +29,17 @@ def test_half_height_and_unknown_robot() -> None:
     assert object_half_height(np.array([0.4, 0.0, -0.2])) > 0
     with pytest.raises(SimOperatorError):
         get_strategy("ur5")
+
+
+def test_ability_hand_reaches_out_through_the_object_and_sits_on_its_top() -> None:
+    ability = get_strategy("xarm7_ability")
+    for centre in (np.array([0.45, 0.12, 0.04]), np.array([0.42, -0.1, 0.025])):
+        position, rotation = ability.grasp_pose(centre, axis_angle_to_matrix(Z, 1.0))
+        fingers = rotation[:, 2]
+        radial = centre[:2] / np.linalg.norm(centre[:2])
+        assert np.allclose(fingers[:2], radial) and abs(fingers[2]) < 1e-9
+        assert rotation[2, 1] == pytest.approx(-1.0)  # palm normal straight down
+        # The palm is nearer the robot than the object, along the same ray, above its top.
+        assert np.linalg.norm(position[:2]) < np.linalg.norm(centre[:2])
+        assert position[2] > 2 * centre[2]
+    assert ability.open_posture[1] == ability.preshape[1]  # releasing keeps the thumb opposed

@@ -106,3 +106,16 @@ def test_pinch_brings_thumb_and_index_tips_together() -> None:
                            reference, atol=1e-9)
     with pytest.raises(SimOperatorError):
         hand.keypoints(0.5, "claw")
+
+
+def test_thumb_can_oppose_while_the_fingers_stay_open() -> None:
+    hand = SyntheticHand()
+    preshape = hand.keypoints(0.1, "power", thumb=0.85)
+    open_hand, fist = hand.keypoints(0.1), hand.keypoints(0.85)
+    assert np.allclose(preshape[5:], open_hand[5:])  # fingers as in the open hand
+    assert np.allclose(preshape[1:5], fist[1:5])  # thumb as in the closing hand
+    lengths = [np.linalg.norm(preshape[a] - preshape[b]) for a, b in bone_pairs()]
+    reference = [np.linalg.norm(open_hand[a] - open_hand[b]) for a, b in bone_pairs()]
+    assert np.allclose(lengths, reference, atol=1e-12)
+    with pytest.raises(SimOperatorError):
+        hand.keypoints(0.1, "power", thumb=float("inf"))
