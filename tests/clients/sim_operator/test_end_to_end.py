@@ -126,7 +126,7 @@ def test_cli_exits_non_zero_when_the_session_worker_dies(tandem_server: str) -> 
         assert operator.returncode == 1, stderr
         summary = json.loads(stdout)
         assert summary["ok"] is False and summary["episodes_run"] == 0
-        assert summary["run_error"]
+        assert "session_failed" in summary["run_error"]  # the server's own words, passed on
     finally:
         api.post(f"/sessions/{session['id']}/end")
         api.close()
