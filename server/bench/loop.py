@@ -44,6 +44,8 @@ class Window:
     latency: dict[str, Any]
     round_trip: dict[str, Any]
     control_hz: float
+    worker_cpu_ms_per_step: float | None = None
+    """CPU time of the session's worker process (all its threads) per control step."""
 
     @property
     def step_rate_hz(self) -> float:
@@ -71,8 +73,10 @@ class LoopReport:
 class StreamingOperator:
     """One SessionClient streaming controller samples at a fixed rate until stopped."""
 
-    def __init__(self, client: Any, rate_hz: float, phase: float = 0.0) -> None:
+    def __init__(self, client: Any, rate_hz: float, phase: float = 0.0,
+                 worker_pid: int | None = None) -> None:
         self.client, self.rate_hz, self.phase = client, rate_hz, phase
+        self.worker_pid = worker_pid
         self._task: asyncio.Task[None] | None = None
         self._stop = asyncio.Event()
 
@@ -103,26 +107,55 @@ class StreamingOperator:
                 k = math.ceil((time.monotonic() - t0) / period)  # behind: skip, never burst
 
 
-async def _measure(operators: list[StreamingOperator], seconds: float) -> list[Window]:
-    from clients.session.stats import ClientStats
+def _summary(samples: list[float]) -> dict[str, Any]:
+    """p50/p99/max in ms of samples in seconds (nearest rank, as `clients.session.stats`)."""
+    from clients.session.stats import percentile
 
+    ms = sorted(v * 1000.0 for v in samples)
+    if not ms:
+        return {"count": 0, "p50_ms": None, "p99_ms": None, "max_ms": None}
+    return {"count": len(ms), "p50_ms": round(percentile(ms, 50), 2),
+            "p99_ms": round(percentile(ms, 99), 2), "max_ms": round(ms[-1], 2)}
+
+
+def _process_cpu_s(pid: int | None) -> float | None:
+    """User + system CPU seconds of a local process (Linux /proc), None where unreadable."""
+    if pid is None:
+        return None
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+async def _measure(operators: list[StreamingOperator], seconds: float) -> list[Window]:
     starts = []
     for operator in operators:
-        operator.client.stats = ClientStats.empty()
+        stats = operator.client.stats
         state = await operator.client.next_state(timeout=10)
-        starts.append((state.step, state.timing.loop_overruns, time.monotonic()))
+        # The client keeps every sample of the run (bounded far above one window's count):
+        # this window's samples are the ones added from here on.
+        starts.append((state.step, state.timing.loop_overruns, time.monotonic(),
+                       len(stats.server_latency), len(stats.input_rtt),
+                       _process_cpu_s(operator.worker_pid)))
     await asyncio.sleep(seconds)
     windows = []
-    for operator, (step0, overruns0, t0) in zip(operators, starts, strict=True):
+    for operator, (step0, overruns0, t0, lat0, rtt0, cpu0) in zip(operators, starts,
+                                                                   strict=True):
         state = await operator.client.next_state(timeout=10)
         elapsed = time.monotonic() - t0
         stats = operator.client.stats
+        cpu1 = _process_cpu_s(operator.worker_pid)
+        steps = state.step - step0
+        cpu_ms = (None if cpu0 is None or cpu1 is None or steps <= 0
+                  else round((cpu1 - cpu0) * 1000.0 / steps, 2))
         windows.append(Window(
             rate_hz=operator.rate_hz, seconds=round(elapsed, 3), steps=state.step - step0,
             overruns=state.timing.loop_overruns - overruns0,
-            latency=stats.server_latency.summary().as_dict(),
-            round_trip=stats.input_rtt.summary().as_dict(),
-            control_hz=operator.client.welcome.control_hz,
+            latency=_summary(stats.server_latency.values()[lat0:]),
+            round_trip=_summary(stats.input_rtt.values()[rtt0:]),
+            control_hz=operator.client.welcome.control_hz, worker_cpu_ms_per_step=cpu_ms,
         ))
     return windows
 
@@ -132,12 +165,12 @@ async def _open_operator(api: Any, base_url: str, task: str, rate_hz: float, pha
     from clients.session import ClientOptions, SessionClient
 
     created = await api.create_session(task=task)
-    await api.start(created["id"])
+    detail = await api.start(created["id"])
     client = SessionClient(base_url, created["id"], created["operator_token"],
                            ClientOptions(binary=binary))
     await client.connect()
     await client.send_device("controller", rate_hz=rate_hz)
-    operator = StreamingOperator(client, rate_hz, phase)
+    operator = StreamingOperator(client, rate_hz, phase, (detail.get("worker") or {}).get("pid"))
     operator.start()
     return created["id"], operator
 
@@ -155,7 +188,9 @@ async def run_benchmark(base_url: str, *, task: str, rates: list[float], seconds
 
     report = LoopReport(settings={"task": task, "rates_hz": rates, "window_s": seconds,
                                   "max_sessions": max_sessions, "binary": binary,
-                                  "cpu_count": os.cpu_count()})
+                                  "cpu_count": os.cpu_count(),
+                                  # The machine may be shared: say how busy it was.
+                                  "loadavg_1m_start": round(os.getloadavg()[0], 2)})
     async with SessionsApi(base_url, timeout_s=300) as api:
         for rate in rates:
             opened = [await _open_operator(api, base_url, task, rate, 0.0, binary)]
@@ -181,6 +216,7 @@ async def run_benchmark(base_url: str, *, task: str, rates: list[float], seconds
                 report.max_realtime_sessions = n
         finally:
             await _close(api, opened)
+    report.settings["loadavg_1m_end"] = round(os.getloadavg()[0], 2)
     return report
 
 
@@ -189,7 +225,8 @@ def _print_window(label: str, window: Window) -> None:
     print(f"{label:>24}: {window.step_rate_hz:5.1f} steps/s of {window.control_hz:g}, "
           f"overruns {window.overruns}, input->actuation p50 {lat['p50_ms'] or 0:.1f} "
           f"p99 {lat['p99_ms'] or 0:.1f} ms, round trip p50 {rtt['p50_ms'] or 0:.1f} "
-          f"p99 {rtt['p99_ms'] or 0:.1f} ms, realtime={window.realtime()}", flush=True)
+          f"p99 {rtt['p99_ms'] or 0:.1f} ms, worker CPU {window.worker_cpu_ms_per_step} ms/step, "
+          f"realtime={window.realtime()}", flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -208,7 +245,9 @@ def run(args: argparse.Namespace) -> int:
                 report = asyncio.run(run_benchmark(
                     server.base_url, task=args.task, rates=rates, seconds=args.seconds,
                     max_sessions=args.max_sessions, binary=args.binary))
-    print(f"max concurrent real-time sessions: {report.max_realtime_sessions}")
+    print(f"max concurrent real-time sessions: {report.max_realtime_sessions} (1-min load "
+          f"average {report.settings['loadavg_1m_start']} -> {report.settings['loadavg_1m_end']} "
+          f"on {report.settings['cpu_count']} cores)")
     if args.json:
         print(json.dumps(asdict(report), indent=2))
     return 0

@@ -34,8 +34,16 @@ def _start_reader(inbox_fd: int, mailbox: InputMailbox) -> None:
     threading.Thread(target=read, name="tandem-ipc-reader", daemon=True).start()
 
 
+def _one_thread_per_worker() -> None:
+    """A worker is one session on one core: intra-op thread pools (OpenMP/MKL/torch) only add
+    contention when several workers share a small machine, and the tensors here are tiny."""
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(name, "1")
+
+
 def worker_main(config: WorkerConfig, inbox: Connection, outbox: Connection) -> None:
     started = time.monotonic()
+    _one_thread_per_worker()
     logging.basicConfig(level=logging.INFO,
                         format=f"%(asctime)s worker[{config.session_id}] %(levelname)s %(message)s")
     # SIGTERM (the server stopping us) ends the session cleanly through the normal path.
@@ -45,10 +53,13 @@ def worker_main(config: WorkerConfig, inbox: Connection, outbox: Connection) -> 
     writer = ThreadedPipeWriter(outbox.fileno())
     runtime = None
     try:
+        import torch
+
         from server.worker.runtime import SessionRuntime
         from server.worker.teleop import TeleopMapper
         from sim.workcell import Workcell
 
+        torch.set_num_threads(1)
         workcell = Workcell(config.task, config.robot)
         mapper = TeleopMapper(workcell.spec, 1.0 / workcell.control_hz)
         mapper.warm_up()
