@@ -82,9 +82,12 @@ function sendController({ position, quaternion, trigger, grip, buttons = [] }) {
 
 function startDesktopLoop() {
   let last = nowSeconds();
+  tandem.tickGapsMs = [];
   setInterval(() => {
-    if (!tandem.session?.connected || tandem.xr?.active) return;
     const now = nowSeconds();
+    tandem.tickGapsMs.push((now - last) * 1000);
+    if (tandem.tickGapsMs.length > 90) tandem.tickGapsMs.shift();
+    if (!tandem.session?.connected || tandem.xr?.active) { last = now; return; }
     const { sample, intents } = tandem.desktop.tick(now - last, now);
     last = now;
     useDevice('keyboard', 'z_up', 'browser');
@@ -150,7 +153,7 @@ async function enterXR() {
       input.processFrame(frame, refSpace, session.inputSources);
     }
   };
-  if (typeof window.XRWebGLLayer !== 'undefined') {
+  if (typeof window.XRSession !== 'undefined' && session instanceof window.XRSession) {
     // On a headset three.js drives the XR frame loop and renders the scene in stereo.
     tandem.view.useXRLayout();
     await tandem.view.renderer.xr.setSession(session);
@@ -160,7 +163,7 @@ async function enterXR() {
     });
     tandem.xr.rendering = true;
   } else {
-    // No XR rendering layer (an injected input layer in tests): input only, desktop view.
+    // Not a browser XRSession (an injected input layer in tests): input only, desktop view.
     const loop = (time, frame) => { onFrame(time, frame); session.requestAnimationFrame(loop); };
     session.requestAnimationFrame(loop);
   }

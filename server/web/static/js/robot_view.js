@@ -237,6 +237,7 @@ export class RobotView {
 
   render() {
     this.dirty = false;
+    this.renderCount = (this.renderCount || 0) + 1;
     this._placeCamera();
     this.renderer.render(this.scene, this.camera);
   }

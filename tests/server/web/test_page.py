@@ -1,0 +1,192 @@
+"""The browser operator page in headless Chromium against a real server and simulator.
+
+Desktop: it loads, connects, renders the robot from the URDF meshes (screenshots with the robot
+shown and hidden must differ substantially), its forward kinematics agree with the server's end
+effector, and a held key moves the end effector in the server's state stream.
+WebXR: through an injected XR input layer (`fake_xr.js`; no headset here) the page streams
+controller poses (grip = clutch, trigger = hand closure, A = grasp request) and hand-tracking
+joints, mapped exactly like `protocol.hand_layouts.wrist_frame_hand`, with a left pinch as clutch.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image, ImageChops
+from scipy.spatial.transform import Rotation
+
+from protocol.hand_layouts import LAYOUTS, WEBXR_JOINT_IDS, wrist_frame_hand
+from sim.teleop.synthetic_hand import synthetic_hand
+from tests.server.live_server import LiveServer, create_session, end_session
+from tests.server.web.browser import browser  # noqa: F401  (fixture)
+
+FAKE_XR = Path(__file__).with_name("fake_xr.js")
+READY_TIMEOUT_MS = 120_000
+MOVE_TIMEOUT_MS = 30_000
+
+
+@pytest.fixture(scope="module")
+def session(live_server: LiveServer) -> Iterator[dict]:
+    created = create_session(live_server)
+    yield created
+    end_session(live_server, created["id"])
+
+
+def _open(browser, live_server: LiveServer, session: dict, *, fake_xr: bool = False):  # noqa: F811
+    page = browser.new_page(viewport={"width": 960, "height": 640})
+    errors: list[str] = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    if fake_xr:
+        page.add_init_script(path=str(FAKE_XR))
+    page.goto(f"{live_server.base_url}/web/?session={session['id']}"
+              f"&token={session['operator_token']}&operator=webtest")
+    page.wait_for_function("window.tandem && (window.tandem.error || (window.tandem.ready "
+                           "&& window.tandem.session.state !== null))", timeout=READY_TIMEOUT_MS)
+    assert page.evaluate("window.tandem.error") is None, page.evaluate("window.tandem.error")
+    return page, errors
+
+
+def _canvas_png(page) -> Image.Image:
+    count = page.evaluate("window.tandem.view.renderCount")
+    page.evaluate("window.tandem.view.dirty = true")
+    page.wait_for_function(f"window.tandem.view.renderCount > {count}")
+    return Image.open(io.BytesIO(page.locator("#view").screenshot())).convert("RGB")
+
+
+def _ee(page) -> list[float]:
+    return page.evaluate("window.tandem.session.state.ee_pose.p")
+
+
+def test_page_connects_renders_the_robot_and_keys_move_it(browser, live_server, session  # noqa: F811
+                                                          ) -> None:
+    page, errors = _open(browser, live_server, session)
+    try:
+        assert page.evaluate("window.tandem.view.robot.meshesLoaded") >= 10
+        with_robot = _canvas_png(page)
+        page.evaluate("window.tandem.view.robot.root.visible = false")
+        without_robot = _canvas_png(page)
+        page.evaluate("window.tandem.view.robot.root.visible = true")
+        difference = np.asarray(ImageChops.difference(with_robot, without_robot)).max(axis=2)
+        robot_share = float((difference > 24).mean())
+        assert robot_share > 0.02, f"the robot covers only {robot_share:.1%} of the view"
+        assert np.asarray(with_robot).std() > 10  # not a blank canvas
+
+        before = _ee(page)
+        page.keyboard.down("KeyW")  # held: +x of the robot base at the page's max speed
+        try:
+            page.wait_for_function(f"window.tandem.session.state.ee_pose.p[0] > {before[0] + 0.05}",
+                                   timeout=MOVE_TIMEOUT_MS)
+        finally:
+            page.keyboard.up("KeyW")
+        after = _ee(page)
+        assert abs(after[1] - before[1]) < 0.03 and abs(after[2] - before[2]) < 0.03
+        assert page.evaluate("window.tandem.device.kind") == "keyboard"
+        assert page.locator("#control-source").inner_text() in ("human", "hold")
+        assert page.locator("#latency").inner_text().endswith("ms)") or "ms" in \
+            page.locator("#latency").inner_text()
+        # The page's forward kinematics put the EE link where the server says the EE is.
+        gap = page.evaluate("""() => {
+            const t = window.tandem, state = t.session.state, robot = t.view.robot;
+            robot.setQpos(state.qpos);
+            t.view.base.updateMatrixWorld(true);
+            const base = t.view.base.matrixWorld.clone().invert();
+            const ee = robot.links.get(robot.model.ee_link).matrixWorld.clone().premultiply(base);
+            const p = [ee.elements[12], ee.elements[13], ee.elements[14]];
+            return Math.hypot(...p.map((c, i) => c - state.ee_pose.p[i]));
+        }""")
+        assert gap < 0.002, f"page FK is {gap * 1000:.1f} mm off the server's end effector"
+        assert errors == []
+    finally:
+        page.close()
+
+
+def test_webxr_controller_drives_the_robot(browser, live_server, session) -> None:  # noqa: F811
+    page, errors = _open(browser, live_server, session, fake_xr=True)
+    try:
+        page.evaluate("""window.__fakeXR.setSources([
+            {kind: 'controller', handedness: 'right', pose: {p: [0.2, 1.0, -0.3], q: [1, 0, 0, 0]},
+             profiles: ['oculus-touch-v3']},
+            {kind: 'controller', handedness: 'left', pose: {p: [-0.2, 1.0, -0.3], q: [1, 0, 0, 0]}},
+        ])""")
+        page.click("#enter-xr")
+        page.wait_for_function("window.tandem.xr && window.tandem.lastController !== null")
+        before = _ee(page)
+        page.evaluate("window.__fakeXR.press('right', 1, true)")   # squeeze: clutch
+        page.evaluate("window.__fakeXR.press('right', 0, false, 0.6)")  # trigger 60 %
+        page.wait_for_function("window.tandem.lastController.grip === 1")
+        page.evaluate("window.__fakeXR.glide('right', [0, 0, -0.12], 1.0)")  # 12 cm forward
+        page.wait_for_function(f"window.tandem.session.state.ee_pose.p[0] > {before[0] + 0.05}",
+                               timeout=MOVE_TIMEOUT_MS)
+        sent = page.evaluate("window.tandem.lastController")
+        assert sent["trigger"] == pytest.approx(0.6) and "squeeze" in sent["buttons"]
+        assert page.evaluate("window.tandem.device") ["kind"] == "controller"
+        page.evaluate("window.__fakeXR.press('right', 4, true)")  # A: request grasp
+        page.wait_for_function("window.tandem.sentIntents.some(i => i.intent === 'request_grasp')")
+        seq = page.evaluate(
+            "window.tandem.sentIntents.find(i => i.intent === 'request_grasp').seq")
+        # Teleop mode has no grasp policy: the server says so, about exactly that message.
+        page.wait_for_function(f"window.tandem.session.errors.some(e => e.ref_seq === {seq})",
+                               timeout=MOVE_TIMEOUT_MS)
+        assert errors == []
+    finally:
+        page.close()
+
+
+def _webxr_hand(rng: np.random.Generator, closure: float) -> np.ndarray:
+    """(25, 4, 4) WebXR joint poses of a synthetic right hand somewhere in front of the user."""
+    wrist = np.eye(4)
+    wrist[:3, :3] = Rotation.from_rotvec(rng.normal(scale=0.6, size=3)).as_matrix()
+    wrist[:3, 3] = [0.15, 1.05, -0.35]
+    joints = np.tile(np.eye(4), (25, 1, 1))
+    for k, j in enumerate(LAYOUTS["webxr"].indices):
+        joints[j, :3, 3] = wrist[:3, :3] @ synthetic_hand(closure)[k] + wrist[:3, 3]
+    for metacarpal, knuckle in ((5, 6), (10, 11), (15, 16), (20, 21)):
+        joints[metacarpal, :3, 3] = 0.5 * (wrist[:3, 3] + joints[knuckle, :3, 3])
+    joints[0] = wrist
+    return joints
+
+
+def _column_major(joints: np.ndarray) -> list[list[float]]:
+    return [pose.T.reshape(-1).astype(np.float32).astype(float).tolist() for pose in joints]
+
+
+def test_webxr_hand_tracking_maps_joints_like_the_protocol(browser, live_server, session  # noqa: F811
+                                                           ) -> None:
+    rng = np.random.default_rng(8)
+    right = _webxr_hand(rng, 0.2)
+    left_open = _webxr_hand(rng, 0.0)
+    left_pinched = left_open.copy()
+    thumb, index = WEBXR_JOINT_IDS.index("thumb-tip"), WEBXR_JOINT_IDS.index("index-finger-tip")
+    left_pinched[thumb, :3, 3] = left_pinched[index, :3, 3] + [0.005, 0.0, 0.0]
+    page, errors = _open(browser, live_server, session, fake_xr=True)
+    try:
+        page.evaluate("""([ids, right, left]) => window.__fakeXR.setSources([
+            {kind: 'hand', handedness: 'right', jointIds: ids, joints: right},
+            {kind: 'hand', handedness: 'left', jointIds: ids, joints: left},
+        ])""", [list(WEBXR_JOINT_IDS), _column_major(right), _column_major(left_open)])
+        page.click("#enter-xr")
+        page.wait_for_function("window.tandem.lastHand !== null")
+        sent = page.evaluate("window.tandem.lastHand")
+        # The same joints (as float32, as WebXR delivers them) through the Python mapping.
+        as_sent = np.array([np.array(m).reshape(4, 4).T for m in _column_major(right)])
+        wrist, keypoints = wrist_frame_hand(as_sent, "webxr")
+        np.testing.assert_allclose(sent["keypoints"], keypoints, atol=2e-5)
+        np.testing.assert_allclose(sent["wrist"]["p"], wrist[:3, 3], atol=1e-6)
+        q = sent["wrist"]["q"]
+        np.testing.assert_allclose(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(),
+                                   wrist[:3, :3], atol=1e-5)
+        assert page.evaluate("window.tandem.device.kind") == "vr_hand"
+        assert not page.evaluate("window.tandem.sentIntents.some(i => i.intent === 'clutch_engage')")
+        page.evaluate("(left) => window.__fakeXR.setJoints('left', left)",
+                      _column_major(left_pinched))
+        page.wait_for_function("window.tandem.sentIntents.some(i => i.intent === 'clutch_engage')")
+        # The server latched the clutch and engages it on the next fresh hand sample.
+        page.wait_for_function("window.tandem.session.state.clutch === true",
+                               timeout=MOVE_TIMEOUT_MS)
+        assert errors == []
+    finally:
+        page.close()
