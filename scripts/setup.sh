@@ -31,6 +31,7 @@ install_system_packages() {
   local missing=()
   vulkan_ok || missing+=(vulkan)
   command -v pg_ctlcluster >/dev/null || [ -x /usr/lib/postgresql/15/bin/postgres ] || missing+=(postgres)
+  [ -x /usr/bin/chromium ] || missing+=(chromium)  # headless browser for the operator-page tests
   if [ ${#missing[@]} -eq 0 ]; then log "system packages present"; return; fi
   log "installing system packages: ${missing[*]}"
   if grep -q bookworm /etc/os-release 2>/dev/null && ! grep -rqs bookworm-backports /etc/apt/sources.list /etc/apt/sources.list.d/; then
@@ -47,6 +48,9 @@ install_system_packages() {
   fi
   if [[ " ${missing[*]} " == *" postgres "* ]]; then
     as_root apt-get install -y -qq postgresql >/dev/null
+  fi
+  if [[ " ${missing[*]} " == *" chromium "* ]]; then
+    as_root apt-get install -y -qq chromium >/dev/null
   fi
 }
 
