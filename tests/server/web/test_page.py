@@ -14,11 +14,13 @@ import io
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpx
 import numpy as np
 import pytest
 from PIL import Image, ImageChops
 from scipy.spatial.transform import Rotation
 
+from clients.vr_bridge.recording import parse_recording
 from protocol.hand_layouts import LAYOUTS, WEBXR_JOINT_IDS, wrist_frame_hand
 from sim.teleop.synthetic_hand import synthetic_hand
 from tests.server.live_server import LiveServer, create_session, end_session
@@ -63,8 +65,15 @@ def _ee(page) -> list[float]:
 
 def test_page_connects_renders_the_robot_and_keys_move_it(browser, live_server, session  # noqa: F811
                                                           ) -> None:
+    # A calibration saved earlier for this operator's browser keyboard is found and used.
+    saved = httpx.put(f"{live_server.base_url}/api/v1/calibrations", trust_env=False, json={
+        "operator": "webtest", "device_kind": "keyboard", "device_model": "browser",
+        "rotation": [1, 0, 0, 0, 1, 0, 0, 0, 1], "scale": 1.5, "offsets": {}})
+    assert saved.status_code == 200, saved.text
     page, errors = _open(browser, live_server, session)
     try:
+        page.wait_for_function("window.tandem.calibration.scale === 1.5")
+        assert "saved calibration" in page.locator("#calibration-status").inner_text()
         assert page.evaluate("window.tandem.view.robot.meshesLoaded") >= 10
         with_robot = _canvas_png(page)
         page.evaluate("window.tandem.view.robot.root.visible = false")
@@ -168,6 +177,8 @@ def test_webxr_hand_tracking_maps_joints_like_the_protocol(browser, live_server,
             {kind: 'hand', handedness: 'right', jointIds: ids, joints: right},
             {kind: 'hand', handedness: 'left', jointIds: ids, joints: left},
         ])""", [list(WEBXR_JOINT_IDS), _column_major(right), _column_major(left_open)])
+        page.evaluate("window.tandem.recorder.start({kind: 'vr_hand', frame: 'y_up', "
+                      "model: 'fake-hand'})")
         page.click("#enter-xr")
         page.wait_for_function("window.tandem.lastHand !== null")
         sent = page.evaluate("window.tandem.lastHand")
@@ -187,6 +198,11 @@ def test_webxr_hand_tracking_maps_joints_like_the_protocol(browser, live_server,
         # The server latched the clutch and engages it on the next fresh hand sample.
         page.wait_for_function("window.tandem.session.state.clutch === true",
                                timeout=MOVE_TIMEOUT_MS)
+        # What the page recorded is a valid bridge recording (replayable by tandem-vr-bridge).
+        recording = parse_recording(page.evaluate("window.tandem.recorder.toJSONL()").splitlines())
+        kinds = [m.type for m in recording.messages]
+        assert recording.header.frame == "y_up" and kinds.count("hand") > 3
+        assert any(getattr(m, "intent", None) == "clutch_engage" for m in recording.messages)
         assert errors == []
     finally:
         page.close()

@@ -6,6 +6,7 @@ import { loadHandLayouts } from './hand_mapping.js';
 import {
   controllerBody, deviceBody, handBody, intentBody, nowSeconds, pose,
 } from './protocol.js';
+import { PageRecorder } from './recorder.js';
 import { RobotView } from './robot_view.js';
 import { OperatorSession } from './session.js';
 import { requestXRSession, XRInput, xrSupported } from './xr_input.js';
@@ -17,7 +18,7 @@ const $ = (id) => document.getElementById(id);
 const tandem = {
   session: null, view: null, desktop: null, xr: null, layouts: null,
   device: null, calibration: new Calibration(), sentIntents: [], lastController: null,
-  lastHand: null, ready: false, error: null, events: [],
+  lastHand: null, ready: false, error: null, events: [], recorder: new PageRecorder(),
 };
 window.tandem = tandem;
 
@@ -173,6 +174,7 @@ async function enterXR() {
 async function connect(sessionId, token) {
   const session = new OperatorSession(sessionId, token);
   tandem.session = session;
+  session.addEventListener('sent', (e) => tandem.recorder.add(e.detail));
   session.addEventListener('state', (e) => {
     tandem.view.applyState(e.detail);
     showState(e.detail);
@@ -232,6 +234,16 @@ async function main() {
   startDesktopLoop();
   if (await xrSupported()) $('enter-xr').disabled = false;
   $('enter-xr').addEventListener('click', () => enterXR().catch((e) => logEvent(String(e))));
+  $('record').addEventListener('click', () => {
+    if (tandem.recorder.active) {
+      tandem.recorder.stop();
+      $('record').textContent = 'Record';
+      tandem.recorder.download();
+    } else {
+      tandem.recorder.start(tandem.device);
+      $('record').textContent = 'Stop and save recording';
+    }
+  });
   $('save-calibration').addEventListener('click', () => {
     tandem.calibration = new Calibration({ ...tandem.calibration.toJSON(),
                                            scale: Number($('scale').value) || 1 });

@@ -126,6 +126,7 @@ export class OperatorSession extends EventTarget {
     this.ws.send(JSON.stringify(message));
     this.sent.push(message);
     if (this.sent.length > 64) this.sent.shift();
+    this.dispatchEvent(new CustomEvent('sent', { detail: message }));
     return message;
   }
 
