@@ -9,7 +9,7 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from server.api.errors import install_error_handlers
-from server.api.routes import health, sessions
+from server.api.routes import episodes, health, sessions
 from server.sessions.manager import SessionManager
 from server.settings import TandemSettings
 from server.startup import prepare_storage
@@ -26,6 +26,7 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         journal = await prepare_storage(settings)
+        app.state.database = journal.db
         app.state.manager = SessionManager(settings, journal)
         try:
             yield
@@ -42,6 +43,7 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     install_error_handlers(app)
     app.include_router(health.router)
     app.include_router(sessions.router, prefix=API_PREFIX)
+    app.include_router(episodes.router, prefix=API_PREFIX)
     app.include_router(operator.router, prefix=API_PREFIX)
     app.include_router(web_routes.router)  # operator page, robot models, /api/v1/calibrations
     return app

@@ -17,7 +17,6 @@ import logging
 from sqlalchemy import select
 
 from server.sessions.db_journal import DatabaseJournal, recording_key
-from server.sessions.journal import Journal
 from server.settings import TandemSettings
 from storage.db import Database, mark_episode_interrupted, mark_unfinished_interrupted
 from storage.db.migrate import upgrade_database
@@ -30,7 +29,7 @@ log = logging.getLogger(__name__)
 RESTART_REASON = "server_restart"
 
 
-def _prepare(settings: TandemSettings) -> Journal:
+def _prepare(settings: TandemSettings) -> DatabaseJournal:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     settings.recordings_dir.mkdir(parents=True, exist_ok=True)
     assert settings.database_url is not None and settings.object_store_url is not None
@@ -59,5 +58,5 @@ def _prepare(settings: TandemSettings) -> Journal:
     return DatabaseJournal(database, store, settings.recordings_dir)
 
 
-async def prepare_storage(settings: TandemSettings) -> Journal:
+async def prepare_storage(settings: TandemSettings) -> DatabaseJournal:
     return await asyncio.to_thread(_prepare, settings)

@@ -10,6 +10,7 @@ from starlette.requests import HTTPConnection
 from server.sessions.manager import SessionManager
 from server.sessions.session import LiveSession
 from server.settings import TandemSettings
+from storage.db import Database
 
 
 def get_settings(connection: HTTPConnection) -> TandemSettings:
@@ -20,8 +21,13 @@ def get_manager(connection: HTTPConnection) -> SessionManager:
     return connection.app.state.manager
 
 
+def get_database(connection: HTTPConnection) -> Database:
+    return connection.app.state.database
+
+
 SettingsDep = Annotated[TandemSettings, Depends(get_settings)]
 ManagerDep = Annotated[SessionManager, Depends(get_manager)]
+DatabaseDep = Annotated[Database, Depends(get_database)]
 
 
 def get_session(session_id: str, manager: ManagerDep) -> LiveSession:

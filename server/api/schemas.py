@@ -76,6 +76,7 @@ class EpisodeOut(BaseModel):
     steps: int = 0
     started_at: datetime
     ended_at: datetime | None = None
+    sim_time: float | None = Field(None, description="Simulated seconds, once it ended.")
 
 
 class WorkerOut(BaseModel):

@@ -174,7 +174,8 @@ class DatabaseJournal:
         rows = self._rows.get(session.id)
         if rows is None:
             return
-        status, steps, reason = episode.status, episode.steps, episode.reason
+        status, steps, reason, sim_time = (episode.status, episode.steps, episode.reason,
+                                           episode.sim_time)
 
         def end(tx: Session) -> None:
             row = rows.episodes.get(episode.index)
@@ -184,6 +185,7 @@ class DatabaseJournal:
                 mark_episode_interrupted(tx, row.id, step_count=steps, reason=reason)
             else:
                 finish_episode(tx, row.id, status=status, step_count=steps,
+                               sim_duration_s=sim_time,
                                failure_reason=reason if status != "succeeded" else None)
             row.running = False
 

@@ -49,6 +49,7 @@ class EpisodeInfo:
     steps: int = 0
     started_at: datetime = datetime.min
     ended_at: datetime | None = None
+    sim_time: float | None = None
 
 
 def _now() -> datetime:
@@ -268,6 +269,7 @@ class LiveSession:
                 info.status = str(event.data.get("outcome", "aborted"))
                 info.reason = event.data.get("reason")
                 info.steps = int(event.data.get("steps", 0))
+                info.sim_time = event.data.get("sim_time")
                 info.ended_at = _now()
                 self.journal.episode_ended(self, info)
 

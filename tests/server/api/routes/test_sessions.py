@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import time
 from collections.abc import Iterator
 
 import httpx
@@ -111,6 +112,24 @@ def test_session_lifecycle(api: httpx.Client, live_server: LiveServer) -> None:
 
     assert asyncio.run(join_ended()) == CloseCode.SESSION_NOT_FOUND
 
-    # The episodes are in the recordings directory, one MCAP file each.
+    # The episodes are in the recordings directory, one MCAP file each ...
     recordings = sorted((live_server.data_dir / "recordings" / session_id).glob("*.mcap"))
     assert len(recordings) == len(ended["episodes"])
+    # ... and in the database index, with the same outcomes (written off the event loop, so
+    # give the journal a moment).
+    expected = [(e["index"], e["status"], e["steps"]) for e in ended["episodes"]]
+    for _ in range(50):
+        page = api.get("/api/v1/episodes", params={"session_id": session_id,
+                                                   "sort": "started_at"}).json()
+        indexed = [(e["index"], e["status"], e["steps"]) for e in page["items"]]
+        if indexed == expected:
+            break
+        time.sleep(0.1)
+    assert indexed == expected and page["total"] == 3
+    first = page["items"][0]
+    assert (first["task"], first["robot"], first["seed"]) == ("stack", "panda", 7)
+    assert first["recording_key"] == f"recordings/{session_id}/{recordings[0].name}"
+    held = api.get("/api/v1/episodes", params={"session_id": session_id,
+                                               "control_source": "hold"}).json()
+    assert held["total"] == 3  # every episode starts in hold (failure:no_input)
+    assert api.get("/api/v1/episodes", params={"status": "sleeping"}).status_code == 422
