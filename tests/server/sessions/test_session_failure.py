@@ -49,6 +49,11 @@ def test_killed_worker_fails_its_session_and_nothing_else(live_server: LiveServe
     deadline = asyncio.run(_wait_for(lambda: list(recordings.glob("*.mcap")), 30))
     info = read_recording_info(deadline[0])
     assert info.step_count > 0
+    # The index says the same: interrupted, with the steps the recovered file holds.
+    indexed = asyncio.run(_wait_for(lambda: [
+        e for e in api.get("/api/v1/episodes", params={"session_id": session_id}).json()["items"]
+        if e["status"] == "interrupted" and e["steps"] == info.step_count], 30))
+    assert indexed[0]["recording_key"].endswith(deadline[0].name)
     api.close()
 
 
