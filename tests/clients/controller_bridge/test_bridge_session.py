@@ -54,6 +54,7 @@ def panda_session(tandem_server: str):
     api.post(f"/sessions/{created['id']}/end")
 
 
+@pytest.mark.slow
 def test_keyboard_steps_move_the_end_effector_forward(tandem_server: str,
                                                       panda_session: tuple[str, str]) -> None:
     before, after, info = asyncio.run(_drive(tandem_server, *panda_session))

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import httpx
+import pytest
 
 from clients.session import SessionClient
 from clients.vr_bridge.cli import main as vr_bridge_main
@@ -39,6 +40,7 @@ async def _end_effector(url: str, session_id: str, token: str) -> list[float]:
         return list(state.ee_pose.p)
 
 
+@pytest.mark.slow
 def test_replayed_recording_moves_the_robot_at_its_timing(tandem_server: str,
                                                           tmp_path: Path) -> None:
     recording_path = tmp_path / "reach.jsonl"

@@ -63,6 +63,7 @@ def _ee(page) -> list[float]:
     return page.evaluate("window.tandem.session.state.ee_pose.p")
 
 
+@pytest.mark.slow
 def test_page_connects_renders_the_robot_and_keys_move_it(browser, live_server, session  # noqa: F811
                                                           ) -> None:
     # A calibration saved earlier for this operator's browser keyboard is found and used.
@@ -113,6 +114,7 @@ def test_page_connects_renders_the_robot_and_keys_move_it(browser, live_server, 
         page.close()
 
 
+@pytest.mark.slow
 def test_webxr_controller_drives_the_robot(browser, live_server, session) -> None:  # noqa: F811
     page, errors = _open(browser, live_server, session, fake_xr=True)
     try:
@@ -163,6 +165,7 @@ def _column_major(joints: np.ndarray) -> list[list[float]]:
     return [pose.T.reshape(-1).astype(np.float32).astype(float).tolist() for pose in joints]
 
 
+@pytest.mark.slow
 def test_webxr_hand_tracking_maps_joints_like_the_protocol(browser, live_server, session  # noqa: F811
                                                            ) -> None:
     rng = np.random.default_rng(8)
