@@ -210,9 +210,8 @@ async function createSession() {
 }
 
 // Software WebGL (a laptop without a GPU, headless CI) can take tens of milliseconds a frame,
-// and the input loop shares this thread: render only when something changed, and keep
-// rendering below half of the thread's time so input samples keep their rate.
-const MAX_RENDER_HZ = 30;
+// and the input loop shares this thread: render only when something changed, at most
+// view.maxRenderHz, and keep rendering below half of the thread's time.
 function renderLoop() {
   const view = tandem.view;
   const now = performance.now();
@@ -220,7 +219,7 @@ function renderLoop() {
     view.render();
     const took = performance.now() - now;
     tandem.renderMs = took;
-    tandem.nextRenderAt = now + Math.max(1000 / MAX_RENDER_HZ, 2 * took);
+    tandem.nextRenderAt = now + Math.max(1000 / view.maxRenderHz, 2 * took);
   }
   requestAnimationFrame(renderLoop);
 }

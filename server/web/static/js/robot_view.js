@@ -114,12 +114,28 @@ export class RobotModel {
   }
 }
 
+// The WebGL implementation's name, from a throw-away context (so that the real renderer can be
+// created with settings that suit it).
+export function webglRendererName() {
+  const gl = document.createElement('canvas').getContext('webgl2');
+  if (!gl) return 'none';
+  const info = gl.getExtension('WEBGL_debug_renderer_info');
+  const name = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+  gl.getExtension('WEBGL_lose_context')?.loseContext();
+  return name;
+}
+
 export class RobotView {
   constructor(canvas) {
     this.canvas = canvas;
-    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: true });
+    this.rendererName = webglRendererName();
+    // Software rasterisers (SwiftShader, llvmpipe) burn the CPU the session's own input loop and
+    // a local server need: draw fewer, smaller, unsmoothed frames there.
+    this.software = /swiftshader|llvmpipe|softpipe|software/i.test(this.rendererName);
+    this.maxRenderHz = this.software ? 10 : 60;
+    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: !this.software });
     this.dirty = true;   // something changed since the last render
-    this.renderer.setPixelRatio(Math.min(2, window.devicePixelRatio || 1));
+    this.renderer.setPixelRatio(this.software ? 0.5 : Math.min(2, window.devicePixelRatio || 1));
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color(BACKGROUND);
     this.camera = new THREE.PerspectiveCamera(50, 1, 0.01, 20);
