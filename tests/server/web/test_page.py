@@ -134,6 +134,10 @@ def test_webxr_controller_drives_the_robot(browser, live_server, session) -> Non
                                timeout=MOVE_TIMEOUT_MS)
         sent = page.evaluate("window.tandem.lastController")
         assert sent["trigger"] == pytest.approx(0.6) and "squeeze" in sent["buttons"]
+        # Inside the headset the DOM status bar is not visible: the in-scene panel says it.
+        page.wait_for_function("window.tandem.view.hud.userData.text.length === 2")
+        assert page.evaluate("window.tandem.view.hud.userData.text[0]").startswith(
+            ("human", "hold"))
         assert page.evaluate("window.tandem.device") ["kind"] == "controller"
         page.evaluate("window.__fakeXR.press('right', 4, true)")  # A: request grasp
         page.wait_for_function("window.tandem.sentIntents.some(i => i.intent === 'request_grasp')")

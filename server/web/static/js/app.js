@@ -40,6 +40,12 @@ function showState(state) {
   const server = tandem.session.serverLatencyMs;
   $('latency').textContent = rtt === null ? '-'
     : `${rtt.toFixed(0)} ms${server !== null ? ` (server ${server.toFixed(1)} ms)` : ''}`;
+  const now = performance.now();
+  if (tandem.xr?.active && now - (tandem.hudAt ?? 0) > 250) {
+    tandem.hudAt = now;
+    tandem.view.setHud([`${state.control.source} (${state.control.trigger})`,
+                        `clutch ${state.clutch ? 'on' : 'off'} · ${$('latency').textContent}`]);
+  }
 }
 
 // Announce the device (and load its calibration) when what the operator drives with changes.

@@ -153,6 +153,7 @@ export class RobotView {
     this.base.add(this.eeMarker);
     this.objects = new Map();
     this.robot = null;
+    this.hud = this._makeHud();
     this.orbit = { yaw: Math.PI * 0.75, pitch: 0.5, distance: 1.6, target: [0.35, 0, 0.15] };
     this._attachOrbit();
     this.resize();
@@ -173,6 +174,35 @@ export class RobotView {
   useXRLayout() {
     this.base.rotation.set(-Math.PI / 2, Math.PI / 2, 0, 'YXZ');
     this.base.position.set(0, 0.75, -0.35);
+    this.hud.visible = true;   // the DOM status bar is not visible inside the headset
+  }
+
+  // A small text panel in the XR scene, above the robot: who controls it, clutch, latency.
+  _makeHud() {
+    const canvas = document.createElement('canvas');
+    canvas.width = 512;
+    canvas.height = 96;
+    const texture = new THREE.CanvasTexture(canvas);
+    const panel = new THREE.Mesh(new THREE.PlaneGeometry(0.5, 0.094),
+                                 new THREE.MeshBasicMaterial({ map: texture, transparent: true }));
+    panel.position.set(0, 1.45, -0.9);
+    panel.visible = false;
+    panel.userData = { canvas, texture, text: [] };
+    this.scene.add(panel);
+    return panel;
+  }
+
+  setHud(lines) {
+    const { canvas, texture } = this.hud.userData;
+    this.hud.userData.text = lines;
+    const context = canvas.getContext('2d');
+    context.fillStyle = 'rgba(14, 16, 20, 0.8)';
+    context.fillRect(0, 0, canvas.width, canvas.height);
+    context.fillStyle = '#dde3ea';
+    context.font = '28px sans-serif';
+    lines.slice(0, 2).forEach((line, i) => context.fillText(line, 16, 38 + i * 40));
+    texture.needsUpdate = true;
+    this.dirty = true;
   }
 
   // Camera yaw about the base's +z, for camera-relative mouse motion.
