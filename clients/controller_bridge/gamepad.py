@@ -18,6 +18,7 @@ calibration's ``offsets["axes"]`` / ``offsets["buttons"]`` override it for other
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -123,12 +124,18 @@ class PygameGamepad(InputDevice):
         return "" if self._joystick is None else str(self._joystick.get_name())
 
     def open(self) -> None:
+        # A terminal program has no window: SDL's dummy video driver satisfies pygame's event
+        # pump, and background joystick events must be allowed or SDL drops them unfocused.
+        os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+        os.environ.setdefault("SDL_JOYSTICK_ALLOW_BACKGROUND_EVENTS", "1")
+        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
         try:
             import pygame
         except ImportError:
             raise DeviceUnavailable(
                 "gamepad: pygame is not installed (pip install 'tandem-controller-bridge[gamepad]')"
             ) from None
+        pygame.display.init()
         pygame.joystick.init()
         count = pygame.joystick.get_count()
         if count <= self.index:
@@ -151,6 +158,7 @@ class PygameGamepad(InputDevice):
     def close(self) -> None:
         if self._pygame is not None:
             self._pygame.joystick.quit()
+            self._pygame.display.quit()
             self._pygame = self._joystick = None
 
     def help(self) -> str:
