@@ -79,3 +79,15 @@ def test_pinch_clutch_has_hysteresis() -> None:
     assert clutch.update(0.019) is None
     assert clutch.update(0.045) == IntentKind.CLUTCH_RELEASE
     assert clutch.update(None) is None and not clutch.engaged
+
+
+def test_avp_source_without_the_package_says_how_to_get_it(capsys: pytest.CaptureFixture[str]
+                                                           ) -> None:
+    import importlib.util
+
+    from clients.vr_bridge.cli import main
+
+    if importlib.util.find_spec("avp_stream") is not None:
+        pytest.skip("avp-stream is installed here")
+    assert main(["avp", "--ip", "127.0.0.1", "--server", "http://127.0.0.1:9"]) == 1
+    assert "avp-stream is not installed" in capsys.readouterr().err
