@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -27,11 +28,14 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         journal = await prepare_storage(settings)
         app.state.database = journal.db
-        app.state.manager = SessionManager(settings, journal)
+        manager = SessionManager(settings, journal)
+        app.state.manager = manager
+        watchdog = asyncio.get_running_loop().create_task(manager.watch(), name="watchdog")
         try:
             yield
         finally:
-            await app.state.manager.shutdown()
+            watchdog.cancel()
+            await manager.shutdown()
 
     app = FastAPI(
         title="Tandem",

@@ -57,6 +57,9 @@ class TandemSettings(BaseSettings):
     worker_start_timeout_s: float = Field(120.0, gt=0)
     """Spawning a worker imports ManiSkill/SAPIEN/torch and builds the scene: seconds on a busy box."""
     worker_stop_timeout_s: float = Field(10.0, gt=0)
+    worker_stall_timeout_s: float = Field(15.0, gt=0)
+    """A ready worker that sends nothing for this long (it reports every second) is killed and
+    its session failed: a hung loop must not look like a live robot."""
     episode_time_limit_s: float = Field(180.0, gt=0)
     """Sim-time limit of one episode; reaching it ends the episode as failed (``timeout``)."""
     record: bool = True

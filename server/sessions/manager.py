@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import time
 from dataclasses import dataclass
 
 from server.api.schemas import SessionCreate, SessionStatus
@@ -125,6 +126,14 @@ class SessionManager:
         async with session.lock:
             await session.end()
             return session
+
+    async def watch(self, interval_s: float = 1.0) -> None:
+        """Run forever: kill workers that stopped talking (see `LiveSession.check_stalled`)."""
+        while True:
+            await asyncio.sleep(interval_s)
+            now = time.monotonic()
+            for session in list(self._sessions.values()):
+                session.check_stalled(now)
 
     async def shutdown(self) -> None:
         """End every live session (workers close their recordings) before the server exits."""

@@ -80,6 +80,8 @@ class LiveSession:
         self._request_ids = itertools.count(1)
         self._pending: dict[int, asyncio.Future[CommandResult]] = {}
         self._fatal: WorkerFatal | None = None
+        self._stalled: str | None = None
+        self.last_heard = time.monotonic()
         self.worker = WorkerHandle(self._worker_config(), self._on_worker_message,
                                    self._on_worker_exit)
 
@@ -225,7 +227,19 @@ class LiveSession:
 
     # ------------------------------------------------------------------ worker -> server
 
+    def check_stalled(self, now: float) -> bool:
+        """Kill a ready worker that has gone silent; True if it did."""
+        silent = now - self.last_heard
+        if (self.live and self.ready.is_set() and self.worker.alive
+                and silent > self.settings.worker_stall_timeout_s):
+            self._stalled = f"stalled: no word from the worker for {silent:.0f} s"
+            log.error("session %s: %s; killing it", self.id, self._stalled)
+            self.worker.kill()
+            return True
+        return False
+
     def _on_worker_message(self, message: Any) -> None:
+        self.last_heard = time.monotonic()
         connection = self.seat.connection
         if isinstance(message, StateUpdate):
             if connection is not None:
@@ -277,7 +291,9 @@ class LiveSession:
         if self.status == SessionStatus.ENDED:
             return
         reason = f"worker exited with code {exit_code}"
-        if self._fatal is not None:
+        if self._stalled is not None:
+            reason += f" ({self._stalled})"
+        elif self._fatal is not None:
             reason += f": {self._fatal.message}"
         log.error("session %s: %s", self.id, reason)
         self._fail(reason)

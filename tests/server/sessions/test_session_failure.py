@@ -63,3 +63,23 @@ async def _wait_for(probe, timeout: float):
             return result
         await asyncio.sleep(0.2)
     raise AssertionError("timed out")
+
+
+def test_a_hung_worker_is_killed_and_its_session_failed(live_server: LiveServer) -> None:
+    created = create_session(live_server)
+    session_id = created["id"]
+    with httpx.Client(base_url=live_server.base_url, timeout=60) as api:
+        pid = api.get(f"/api/v1/sessions/{session_id}").json()["worker"]["pid"]
+
+        async def scenario() -> int | None:
+            operator = await OperatorSocket.join(live_server.ws_url, session_id,
+                                                 created["operator_token"])
+            await operator.state()
+            os.kill(pid, signal.SIGSTOP)  # alive, but its loop no longer runs
+            code, _ = await operator.closed(timeout=60)
+            return code
+
+        assert asyncio.run(scenario()) == CloseCode.SESSION_FAILED
+        detail = api.get(f"/api/v1/sessions/{session_id}").json()
+        assert detail["status"] == "failed" and "stalled" in detail["failure"]
+        assert api.get("/healthz").status_code == 200
