@@ -95,6 +95,20 @@ def test_page_connects_renders_the_robot_and_keys_move_it(browser, live_server, 
         after = _ee(page)
         assert abs(after[1] - before[1]) < 0.03 and abs(after[2] - before[2]) < 0.03
         assert page.evaluate("window.tandem.device.kind") == "keyboard"
+        # Shift + drag on the view moves the end effector in the horizontal plane.
+        box = page.locator("#view").bounding_box()
+        x, y = box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+        start = _ee(page)
+        page.keyboard.down("Shift")
+        page.mouse.move(x, y)
+        page.mouse.down()
+        page.mouse.move(x, y - 200, steps=40)
+        page.mouse.up()
+        page.keyboard.up("Shift")
+        page.wait_for_function(
+            f"Math.hypot(window.tandem.session.state.ee_pose.p[0] - {start[0]}, "
+            f"window.tandem.session.state.ee_pose.p[1] - {start[1]}) > 0.02",
+            timeout=MOVE_TIMEOUT_MS)
         assert page.locator("#control-source").inner_text() in ("human", "hold")
         assert page.locator("#latency").inner_text().endswith("ms)") or "ms" in \
             page.locator("#latency").inner_text()
