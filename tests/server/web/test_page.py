@@ -39,6 +39,9 @@ def session(live_server: LiveServer) -> Iterator[dict]:
 
 
 def _open(browser, live_server: LiveServer, session: dict, *, fake_xr: bool = False):  # noqa: F811
+    # Each test starts from a fresh episode: the robot back at its rest pose.
+    httpx.post(f"{live_server.base_url}/api/v1/sessions/{session['id']}/reset", json={},
+               timeout=120, trust_env=False).raise_for_status()
     page = browser.new_page(viewport={"width": 960, "height": 640})
     errors: list[str] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
@@ -102,7 +105,7 @@ def test_page_connects_renders_the_robot_and_keys_move_it(browser, live_server, 
         page.keyboard.down("Shift")
         page.mouse.move(x, y)
         page.mouse.down()
-        page.mouse.move(x, y - 200, steps=40)
+        page.mouse.move(x, y - 100, steps=20)  # 15 cm at 1.5 mm/px
         page.mouse.up()
         page.keyboard.up("Shift")
         page.wait_for_function(
