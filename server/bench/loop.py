@@ -220,6 +220,63 @@ async def run_benchmark(base_url: str, *, task: str, rates: list[float], seconds
     return report
 
 
+def _drive(runtime: Any, first: int, count: int) -> None:
+    """Tick `runtime` with the benchmark's circle, as fresh samples straight from the server."""
+    from protocol import ControllerInput, Pose
+    from server.worker.mailbox import MailboxBatch
+    from server.worker.messages import OperatorSample
+
+    for i in range(first, first + count):
+        angle = 2 * math.pi * 0.2 * i / runtime.control_hz
+        message = ControllerInput(
+            seq=i + 1, t=0.0, grip=1.0, trigger=0.5 + 0.5 * math.sin(angle),
+            pose=Pose(p=[0.05 * math.cos(angle) - 0.05, 0.05 * math.sin(angle), 0.0]))
+        runtime.tick(MailboxBatch(OperatorSample(message, time.monotonic())))
+
+
+def cpu_breakdown(task: str, steps: int = 200) -> list[dict[str, Any]]:
+    """CPU per control step of `SessionRuntime.tick` in this process (no sockets): without
+    recording, recording without point clouds, and recording with 512-point clouds."""
+    import torch
+
+    from protocol import Limits
+    from server.worker.mailbox import MailboxBatch
+    from server.worker.messages import Command, OperatorPresence, WorkerConfig
+    from server.worker.runtime import SessionRuntime
+    from server.worker.teleop import TeleopMapper
+    from sim.workcell import Workcell
+
+    class Discard:
+        def send(self, message: Any, coalesce: str | None = None) -> None:
+            pass
+
+    torch.set_num_threads(1)  # as in a worker
+    workcell = Workcell(task)
+    mapper = TeleopMapper(workcell.spec, 1.0 / workcell.control_hz)
+    rows = []
+    for label, record, points in (("no recording", False, 0), ("recording, no points", True, 0),
+                                  ("recording, 512 points", True, 512)):
+        with tempfile.TemporaryDirectory(prefix="tandem-cpu-") as directory:
+            config = WorkerConfig(session_id="bench", task=task, robot=workcell.robot,
+                                  mode="teleop", seed=0, limits=Limits(),
+                                  episode_time_limit_s=1e6,
+                                  recordings_dir=directory if record else None,
+                                  record_points=points)
+            runtime = SessionRuntime(config, workcell, mapper, Discard())
+            runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],
+                                      commands=[Command("start", 1)]))
+            _drive(runtime, 0, 20)  # warm-up
+            cpu0 = time.process_time()
+            _drive(runtime, 20, steps)
+            cpu = (time.process_time() - cpu0) * 1000.0 / steps
+            runtime.end_session("bench")
+            runtime.join_recordings()
+        rows.append({"configuration": label, "cpu_ms_per_step": round(cpu, 2)})
+        print(f"{label:>24}: {cpu:6.2f} ms CPU per control step", flush=True)
+    workcell.close()
+    return rows
+
+
 def _print_window(label: str, window: Window) -> None:
     lat, rtt = window.latency, window.round_trip
     print(f"{label:>24}: {window.step_rate_hz:5.1f} steps/s of {window.control_hz:g}, "
@@ -230,6 +287,11 @@ def _print_window(label: str, window: Window) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.cpu_breakdown:
+        rows = cpu_breakdown(args.task)
+        if args.json:
+            print(json.dumps(rows, indent=2))
+        return 0
     rates = [float(r) for r in args.rates.split(",")]
     if args.server:
         report = asyncio.run(run_benchmark(args.server, task=args.task, rates=rates,
@@ -265,4 +327,6 @@ def register_subcommand(subparsers: Any) -> None:
     parser.add_argument("--max-sessions", type=int, default=8)
     parser.add_argument("--binary", action="store_true", help="use the binary encoding")
     parser.add_argument("--json", action="store_true", help="also print the report as JSON")
+    parser.add_argument("--cpu-breakdown", action="store_true",
+                        help="instead: CPU per control step in-process, with/without recording")
     parser.set_defaults(func=run)
