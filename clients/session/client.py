@@ -323,7 +323,9 @@ class SessionClient:
                 additional_headers=headers,
                 open_timeout=self.options.open_timeout_s,
                 ping_interval=self.options.keepalive_interval_s,
-                ping_timeout=self.options.keepalive_interval_s,
+                # Generous: a busy server (or machine) must not look like a dead one.
+                ping_timeout=None if self.options.keepalive_interval_s is None
+                else 3 * self.options.keepalive_interval_s,
                 max_size=self.options.max_message_bytes,
                 compression=None,  # frames are small; deflate only adds latency
                 proxy=None,  # an operator talks to its server directly, never via env proxies
