@@ -110,8 +110,8 @@ def visible_mask(
     """Which points a camera at `camera` sees: front-facing, in the frustum, not self-occluded.
 
     The z-buffer is built from the points themselves on a `zbuffer_resolution` square grid over
-    the camera's field of view; a point is occluded when another point in its cell is more than
-    `occlusion_tolerance` metres closer.
+    the camera's field of view; a point is occluded when a point in its cell or a neighbouring
+    one is more than `occlusion_tolerance` metres closer.
     """
     eye = np.asarray(camera.eye, float)
     rays = points_world - eye
@@ -129,9 +129,19 @@ def visible_mask(
     cell = row * zbuffer_resolution + col
     zbuffer = np.full(zbuffer_resolution * zbuffer_resolution, np.inf)
     np.minimum.at(zbuffer, cell[candidates], depth[candidates])
+    # Sampled points leave some cells of a surface empty; without this a far surface would be
+    # seen through those holes. Each cell takes the nearest depth of its 3x3 neighbourhood.
+    zbuffer = _min_filter_3x3(zbuffer.reshape(zbuffer_resolution, zbuffer_resolution)).ravel()
     visible = np.zeros(len(points_world), dtype=bool)
     visible[candidates] = depth[candidates] <= zbuffer[cell[candidates]] + occlusion_tolerance
     return visible
+
+
+def _min_filter_3x3(grid: np.ndarray) -> np.ndarray:
+    padded = np.pad(grid, 1, constant_values=np.inf)
+    rows, cols = grid.shape
+    shifted = [padded[i : i + rows, j : j + cols] for i in range(3) for j in range(3)]
+    return np.minimum.reduce(shifted)
 
 
 def add_depth_noise(

@@ -210,9 +210,18 @@ class Workcell:
 
     # ------------------------------------------------------------------ rewind
     def save_state(self) -> dict[str, Any]:
-        """A snapshot (numpy only, deep-copied) that `restore_state` returns to exactly."""
+        """A snapshot (numpy only, deep-copied) that `restore_state` returns to exactly.
+
+        Saving also writes the snapshot back into the live simulation. PhysX keeps solver and
+        contact caches that a restore cannot reproduce, so without this the steps after a
+        restore differ from the steps after the save in the last float32 digit; with it both
+        continue from the same freshly-set state and are bit-identical. (The live trajectory
+        changes only at that float32 level compared with never saving.)
+        """
         self._check_open()
         env = self._env
+        sim_state = _to_numpy(env.get_state_dict())
+        env.set_state_dict(_to_torch(copy.deepcopy(sim_state)))
         return {
             "format": _STATE_FORMAT,
             "task": self.task,
@@ -220,7 +229,7 @@ class Workcell:
             "object_id": env.target_spec.object_id,
             "episode_seed": env.episode_seed,
             "step": self._step,
-            "sim": _to_numpy(env.get_state_dict()),
+            "sim": sim_state,
         }
 
     def restore_state(self, state: dict[str, Any]) -> None:

@@ -1,0 +1,66 @@
+"""Object set: determinism, split, mesh validity, graspable sizes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.errors import SimError
+from sim.objects import SHAPES, catalog, get_object, objects_in_split, sample_object
+from sim.objects.meshes import footprint_radius, generate_mesh, object_mesh, rest_height
+
+
+def test_split_is_disjoint_complete_and_covers_every_family() -> None:
+    train = objects_in_split("train")
+    held_out = objects_in_split("held_out")
+    train_ids = {o.object_id for o in train}
+    held_ids = {o.object_id for o in held_out}
+    assert not train_ids & held_ids
+    assert train_ids | held_ids == {o.object_id for o in catalog()}
+    assert {o.shape for o in train} == set(SHAPES) == {o.shape for o in held_out}
+    assert 0.15 < len(held_out) / len(catalog()) < 0.4
+
+
+def test_catalog_is_deterministic_across_calls_and_regeneration() -> None:
+    catalog.cache_clear()
+    first = catalog()
+    catalog.cache_clear()
+    assert catalog() == first
+    for spec in first:
+        if spec.is_procedural:
+            a, b = generate_mesh(spec), generate_mesh(spec)
+            assert np.array_equal(a.vertices, b.vertices)
+            # The cached file holds the same geometry as a fresh generation.
+            assert np.allclose(np.sort(object_mesh(spec).vertices, axis=0),
+                               np.sort(a.vertices, axis=0), atol=1e-6)
+
+
+def test_procedural_objects_differ_from_each_other() -> None:
+    hulls = [o for o in catalog() if o.shape == "convex_hull"]
+    volumes = {round(object_mesh(o).volume, 9) for o in hulls}
+    assert len(volumes) == len(hulls)
+
+
+@pytest.mark.parametrize("spec", catalog(), ids=lambda s: s.object_id)
+def test_meshes_are_watertight_convex_and_graspable(spec) -> None:
+    mesh = object_mesh(spec)
+    assert mesh.is_watertight and mesh.is_convex
+    extents = mesh.extents
+    # The panda opens to 8 cm: the narrow horizontal side must fit; nothing is too big to lift.
+    assert 0.035 <= min(extents[:2]) <= 0.07, extents
+    assert 2 * footprint_radius(spec) <= 0.11 and 0.035 <= extents[2] <= 0.12, extents
+    assert rest_height(spec) == pytest.approx(extents[2] / 2, abs=2e-3)
+
+
+def test_sampling_is_deterministic_per_rng_and_stays_in_the_split() -> None:
+    draws = [sample_object("held_out", np.random.default_rng(7)).object_id for _ in range(3)]
+    assert len(set(draws)) == 1
+    many = {sample_object("train", np.random.default_rng(s)).object_id for s in range(60)}
+    assert many <= {o.object_id for o in objects_in_split("train")} and len(many) > 5
+
+
+def test_bad_names_are_sim_errors() -> None:
+    with pytest.raises(SimError):
+        objects_in_split("test")  # type: ignore[arg-type]
+    with pytest.raises(SimError):
+        get_object("teapot")
