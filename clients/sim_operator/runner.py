@@ -110,16 +110,19 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None)
 
 async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token: str,
                 detail: dict, summary: RunSummary, progress: Progress | None) -> None:
-    rng = np.random.default_rng(config.seed)
+    # Separate streams: how many samples the device jitters depends on timing, but what the
+    # operator decides (aim, mistakes, pauses) must be the same for the same seed.
+    decisions, tremor, jitter = (np.random.default_rng([config.seed, k]) for k in range(3))
     options = ClientOptions(binary=config.binary, auth=config.auth,  # type: ignore[arg-type]
                             client_name="tandem-sim-operator")
     client = SessionClient(config.server, session_id, token, options)
     welcome = await client.connect()
     summary.robot = welcome.robot
     summary.stats = client.stats
-    device = make_device(config.device, rng)
+    device = make_device(config.device, jitter)
     runtime = OperatorRuntime(client, device, get_skill(config.skill),
-                              TrackingAlignment.from_welcome(welcome.alignment), rng,
+                              TrackingAlignment.from_welcome(welcome.alignment), decisions,
+                              tremor_rng=tremor,
                               rate_hz=config.rate_hz)
     strategy = get_strategy(welcome.robot)
     device.grasp_style = strategy.hand_style

@@ -64,6 +64,9 @@ class MoveResult:
 
 
 class OperatorRuntime:
+    """``rng`` draws the operator's decisions (aim, mistakes, pauses); ``tremor_rng`` (default:
+    ``rng``) the tremor, so that decisions reproduce per seed whatever the stream timing."""
+
     def __init__(
         self,
         client: SessionClient,
@@ -74,6 +77,7 @@ class OperatorRuntime:
         *,
         rate_hz: float = 30.0,
         clock: Callable[[], float] = time.monotonic,
+        tremor_rng: np.random.Generator | None = None,
     ) -> None:
         if not 1.0 <= rate_hz <= 500.0:
             raise SimOperatorError(f"stream rate {rate_hz} Hz is outside 1-500 Hz")
@@ -85,7 +89,7 @@ class OperatorRuntime:
         self.rate_hz = rate_hz
         self.clock = clock
         self.view = DelayedView(skill.reaction_delay_s)
-        self.tremor = PhysiologicalTremor(skill.tremor, rng)
+        self.tremor = PhysiologicalTremor(skill.tremor, tremor_rng or rng)
         self._neutral_position = np.array(device.neutral_position, dtype=np.float64)
         self._neutral_rotation = np.array(device.neutral_rotation, dtype=np.float64)
         self._device_position = self._neutral_position.copy()
