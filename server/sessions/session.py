@@ -168,6 +168,8 @@ class LiveSession:
                 await self.command("end", timeout=self.settings.worker_stop_timeout_s)
             except ServerError as exc:  # a worker that cannot end cleanly is stopped anyway
                 log.warning("session %s: clean end failed: %s", self.id, exc)
+        elif self.worker.alive:
+            self.worker.terminate()  # still building its scene: nothing recorded to close yet
         self.set_status(SessionStatus.ENDED)
         await self.worker.stop(self.settings.worker_stop_timeout_s)
         if self.seat.connection is not None:
