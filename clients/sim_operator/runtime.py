@@ -258,7 +258,7 @@ class OperatorRuntime:
         low, high = self.skill.pause_s
         await self.wait(float(self.rng.uniform(low, high)))
 
-    async def engage(self, timeout_s: float = 3.0) -> None:
+    async def engage(self, timeout_s: float = 10.0) -> None:
         """Hold still, press the clutch, wait for the server to show it engaged, anchor there."""
         self._free_move = None
         self._reach = None
