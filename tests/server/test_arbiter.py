@@ -5,7 +5,15 @@ from __future__ import annotations
 import pytest
 
 from protocol import ControlSource
-from server.arbiter import AVAILABLE_MODES, MODE_RULES, ControlArbiter, Signal, UnknownModeError
+from server.arbiter import (
+    AVAILABLE_MODES,
+    MODE_RULES,
+    ControlArbiter,
+    ControlState,
+    Signal,
+    UnknownModeError,
+    corrective_rules,
+)
 from storage.db.vocabulary import TRIGGER_PATTERN
 
 H, HOLD = ControlSource.HUMAN, ControlSource.HOLD
@@ -53,15 +61,142 @@ def test_fresh_input_while_driving_is_no_transition() -> None:
     assert arbiter.accepts(Signal.INPUT_STALE)
 
 
-def test_unknown_and_planned_modes_are_refused() -> None:
-    assert AVAILABLE_MODES == ("teleop",)
-    with pytest.raises(UnknownModeError, match="available: teleop"):
-        ControlArbiter("assist-neural")
+def test_unknown_modes_are_refused() -> None:
+    assert AVAILABLE_MODES == ("teleop", "assist-manual", "assist-neural")
+    with pytest.raises(UnknownModeError, match="available: teleop, assist-manual"):
+        ControlArbiter("autonomy")
 
 
 def test_recorded_triggers_use_the_provenance_vocabulary() -> None:
     # Everything but the between-episodes hold is recorded and indexed.
-    for rules in MODE_RULES.values():
+    for rules in [*MODE_RULES.values(), corrective_rules()]:
         for rule in rules.values():
-            if rule.trigger != "episode_end":
-                assert TRIGGER_PATTERN.fullmatch(rule.trigger), rule.trigger
+            trigger = rule.trigger.format(reason="no_candidate")
+            if trigger != "episode_end":
+                assert TRIGGER_PATTERN.fullmatch(trigger), rule.trigger
+
+
+# --------------------------------------------------------------------------- assisted modes
+
+G = ControlSource.POLICY_GRASP
+S = ControlState
+
+
+def _driving(mode: str) -> ControlArbiter:
+    arbiter = ControlArbiter(mode, initial_trigger="failure:no_input")
+    arbiter.apply(Signal.INPUT_FRESH)
+    return arbiter
+
+
+def _run(arbiter: ControlArbiter, *steps: tuple[Signal, str | None]) -> list[tuple[str, str, str]]:
+    out = []
+    for signal, reason in steps:
+        transition = arbiter.apply(signal, reason)
+        assert transition is not None, (arbiter.state, signal)
+        out.append((transition.source.value, transition.target.value, transition.trigger))
+    return out
+
+
+@pytest.mark.parametrize("mode", ["assist-manual", "assist-neural"])
+def test_request_grasp_success_hold_and_release(mode: str) -> None:
+    arbiter = _driving(mode)
+    assert _run(arbiter, (Signal.GRASP_REQUESTED, None)) == [("human", "policy:grasp", "manual")]
+    assert arbiter.policy_drives and not arbiter.human_drives
+    assert _run(arbiter, (Signal.GRASP_SUCCEEDED, None)) == [("policy:grasp", "human", "manual")]
+    assert arbiter.state == S.GRASP_HELD and arbiter.hand_held and arbiter.human_drives
+    assert _run(arbiter, (Signal.HAND_RELEASED, None)) == [("human", "human", "manual")]
+    assert arbiter.state == S.HUMAN and not arbiter.hand_held
+
+
+def test_only_the_neural_mode_listens_to_the_switcher() -> None:
+    assert _driving("assist-manual").apply(Signal.SWITCH_FIRED) is None
+    assert _driving("teleop").apply(Signal.GRASP_REQUESTED) is None
+    arbiter = _driving("assist-neural")
+    assert _run(arbiter, (Signal.SWITCH_FIRED, None)) == [("human", "policy:grasp", "switcher")]
+
+
+def test_a_grasp_cannot_be_requested_while_holding() -> None:
+    arbiter = ControlArbiter("assist-manual")
+    assert not arbiter.accepts(Signal.GRASP_REQUESTED)
+    assert arbiter.apply(Signal.GRASP_REQUESTED) is None
+
+
+@pytest.mark.parametrize(("signal", "reason", "trigger"), [
+    (Signal.GRASP_FAILED, "not_lifted", "failure:not_lifted"),
+    (Signal.GRASP_FAILED, "no_candidate", "failure:no_candidate"),
+    (Signal.TAKE_OVER_BUTTON, None, "takeover:button"),
+    (Signal.TAKE_OVER_MOTION, None, "takeover:motion"),
+])
+def test_failure_and_takeover_return_control_to_the_human(signal: Signal, reason: str | None,
+                                                          trigger: str) -> None:
+    arbiter = _driving("assist-neural")
+    arbiter.apply(Signal.SWITCH_FIRED)
+    assert _run(arbiter, (signal, reason)) == [("policy:grasp", "human", trigger)]
+    assert arbiter.state == S.HUMAN
+
+
+@pytest.mark.parametrize("signal", [Signal.INPUT_STALE, Signal.NO_INPUT, Signal.TRACKING_LOST,
+                                    Signal.INPUT_FRESH])
+def test_the_policy_needs_no_operator_input(signal: Signal) -> None:
+    arbiter = _driving("assist-manual")
+    arbiter.apply(Signal.GRASP_REQUESTED)
+    assert arbiter.apply(signal) is None and arbiter.source == G
+
+
+@pytest.mark.parametrize(("signal", "trigger"), [
+    (Signal.OPERATOR_LEFT, "failure:operator_disconnected"),
+    (Signal.PAUSED, "manual"),
+    (Signal.EPISODE_OVER, "episode_end"),
+])
+def test_an_unsupervised_or_paused_policy_holds(signal: Signal, trigger: str) -> None:
+    arbiter = _driving("assist-manual")
+    arbiter.apply(Signal.GRASP_REQUESTED)
+    assert _run(arbiter, (signal, None)) == [("policy:grasp", "hold", trigger)]
+    assert _run(arbiter, (Signal.INPUT_FRESH, None)) == [("hold", "human", "manual")]
+
+
+@pytest.mark.parametrize(("signal", "trigger"), [
+    (Signal.INPUT_STALE, "failure:stale_input"),
+    (Signal.NO_INPUT, "failure:no_input"),
+    (Signal.TRACKING_LOST, "failure:tracking_lost"),
+    (Signal.OPERATOR_LEFT, "failure:operator_disconnected"),
+    (Signal.PAUSED, "manual"),
+])
+def test_input_loss_while_the_grasp_is_held_keeps_the_hand_closed(signal: Signal,
+                                                                  trigger: str) -> None:
+    arbiter = _driving("assist-manual")
+    _run(arbiter, (Signal.GRASP_REQUESTED, None), (Signal.GRASP_SUCCEEDED, None))
+    assert _run(arbiter, (signal, None)) == [("human", "hold", trigger)]
+    assert arbiter.hand_held and arbiter.state == S.GRASP_HELD_HOLD
+    assert arbiter.apply(Signal.HAND_RELEASED) is None  # a held robot ignores the hand
+    assert _run(arbiter, (Signal.INPUT_FRESH, None)) == [("hold", "human", "manual")]
+    assert arbiter.state == S.GRASP_HELD
+
+
+def test_episode_end_while_the_grasp_is_held_clears_it() -> None:
+    arbiter = _driving("assist-manual")
+    _run(arbiter, (Signal.GRASP_REQUESTED, None), (Signal.GRASP_SUCCEEDED, None))
+    assert _run(arbiter, (Signal.EPISODE_OVER, None)) == [("human", "hold", "episode_end")]
+    assert arbiter.state == S.HOLD and not arbiter.hand_held
+
+
+def test_take_over_releases_a_held_grasp_at_once() -> None:
+    arbiter = _driving("assist-manual")
+    _run(arbiter, (Signal.GRASP_REQUESTED, None), (Signal.GRASP_SUCCEEDED, None))
+    assert _run(arbiter, (Signal.TAKE_OVER_BUTTON, None)) == [("human", "human",
+                                                                "takeover:button")]
+    assert not arbiter.hand_held
+
+
+def test_corrective_takeover_rows() -> None:
+    arbiter = ControlArbiter("autonomy", rules=corrective_rules())
+    arbiter.state = ControlState.POLICY_TASK  # a task policy would be started by its mode
+    assert _run(arbiter, (Signal.TAKE_OVER_MOTION, None)) == [
+        ("policy:task", "human:correction", "takeover:motion")]
+    assert arbiter.human_drives
+    assert _run(arbiter, (Signal.HAND_BACK, None)) == [
+        ("human:correction", "policy:task", "manual")]
+    assert _run(arbiter, (Signal.TASK_POLICY_FAILED, "stuck")) == [
+        ("policy:task", "human:correction", "failure:stuck")]
+    assert _run(arbiter, (Signal.INPUT_STALE, None)) == [
+        ("human:correction", "hold", "failure:stale_input")]
