@@ -40,6 +40,11 @@ from protocol import Event, IntentKind
 log = logging.getLogger(__name__)
 
 Progress = Callable[[int, EpisodeResult], None]
+Status = Callable[[str], None]
+
+
+def _quiet(message: str) -> None:
+    log.info("%s", message)
 
 
 @dataclass(frozen=True)
@@ -76,8 +81,12 @@ class OperatorConfig:
         make_device(self.device, np.random.default_rng(0))
 
 
-async def run_operator(config: OperatorConfig, progress: Progress | None = None) -> RunSummary:
-    """Play ``config.episodes`` episodes; never raises a ``ClientError`` (see ``run_error``)."""
+async def run_operator(config: OperatorConfig, progress: Progress | None = None,
+                       status: Status = _quiet) -> RunSummary:
+    """Play ``config.episodes`` episodes; never raises a ``ClientError`` (see ``run_error``).
+
+    ``progress`` hears about every finished episode, ``status`` about the steps in between.
+    """
     summary = RunSummary(
         server=config.server, session_id=config.session_id, task=config.task, robot=config.robot,
         mode=config.mode, device=config.device, skill=config.skill,
@@ -92,12 +101,13 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None)
                     operator=config.operator, seed=config.seed)
                 session_id, token = session_credentials(answer)
                 created = True
+                status(f"created session {session_id}; waiting for its simulator")
             else:
                 session_id, token = config.session_id, config.token or ""
             summary.session_id = session_id
             detail = await api.wait_until(session_id, ("ready", "running", "paused"),
                                           timeout_s=config.ready_timeout_s)
-            await _play(config, api, session_id, token, detail, summary, progress)
+            await _play(config, api, session_id, token, detail, summary, progress, status)
         except ClientError as exc:
             summary.run_error = f"{type(exc).__name__}: {exc}"
             log.error("run error: %s", summary.run_error)
@@ -109,7 +119,8 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None)
 
 
 async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token: str,
-                detail: dict, summary: RunSummary, progress: Progress | None) -> None:
+                detail: dict, summary: RunSummary, progress: Progress | None,
+                status: Status) -> None:
     # Separate streams: how many samples the device jitters depends on timing, but what the
     # operator decides (aim, mistakes, pauses) must be the same for the same seed.
     decisions, tremor, jitter = (np.random.default_rng([config.seed, k]) for k in range(3))
@@ -117,6 +128,7 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
                             client_name="tandem-sim-operator")
     client = SessionClient(config.server, session_id, token, options)
     welcome = await client.connect()
+    status(f"connected to {welcome.task} on {welcome.robot} ({welcome.control_hz:g} Hz control)")
     summary.robot = welcome.robot
     summary.stats = client.stats
     device = make_device(config.device, jitter)
@@ -141,6 +153,7 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
                 already = Event(seq=0, t=0.0, kind=EPISODE_START, episode=welcome.episode)
             elif index > 0 or running is False:
                 await client.send_intent(IntentKind.RESET, source="ui")
+            status(f"episode {index + 1}/{config.episodes}: playing")
             result = await _guarded(stream, run_episode(
                 client, runtime, layout, strategy, config.limits, already_started=already))
             summary.episodes.append(result)

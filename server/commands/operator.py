@@ -79,7 +79,10 @@ def run_command(args: argparse.Namespace) -> int:
               f" ({result.reason}) in {result.wall_s:.1f} s{steps}, "
               f"{result.plan.grasp_attempts} grasp attempt(s)", file=sys.stderr, flush=True)
 
-    summary = asyncio.run(run_operator(config, progress))
+    def status(message: str) -> None:
+        print(message, file=sys.stderr, flush=True)
+
+    summary = asyncio.run(run_operator(config, progress, status))
     if args.json:
         print(json.dumps(summary.as_dict(), indent=2))
     else:
