@@ -33,6 +33,10 @@ class WorkerConfig:
     record_points: int = 512
     record_points_every: int = 1
     operator: str | None = None
+    grasp_checkpoint: str | None = None
+    """Assisted modes: the grasp policy file (None: the shipped one)."""
+    switcher_checkpoint: str | None = None
+    """Assisted modes: the switcher file (None: the shipped one)."""
 
 
 # --------------------------------------------------------------------------- server -> worker
@@ -138,6 +142,11 @@ class LoopReport:
     latency_ms_p50: float | None
     latency_ms_p99: float | None
     coalesced_samples: int
+    switcher_ms_p50: float | None = None
+    """Assisted modes: switcher inference per step (None without a switcher)."""
+    switcher_ms_p99: float | None = None
+    grasp_plan_ms_max: float | None = None
+    """Assisted modes: the slowest grasp plan at a hand-over so far."""
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,15 @@ from typing import Any, Protocol
 import numpy as np
 
 from protocol import HandInput, IntentKind
-from server.arbiter import ControlArbiter, Signal, Transition
+from server.arbiter import (
+    ASSISTED_MODES,
+    HAND_HELD_STATES,
+    ControlArbiter,
+    ControlState,
+    Signal,
+    Transition,
+)
+from server.worker.assist.controller import AssistController
 from server.worker.clock import FixedRateClock
 from server.worker.episode import ABORTED, FAILED, SUCCEEDED, Episode, task_outcome
 from server.worker.mailbox import InputMailbox, MailboxBatch
@@ -80,7 +88,10 @@ class SessionRuntime:
         outlet: Outlet,
         *,
         now: Callable[[], float] = time.monotonic,
+        assist: AssistController | None = None,
     ) -> None:
+        """`assist`: the assisted modes' policies; None in an assisted mode loads them from
+        the config's checkpoints (raising `PolicyUnavailable` when they are missing)."""
         self.config = config
         self.workcell = workcell
         self.mapper = mapper
@@ -113,6 +124,13 @@ class SessionRuntime:
         self._tick_ms: deque[float] = deque(maxlen=_STATS_WINDOW)
         self._last_report = now()
         self._coalesced_samples: Callable[[], int] = lambda: 0
+        if assist is None and config.mode in ASSISTED_MODES:
+            from server.worker.assist.loading import load_assist_controller
+
+            assist = load_assist_controller(config.mode, workcell.spec, config.grasp_checkpoint,
+                                            config.switcher_checkpoint)
+        self.assist = assist
+        self._switch_prob: float | None = None
         self.obs: Observation = workcell.reset(self._seed_for(0))
 
     # ------------------------------------------------------------------ the loop
@@ -216,9 +234,27 @@ class SessionRuntime:
                 self._end_episode(FAILED, "operator_mark")
             else:
                 self._end_episode(SUCCEEDED if self.obs.success else ABORTED, "operator_end")
+        elif intent in _ASSISTED_INTENTS and self.assist is not None:
+            self._assisted_intent(intent, seq)
         elif intent in _ASSISTED_INTENTS:
             self._notice("not_available", f"{intent.value} needs an assisted mode; this "
                          f"session's mode is {self.config.mode}", seq)
+
+    def _assisted_intent(self, intent: IntentKind, seq: int) -> None:
+        episode = self.episode
+        if episode is None or not episode.active or self.paused:
+            self._notice("no_episode", f"{intent.value}: no episode is running", seq)
+            return
+        signal = {IntentKind.REQUEST_GRASP: Signal.GRASP_REQUESTED,
+                  IntentKind.TAKE_OVER: Signal.TAKE_OVER_BUTTON,
+                  IntentKind.HAND_BACK: Signal.HAND_RELEASED}[intent]
+        if not self.arbiter.accepts(signal):
+            self._notice("not_now", f"{intent.value} means nothing while control is "
+                         f"{self.arbiter.state.value} ({self.arbiter.trigger})", seq)
+        elif signal == Signal.GRASP_REQUESTED:
+            self._hand_over(signal)
+        else:
+            self._transition(self.arbiter.apply(signal))
 
     def _notice(self, code: str, message: str, ref_seq: int | None = None) -> None:
         self.outlet.send(OperatorNotice(code, message, ref_seq))
@@ -242,6 +278,9 @@ class SessionRuntime:
         self.episode = Episode(index, seed)
         self.arbiter = ControlArbiter(self.config.mode, initial_trigger="failure:no_input")
         self.mapper.reset(self.obs.arm_q, self.obs.hand_q)
+        if self.assist is not None:
+            self.assist.reset()
+        self._switch_prob = None
         self._applied, self._applied_key = None, None
         self.recording = self._open_recording(self.episode)
         self._extras = self._capture_extras(0)
@@ -250,6 +289,7 @@ class SessionRuntime:
             "robot": self.config.robot, "target_object": self.obs.target_object,
             "recording": str(self.recording.path) if self.recording is not None else None,
             "control": {"source": self.arbiter.source.value, "trigger": self.arbiter.trigger},
+            **self._versions(),
         })
         self.clock.rebase()  # a reset is not a control step: do not count it as an overrun
         self._reset_this_tick = True
@@ -333,17 +373,97 @@ class SessionRuntime:
             return Signal.TRACKING_LOST
         return Signal.INPUT_FRESH
 
-    def _transition(self, transition: Transition | None, *, recorded: bool = True) -> None:
+    def _versions(self) -> dict[str, str | None]:
+        if self.assist is None:
+            return {}
+        return {"policy_version": self.assist.policy_version,
+                "switcher_version": self.assist.switcher_version}
+
+    def _transition(self, transition: Transition | None, *, recorded: bool = True,
+                    extra: dict[str, Any] | None = None) -> None:
         if transition is None:
             return
         if not self.arbiter.human_drives:
             self.mapper.release()  # a hold opens the clutch: no jump when input comes back
+        self._authority_changed(transition)
         data = {"source": transition.target.value, "trigger": transition.trigger,
                 "previous": transition.source.value, "signal": transition.signal.value}
+        if self.assist is not None:
+            data.update(state=transition.state.value, previous_state=transition.previous_state.value,
+                        hand_held=self.arbiter.hand_held, **self._versions(), **(extra or {}))
         step = self.episode.steps if self.episode is not None else None
         if recorded and self.recording is not None and step is not None:
             self.recording.event("control_change", step, data)
         self._emit("control", data)
+
+    def _authority_changed(self, transition: Transition) -> None:
+        """Hand the robot between controllers without a jump (see server.worker.assist)."""
+        assist = self.assist
+        if assist is None:
+            return
+        leaving_policy = (transition.previous_state == ControlState.POLICY_GRASP
+                          and transition.state != ControlState.POLICY_GRASP)
+        if leaving_policy:
+            if assist.grasp is not None:
+                # Continue from the policy's last command, clutch open: the operator's next
+                # engage re-anchors at the robot's pose, and a hold holds where the robot is.
+                self.mapper.adopt(assist.grasp.command)
+                if transition.state in HAND_HELD_STATES:
+                    self.mapper.hold_hand(assist.grasp.hand_cmd)
+            assist.end_grasp()
+        if transition.state not in HAND_HELD_STATES and self.mapper.hand_held:
+            self.mapper.hold_hand(None)
+            if transition.signal == Signal.HAND_RELEASED and assist.detector is not None:
+                assist.detector.reset()  # the object is let go: the next approach may switch
+
+    def _assist_points(self) -> np.ndarray:
+        points = self._extras[0]  # the cloud of the current observation, if recorded
+        return points if points is not None else self.workcell.object_points(
+            self.config.record_points or 512)
+
+    def _hand_over(self, signal: Signal) -> None:
+        assert self.assist is not None
+        result = self.assist.hand_over(self._assist_points(), self.obs, 1.0 / self.control_hz)
+        extra: dict[str, Any] = {"plan_ms": result.seconds * 1000.0}
+        if result.plan is not None:
+            extra.update(grasp=[float(v) for v in result.plan.as_vector()],
+                         plan=result.plan.details)
+        self._transition(self.arbiter.apply(signal), extra=extra)
+        if result.failure is not None:
+            self._transition(self.arbiter.apply(Signal.GRASP_FAILED, result.failure))
+
+    def _assist_signals(self, sample: OperatorSample | None, fresh: bool) -> None:
+        """The switcher (every step), and the operator gestures the current state listens to."""
+        assist = self.assist
+        assert assist is not None
+        decision = assist.switch(self._assist_points(), self.obs,
+                                 streaming=self.arbiter.state == ControlState.HUMAN)
+        self._switch_prob = decision.probability if decision is not None else None
+        if decision is not None and decision.fire and self.arbiter.accepts(Signal.SWITCH_FIRED):
+            self._hand_over(Signal.SWITCH_FIRED)
+        if not fresh or sample is None:
+            return
+        if self.arbiter.state == ControlState.POLICY_GRASP:
+            if assist.takeover_detector.update(self.mapper.device_position(sample),
+                                               self.mapper.clutch_wanted(sample)):
+                self._transition(self.arbiter.apply(Signal.TAKE_OVER_MOTION))
+        elif self.arbiter.state == ControlState.GRASP_HELD:
+            if assist.release_detector.update(self.mapper.operator_closure(sample)):
+                self._transition(self.arbiter.apply(Signal.HAND_RELEASED))
+
+    def _policy_action(self, signal: Signal) -> np.ndarray | None:
+        """The grasp policy's action this tick; None once it has handed control back."""
+        assert self.assist is not None
+        tick = self.assist.policy_step(self.obs)
+        if not tick.done:
+            return tick.action
+        if tick.success:
+            self._transition(self.arbiter.apply(Signal.GRASP_SUCCEEDED))
+        else:
+            self._transition(self.arbiter.apply(Signal.GRASP_FAILED, tick.reason))
+        # The human's input was not judged while the policy drove: judge it now.
+        self._transition(self.arbiter.apply(signal))
+        return None
 
     def _control_step(self, sample: OperatorSample | None) -> None:
         episode = self.episode
@@ -355,10 +475,19 @@ class SessionRuntime:
             return
         assert episode is not None
         now = self._now()
-        self._transition(self.arbiter.apply(self._liveness(sample, now)))
-        applied = sample if self.arbiter.human_drives else None
+        signal = self._liveness(sample, now)
+        self._transition(self.arbiter.apply(signal))
+        policy_action = None
+        if self.assist is not None:
+            self._assist_signals(sample, signal == Signal.INPUT_FRESH)
+            if self.arbiter.policy_drives:
+                policy_action = self._policy_action(signal)
+        applied = sample if self.arbiter.human_drives and policy_action is None else None
         try:
-            action = self.mapper.apply(applied) if applied is not None else self.mapper.hold()
+            if policy_action is not None:
+                action = policy_action
+            else:
+                action = self.mapper.apply(applied) if applied is not None else self.mapper.hold()
         except SimError as exc:  # e.g. an IK solve failure: hold this step, tell the operator
             self.sim_errors += 1
             self._notice("teleop_error", f"input not applied: {exc}",
@@ -419,14 +548,20 @@ class SessionRuntime:
         from storage.recording import StepRecord
 
         message = applied.message if applied is not None else None
+        assist = self.assist
+        proposal = None
+        if assist is not None and assist.plan is not None and self.arbiter.policy_drives:
+            proposal = assist.plan.as_vector()  # the grasp being executed (chosen at hand-over)
         self.recording.write(StepRecord(
             episode_step=episode.steps, sim_time=before.sim_time, wall_time_ns=time.time_ns(),
             control_source=self.arbiter.source.value, trigger=self.arbiter.trigger,
             operator_seq=message.seq if message is not None else None,
             operator_client_time=message.t if message is not None else None,
             operator_input=message.model_dump(mode="json") if message is not None else None,
-            action=np.asarray(action, dtype=np.float64).copy(), policy_proposal=None,
-            switch_prob=None, policy_version=None, switcher_version=None,
+            action=np.asarray(action, dtype=np.float64).copy(), policy_proposal=proposal,
+            switch_prob=self._switch_prob,
+            policy_version=assist.policy_version if assist is not None else None,
+            switcher_version=assist.switcher_version if assist is not None else None,
             latency_ms=self._latency_ms, qpos=before.qpos, qvel=before.qvel,
             ee_pose=before.ee_pose, object_poses=before.objects, points=points,
             env_state=env_state,
@@ -456,9 +591,12 @@ class SessionRuntime:
             echo_seq=message.seq if message is not None else None,
             echo_t=message.t if message is not None else None,
         )
+        if self._switch_prob is not None:
+            state = state.model_copy(update={"switch_prob": self._switch_prob})
         self.outlet.send(StateUpdate(state), coalesce=STATE_SLOT)
 
     def report(self) -> LoopReport:
+        assist = self.assist
         return LoopReport(
             ticks=self.ticks, steps=self.steps, overruns=self.clock.overruns,
             max_lateness_ms=self.clock.max_lateness_s * 1000.0,
@@ -467,4 +605,7 @@ class SessionRuntime:
             latency_ms_p50=_percentile(self._latencies, 50),
             latency_ms_p99=_percentile(self._latencies, 99),
             coalesced_samples=self._coalesced_samples(),
+            switcher_ms_p50=_percentile(assist.switcher_ms, 50) if assist else None,
+            switcher_ms_p99=_percentile(assist.switcher_ms, 99) if assist else None,
+            grasp_plan_ms_max=max(assist.plan_ms) if assist and assist.plan_ms else None,
         )

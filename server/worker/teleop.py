@@ -62,6 +62,7 @@ class TeleopMapper:
         self._n_arm = len(spec.arm_joint_names)
         self._command = spec.rest_action.copy()
         self._measured_arm = self._command[:self._n_arm].copy()
+        self._held_hand: np.ndarray | None = None
 
     def _new_clutch(self) -> ClutchMapping:
         return ClutchMapping(ClutchConfig(alignment=FRAME_ALIGNMENTS[self.frame],
@@ -80,6 +81,7 @@ class TeleopMapper:
         self._measured_arm = np.asarray(arm_q, dtype=np.float64).copy()
         self.clutch = self._new_clutch()
         self._latched = False
+        self._held_hand = None
         if self._retargeter is not None:
             self._retargeter.reset(np.asarray(hand_q, dtype=np.float64))
 
@@ -106,6 +108,41 @@ class TeleopMapper:
         self._latched = False
         self.clutch.release()
 
+    def adopt(self, command: np.ndarray) -> None:
+        """Another controller (the grasp policy) drove the robot: continue from its last
+        command with the clutch open, so the next engage re-anchors where the robot is and a
+        hold holds where it is, not where the operator last left it."""
+        self._command = np.asarray(command, dtype=np.float64).copy()
+        self.clutch.release()
+
+    def hold_hand(self, hand_q: np.ndarray | None) -> None:
+        """Keep the hand at `hand_q` whatever the operator does (a held grasp); None frees it."""
+        self._held_hand = None if hand_q is None else np.asarray(hand_q, dtype=np.float64).copy()
+        if self._held_hand is not None:
+            self._command[self._n_arm:] = self._held_hand
+
+    @property
+    def hand_held(self) -> bool:
+        return self._held_hand is not None
+
+    def clutch_wanted(self, sample: OperatorSample) -> bool:
+        """Whether the operator holds the clutch with this sample (grip or latch)."""
+        message = sample.message
+        return self._latched or (
+            isinstance(message, ControllerInput) and message.grip > GRIP_ENGAGE_THRESHOLD)
+
+    def operator_closure(self, sample: OperatorSample) -> float:
+        """How closed the operator's hand is, 0 open .. 1 closed (trigger, or pinch)."""
+        message = sample.message
+        if isinstance(message, ControllerInput):
+            return float(message.trigger)
+        return _pinch_closure(message)
+
+    @staticmethod
+    def device_position(sample: OperatorSample) -> np.ndarray:
+        """The device's (controller or wrist) position, in its own tracking frame."""
+        return _device_pose(sample.message)[:3, 3].copy()
+
     @property
     def clutch_engaged(self) -> bool:
         return self.clutch.engaged
@@ -119,8 +156,7 @@ class TeleopMapper:
     def apply(self, sample: OperatorSample) -> np.ndarray:
         message = sample.message
         device = _device_pose(message)
-        wanted = self._latched or (
-            isinstance(message, ControllerInput) and message.grip > GRIP_ENGAGE_THRESHOLD)
+        wanted = self.clutch_wanted(sample)
         if wanted and not self.clutch.engaged:
             self._command[:self._n_arm] = self._measured_arm
             self.clutch.engage(device, self.ik.forward(self._measured_arm))
@@ -130,7 +166,10 @@ class TeleopMapper:
             target = self.clutch.target(device)
             self._command[:self._n_arm] = self.ik.step(self._command[:self._n_arm], target,
                                                        self.dt)
-        self._command[self._n_arm:] = self._hand(message)
+        if self._held_hand is not None:
+            self._command[self._n_arm:] = self._held_hand
+        else:
+            self._command[self._n_arm:] = self._hand(message)
         return self._command.copy()
 
     def _hand(self, message: ControllerInput | HandInput) -> np.ndarray:
