@@ -405,9 +405,10 @@ class SessionRuntime:
                           and transition.state != ControlState.POLICY_GRASP)
         if leaving_policy:
             if assist.grasp is not None:
-                # Continue from the policy's last command, clutch open: the operator's next
-                # engage re-anchors at the robot's pose, and a hold holds where the robot is.
-                self.mapper.adopt(assist.grasp.command)
+                # Continue from where the arm IS (the policy's command leads it while moving;
+                # a take-over must stop the arm, not finish the stroke) with the policy's hand,
+                # clutch open: the operator's next engage re-anchors at the robot's pose.
+                self.mapper.adopt(np.concatenate([self.obs.arm_q, assist.grasp.hand_cmd]))
                 if transition.state in HAND_HELD_STATES:
                     self.mapper.hold_hand(assist.grasp.hand_cmd)
             assist.end_grasp()
