@@ -13,12 +13,14 @@ from server.errors import (
     WorkerFailed,
     WorkerStartTimeout,
 )
+from server.worker.assist.loading import PolicyUnavailable
 
 STATUS_CODES: dict[type[ServerError], int] = {
     SessionNotFound: 404,
     InvalidSessionState: 409,
     WorkerFailed: 409,
     CapacityExceeded: 503,
+    PolicyUnavailable: 503,
     WorkerStartTimeout: 504,
 }
 

@@ -6,9 +6,9 @@ from datetime import datetime
 from enum import StrEnum
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from server.arbiter import AVAILABLE_MODES, PLANNED_MODES
+from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, PLANNED_MODES
 from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
 
 
@@ -55,10 +55,19 @@ class SessionCreate(BaseModel):
     def _available_mode(cls, value: str) -> str:
         if value in PLANNED_MODES:
             raise ValueError(
-                f"mode {value!r} is not available yet (it needs the grasp policy and switcher); "
+                f"mode {value!r} is not available yet; "
                 f"available modes: {', '.join(AVAILABLE_MODES)}"
             )
         return _one_of("mode", value, AVAILABLE_MODES)
+
+    @model_validator(mode="after")
+    def _assisted_mode_has_a_grasp_policy(self) -> "SessionCreate":
+        from server.worker.assist.loading import GRASP_ROBOTS
+
+        if self.mode in ASSISTED_MODES and self.robot not in GRASP_ROBOTS:
+            raise ValueError(f"mode {self.mode!r} needs a grasp policy, which exists for robot "
+                             f"{', '.join(GRASP_ROBOTS)}, not {self.robot!r}")
+        return self
 
 
 class ResetRequest(BaseModel):

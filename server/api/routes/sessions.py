@@ -18,10 +18,11 @@ from server.api.schemas import (
     SessionStatus,
     WorkerOut,
 )
-from server.arbiter import AVAILABLE_MODES
+from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES
 from server.catalog import ROBOTS, TASKS
 from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
+from server.worker.assist.loading import PolicyUnavailable, missing_checkpoints
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
@@ -61,7 +62,13 @@ def session_detail(session: LiveSession) -> SessionDetail:
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionCreated)
 async def create_session(body: SessionCreate, manager: ManagerDep) -> SessionCreated:
-    """Create a session and spawn its worker; returns the operator join token (once)."""
+    """Create a session and spawn its worker; returns the operator join token (once).
+
+    An assisted mode whose checkpoints are missing is refused (503) before a worker starts."""
+    if body.mode in ASSISTED_MODES:
+        missing = missing_checkpoints(body.mode)
+        if missing is not None:
+            raise PolicyUnavailable(missing)
     session = await manager.create(body)
     return SessionCreated(**session_out(session).model_dump(),
                           operator_token=session.operator_token,

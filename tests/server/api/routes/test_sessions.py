@@ -35,7 +35,7 @@ def test_healthz_and_openapi(api: httpx.Client) -> None:
     [({"task": "juggle"}, "valid tasks: pick_place, stack, insertion"),
      ({"task": "stack", "robot": "ur5"}, "valid robots: xarm7_ability, panda"),
      ({"task": "stack", "mode": "autopilot"}, "valid modes: teleop"),
-     ({"task": "stack", "mode": "assist-neural"}, "not available yet"),
+     ({"task": "stack", "robot": "panda", "mode": "assist-neural"}, "needs a grasp policy"),
      ({"task": "stack", "seed": -1}, "greater than or equal to 0"),
      ({"task": "stack", "colour": "red"}, "Extra inputs are not permitted"),
      ({}, "Field required")],

@@ -1,0 +1,35 @@
+"""Assisted sessions refuse to start without their checkpoints, naming the file and the fix."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from server.worker.assist.loading import (
+    PolicyUnavailable,
+    load_assist_controller,
+    missing_checkpoints,
+)
+from sim.robots.specs import get_robot_spec
+
+
+def test_missing_checkpoints_are_named_with_the_train_command(tmp_path: Path) -> None:
+    grasp, switcher = tmp_path / "grasp.pt", tmp_path / "switcher.pt"
+    message = missing_checkpoints("assist-neural", str(grasp), str(switcher))
+    assert message is not None
+    assert str(grasp) in message and str(switcher) in message
+    assert "`tandem train grasp`" in message and "`tandem train switcher`" in message
+    # assist-manual runs without a switcher (it only records its probability when one exists).
+    manual = missing_checkpoints("assist-manual", str(grasp), str(switcher))
+    assert manual is not None and "switcher" not in manual
+
+
+def test_loading_fails_with_policy_unavailable_not_a_crash(tmp_path: Path) -> None:
+    (tmp_path / "grasp.pt").write_bytes(b"not a checkpoint")
+    spec = get_robot_spec("xarm7_ability")
+    with pytest.raises(PolicyUnavailable, match="not a readable checkpoint"):
+        load_assist_controller("assist-manual", spec, str(tmp_path / "grasp.pt"),
+                               str(tmp_path / "none.pt"))
+    with pytest.raises(PolicyUnavailable, match="robot 'panda'"):
+        load_assist_controller("assist-manual", get_robot_spec("panda"))
