@@ -444,13 +444,13 @@ class SessionRuntime:
             self._hand_over(Signal.SWITCH_FIRED)
         if not fresh or sample is None:
             return
-        if self.arbiter.state == ControlState.POLICY_GRASP:
-            if assist.takeover_detector.update(self.mapper.device_position(sample),
-                                               self.mapper.clutch_wanted(sample)):
-                self._transition(self.arbiter.apply(Signal.TAKE_OVER_MOTION))
-        elif self.arbiter.state == ControlState.GRASP_HELD:
-            if assist.release_detector.update(self.mapper.operator_closure(sample)):
-                self._transition(self.arbiter.apply(Signal.HAND_RELEASED))
+        state = self.arbiter.state
+        if state == ControlState.POLICY_GRASP and assist.takeover_detector.update(
+                self.mapper.device_position(sample), self.mapper.clutch_wanted(sample)):
+            self._transition(self.arbiter.apply(Signal.TAKE_OVER_MOTION))
+        elif state == ControlState.GRASP_HELD and assist.release_detector.update(
+                self.mapper.operator_closure(sample)):
+            self._transition(self.arbiter.apply(Signal.HAND_RELEASED))
 
     def _policy_action(self, signal: Signal) -> np.ndarray | None:
         """The grasp policy's action this tick; None once it has handed control back."""

@@ -60,8 +60,8 @@ def missing_checkpoints(mode: str, grasp: str | None = None, switcher: str | Non
     return f"mode {mode!r} needs the {names}, which does not exist; produce it with {commands}"
 
 
-def load_assist_controller(mode: str, spec: "RobotSpec", grasp: str | None = None,
-                           switcher: str | None = None) -> "AssistController":
+def load_assist_controller(mode: str, spec: RobotSpec, grasp: str | None = None,
+                           switcher: str | None = None) -> AssistController:
     """The assisted-mode controller of a session, with its checkpoints loaded.
 
     Raises `PolicyUnavailable` (never a bare policy error) when a checkpoint is missing or

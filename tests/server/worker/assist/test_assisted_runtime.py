@@ -115,7 +115,7 @@ def test_take_over_button_returns_control_at_once(workcell) -> None:
 
 
 def test_moving_the_clutched_controller_takes_over(workcell) -> None:
-    runtime, outlet, operator = make_runtime(workcell, None)
+    runtime, _, operator = make_runtime(workcell, None)
     request_grasp(runtime, operator, grip=1.0)
     for i in range(5):  # small tremor: below the threshold
         runtime.tick(MailboxBatch(operator.controller([0.0, 0.002 * i, 0.0])))
