@@ -61,7 +61,7 @@ class SessionCreate(BaseModel):
         return _one_of("mode", value, AVAILABLE_MODES)
 
     @model_validator(mode="after")
-    def _assisted_mode_has_a_grasp_policy(self) -> "SessionCreate":
+    def _assisted_mode_has_a_grasp_policy(self) -> SessionCreate:
         from server.worker.assist.loading import GRASP_ROBOTS
 
         if self.mode in ASSISTED_MODES and self.robot not in GRASP_ROBOTS:
