@@ -82,7 +82,7 @@ def train_grasp_cvae(
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             optimiser.step()
-            sums += np.array([float(loss), float(reconstruction), float(kl)]) * len(idx)
+            sums += np.array([float(loss.detach()), float(reconstruction.detach()), float(kl.detach())]) * len(idx)
         schedule.step()
         total, reconstruction, kl = sums / n
         totals.append(total)

@@ -9,8 +9,10 @@ tests, from simulated operators (`policies.switcher.sim_episodes`).
 from __future__ import annotations
 
 import hashlib
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -63,17 +65,23 @@ def _split_key(episode_id: str) -> float:
     return int.from_bytes(hashlib.sha256(episode_id.encode()).digest()[:8], "big") / 2.0**64
 
 
+def is_held_out(episode_id: str, held_out_fraction: float = HELD_OUT_FRACTION) -> bool:
+    """Whether an episode belongs to the held-out split: a hash of its id, so the decision is
+    known before the episode exists and never changes as data grows."""
+    return _split_key(episode_id) < held_out_fraction
+
+
 def split_episodes(
     episodes: Sequence[SwitcherEpisode], held_out_fraction: float = HELD_OUT_FRACTION
 ) -> tuple[list[SwitcherEpisode], list[SwitcherEpisode]]:
-    """(train, held_out): a deterministic split by a hash of the episode id, so adding episodes
-    never moves an old one from one side to the other."""
+    """(train, held_out) by `is_held_out`; with few episodes, at least one lands on each side."""
     if not 0.0 < held_out_fraction < 1.0:
         raise DatasetError(f"held-out fraction must be in (0, 1), got {held_out_fraction}")
     if len(episodes) < 2:
         raise DatasetError(f"need at least 2 episodes to split, got {len(episodes)}")
     ordered = sorted(episodes, key=lambda e: _split_key(e.episode_id))
-    n_held_out = max(1, round(held_out_fraction * len(ordered)))
+    n_held_out = sum(is_held_out(e.episode_id, held_out_fraction) for e in ordered)
+    n_held_out = min(max(n_held_out, 1), len(ordered) - 1)
     return ordered[n_held_out:], ordered[:n_held_out]
 
 
@@ -95,3 +103,52 @@ def stack_frames(episodes: Sequence[SwitcherEpisode], variant: str) -> FrameSet:
     vectors = np.concatenate([f.vector for f in feats])
     labels = np.concatenate([e.labels() for e in episodes])
     return FrameSet(points, vectors, labels)
+
+
+def save_episodes(path: str | os.PathLike[str], episodes: Sequence[SwitcherEpisode]) -> None:
+    """Write episodes to one ``.npz`` (frames concatenated, with per-episode offsets)."""
+    if not episodes:
+        raise DatasetError("no switcher episodes to save")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lengths = np.array([e.n_frames for e in episodes])
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    np.savez_compressed(
+        tmp,
+        points=np.concatenate([e.points for e in episodes]).astype(np.float32),
+        joint_q=np.concatenate([e.joint_q for e in episodes]),
+        ee_pose=np.concatenate([e.ee_pose for e in episodes]),
+        lengths=lengths,
+        switch_frames=np.array([e.switch_frame for e in episodes]),
+        control_dt=np.array([e.control_dt for e in episodes]),
+        episode_ids=np.array([e.episode_id for e in episodes]),
+        object_ids=np.array([e.object_id for e in episodes]),
+        sources=np.array([e.source for e in episodes]),
+    )
+    os.replace(tmp, path)
+
+
+def load_episodes(path: str | os.PathLike[str]) -> list[SwitcherEpisode]:
+    """Episodes written by `save_episodes`; `DatasetError` if missing or malformed."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"no switcher episodes at {path}")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            ends = np.cumsum(data["lengths"])
+            starts = ends - data["lengths"]
+            return [
+                SwitcherEpisode(
+                    episode_id=str(data["episode_ids"][i]),
+                    points=data["points"][a:b],
+                    joint_q=data["joint_q"][a:b],
+                    ee_pose=data["ee_pose"][a:b],
+                    switch_frame=int(data["switch_frames"][i]),
+                    control_dt=float(data["control_dt"][i]),
+                    object_id=str(data["object_ids"][i]),
+                    source=str(data["sources"][i]),
+                )
+                for i, (a, b) in enumerate(zip(starts, ends))
+            ]
+    except (OSError, KeyError, ValueError) as exc:
+        raise DatasetError(f"{path} is not a readable switcher episode file: {exc}") from exc

@@ -92,7 +92,7 @@ def train_switcher(
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
             optimiser.step()
-            total += float(loss) * len(idx)
+            total += float(loss.detach()) * len(idx)
             count += len(idx)
         schedule.step()
         losses.append(total / count)

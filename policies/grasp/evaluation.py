@@ -1,0 +1,128 @@
+"""Neural Teleop Table II in simulation: grasp success on held-out objects, fully autonomous
+(from the robot's rest pose) and shared (from a simulated operator's pre-grasp), for the CVAE
+grasp policy and the top-down heuristic.
+
+Each trial: reset the task with the object at a seeded pose, observe the camera's cloud, choose
+a grasp (the policy picks the feasible candidate nearest the operator's hand; in autonomous mode
+the "operator's hand" is the robot's current palm pose), execute approach -> close -> lift.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Literal
+
+import numpy as np
+import torch
+
+from policies.errors import NoFeasibleGraspError
+from policies.geometry import pose7_to_matrix
+from policies.grasp.executor import ExecutorConfig, GraspExecutor
+from policies.grasp.heuristic import top_down_grasp
+from policies.grasp.operator_pregrasp import OperatorPregraspModel, operator_pregrasp
+from policies.grasp.policy import GraspPolicy
+from policies.grasp.reach import solve_pose
+from policies.grasp.synthesis import place_robot
+
+Mode = Literal["autonomous", "shared"]
+Method = Literal["cvae", "heuristic"]
+Progress = Callable[[str], None]
+
+
+@dataclass
+class GraspEvaluation:
+    """Success counts of one method in one mode."""
+
+    method: str
+    mode: str
+    trials: int = 0
+    successes: int = 0
+    per_object: dict[str, list[int]] = field(default_factory=dict)  # id -> [successes, trials]
+    failures: dict[str, int] = field(default_factory=dict)  # reason -> count
+    choose_ms: list[float] = field(default_factory=list)  # time to pick a grasp, per trial
+    seconds: float = 0.0
+
+    @property
+    def success_rate(self) -> float:
+        """Fraction of trials that lifted the object."""
+        return self.successes / self.trials if self.trials else 0.0
+
+    def as_dict(self) -> dict:
+        """Plain data for JSON output (choose_ms summarised)."""
+        out = asdict(self)
+        out["success_rate"] = self.success_rate
+        out["choose_ms"] = {
+            "median": float(np.median(self.choose_ms)) if self.choose_ms else None,
+            "max": float(np.max(self.choose_ms)) if self.choose_ms else None,
+        }
+        return out
+
+
+def _start_from_operator(workcell, executor: GraspExecutor, points: np.ndarray, rng: np.random.Generator,
+                         model: OperatorPregraspModel) -> bool:
+    """Put the arm where a simulated operator brought it; False if that pose is unreachable."""
+    pose = operator_pregrasp(points, rng, model)
+    solution = solve_pose(executor.ik, pose, np.asarray(workcell.spec.rest_arm_q, dtype=np.float64))
+    if not solution.converged:
+        return False
+    place_robot(workcell, solution.q, np.asarray(workcell.spec.rest_hand_q, dtype=np.float64))
+    return True
+
+
+def evaluate_grasping(
+    workcell,
+    object_ids: Sequence[str],
+    method: Method,
+    mode: Mode,
+    policy: GraspPolicy | None = None,
+    trials_per_object: int = 5,
+    seed: int = 0,
+    k: int = 128,
+    executor_config: ExecutorConfig = ExecutorConfig(),
+    operator_model: OperatorPregraspModel = OperatorPregraspModel(),
+    progress: Progress | None = None,
+) -> GraspEvaluation:
+    """Run `trials_per_object` seeded trials on each object; returns the success counts."""
+    if method == "cvae" and policy is None:
+        raise ValueError("method 'cvae' needs a GraspPolicy")
+    started = time.perf_counter()
+    result = GraspEvaluation(method, mode)
+    executor = GraspExecutor(workcell, config=executor_config)
+    for index, object_id in enumerate(object_ids):
+        wins = 0
+        for trial in range(trials_per_object):
+            trial_seed = 50_000 + seed * 10_007 + index * 101 + trial
+            rng = np.random.default_rng(trial_seed)
+            obs = workcell.reset(seed=trial_seed, options={"object_id": object_id})
+            points = workcell.object_points(256, rng=rng)
+            result.trials += 1
+            if mode == "shared" and not _start_from_operator(workcell, executor, points, rng, operator_model):
+                result.trials -= 1  # an unreachable operator pose is not a grasp trial
+                continue
+            obs = workcell.observe()
+            tic = time.perf_counter()
+            try:
+                if method == "heuristic":
+                    grasp = top_down_grasp(points)
+                else:
+                    generator = torch.Generator().manual_seed(trial_seed)
+                    grasp = policy.propose(  # type: ignore[union-attr]
+                        points, pose7_to_matrix(obs.ee_pose), k=k, arm_q=obs.arm_q, generator=generator
+                    ).grasp
+            except NoFeasibleGraspError:
+                result.failures["no_feasible_grasp"] = result.failures.get("no_feasible_grasp", 0) + 1
+                continue
+            result.choose_ms.append((time.perf_counter() - tic) * 1000)
+            outcome = executor.execute(grasp)
+            if outcome.success:
+                wins += 1
+                result.successes += 1
+            else:
+                result.failures[outcome.reason] = result.failures.get(outcome.reason, 0) + 1
+        result.per_object[object_id] = [wins, trials_per_object]
+        if progress is not None:
+            progress(f"[eval:{method}:{mode}] {object_id}: {wins}/{trials_per_object}")
+    result.seconds = time.perf_counter() - started
+    return result

@@ -1,0 +1,132 @@
+"""End-to-end grasp workflow behind `tandem train grasp` and `tandem eval grasp`: synthesise
+grasps over the train objects, train the CVAE, and measure success on held-out objects."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from policies.grasp.checkpoint import default_grasp_path, save_grasp_model
+from policies.grasp.dataset import GraspDataset
+from policies.grasp.evaluation import GraspEvaluation, evaluate_grasping
+from policies.grasp.policy import GraspPolicy
+from policies.grasp.synthesis import SynthesisConfig, synthesize_in_workers
+from policies.grasp.training import GraspTrainConfig, train_grasp_cvae
+from sim.assets import TANDEM_DATA_DIR
+
+Progress = Callable[[str], None]
+
+
+def dataset_path(config: SynthesisConfig, robot: str) -> Path:
+    """Where a synthesis run's dataset is kept (under the data dir, not in git)."""
+    return TANDEM_DATA_DIR / "data" / (
+        f"grasps_{config.task}_{robot}_p{config.placements_per_object}"
+        f"_t{config.trials_per_placement}_s{config.seed}.npz"
+    )
+
+
+def train_objects() -> list[str]:
+    """Ids of the object set's train split."""
+    from sim.objects import objects_in_split
+
+    return [o.object_id for o in objects_in_split("train")]
+
+
+def held_out_objects() -> list[str]:
+    """Ids of the object set's held-out split."""
+    from sim.objects import objects_in_split
+
+    return [o.object_id for o in objects_in_split("held_out")]
+
+
+def grasp_dataset(
+    config: SynthesisConfig, robot: str = "xarm7_ability", workers: int = 2,
+    resynthesize: bool = False, progress: Progress | None = None,
+) -> GraspDataset:
+    """The synthesised dataset for `config`: cached, or synthesised now (minutes)."""
+    path = dataset_path(config, robot)
+    if path.is_file() and not resynthesize:
+        if progress:
+            progress(f"[grasp-data] using cached synthesis {path}")
+        return GraspDataset.load(path)
+    objects = train_objects()
+    if progress:
+        progress(
+            f"[grasp-data] synthesising over {len(objects)} train objects x "
+            f"{config.placements_per_object} placements x {config.trials_per_placement} trials "
+            f"in {workers} workers"
+        )
+    started = time.perf_counter()
+    dataset = synthesize_in_workers(objects, config, robot, workers)
+    dataset.metadata["synthesis"]["wall_seconds"] = time.perf_counter() - started
+    dataset.save(path)
+    if progress:
+        s = dataset.metadata["synthesis"]
+        progress(
+            f"[grasp-data] {s['successes']} grasps lifted out of {s['lift_tests']} lift tests "
+            f"({s['samples']} samples) in {s['wall_seconds']:.0f} s -> {path}"
+        )
+    return dataset
+
+
+@dataclass(frozen=True)
+class GraspTrainResult:
+    """Where the trained policy went and how training went."""
+
+    path: str
+    version: str
+    n_grasps: int
+    n_objects: int
+    train_seconds: float
+    final_loss: float
+    final_reconstruction: float
+    final_kl: float
+
+
+def train_grasp_policy(
+    dataset: GraspDataset,
+    config: GraspTrainConfig = GraspTrainConfig(),
+    out: Path | None = None,
+    progress: Progress | None = None,
+) -> GraspTrainResult:
+    """Train the CVAE on `dataset` and save it (default: the shipped checkpoint path)."""
+    model, report = train_grasp_cvae(dataset, config, progress)
+    path = out or default_grasp_path()
+    version = save_grasp_model(path, model, {
+        "synthesis": dataset.metadata.get("synthesis", {}),
+        "train_report": asdict(report),
+    })
+    return GraspTrainResult(
+        str(path), version, report.n_grasps, report.n_objects, report.seconds,
+        report.epoch_losses[-1], report.epoch_reconstruction[-1], report.epoch_kl[-1],
+    )
+
+
+def evaluate_grasp_methods(
+    checkpoint: Path | None = None,
+    methods: Sequence[str] = ("cvae", "heuristic"),
+    modes: Sequence[str] = ("autonomous", "shared"),
+    trials_per_object: int = 5,
+    seed: int = 0,
+    robot: str = "xarm7_ability",
+    objects: Sequence[str] | None = None,
+    progress: Progress | None = None,
+) -> list[GraspEvaluation]:
+    """Table II in simulation: every (method, mode) on the held-out objects."""
+    from policies.runtime import limit_torch_threads
+    from sim.workcell import Workcell
+
+    limit_torch_threads(1)
+    policy = GraspPolicy.load(checkpoint, robot) if "cvae" in methods else None
+    objects = list(objects) if objects is not None else held_out_objects()
+    results = []
+    with Workcell("pick_place", robot) as workcell:
+        for method in methods:
+            for mode in modes:
+                results.append(evaluate_grasping(
+                    workcell, objects, method, mode, policy,  # type: ignore[arg-type]
+                    trials_per_object=trials_per_object, seed=seed, progress=progress,
+                ))
+    return results

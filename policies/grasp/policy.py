@@ -1,0 +1,200 @@
+"""`GraspPolicy`: at hand-over, sample K grasps from the CVAE, reject the infeasible ones, and
+take the one closest to where the operator's hand is (Neural Teleop Sec. III-D, Table II).
+
+Rejection runs cheapest first, so that 128 candidates cost milliseconds:
+
+1. table: any hand keypoint of the grasp or its pre-grasp below the table top;
+2. object collision: the palm block would sit inside the object's cloud;
+3. reach: converged IK for the pre-grasp and then the grasp. IK is the expensive test, so the
+   survivors of 1-2 are sorted by distance to the operator's hand and IK-checked in that order;
+   the first that passes is the answer (it is the nearest feasible one).
+
+Distance to the operator's hand compares the candidate's *pre-grasp* (where the hand goes first)
+with the operator's current palm pose: metres of position plus `rotation_weight` metres per
+radian of orientation.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from policies.clouds import fixed_size_cloud
+from policies.errors import NoFeasibleGraspError, PolicyInputError
+from policies.geometry import pose7_to_matrix, rotation_angle
+from policies.grasp.cvae import GraspCVAE
+from policies.grasp.hand_geometry import PALM_SURFACE_Y
+from policies.grasp.hand_pose import HandPose, decode_hand_poses
+from policies.grasp.reach import ReachConfig, solve_pose, table_clear
+from sim.robots.specs import get_robot_spec
+from sim.teleop.ik import ArmIK
+
+# The palm block in the palm frame (see policies.grasp.hand_geometry), shrunk by the depth noise
+# a cloud point may have, for the hand-object collision test.
+_PALM_BOX_LOW = np.array([-0.038, -0.028, 0.004])
+_PALM_BOX_HIGH = np.array([0.038, PALM_SURFACE_Y - 0.006, 0.108])
+
+
+@dataclass(frozen=True)
+class GraspPolicyConfig:
+    """Run-time settings of the grasp policy."""
+
+    n_points: int = 256
+    standoff: float = 0.06  # m from pre-grasp to grasp along the palm normal (as in training)
+    rotation_weight: float = 0.05  # metres per radian in the distance to the operator's hand
+    max_ik_checks: int = 12  # nearest candidates IK-checked before giving up
+    max_palm_points: float = 0.02  # share of cloud points allowed inside the palm block
+    reach: ReachConfig = field(default_factory=ReachConfig)
+
+
+@dataclass(frozen=True)
+class GraspProposal:
+    """The chosen grasp and how it was chosen."""
+
+    grasp: HandPose
+    pregrasp: np.ndarray  # (4, 4)
+    arm_q: np.ndarray  # IK solution of the grasp pose
+    distance: float  # to the operator's hand (m-equivalent)
+    n_sampled: int
+    n_rejected_table: int
+    n_rejected_collision: int
+    n_ik_checked: int
+    seconds: float
+
+
+def _as_matrix(pose: np.ndarray) -> np.ndarray:
+    pose = np.asarray(pose, dtype=np.float64)
+    if pose.shape == (4, 4):
+        return pose
+    if pose.shape == (7,):
+        return pose7_to_matrix(pose)
+    raise PolicyInputError(f"a hand pose is a 4x4 matrix or [xyz, wxyz], got shape {pose.shape}")
+
+
+class GraspPolicy:
+    """The CVAE grasp policy for one robot (Ability hand on the xArm7 by default)."""
+
+    def __init__(
+        self,
+        model: GraspCVAE,
+        version: str,
+        robot: str = "xarm7_ability",
+        config: GraspPolicyConfig = GraspPolicyConfig(),
+    ) -> None:
+        self.model = model.eval()
+        self.version = version
+        self.spec = get_robot_spec(robot)
+        self.config = config
+        self.ik = ArmIK(self.spec)
+        self._lower = np.asarray(self.spec.hand_lower)
+        self._upper = np.asarray(self.spec.hand_upper)
+        names = self.spec.hand_joint_names
+        self._thumb = [names.index(n) for n in ("thumb_q1", "thumb_q2") if n in names]
+
+    @classmethod
+    def load(
+        cls, path: str | os.PathLike[str] | None = None, robot: str = "xarm7_ability",
+        config: GraspPolicyConfig = GraspPolicyConfig(),
+    ) -> "GraspPolicy":
+        """A policy around the checkpoint at `path` (default: the shipped one)."""
+        from policies.grasp.checkpoint import load_grasp_model
+
+        model, checkpoint = load_grasp_model(path)
+        return cls(model, checkpoint.version, robot, config)
+
+    def sample(
+        self, points: np.ndarray, k: int, generator: torch.Generator | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """K grasps for an object cloud (M, 3) in the base frame: (K, 4, 4) wrists, (K, F)
+        finger targets, and the fixed-size cloud they were sampled for."""
+        if k < 1:
+            raise PolicyInputError(f"k must be >= 1, got {k}")
+        cloud = fixed_size_cloud(points, self.config.n_points, rng=np.random.default_rng(0))
+        centroid = cloud.mean(axis=0)
+        with torch.inference_mode():
+            vectors = self.model.sample(torch.from_numpy(cloud - centroid), k, generator).numpy()
+        wrists, fingers = decode_hand_poses(vectors, centroid, self._lower, self._upper)
+        return wrists, fingers, cloud
+
+    def _thumb_q(self, fingers: np.ndarray) -> np.ndarray:
+        if len(self._thumb) != 2:
+            return np.zeros((len(fingers), 2))
+        return fingers[:, self._thumb]
+
+    def _palm_collides(self, wrists: np.ndarray, cloud: np.ndarray) -> np.ndarray:
+        # Cloud in each candidate's palm frame: (K, N, 3).
+        local = np.einsum("kji,knj->kni", wrists[:, :3, :3], cloud[None] - wrists[:, None, :3, 3])
+        inside = np.all((local > _PALM_BOX_LOW) & (local < _PALM_BOX_HIGH), axis=-1)
+        return inside.mean(axis=1) > self.config.max_palm_points
+
+    def propose(
+        self,
+        points: np.ndarray,
+        operator_hand_pose: np.ndarray,
+        k: int = 128,
+        arm_q: np.ndarray | None = None,
+        generator: torch.Generator | None = None,
+    ) -> GraspProposal:
+        """The feasible grasp, among `k` samples, nearest to `operator_hand_pose` (4x4 or
+        [xyz, wxyz] palm pose in the base frame). `arm_q` seeds the IK (default: rest pose).
+
+        Raises `NoFeasibleGraspError` when every candidate is rejected."""
+        started = time.perf_counter()
+        wrists, fingers, cloud = self.sample(points, k, generator)
+        return self.select(wrists, fingers, cloud, operator_hand_pose, arm_q, started)
+
+    def select(
+        self,
+        wrists: np.ndarray,
+        fingers: np.ndarray,
+        cloud: np.ndarray,
+        operator_hand_pose: np.ndarray,
+        arm_q: np.ndarray | None = None,
+        started: float | None = None,
+    ) -> GraspProposal:
+        """Among candidate grasps (K, 4, 4) / (K, F) for the object cloud (N, 3), the feasible
+        one nearest to the operator's hand (see the module docstring for the tests)."""
+        started = time.perf_counter() if started is None else started
+        operator = _as_matrix(operator_hand_pose)
+        cfg = self.config
+        k = len(wrists)
+        normals = wrists[:, :3, 1]
+        pregrasps = wrists.copy()
+        pregrasps[:, :3, 3] -= cfg.standoff * normals
+        thumb = self._thumb_q(fingers)
+        clear = table_clear(wrists, thumb, cfg.reach) & table_clear(pregrasps, thumb, cfg.reach)
+        collides = self._palm_collides(wrists, cloud)
+        keep = np.flatnonzero(clear & ~collides)
+        distance = np.linalg.norm(pregrasps[keep, :3, 3] - operator[:3, 3], axis=1)
+        distance += cfg.rotation_weight * rotation_angle(pregrasps[keep, :3, :3], operator[:3, :3])
+        by_distance = np.argsort(distance)
+        seed = np.asarray(arm_q if arm_q is not None else self.spec.rest_arm_q, dtype=np.float64)
+        checked = 0
+        for rank in by_distance[: cfg.max_ik_checks]:
+            index = keep[rank]
+            checked += 1
+            pre = solve_pose(self.ik, pregrasps[index], seed, cfg.reach)
+            if not pre.converged:
+                continue
+            final = solve_pose(self.ik, wrists[index], pre.q, cfg.reach)
+            if not final.converged:
+                continue
+            return GraspProposal(
+                grasp=HandPose(wrists[index], fingers[index]),
+                pregrasp=pregrasps[index],
+                arm_q=final.q,
+                distance=float(distance[rank]),
+                n_sampled=k,
+                n_rejected_table=int(np.count_nonzero(~clear)),
+                n_rejected_collision=int(np.count_nonzero(clear & collides)),
+                n_ik_checked=checked,
+                seconds=time.perf_counter() - started,
+            )
+        raise NoFeasibleGraspError(
+            f"no feasible grasp among {k} candidates: {np.count_nonzero(~clear)} hit the table, "
+            f"{np.count_nonzero(clear & collides)} collide with the object, {checked} failed IK"
+        )

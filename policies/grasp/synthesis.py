@@ -1,0 +1,348 @@
+"""Grasp synthesis: sample hand poses around objects, lift-test each in simulation, keep the ones
+that lift.
+
+Sampling uses privileged knowledge the run-time policy never has (the object's true pose and
+mesh): that is what makes the search efficient. What is *kept* is only what the policy will see
+at run time — the camera's cloud of the object before the grasp — and the grasp that worked.
+
+Samples come from the family of side power grasps that works for the Ability hand in this
+simulator (`sim.scripted.grasps`: palm facing the object from the robot's side, fingers wrapping
+its far side, thumb opposed like a post), with every parameter spread around it:
+- approach: the palm normal's azimuth around the robot-to-object direction, and its tilt down;
+- wrist roll: fingers to the left (thumb down) or to the right (thumb up), tilted below the
+  horizontal;
+- standoff: the palm's inner face a gap from the object's surface, the object's side a distance
+  past the thumb along the fingers, an offset across the palm;
+- finger closure: finger flexion (with per-finger jitter), thumb opposition, thumb flexion.
+Grasps whose open fingertips would go under the table are raised (a fingertip may brush it).
+
+Each sample is first checked cheaply (table clearance of grasp and pre-grasp, converged IK for
+both), then the arm is placed at the pre-grasp (a kinematic set, to save the transit time) and
+the real approach -> close -> lift runs in the physics (`GraspExecutor`). Once a grasp lifted an
+object at a placement, most further trials there perturb a grasp that worked: the grasps that
+work form small regions, and their neighbourhoods are what the CVAE needs to learn.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from policies.geometry import pose7_to_matrix
+from policies.grasp.dataset import GraspDataset
+from policies.grasp.executor import ExecutorConfig, GraspExecutor
+from policies.grasp.hand_geometry import PALM_SURFACE_Y
+from policies.grasp.hand_pose import HandPose
+from policies.grasp.reach import ReachConfig, solve_pose, table_clear
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class GraspSampleSpace:
+    """Ranges hand poses are drawn from (metres, radians)."""
+
+    azimuth: float = np.radians(35)  # palm normal, either side of the robot-to-object direction
+    normal_tilt: tuple[float, float] = (-0.1, 0.35)  # palm normal below horizontal
+    fingers_left: float = 0.75  # share of grasps with the fingers to the left (thumb down)
+    finger_tilt: tuple[float, float] = (0.2, 0.8)  # fingers below horizontal
+    gap: tuple[float, float] = (0.0, 0.012)  # palm face to object surface
+    past_thumb: tuple[float, float] = (0.06, 0.09)  # along the fingers to the object's near side
+    across: tuple[float, float] = (-0.012, 0.012)  # object centre across the palm
+    min_fingertip_height: float = -0.01  # the lowest open fingertip above the table
+    finger_flexion: tuple[float, float] = (1.35, 1.85)
+    finger_jitter: float = 0.08
+    thumb_rotation: tuple[float, float] = (-2.0, -1.6)
+    thumb_flexion: tuple[float, float] = (0.1, 0.6)
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Size of the local steps taken around a grasp that lifted."""
+
+    position: float = 0.004  # m, per axis
+    rotation: float = np.radians(5)  # rad, about a random axis
+    fingers: float = 0.08  # rad, per joint
+
+
+@dataclass(frozen=True)
+class SynthesisConfig:
+    """How many objects, placements and grasp trials a run makes."""
+
+    placements_per_object: int = 4
+    trials_per_placement: int = 24
+    exploit_fraction: float = 0.7  # share of trials spent next to grasps that already lifted
+    perturbation: Perturbation = field(default_factory=Perturbation)
+    n_points: int = 256
+    seed: int = 0
+    task: str = "pick_place"
+    space: GraspSampleSpace = field(default_factory=GraspSampleSpace)
+    reach: ReachConfig = field(default_factory=ReachConfig)
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _perpendicular_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    helper = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = _unit(np.cross(n, helper))
+    return u, np.cross(n, u)
+
+
+_OPEN_FINGERTIPS = (np.array([-0.03, 0.0, 0.173]), np.array([0.034, 0.0, 0.168]))  # palm frame
+
+
+def sample_grasp(
+    rng: np.random.Generator,
+    object_pose: np.ndarray,
+    object_vertices: np.ndarray,
+    space: GraspSampleSpace = GraspSampleSpace(),
+) -> HandPose:
+    """One hand pose around an object at 4x4 `object_pose` whose mesh vertices (V, 3) are given
+    in the same (base) frame (the robot base, +z up)."""
+    centre = object_pose[:3, 3]
+    azimuth = np.arctan2(centre[1], centre[0]) + rng.uniform(-space.azimuth, space.azimuth)
+    tilt = rng.uniform(*space.normal_tilt)
+    normal = np.array([np.cos(tilt) * np.cos(azimuth), np.cos(tilt) * np.sin(azimuth), -np.sin(tilt)])
+    side = 1.0 if rng.random() < space.fingers_left else -1.0
+    horizontal = np.cross([0.0, 0.0, 1.0], normal)  # left of the palm normal
+    horizontal = side * horizontal / np.linalg.norm(horizontal)
+    down = np.cross(horizontal, normal) * side  # completes a frame; points down-ish
+    down = down if down[2] < 0 else -down
+    finger_tilt = rng.uniform(*space.finger_tilt)
+    fingers_dir = np.cos(finger_tilt) * horizontal + np.sin(finger_tilt) * down
+    fingers_dir -= (fingers_dir @ normal) * normal
+    fingers_dir /= np.linalg.norm(fingers_dir)
+    rotation = np.stack([np.cross(normal, fingers_dir), normal, fingers_dir], axis=1)
+    offsets = centre - object_vertices
+    towards_palm = float(np.max(offsets @ normal))  # object surface facing the palm
+    towards_wrist = float(np.max(offsets @ fingers_dir))  # object side facing the thumb
+    grasp_point = np.array(
+        [
+            rng.uniform(*space.across),
+            PALM_SURFACE_Y + towards_palm + rng.uniform(*space.gap),
+            towards_wrist + rng.uniform(*space.past_thumb),
+        ]
+    )
+    position = centre - rotation @ grasp_point
+    lowest_tip = min(float((position + rotation @ tip)[2]) for tip in _OPEN_FINGERTIPS)
+    position[2] += max(0.0, space.min_fingertip_height - lowest_tip)
+    wrist = np.eye(4)
+    wrist[:3, :3] = rotation
+    wrist[:3, 3] = position
+    flexion = rng.uniform(*space.finger_flexion)
+    four = np.clip(flexion + rng.normal(0.0, space.finger_jitter, 4), 0.0, 2.0943951)
+    # Ability action order: thumb_q1, index, middle, ring, pinky, thumb_q2.
+    fingers = np.array(
+        [rng.uniform(*space.thumb_rotation), *four, rng.uniform(*space.thumb_flexion)]
+    )
+    return HandPose(wrist, fingers)
+
+
+def perturb_grasp(
+    rng: np.random.Generator,
+    grasp: HandPose,
+    size: Perturbation = Perturbation(),
+    finger_limits: tuple[np.ndarray, np.ndarray] | None = None,
+) -> HandPose:
+    """A grasp next to `grasp`: small random offsets of palm position, orientation, fingers
+    (clipped to `finger_limits` (lower, upper) when given)."""
+    from scipy.spatial.transform import Rotation
+
+    wrist = grasp.wrist.copy()
+    wrist[:3, 3] += rng.normal(0.0, size.position, 3)
+    axis = rng.normal(size=3)
+    tilt = Rotation.from_rotvec(axis / np.linalg.norm(axis) * rng.normal(0.0, size.rotation))
+    wrist[:3, :3] = tilt.as_matrix() @ wrist[:3, :3]
+    fingers = grasp.fingers + rng.normal(0.0, size.fingers, grasp.fingers.shape)
+    if finger_limits is not None:
+        fingers = np.clip(fingers, *finger_limits)
+    return HandPose(wrist, fingers)
+
+
+def workcell_points(workcell, state: dict, n: int, rng: np.random.Generator) -> np.ndarray:
+    """The camera's cloud of the target in the scene `state` (restored first)."""
+    workcell.restore_state(state)
+    return workcell.object_points(n, rng=rng)
+
+
+def place_robot(workcell, arm_q: np.ndarray, hand_q: np.ndarray) -> None:
+    """Set the robot's joints kinematically (zero velocity) and hold them: a shortcut that
+    replaces a transit the lift test does not need to simulate."""
+    import torch
+
+    from sim.robots.agents import full_qpos
+
+    env = workcell.env
+    names = [j.name for j in env.agent.robot.get_active_joints()]
+    qpos = full_qpos(workcell.spec, names, np.concatenate([arm_q, hand_q]))
+    env.agent.reset(torch.from_numpy(qpos)[None])
+    workcell.step(np.concatenate([arm_q, hand_q]))
+
+
+@dataclass
+class SynthesisReport:
+    """Counts and timing of a synthesis run."""
+
+    objects: list[str] = field(default_factory=list)
+    samples: int = 0
+    rejected: Counter = field(default_factory=Counter)  # reason -> count, before simulation
+    lift_tests: int = 0
+    successes: int = 0
+    successes_per_object: dict[str, int] = field(default_factory=dict)
+    tests_per_object: dict[str, int] = field(default_factory=dict)
+    seconds: float = 0.0
+
+    def as_dict(self) -> dict:
+        """Plain data, for dataset metadata and JSON output."""
+        out = asdict(self)
+        out["rejected"] = dict(self.rejected)
+        return out
+
+
+def lift_test(
+    workcell, executor: GraspExecutor, grasp: HandPose, reach: ReachConfig, rest_q: np.ndarray
+) -> tuple[bool, str]:
+    """Check one grasp: cheap filters, then approach -> close -> lift from its pre-grasp.
+    Returns (lifted, reason)."""
+    pregrasp = grasp.pregrasp(executor.config.standoff)
+    thumb = executor.thumb_q(grasp.fingers)
+    if not table_clear(np.stack([grasp.wrist, pregrasp]), thumb, reach).all():
+        return False, "table"
+    pre = solve_pose(executor.ik, pregrasp, rest_q, reach)
+    if not pre.converged:
+        return False, "ik_pregrasp"
+    final = solve_pose(executor.ik, grasp.wrist, pre.q, reach)
+    if not final.converged:
+        return False, "ik_grasp"
+    place_robot(workcell, pre.q, executor.preshape(grasp.fingers))
+    outcome = executor.execute(grasp, from_pregrasp=True)
+    return outcome.success, outcome.reason
+
+
+def synthesize(
+    workcell,
+    object_ids: Sequence[str],
+    config: SynthesisConfig = SynthesisConfig(),
+    progress: Progress | None = None,
+) -> tuple[GraspDataset, SynthesisReport]:
+    """Run the sample -> filter -> lift-test loop over `object_ids` in `workcell`."""
+    from sim.objects import get_object
+    from sim.objects.meshes import object_mesh
+
+    started = time.perf_counter()
+    report = SynthesisReport(objects=list(object_ids))
+    executor = GraspExecutor(workcell, config=config.executor)
+    rest_q = np.asarray(workcell.spec.rest_arm_q, dtype=np.float64)
+    limits = (np.asarray(workcell.spec.hand_lower), np.asarray(workcell.spec.hand_upper))
+    rows: dict[str, list] = {"points": [], "wrists": [], "fingers": [], "object_ids": []}
+    for index, object_id in enumerate(object_ids):
+        vertices_local = np.asarray(object_mesh(get_object(object_id)).vertices)
+        successes = tests = 0
+        for placement in range(config.placements_per_object):
+            seed = config.seed * 1_000_003 + index * 1009 + placement
+            rng = np.random.default_rng([config.seed, index, placement])
+            obs = workcell.reset(seed=seed, options={"object_id": object_id})
+            initial = workcell.save_state()
+            points = workcell.object_points(config.n_points, rng=rng)
+            object_pose = pose7_to_matrix(obs.objects[obs.target_object])
+            vertices = vertices_local @ object_pose[:3, :3].T + object_pose[:3, 3]
+            found: list[HandPose] = []
+            for _ in range(config.trials_per_placement):
+                # Once a grasp lifted this object here, most trials look next to it: the grasps
+                # that work form small regions, and their neighbours are what the CVAE needs.
+                if found and rng.random() < config.exploit_fraction:
+                    grasp = perturb_grasp(
+                        rng, found[int(rng.integers(len(found)))], config.perturbation, limits
+                    )
+                else:
+                    grasp = sample_grasp(rng, object_pose, vertices, config.space)
+                report.samples += 1
+                workcell.restore_state(initial)
+                lifted, reason = lift_test(workcell, executor, grasp, config.reach, rest_q)
+                if reason in ("table", "ik_pregrasp", "ik_grasp"):
+                    report.rejected[reason] += 1
+                    continue
+                tests += 1
+                if lifted:
+                    successes += 1
+                    found.append(grasp)
+                    # A fresh draw of the camera's noise and resampling for every kept grasp.
+                    rows["points"].append(
+                        points if len(found) == 1 else workcell_points(workcell, initial, config.n_points, rng)
+                    )
+                    rows["wrists"].append(grasp.wrist)
+                    rows["fingers"].append(grasp.fingers)
+                    rows["object_ids"].append(object_id)
+        report.lift_tests += tests
+        report.successes += successes
+        report.successes_per_object[object_id] = successes
+        report.tests_per_object[object_id] = tests
+        if progress is not None:
+            progress(
+                f"[synthesis] {index + 1}/{len(object_ids)} {object_id}: {successes}/{tests} lifted "
+                f"({time.perf_counter() - started:.0f} s)"
+            )
+    report.seconds = time.perf_counter() - started
+    n_fingers = len(workcell.spec.hand_joint_names)
+    dataset = GraspDataset(
+        np.asarray(rows["points"], dtype=np.float32).reshape(-1, config.n_points, 3),
+        np.asarray(rows["wrists"], dtype=np.float64).reshape(-1, 4, 4),
+        np.asarray(rows["fingers"], dtype=np.float64).reshape(-1, n_fingers),
+        np.asarray(rows["object_ids"], dtype=str),
+        {"synthesis": report.as_dict(), "config": asdict(config)},
+    )
+    return dataset, report
+
+
+def _synthesis_worker(args: tuple) -> GraspDataset:
+    task, robot, object_ids, config = args
+    from policies.runtime import limit_torch_threads
+    from sim.workcell import Workcell
+
+    limit_torch_threads(1)
+    with Workcell(task, robot) as workcell:
+        dataset, _ = synthesize(workcell, object_ids, config, progress=lambda m: print(m, flush=True))
+    return dataset
+
+
+def synthesize_in_workers(
+    object_ids: Sequence[str],
+    config: SynthesisConfig = SynthesisConfig(),
+    robot: str = "xarm7_ability",
+    workers: int = 2,
+) -> GraspDataset:
+    """`synthesize` with the objects dealt round-robin to `workers` processes (one simulator
+    each); every worker prints its own progress. Returns the merged dataset; its metadata sums
+    the workers' reports."""
+    import multiprocessing
+
+    from policies.grasp.dataset import concatenate
+
+    shares = [list(object_ids[i::workers]) for i in range(workers)]
+    shares = [share for share in shares if share]
+    jobs = [(config.task, robot, share, config) for share in shares]
+    context = multiprocessing.get_context("spawn")  # no forked PhysX/torch state
+    with context.Pool(len(jobs)) as pool:
+        parts = pool.map(_synthesis_worker, jobs)
+    merged = concatenate(parts)
+    reports = [p.metadata["synthesis"] for p in parts]
+    total: dict = {
+        "objects": [o for r in reports for o in r["objects"]],
+        "samples": sum(r["samples"] for r in reports),
+        "lift_tests": sum(r["lift_tests"] for r in reports),
+        "successes": sum(r["successes"] for r in reports),
+        "rejected": dict(sum((Counter(r["rejected"]) for r in reports), Counter())),
+        "successes_per_object": {k: v for r in reports for k, v in r["successes_per_object"].items()},
+        "tests_per_object": {k: v for r in reports for k, v in r["tests_per_object"].items()},
+        "worker_seconds": [r["seconds"] for r in reports],
+        "workers": len(jobs),
+    }
+    merged.metadata.update({"synthesis": total, "config": parts[0].metadata["config"]})
+    return merged

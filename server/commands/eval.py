@@ -1,0 +1,111 @@
+"""`tandem eval switcher|grasp`: Neural Teleop's Table III and Table II, in simulation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+
+def _progress(args: argparse.Namespace):
+    stream = sys.stderr if args.json else sys.stdout
+    return lambda message: print(message, file=stream, flush=True)
+
+
+def _switcher(args: argparse.Namespace) -> int:
+    from policies.errors import PolicyError
+    from policies.runtime import limit_torch_threads
+    from policies.switcher.checkpoint import load_switcher
+    from policies.switcher.features import VARIANTS
+    from policies.switcher.pipeline import SimDataSpec, checkpoint_path, evaluate_checkpoints, held_out_sim_episodes
+
+    limit_torch_threads(1)
+    progress = _progress(args)
+    started = time.perf_counter()
+    directory = Path(args.checkpoint_dir) if args.checkpoint_dir else None
+    try:
+        kwargs = {"directory": directory} if directory else {}
+        _, default = load_switcher(checkpoint_path("default", **kwargs))
+        data = default.metadata.get("trained_on", {})
+        if data.get("source") != "sim-generator":
+            raise PolicyError(f"the default checkpoint was trained on {data.get('source')!r} data; "
+                              "only simulated episodes can be regenerated here")
+        spec = SimDataSpec(data["n_episodes"], data["seed"], data["task"], data["robot"], data["workers"])
+        held_out = held_out_sim_episodes(spec, default.metadata["held_out_episode_ids"], progress)
+        rows = evaluate_checkpoints(held_out, VARIANTS, **kwargs)
+    except PolicyError as exc:
+        print(f"tandem eval switcher: {exc}", file=sys.stderr)
+        return 1
+    summary = {
+        "held_out_episodes": len(held_out),
+        "frame_seconds": held_out[0].control_dt,
+        "seed_table_iii": {"default": 5.67, "camera_frame": 7.56, "mean_point": 16.44, "ee_pose": 16.11},
+        "rows": [r.as_dict() for r in rows],
+        "seconds": round(time.perf_counter() - started, 1),
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print(f"\nTable III (held-out {len(held_out)} episodes, {1 / held_out[0].control_dt:.0f} Hz)")
+    print(f"{'setting':<14}{'abs frame err':>14}{'abs time err (s)':>18}{'first p>0.9 err':>17}{'fired':>7}"
+          f"{'seed frames':>13}")
+    for r in rows:
+        thr = "-" if r.threshold_frame_error is None else f"{r.threshold_frame_error:.2f}"
+        print(f"{r.variant:<14}{r.abs_frame_error:>14.2f}{r.abs_time_error:>18.3f}{thr:>17}"
+              f"{r.threshold_fire_rate:>7.0%}{summary['seed_table_iii'][r.variant]:>13.2f}")
+    return 0
+
+
+def _grasp(args: argparse.Namespace) -> int:
+    from policies.errors import PolicyError
+    from policies.grasp.pipeline import evaluate_grasp_methods
+
+    progress = _progress(args)
+    started = time.perf_counter()
+    try:
+        results = evaluate_grasp_methods(
+            Path(args.checkpoint) if args.checkpoint else None,
+            methods=args.methods.split(","), modes=args.modes.split(","),
+            trials_per_object=args.trials, seed=args.seed, robot=args.robot, progress=progress,
+        )
+    except PolicyError as exc:
+        print(f"tandem eval grasp: {exc}", file=sys.stderr)
+        return 1
+    summary = {
+        "seed_table_ii": {"cvae": {"autonomous": 0.7667, "shared": 0.90}},
+        "results": [r.as_dict() for r in results],
+        "seconds": round(time.perf_counter() - started, 1),
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    print("\nTable II (held-out objects, simulation)")
+    objects = list(results[0].per_object)
+    print(f"{'method':<11}{'mode':<12}" + "".join(f"{o[:12]:>14}" for o in objects) + f"{'mean':>9}")
+    for r in results:
+        cells = "".join(f"{f'{r.per_object[o][0]}/{r.per_object[o][1]}':>14}" for o in objects)
+        print(f"{r.method:<11}{r.mode:<12}{cells}{r.success_rate:>9.1%}")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add `tandem eval switcher` and `tandem eval grasp`."""
+    ev = subparsers.add_parser("eval", help="evaluate the switcher or the grasp policy")
+    which = ev.add_subparsers(dest="policy", metavar="POLICY", required=True)
+
+    sw = which.add_parser("switcher", help="Table III: switch-frame error, default vs ablations")
+    sw.add_argument("--checkpoint-dir", help="directory of switcher*.pt (default: policies/checkpoints)")
+    sw.add_argument("--json", action="store_true")
+    sw.set_defaults(func=_switcher)
+
+    gr = which.add_parser("grasp", help="Table II: grasp success on held-out objects")
+    gr.add_argument("--checkpoint", help="grasp checkpoint (default: policies/checkpoints/grasp.pt)")
+    gr.add_argument("--methods", default="cvae,heuristic")
+    gr.add_argument("--modes", default="autonomous,shared")
+    gr.add_argument("--trials", type=int, default=5, help="trials per held-out object")
+    gr.add_argument("--seed", type=int, default=0)
+    gr.add_argument("--robot", default="xarm7_ability")
+    gr.add_argument("--json", action="store_true")
+    gr.set_defaults(func=_grasp)

@@ -1,0 +1,161 @@
+"""`tandem train switcher|grasp`: reproduce the shipped policy checkpoints from data.
+
+Training runs in this process (it is a command, not the server), prints progress lines and ends
+with a summary (`--json`: the summary as JSON on stdout, progress on stderr).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+
+def _progress(args: argparse.Namespace):
+    stream = sys.stderr if args.json else sys.stdout
+    return lambda message: print(message, file=stream, flush=True)
+
+
+def _switcher(args: argparse.Namespace) -> int:
+    from policies.errors import PolicyError
+    from policies.runtime import limit_torch_threads
+    from policies.switcher.features import VARIANTS
+    from policies.switcher.pipeline import SimDataSpec, sim_episodes, train_and_evaluate
+    from policies.switcher.training import SwitcherTrainConfig
+
+    limit_torch_threads(args.threads)
+    progress = _progress(args)
+    started = time.perf_counter()
+    variants = VARIANTS if args.variant == "all" else (args.variant,)
+    try:
+        if args.data == "sim":
+            spec = SimDataSpec(args.episodes, args.seed, args.task, args.robot, args.workers)
+            episodes = sim_episodes(spec, progress, use_cache=not args.regenerate)
+            description = {"source": "sim-generator", **asdict(spec)}
+        else:
+            episodes, description = _stored_episodes(args, progress)
+        config = SwitcherTrainConfig(epochs=args.epochs, seed=args.seed, threads=args.threads)
+        out_dir = Path(args.out_dir) if args.out_dir else None
+        results = train_and_evaluate(
+            episodes, variants, config, **({"out_dir": out_dir} if out_dir else {}),
+            data_description=description, progress=progress,
+        )
+    except PolicyError as exc:
+        print(f"tandem train switcher: {exc}", file=sys.stderr)
+        return 1
+    summary = {
+        "episodes": len(episodes),
+        "data": description,
+        "seconds": round(time.perf_counter() - started, 1),
+        "variants": [asdict(r) for r in results],
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"\nswitcher training: {len(episodes)} episodes, {summary['seconds']} s")
+        print(f"{'variant':<14}{'abs frame err':>14}{'abs time err (s)':>18}  checkpoint")
+        for r in results:
+            print(f"{r.variant:<14}{r.evaluation['abs_frame_error']:>14.2f}"
+                  f"{r.evaluation['abs_time_error']:>18.3f}  {r.path} ({r.version})")
+    return 0
+
+
+def _stored_episodes(args: argparse.Namespace, progress):
+    from policies.switcher.recorded import recorded_switcher_episodes
+    from storage.db import Database
+    from storage.objectstore import open_object_store
+
+    if not args.database_url or not args.object_store_url:
+        raise SystemExit("--data storage needs --database-url and --object-store-url")
+    episodes = recorded_switcher_episodes(
+        Database.open(args.database_url), open_object_store(args.object_store_url),
+        task=args.task, robot=args.robot, progress=progress,
+    )
+    return episodes, {"source": "storage", "task": args.task, "robot": args.robot}
+
+
+def _grasp(args: argparse.Namespace) -> int:
+    from policies.errors import PolicyError
+    from policies.grasp.pipeline import dataset_path, grasp_dataset, train_grasp_policy
+    from policies.grasp.synthesis import SynthesisConfig
+    from policies.grasp.training import GraspTrainConfig
+    from policies.runtime import limit_torch_threads
+
+    limit_torch_threads(args.threads)
+    progress = _progress(args)
+    started = time.perf_counter()
+    synthesis = SynthesisConfig(
+        placements_per_object=args.placements, trials_per_placement=args.trials, seed=args.seed,
+    )
+    try:
+        if args.dataset:
+            from policies.grasp.dataset import GraspDataset
+
+            dataset = GraspDataset.load(args.dataset)
+        else:
+            dataset = grasp_dataset(synthesis, args.robot, args.workers, args.resynthesize, progress)
+        result = train_grasp_policy(
+            dataset, GraspTrainConfig(epochs=args.epochs, seed=args.seed, threads=args.threads),
+            Path(args.out) if args.out else None, progress,
+        )
+    except PolicyError as exc:
+        print(f"tandem train grasp: {exc}", file=sys.stderr)
+        return 1
+    summary = {
+        "dataset": args.dataset or str(dataset_path(synthesis, args.robot)),
+        "synthesis": dataset.metadata.get("synthesis", {}),
+        "training": asdict(result),
+        "seconds": round(time.perf_counter() - started, 1),
+    }
+    if args.json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        s = summary["synthesis"]
+        print(f"\ngrasp training: {result.n_grasps} grasps over {result.n_objects} objects "
+              f"(synthesis: {s.get('successes')} lifted / {s.get('lift_tests')} tests / "
+              f"{s.get('samples')} samples), {summary['seconds']} s")
+        print(f"final loss {result.final_loss:.4f} (reconstruction {result.final_reconstruction:.4f}, "
+              f"kl {result.final_kl:.3f}) -> {result.path} ({result.version})")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add `tandem train switcher` and `tandem train grasp`."""
+    train = subparsers.add_parser("train", help="train the switcher or the grasp policy")
+    which = train.add_subparsers(dest="policy", metavar="POLICY", required=True)
+
+    sw = which.add_parser("switcher", help="neural switcher (default model and Table III ablations)")
+    sw.add_argument("--data", choices=("sim", "storage"), default="sim",
+                    help="simulated approaches (development) or assist-manual recordings")
+    sw.add_argument("--episodes", type=int, default=200, help="simulated episodes to generate")
+    sw.add_argument("--variant", default="all",
+                    choices=("all", "default", "camera_frame", "mean_point", "ee_pose"))
+    sw.add_argument("--epochs", type=int, default=40)
+    sw.add_argument("--seed", type=int, default=0)
+    sw.add_argument("--task", default="pick_place")
+    sw.add_argument("--robot", default="xarm7_ability")
+    sw.add_argument("--workers", type=int, default=2, help="simulation processes")
+    sw.add_argument("--threads", type=int, default=1, help="torch threads")
+    sw.add_argument("--regenerate", action="store_true", help="ignore cached simulated episodes")
+    sw.add_argument("--out-dir", help="checkpoint directory (default: policies/checkpoints)")
+    sw.add_argument("--database-url", help="for --data storage")
+    sw.add_argument("--object-store-url", help="for --data storage")
+    sw.add_argument("--json", action="store_true", help="print the summary as JSON")
+    sw.set_defaults(func=_switcher)
+
+    gr = which.add_parser("grasp", help="CVAE grasp policy (synthesis + lift tests, then training)")
+    gr.add_argument("--dataset", help="train on this grasp dataset (.npz) instead of synthesising")
+    gr.add_argument("--placements", type=int, default=4, help="placements per train object")
+    gr.add_argument("--trials", type=int, default=24, help="grasp trials per placement")
+    gr.add_argument("--resynthesize", action="store_true", help="ignore a cached synthesis")
+    gr.add_argument("--epochs", type=int, default=150)
+    gr.add_argument("--seed", type=int, default=0)
+    gr.add_argument("--robot", default="xarm7_ability")
+    gr.add_argument("--workers", type=int, default=2, help="simulation processes")
+    gr.add_argument("--threads", type=int, default=1, help="torch threads")
+    gr.add_argument("--out", help="checkpoint path (default: policies/checkpoints/grasp.pt)")
+    gr.add_argument("--json", action="store_true", help="print the summary as JSON")
+    gr.set_defaults(func=_grasp)

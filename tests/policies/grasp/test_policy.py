@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+
+from policies.errors import NoFeasibleGraspError
+from policies.grasp.cvae import GraspCVAE
+from policies.grasp.hand_pose import pose_dim
+from policies.grasp.policy import GraspPolicy
+
+PALM_DOWN = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def _palm_down(x: float, y: float, z: float) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, :3] = PALM_DOWN
+    pose[:3, 3] = [x, y, z]
+    return pose
+
+
+def _policy() -> GraspPolicy:
+    return GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test")
+
+
+def test_picks_the_nearest_candidate_that_passes_every_test() -> None:
+    candidates = {
+        "below_table": _palm_down(0.85, 0.0, -0.05),
+        "in_object": _palm_down(0.80, 0.0, 0.20),
+        "out_of_reach": _palm_down(1.20, 0.0, 0.30),
+        "near_feasible": _palm_down(0.45, 0.0, 0.25),
+        "far_feasible": _palm_down(0.35, 0.10, 0.25),
+    }
+    wrists = np.stack(list(candidates.values()))
+    fingers = np.tile([-1.2, 1.2, 1.2, 1.2, 1.2, 0.8], (len(wrists), 1))
+    # The object sits inside the palm block of "in_object", far from the feasible ones.
+    cloud = np.random.default_rng(0).normal([0.85, 0.0, 0.21], 0.005, (64, 3))
+    operator = _palm_down(0.9, 0.0, 0.3)  # nearest are the three infeasible ones
+    proposal = _policy().select(wrists, fingers, cloud, operator)
+    assert np.allclose(proposal.grasp.wrist, candidates["near_feasible"])
+    assert proposal.n_rejected_table == 1 and proposal.n_rejected_collision == 1
+    assert proposal.n_ik_checked == 2  # "out_of_reach" was tried first and failed IK
+    assert np.allclose(proposal.pregrasp[:3, 3], [0.45, 0.0, 0.31])
+
+
+def test_the_operator_pose_decides_between_feasible_candidates() -> None:
+    wrists = np.stack([_palm_down(0.45, 0.0, 0.25), _palm_down(0.35, 0.10, 0.25)])
+    fingers = np.zeros((2, 6))
+    cloud = np.full((8, 3), [0.9, -0.3, 0.02])
+    near_second = _palm_down(0.35, 0.12, 0.33)
+    assert np.allclose(_policy().select(wrists, fingers, cloud, near_second).grasp.wrist, wrists[1])
+
+
+def test_no_feasible_candidate_raises() -> None:
+    wrists = np.stack([_palm_down(0.85, 0.0, -0.05)])
+    with pytest.raises(NoFeasibleGraspError, match="hit the table"):
+        _policy().select(wrists, np.zeros((1, 6)), np.zeros((4, 3)), _palm_down(0.4, 0, 0.3))

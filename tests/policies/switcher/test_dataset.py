@@ -1,0 +1,28 @@
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from policies.errors import DatasetError
+from policies.switcher.dataset import is_held_out, load_episodes, save_episodes, split_episodes
+from tests.policies.switcher.tiny_episodes import tiny_episodes
+
+
+def test_split_is_by_episode_id_and_stable_as_data_grows() -> None:
+    episodes = tiny_episodes(50)
+    train, held_out = split_episodes(episodes)
+    assert len(train) + len(held_out) == 50 and 3 <= len(held_out) <= 20
+    assert all(is_held_out(e.episode_id) for e in held_out)
+    _, more_held_out = split_episodes(episodes + tiny_episodes(30, seed=7))
+    assert {e.episode_id for e in held_out} <= {e.episode_id for e in more_held_out}
+
+
+def test_save_and_load_round_trip(tmp_path: Path) -> None:
+    episodes = tiny_episodes(3, frames=20, points=8)
+    save_episodes(tmp_path / "e.npz", episodes)
+    loaded = load_episodes(tmp_path / "e.npz")
+    assert [e.episode_id for e in loaded] == [e.episode_id for e in episodes]
+    for a, b in zip(loaded, episodes):
+        assert a.switch_frame == b.switch_frame and np.array_equal(a.points, b.points)
+    with pytest.raises(DatasetError):
+        load_episodes(tmp_path / "missing.npz")
