@@ -134,6 +134,7 @@ class SessionClient:
         self._welcome: Welcome | None = None
         self._resume_token: str | None = None
         self._device: dict[str, Any] | None = None
+        self._send_lock = asyncio.Lock()
         self.stats = ClientStats.empty()
         self._inbox = Inbox(self.stats, clock, max_pending_events=self.options.max_pending_events,
                             max_kept_errors=self.options.max_kept_errors)
@@ -279,15 +280,18 @@ class SessionClient:
 
     async def ping(self, timeout: float = 5.0) -> float:
         """Protocol-level round trip in seconds (also recorded in ``stats.ping_rtt``)."""
-        seq = self._next_seq()
-        future = self._inbox.expect_pong(seq)
+        seq: int | None = None
         try:
-            await self._write(Ping(seq=seq, t=self._clock()))
+            async with self._send_lock:  # numbering and sending in one go (see _stamp_and_write)
+                seq = self._next_seq()
+                future = self._inbox.expect_pong(seq)
+                await self._write(Ping(seq=seq, t=self._clock()))
             return await asyncio.wait_for(future, timeout)
         except TimeoutError:
             raise ClientTimeout(f"no pong within {timeout} s") from None
         finally:
-            self._inbox.forget_pong(seq)
+            if seq is not None:
+                self._inbox.forget_pong(seq)
 
     # ------------------------------------------------------------------ receiving
 
@@ -477,7 +481,7 @@ class SessionClient:
         if self._device is not None:
             device = self._device
             with contextlib.suppress(ConnectionLost):
-                await self._write(DeviceInfo(seq=self._next_seq(), t=self._clock(), **device))
+                await self._stamp_and_write(lambda s, t: DeviceInfo(seq=s, t=t, **device))
 
     def _lose(self, error: ConnectionLost) -> None:
         self._lost = error
@@ -512,6 +516,15 @@ class SessionClient:
         except ValidationError as exc:
             raise InvalidInput(f"cannot send: {_summarise(exc)}") from None
 
+    async def _stamp_and_write(self, build: Callable[[int, float], Any]) -> Any:
+        """Number, stamp and send one message. Under a lock: two coroutines sending at once
+        (the stream and a pinger) must not put seq N+1 on the wire before seq N, which the
+        server rightly rejects as out of order."""
+        async with self._send_lock:
+            message = self._build(build)
+            await self._write(message)
+            return message
+
     async def _write(self, message: Any) -> None:
         ws = self._ws
         if ws is None or not self._connected.is_set():
@@ -529,9 +542,8 @@ class SessionClient:
         if not self._connected.is_set():
             self.stats.dropped_while_disconnected += 1
             return None
-        message = self._build(build)
         try:
-            await self._write(message)
+            message = await self._stamp_and_write(build)
         except ConnectionLost:
             if self.closed:
                 raise
@@ -542,9 +554,8 @@ class SessionClient:
     async def _send_reliable(self, build: Callable[[int, float], Any]) -> int:
         while True:
             await self.wait_connected()
-            message = self._build(build)
             try:
-                await self._write(message)
+                message = await self._stamp_and_write(build)
                 return int(message.seq)
             except ConnectionLost:
                 if self.closed:

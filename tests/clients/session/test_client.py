@@ -177,3 +177,30 @@ def test_superseded_connection_is_lost_for_good(live_session) -> None:
         await second.close()
 
     _run(scenario())
+
+
+def test_concurrent_senders_never_put_seq_out_of_order(live_session) -> None:
+    url, session_id, token = live_session
+
+    async def scenario() -> None:
+        async with SessionClient(url, session_id, token, ClientOptions(binary=True)) as client:
+            # Paced below the server's rate limit (Limits.max_messages_per_s) on purpose.
+            async def stream() -> None:
+                for _ in range(60):
+                    await client.send_controller(POSE)
+                    await asyncio.sleep(0.02)
+
+            async def pings() -> None:
+                for _ in range(10):
+                    await client.ping()
+
+            async def intents() -> None:
+                for _ in range(10):
+                    await client.send_intent(IntentKind.CLUTCH_RELEASE)
+                    await asyncio.sleep(0.05)
+
+            await asyncio.gather(stream(), stream(), pings(), intents())
+            await client.ping()  # every earlier message has been read by the server
+            assert [e.code for e in client.errors] == []
+
+    _run(scenario())

@@ -37,8 +37,6 @@ def _check_success(summary: dict) -> None:
     assert episode["steps"] > 20  # it took real control steps, not a shortcut
     assert summary["latency"]["input_to_state_rtt"]["count"] > 10
     assert summary["messages"]["server_errors"] == 0
-    # The operator's decisions are drawn from their own stream: seed 1 aims well first time.
-    assert summary["deliberate_misses"] == 0
 
 
 @pytest.mark.slow

@@ -64,3 +64,4 @@ def test_stream_rate_and_moves_need_an_engaged_clutch() -> None:
         asyncio.run(move())
     with pytest.raises(SimOperatorError):
         make_device("joystick", np.random.default_rng(0))
+
