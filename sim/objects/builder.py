@@ -14,6 +14,9 @@ from sim.objects.spec import ObjectSpec
 # Rubber-like grip: the Ability hand's fingers are force-limited, slippery objects drop.
 OBJECT_STATIC_FRICTION = 1.0
 OBJECT_DYNAMIC_FRICTION = 0.9
+# PhysX resolves interpenetration at up to 1e30 m/s by default: a finger that closes onto a
+# light object then fires it across the room. 1 m/s is ample for resting and grasp contacts.
+MAX_DEPENETRATION_VELOCITY = 1.0
 
 # SAPIEN's cylinder and capsule lie along local x; a can stands along z in Tandem's convention.
 _X_TO_Z = sapien.Pose(q=[np.cos(-np.pi / 4), 0.0, np.sin(-np.pi / 4), 0.0])
@@ -63,4 +66,9 @@ def build_object(
         builder.add_convex_collision_from_file(path, material=material, density=density)
         builder.add_visual_from_file(path, material=visual)
     builder.initial_pose = initial_pose if initial_pose is not None else sapien.Pose()
-    return builder.build_kinematic(name) if kinematic else builder.build(name)
+    if kinematic:
+        return builder.build_kinematic(name)
+    actor = builder.build(name)
+    for body in actor._bodies:
+        body.set_max_depenetration_velocity(MAX_DEPENETRATION_VELOCITY)
+    return actor

@@ -5,8 +5,10 @@ same objects. The train / held-out split is decided per family by a hash of the 
 keeps it stable when families grow and guarantees every family appears in both splits (a
 held-out set with no boxes in it would not test generalisation over boxes).
 
-Sizes are chosen to be graspable by both robots: widths 4-7 cm (panda opens to 8 cm), heights
-4-11 cm, light (density 400 kg/m^3).
+Sizes are chosen to be graspable by both robots: widths 3-5 cm, heights 4-10 cm, light
+(density 400 kg/m^3). The Ability hand's thumb-to-finger span is what limits the width: its
+fingers only reach about 5 cm below the palm and its opposed thumb meets them about 4-5 cm
+apart, so wider objects get pushed or tipped instead of grasped.
 """
 
 from __future__ import annotations
@@ -27,19 +29,19 @@ Sampler = Callable[[np.random.Generator], tuple[float, ...]]
 
 # family -> (count, sampler of dims). Ranges in metres; see ObjectSpec for what dims mean.
 _FAMILIES: dict[str, tuple[int, Sampler]] = {
-    "box": (4, lambda r: (r.uniform(0.02, 0.03), r.uniform(0.02, 0.03), r.uniform(0.02, 0.04))),
-    "cylinder": (4, lambda r: (r.uniform(0.022, 0.032), r.uniform(0.035, 0.055))),
-    "sphere": (3, lambda r: (r.uniform(0.025, 0.035),)),
-    "capsule": (3, lambda r: (r.uniform(0.02, 0.026), r.uniform(0.02, 0.035))),
-    "hex_prism": (4, lambda r: (r.uniform(0.024, 0.032), r.uniform(0.025, 0.045))),
+    "box": (4, lambda r: (r.uniform(0.015, 0.022), r.uniform(0.015, 0.022), r.uniform(0.02, 0.04))),
+    "cylinder": (4, lambda r: (r.uniform(0.016, 0.022), r.uniform(0.03, 0.05))),
+    "sphere": (3, lambda r: (r.uniform(0.02, 0.026),)),
+    "capsule": (3, lambda r: (r.uniform(0.016, 0.02), r.uniform(0.015, 0.03))),
+    "hex_prism": (4, lambda r: (r.uniform(0.018, 0.024), r.uniform(0.025, 0.04))),
     "convex_hull": (
         5,
-        lambda r: (r.uniform(0.022, 0.034), r.uniform(0.022, 0.034), r.uniform(0.022, 0.04)),
+        lambda r: (r.uniform(0.016, 0.024), r.uniform(0.016, 0.024), r.uniform(0.02, 0.035)),
     ),
     "superellipsoid": (
         5,
         lambda r: (
-            r.uniform(0.022, 0.032), r.uniform(0.022, 0.032), r.uniform(0.025, 0.04),
+            r.uniform(0.016, 0.023), r.uniform(0.016, 0.023), r.uniform(0.02, 0.035),
             r.uniform(0.3, 1.0), r.uniform(0.3, 1.0),
         ),
     ),

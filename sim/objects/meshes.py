@@ -19,7 +19,7 @@ from sim.assets import cache_dir
 from sim.errors import SimError
 from sim.objects.spec import ObjectSpec
 
-_MESH_VERSION = "2"  # bump when generation changes so cached files are regenerated
+_MESH_VERSION = "3"  # bump when generation changes so cached files are regenerated
 
 
 def _hex_prism(circumradius: float, half_height: float) -> trimesh.Trimesh:
@@ -58,6 +58,20 @@ def _superellipsoid(semi_axes: np.ndarray, e1: float, e2: float) -> trimesh.Trim
     return trimesh.convex.convex_hull(np.unique(points.round(6), axis=0))
 
 
+def _on_most_stable_face(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """Rotate `mesh` onto its most probable resting pose and centre its bounding box.
+
+    Objects are placed on the table in their canonical (+z up) orientation; a random hull or a
+    rounded superellipsoid standing on an unstable face would topple during the first second
+    of every episode. (`compute_stable_poses` with sigma=0 is deterministic.)
+    """
+    transforms, probabilities = trimesh.poses.compute_stable_poses(mesh, sigma=0.0, n_samples=1)
+    mesh = mesh.copy()
+    mesh.apply_transform(transforms[int(np.argmax(probabilities))])
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    return mesh
+
+
 def _primitive(spec: ObjectSpec) -> trimesh.Trimesh:
     d = spec.dims
     if spec.shape == "box":
@@ -80,10 +94,9 @@ def generate_mesh(spec: ObjectSpec) -> trimesh.Trimesh:
     if spec.shape == "hex_prism":
         mesh = _hex_prism(d[0], d[1])
     elif spec.shape == "convex_hull":
-        mesh = _convex_hull(d[:3], spec.mesh_seed)
-        mesh.apply_translation(-mesh.bounds.mean(axis=0))
+        mesh = _on_most_stable_face(_convex_hull(d[:3], spec.mesh_seed))
     elif spec.shape == "superellipsoid":
-        mesh = _superellipsoid(d[:3], d[3], d[4])
+        mesh = _on_most_stable_face(_superellipsoid(d[:3], d[3], d[4]))
     else:
         mesh = _primitive(spec)
     if not mesh.is_watertight:

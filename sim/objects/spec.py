@@ -38,7 +38,7 @@ class ObjectSpec:
     split: Split
     mesh_seed: int = 0
     color: tuple[float, float, float, float] = (0.8, 0.3, 0.2, 1.0)
-    density: float = 400.0  # kg/m^3: light enough for the Ability hand's 6 N·m fingers
+    density: float = 1000.0  # kg/m^3 (water, wood, filled plastic): 20-130 g objects
 
     @property
     def is_procedural(self) -> bool:

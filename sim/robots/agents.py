@@ -65,15 +65,35 @@ def _arm_controller(
     )
 
 
-def _front_finger_config() -> dict:
-    finger = dict(material="front_finger", patch_radius=0.05, min_patch_radius=0.04)
+def _ability_hand_materials() -> dict:
+    fingers = ("thumb", "index", "middle", "ring", "pinky")
+    tip = dict(material="front_finger", patch_radius=0.05, min_patch_radius=0.04)
+    skin = dict(material="hand_skin", patch_radius=0.03, min_patch_radius=0.02)
+    # Upstream gives only the distal links a grippy material (and spells the thumb's link
+    # "thumnb_L2", so the thumb never got it); the palm and proximal links stay at the scene
+    # default of 0.3, and objects then slide out of a closed hand. The real hand is covered in
+    # silicone, so every link that touches objects gets a rubbery material.
+    links = {f"{f}_L2": dict(tip) for f in fingers}
+    links.update({f"{f}_L1": dict(skin) for f in fingers})
+    links["thumb_base"] = dict(skin)
     return dict(
         _materials=dict(
-            front_finger=dict(static_friction=2.0, dynamic_friction=1.5, restitution=0.0)
+            front_finger=dict(static_friction=2.0, dynamic_friction=1.5, restitution=0.0),
+            hand_skin=dict(static_friction=1.5, dynamic_friction=1.2, restitution=0.0),
         ),
-        # Upstream spells the thumb link "thumnb_L2", so its thumb never got the grippy material.
-        link={f"{f}_L2": dict(finger) for f in ("thumb", "index", "middle", "ring", "pinky")},
+        link=links,
     )
+
+
+# See sim.objects.builder: PhysX's unbounded depenetration speed makes fingers that close onto
+# an object fling it away.
+MAX_DEPENETRATION_VELOCITY = 1.0
+
+
+def _limit_depenetration(agent: object) -> None:
+    for link in agent.robot.get_links():  # type: ignore[attr-defined]
+        for body in link._bodies:
+            body.set_max_depenetration_velocity(MAX_DEPENETRATION_VELOCITY)
 
 
 if _XARM.agent_uid not in REGISTERED_AGENTS:
@@ -84,8 +104,13 @@ if _XARM.agent_uid not in REGISTERED_AGENTS:
 
         uid = _XARM.agent_uid
         urdf_path = str(mimic_free_copy(Path(_XARM.urdf_path)))
-        urdf_config = _front_finger_config()
+        urdf_config = _ability_hand_materials()
         keyframes = {}  # upstream's keyframe ignores the finger coupling; tasks set rest_qpos()
+        disable_self_collisions = True
+
+        def _after_init(self) -> None:
+            super()._after_init()
+            _limit_depenetration(self)
 
         @property
         def _controller_configs(self) -> dict:
@@ -93,10 +118,11 @@ if _XARM.agent_uid not in REGISTERED_AGENTS:
                 {
                     CONTROL_MODE: dict(
                         arm=_arm_controller(_XARM, 1e3, 1e2, 500.0),
-                        # Upstream allows 50 N·m per finger, 8x the motors' rating: fingers then
-                        # slap light objects away. The URDF efforts (6 N·m, thumb rotator 1.2)
-                        # are what the real hand can do.
-                        hand=_hand_controller(_XARM, 1e3, 1e2, None),
+                        # Upstream allows 50 N·m per finger, 8x the flexion motors' 6 N·m:
+                        # fingers then slap light objects away. We use 6 N·m for every hand
+                        # joint, the thumb rotator included (its URDF 1.2 N·m lets a grasped
+                        # object push the opposed thumb aside; we model it as holding its angle).
+                        hand=_hand_controller(_XARM, 1e3, 1e2, 6.0),
                     )
                 }
             )
@@ -111,6 +137,10 @@ if _PANDA.agent_uid not in REGISTERED_AGENTS:
         uid = _PANDA.agent_uid
         urdf_config = deepcopy(Panda.urdf_config)
         keyframes = {}
+
+        def _after_init(self) -> None:
+            super()._after_init()
+            _limit_depenetration(self)
 
         @property
         def _controller_configs(self) -> dict:

@@ -4,8 +4,9 @@ A task subclass builds its fixtures and decides where things go; this base class
 
 - the robot stands at `ROBOT_BASE_POSITION` facing +x over a table whose top is z = 0;
 - every reset is seeded (an unseeded reset draws a seed, so it is still reproducible from the
-  seed it reports in `episode_seed`); the target object is chosen from an object split by the
-  seed, and the scene is rebuilt only when the chosen object changes;
+  seed it reports in `episode_seed`) and rebuilds the scene, so an episode depends on its seed
+  only, never on the episodes before it; the target object is chosen from an object split by
+  the seed;
 - `evaluate()` computes `success` and a failure reason (`failure_reason`, a string) every step;
 - an optional depth camera with segmentation (`depth_camera=True`) feeds rendered point clouds.
 """
@@ -24,7 +25,7 @@ from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils.scene_builder.table import TableSceneBuilder
 from mani_skill.utils.structs.actor import Actor
-from mani_skill.utils.structs.types import SimConfig
+from mani_skill.utils.structs.types import SceneConfig, SimConfig
 from sim.errors import SimError
 from sim.objects.builder import build_object
 from sim.objects.catalog import get_object, objects_in_split
@@ -36,6 +37,7 @@ from sim.robots.specs import ROBOT_NAMES, RobotSpec, get_robot_spec
 
 AGENT_UIDS: dict[str, str] = {get_robot_spec(n).agent_uid: n for n in ROBOT_NAMES}
 DEPTH_CAMERA_NAME = "tandem_depth"
+SOLVER_POSITION_ITERATIONS = 25
 
 
 def robot_spec_for_uid(agent_uid: str) -> RobotSpec:
@@ -81,7 +83,6 @@ class TandemTaskEnv(BaseEnv):
         self._object_split = object_split
         self._candidates(object_split)  # validate early
         self.target_spec: ObjectSpec = self._candidates(object_split)[0]
-        self._loaded_target: ObjectSpec | None = None
         self._unseeded_rng = np.random.default_rng()
         self.episode_seed: int = 0
         self.failure_reason: str | None = None
@@ -92,8 +93,12 @@ class TandemTaskEnv(BaseEnv):
     # ------------------------------------------------------------------ configuration
     @property
     def _default_sim_config(self) -> SimConfig:
+        # ManiSkill's default 15 position iterations let grasped objects creep out of the hand;
+        # its own guidance is >= 20 for stable grasps.
         return SimConfig(
-            sim_freq=int(self.robot_spec.sim_hz), control_freq=int(self.robot_spec.control_hz)
+            sim_freq=int(self.robot_spec.sim_hz),
+            control_freq=int(self.robot_spec.control_hz),
+            scene_config=SceneConfig(solver_position_iterations=SOLVER_POSITION_ITERATIONS),
         )
 
     @property
@@ -139,10 +144,13 @@ class TandemTaskEnv(BaseEnv):
         elif np.iterable(seed):
             seed = int(list(seed)[0])  # type: ignore[arg-type]
         self.episode_seed = int(seed)
-        chosen = self._choose_target(self.episode_seed, options)
-        if chosen != self._loaded_target:
-            self.target_spec = chosen
-            options["reconfigure"] = True
+        self.target_spec = self._choose_target(self.episode_seed, options)
+        # Rebuild the physics scene on every reset. PhysX keeps contact and solver caches that
+        # outlive teleporting actors back to their initial poses, so without a rebuild the same
+        # seed replays differently depending on the previous episode (measured: a scripted
+        # grasp that succeeds from a fresh scene flung the object after two earlier episodes).
+        # A rebuild costs a few hundred milliseconds, once per episode.
+        options["reconfigure"] = True
         return super().reset(seed=self.episode_seed, options=options)
 
     # ------------------------------------------------------------------ scene
@@ -156,7 +164,6 @@ class TandemTaskEnv(BaseEnv):
             self.scene, self.target_spec, self.target_spec.object_id,
             sapien.Pose(p=[0, 0, rest_height(self.target_spec)]),
         )
-        self._loaded_target = self.target_spec
         self._load_fixtures()
 
     def _load_fixtures(self) -> None:
