@@ -34,6 +34,8 @@ class OperatorDevice(ABC):
     """Comfortable hand position in the tracking frame (standing, hand at waist-chest height)."""
     neutral_rotation: ClassVar[tuple[tuple[float, float, float], ...]]
 
+    tracks_fingers: ClassVar[bool] = False
+    """True if the device streams finger poses (the thumb can move on its own)."""
     needs_engage_intent: ClassVar[bool] = False
     """True if the clutch is an intent (re-sent after the server opened it), not a held button."""
 
@@ -90,6 +92,7 @@ class ControllerDevice(OperatorDevice):
 class VRHandDevice(OperatorDevice):
     name = "vr"
     kind = "vr_hand"
+    tracks_fingers = True
     needs_engage_intent = True
     neutral_position = (0.10, 1.00, -0.30)
     # Palm down, fingers forward. Columns are the wrist axes in the tracking frame: +x (palm

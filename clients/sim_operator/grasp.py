@@ -1,11 +1,11 @@
 """How an operator holds an object with a given robot hand: their learned know-how.
 
-A person who has teleoperated a robot for a while knows where to put its palm relative to an
-object so that closing the hand holds it. That is what a :class:`GraspStrategy` encodes — per
-robot, never per simulator detail: it takes the object's pose and size *as seen* and returns
-where to put the end effector. Object size is read the way a person reads it from the scene:
-an object resting on the table (z = 0 in the robot base frame) is twice as tall as its centre
-is high.
+A person who has teleoperated a robot for a while knows where to put its hand relative to an
+object so that closing it holds the object, and from which side to come in. That is what a
+:class:`GraspStrategy` encodes — per robot, never per simulator detail: it takes the object's
+pose *as seen* and returns where to put the end effector, and the posture to hold the hand in.
+Sizes are judged as a person judges them: an object resting on the table (z = 0 in the robot
+base frame) is twice as tall as its centre is high; its width is guessed (``TYPICAL_RADIUS``).
 """
 
 from __future__ import annotations
@@ -19,52 +19,59 @@ from clients.sim_operator.rotations import axis_angle_to_matrix
 
 TABLE_Z = 0.0  # the table top in the robot base frame (the robot stands on the table plane)
 Z = np.array([0.0, 0.0, 1.0])
+TYPICAL_RADIUS = 0.025
+"""What a person takes a hand-sized object's footprint radius to be without measuring it."""
+
+Posture = tuple[float, float | None]
+"""(finger closure, thumb closure) in [0, 1]; ``None`` thumb: it moves with the fingers."""
 
 
 @dataclass(frozen=True)
 class GraspStrategy:
     robot: str
     palm_rotation: np.ndarray
-    """End-effector orientation for a grasp (base frame), before the yaw adjustment."""
-    palm_offset_xy: np.ndarray
-    """Object centre -> end effector in the horizontal plane, base frame, at yaw 0."""
-    height_reference: str
-    """``centre``: the end effector goes ``height_offset`` above the object's centre; ``top``:
-    above its top (a palm that comes down on the object)."""
-    height_offset: float
-    min_palm_height: float
-    """Lowest end-effector height that keeps the open hand off the table."""
+    """End-effector orientation at the grasp (base frame) for an object straight ahead."""
+    centre_in_hand: np.ndarray
+    """Where the object's centre sits in the end-effector frame when the hand closes."""
+    low_points: tuple[np.ndarray, ...]
+    """Points of the open hand (end-effector frame) that must stay above ``min_height``."""
+    min_height: float
+    approach_axis: np.ndarray
+    """End-effector axis the hand moves along into the grasp (the palm normal for a side grasp,
+    the approach axis of a top-down gripper)."""
+    backoff: float
+    """Pre-grasp distance back along ``approach_axis``; 0 = come straight down onto the grasp."""
     approach_height: float
-    """Pre-grasp hover height above the grasp pose."""
+    """Hover height above the pre-grasp before coming down to it."""
     lift_height: float
     yaw_mode: str
-    """``symmetric``: face the object's sides, turning the wrist by at most half a
-    ``yaw_period`` (a parallel gripper on a box); ``radial``: point the fingers away from the
-    robot's base through the object (a hand reaching out across the table)."""
+    """``radial``: turn with the direction from the robot's base to the object (a hand reaching
+    out across the table); ``symmetric``: face the object's sides, turning the wrist by at most
+    half a ``yaw_period`` (a parallel gripper on a box)."""
     yaw_period: float
-    preshape: tuple[float, float | None]
-    """(finger closure, thumb closure) while approaching; ``None`` thumb = with the fingers."""
-    closed: tuple[float, float | None]
-    """The posture that holds the object."""
+    hand_preshape: Posture
+    """Posture of a tracked hand on the way in."""
+    trigger_preshape: float
+    """Trigger held on the way in (a controller cannot move the thumb on its own)."""
+    hand_closed: Posture
+    hand_open: Posture
+    """Posture of a tracked hand to release (fingers open; the thumb may stay put)."""
     hand_style: str
     """How a person closes a tracked hand to work this robot's hand (``power`` or ``pinch``)."""
 
     def grasp_pose(self, object_position: np.ndarray, object_rotation: np.ndarray,
                    ) -> tuple[np.ndarray, np.ndarray]:
-        """End-effector (position, rotation) to close the hand on the object."""
+        """End-effector (position, rotation) at which to close the hand on the object."""
         centre = np.asarray(object_position, dtype=np.float64)
-        yaw = self._yaw(centre, object_rotation)
-        turn = axis_angle_to_matrix(Z, yaw)
-        position = centre + turn @ np.array([*self.palm_offset_xy, 0.0])
-        base_height = 2.0 * object_half_height(centre) if self.height_reference == "top" \
-            else float(centre[2])
-        position[2] = max(base_height + self.height_offset, TABLE_Z + self.min_palm_height)
-        return position, turn @ self.palm_rotation
+        rotation = axis_angle_to_matrix(Z, self._yaw(centre, object_rotation)) @ self.palm_rotation
+        position = centre - rotation @ self.centre_in_hand
+        lowest = min(float((position + rotation @ point)[2]) for point in self.low_points)
+        position[2] += max(0.0, TABLE_Z + self.min_height - lowest)
+        return position, rotation
 
-    @property
-    def open_posture(self) -> tuple[float, float | None]:
-        """Fingers open, the thumb where the pre-shape holds it (a release, not a reset)."""
-        return 0.0, self.preshape[1]
+    def pregrasp(self, grasp_position: np.ndarray, grasp_rotation: np.ndarray) -> np.ndarray:
+        """Where the hand starts its straight move into the grasp."""
+        return grasp_position - self.backoff * (grasp_rotation @ self.approach_axis)
 
     def _yaw(self, centre: np.ndarray, object_rotation: np.ndarray) -> float:
         if self.yaw_mode == "radial":
@@ -81,11 +88,16 @@ def object_half_height(object_position: np.ndarray) -> float:
     return max(0.005, float(object_position[2]) - TABLE_Z)
 
 
+def _ability_side_rotation(tilt: float) -> np.ndarray:
+    # Palm frame: +z along the fingers, +y palm normal, thumb on -x. Palm facing away from the
+    # robot (+x), fingers to the left (+y) and `tilt` below the horizontal, thumb side down.
+    c, s = np.cos(tilt), np.sin(tilt)
+    return np.array([[0.0, 1.0, 0.0], [s, 0.0, c], [c, 0.0, -s]])
+
+
 _PANDA_DOWN = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
-# Ability palm frame: +z along the fingers, +y palm normal. Palm down, fingers along +x.
-_ABILITY_PALM_DOWN = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-# What a person judges an object's footprint radius to be when they cannot measure it.
-TYPICAL_OBJECT_RADIUS = 0.03
+_ABILITY_PALM_SURFACE = 0.025  # the palm's inner face, along the palm normal
+_ABILITY_OPEN_FINGERTIPS = (np.array([-0.03, 0.0, 0.173]), np.array([0.034, 0.0, 0.168]))
 
 STRATEGIES: dict[str, GraspStrategy] = {
     # Parallel gripper from above: TCP a little below the object's centre, jaws across the box
@@ -93,36 +105,42 @@ STRATEGIES: dict[str, GraspStrategy] = {
     "panda": GraspStrategy(
         robot="panda",
         palm_rotation=_PANDA_DOWN,
-        palm_offset_xy=np.zeros(2),
-        height_reference="centre",
-        height_offset=-0.005,
-        min_palm_height=0.015,
+        centre_in_hand=np.array([0.0, 0.0, -0.005]),
+        low_points=(np.zeros(3),),
+        min_height=0.015,
+        approach_axis=np.array([0.0, 0.0, 1.0]),
+        backoff=0.0,
         approach_height=0.10,
         lift_height=0.12,
         yaw_mode="symmetric",
         yaw_period=np.pi / 2,
-        preshape=(0.0, None),
-        closed=(1.0, None),
+        hand_preshape=(0.0, None),
+        trigger_preshape=0.0,
+        hand_closed=(1.0, None),
+        hand_open=(0.0, None),
         hand_style="pinch",
     ),
-    # Ability hand: a top-down power grasp as the scripted controller (sim.scripted.grasps) does
-    # it — palm down just above the object, fingers pointing away from the robot, the thumb
-    # rotated into opposition *before* the approach so it stands behind the object, then the
-    # fingers wrap the far side. A tracked hand can pre-shape like that; a trigger cannot
-    # (sim.teleop.trigger flexes the fingers while the thumb opposes), so it pre-closes a bit.
+    # Ability hand: a side power grasp (the one sim.scripted and the grasp policy found to hold
+    # in this simulator): come down behind the object with the palm facing it and the thumb
+    # already opposed like a post, slide in until the object sits against the palm, then wrap
+    # the fingers round its far side. Fingers tilted down lift the forearm off the table.
     "xarm7_ability": GraspStrategy(
         robot="xarm7_ability",
-        palm_rotation=_ABILITY_PALM_DOWN,
-        palm_offset_xy=np.array([-(TYPICAL_OBJECT_RADIUS + 0.09), 0.0]),
-        height_reference="top",
-        height_offset=0.005,
-        min_palm_height=0.045,
-        approach_height=0.10,
+        palm_rotation=_ability_side_rotation(0.4),
+        centre_in_hand=np.array(
+            [-0.01, _ABILITY_PALM_SURFACE + TYPICAL_RADIUS, TYPICAL_RADIUS + 0.075]),
+        low_points=_ABILITY_OPEN_FINGERTIPS,
+        min_height=-0.02,  # the little finger may brush the table: it is compliant
+        approach_axis=np.array([0.0, 1.0, 0.0]),
+        backoff=0.10,
+        approach_height=0.12,
         lift_height=0.12,
         yaw_mode="radial",
         yaw_period=2 * np.pi,
-        preshape=(0.1, 0.85),
-        closed=(1.0, 0.85),
+        hand_preshape=(0.1, 0.85),
+        trigger_preshape=0.3,
+        hand_closed=(1.0, 0.85),
+        hand_open=(0.0, 0.85),
         hand_style="power",
     ),
 }

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from clients.sim_operator.errors import SimOperatorError
-from clients.sim_operator.grasp import GraspStrategy, object_half_height
+from clients.sim_operator.grasp import GraspStrategy, Posture, object_half_height
 from clients.sim_operator.runtime import OperatorRuntime
 
 log = logging.getLogger(__name__)
@@ -100,6 +100,22 @@ def _aim_error(runtime: OperatorRuntime, gross: bool) -> np.ndarray:
     return error
 
 
+def _posture(runtime: OperatorRuntime, strategy: GraspStrategy, which: str) -> Posture:
+    """The hand posture for a phase, as this operator's device can express it."""
+    if runtime.device.tracks_fingers:
+        return {"preshape": strategy.hand_preshape, "closed": strategy.hand_closed,
+                "open": strategy.hand_open}[which]
+    trigger = {"preshape": strategy.trigger_preshape, "closed": 1.0, "open": 0.0}[which]
+    return trigger, None
+
+
+def _backed_off(runtime: OperatorRuntime, strategy: GraspStrategy, rise: float) -> np.ndarray:
+    """Away from the object: back out the way the hand came in, and up."""
+    position, rotation = runtime.goal
+    back = 0.5 * strategy.backoff * (rotation @ strategy.approach_axis)
+    return position - back + np.array([0.0, 0.0, rise])
+
+
 async def pick_and_place(runtime: OperatorRuntime, layout: TaskLayout,
                          strategy: GraspStrategy, report: PlanReport) -> PlanReport:
     """Run the whole plan once (grasp with retries, carry, place, retreat)."""
@@ -124,11 +140,14 @@ async def _grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
         report.gross_misses += int(gross)
         aimed = seen.position + _aim_error(runtime, gross)
         grasp_position, grasp_rotation = strategy.grasp_pose(aimed, seen.rotation)
-        above = grasp_position + np.array([0.0, 0.0, strategy.approach_height])
+        pregrasp = strategy.pregrasp(grasp_position, grasp_rotation)
+        above = pregrasp + np.array([0.0, 0.0, strategy.approach_height])
         await runtime.move_to(above, grasp_rotation)
-        await runtime.set_hand(*strategy.preshape)
-        await runtime.move_to(grasp_position, grasp_rotation)
-        await runtime.set_hand(*strategy.closed)
+        await runtime.set_hand(*_posture(runtime, strategy, "preshape"))
+        if strategy.backoff > 0:
+            await runtime.move_to(pregrasp, grasp_rotation)  # down beside the object...
+        await runtime.move_to(grasp_position, grasp_rotation)  # ...then into the grasp
+        await runtime.set_hand(*_posture(runtime, strategy, "closed"))
         await runtime.wait(0.2)  # feel the grip settle before pulling
         start_z = float(runtime.seen().object(target).position[2])
         await runtime.move_to(grasp_position + np.array([0.0, 0.0, strategy.lift_height]))
@@ -139,8 +158,8 @@ async def _grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
             return True
         report.failed_grasps += 1
         report.notes.append(f"attempt {attempt}: object rose {risen * 100:.1f} cm")
-        await runtime.set_hand(*strategy.open_posture)
-        await runtime.move_to(runtime.goal[0] + np.array([0.0, 0.0, 0.03]), settle=False)
+        await runtime.set_hand(*_posture(runtime, strategy, "open"))
+        await runtime.move_to(_backed_off(runtime, strategy, 0.03), settle=False)
     return False
 
 
@@ -164,8 +183,8 @@ async def _place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
     view = runtime.seen()
     in_hand = view.object(target).position - view.ee.position
     await runtime.move_to(release_centre - in_hand, rotation, tolerance=layout.place_precision)
-    await runtime.set_hand(*strategy.open_posture)
+    await runtime.set_hand(*_posture(runtime, strategy, "open"))
     await runtime.wait(0.3)
-    await runtime.move_to(runtime.goal[0] + np.array([0.0, 0.0, RETREAT_HEIGHT]), settle=False)
+    await runtime.move_to(_backed_off(runtime, strategy, RETREAT_HEIGHT), settle=False)
     report.placed = True
 

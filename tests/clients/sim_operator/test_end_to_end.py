@@ -21,9 +21,9 @@ import pytest
 from clients.sim_operator import OperatorConfig, run_operator
 from tests.clients.conftest import REPO, free_port
 
-# The panda's parallel gripper holds the task objects; the Ability hand's top-down power grasp
-# does not lift them yet (the scripted controller in sim.scripted fails the same way), so the
-# end-to-end runs use the panda. The xArm path runs the same code up to the grasp.
+# The panda's parallel gripper holds the task objects reliably; the Ability hand's side power
+# grasp lifted this can in about 5 of 6 runs when measured, too often failing for a test that
+# must not flake, so the end-to-end runs use the panda. Both robots run the same operator code.
 ROBOT = "panda"
 SEED = 1  # pick_place seed 1: a can
 
