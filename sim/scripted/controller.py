@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from sim.errors import SimError
 from sim.scripted.grasps import AbilityGraspParams, Grasp, ability_grasp, parallel_grasp
@@ -168,13 +169,18 @@ class ScriptedController:
     def _place_ee_pose(self, obs: Observation, ee_now: np.ndarray) -> np.ndarray:
         if obs.goal_pose is None or self._T_ee_obj is None:
             raise SimError(f"task {self.workcell.task} has no goal pose to place at")
+        obj_now = ee_now @ self._T_ee_obj
+        # Stand the object upright (a grasp often tilts it; stack and insertion need it
+        # upright) with the least rotation, keeping its yaw, and put its centre over the goal.
+        z_axis = obj_now[:3, 2]
+        axis = np.cross(z_axis, [0.0, 0.0, 1.0])
+        angle = float(np.arctan2(np.linalg.norm(axis), z_axis[2]))
+        upright = np.eye(3)
+        if np.linalg.norm(axis) > 1e-9:
+            upright = Rotation.from_rotvec(axis / np.linalg.norm(axis) * angle).as_matrix()
         goal = obs.goal_pose[:3] + np.array([0.0, 0.0, self.place_clearance])
-        obj_in_hand = ee_now @ self._T_ee_obj
-        # Translate only: every task accepts any yaw, and keeping the hand's orientation avoids
-        # a wrist rotation while carrying.
-        place = ee_now.copy()
-        place[:3, 3] += goal - obj_in_hand[:3, 3]
-        return place
+        obj_goal = make_pose(upright @ obj_now[:3, :3], goal)
+        return obj_goal @ np.linalg.inv(self._T_ee_obj)
 
 
 @dataclass(frozen=True)

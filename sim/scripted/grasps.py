@@ -53,7 +53,7 @@ class AbilityGraspParams:
 
     palm_gap: float = 0.0  # between the palm's surface and the object's
     across_palm: float = -0.01  # object centre along x_palm (negative: towards the index/thumb)
-    past_thumb: float = 0.075  # along the fingers, from the palm origin to the object's side
+    past_thumb: float = 0.09  # along the fingers, from the palm origin to the object's side
     finger_tilt: float = 0.4  # rad the fingers point below horizontal: lifts the forearm
     # off the table (with horizontal fingers the forearm is as low as the object)
     min_finger_height: float = -0.02  # m above the table for the lowest (open) finger tip;
@@ -76,12 +76,13 @@ class AbilityTopGraspParams:
     """Top-down grasp for low objects: palm down, fingers forward, thumb flexed under the palm."""
 
     top_gap: float = 0.0  # between the object's top and the fingers' underside (palm y = 0)
-    past_thumb: float = 0.12  # along the fingers, palm origin to the object's near side
+    pitch: float = 0.4  # rad the fingers point below horizontal: lifts the forearm off the table
+    past_thumb: float = 0.10  # along the fingers, palm origin to the object's near side
     thumb_opposition: float = -1.8
-    thumb_flex: float = 1.3  # thumb tip about 3 cm below the fingers, opposite them
+    thumb_flex: float = 1.0  # thumb tip about 4 cm below the fingers, opposite them
     finger_preshape: float = 0.2
     finger_closed: float = 1.6
-    thumb_flex_closed: float = 1.5
+    thumb_flex_closed: float = 1.3
 
 
 # Objects at most this tall are grasped from the top; taller ones from the side.
@@ -98,7 +99,9 @@ def ability_top_grasp(
     top, _ = _top_and_centre(spec, T_base_obj)
     centre = T_base_obj[:3, 3]
     yaw = float(np.arctan2(centre[1], centre[0]))
-    rotation = yaw_rotation(yaw) @ _PALM_DOWN_FINGERS_FORWARD
+    c, s_ = np.cos(params.pitch), np.sin(params.pitch)
+    pitch = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])  # about the world y axis
+    rotation = yaw_rotation(yaw) @ pitch @ _PALM_DOWN_FINGERS_FORWARD
     radius = footprint_radius(spec)
     offset = np.array([0.0, top - centre[2] + params.top_gap, params.past_thumb + radius])
     position = centre - rotation @ offset

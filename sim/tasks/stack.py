@@ -28,7 +28,7 @@ class StackEnv(TandemTaskEnv):
     task_name = "stack"
     target_families = ("hex_prism",)
 
-    XY_TOLERANCE = 0.02  # m between the prism's and the cube's centres
+    EDGE_MARGIN = 0.005  # m: the prism's centre must be this far inside the cube's top face
     Z_TOLERANCE = 0.012  # m between the prism's bottom and the cube's top
     MAX_TILT = 0.25  # rad
 
@@ -65,8 +65,12 @@ class StackEnv(TandemTaskEnv):
     def _success(self) -> bool:
         prism = self.actor_pose_world(self.target)
         goal = self.goal_pose_world()
+        # Stacked = the prism's centre of mass is over the cube's top face (so the cube carries
+        # it), its bottom sits on that face, and it stands upright.
+        local = self.actor_pose_world(self.cube).inv() * prism
+        over_top = max(abs(local.p[0]), abs(local.p[1])) < BASE_CUBE.dims[0] - self.EDGE_MARGIN
         on_top = (
-            np.linalg.norm(prism.p[:2] - goal.p[:2]) < self.XY_TOLERANCE
+            over_top
             and abs(prism.p[2] - goal.p[2]) < self.Z_TOLERANCE
             and self.tilt(prism) < self.MAX_TILT
         )
