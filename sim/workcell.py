@@ -195,12 +195,10 @@ class Workcell:
             env.scene.update_render()
             cam = env.scene.sensors[DEPTH_CAMERA_NAME]
             cam.capture()
-            images = cam.get_obs(
-                rgb=False, depth=False, position=True, segmentation=True,
-                apply_texture_transforms=False,
-            )
-            position = images["Position"][0].cpu().numpy()
-            segmentation = images["Segmentation"][0, ..., 1].cpu().numpy()
+            images = cam.get_obs(rgb=False, depth=False, position=True, segmentation=True)
+            # ManiSkill's minimal shader gives positions in integer millimetres.
+            position = images["position"][0].cpu().numpy().astype(np.float64) / 1000.0
+            segmentation = images["segmentation"][0, ..., 0].cpu().numpy()
             T_world_cam = cam.get_params()["cam2world_gl"][0].cpu().numpy()
             return rendered_point_cloud(
                 position, segmentation, int(env.target._objs[0].per_scene_id),

@@ -46,9 +46,9 @@ def test_meshes_are_watertight_convex_and_graspable(spec) -> None:
     mesh = object_mesh(spec)
     assert mesh.is_watertight and mesh.is_convex
     extents = mesh.extents
-    # The panda opens to 8 cm: the narrow horizontal side must fit; nothing is too big to lift.
-    assert 0.035 <= min(extents[:2]) <= 0.07, extents
-    assert 2 * footprint_radius(spec) <= 0.11 and 0.035 <= extents[2] <= 0.12, extents
+    # The Ability hand's thumb and fingers meet ~5 cm apart: the narrow side must fit.
+    assert 0.025 <= min(extents[:2]) <= 0.052, extents
+    assert 2 * footprint_radius(spec) <= 0.11 and 0.025 <= extents[2] <= 0.12, extents
     assert rest_height(spec) == pytest.approx(extents[2] / 2, abs=2e-3)
 
 
@@ -64,3 +64,16 @@ def test_bad_names_are_sim_errors() -> None:
         objects_in_split("test")  # type: ignore[arg-type]
     with pytest.raises(SimError):
         get_object("teapot")
+
+
+def test_procedural_objects_rest_on_a_stable_face(workcell) -> None:
+    """Placed upright on the table, no object of the set topples by itself."""
+    import numpy as np
+
+    cell = workcell("pick_place", "panda")
+    for spec in [o for o in catalog() if o.shape in ("convex_hull", "superellipsoid", "hex_prism")]:
+        start = cell.reset(0, {"object_id": spec.object_id}).objects[spec.object_id]
+        for _ in range(20):
+            obs = cell.step(cell.spec.rest_action)
+        end = obs.objects[spec.object_id]
+        assert np.linalg.norm(end[:3] - start[:3]) < 0.003, spec.object_id
