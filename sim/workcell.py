@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
@@ -273,7 +273,7 @@ class Workcell:
             self._closed = True
             self._gym_env.close()
 
-    def __enter__(self) -> "Workcell":
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

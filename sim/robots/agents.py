@@ -12,14 +12,15 @@ from __future__ import annotations
 
 from copy import deepcopy
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
-
-import sim.assets  # noqa: F401  (sets MS_ASSET_DIR before mani_skill is imported)
 from mani_skill.agents.controllers import PDJointPosControllerConfig, deepcopy_dict
 from mani_skill.agents.registration import REGISTERED_AGENTS, register_agent
 from mani_skill.agents.robots.panda.panda import Panda
 from mani_skill.agents.robots.xarm.xarm7_ability import XArm7Ability
+
+import sim.assets  # noqa: F401  (sets MS_ASSET_DIR before mani_skill is imported)
 from sim.robots.controllers import CoupledJointPosControllerConfig
 from sim.robots.specs import RobotSpec, get_robot_spec
 from sim.robots.urdf_copy import joint_efforts, mimic_free_copy
@@ -67,8 +68,8 @@ def _arm_controller(
 
 def _ability_hand_materials() -> dict:
     fingers = ("thumb", "index", "middle", "ring", "pinky")
-    tip = dict(material="front_finger", patch_radius=0.05, min_patch_radius=0.04)
-    skin = dict(material="hand_skin", patch_radius=0.03, min_patch_radius=0.02)
+    tip = {"material": "front_finger", "patch_radius": 0.05, "min_patch_radius": 0.04}
+    skin = {"material": "hand_skin", "patch_radius": 0.03, "min_patch_radius": 0.02}
     # Upstream gives only the distal links a grippy material (and spells the thumb's link
     # "thumnb_L2", so the thumb never got it); the palm and proximal links stay at the scene
     # default of 0.3, and objects then slide out of a closed hand. The real hand is covered in
@@ -76,13 +77,13 @@ def _ability_hand_materials() -> dict:
     links = {f"{f}_L2": dict(tip) for f in fingers}
     links.update({f"{f}_L1": dict(skin) for f in fingers})
     links["thumb_base"] = dict(skin)
-    return dict(
-        _materials=dict(
-            front_finger=dict(static_friction=2.0, dynamic_friction=1.5, restitution=0.0),
-            hand_skin=dict(static_friction=1.5, dynamic_friction=1.2, restitution=0.0),
-        ),
-        link=links,
-    )
+    return {
+        "_materials": {
+            "front_finger": {"static_friction": 2.0, "dynamic_friction": 1.5, "restitution": 0.0},
+            "hand_skin": {"static_friction": 1.5, "dynamic_friction": 1.2, "restitution": 0.0},
+        },
+        "link": links,
+    }
 
 
 # See sim.objects.builder: PhysX's unbounded depenetration speed makes fingers that close onto
@@ -105,7 +106,8 @@ if _XARM.agent_uid not in REGISTERED_AGENTS:
         uid = _XARM.agent_uid
         urdf_path = str(mimic_free_copy(Path(_XARM.urdf_path)))
         urdf_config = _ability_hand_materials()
-        keyframes = {}  # upstream's keyframe ignores the finger coupling; tasks set rest_qpos()
+        # Upstream's keyframe ignores the finger coupling; tasks reset to RobotSpec.rest_action.
+        keyframes: ClassVar[dict] = {}
         disable_self_collisions = True
 
         def _after_init(self) -> None:
@@ -116,14 +118,14 @@ if _XARM.agent_uid not in REGISTERED_AGENTS:
         def _controller_configs(self) -> dict:
             return deepcopy_dict(
                 {
-                    CONTROL_MODE: dict(
-                        arm=_arm_controller(_XARM, 1e3, 1e2, 500.0),
+                    CONTROL_MODE: {
+                        "arm": _arm_controller(_XARM, 1e3, 1e2, 500.0),
                         # Upstream allows 50 N·m per finger, 8x the flexion motors' 6 N·m:
                         # fingers then slap light objects away. We use 6 N·m for every hand
                         # joint, the thumb rotator included (its URDF 1.2 N·m lets a grasped
                         # object push the opposed thumb aside; we model it as holding its angle).
-                        hand=_hand_controller(_XARM, 1e3, 1e2, 6.0),
-                    )
+                        "hand": _hand_controller(_XARM, 1e3, 1e2, 6.0),
+                    }
                 }
             )
 
@@ -136,7 +138,7 @@ if _PANDA.agent_uid not in REGISTERED_AGENTS:
 
         uid = _PANDA.agent_uid
         urdf_config = deepcopy(Panda.urdf_config)
-        keyframes = {}
+        keyframes: ClassVar[dict] = {}
 
         def _after_init(self) -> None:
             super()._after_init()
@@ -146,10 +148,10 @@ if _PANDA.agent_uid not in REGISTERED_AGENTS:
         def _controller_configs(self) -> dict:
             return deepcopy_dict(
                 {
-                    CONTROL_MODE: dict(
-                        arm=_arm_controller(_PANDA, 1e3, 1e2, 100.0),
-                        gripper=_hand_controller(_PANDA, 1e3, 1e2, 100.0),
-                    )
+                    CONTROL_MODE: {
+                        "arm": _arm_controller(_PANDA, 1e3, 1e2, 100.0),
+                        "gripper": _hand_controller(_PANDA, 1e3, 1e2, 100.0),
+                    }
                 }
             )
 

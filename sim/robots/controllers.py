@@ -24,7 +24,7 @@ from mani_skill.utils.structs.types import Array
 class CoupledJointPosController(PDJointPosController):
     """Absolute joint-position targets for actuated joints; coupled joints follow them."""
 
-    config: "CoupledJointPosControllerConfig"
+    config: CoupledJointPosControllerConfig
 
     def _initialize_joints(self) -> None:
         super()._initialize_joints()

@@ -16,7 +16,13 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sim.errors import SimError
-from sim.scripted.grasps import AbilityGraspParams, Grasp, ability_grasp, parallel_grasp
+from sim.scripted.grasps import (
+    AbilityGraspParams,
+    AbilityTopGraspParams,
+    Grasp,
+    ability_grasp,
+    parallel_grasp,
+)
 from sim.scripted.motion import interpolate_pose, make_pose, pose7_to_matrix, smoothstep
 from sim.workcell import Observation, Workcell
 
@@ -59,6 +65,7 @@ class ScriptedController:
     workcell: Workcell
     timing: Timing = field(default_factory=Timing)
     ability_params: AbilityGraspParams = field(default_factory=AbilityGraspParams)
+    ability_top_params: AbilityTopGraspParams = field(default_factory=AbilityTopGraspParams)
     safe_height: float = 0.25  # m above the table for rotating the hand in free space
     lift_height: float = 0.15  # m the object is lifted above its grasp height
     place_clearance: float = 0.012  # m between the object's bottom and its support at release
@@ -111,7 +118,7 @@ class ScriptedController:
         spec = self.workcell.env.target_spec
         T_obj = self._object_pose(obs)
         if self.spec.gripper_kind == "ability":
-            return ability_grasp(spec, T_obj, self.ability_params)
+            return ability_grasp(spec, T_obj, self.ability_params, self.ability_top_params)
         return parallel_grasp(spec, T_obj)
 
     def _start(self, obs: Observation) -> None:

@@ -1,17 +1,20 @@
 """Where to put the hand to grasp an object, per robot, from privileged object state.
 
-- xarm7_ability: a side power grasp. The hand comes down behind the object (between it and the
-  robot) with the palm vertical and facing the object, fingers horizontal, thumb already rotated
-  into opposition so that it sticks out of the palm like a post; it then moves forward until the
-  object sits against the palm between the thumb post and the fingers, and closing the fingers
-  wraps the object's far side and presses it against the thumb. Thumb and fingers then push at
-  the same height, so the object does not tip.
-  What did not work, measured with this hand in this simulator: closing thumb and fingers
-  together from a flat hand slaps light objects away (the fingers sweep the object along the
-  palm before the thumb arrives); a palm-down grasp with the thumb as a post tips objects over
-  it, because the fingers can only reach the object's top while the thumb post stands at its
-  bottom.
-- panda: a top-down parallel-jaw grasp closing across the object's narrower horizontal axis.
+xarm7_ability (numbers measured in this simulator, see the sim report):
+- Tall objects (over `TOP_GRASP_MAX_HEIGHT`): a side power grasp. The palm faces away from the
+  robot, fingers point left and 0.4 rad down (so the forearm clears the table), thumb side
+  down and already rotated into opposition, standing out of the palm like a post. The hand
+  comes down behind the object, moves forward along the palm normal until the object sits
+  against the palm just past the thumb post, and closing the fingers wraps the object and
+  presses it against palm and thumb, at the object's own height, so it does not tip.
+- Low objects: a palm-down grasp pitched 0.4 rad (fingers forward and down), thumb flexed under
+  the palm; the fingers hook the object's far side, the thumb its near side.
+What did not work: closing thumb and fingers together from a flat hand slaps light objects
+away (the fingers sweep them along the palm before the thumb arrives); a palm-down grasp of a
+tall object tips it over the thumb, because the fingers reach only its top; a side grasp with
+horizontal fingers cannot get low enough, its forearm lands on the table.
+
+panda: a top-down parallel-jaw grasp across the object's narrower horizontal axis.
 """
 
 from __future__ import annotations
@@ -25,8 +28,7 @@ from sim.objects.spec import ObjectSpec
 from sim.scripted.motion import make_pose, yaw_rotation
 
 # Palm frame (link `base`): +z along the fingers, +y palm normal, x across the palm (thumb at
-# -x). "Palm facing +x, fingers towards -y, thumb up" has columns x = -z, y = +x, z = -y.
-_PALM_FORWARD_FINGERS_RIGHT = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]])
+# -x).
 # The palm's collision mesh ends 2.5 cm in front of the palm frame's origin plane (y = 0).
 _PALM_SURFACE = 0.025
 # Index and little finger tips of the open hand in the palm frame (measured in the simulator).
@@ -88,6 +90,7 @@ class AbilityTopGraspParams:
 # Objects at most this tall are grasped from the top; taller ones from the side.
 TOP_GRASP_MAX_HEIGHT = 0.05
 
+# Palm down, fingers along +x: columns x_palm = -y, y_palm = -z, z_palm = +x.
 _PALM_DOWN_FINGERS_FORWARD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 

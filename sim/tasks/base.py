@@ -18,14 +18,14 @@ from typing import Any, ClassVar
 import numpy as np
 import sapien
 import torch
-
-import sim.assets  # noqa: F401  (MS_ASSET_DIR before mani_skill)
-import sim.robots.agents  # noqa: F401  (registers Tandem's agents)
 from mani_skill.envs.sapien_env import BaseEnv
 from mani_skill.sensors.camera import CameraConfig
 from mani_skill.utils.scene_builder.table import TableSceneBuilder
 from mani_skill.utils.structs.actor import Actor
 from mani_skill.utils.structs.types import SceneConfig, SimConfig
+
+import sim.assets
+import sim.robots.agents  # noqa: F401  (registers Tandem's agents)
 from sim.errors import SimError
 from sim.objects.builder import build_object
 from sim.objects.catalog import get_object, objects_in_split
@@ -142,7 +142,7 @@ class TandemTaskEnv(BaseEnv):
         if seed is None:
             seed = int(self._unseeded_rng.integers(2**31))
         elif np.iterable(seed):
-            seed = int(list(seed)[0])  # type: ignore[arg-type]
+            seed = int(next(iter(seed)))  # type: ignore[arg-type]
         self.episode_seed = int(seed)
         self.target_spec = self._choose_target(self.episode_seed, options)
         # Rebuild the physics scene on every reset. PhysX keeps contact and solver caches that
@@ -212,9 +212,9 @@ class TandemTaskEnv(BaseEnv):
         robot_entities = {link._objs[0].entity for link in self.agent.robot.get_links()}
         for contact in self.scene.px.get_contacts():
             a, b = (body.entity for body in contact.bodies)
-            if (a is target and b in robot_entities) or (b is target and a in robot_entities):
-                if any(np.linalg.norm(p.impulse) > 1e-6 for p in contact.points):
-                    return True
+            touching = (a is target and b in robot_entities) or (b is target and a in robot_entities)
+            if touching and any(np.linalg.norm(p.impulse) > 1e-6 for p in contact.points):
+                return True
         return False
 
     def is_static(self, actor: Actor) -> bool:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import sapien
-
-import sim.assets  # noqa: F401
 from mani_skill.envs.scene import ManiSkillScene
 from mani_skill.utils.structs.actor import Actor
+
+import sim.assets  # noqa: F401
 
 FIXTURE_COLOR = (0.55, 0.45, 0.35, 1.0)
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import sapien
-
 from mani_skill.utils.registration import register_env
 from mani_skill.utils.structs.actor import Actor
+
 from sim.objects.builder import build_object
 from sim.objects.meshes import rest_height
 from sim.objects.spec import ObjectSpec

@@ -14,8 +14,8 @@ from sim.pointcloud import (
     PointCloudError,
     add_depth_noise,
     geometric_point_cloud,
-    resample,
     rendered_point_cloud,
+    resample,
     sample_surface,
     visible_mask,
 )
