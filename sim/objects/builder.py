@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import sapien
-
-import sim.assets  # noqa: F401  (MS_ASSET_DIR before mani_skill)
 from mani_skill.envs.scene import ManiSkillScene
 from mani_skill.utils.structs.actor import Actor
+
+import sim.assets  # noqa: F401  (MS_ASSET_DIR before mani_skill)
 from sim.objects.meshes import mesh_file
 from sim.objects.spec import ObjectSpec
 
