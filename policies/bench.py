@@ -78,7 +78,6 @@ def _scene() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def inference_latency(repeats: int = 200, warmup: int = 10) -> list[LatencyFigure]:
     """Median and p99 latency of the switcher step and the grasp proposal."""
-    from policies.checkpoints import default_checkpoint_path
     from policies.errors import CheckpointError
     from policies.geometry import matrix_to_pose7
     from policies.grasp.cvae import GraspCVAE

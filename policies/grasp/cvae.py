@@ -62,7 +62,7 @@ class GraspCVAE(nn.Module):
         }
 
     @classmethod
-    def from_config(cls, config: dict[str, Any]) -> "GraspCVAE":
+    def from_config(cls, config: dict[str, Any]) -> GraspCVAE:
         """Rebuild a model from `config()` output."""
         return cls(config["pose_dim"], config["latent_dim"], config["point_widths"], config["hidden"])
 

@@ -51,7 +51,7 @@ class GraspDataset:
         """(M, 9 + F) CVAE targets."""
         return encode_hand_poses(self.wrists, self.fingers, self.centroids()).astype(np.float32)
 
-    def subset(self, mask: np.ndarray) -> "GraspDataset":
+    def subset(self, mask: np.ndarray) -> GraspDataset:
         """The rows where `mask` is true."""
         return GraspDataset(
             self.points[mask], self.wrists[mask], self.fingers[mask], self.object_ids[mask],
@@ -74,7 +74,7 @@ class GraspDataset:
         os.replace(tmp, path)
 
     @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> "GraspDataset":
+    def load(cls, path: str | os.PathLike[str]) -> GraspDataset:
         """Read a dataset written by `save`; `DatasetError` if missing or malformed."""
         path = Path(path)
         if not path.is_file():

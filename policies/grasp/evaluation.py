@@ -23,7 +23,8 @@ from policies.grasp.executor import ExecutorConfig, GraspExecutor
 from policies.grasp.heuristic import top_down_grasp
 from policies.grasp.operator_pregrasp import OperatorPregraspModel, operator_pregrasp
 from policies.grasp.policy import GraspPolicy
-from policies.grasp.reach import solve_pose
+from policies.grasp.reach import settle_with_arm_ik
+from policies.grasp.scene import reset_for_grasping
 from policies.grasp.synthesis import place_robot
 
 Mode = Literal["autonomous", "shared"]
@@ -64,7 +65,9 @@ def _start_from_operator(workcell, executor: GraspExecutor, points: np.ndarray, 
                          model: OperatorPregraspModel) -> bool:
     """Put the arm where a simulated operator brought it; False if that pose is unreachable."""
     pose = operator_pregrasp(points, rng, model)
-    solution = solve_pose(executor.ik, pose, np.asarray(workcell.spec.rest_arm_q, dtype=np.float64))
+    solution = settle_with_arm_ik(
+        executor.ik, pose, np.asarray(workcell.spec.rest_arm_q, dtype=np.float64), executor.dt
+    )
     if not solution.converged:
         return False
     place_robot(workcell, solution.q, np.asarray(workcell.spec.rest_hand_q, dtype=np.float64))
@@ -80,8 +83,8 @@ def evaluate_grasping(
     trials_per_object: int = 5,
     seed: int = 0,
     k: int = 128,
-    executor_config: ExecutorConfig = ExecutorConfig(),
-    operator_model: OperatorPregraspModel = OperatorPregraspModel(),
+    executor_config: ExecutorConfig | None = None,
+    operator_model: OperatorPregraspModel | None = None,
     progress: Progress | None = None,
 ) -> GraspEvaluation:
     """Run `trials_per_object` seeded trials on each object; returns the success counts."""
@@ -89,13 +92,14 @@ def evaluate_grasping(
         raise ValueError("method 'cvae' needs a GraspPolicy")
     started = time.perf_counter()
     result = GraspEvaluation(method, mode)
-    executor = GraspExecutor(workcell, config=executor_config)
+    executor = GraspExecutor(workcell, config=executor_config or ExecutorConfig())
+    operator_model = operator_model or OperatorPregraspModel()
     for index, object_id in enumerate(object_ids):
         wins = 0
         for trial in range(trials_per_object):
             trial_seed = 50_000 + seed * 10_007 + index * 101 + trial
             rng = np.random.default_rng(trial_seed)
-            obs = workcell.reset(seed=trial_seed, options={"object_id": object_id})
+            obs = reset_for_grasping(workcell, trial_seed, object_id)
             points = workcell.object_points(256, rng=rng)
             result.trials += 1
             if mode == "shared" and not _start_from_operator(workcell, executor, points, rng, operator_model):

@@ -21,6 +21,7 @@ the hand (near the palm), not thrown or dragged along the table.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,22 +43,28 @@ class ExecutorConfig:
     transit_min_steps: int = 8
     transit_clearance: float = 0.1  # m above the pre-grasp the transit passes through
     direct_transit_distance: float = 0.05  # m: closer than this, go straight to the pre-grasp
-    settle_steps: int = 6  # extra steps for the arm to catch up with its last target
+    settle_steps: int = 4  # ticks at the end of every segment for the arm to arrive
     finger_preshape: float = 0.3  # rad of finger flexion while approaching
     approach_steps: int = 16
     close_steps: int = 22
-    squeeze_steps: int = 3  # the fingers settle on the object before the arm pulls
-    contact_lag: float = 0.08  # rad a hand joint trails its target by when it meets the object
-    grip_offset: float | None = None  # rad beyond contact the target is held (None: no guard)
+    ik_from_measured: bool = True  # IK seeded from measured joints (else the last command)
     # Share of the close over which each joint group moves (start, end), see `closing`.
     finger_window: tuple[float, float] = (0.0, 1.0)
     thumb_rotation_window: tuple[float, float] = (0.0, 0.3)  # already there after the pre-shape
     thumb_flexion_window: tuple[float, float] = (0.3, 1.0)
     lift_height: float = 0.12  # m
     lift_steps: int = 22
-    hold_steps: int = 6
     success_height: float = 0.05  # m the object must rise
     in_hand_distance: float = 0.15  # m from the palm origin to the object, after lifting
+
+
+@dataclass(frozen=True)
+class GraspTarget:
+    """What the arm and hand should aim at on one control tick of a grasp."""
+
+    phase: str  # transit | approach | close | lift
+    palm: np.ndarray  # 4x4 palm target in the robot base frame
+    hand: np.ndarray  # hand joint targets (action order)
 
 
 @dataclass(frozen=True)
@@ -73,6 +80,11 @@ class GraspOutcome:
 
 def _ramp(t: float, start: float, end: float) -> float:
     return min(1.0, max(0.0, (t - start) / (end - start)))
+
+
+def _smoothstep(t: float) -> float:
+    t = min(1.0, max(0.0, t))
+    return t * t * (3.0 - 2.0 * t)
 
 
 def _interpolate(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
@@ -128,27 +140,6 @@ class GraspExecutor:
             share[names.index(THUMB_FLEXION)] = _ramp(t, *cfg.thumb_flexion_window)
         return start + share * (np.asarray(fingers) - start)
 
-    def _guarded(self, nominal: np.ndarray, measured: np.ndarray, held: np.ndarray) -> np.ndarray:
-        """Hand targets that stop pressing once a joint meets the object.
-
-        The hand's position drives are stiff; a target far beyond the contact turns into a
-        squeeze hundreds of times the object's weight, and a light object squirts out of any
-        grasp that is not perfectly balanced. A joint whose measured position trails its target
-        by more than `contact_lag` is in contact: its target is frozen `grip_offset` beyond where
-        it stopped, which sets the grip force instead of the joint's force limit. `held` (NaN =
-        free) is updated in place."""
-        cfg = self.config
-        if cfg.grip_offset is None:
-            return nominal
-        direction = np.sign(nominal - np.asarray(self.spec.rest_hand_q))
-        lag = (nominal - measured) * direction
-        newly = np.isnan(held) & (lag > cfg.contact_lag)
-        held[newly] = measured[newly] + direction[newly] * cfg.grip_offset
-        out = nominal.copy()
-        frozen = ~np.isnan(held)
-        out[frozen] = held[frozen]
-        return out
-
     def _transit_legs(
         self, start: np.ndarray, pregrasp: np.ndarray
     ) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
@@ -162,6 +153,58 @@ class GraspExecutor:
         above[2, 3] = max(above[2, 3] + cfg.transit_clearance, start[2, 3])
         return [(start, above, 0.0, 1.0), (above, pregrasp, 1.0, 1.0)]
 
+    def plan(
+        self, grasp: HandPose, start_pose: np.ndarray, start_hand: np.ndarray,
+        from_pregrasp: bool = False,
+    ) -> Iterator[GraspTarget]:
+        """The grasp as one (palm target, hand target) per control tick, from the palm pose
+        `start_pose` (4x4) and hand joints `start_hand`. `execute` drives this plan; a session
+        loop that must stay responsive between ticks can drive it itself (one target per tick,
+        `ArmIK.step` for the arm) and judge the end with `judge`.
+
+        Every segment eases in and out (smoothstep), and ends with `settle_steps` ticks at its
+        end point so the arm arrives before the next segment starts."""
+        cfg = self.config
+        pregrasp = grasp.pregrasp(cfg.standoff)
+        hand_open = self.preshape(grasp.fingers)
+
+        def segment(phase: str, a: np.ndarray, b: np.ndarray, n: int, hand_of) -> Iterator[GraspTarget]:
+            for i in range(1, n + 1):
+                t = _smoothstep(i / n)
+                yield GraspTarget(phase, _interpolate(a, b, t), hand_of(t))
+            for _ in range(cfg.settle_steps):
+                yield GraspTarget(phase, b, hand_of(1.0))
+
+        if not from_pregrasp:
+            hand_now = np.asarray(start_hand, dtype=np.float64)
+            for a, b, t0, t1 in self._transit_legs(start_pose, pregrasp):
+                n = max(cfg.transit_min_steps, int(np.ceil(
+                    np.linalg.norm(b[:3, 3] - a[:3, 3]) / (cfg.transit_speed * self.dt)
+                )))
+                yield from segment("transit", a, b, n, lambda t, t0=t0, t1=t1: (
+                    (1 - (t0 + (t1 - t0) * t)) * hand_now + (t0 + (t1 - t0) * t) * hand_open
+                ))
+        yield from segment("approach", pregrasp, grasp.wrist, cfg.approach_steps, lambda t: hand_open)
+        yield from segment("close", grasp.wrist, grasp.wrist, cfg.close_steps,
+                           lambda t: self.closing(hand_open, grasp.fingers, t))
+        lifted = grasp.wrist.copy()
+        lifted[2, 3] += cfg.lift_height
+        yield from segment("lift", grasp.wrist, lifted, cfg.lift_steps, lambda t: grasp.fingers)
+
+    def judge(self, obs, target_object: str, start_z: float, steps: int = 0,
+              phase_steps: dict[str, int] | None = None) -> GraspOutcome:
+        """Whether the object in `obs` was lifted: risen `success_height` above `start_z` and
+        within `in_hand_distance` of the palm."""
+        cfg = self.config
+        obj = obs.objects[target_object]
+        rise = float(obj[2] - start_z)
+        palm = pose7_to_matrix(obs.ee_pose)[:3, 3]
+        in_hand = float(np.linalg.norm(obj[:3] - palm)) < cfg.in_hand_distance
+        phases = dict(phase_steps or {})
+        if rise >= cfg.success_height and in_hand:
+            return GraspOutcome(True, "lifted", rise, steps, phases)
+        return GraspOutcome(False, "dropped" if rise > 0.01 else "not_lifted", rise, steps, phases)
+
     def execute(
         self, grasp: HandPose, target_object: str | None = None, from_pregrasp: bool = False
     ) -> GraspOutcome:
@@ -170,69 +213,23 @@ class GraspExecutor:
         `from_pregrasp`: the arm already stands at the pre-grasp (grasp synthesis places it
         there), so the transit phase is skipped.
         """
-        cfg = self.config
+        from sim.errors import SimError
+
         obs = self.workcell.observe()
         name = target_object or obs.target_object
         start_z = float(obs.objects[name][2])
-        measured = obs.arm_q.copy()
-        hand_open = self.preshape(grasp.fingers)
-        phases: dict[str, int] = {}
+        phases = {"transit": 0, "approach": 0, "close": 0, "lift": 0}
+        command = obs.arm_q.copy()
         steps = 0
-
-        def drive(target: np.ndarray, hand: np.ndarray) -> None:
-            nonlocal measured, steps
-            # IK from the *measured* joints, as teleoperation does: in contact the arm lags its
-            # target, and the next target is then only one bounded step ahead of where the arm
-            # is. Integrating the commands instead winds the target up into the object and the
-            # stiff position drives push it away or over.
-            command = self.ik.step(measured, target, self.dt)
-            measured = self.workcell.step(np.concatenate([command, hand])).arm_q
-
-            steps += 1
-
         try:
-            pregrasp = grasp.pregrasp(cfg.standoff)
-            start = pose7_to_matrix(obs.ee_pose)
-            if not from_pregrasp:
-                hand_now = obs.hand_q.copy()
-                for a, b, t0, t1 in self._transit_legs(start, pregrasp):
-                    n = max(cfg.transit_min_steps, int(np.ceil(
-                        np.linalg.norm(b[:3, 3] - a[:3, 3]) / (cfg.transit_speed * self.dt)
-                    )))
-                    for i in range(1, n + 1):
-                        t = t0 + (t1 - t0) * i / n
-                        drive(_interpolate(a, b, i / n), (1 - t) * hand_now + t * hand_open)
-                for _ in range(cfg.settle_steps):
-                    drive(pregrasp, hand_open)
-            phases["transit"] = steps
-            for i in range(1, cfg.approach_steps + 1):
-                drive(_interpolate(pregrasp, grasp.wrist, i / cfg.approach_steps), hand_open)
-            phases["approach"] = steps - sum(phases.values())
-            held = np.full(len(grasp.fingers), np.nan)  # per joint: target frozen at contact
-            hand_cmd = hand_open
-            for i in range(1, cfg.close_steps + cfg.squeeze_steps + 1):
-                nominal = self.closing(hand_open, grasp.fingers, min(1.0, i / cfg.close_steps))
-                hand_cmd = self._guarded(nominal, self.workcell.observe().hand_q, held)
-                drive(grasp.wrist, hand_cmd)
-            phases["close"] = cfg.close_steps + cfg.squeeze_steps
-            lifted = grasp.wrist.copy()
-            lifted[2, 3] += cfg.lift_height
-            for i in range(1, cfg.lift_steps + 1):
-                drive(_interpolate(grasp.wrist, lifted, i / cfg.lift_steps), hand_cmd)
-            for _ in range(cfg.hold_steps):
-                drive(lifted, hand_cmd)
-            phases["lift"] = cfg.lift_steps + cfg.hold_steps
-        except Exception as exc:  # a solver or physics failure is a failed grasp, not a crash
-            from sim.errors import SimError
-
-            if not isinstance(exc, SimError):
-                raise
+            for target in self.plan(grasp, pose7_to_matrix(obs.ee_pose), obs.hand_q, from_pregrasp):
+                # `ik_from_measured`: IK from where the arm is, as teleoperation does; otherwise
+                # from the last command (the arm's own lag then does not slow the plan down).
+                seed = obs.arm_q if self.config.ik_from_measured else command
+                command = self.ik.step(seed, target.palm, self.dt)
+                obs = self.workcell.step(np.concatenate([command, target.hand]))
+                phases[target.phase] += 1
+                steps += 1
+        except SimError as exc:  # a solver or physics failure is a failed grasp, not a crash
             return GraspOutcome(False, f"sim_error:{type(exc).__name__}", 0.0, steps, phases)
-        final = self.workcell.observe()
-        obj = final.objects[name]
-        rise = float(obj[2] - start_z)
-        palm = pose7_to_matrix(final.ee_pose)[:3, 3]
-        in_hand = float(np.linalg.norm(obj[:3] - palm)) < cfg.in_hand_distance
-        if rise >= cfg.success_height and in_hand:
-            return GraspOutcome(True, "lifted", rise, steps, phases)
-        return GraspOutcome(False, "dropped" if rise > 0.01 else "not_lifted", rise, steps, phases)
+        return self.judge(obs, name, start_z, steps, phases)

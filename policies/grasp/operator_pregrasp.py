@@ -1,10 +1,10 @@
 """Where a human operator's hand is when control passes to the grasp policy.
 
 For the shared-autonomy evaluation (Neural Teleop Table II, "Shared Autonomous") the policy
-starts from an operator's pre-grasp instead of the robot's rest pose. A person reaching for a
-small object on a table brings the palm down over it with the fingers pointing away from the
-body; they do it imprecisely. We model that as a palm-down pose `height` above the object's top,
-tilted and yawed at random within human-like ranges, with position noise.
+starts from an operator's pre-grasp instead of the robot's rest pose. Teleoperating the Ability
+hand, an operator brings the palm beside the object, facing it from the robot's side, fingers
+pointing across and a little down — the way Tandem's grasps are made — but imprecisely: the
+heading, the tilt, the distance and the height all vary from one reach to the next.
 """
 
 from __future__ import annotations
@@ -14,35 +14,42 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from policies.grasp.hand_geometry import PALM_SURFACE_Y
+
 
 @dataclass(frozen=True)
 class OperatorPregraspModel:
     """How far, and how sloppily, simulated operators pre-position the hand."""
 
-    height: float = 0.07  # m from the object's top to the palm
-    height_noise: float = 0.015
-    position_noise: float = 0.012  # m, horizontal, per axis
-    yaw_range: float = np.radians(35)  # fingers within this of pointing away from the robot
-    tilt_noise: float = np.radians(8)
+    backoff: tuple[float, float] = (0.07, 0.13)  # m from the palm face to the object's surface
+    heading_noise: float = np.radians(20)  # palm normal's azimuth around the robot->object line
+    finger_tilt: tuple[float, float] = (0.0, 0.5)  # fingers below horizontal
+    rotation_noise: float = np.radians(8)  # extra random rotation about any axis
+    position_noise: float = 0.012  # m per axis
+    along_fingers: float = 0.1  # m from the palm origin to where the operator aims the object
 
 
 def operator_pregrasp(
     points: np.ndarray, rng: np.random.Generator, model: OperatorPregraspModel = OperatorPregraspModel()
 ) -> np.ndarray:
-    """A 4x4 palm pose (base frame) an operator might hold above the object cloud `points`."""
-    centroid = points.mean(axis=0)
-    top = float(points[:, 2].max())
-    yaw = rng.uniform(-model.yaw_range, model.yaw_range)
-    # Palm down, fingers along +x, then yawed about the vertical and tilted a little.
-    palm_down = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-    tilt = Rotation.from_rotvec(np.r_[rng.normal(0, model.tilt_noise, 2), 0.0])
-    rotation = tilt.as_matrix() @ Rotation.from_rotvec([0.0, 0.0, yaw]).as_matrix() @ palm_down
+    """A 4x4 palm pose (base frame) an operator might hold next to the object cloud `points`."""
+    centre = points.mean(axis=0).astype(np.float64)
+    heading = np.arctan2(centre[1], centre[0]) + rng.normal(0.0, model.heading_noise)
+    normal = np.array([np.cos(heading), np.sin(heading), 0.0])
+    left = np.array([-np.sin(heading), np.cos(heading), 0.0])
+    tilt = rng.uniform(*model.finger_tilt)
+    fingers = np.cos(tilt) * left + np.sin(tilt) * np.array([0.0, 0.0, -1.0])
+    rotation = np.stack([np.cross(normal, fingers), normal, fingers], axis=1)
+    wobble = rng.normal(size=3)
+    wobble *= rng.normal(0.0, model.rotation_noise) / np.linalg.norm(wobble)
+    rotation = Rotation.from_rotvec(wobble).as_matrix() @ rotation
+    radius = float(np.max(np.linalg.norm((points - centre)[:, :2], axis=1)))
+    distance = PALM_SURFACE_Y + radius + rng.uniform(*model.backoff)
     pose = np.eye(4)
     pose[:3, :3] = rotation
-    # The operator centres the hand, not the palm origin, over the object: put the point 8 cm
-    # along the fingers above the centroid.
-    over = centroid.copy()
-    over[:2] += rng.normal(0.0, model.position_noise, 2)
-    over[2] = top + model.height + rng.normal(0.0, model.height_noise)
-    pose[:3, 3] = over - rotation[:, 2] * 0.08
+    pose[:3, 3] = (
+        centre - rotation[:, 1] * distance - rotation[:, 2] * model.along_fingers
+        + rng.normal(0.0, model.position_noise, 3)
+    )
+    pose[2, 3] = max(pose[2, 3], 0.03)  # an operator keeps the wrist off the table
     return pose

@@ -87,12 +87,12 @@ class GraspTrainResult:
 
 def train_grasp_policy(
     dataset: GraspDataset,
-    config: GraspTrainConfig = GraspTrainConfig(),
+    config: GraspTrainConfig | None = None,
     out: Path | None = None,
     progress: Progress | None = None,
 ) -> GraspTrainResult:
     """Train the CVAE on `dataset` and save it (default: the shipped checkpoint path)."""
-    model, report = train_grasp_cvae(dataset, config, progress)
+    model, report = train_grasp_cvae(dataset, config or GraspTrainConfig(), progress)
     path = out or default_grasp_path()
     version = save_grasp_model(path, model, {
         "synthesis": dataset.metadata.get("synthesis", {}),

@@ -99,7 +99,7 @@ class GraspPolicy:
     def load(
         cls, path: str | os.PathLike[str] | None = None, robot: str = "xarm7_ability",
         config: GraspPolicyConfig = GraspPolicyConfig(),
-    ) -> "GraspPolicy":
+    ) -> GraspPolicy:
         """A policy around the checkpoint at `path` (default: the shipped one)."""
         from policies.grasp.checkpoint import load_grasp_model
 

@@ -91,6 +91,34 @@ def solve_pose(
     return IKResult(q, False, pos_err, rot_err, config.max_iterations)
 
 
+def settle_with_arm_ik(
+    ik: ArmIK, target: np.ndarray, q_seed: np.ndarray, dt: float, config: ReachConfig = ReachConfig(),
+    max_steps: int = 120,
+) -> IKResult:
+    """The joints `ArmIK.step` itself settles on for `target`, stepping from `q_seed`.
+
+    Teleoperation and the grasp executor move the arm with `ArmIK.step` (rate limits, limit
+    avoidance, a posture pull towards rest). A configuration from `solve_pose` reaches the same
+    pose but may lie on another branch of the redundant arm, or near a joint limit, where the
+    executor's next steps twist the wrist. Placing the arm with this keeps it where the executor
+    would have brought it."""
+    q = np.asarray(q_seed, dtype=np.float64)
+    pos_err = rot_err = np.inf
+    for step in range(1, max_steps + 1):
+        q_next = ik.step(q, target, dt)
+        moved = float(np.max(np.abs(q_next - q)))
+        q = q_next
+        current = ik.forward(q)
+        pos_err = float(np.linalg.norm(current[:3, 3] - target[:3, 3]))
+        rot_err = float(rotation_angle(current[:3, :3], target[:3, :3]))
+        # Done when at the pose *and* the redundant degree of freedom has stopped drifting
+        # towards the posture target, or the executor's first steps would still swing the elbow.
+        if pos_err < config.position_tolerance and rot_err < config.rotation_tolerance and moved < 2e-3:
+            return IKResult(q, True, pos_err, rot_err, step)
+    converged = pos_err < config.position_tolerance and rot_err < config.rotation_tolerance
+    return IKResult(q, converged, pos_err, rot_err, max_steps)
+
+
 def table_clear(
     wrists: np.ndarray, thumb_q: np.ndarray, config: ReachConfig = ReachConfig()
 ) -> np.ndarray:

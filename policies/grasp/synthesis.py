@@ -14,7 +14,7 @@ its far side, thumb opposed like a post), with every parameter spread around it:
 - standoff: the palm's inner face a gap from the object's surface, the object's side a distance
   past the thumb along the fingers, an offset across the palm;
 - finger closure: finger flexion (with per-finger jitter), thumb opposition, thumb flexion.
-Grasps whose open fingertips would go under the table are raised (a fingertip may brush it).
+Grasps whose open fingertips would touch the table are raised.
 
 Each sample is first checked cheaply (table clearance of grasp and pre-grasp, converged IK for
 both), then the arm is placed at the pre-grasp (a kinematic set, to save the transit time) and
@@ -37,7 +37,8 @@ from policies.grasp.dataset import GraspDataset
 from policies.grasp.executor import ExecutorConfig, GraspExecutor
 from policies.grasp.hand_geometry import PALM_SURFACE_Y
 from policies.grasp.hand_pose import HandPose
-from policies.grasp.reach import ReachConfig, solve_pose, table_clear
+from policies.grasp.reach import ReachConfig, settle_with_arm_ik, table_clear
+from policies.grasp.scene import reset_for_grasping
 
 Progress = Callable[[str], None]
 
@@ -49,11 +50,13 @@ class GraspSampleSpace:
     azimuth: float = np.radians(35)  # palm normal, either side of the robot-to-object direction
     normal_tilt: tuple[float, float] = (-0.1, 0.35)  # palm normal below horizontal
     fingers_left: float = 0.75  # share of grasps with the fingers to the left (thumb down)
-    finger_tilt: tuple[float, float] = (0.2, 0.8)  # fingers below horizontal
+    finger_tilt: tuple[float, float] = (0.0, 0.6)  # fingers below horizontal
     gap: tuple[float, float] = (0.0, 0.012)  # palm face to object surface
-    past_thumb: tuple[float, float] = (0.06, 0.09)  # along the fingers to the object's near side
-    across: tuple[float, float] = (-0.012, 0.012)  # object centre across the palm
-    min_fingertip_height: float = -0.01  # the lowest open fingertip above the table
+    past_thumb: tuple[float, float] = (0.07, 0.1)  # along the fingers to the object's near side
+    across: tuple[float, float] = (-0.02, 0.005)  # object centre across the palm
+    # The lowest open fingertip above the table: a fingertip that touches the table drags along
+    # it during the approach and twists the hand off its path.
+    min_fingertip_height: float = -0.004
     finger_flexion: tuple[float, float] = (1.35, 1.85)
     finger_jitter: float = 0.08
     thumb_rotation: tuple[float, float] = (-2.0, -1.6)
@@ -215,10 +218,10 @@ def lift_test(
     thumb = executor.thumb_q(grasp.fingers)
     if not table_clear(np.stack([grasp.wrist, pregrasp]), thumb, reach).all():
         return False, "table"
-    pre = solve_pose(executor.ik, pregrasp, rest_q, reach)
+    pre = settle_with_arm_ik(executor.ik, pregrasp, rest_q, executor.dt, reach)
     if not pre.converged:
         return False, "ik_pregrasp"
-    final = solve_pose(executor.ik, grasp.wrist, pre.q, reach)
+    final = settle_with_arm_ik(executor.ik, grasp.wrist, pre.q, executor.dt, reach)
     if not final.converged:
         return False, "ik_grasp"
     place_robot(workcell, pre.q, executor.preshape(grasp.fingers))
@@ -248,7 +251,7 @@ def synthesize(
         for placement in range(config.placements_per_object):
             seed = config.seed * 1_000_003 + index * 1009 + placement
             rng = np.random.default_rng([config.seed, index, placement])
-            obs = workcell.reset(seed=seed, options={"object_id": object_id})
+            obs = reset_for_grasping(workcell, seed, object_id)
             initial = workcell.save_state()
             points = workcell.object_points(config.n_points, rng=rng)
             object_pose = pose7_to_matrix(obs.objects[obs.target_object])

@@ -65,23 +65,17 @@ def _split_key(episode_id: str) -> float:
     return int.from_bytes(hashlib.sha256(episode_id.encode()).digest()[:8], "big") / 2.0**64
 
 
-def is_held_out(episode_id: str, held_out_fraction: float = HELD_OUT_FRACTION) -> bool:
-    """Whether an episode belongs to the held-out split: a hash of its id, so the decision is
-    known before the episode exists and never changes as data grows."""
-    return _split_key(episode_id) < held_out_fraction
-
-
 def split_episodes(
     episodes: Sequence[SwitcherEpisode], held_out_fraction: float = HELD_OUT_FRACTION
 ) -> tuple[list[SwitcherEpisode], list[SwitcherEpisode]]:
-    """(train, held_out) by `is_held_out`; with few episodes, at least one lands on each side."""
+    """(train, held_out): the `held_out_fraction` of episodes with the lowest hash of their id.
+    Deterministic and independent of the order episodes come in."""
     if not 0.0 < held_out_fraction < 1.0:
         raise DatasetError(f"held-out fraction must be in (0, 1), got {held_out_fraction}")
     if len(episodes) < 2:
         raise DatasetError(f"need at least 2 episodes to split, got {len(episodes)}")
     ordered = sorted(episodes, key=lambda e: _split_key(e.episode_id))
-    n_held_out = sum(is_held_out(e.episode_id, held_out_fraction) for e in ordered)
-    n_held_out = min(max(n_held_out, 1), len(ordered) - 1)
+    n_held_out = min(max(round(held_out_fraction * len(ordered)), 1), len(ordered) - 1)
     return ordered[n_held_out:], ordered[:n_held_out]
 
 
@@ -94,12 +88,19 @@ class FrameSet:
     labels: np.ndarray  # (F,)
 
 
-def stack_frames(episodes: Sequence[SwitcherEpisode], variant: str) -> FrameSet:
-    """Every frame of `episodes` as one training set for `variant`."""
+def stack_frames(
+    episodes: Sequence[SwitcherEpisode], variant: str, n_points: int | None = None
+) -> FrameSet:
+    """Every frame of `episodes` as one training set for `variant`; clouds cut to their first
+    `n_points` points (the stored clouds are random resamples, so that is a random subset)."""
     if not episodes:
         raise DatasetError("no switcher episodes to train on")
     feats = [e.features(variant) for e in episodes]
     points = None if feats[0].points is None else np.concatenate([f.points for f in feats])
+    if points is not None and n_points is not None:
+        if points.shape[1] < n_points:
+            raise DatasetError(f"episodes have {points.shape[1]}-point clouds, {n_points} wanted")
+        points = np.ascontiguousarray(points[:, :n_points])
     vectors = np.concatenate([f.vector for f in feats])
     labels = np.concatenate([e.labels() for e in episodes])
     return FrameSet(points, vectors, labels)
@@ -134,21 +135,22 @@ def load_episodes(path: str | os.PathLike[str]) -> list[SwitcherEpisode]:
     if not path.is_file():
         raise DatasetError(f"no switcher episodes at {path}")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            ends = np.cumsum(data["lengths"])
-            starts = ends - data["lengths"]
-            return [
-                SwitcherEpisode(
-                    episode_id=str(data["episode_ids"][i]),
-                    points=data["points"][a:b],
-                    joint_q=data["joint_q"][a:b],
-                    ee_pose=data["ee_pose"][a:b],
-                    switch_frame=int(data["switch_frames"][i]),
-                    control_dt=float(data["control_dt"][i]),
-                    object_id=str(data["object_ids"][i]),
-                    source=str(data["sources"][i]),
-                )
-                for i, (a, b) in enumerate(zip(starts, ends))
-            ]
+        with np.load(path, allow_pickle=False) as npz:
+            data = {key: npz[key] for key in npz.files}  # each npz[key] decompresses anew
+        ends = np.cumsum(data["lengths"])
+        starts = ends - data["lengths"]
+        return [
+            SwitcherEpisode(
+                episode_id=str(data["episode_ids"][i]),
+                points=data["points"][a:b],
+                joint_q=data["joint_q"][a:b],
+                ee_pose=data["ee_pose"][a:b],
+                switch_frame=int(data["switch_frames"][i]),
+                control_dt=float(data["control_dt"][i]),
+                object_id=str(data["object_ids"][i]),
+                source=str(data["sources"][i]),
+            )
+            for i, (a, b) in enumerate(zip(starts, ends, strict=True))
+        ]
     except (OSError, KeyError, ValueError) as exc:
         raise DatasetError(f"{path} is not a readable switcher episode file: {exc}") from exc

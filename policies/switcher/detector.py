@@ -19,7 +19,6 @@ from policies.switcher.features import DEFAULT_CAMERA_POSE, build_features
 from policies.switcher.model import SwitcherNet
 
 DEFAULT_THRESHOLD = 0.9
-DEFAULT_N_POINTS = 256
 
 
 @dataclass(frozen=True)
@@ -44,7 +43,7 @@ class SwitchDetector:
         model: SwitcherNet,
         version: str,
         threshold: float = DEFAULT_THRESHOLD,
-        n_points: int = DEFAULT_N_POINTS,
+        n_points: int | None = None,
         camera_pose: np.ndarray = DEFAULT_CAMERA_POSE,
     ) -> None:
         if not 0.0 < threshold < 1.0:
@@ -52,14 +51,14 @@ class SwitchDetector:
         self.model = model.eval()
         self.version = version
         self.threshold = float(threshold)
-        self.n_points = int(n_points)
+        self.n_points = int(n_points if n_points is not None else model.n_points)
         self.camera_pose = camera_pose
         self.reset()
 
     @classmethod
     def load(
         cls, path: str | os.PathLike[str] | None = None, threshold: float = DEFAULT_THRESHOLD
-    ) -> "SwitchDetector":
+    ) -> SwitchDetector:
         """A detector around the checkpoint at `path` (default: the shipped switcher)."""
         from policies.switcher.checkpoint import load_switcher
 

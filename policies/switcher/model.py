@@ -29,14 +29,16 @@ class SwitcherNet(nn.Module):
         self,
         variant: SwitcherVariant,
         vector_dim: int,
-        point_widths: Sequence[int] = (64, 128, 256),
-        head_widths: Sequence[int] = (256, 128),
+        point_widths: Sequence[int] = (32, 64, 128),
+        head_widths: Sequence[int] = (128, 64),
+        n_points: int = 128,
     ) -> None:
         super().__init__()
         if variant not in VARIANTS:
             raise PolicyInputError(f"unknown switcher variant {variant!r}")
         self.variant: SwitcherVariant = variant
         self.vector_dim = int(vector_dim)
+        self.n_points = int(n_points)  # clouds are resampled to this many points
         self.point_widths = tuple(int(w) for w in point_widths)
         self.head_widths = tuple(int(w) for w in head_widths)
         self.encoder = PointNetEncoder(self.point_widths) if uses_points(variant) else None
@@ -60,13 +62,15 @@ class SwitcherNet(nn.Module):
             "vector_dim": self.vector_dim,
             "point_widths": list(self.point_widths),
             "head_widths": list(self.head_widths),
+            "n_points": self.n_points,
         }
 
     @classmethod
-    def from_config(cls, config: dict[str, Any]) -> "SwitcherNet":
+    def from_config(cls, config: dict[str, Any]) -> SwitcherNet:
         """Rebuild a network from `config()` output."""
         return cls(
-            config["variant"], config["vector_dim"], config["point_widths"], config["head_widths"]
+            config["variant"], config["vector_dim"], config["point_widths"], config["head_widths"],
+            config["n_points"],
         )
 
     def fit_normalization(self, points: np.ndarray | None, vectors: np.ndarray) -> None:

@@ -11,12 +11,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from policies.checkpoints import CHECKPOINT_DIR
-from policies.errors import DatasetError
 from policies.switcher.checkpoint import load_switcher, save_switcher
 from policies.switcher.dataset import SwitcherEpisode, load_episodes, save_episodes, split_episodes
 from policies.switcher.evaluation import SwitcherEvaluation, evaluate_switcher
 from policies.switcher.features import VARIANTS
-from policies.switcher.sim_episodes import SimulatedOperator, simulated_approach_episodes
+from policies.switcher.sim_episodes import approach_episodes_by_id, simulated_approach_episodes
 from policies.switcher.training import SwitcherTrainConfig, train_switcher
 from sim.assets import TANDEM_DATA_DIR
 
@@ -50,30 +49,35 @@ class SimDataSpec:
 
 
 def _generate(args: tuple) -> list[SwitcherEpisode]:
-    task, robot, n, seed, split = args
+    task, robot, n, seed, ids = args
     from policies.runtime import limit_torch_threads
     from sim.workcell import Workcell
 
     limit_torch_threads(1)
     with Workcell(task, robot) as workcell:
+        if ids is not None:
+            return approach_episodes_by_id(workcell, ids)
         return simulated_approach_episodes(
-            workcell, n, seed=seed, operator=SimulatedOperator(), split=split,
+            workcell, n, seed=seed,
             progress=lambda m: print(f"{m} [worker seed {seed}]", flush=True),
         )
 
 
-def generate_sim_episodes(
-    spec: SimDataSpec, split: str | None = None, counts: Sequence[int] | None = None
-) -> list[SwitcherEpisode]:
-    """Simulated approaches, `spec.workers` processes in parallel, worker w seeded
-    ``spec.seed * 1000 + w``. `split`/`counts` regenerate only one split (per-worker counts)."""
-    counts = list(counts) if counts is not None else spec.worker_counts()
-    jobs = [(spec.task, spec.robot, n, spec.seed * 1000 + w, split) for w, n in enumerate(counts) if n > 0]
+def _run(jobs: list[tuple]) -> list[SwitcherEpisode]:
     if len(jobs) == 1:
         return _generate(jobs[0])
     with multiprocessing.get_context("spawn").Pool(len(jobs)) as pool:
         parts = pool.map(_generate, jobs)
     return [e for part in parts for e in part]
+
+
+def generate_sim_episodes(spec: SimDataSpec) -> list[SwitcherEpisode]:
+    """Simulated approaches, `spec.workers` processes in parallel, worker w seeded
+    ``spec.seed * 1000 + w``."""
+    return _run([
+        (spec.task, spec.robot, n, spec.seed * 1000 + w, None)
+        for w, n in enumerate(spec.worker_counts()) if n > 0
+    ])
 
 
 def sim_episodes(spec: SimDataSpec, progress: Progress | None = None, use_cache: bool = True) -> list[SwitcherEpisode]:
@@ -92,24 +96,18 @@ def sim_episodes(spec: SimDataSpec, progress: Progress | None = None, use_cache:
 
 
 def held_out_sim_episodes(spec: SimDataSpec, held_out_ids: Sequence[str], progress: Progress | None = None) -> list[SwitcherEpisode]:
-    """The held-out episodes of `spec`: from the cache if present, else simulated again (only
-    those, ~20 % of the cost) and checked against the ids the checkpoint was evaluated on."""
+    """The held-out episodes a checkpoint was evaluated on: from the cached episodes if present,
+    else simulated again (only those: each attempt is seeded on its own)."""
     path = spec.cache_path()
+    wanted = list(held_out_ids)
     if path.is_file():
-        return split_episodes(load_episodes(path))[1]
-    wanted = set(held_out_ids)
-    counts = [sum(1 for i in held_out_ids if i.startswith(f"sim-approach-s{spec.seed * 1000 + w}-"))
-              for w in range(spec.workers)]
+        by_id = {e.episode_id: e for e in load_episodes(path)}
+        if all(i in by_id for i in wanted):
+            return [by_id[i] for i in wanted]
     if progress:
         progress(f"[switcher-data] simulating the {len(wanted)} held-out episodes again")
-    episodes = generate_sim_episodes(spec, split="held_out", counts=counts)
-    got = {e.episode_id for e in episodes}
-    if got != wanted:
-        raise DatasetError(
-            f"regenerated held-out episodes differ from the checkpoint's ({len(got ^ wanted)} ids); "
-            "retrain with `tandem train switcher`"
-        )
-    return episodes
+    shares = [wanted[w :: spec.workers] for w in range(spec.workers)]
+    return _run([(spec.task, spec.robot, len(ids), 0, ids) for ids in shares if ids])
 
 
 @dataclass(frozen=True)
@@ -127,13 +125,14 @@ class SwitcherTrainResult:
 def train_and_evaluate(
     episodes: Sequence[SwitcherEpisode],
     variants: Sequence[str] = VARIANTS,
-    config: SwitcherTrainConfig = SwitcherTrainConfig(),
+    config: SwitcherTrainConfig | None = None,
     out_dir: Path = CHECKPOINT_DIR,
     data_description: dict | None = None,
     progress: Progress | None = None,
 ) -> list[SwitcherTrainResult]:
     """Train each variant on the train split, evaluate on the held-out split, save checkpoints
     with the split and metrics in their metadata."""
+    config = config or SwitcherTrainConfig()
     train, held_out = split_episodes(episodes)
     if progress:
         progress(f"[switcher] {len(train)} train / {len(held_out)} held-out episodes")

@@ -186,37 +186,47 @@ def approach_episode_id(seed: int, attempt: int) -> str:
     return f"sim-approach-s{seed}-a{attempt}"
 
 
+def parse_approach_episode_id(episode_id: str) -> tuple[int, int]:
+    """(seed, attempt) of an id made by `approach_episode_id`."""
+    try:
+        seed, attempt = episode_id.removeprefix("sim-approach-s").split("-a")
+        return int(seed), int(attempt)
+    except ValueError:
+        raise DatasetError(f"{episode_id!r} is not a simulated approach id") from None
+
+
+def simulate_attempt(
+    workcell, seed: int, attempt: int, operator: SimulatedOperator = SimulatedOperator(),
+    object_ids: Sequence[str] | None = None,
+) -> SwitcherEpisode | None:
+    """Attempt `attempt` of generator seed `seed`: seeded on its own, so any attempt can be
+    simulated again without the ones before it."""
+    object_id = object_ids[attempt % len(object_ids)] if object_ids else None
+    return simulate_approach(
+        workcell, seed * 100_003 + attempt, object_id, operator,
+        episode_id=approach_episode_id(seed, attempt),
+    )
+
+
 def simulated_approach_episodes(
     workcell,
     n_episodes: int,
     seed: int = 0,
     object_ids: Sequence[str] | None = None,
     operator: SimulatedOperator = SimulatedOperator(),
-    split: str | None = None,
     progress: Progress | None = None,
 ) -> list[SwitcherEpisode]:
-    """`n_episodes` labelled simulated approaches (objects drawn by the task from its split
-    unless `object_ids` is given, cycled). Each attempt is seeded on its own, so a run is
-    reproducible piece by piece; `split` ("train" / "held_out") simulates only the attempts
-    whose episode id falls in that split (`policies.switcher.dataset.is_held_out`)."""
-    from policies.switcher.dataset import is_held_out
-
-    if split not in (None, "train", "held_out"):
-        raise DatasetError(f"split must be 'train', 'held_out' or None, got {split!r}")
+    """`n_episodes` labelled simulated approaches: attempts 0, 1, ... of generator `seed`, the
+    ones where the operator never reached a pre-grasp left out (objects drawn by the task from
+    its split unless `object_ids` is given, cycled)."""
     started = time.perf_counter()
     episodes: list[SwitcherEpisode] = []
-    attempt = 0
-    failures = 0
+    attempt = failures = 0
     while len(episodes) < n_episodes:
         if failures > n_episodes + 10:
             raise DatasetError(f"only {len(episodes)} of {n_episodes} simulated approaches reached a pre-grasp")
-        episode_id = approach_episode_id(seed, attempt)
-        sim_seed = seed * 100_003 + attempt
-        object_id = object_ids[attempt % len(object_ids)] if object_ids else None
+        episode = simulate_attempt(workcell, seed, attempt, operator, object_ids)
         attempt += 1
-        if split is not None and is_held_out(episode_id) != (split == "held_out"):
-            continue
-        episode = simulate_approach(workcell, sim_seed, object_id, operator, episode_id=episode_id)
         if episode is None:
             failures += 1
             continue
@@ -226,4 +236,18 @@ def simulated_approach_episodes(
                 f"[switcher-data] {len(episodes)}/{n_episodes} episodes "
                 f"({time.perf_counter() - started:.0f} s)"
             )
+    return episodes
+
+
+def approach_episodes_by_id(
+    workcell, episode_ids: Sequence[str], operator: SimulatedOperator = SimulatedOperator(),
+    object_ids: Sequence[str] | None = None,
+) -> list[SwitcherEpisode]:
+    """The simulated approaches with these ids, simulated again."""
+    episodes = []
+    for episode_id in episode_ids:
+        episode = simulate_attempt(workcell, *parse_approach_episode_id(episode_id), operator, object_ids)
+        if episode is None:
+            raise DatasetError(f"{episode_id} no longer reaches a pre-grasp (simulator changed?)")
+        episodes.append(episode)
     return episodes

@@ -20,15 +20,17 @@ Progress = Callable[[str], None]
 
 @dataclass(frozen=True)
 class SwitcherTrainConfig:
-    """Optimisation settings. The defaults train the shipped checkpoint in about a minute."""
+    """Optimisation settings (the defaults are the shipped checkpoints': ~7 min per variant on
+    two shared cores)."""
 
     epochs: int = 40
     batch_size: int = 256
-    learning_rate: float = 1e-3
+    learning_rate: float = 2e-3
     weight_decay: float = 1e-5
     point_jitter: float = 0.002  # metres of Gaussian noise added to training clouds
-    point_widths: tuple[int, ...] = (64, 128, 256)
-    head_widths: tuple[int, ...] = (256, 128)
+    point_widths: tuple[int, ...] = (32, 64, 128)
+    head_widths: tuple[int, ...] = (128, 64)
+    n_points: int = 128  # points per cloud the network sees (episodes' clouds are subsampled)
     seed: int = 0
     threads: int = 1
 
@@ -56,8 +58,10 @@ def train_switcher(
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     started = time.perf_counter()
-    frames = stack_frames(episodes, variant)
-    model = SwitcherNet(variant, frames.vectors.shape[1], config.point_widths, config.head_widths)
+    frames = stack_frames(episodes, variant, config.n_points)
+    model = SwitcherNet(
+        variant, frames.vectors.shape[1], config.point_widths, config.head_widths, config.n_points
+    )
     model.fit_normalization(frames.points, frames.vectors)
     points = None if frames.points is None else torch.from_numpy(frames.points)
     vectors = torch.from_numpy(frames.vectors)

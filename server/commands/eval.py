@@ -19,7 +19,12 @@ def _switcher(args: argparse.Namespace) -> int:
     from policies.runtime import limit_torch_threads
     from policies.switcher.checkpoint import load_switcher
     from policies.switcher.features import VARIANTS
-    from policies.switcher.pipeline import SimDataSpec, checkpoint_path, evaluate_checkpoints, held_out_sim_episodes
+    from policies.switcher.pipeline import (
+        SimDataSpec,
+        checkpoint_path,
+        evaluate_checkpoints,
+        held_out_sim_episodes,
+    )
 
     limit_torch_threads(1)
     progress = _progress(args)

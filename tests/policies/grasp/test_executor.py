@@ -5,9 +5,15 @@ import pytest
 
 from policies.geometry import pose7_to_matrix
 from policies.grasp.executor import GraspExecutor
-from policies.grasp.hand_pose import HandPose
+from policies.grasp.scene import reset_for_grasping
+from policies.grasp.synthesis import GraspSampleSpace, sample_grasp
 
-PALM_DOWN = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+# The middle of the synthesis family: the side power grasp of sim.scripted.grasps.
+SIDE_GRASP = GraspSampleSpace(
+    azimuth=0.0, normal_tilt=(0.0, 0.0), fingers_left=1.0, finger_tilt=(0.4, 0.4), gap=(0.0, 0.0),
+    past_thumb=(0.09, 0.09), across=(-0.01, -0.01), finger_flexion=(1.6, 1.6), finger_jitter=0.0,
+    thumb_rotation=(-1.8, -1.8), thumb_flexion=(0.3, 0.3),
+)
 
 
 @pytest.fixture(scope="module")
@@ -18,26 +24,38 @@ def workcell():
         yield cell
 
 
-def _grasp_over(centre: np.ndarray, height_above_centre: float) -> HandPose:
-    wrist = np.eye(4)
-    wrist[:3, :3] = PALM_DOWN
-    # Object centre 8 cm along the fingers, 1 cm to the little-finger side, palm at the top.
-    wrist[:3, 3] = centre - PALM_DOWN @ np.array([0.01, height_above_centre, 0.08])
-    return HandPose(wrist, np.array([-1.8, 1.6, 1.6, 1.6, 1.6, 0.8]))
+def _can_grasp(workcell, offset: tuple[float, float, float] = (0.0, 0.0, 0.0)):
+    from sim.objects import get_object
+    from sim.objects.meshes import object_mesh
+
+    obs = reset_for_grasping(workcell, 0, "cylinder_00")
+    pose = pose7_to_matrix(obs.objects["cylinder_00"])
+    pose[:3, 3] += offset
+    vertices = np.asarray(object_mesh(get_object("cylinder_00")).vertices) + pose[:3, 3]
+    return obs, sample_grasp(np.random.default_rng(0), pose, vertices, SIDE_GRASP)
 
 
 @pytest.mark.slow
-def test_a_top_down_grasp_lifts_a_can_from_the_rest_pose(workcell) -> None:
-    obs = workcell.reset(seed=0, options={"object_id": "cylinder_00"})
-    can = pose7_to_matrix(obs.objects["cylinder_00"])
-    outcome = GraspExecutor(workcell).execute(_grasp_over(can[:3, 3], 0.048))
+def test_a_side_grasp_lifts_a_can_from_the_rest_pose(workcell) -> None:
+    _, grasp = _can_grasp(workcell)
+    outcome = GraspExecutor(workcell).execute(grasp)
     assert outcome.success, outcome
     assert outcome.object_rise > 0.05 and outcome.phase_steps["transit"] > 0
 
 
 @pytest.mark.slow
 def test_a_grasp_beside_the_object_lifts_nothing(workcell) -> None:
-    obs = workcell.reset(seed=0, options={"object_id": "cylinder_00"})
-    centre = pose7_to_matrix(obs.objects["cylinder_00"])[:3, 3] + np.array([0.0, 0.15, 0.0])
-    outcome = GraspExecutor(workcell).execute(_grasp_over(centre, 0.048))
+    _, grasp = _can_grasp(workcell, offset=(0.0, 0.15, 0.0))
+    outcome = GraspExecutor(workcell).execute(grasp)
     assert not outcome.success and outcome.reason == "not_lifted"
+
+
+@pytest.mark.slow
+def test_plan_phases_come_in_order_and_skip_transit_from_the_pregrasp(workcell) -> None:
+    obs, grasp = _can_grasp(workcell)
+    executor = GraspExecutor(workcell)
+    phases = [t.phase for t in executor.plan(grasp, pose7_to_matrix(obs.ee_pose), obs.hand_q)]
+    order = ["transit", "approach", "close", "lift"]
+    assert [p for i, p in enumerate(phases) if i == 0 or phases[i - 1] != p] == order
+    skipped = [t.phase for t in executor.plan(grasp, grasp.pregrasp(0.08), obs.hand_q, True)]
+    assert skipped[0] == "approach" and len(skipped) < len(phases)

@@ -4,17 +4,17 @@ import numpy as np
 import pytest
 
 from policies.errors import DatasetError
-from policies.switcher.dataset import is_held_out, load_episodes, save_episodes, split_episodes
+from policies.switcher.dataset import load_episodes, save_episodes, split_episodes
 from tests.policies.switcher.tiny_episodes import tiny_episodes
 
 
-def test_split_is_by_episode_id_and_stable_as_data_grows() -> None:
+def test_split_is_twenty_percent_by_episode_id_whatever_the_order() -> None:
     episodes = tiny_episodes(50)
     train, held_out = split_episodes(episodes)
-    assert len(train) + len(held_out) == 50 and 3 <= len(held_out) <= 20
-    assert all(is_held_out(e.episode_id) for e in held_out)
-    _, more_held_out = split_episodes(episodes + tiny_episodes(30, seed=7))
-    assert {e.episode_id for e in held_out} <= {e.episode_id for e in more_held_out}
+    assert len(train) == 40 and len(held_out) == 10
+    assert not {e.episode_id for e in train} & {e.episode_id for e in held_out}
+    _, shuffled = split_episodes(list(reversed(episodes)))
+    assert [e.episode_id for e in shuffled] == [e.episode_id for e in held_out]
 
 
 def test_save_and_load_round_trip(tmp_path: Path) -> None:

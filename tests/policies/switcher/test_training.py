@@ -5,7 +5,8 @@ from policies.switcher.training import SwitcherTrainConfig, train_switcher
 from tests.policies.switcher.tiny_episodes import tiny_episodes
 
 CONFIG = SwitcherTrainConfig(
-    epochs=20, batch_size=64, learning_rate=3e-3, point_widths=(16, 32), head_widths=(64,)
+    epochs=20, batch_size=64, learning_rate=3e-3, point_widths=(16, 32), head_widths=(64,),
+    n_points=32,
 )
 
 
