@@ -47,6 +47,7 @@ class ExecutorConfig:
     finger_preshape: float = 0.3  # rad of finger flexion while approaching
     approach_steps: int = 16
     close_steps: int = 22
+    squeeze_steps: int = 0  # extra ticks holding the closed hand before the lift
     ik_from_measured: bool = True  # IK seeded from measured joints (else the last command)
     # Share of the close over which each joint group moves (start, end), see `closing`.
     finger_window: tuple[float, float] = (0.0, 1.0)
@@ -54,6 +55,7 @@ class ExecutorConfig:
     thumb_flexion_window: tuple[float, float] = (0.3, 1.0)
     lift_height: float = 0.12  # m
     lift_steps: int = 22
+    hold_steps: int = 4  # extra ticks holding the object up before judging
     success_height: float = 0.05  # m the object must rise
     in_hand_distance: float = 0.15  # m from the palm origin to the object, after lifting
 
@@ -187,9 +189,13 @@ class GraspExecutor:
         yield from segment("approach", pregrasp, grasp.wrist, cfg.approach_steps, lambda t: hand_open)
         yield from segment("close", grasp.wrist, grasp.wrist, cfg.close_steps,
                            lambda t: self.closing(hand_open, grasp.fingers, t))
+        for _ in range(cfg.squeeze_steps):
+            yield GraspTarget("close", grasp.wrist, grasp.fingers)
         lifted = grasp.wrist.copy()
         lifted[2, 3] += cfg.lift_height
         yield from segment("lift", grasp.wrist, lifted, cfg.lift_steps, lambda t: grasp.fingers)
+        for _ in range(cfg.hold_steps):
+            yield GraspTarget("lift", lifted, grasp.fingers)
 
     def judge(self, obs, target_object: str, start_z: float, steps: int = 0,
               phase_steps: dict[str, int] | None = None) -> GraspOutcome:
