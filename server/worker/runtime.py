@@ -55,6 +55,7 @@ from server.worker.recording import EpisodeRecording, flatten_env_state
 from server.worker.state import build_state
 from server.worker.teleop import TeleopMapper
 from sim.errors import NonFiniteStateError, SimError
+from sim.pointcloud import PointCloudError
 from sim.registry import env_id
 from sim.workcell import Observation, Workcell
 
@@ -115,6 +116,7 @@ class SessionRuntime:
         self._input_age_ms: float | None = None
         self.recording: EpisodeRecording | None = None
         self._extras: tuple[np.ndarray | None, dict[str, np.ndarray] | None] = (None, None)
+        self._last_visible_points: np.ndarray | None = None
         self._closers: list[Any] = []
         self.ticks = 0
         self._reset_this_tick = False
@@ -417,10 +419,25 @@ class SessionRuntime:
             if transition.signal == Signal.HAND_RELEASED and assist.detector is not None:
                 assist.detector.reset()  # the object is let go: the next approach may switch
 
-    def _assist_points(self) -> np.ndarray:
+    def _visible_points(self, n: int) -> np.ndarray | None:
+        """The object's cloud as the camera sees it now, or None while it is fully hidden.
+
+        An object inside a closed hand is often invisible from the camera: that is a normal
+        state of the scene, not an error, and must never take the session down.
+        """
+        try:
+            points = self.workcell.object_points(n)
+        except PointCloudError:
+            return None
+        self._last_visible_points = points
+        return points
+
+    def _assist_points(self) -> np.ndarray | None:
         points = self._extras[0]  # the cloud of the current observation, if recorded
-        return points if points is not None else self.workcell.object_points(
-            self.config.record_points or 512)
+        if points is None:
+            points = self._visible_points(self.config.record_points or 512)
+        # While hidden, policies see the last cloud the camera had, as a tracker would.
+        return points if points is not None else self._last_visible_points
 
     def _hand_over(self, signal: Signal) -> None:
         assert self.assist is not None
@@ -525,7 +542,7 @@ class SessionRuntime:
             return None, None
         points = None
         if self.config.record_points and step % self.config.record_points_every == 0:
-            points = self.workcell.object_points(self.config.record_points)
+            points = self._visible_points(self.config.record_points)
         return points, flatten_env_state(self.workcell.save_state()["sim"])
 
     def _measure(self, applied: OperatorSample | None, actuated_at: float) -> None:

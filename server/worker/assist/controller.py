@@ -87,12 +87,12 @@ class AssistController:
 
     # ------------------------------------------------------------------ switcher
 
-    def switch(self, points: np.ndarray, obs: Observation, *, streaming: bool
+    def switch(self, points: np.ndarray | None, obs: Observation, *, streaming: bool
                ) -> SwitchDecision | None:
         """The switcher on this frame. `streaming`: the human drives, so the detector may fire;
         otherwise the probability is only computed (a label), so it cannot fire while the
         arbiter would not listen and then stay silent when it would."""
-        if self.detector is None:
+        if self.detector is None or points is None:  # None: the camera has never seen the object
             return None
         started = time.perf_counter()
         joint_q = np.concatenate([obs.arm_q, obs.hand_q])
@@ -110,7 +110,8 @@ class AssistController:
 
     # ------------------------------------------------------------------ grasp
 
-    def hand_over(self, points: np.ndarray, obs: Observation, control_dt: float) -> HandOver:
+    def hand_over(self, points: np.ndarray | None, obs: Observation, control_dt: float
+                  ) -> HandOver:
         """Plan a grasp near where the robot's palm is now and start executing it.
 
         The operator's hand pose in the robot base frame is where the operator has driven the
@@ -118,6 +119,8 @@ class AssistController:
         pose: the candidate nearest to it is the one the operator was heading for."""
         started = time.perf_counter()
         self.takeover_detector.reset()
+        if points is None:
+            return HandOver(None, "object_not_visible", time.perf_counter() - started)
         try:
             plan = self.planner.plan(points, pose7_to_matrix(obs.ee_pose), obs.arm_q)
         except NoFeasibleGraspError:

@@ -243,3 +243,31 @@ def test_a_hand_tracked_with_low_confidence_holds_the_robot(workcell, mapper) ->
     lost = HandInput(seq=1, t=0.0, wrist=Pose(p=[0, 0, 0]), keypoints=keypoints, confidence=0.1)
     runtime.tick(MailboxBatch(OperatorSample(lost, time.monotonic())))
     assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("hold", "failure:tracking_lost")
+
+
+def test_an_object_the_camera_cannot_see_is_recorded_without_points(tmp_path) -> None:
+    """A hidden object (e.g. inside a closed hand) is a normal scene state, not a worker crash."""
+    from sim.pointcloud import CameraSpec, PointCloudError
+    from storage.recording import read_episode
+
+    # A camera looking at the sky sees no point of the object, through the real point-cloud code.
+    blind = Workcell("pick_place", camera_spec=CameraSpec(eye=(0.0, 0.0, 1.0), target=(0.0, 0.0, 2.0)))
+    try:
+        blind.reset(seed=3)
+        with pytest.raises(PointCloudError):
+            blind.object_points(32)
+        mapper = TeleopMapper(blind.spec, 1.0 / blind.control_hz)
+        runtime, outlet = make_runtime(blind, mapper, tmp_path)
+        operator = Operator()
+        for i in range(3):
+            runtime.tick(MailboxBatch(operator.controller([0.0, 0.002 * i, 0.0])))
+        runtime.tick(MailboxBatch(None, commands=[Command("end", 9)]))
+        runtime.join_recordings()
+        closed = outlet.events("recording_closed")
+        assert closed and closed[0].data["error"] is None
+        _, steps, _ = read_episode(closed[0].data["path"])
+        steps = list(steps)
+        assert len(steps) == 4 and all(s.points is None for s in steps)
+        assert [s.control_source for s in steps] == ["hold", "human", "human", "human"]
+    finally:
+        blind.close()
