@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from policies.errors import CheckpointError
@@ -44,6 +45,20 @@ def _version(kind: str, data: bytes) -> str:
     return f"{kind}-{hashlib.sha256(data).hexdigest()[:12]}"
 
 
+def _plain(value: Any) -> Any:
+    """`value` with numpy scalars/arrays and tuples turned into Python numbers and lists, so the
+    file loads with ``weights_only=True`` (which refuses numpy objects)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
 def save_checkpoint(path: str | os.PathLike[str], checkpoint: Checkpoint) -> Checkpoint:
     """Write `checkpoint` atomically to `path`; returns it with its version filled in."""
     path = Path(path)
@@ -52,9 +67,9 @@ def save_checkpoint(path: str | os.PathLike[str], checkpoint: Checkpoint) -> Che
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "kind": checkpoint.kind,
-        "config": checkpoint.config,
+        "config": _plain(checkpoint.config),
         "state_dict": {k: v.detach().cpu().contiguous() for k, v in checkpoint.state_dict.items()},
-        "metadata": checkpoint.metadata,
+        "metadata": _plain(checkpoint.metadata),
     }
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     torch.save(payload, tmp)

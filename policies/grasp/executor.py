@@ -44,6 +44,7 @@ class ExecutorConfig:
     transit_clearance: float = 0.1  # m above the pre-grasp the transit passes through
     direct_transit_distance: float = 0.05  # m: closer than this, go straight to the pre-grasp
     settle_steps: int = 4  # ticks at the end of every segment for the arm to arrive
+    pregrasp_settle_steps: int = 16  # extra ticks at the pre-grasp after a transit
     finger_preshape: float = 0.3  # rad of finger flexion while approaching
     approach_steps: int = 16
     close_steps: int = 22
@@ -186,6 +187,11 @@ class GraspExecutor:
                 yield from segment("transit", a, b, n, lambda t, t0=t0, t1=t1: (
                     (1 - (t0 + (t1 - t0) * t)) * hand_now + (t0 + (t1 - t0) * t) * hand_open
                 ))
+            # At the pre-grasp the arm is still catching up (position lag, the redundant joint
+            # drifting towards its posture target); approaching before it has settled sweeps
+            # the hand sideways into the object.
+            for _ in range(cfg.pregrasp_settle_steps):
+                yield GraspTarget("transit", pregrasp, hand_open)
         yield from segment("approach", pregrasp, grasp.wrist, cfg.approach_steps, lambda t: hand_open)
         yield from segment("close", grasp.wrist, grasp.wrist, cfg.close_steps,
                            lambda t: self.closing(hand_open, grasp.fingers, t))
