@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import torch
@@ -26,6 +26,9 @@ from policies.grasp.policy import GraspPolicy
 from policies.grasp.reach import settle_with_arm_ik
 from policies.grasp.scene import reset_for_grasping
 from policies.grasp.synthesis import place_robot
+
+if TYPE_CHECKING:
+    from sim.workcell import Workcell
 
 Mode = Literal["autonomous", "shared"]
 Method = Literal["cvae", "heuristic"]
@@ -61,7 +64,7 @@ class GraspEvaluation:
         return out
 
 
-def _start_from_operator(workcell, executor: GraspExecutor, points: np.ndarray, rng: np.random.Generator,
+def _start_from_operator(workcell: Workcell, executor: GraspExecutor, points: np.ndarray, rng: np.random.Generator,
                          model: OperatorPregraspModel) -> bool:
     """Put the arm where a simulated operator brought it; False if that pose is unreachable."""
     pose = operator_pregrasp(points, rng, model)
@@ -75,7 +78,7 @@ def _start_from_operator(workcell, executor: GraspExecutor, points: np.ndarray, 
 
 
 def evaluate_grasping(
-    workcell,
+    workcell: Workcell,
     object_ids: Sequence[str],
     method: Method,
     mode: Mode,

@@ -23,12 +23,16 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from policies.geometry import pose7_to_matrix
 from policies.grasp.hand_pose import HandPose
 from sim.teleop.ik import ArmIK
+
+if TYPE_CHECKING:
+    from sim.workcell import Observation, Workcell
 
 THUMB_ROTATION = "thumb_q1"  # the Ability thumb's opposition joint
 THUMB_FLEXION = "thumb_q2"
@@ -104,7 +108,7 @@ def _interpolate(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
 class GraspExecutor:
     """Runs grasps for one robot in one workcell (anything with the `Workcell` interface)."""
 
-    def __init__(self, workcell, ik: ArmIK | None = None, config: ExecutorConfig = ExecutorConfig()) -> None:
+    def __init__(self, workcell: Workcell, ik: ArmIK | None = None, config: ExecutorConfig = ExecutorConfig()) -> None:
         self.workcell = workcell
         self.spec = workcell.spec
         self.ik = ik if ik is not None else ArmIK(self.spec)
@@ -203,7 +207,7 @@ class GraspExecutor:
         for _ in range(cfg.hold_steps):
             yield GraspTarget("lift", lifted, grasp.fingers)
 
-    def judge(self, obs, target_object: str, start_z: float, steps: int = 0,
+    def judge(self, obs: Observation, target_object: str, start_z: float, steps: int = 0,
               phase_steps: dict[str, int] | None = None) -> GraspOutcome:
         """Whether the object in `obs` was lifted: risen `success_height` above `start_z` and
         within `in_hand_distance` of the palm."""

@@ -9,10 +9,15 @@ than the target far below the table (privileged access through `Workcell.env`).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from sim.workcell import Observation, Workcell
+
 PARKING_DEPTH = -2.0  # m below the table top
 
 
-def park_fixtures(workcell) -> list[str]:
+def park_fixtures(workcell: Workcell) -> list[str]:
     """Move every task actor except the target out of reach; returns their names."""
     import sapien
 
@@ -26,7 +31,7 @@ def park_fixtures(workcell) -> list[str]:
     return parked
 
 
-def reset_for_grasping(workcell, seed: int, object_id: str):
+def reset_for_grasping(workcell: Workcell, seed: int, object_id: str) -> Observation:
     """`Workcell.reset` with the fixtures parked; returns the observation after parking."""
     workcell.reset(seed=seed, options={"object_id": object_id})
     park_fixtures(workcell)

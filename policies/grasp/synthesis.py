@@ -29,6 +29,7 @@ import time
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,6 +40,9 @@ from policies.grasp.hand_geometry import PALM_SURFACE_Y
 from policies.grasp.hand_pose import HandPose
 from policies.grasp.reach import ReachConfig, settle_with_arm_ik, table_clear
 from policies.grasp.scene import reset_for_grasping
+
+if TYPE_CHECKING:
+    from sim.workcell import Workcell
 
 Progress = Callable[[str], None]
 
@@ -169,13 +173,13 @@ def perturb_grasp(
     return HandPose(wrist, fingers)
 
 
-def workcell_points(workcell, state: dict, n: int, rng: np.random.Generator) -> np.ndarray:
+def workcell_points(workcell: Workcell, state: dict, n: int, rng: np.random.Generator) -> np.ndarray:
     """The camera's cloud of the target in the scene `state` (restored first)."""
     workcell.restore_state(state)
     return workcell.object_points(n, rng=rng)
 
 
-def place_robot(workcell, arm_q: np.ndarray, hand_q: np.ndarray) -> None:
+def place_robot(workcell: Workcell, arm_q: np.ndarray, hand_q: np.ndarray) -> None:
     """Set the robot's joints kinematically (zero velocity) and hold them: a shortcut that
     replaces a transit the lift test does not need to simulate."""
     import torch
@@ -210,7 +214,7 @@ class SynthesisReport:
 
 
 def lift_test(
-    workcell, executor: GraspExecutor, grasp: HandPose, reach: ReachConfig, rest_q: np.ndarray
+    workcell: Workcell, executor: GraspExecutor, grasp: HandPose, reach: ReachConfig, rest_q: np.ndarray
 ) -> tuple[bool, str]:
     """Check one grasp: cheap filters, then approach -> close -> lift from its pre-grasp.
     Returns (lifted, reason)."""
@@ -230,7 +234,7 @@ def lift_test(
 
 
 def synthesize(
-    workcell,
+    workcell: Workcell,
     object_ids: Sequence[str],
     config: SynthesisConfig = SynthesisConfig(),
     progress: Progress | None = None,

@@ -15,6 +15,7 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,10 @@ from policies.errors import DatasetError, PolicyInputError
 from policies.switcher.dataset import SwitcherEpisode
 from policies.switcher.labels import OUTER_WINDOW
 from sim.robots.specs import get_robot_spec
+
+if TYPE_CHECKING:
+    from storage.db import Database
+    from storage.objectstore import ObjectStore
 
 ASSIST_MANUAL = "assist-manual"
 GRASP_SOURCE = "policy:grasp"
@@ -74,8 +79,8 @@ def switcher_episode_from_recording(
 
 
 def recorded_switcher_episodes(
-    database,
-    object_store,
+    database: Database,
+    object_store: ObjectStore,
     task: str | None = None,
     robot: str | None = None,
     limit: int | None = None,

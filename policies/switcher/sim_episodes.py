@@ -26,6 +26,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -33,6 +34,9 @@ from scipy.spatial.transform import Rotation
 from policies.errors import DatasetError
 from policies.geometry import pose7_to_matrix, rotation_angle
 from policies.switcher.dataset import SwitcherEpisode
+
+if TYPE_CHECKING:
+    from sim.workcell import Workcell
 
 Progress = Callable[[str], None]
 _PALM_DOWN = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # fingers along +x
@@ -85,7 +89,7 @@ def _blend(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
 
 
 def simulate_approach(
-    workcell,
+    workcell: Workcell,
     seed: int,
     object_id: str | None = None,
     operator: SimulatedOperator = SimulatedOperator(),
@@ -196,7 +200,7 @@ def parse_approach_episode_id(episode_id: str) -> tuple[int, int]:
 
 
 def simulate_attempt(
-    workcell, seed: int, attempt: int, operator: SimulatedOperator = SimulatedOperator(),
+    workcell: Workcell, seed: int, attempt: int, operator: SimulatedOperator = SimulatedOperator(),
     object_ids: Sequence[str] | None = None,
 ) -> SwitcherEpisode | None:
     """Attempt `attempt` of generator seed `seed`: seeded on its own, so any attempt can be
@@ -209,7 +213,7 @@ def simulate_attempt(
 
 
 def simulated_approach_episodes(
-    workcell,
+    workcell: Workcell,
     n_episodes: int,
     seed: int = 0,
     object_ids: Sequence[str] | None = None,
@@ -240,7 +244,7 @@ def simulated_approach_episodes(
 
 
 def approach_episodes_by_id(
-    workcell, episode_ids: Sequence[str], operator: SimulatedOperator = SimulatedOperator(),
+    workcell: Workcell, episode_ids: Sequence[str], operator: SimulatedOperator = SimulatedOperator(),
     object_ids: Sequence[str] | None = None,
 ) -> list[SwitcherEpisode]:
     """The simulated approaches with these ids, simulated again."""
