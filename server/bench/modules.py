@@ -183,7 +183,18 @@ def run_module_benchmark(
         for k, robot in enumerate(robots):
             # Point extraction does not depend on the robot: measure it once per task.
             results.extend(bench_workcell(task, robot, sim_repeats, sim_repeats if k == 0 else 0))
+    results.extend(bench_policies(repeats))
     return results
+
+
+def bench_policies(repeats: int) -> list[ModuleTiming]:
+    """Switcher step and 128-sample grasp proposal with the shipped weights (Table V: GPU)."""
+    from policies.bench import inference_latency
+
+    return [
+        ModuleTiming(f.module, f"weights {f.weights}", f.calls, f.median_ms, f.p99_ms, f.target_ms)
+        for f in inference_latency(repeats)
+    ]
 
 
 def machine_info() -> dict[str, Any]:
