@@ -60,8 +60,12 @@ def test_cli_json_covers_ik_sim_step_and_points(capsys: pytest.CaptureFixture[st
     assert code == 0
     payload = json.loads(capsys.readouterr().out)
     modules = {(r["module"], r["variant"]) for r in payload["results"]}
-    assert modules == {("ik_step", "panda"), ("sim_step", "stack/panda"),
-                       ("object_points", "stack (512 pts)")}
+    policy_rows = {m for m in modules if m[0] in ("switcher_step", "grasp_propose")}
+    assert modules - policy_rows == {("ik_step", "panda"), ("sim_step", "stack/panda"),
+                                     ("object_points", "stack (512 pts)")}
+    # The learned modules are timed with the shipped checkpoints, named by their versions.
+    assert {m[0] for m in policy_rows} == {"switcher_step", "grasp_propose"}
+    assert all(variant.startswith("weights ") for _, variant in policy_rows)
     assert payload["repeats"] == 3 and payload["machine"]["cpu_count"] >= 1
 
 

@@ -17,7 +17,12 @@ class SapienForwardKinematics:
         import sapien
 
         self.spec = spec
-        self._scene = sapien.Scene()
+        # The render system on SAPIEN's "cpu" device, the one every Workcell with a camera uses:
+        # SAPIEN 3 allows one render device per process, and a bare `sapien.Scene()` would pick
+        # another one and break camera rendering for every later test in the same process.
+        self._scene = sapien.Scene(
+            [sapien.physx.PhysxCpuSystem(), sapien.render.RenderSystem(sapien.Device("cpu"))]
+        )
         loader = self._scene.create_urdf_loader()
         loader.fix_root_link = True
         self._robot = loader.load(spec.urdf_path)
