@@ -207,6 +207,15 @@ class Workcell:
         raise SimError(f"unknown point source {source!r}; use one of {POINT_SOURCES}")
 
     # ------------------------------------------------------------------ rewind
+    def sim_state(self) -> dict[str, Any]:
+        """The simulation state as numpy arrays, read only: what a recording stores each step.
+
+        Unlike `save_state` it leaves the live simulation untouched, so recording every step
+        neither pays for a state write-back nor resets PhysX's solver caches each step.
+        """
+        self._check_open()
+        return _to_numpy(self._env.get_state_dict())
+
     def save_state(self) -> dict[str, Any]:
         """A snapshot (numpy only, deep-copied) that `restore_state` returns to exactly.
 
@@ -216,10 +225,9 @@ class Workcell:
         continue from the same freshly-set state and are bit-identical. (The live trajectory
         changes only at that float32 level compared with never saving.)
         """
-        self._check_open()
+        sim_state = self.sim_state()
+        self._env.set_state_dict(_to_torch(copy.deepcopy(sim_state)))
         env = self._env
-        sim_state = _to_numpy(env.get_state_dict())
-        env.set_state_dict(_to_torch(copy.deepcopy(sim_state)))
         return {
             "format": _STATE_FORMAT,
             "task": self.task,

@@ -543,7 +543,7 @@ class SessionRuntime:
         points = None
         if self.config.record_points and step % self.config.record_points_every == 0:
             points = self._visible_points(self.config.record_points)
-        return points, flatten_env_state(self.workcell.save_state()["sim"])
+        return points, flatten_env_state(self.workcell.sim_state())
 
     def _measure(self, applied: OperatorSample | None, actuated_at: float) -> None:
         self._latency_ms = None

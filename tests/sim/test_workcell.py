@@ -143,6 +143,27 @@ def test_restore_reproduces_the_next_steps_exactly(workcell, task: str, robot: s
     assert np.array_equal(cell.step(future[0]).qpos, first[0].qpos)
 
 
+def test_sim_state_reads_without_touching_the_simulation(workcell) -> None:
+    """What the recorder stores every step: the same state `save_state` snapshots, read only."""
+    cell = workcell("pick_place")
+    actions = _random_walk(cell, 12, np.random.default_rng(1))
+    cell.reset(5)
+    plain = [cell.step(a).qpos for a in actions]
+    cell.reset(5)
+    read = []
+    for a in actions:
+        state = cell.sim_state()
+        read.append(cell.step(a).qpos)
+    # Reading every step leaves the trajectory bit-identical to never reading.
+    assert all(np.array_equal(x, y) for x, y in zip(plain, read))
+    current = cell.sim_state()
+    snapshot = cell.save_state()["sim"]  # reads first, then writes back (see its docstring)
+    assert state.keys() == snapshot.keys() == current.keys()
+    for key in snapshot:
+        for name in snapshot[key]:
+            assert np.array_equal(snapshot[key][name], current[key][name])
+
+
 def test_restore_rebuilds_the_scene_for_another_object(workcell) -> None:
     cell = workcell("pick_place")
     obs = cell.reset(4, {"object_id": "box_00"})
