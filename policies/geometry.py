@@ -1,4 +1,4 @@
-"""Small rigid-body helpers shared by the switcher and the grasp policy (numpy, no sim import).
+"""Small rigid-body helpers shared by the switcher and the grasp policy (numpy).
 
 Poses cross package boundaries as 7-vectors ``[x, y, z, qw, qx, qy, qz]`` (the workcell's
 `ee_pose` layout) or 4x4 homogeneous matrices. Networks see rotations as the first two columns
@@ -11,6 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from policies.errors import PolicyInputError
+
+# (3, 3) -> (4,) wxyz with w >= 0: the teleop kinematics' conversion, under the name policies use.
+from sim.teleop.transforms import matrix_to_quaternion as matrix_to_quat_wxyz
 
 
 def quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -26,26 +29,6 @@ def quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:
         ],
         axis=-2,
     )
-
-
-def matrix_to_quat_wxyz(r: np.ndarray) -> np.ndarray:
-    """(3, 3) rotation matrix -> (4,) unit quaternion (w, x, y, z) with w >= 0."""
-    r = np.asarray(r, dtype=np.float64)
-    trace = np.trace(r)
-    if trace > 0:
-        s = 2.0 * np.sqrt(trace + 1.0)
-        q = np.array([0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s])
-    else:
-        i = int(np.argmax(np.diag(r)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k])
-        q = np.empty(4)
-        q[0] = (r[k, j] - r[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (r[j, i] + r[i, j]) / s
-        q[1 + k] = (r[k, i] + r[i, k]) / s
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
 
 
 def pose7_to_matrix(pose: np.ndarray) -> np.ndarray:
