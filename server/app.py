@@ -11,11 +11,13 @@ from fastapi import FastAPI
 
 from server.api.errors import install_error_handlers
 from server.api.routes import episodes, health, sessions
+from server.policies.resolver import PolicyResolver
 from server.sessions.manager import SessionManager
 from server.settings import TandemSettings
 from server.startup import prepare_storage
 from server.web import routes as web_routes
 from server.ws import operator
+from storage.objectstore import open_object_store
 
 log = logging.getLogger(__name__)
 API_PREFIX = "/api/v1"
@@ -28,6 +30,9 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         journal = await prepare_storage(settings)
         app.state.database = journal.db
+        assert settings.object_store_url is not None  # filled in by the settings validator
+        app.state.policies = PolicyResolver(journal.db, open_object_store(settings.object_store_url),
+                                            settings.data_dir / "policy_cache")
         manager = SessionManager(settings, journal)
         app.state.manager = manager
         watchdog = asyncio.get_running_loop().create_task(manager.watch(), name="watchdog")

@@ -7,6 +7,7 @@ from typing import Annotated
 from fastapi import Depends
 from starlette.requests import HTTPConnection
 
+from server.policies.resolver import PolicyResolver
 from server.sessions.manager import SessionManager
 from server.sessions.session import LiveSession
 from server.settings import TandemSettings
@@ -25,9 +26,14 @@ def get_database(connection: HTTPConnection) -> Database:
     return connection.app.state.database
 
 
+def get_policy_resolver(connection: HTTPConnection) -> PolicyResolver:
+    return connection.app.state.policies
+
+
 SettingsDep = Annotated[TandemSettings, Depends(get_settings)]
 ManagerDep = Annotated[SessionManager, Depends(get_manager)]
 DatabaseDep = Annotated[Database, Depends(get_database)]
+PoliciesDep = Annotated[PolicyResolver, Depends(get_policy_resolver)]
 
 
 def get_session(session_id: str, manager: ManagerDep) -> LiveSession:

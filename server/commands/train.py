@@ -2,6 +2,12 @@
 
 Training runs in this process (it is a command, not the server), prints progress lines and ends
 with a summary (`--json`: the summary as JSON on stdout, progress on stderr).
+
+The checkpoint it writes is registered as the next policy version (uploaded to the object store,
+indexed with its evaluation metrics, parent = the previous latest version) in the server's
+database and store (``TANDEM_*`` settings, or ``--database-url`` / ``--object-store-url``), so
+the next session runs it; ``--no-register`` only writes the file. For the switcher, the default
+model is the version sessions run; the ablations are evaluation baselines and stay files.
 """
 
 from __future__ import annotations
@@ -12,11 +18,30 @@ import sys
 import time
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 
 def _progress(args: argparse.Namespace):
     stream = sys.stderr if args.json else sys.stdout
     return lambda message: print(message, file=stream, flush=True)
+
+
+def _register(args: argparse.Namespace, kind: str, path: Path, metrics: dict[str, Any],
+              progress) -> dict[str, Any] | None:
+    """Register the checkpoint at `path` unless ``--no-register``; what was registered."""
+    if args.no_register:
+        return None
+    from server.policies.storage_access import open_server_storage
+    from server.policies.versions import register_checkpoint
+
+    database, store = open_server_storage(args.database_url, args.object_store_url)
+    try:
+        registered = register_checkpoint(database, store, kind, path, metrics)
+    finally:
+        database.close()
+    progress(f"[{kind}] registered {registered.label} ({registered.checkpoint_key}, parent "
+             f"{registered.parent or 'none: sessions ran the shipped checkpoint'})")
+    return asdict(registered)
 
 
 def _switcher(args: argparse.Namespace) -> int:
@@ -46,11 +71,19 @@ def _switcher(args: argparse.Namespace) -> int:
     except PolicyError as exc:
         print(f"tandem train switcher: {exc}", file=sys.stderr)
         return 1
+    default = next((r for r in results if r.variant == "default"), None)
+    registered = None
+    if default is not None:
+        registered = _register(args, "switcher", Path(default.path), {
+            "data": description, "episodes": len(episodes),
+            "table_iii": {r.variant: r.evaluation for r in results},
+        }, progress)
     summary = {
         "episodes": len(episodes),
         "data": description,
         "seconds": round(time.perf_counter() - started, 1),
         "variants": [asdict(r) for r in results],
+        "registered": registered,
     }
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -60,21 +93,24 @@ def _switcher(args: argparse.Namespace) -> int:
         for r in results:
             print(f"{r.variant:<14}{r.evaluation['abs_frame_error']:>14.2f}"
                   f"{r.evaluation['abs_time_error']:>18.3f}  {r.path} ({r.version})")
+        if registered is not None:
+            print(f"registered {registered['label']}")
     return 0
 
 
 def _stored_episodes(args: argparse.Namespace, progress):
+    """assist-manual episodes recorded through the server, read back from its DB + store."""
     from policies.switcher.recorded import recorded_switcher_episodes
-    from storage.db import Database
-    from storage.objectstore import open_object_store
+    from server.policies.storage_access import open_server_storage
 
-    if not args.database_url or not args.object_store_url:
-        raise SystemExit("--data storage needs --database-url and --object-store-url")
-    episodes = recorded_switcher_episodes(
-        Database.open(args.database_url), open_object_store(args.object_store_url),
-        task=args.task, robot=args.robot, progress=progress,
-    )
-    return episodes, {"source": "storage", "task": args.task, "robot": args.robot}
+    database, store = open_server_storage(args.database_url, args.object_store_url)
+    try:
+        episodes = recorded_switcher_episodes(database, store, task=args.task, robot=args.robot,
+                                              progress=progress)
+    finally:
+        database.close()
+    return episodes, {"source": "storage", "database": database.url, "task": args.task,
+                      "robot": args.robot, "episode_ids": [e.episode_id for e in episodes]}
 
 
 def _grasp(args: argparse.Namespace) -> int:
@@ -110,6 +146,10 @@ def _grasp(args: argparse.Namespace) -> int:
         "training": asdict(result),
         "seconds": round(time.perf_counter() - started, 1),
     }
+    summary["registered"] = _register(args, "grasp", Path(result.path), {
+        "dataset": summary["dataset"], "synthesis": summary["synthesis"],
+        "training": summary["training"],
+    }, progress)
     if args.json:
         print(json.dumps(summary, indent=2, default=str))
     else:
@@ -119,6 +159,8 @@ def _grasp(args: argparse.Namespace) -> int:
               f"{s.get('samples')} samples), {summary['seconds']} s")
         print(f"final loss {result.final_loss:.4f} (reconstruction {result.final_reconstruction:.4f}, "
               f"kl {result.final_kl:.3f}) -> {result.path} ({result.version})")
+        if summary["registered"] is not None:
+            print(f"registered {summary['registered']['label']}")
     return 0
 
 
@@ -130,6 +172,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw = which.add_parser("switcher", help="neural switcher (default model and Table III ablations)")
     sw.add_argument("--data", choices=("sim", "storage"), default="sim",
                     help="simulated approaches (development) or assist-manual recordings")
+    sw.add_argument("--from-db", dest="data", action="store_const", const="storage",
+                    help="same as --data storage: assist-manual episodes recorded through the "
+                         "server (`tandem collect switcher`), read from its database + store")
     sw.add_argument("--episodes", type=int, default=200, help="simulated episodes to generate")
     sw.add_argument("--variant", default="all",
                     choices=("all", "default", "camera_frame", "mean_point", "ee_pose"))
@@ -141,8 +186,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--threads", type=int, default=1, help="torch threads")
     sw.add_argument("--regenerate", action="store_true", help="ignore cached simulated episodes")
     sw.add_argument("--out-dir", help="checkpoint directory (default: policies/checkpoints)")
-    sw.add_argument("--database-url", help="for --data storage")
-    sw.add_argument("--object-store-url", help="for --data storage")
     sw.add_argument("--json", action="store_true", help="print the summary as JSON")
     sw.set_defaults(func=_switcher)
 
@@ -159,3 +202,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gr.add_argument("--out", help="checkpoint path (default: policies/checkpoints/grasp.pt)")
     gr.add_argument("--json", action="store_true", help="print the summary as JSON")
     gr.set_defaults(func=_grasp)
+    for parser in (sw, gr):
+        parser.add_argument("--database-url", help="where to register the checkpoint (and, for "
+                            "--data storage, read episodes); default: the server's database")
+        parser.add_argument("--object-store-url", help="default: the server's object store")
+        parser.add_argument("--no-register", action="store_true",
+                            help="write the checkpoint file only; do not register a version")

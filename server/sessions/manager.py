@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from server.api.schemas import SessionCreate, SessionStatus
 from server.errors import CapacityExceeded, InvalidSessionState, SessionNotFound
+from server.policies.resolver import SessionPolicies
 from server.sessions.journal import Journal, MemoryJournal
 from server.sessions.session import LiveSession
 from server.settings import TandemSettings
@@ -65,7 +66,10 @@ class SessionManager:
 
     # ------------------------------------------------------------------ lifecycle
 
-    async def create(self, request: SessionCreate) -> LiveSession:
+    async def create(self, request: SessionCreate, policies: SessionPolicies | None = None
+                     ) -> LiveSession:
+        """Register and spawn a session; `policies` are the checkpoints it runs (resolved by
+        the caller, see `server.policies.PolicyResolver`)."""
         if self.live_count + self._creating >= self.settings.max_live_sessions:
             raise CapacityExceeded(
                 f"{self.live_count} live sessions already run (TANDEM_MAX_LIVE_SESSIONS="
@@ -76,7 +80,7 @@ class SessionManager:
             session_id = await self.journal.register(request)
         finally:
             self._creating -= 1
-        session = LiveSession(session_id, request, self.settings, self.journal)
+        session = LiveSession(session_id, request, self.settings, self.journal, policies)
         self._sessions[session.id] = session
         session.spawn()
         log.info("session %s created (%s/%s/%s), worker pid %s", session.id, session.task,

@@ -16,6 +16,7 @@ from protocol import Alignment, CloseCode, ErrorMessage
 from server.api.schemas import LIVE_STATUSES, SessionCreate, SessionStatus
 from server.catalog import action_joint_names, control_hz
 from server.errors import InvalidSessionState, ServerError, WorkerFailed, WorkerStartTimeout
+from server.policies.resolver import SessionPolicies
 from server.sessions.journal import Journal
 from server.sessions.seat import OperatorSeat
 from server.settings import TandemSettings
@@ -58,8 +59,10 @@ def _now() -> datetime:
 
 class LiveSession:
     def __init__(self, session_id: str, request: SessionCreate, settings: TandemSettings,
-                 journal: Journal) -> None:
+                 journal: Journal, policies: SessionPolicies | None = None) -> None:
         self.id = session_id
+        # Resolved once, at creation: a policy registered later is for later sessions.
+        self.policies = policies or SessionPolicies()
         self.task, self.robot, self.mode = request.task, request.robot, request.mode
         self.operator, self.seed = request.operator, request.seed
         self.settings, self.journal = settings, journal
@@ -104,6 +107,7 @@ class LiveSession:
 
     def _worker_config(self) -> WorkerConfig:
         record = self.settings.record
+        grasp, switcher = self.policies.grasp, self.policies.switcher
         return WorkerConfig(
             session_id=self.id, task=self.task, robot=self.robot, mode=self.mode, seed=self.seed,
             limits=self.settings.protocol_limits,
@@ -112,6 +116,10 @@ class LiveSession:
             record_points=self.settings.record_points,
             record_points_every=self.settings.record_points_every,
             operator=self.operator,
+            grasp_checkpoint=str(grasp.path) if grasp is not None else None,
+            switcher_checkpoint=str(switcher.path) if switcher is not None else None,
+            grasp_label=grasp.label if grasp is not None else None,
+            switcher_label=switcher.label if switcher is not None else None,
         )
 
     # ------------------------------------------------------------------ lifecycle

@@ -37,6 +37,10 @@ class WorkerConfig:
     """Assisted modes: the grasp policy file (None: the shipped one)."""
     switcher_checkpoint: str | None = None
     """Assisted modes: the switcher file (None: the shipped one)."""
+    grasp_label: str | None = None
+    """``kind@version`` of `grasp_checkpoint` that the steps record (None: see
+    `server.worker.assist.loading`)."""
+    switcher_label: str | None = None
 
 
 # --------------------------------------------------------------------------- server -> worker

@@ -130,7 +130,9 @@ class SessionRuntime:
             from server.worker.assist.loading import load_assist_controller
 
             assist = load_assist_controller(config.mode, workcell.spec, config.grasp_checkpoint,
-                                            config.switcher_checkpoint)
+                                            config.switcher_checkpoint,
+                                            grasp_label=config.grasp_label,
+                                            switcher_label=config.switcher_label)
         self.assist = assist
         self._switch_prob: float | None = None
         self.obs: Observation = workcell.reset(self._seed_for(0))

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import asyncio
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, Query, status
 
-from server.api.deps import ManagerDep, SessionDep
+from server.api.deps import ManagerDep, PoliciesDep, SessionDep
 from server.api.schemas import (
     EpisodeOut,
     ResetRequest,
@@ -20,9 +21,9 @@ from server.api.schemas import (
 )
 from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES
 from server.catalog import ROBOTS, TASKS
+from server.policies.resolver import SessionPolicies
 from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
-from server.worker.assist.loading import PolicyUnavailable, missing_checkpoints
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
@@ -61,15 +62,17 @@ def session_detail(session: LiveSession) -> SessionDetail:
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionCreated)
-async def create_session(body: SessionCreate, manager: ManagerDep) -> SessionCreated:
+async def create_session(body: SessionCreate, manager: ManagerDep, resolver: PoliciesDep
+                         ) -> SessionCreated:
     """Create a session and spawn its worker; returns the operator join token (once).
 
-    An assisted mode whose checkpoints are missing is refused (503) before a worker starts."""
+    An assisted mode runs the latest registered version of each policy it needs (the shipped
+    checkpoint when none is registered); if that version's checkpoint is missing or unreadable
+    the session is refused (503, naming the version) before a worker starts."""
+    policies = SessionPolicies()
     if body.mode in ASSISTED_MODES:
-        missing = missing_checkpoints(body.mode)
-        if missing is not None:
-            raise PolicyUnavailable(missing)
-    session = await manager.create(body)
+        policies = await asyncio.to_thread(resolver.for_mode, body.mode)  # DB + store + disk
+    session = await manager.create(body, policies)
     return SessionCreated(**session_out(session).model_dump(),
                           operator_token=session.operator_token,
                           operator_url=operator_path(session.id))

@@ -3,8 +3,11 @@
 The grasp policy is required in both assisted modes, the switcher in ``assist-neural``; in
 ``assist-manual`` a shipped switcher is loaded when present, so its probability is recorded
 every step as a label (DAgger) without deciding anything. Paths default to the shipped
-checkpoints (`policies.checkpoints.default_checkpoint_path`); a `WorkerConfig` may name others
-(e.g. the latest registered version the server resolved from the policy index).
+checkpoints (`policies.checkpoints.default_checkpoint_path`); a `WorkerConfig` names others
+when the server resolved the latest registered version from the policy index
+(`server.policies.PolicyResolver`), together with the ``kind@version`` label every step records.
+Without a label a shipped checkpoint records ``kind@shipped`` and any other file its content
+hash (``kind-<sha256[:12]>``), so a recording always names the exact model.
 
 `missing_checkpoints` is what the REST API checks before it spawns a worker, so a session that
 could not run is refused with a message instead of failing after start-up.
@@ -60,9 +63,21 @@ def missing_checkpoints(mode: str, grasp: str | None = None, switcher: str | Non
     return f"mode {mode!r} needs the {names}, which does not exist; produce it with {commands}"
 
 
+def _label(kind: str, path: Path, given: str | None, file_version: str) -> str:
+    if given:
+        return given
+    if path.resolve() == default_checkpoint_path(kind).resolve():
+        from server.policies.versions import shipped_label
+
+        return shipped_label(kind)
+    return file_version
+
+
 def load_assist_controller(mode: str, spec: RobotSpec, grasp: str | None = None,
-                           switcher: str | None = None) -> AssistController:
-    """The assisted-mode controller of a session, with its checkpoints loaded.
+                           switcher: str | None = None, *, grasp_label: str | None = None,
+                           switcher_label: str | None = None) -> AssistController:
+    """The assisted-mode controller of a session, with its checkpoints loaded; its
+    `policy_version` / `switcher_version` are the labels given (see the module docstring).
 
     Raises `PolicyUnavailable` (never a bare policy error) when a checkpoint is missing or
     unreadable, or the robot has no grasp policy."""
@@ -84,4 +99,7 @@ def load_assist_controller(mode: str, spec: RobotSpec, grasp: str | None = None,
         detector = SwitchDetector.load(paths.switcher) if paths.switcher is not None else None
     except CheckpointError as exc:
         raise PolicyUnavailable(f"mode {mode!r}: {exc}") from exc
+    planner.version = _label("grasp", paths.grasp, grasp_label, planner.version)
+    if detector is not None and paths.switcher is not None:
+        detector.version = _label("switcher", paths.switcher, switcher_label, detector.version)
     return AssistController(spec, planner, detector)

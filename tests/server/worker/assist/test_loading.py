@@ -33,3 +33,21 @@ def test_loading_fails_with_policy_unavailable_not_a_crash(tmp_path: Path) -> No
                                str(tmp_path / "none.pt"))
     with pytest.raises(PolicyUnavailable, match="robot 'panda'"):
         load_assist_controller("assist-manual", get_robot_spec("panda"))
+
+
+def test_steps_record_the_label_the_server_resolved(tmp_path: Path) -> None:
+    from policies.checkpoints import default_checkpoint_path
+
+    spec = get_robot_spec("xarm7_ability")
+    copy = tmp_path / "grasp.pt"
+    copy.write_bytes(default_checkpoint_path("grasp").read_bytes())
+    labelled = load_assist_controller("assist-manual", spec, str(copy),
+                                      str(default_checkpoint_path("switcher")),
+                                      grasp_label="grasp@7", switcher_label="switcher@3")
+    assert (labelled.policy_version, labelled.switcher_version) == ("grasp@7", "switcher@3")
+    # No label: the shipped file is version 0, any other file names its content hash.
+    shipped = load_assist_controller("assist-manual", spec)
+    assert shipped.policy_version == "grasp@shipped"
+    assert shipped.switcher_version == "switcher@shipped"
+    unlabelled = load_assist_controller("assist-manual", spec, str(copy))
+    assert unlabelled.policy_version.startswith("grasp-")

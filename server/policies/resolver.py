@@ -1,0 +1,149 @@
+"""Which checkpoint of each policy a new session runs, resolved once at session creation.
+
+The latest registered version of a kind wins; with none registered the shipped checkpoint is
+used and labelled ``kind@shipped``. A registered version is fetched from the object store into
+a local cache named by its object key (keys are immutable, so a cached file is never re-fetched)
+and loaded once to check it is a readable checkpoint of that kind.
+
+A latest version that is missing from the store or unreadable refuses the session
+(`PolicyUnavailable`, HTTP 503) with the label named, rather than falling back to an older
+version: the operator asked for "the current policy", and quietly collecting data with another
+one hides a broken release until someone reads the logs. The fix is to register a good version
+(`tandem train <kind>`), which becomes the latest.
+
+A session that is already running keeps the files and labels it started with: resolution
+happens only here, and the worker loads its checkpoints once at start-up.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+from policies.checkpoints import CHECKPOINT_DIR, load_checkpoint
+from policies.errors import CheckpointError
+from server.arbiter import ASSISTED_MODES
+from server.policies.versions import shipped_label
+from server.worker.assist.loading import PolicyUnavailable
+from storage.db import Database, get_latest_policy_version
+from storage.errors import StorageError
+from storage.objectstore import ObjectStore
+
+GRASP = "grasp"
+SWITCHER = "switcher"
+
+
+@dataclass(frozen=True)
+class ResolvedPolicy:
+    """One policy of a session: its kind, the label its steps record, the local file."""
+
+    kind: str
+    label: str
+    path: Path
+
+
+@dataclass(frozen=True)
+class SessionPolicies:
+    """The policies a session runs (None: the mode does not use that policy)."""
+
+    grasp: ResolvedPolicy | None = None
+    switcher: ResolvedPolicy | None = None
+
+
+def _required(mode: str) -> dict[str, bool]:
+    """Kinds `mode` loads -> whether it cannot run without it. assist-manual records the
+    switcher's probability as a label when a switcher exists, but never needs it."""
+    if mode not in ASSISTED_MODES:
+        return {}
+    return {GRASP: True, SWITCHER: mode == "assist-neural"}
+
+
+class PolicyResolver:
+    """Resolves policy versions for new sessions. Blocking (DB, store, disk): call it from a
+    thread in async code."""
+
+    def __init__(self, database: Database, store: ObjectStore, cache_dir: Path,
+                 shipped_dir: Path = CHECKPOINT_DIR) -> None:
+        self.database = database
+        self.store = store
+        self.cache_dir = Path(cache_dir)
+        self.shipped_dir = Path(shipped_dir)
+        self._checked: set[tuple[str, int, int]] = set()  # (path, size, mtime) known readable
+        self._lock = threading.Lock()
+
+    def for_mode(self, mode: str) -> SessionPolicies:
+        """The policies a new session in `mode` runs; raises `PolicyUnavailable`."""
+        resolved = {kind: self.resolve(kind, mode, required=required)
+                    for kind, required in _required(mode).items()}
+        return SessionPolicies(grasp=resolved.get(GRASP), switcher=resolved.get(SWITCHER))
+
+    def resolve(self, kind: str, mode: str, *, required: bool = True) -> ResolvedPolicy | None:
+        """The latest version of `kind` (registered, else shipped); None only when nothing of
+        `kind` exists and it is not `required`."""
+        try:
+            with self.database.read() as tx:
+                latest = get_latest_policy_version(tx, kind)
+                found = None if latest is None else (latest.label, latest.checkpoint_key)
+        except StorageError as exc:
+            raise PolicyUnavailable(f"mode {mode!r}: cannot read the policy index: {exc}") from exc
+        if found is None:
+            return self._shipped(kind, mode, required)
+        label, key = found
+        path = self._fetch(kind, mode, label, key)
+        self._check_readable(kind, mode, label, path, fetched=True)
+        return ResolvedPolicy(kind, label, path)
+
+    # ------------------------------------------------------------------ internals
+
+    def _shipped(self, kind: str, mode: str, required: bool) -> ResolvedPolicy | None:
+        path = self.shipped_dir / f"{kind}.pt"
+        label = shipped_label(kind)
+        if not path.is_file():
+            if not required:
+                return None
+            raise PolicyUnavailable(
+                f"mode {mode!r} needs a {kind} policy: none is registered and the shipped "
+                f"{kind} checkpoint {path} does not exist; produce one with `tandem train {kind}`")
+        self._check_readable(kind, mode, label, path, fetched=False)
+        return ResolvedPolicy(kind, label, path)
+
+    def _fetch(self, kind: str, mode: str, label: str, key: str) -> Path:
+        local = self.cache_dir / key
+        if local.is_file():
+            return local
+        local.parent.mkdir(parents=True, exist_ok=True)
+        # Fetched under a unique name and renamed: a concurrent session creation fetching the
+        # same key, or a crash mid-copy, never leaves a half-written file under the key.
+        partial = local.with_name(f".{local.name}.{uuid.uuid4().hex}.part")
+        try:
+            self.store.get_file(key, partial)
+            os.replace(partial, local)
+        except StorageError as exc:
+            partial.unlink(missing_ok=True)
+            raise PolicyUnavailable(
+                f"mode {mode!r}: {label}, the latest registered {kind} policy, cannot be "
+                f"fetched from the object store (key {key}): {exc}; register a good version "
+                f"with `tandem train {kind}`") from exc
+        return local
+
+    def _check_readable(self, kind: str, mode: str, label: str, path: Path, *,
+                        fetched: bool) -> None:
+        stat = path.stat()
+        fingerprint = (str(path), stat.st_size, stat.st_mtime_ns)
+        with self._lock:
+            if fingerprint in self._checked:
+                return
+        try:
+            load_checkpoint(path, kind)
+        except CheckpointError as exc:
+            if fetched:
+                path.unlink(missing_ok=True)  # the next attempt fetches it again
+            where = "registered" if fetched else "shipped"
+            raise PolicyUnavailable(
+                f"mode {mode!r}: {label}, the latest {where} {kind} policy, is unreadable: "
+                f"{exc}") from exc
+        with self._lock:
+            self._checked.add(fingerprint)

@@ -1,0 +1,59 @@
+"""Registering a trained checkpoint: object store upload + a row in the policy index.
+
+Keys are content-addressed (``policies/<kind>/<sha256 prefix>.pt``): registering the same bytes
+twice uploads nothing new, and a cached copy named by its key never goes stale.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from storage.db import Database, get_latest_policy_version, register_policy_version
+from storage.objectstore import ObjectStore
+
+SHIPPED = "shipped"
+"""The version name of the checkpoints that ship in ``policies/checkpoints/`` (version 0)."""
+
+KEY_PREFIX = "policies"
+_HASH_CHARS = 16
+
+
+def shipped_label(kind: str) -> str:
+    """``kind@shipped``: what a session running the shipped checkpoint records."""
+    return f"{kind}@{SHIPPED}"
+
+
+def checkpoint_key(kind: str, path: Path) -> str:
+    """The object key of the checkpoint file at `path`: ``policies/<kind>/<sha256[:16]>.pt``."""
+    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:_HASH_CHARS]
+    return f"{KEY_PREFIX}/{kind}/{digest}.pt"
+
+
+@dataclass(frozen=True)
+class RegisteredPolicy:
+    """What `register_checkpoint` did: the new version's label, id, key and parent label."""
+
+    label: str
+    version_id: str
+    checkpoint_key: str
+    parent: str | None
+
+
+def register_checkpoint(database: Database, store: ObjectStore, kind: str, path: Path,
+                        metrics: dict[str, Any] | None = None) -> RegisteredPolicy:
+    """Upload the checkpoint at `path` and register it as the next version of `kind`.
+
+    Its parent is the latest version registered before it (the lineage of retraining rounds);
+    `metrics` (the evaluation of the training run) are stored on the version row."""
+    key = checkpoint_key(kind, path)
+    if not store.exists(key):
+        store.put_file(key, path)
+    with database.transaction() as tx:
+        parent = get_latest_policy_version(tx, kind)
+        row = register_policy_version(tx, kind=kind, checkpoint_key=key, metrics=metrics,
+                                      parent_id=None if parent is None else parent.id)
+        return RegisteredPolicy(row.label, str(row.id), key,
+                                None if parent is None else parent.label)

@@ -1,0 +1,42 @@
+"""Registering checkpoints: content-addressed upload, numbered versions, lineage, metrics."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from policies.checkpoints import default_checkpoint_path
+from server.policies.versions import checkpoint_key, register_checkpoint, shipped_label
+from storage.db import Database, find_policy_version
+from storage.objectstore import ObjectStore
+
+
+def test_registering_uploads_the_file_and_numbers_versions_with_their_parent(
+        storage: tuple[Database, ObjectStore], tmp_path: Path) -> None:
+    database, store = storage
+    shipped = default_checkpoint_path("switcher")
+    first = register_checkpoint(database, store, "switcher", shipped, {"abs_frame_error": 4.1})
+    assert first.label == "switcher@1" and first.parent is None
+    assert first.checkpoint_key == checkpoint_key("switcher", shipped)
+    assert first.checkpoint_key.startswith("policies/switcher/")
+    assert store.get(first.checkpoint_key) == shipped.read_bytes()
+
+    other = tmp_path / "other.pt"
+    shutil.copy(default_checkpoint_path("switcher_mean_point"), other)
+    second = register_checkpoint(database, store, "switcher", other)
+    assert second.label == "switcher@2" and second.parent == "switcher@1"
+    assert second.checkpoint_key != first.checkpoint_key  # other bytes, other key
+    with database.read() as tx:
+        row = find_policy_version(tx, "switcher", 2)
+        assert str(row.parent_id) == first.version_id
+        assert find_policy_version(tx, "switcher", 1).metrics == {"abs_frame_error": 4.1}
+
+
+def test_the_same_bytes_get_the_same_key_and_a_new_version(
+        storage: tuple[Database, ObjectStore]) -> None:
+    database, store = storage
+    shipped = default_checkpoint_path("switcher")
+    a = register_checkpoint(database, store, "switcher", shipped)
+    b = register_checkpoint(database, store, "switcher", shipped)
+    assert a.checkpoint_key == b.checkpoint_key and (a.label, b.label) == ("switcher@1", "switcher@2")
+    assert shipped_label("grasp") == "grasp@shipped"
