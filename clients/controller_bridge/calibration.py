@@ -27,15 +27,16 @@ import httpx
 import numpy as np
 
 from clients.controller_bridge.errors import CalibrationError
-from clients.controller_bridge.rotations import (
+from clients.session.urls import API_PREFIX, http_base
+from protocol.rotations import (
+    InvalidRotation,
+    as_quaternion,
+    axis_angle_to_matrix,
     check_rotation,
     matrix_to_quaternion,
     quaternion_multiply,
     quaternion_to_matrix,
-    rotation_about,
-    unit_quaternion,
 )
-from clients.session.urls import API_PREFIX, http_base
 
 Frame = Literal["y_up", "z_up"]
 UP_AXIS: dict[str, np.ndarray] = {"y_up": np.array([0.0, 1.0, 0.0]),
@@ -55,7 +56,10 @@ class PoseCalibration:
     offsets: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "rotation", check_rotation(self.rotation))
+        try:
+            object.__setattr__(self, "rotation", check_rotation(self.rotation))
+        except InvalidRotation as exc:
+            raise CalibrationError(f"calibration rotation: {exc}") from None
         if not (isinstance(self.scale, int | float) and math.isfinite(self.scale)
                 and 1e-3 <= self.scale <= 1e3):
             raise CalibrationError(f"scale must be in [0.001, 1000], got {self.scale!r}")
@@ -71,7 +75,7 @@ class PoseCalibration:
               ) -> tuple[list[float], list[float]]:
         """The calibrated (position, wxyz quaternion) of a device pose in its tracking frame."""
         p = np.asarray(position, dtype=np.float64)
-        q = unit_quaternion(quaternion)
+        q = as_quaternion(quaternion)
         offset = self.offsets.get("pose_offset")
         if offset is not None:
             local_p, local_q = _offset_pose(offset)
@@ -79,7 +83,7 @@ class PoseCalibration:
             q = quaternion_multiply(q, local_q)
         p_out = self.scale * (self.rotation @ p)
         q_out = quaternion_multiply(matrix_to_quaternion(self.rotation), q)
-        return [float(v) for v in p_out], [float(v) for v in unit_quaternion(q_out)]
+        return [float(v) for v in p_out], [float(v) for v in as_quaternion(q_out)]
 
     def to_json(self) -> dict[str, Any]:
         return {"rotation": [float(v) for v in self.rotation.reshape(-1)],
@@ -102,8 +106,8 @@ class PoseCalibration:
 def _offset_pose(offset: Any) -> tuple[np.ndarray, np.ndarray]:
     try:
         p = np.asarray(offset.get("p", [0.0, 0.0, 0.0]), dtype=np.float64).reshape(3)
-        q = unit_quaternion(offset.get("q", [1.0, 0.0, 0.0, 0.0]))
-    except (AttributeError, TypeError, ValueError):
+        q = as_quaternion(offset.get("q", [1.0, 0.0, 0.0, 0.0]))
+    except (AttributeError, TypeError, ValueError, InvalidRotation):
         raise CalibrationError(f"pose_offset must be {{'p': [3], 'q': [4]}}, got {offset!r}"
                                ) from None
     return p, q
@@ -127,7 +131,7 @@ def forward_alignment(start: np.ndarray | list[float], end: np.ndarray | list[fl
             f"(horizontal stroke was {length * 100:.1f} cm)")
     direction = horizontal / length
     angle = math.atan2(float(np.cross(direction, forward) @ up), float(direction @ forward))
-    return rotation_about(up, angle)
+    return axis_angle_to_matrix(up, angle)
 
 
 @dataclass(frozen=True)

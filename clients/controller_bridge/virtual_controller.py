@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from clients.controller_bridge.commands import ControlFrame
-from clients.controller_bridge.rotations import quaternion_from_rotvec, quaternion_multiply
+from protocol.rotations import quaternion_from_rotvec, quaternion_multiply
 
 GRIP_ENGAGED, GRIP_RELEASED = 1.0, 0.0
 

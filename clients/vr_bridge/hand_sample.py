@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 
 from clients.controller_bridge.calibration import PoseCalibration
-from clients.controller_bridge.rotations import matrix_to_quaternion
+from protocol.rotations import matrix_to_quaternion
 
 Handedness = Literal["left", "right"]
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from protocol import rotations
 from sim.teleop.errors import InvalidPoseError
 
 # float32 device quaternions turned into matrices are orthonormal to ~1e-7; anything far beyond
@@ -64,41 +65,16 @@ def invert_pose(pose: np.ndarray) -> np.ndarray:
 
 def quaternion_to_matrix(quaternion_wxyz: np.ndarray) -> np.ndarray:
     """3x3 rotation of a (renormalised) ``[w, x, y, z]`` quaternion."""
-    q = np.asarray(quaternion_wxyz, dtype=np.float64)
-    if q.shape != (4,) or not np.all(np.isfinite(q)):
-        raise InvalidPoseError(f"quaternion must be 4 finite numbers [w, x, y, z], got {q!r}")
-    norm = np.linalg.norm(q)
-    if norm < 1e-6:
-        raise InvalidPoseError("quaternion has zero norm")
-    w, x, y, z = q / norm
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    try:
+        return rotations.quaternion_to_matrix(quaternion_wxyz)
+    except rotations.InvalidRotation as exc:
+        raise InvalidPoseError(str(exc)) from exc
 
 
 def matrix_to_quaternion(rotation: np.ndarray) -> np.ndarray:
-    """``[w, x, y, z]`` (w >= 0) of a 3x3 rotation matrix (Shepperd's method, stable everywhere)."""
-    r = np.asarray(rotation, dtype=np.float64)
-    trace = np.trace(r)
-    if trace > 0:
-        s = 2.0 * np.sqrt(trace + 1.0)
-        q = np.array([0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s,
-                      (r[1, 0] - r[0, 1]) / s])
-    else:
-        i = int(np.argmax(np.diag(r)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k])
-        q = np.empty(4)
-        q[0] = (r[k, j] - r[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (r[j, i] + r[i, j]) / s
-        q[1 + k] = (r[k, i] + r[i, k]) / s
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
+    """``[w, x, y, z]`` (w >= 0) of a 3x3 rotation matrix. Unchecked: teleop matrices come from
+    `as_rotation`/the solver already validated, and this sits on the per-step path."""
+    return rotations.matrix_to_quaternion(rotation, check=False)
 
 
 def pose_from_position_quaternion(position: np.ndarray, quaternion_wxyz: np.ndarray) -> np.ndarray:
@@ -111,8 +87,5 @@ def pose_from_position_quaternion(position: np.ndarray, quaternion_wxyz: np.ndar
 
 def rotation_angle(rotation: np.ndarray) -> float:
     """Angle in radians of a 3x3 rotation (0 for identity), robust near 0 and pi."""
-    cos = np.clip((np.trace(rotation) - 1.0) / 2.0, -1.0, 1.0)
-    # arccos loses precision near 0; the skew part restores it for small angles.
-    skew = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0],
-                     rotation[1, 0] - rotation[0, 1]])
-    return float(np.arctan2(np.linalg.norm(skew) / 2.0, cos))
+    return rotations.angle_of(rotation)
+

@@ -9,11 +9,8 @@ import pytest
 
 from clients.controller_bridge.calibration import PoseCalibration, forward_alignment
 from clients.controller_bridge.errors import CalibrationError
-from clients.controller_bridge.rotations import (
-    matrix_to_quaternion,
-    quaternion_to_matrix,
-    rotation_about,
-)
+from protocol.rotations import axis_angle_to_matrix as rotation_about
+from protocol.rotations import matrix_to_quaternion, quaternion_to_matrix
 
 
 def _random_rotation(rng: np.random.Generator) -> np.ndarray:

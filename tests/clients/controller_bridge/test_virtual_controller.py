@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from clients.controller_bridge.commands import ControlFrame
-from clients.controller_bridge.rotations import quaternion_to_matrix
+from protocol.rotations import quaternion_to_matrix
 from clients.controller_bridge.virtual_controller import ClutchTiming, VirtualController
 
 DT = 1 / 30

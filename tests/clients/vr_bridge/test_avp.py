@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from clients.controller_bridge.rotations import quaternion_to_matrix
+from protocol.rotations import quaternion_to_matrix
 from clients.vr_bridge.avp import PinchClutch, avp_hand, pinch_strength
 from clients.vr_bridge.errors import InvalidHandData
 from clients.vr_bridge.sender import hand_message
