@@ -80,7 +80,6 @@ from storage.db.operators import (
     list_devices,
     list_operators,
     register_device,
-    save_device_calibration,
 )
 from storage.db.policies import (
     find_policy_version,
@@ -181,7 +180,6 @@ __all__ = [
     "require_current_schema",
     "resolve_database_url",
     "save_calibration",
-    "save_device_calibration",
     "set_session_status",
     "sqlite_url_for",
     "start_training_run",

@@ -58,10 +58,11 @@ class Operator(Base):
 
 
 class Device(Base):
-    """An input device (VR headset hand tracking, 6-DoF controller) with its calibration.
+    """An input device (VR headset hand tracking, 6-DoF controller).
 
-    Calibration persists so that an operator does not recalibrate at every start (the
-    Bunny-VisionPro / GELLO complaint in DESIGN.md).
+    Its calibration lives in `calibrations`, keyed by (operator, device kind, model), so that an
+    operator does not recalibrate at every start (the Bunny-VisionPro / GELLO complaint in
+    DESIGN.md).
     """
 
     __tablename__ = "devices"
@@ -73,7 +74,6 @@ class Device(Base):
     )
     kind: Mapped[str] = mapped_column(String(64))
     name: Mapped[str] = mapped_column(String(128))
-    calibration: Mapped[dict[str, Any] | None]
     created_at: Mapped[datetime] = _created_column()
     updated_at: Mapped[datetime] = mapped_column(default=utc_now, onupdate=utc_now)
 

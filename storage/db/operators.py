@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import uuid
-from typing import Any
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from storage.db.models import Device, Operator
-from storage.db.rows import as_uuid, fetch, insert, json_object
-from storage.db.types import utc_now
+from storage.db.rows import as_uuid, fetch, insert
 from storage.db.vocabulary import validate_identifier, validate_name
 from storage.errors import NotFoundError
 
@@ -74,14 +72,3 @@ def list_devices(db: Session, *, operator_id: uuid.UUID | str | None = None) -> 
     if operator_id is not None:
         query = query.where(Device.operator_id == as_uuid(operator_id, "operator_id"))
     return list(db.scalars(query))
-
-
-def save_device_calibration(
-    db: Session, device_id: uuid.UUID | str, calibration: dict[str, Any]
-) -> Device:
-    """Replace the device's calibration (a JSON object: offsets, scale, hand size...)."""
-    device = fetch(db, Device, device_id, for_update=True)
-    device.calibration = json_object(calibration, "calibration")
-    device.updated_at = utc_now()
-    db.flush()
-    return device

@@ -12,7 +12,6 @@ from storage.db import (
     list_devices,
     list_operators,
     register_device,
-    save_device_calibration,
 )
 from storage.errors import ConflictError, InvalidValueError, NotFoundError
 
@@ -43,17 +42,15 @@ def test_ensure_operator_creates_once(database: Database) -> None:
     assert first.id == again.id
 
 
-def test_device_calibration_persists_per_operator_and_device(database: Database) -> None:
+def test_device_registration_is_idempotent_per_operator(database: Database) -> None:
     with database.transaction() as tx:
         alice = create_operator(tx, "alice")
         headset = register_device(tx, kind="vr_hands", name="quest3-01", operator_id=alice.id)
-        save_device_calibration(tx, headset.id, {"wrist_offset": [0.01, 0.0, -0.02], "scale": 1.1})
     with database.transaction() as tx:
-        # The next start looks the device up again and finds the calibration.
+        # The next start looks the device up again and finds the same row.
         same = register_device(tx, kind="vr_hands", name="quest3-01", operator_id=alice.id)
         shared = register_device(tx, kind="controller", name="bench-left")
     assert same.id == headset.id
-    assert same.calibration == {"wrist_offset": [0.01, 0.0, -0.02], "scale": 1.1}
     with database.read() as tx:
         assert get_device(tx, shared.id).operator_id is None
         assert [d.name for d in list_devices(tx, operator_id=alice.id)] == ["quest3-01"]
@@ -66,6 +63,3 @@ def test_bad_device_input_is_refused(database: Database) -> None:
             register_device(tx, kind="VR Hands", name="x")
         with pytest.raises(NotFoundError):
             register_device(tx, kind="controller", name="x", operator_id=uuid.uuid4())
-        device = register_device(tx, kind="controller", name="x")
-        with pytest.raises(InvalidValueError, match="JSON object"):
-            save_device_calibration(tx, device.id, [1, 2, 3])  # type: ignore[arg-type]
