@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 from clients.session.client import SessionClient
 from clients.session.errors import ClientTimeout
+from clients.sim_operator.assisted import ASSISTED_MODES, AssistHabits, assisted_pick_and_place
+from clients.sim_operator.control import ControlLog
 from clients.sim_operator.errors import EpisodeRunError
 from clients.sim_operator.grasp import GraspStrategy
 from clients.sim_operator.plans import PlanReport, TaskLayout, pick_and_place
@@ -54,6 +56,13 @@ class EpisodeResult:
     steps: int | None
     plan_runs: int
     plan: PlanReport = field(default_factory=PlanReport)
+    sim_time_s: float | None = None
+    """Simulated seconds at the end (the server's ``episode_end.sim_time``)."""
+    loop_overruns: int | None = None
+    """Control ticks that missed their deadline during the episode, as the states reported
+    (the worker's counter at the last state seen minus at the first): a run with many is not
+    real time."""
+    mode: str = "teleop"
 
     @property
     def success(self) -> bool:
@@ -61,10 +70,12 @@ class EpisodeResult:
 
 
 class EventWatch:
-    """Reads the client's event queue; keeps the episode events, logs the others."""
+    """Reads the client's event queue; returns the episode events asked for, records the
+    ``control`` events in ``controls`` (the assisted plans read them), logs the others."""
 
-    def __init__(self, client: SessionClient) -> None:
+    def __init__(self, client: SessionClient, controls: ControlLog | None = None) -> None:
         self.client = client
+        self.controls = controls if controls is not None else ControlLog()
 
     async def next_of(self, kind: str, timeout_s: float | None) -> Event:
         loop = asyncio.get_running_loop()
@@ -72,6 +83,8 @@ class EventWatch:
         while True:
             remaining = None if deadline is None else max(0.0, deadline - loop.time())
             event = await self.client.next_event(timeout=remaining)
+            if event.kind == "control":
+                self.controls.record(event.data, loop.time())
             if event.kind == kind:
                 return event
             log.debug("event %s %s", event.kind, event.data)
@@ -85,8 +98,12 @@ async def run_episode(
     limits: EpisodeLimits,
     *,
     already_started: Event | None = None,
+    mode: str = "teleop",
+    habits: AssistHabits | None = None,
 ) -> EpisodeResult:
-    """Play one episode. Raises :class:`EpisodeRunError` (or a ``ClientError``) if it cannot run."""
+    """Play one episode in the session's ``mode`` (teleop, or an assisted plan).
+
+    Raises :class:`EpisodeRunError` (or a ``ClientError``) if it cannot run."""
     watch = EventWatch(client)
     loop = asyncio.get_running_loop()
     start = already_started
@@ -98,7 +115,13 @@ async def run_episode(
                 f"the server started no episode within {limits.start_timeout_s} s") from None
     started_at = loop.time()
     runtime.reset_episode(start.episode)
+    seed = _int_or_none(start.data.get("seed"))
+    if seed is not None:
+        # The operator's decisions depend on the episode's seed alone, not on what earlier
+        # episodes of the session drew: the same seed gets the same person in every mode.
+        runtime.reseed(seed)
     await _wait_for_episode_state(client, runtime, start.episode)
+    first_overruns = _overruns(client)
     await runtime.wait(runtime.skill.reaction_delay_s)
     await runtime.engage()
 
@@ -109,7 +132,13 @@ async def run_episode(
     try:
         while not end_task.done():
             plan_runs += 1
-            plan = asyncio.ensure_future(pick_and_place(runtime, layout, strategy, report))
+            if mode in ASSISTED_MODES:
+                work = assisted_pick_and_place(runtime, layout, strategy, report, mode=mode,
+                                               controls=watch.controls,
+                                               habits=habits or AssistHabits())
+            else:
+                work = pick_and_place(runtime, layout, strategy, report)
+            plan = asyncio.ensure_future(work)
             await asyncio.wait({plan, end_task}, return_when=asyncio.FIRST_COMPLETED)
             if end_task.done():
                 break
@@ -136,7 +165,9 @@ async def run_episode(
                 with contextlib.suppress(asyncio.CancelledError, Exception):
                     await task
     wall = loop.time() - started_at
+    last_overruns = _overruns(client)
     await runtime.release()
+    sim_time = end.data.get("sim_time")
     return EpisodeResult(
         episode=end.episode,
         seed=_int_or_none(start.data.get("seed")),
@@ -146,6 +177,10 @@ async def run_episode(
         steps=_int_or_none(end.data.get("steps")),
         plan_runs=plan_runs,
         plan=report,
+        sim_time_s=float(sim_time) if isinstance(sim_time, int | float) else None,
+        loop_overruns=(None if first_overruns is None or last_overruns is None
+                       else max(0, last_overruns - first_overruns)),
+        mode=mode,
     )
 
 
@@ -162,6 +197,11 @@ async def _wait_for_episode_state(client: SessionClient, runtime: OperatorRuntim
         if loop.time() > deadline:
             raise EpisodeRunError(f"no state of episode {episode} within {timeout_s} s")
         await client.next_state(timeout=timeout_s)
+
+
+def _overruns(client: SessionClient) -> int | None:
+    state = client.state
+    return None if state is None else int(state.timing.loop_overruns)
 
 
 def _int_or_none(value: object) -> int | None:

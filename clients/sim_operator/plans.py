@@ -83,6 +83,18 @@ class PlanReport:
     """Attempts after which the operator saw the object had not come up."""
     object_half_height: float | None = None
     notes: list[str] = field(default_factory=list)
+    # Assisted modes (see clients.sim_operator.assisted).
+    grasp_requests: int = 0
+    """``request_grasp`` intents sent."""
+    policy_grasps: int = 0
+    """Hand-overs in which the grasp policy took the robot (requested or by the switcher)."""
+    switcher_handovers: int = 0
+    policy_lifts: int = 0
+    """Hand-overs that came back with the object held."""
+    policy_failures: list[str] = field(default_factory=list)
+    """Triggers of hand-overs that came back without the object (``failure:not_lifted``)."""
+    self_grasps: int = 0
+    """Times the operator gave up on the policy and grasped by teleoperation."""
 
 
 CARRY_CLEARANCE = 0.04  # m the object's bottom clears the rim (or the goal top) while carrying
@@ -100,7 +112,7 @@ def _aim_error(runtime: OperatorRuntime, gross: bool) -> np.ndarray:
     return error
 
 
-def _posture(runtime: OperatorRuntime, strategy: GraspStrategy, which: str) -> Posture:
+def hand_posture(runtime: OperatorRuntime, strategy: GraspStrategy, which: str) -> Posture:
     """The hand posture for a phase, as this operator's device can express it."""
     if runtime.device.tracks_fingers:
         return {"preshape": strategy.hand_preshape, "closed": strategy.hand_closed,
@@ -109,7 +121,7 @@ def _posture(runtime: OperatorRuntime, strategy: GraspStrategy, which: str) -> P
     return trigger, None
 
 
-def _backed_off(runtime: OperatorRuntime, strategy: GraspStrategy, rise: float) -> np.ndarray:
+def backed_off(runtime: OperatorRuntime, strategy: GraspStrategy, rise: float) -> np.ndarray:
     """Away from the object: back out the way the hand came in, and up."""
     position, rotation = runtime.goal
     back = 0.5 * strategy.backoff * (rotation @ strategy.approach_axis)
@@ -120,51 +132,74 @@ async def pick_and_place(runtime: OperatorRuntime, layout: TaskLayout,
                          strategy: GraspStrategy, report: PlanReport) -> PlanReport:
     """Run the whole plan once (grasp with retries, carry, place, retreat)."""
     target = layout.target_name(list(runtime.seen().state.objects))
-    if not await _grasp(runtime, target, strategy, report):
+    if not await teleop_grasp(runtime, target, strategy, report):
         return report
-    await _place(runtime, layout, target, strategy, report)
+    await place(runtime, layout, target, strategy, report)
     return report
 
 
-async def _grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
-                 report: PlanReport) -> bool:
+async def teleop_grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
+                       report: PlanReport) -> bool:
+    """Grasp the object by teleoperation alone, with the skill's retries; True if it is up."""
     skill = runtime.skill
     for attempt in range(1, skill.max_grasp_attempts + 1):
-        report.grasp_attempts += 1
         await runtime.hesitate()
-        seen = runtime.seen().object(target)
-        if report.object_half_height is None:
-            # Judged while it stands on the table; in the hand its height is hard to read.
-            report.object_half_height = object_half_height(seen.position)
-        gross = bool(runtime.rng.random() < skill.mistake_rate)
-        report.gross_misses += int(gross)
-        aimed = seen.position + _aim_error(runtime, gross)
-        grasp_position, grasp_rotation = strategy.grasp_pose(aimed, seen.rotation)
-        pregrasp = strategy.pregrasp(grasp_position, grasp_rotation)
-        above = pregrasp + np.array([0.0, 0.0, strategy.approach_height])
+        grasp_position, grasp_rotation, pregrasp, above = aim_grasp(runtime, target, strategy,
+                                                                    report)
         await runtime.move_to(above, grasp_rotation)
-        await runtime.set_hand(*_posture(runtime, strategy, "preshape"))
+        await runtime.set_hand(*hand_posture(runtime, strategy, "preshape"))
         if strategy.backoff > 0:
             await runtime.move_to(pregrasp, grasp_rotation)  # down beside the object...
-        await runtime.move_to(grasp_position, grasp_rotation)  # ...then into the grasp
-        await runtime.set_hand(*_posture(runtime, strategy, "closed"))
-        await runtime.wait(0.2)  # feel the grip settle before pulling
-        start_z = float(runtime.seen().object(target).position[2])
-        await runtime.move_to(grasp_position + np.array([0.0, 0.0, strategy.lift_height]))
-        await runtime.wait(runtime.skill.reaction_delay_s)
-        risen = float(runtime.seen().object(target).position[2]) - start_z
-        if risen > HOLD_CHECK_FRACTION * strategy.lift_height:
-            report.grasped = True
+        if await close_in(runtime, target, strategy, report, grasp_position, grasp_rotation,
+                          attempt):
             return True
-        report.failed_grasps += 1
-        report.notes.append(f"attempt {attempt}: object rose {risen * 100:.1f} cm")
-        await runtime.set_hand(*_posture(runtime, strategy, "open"))
-        await runtime.move_to(_backed_off(runtime, strategy, 0.03), settle=False)
     return False
 
 
-async def _place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
-                 strategy: GraspStrategy, report: PlanReport) -> None:
+def aim_grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
+              report: PlanReport) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Look at the object and decide where to grasp it: (grasp position, grasp rotation,
+    pre-grasp position, hover position above the pre-grasp). Counts one grasp attempt."""
+    skill = runtime.skill
+    report.grasp_attempts += 1
+    seen = runtime.seen().object(target)
+    if report.object_half_height is None:
+        # Judged while it stands on the table; in the hand its height is hard to read.
+        report.object_half_height = object_half_height(seen.position)
+    gross = bool(runtime.rng.random() < skill.mistake_rate)
+    report.gross_misses += int(gross)
+    aimed = seen.position + _aim_error(runtime, gross)
+    grasp_position, grasp_rotation = strategy.grasp_pose(aimed, seen.rotation)
+    pregrasp = strategy.pregrasp(grasp_position, grasp_rotation)
+    above = pregrasp + np.array([0.0, 0.0, strategy.approach_height])
+    return grasp_position, grasp_rotation, pregrasp, above
+
+
+async def close_in(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
+                   report: PlanReport, grasp_position: np.ndarray, grasp_rotation: np.ndarray,
+                   attempt: int) -> bool:
+    """The fine part of a teleoperated grasp, from the pre-grasp: into the grasp, close, lift,
+    look. True if the object came up; otherwise the hand is opened and backed off."""
+    await runtime.move_to(grasp_position, grasp_rotation)  # ...then into the grasp
+    await runtime.set_hand(*hand_posture(runtime, strategy, "closed"))
+    await runtime.wait(0.2)  # feel the grip settle before pulling
+    start_z = float(runtime.seen().object(target).position[2])
+    await runtime.move_to(grasp_position + np.array([0.0, 0.0, strategy.lift_height]))
+    await runtime.wait(runtime.skill.reaction_delay_s)
+    risen = float(runtime.seen().object(target).position[2]) - start_z
+    if risen > HOLD_CHECK_FRACTION * strategy.lift_height:
+        report.grasped = True
+        return True
+    report.failed_grasps += 1
+    report.notes.append(f"attempt {attempt}: object rose {risen * 100:.1f} cm")
+    await runtime.set_hand(*hand_posture(runtime, strategy, "open"))
+    await runtime.move_to(backed_off(runtime, strategy, 0.03), settle=False)
+    return False
+
+
+async def place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
+                strategy: GraspStrategy, report: PlanReport) -> None:
+    """Carry the held object over the goal, lower it, open the hand, back away."""
     skill = runtime.skill
     view = runtime.seen()
     obj, ee = view.object(target), view.ee
@@ -183,8 +218,8 @@ async def _place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
     view = runtime.seen()
     in_hand = view.object(target).position - view.ee.position
     await runtime.move_to(release_centre - in_hand, rotation, tolerance=layout.place_precision)
-    await runtime.set_hand(*_posture(runtime, strategy, "open"))
+    await runtime.set_hand(*hand_posture(runtime, strategy, "open"))
     await runtime.wait(0.3)
-    await runtime.move_to(_backed_off(runtime, strategy, RETREAT_HEIGHT), settle=False)
+    await runtime.move_to(backed_off(runtime, strategy, RETREAT_HEIGHT), settle=False)
     report.placed = True
 

@@ -21,6 +21,7 @@ from clients.session.client import ClientOptions, SessionClient
 from clients.session.errors import ClientError, ClientTimeout
 from clients.session.rest import SessionsApi, session_credentials
 from clients.sim_operator.alignment import TrackingAlignment
+from clients.sim_operator.assisted import AssistHabits
 from clients.sim_operator.devices import make_device
 from clients.sim_operator.episode import (
     EPISODE_OVER_TRIGGER,
@@ -69,6 +70,8 @@ class OperatorConfig:
     """End a session this run created once it is done."""
     ping_interval_s: float = 1.0
     limits: EpisodeLimits = field(default_factory=EpisodeLimits)
+    habits: AssistHabits = field(default_factory=AssistHabits)
+    """How the operator uses an assisted mode (the session's mode, from the welcome)."""
     ready_timeout_s: float = 120.0
 
     def __post_init__(self) -> None:
@@ -123,6 +126,7 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
                 status: Status) -> None:
     # Separate streams: how many samples the device jitters depends on timing, but what the
     # operator decides (aim, mistakes, pauses) must be the same for the same seed.
+    # (Decisions are reseeded from each episode's seed when it starts; see run_episode.)
     decisions, tremor, jitter = (np.random.default_rng([config.seed, k]) for k in range(3))
     options = ClientOptions(binary=config.binary, auth=config.auth,  # type: ignore[arg-type]
                             client_name="tandem-sim-operator")
@@ -130,6 +134,7 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
     welcome = await client.connect()
     status(f"connected to {welcome.task} on {welcome.robot} ({welcome.control_hz:g} Hz control)")
     summary.robot = welcome.robot
+    summary.mode = welcome.mode  # a joined session's mode is the server's, not the config's
     summary.stats = client.stats
     device = make_device(config.device, jitter)
     runtime = OperatorRuntime(client, device, get_skill(config.skill),
@@ -155,7 +160,8 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
                 await client.send_intent(IntentKind.RESET, source="ui")
             status(f"episode {index + 1}/{config.episodes}: playing")
             result = await _guarded(stream, run_episode(
-                client, runtime, layout, strategy, config.limits, already_started=already))
+                client, runtime, layout, strategy, config.limits, already_started=already,
+                mode=welcome.mode, habits=config.habits))
             summary.episodes.append(result)
             if progress is not None:
                 progress(index, result)

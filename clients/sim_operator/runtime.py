@@ -110,6 +110,7 @@ class OperatorRuntime:
         self._suspended = False  # the server opened the clutch under us (a hold)
         self._watched: object = None
         self._last_engage_request = -1e9
+        self._yielded = False  # control went to a policy: re-anchor at wherever it leaves the arm
         self.samples_sent = 0
         self.reanchors = 0
 
@@ -170,7 +171,13 @@ class OperatorRuntime:
                                         self._device_rotation.copy(), ee.position, ee.rotation)
             self._suspended = False
             self.reanchors += 1
-            if self._reach is not None:
+            if self._yielded:
+                # A policy moved the arm meanwhile: aim where it is now, not where we left it,
+                # or the first sample would drag the arm back to our old goal.
+                self._goal_position, self._goal_rotation = ee.position, ee.rotation
+                self._bias = np.zeros(3)
+                self._yielded = False
+            elif self._reach is not None:
                 # Restart the interrupted movement from where the robot stopped.
                 reach, _ = self._reach
                 duration = self.movement_time(
@@ -221,6 +228,10 @@ class OperatorRuntime:
                     waiter.set_result(None)
                 else:
                     waiter.set_exception(error)
+
+    async def tick(self) -> None:
+        """Wait for the stream's next sample (one stream period)."""
+        await self._next_tick()
 
     async def _next_tick(self) -> None:
         if self._failure is not None:
@@ -386,6 +397,40 @@ class OperatorRuntime:
         """The end-effector pose the operator is currently aiming for."""
         return self._goal_position.copy(), self._goal_rotation.copy()
 
+    def reseed(self, seed: int) -> None:
+        """Draw the operator's decisions (aim, mistakes, pauses) from ``seed`` from now on."""
+        self.rng = np.random.default_rng([seed, 0])
+
+    def yield_to_policy(self) -> None:
+        """Stop driving: a policy has the robot. The hand stays where it is (a moving hand would
+        take control back by motion); when the server engages the clutch again the operator
+        re-anchors at the robot's pose then and aims from there."""
+        now = self.clock()
+        self._goal_position, self._goal_rotation = self._commanded_ee(now)
+        self._reach = None
+        self._yielded = True
+
+    async def resume_driving(self, timeout_s: float = 10.0) -> None:
+        """After a policy had the robot: wait until the server follows our input again (clutch
+        engaged, re-anchored), aiming from wherever the robot is now."""
+        deadline = self.clock() + timeout_s
+        while True:
+            state = self.client.state
+            if not self._suspended and state is not None and state.clutch:
+                break
+            if self.clock() > deadline:
+                raise EpisodeRunError(f"the server did not hand the arm back within {timeout_s} s")
+            await self._next_tick()
+        if self._yielded:  # the policy gave up within a step: the clutch never visibly opened
+            # The server re-engaged at the device pose and robot pose of that step; both stood
+            # still since, so anchoring at them now is the server's anchor.
+            ee = self.view.latest().ee
+            self._anchor = ClutchAnchor(self._device_position.copy(),
+                                        self._device_rotation.copy(), ee.position, ee.rotation)
+            self._goal_position, self._goal_rotation = ee.position, ee.rotation
+            self._bias = np.zeros(3)
+            self._yielded = False
+
     def reset_episode(self, episode: int | None) -> None:
         """Forget the last episode's scene and anchor (the robot was reset); from now on see
         only states of ``episode``."""
@@ -393,4 +438,5 @@ class OperatorRuntime:
         self._anchor = None
         self._reach = None
         self._suspended = False
+        self._yielded = False
         self._bias = np.zeros(3)

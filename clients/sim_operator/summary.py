@@ -18,6 +18,13 @@ def _median(values: list[float]) -> float | None:
     return statistics.median(values) if values else None
 
 
+def _assist_counts(episode: EpisodeResult) -> dict[str, Any]:
+    plan = episode.plan
+    return {"grasp_requests": plan.grasp_requests, "policy_grasps": plan.policy_grasps,
+            "switcher_handovers": plan.switcher_handovers, "policy_lifts": plan.policy_lifts,
+            "policy_failures": list(plan.policy_failures), "self_grasps": plan.self_grasps}
+
+
 @dataclass
 class RunSummary:
     server: str
@@ -85,7 +92,8 @@ class RunSummary:
             "episodes": [
                 {**{k: v for k, v in asdict(e).items() if k != "plan"},
                  "success": e.success, "grasp_attempts": e.plan.grasp_attempts,
-                 "deliberate_misses": e.plan.gross_misses, "failed_grasps": e.plan.failed_grasps}
+                 "deliberate_misses": e.plan.gross_misses, "failed_grasps": e.plan.failed_grasps,
+                 "assist": _assist_counts(e)}
                 for e in done
             ],
         }

@@ -1,0 +1,266 @@
+"""How a person uses the assisted modes: drive near the object, let the grasp policy grasp.
+
+The motor model (Fitts-timed reaches, tremor, reaction delay, aim error, mistakes) is the one
+teleoperation uses; what changes is the *plan*, as it would for a person who has been told what
+the mode does:
+
+- ``assist-manual``: a gross approach — the same hover and descent as in teleop, but aiming only
+  to be *near* the pre-grasp (``approach_tolerance_m``, so Fitts' law makes it a fast, coarse
+  reach and the closed-loop settling ends early) — then, a reaction time after seeing the hand
+  arrive, press "grasp" (``request_grasp``). While the policy drives the operator holds the hand
+  still (a clutched device moving 5 cm would take control back by motion) and keeps streaming.
+- ``assist-neural``: approach as in teleop, hand pre-shaped, because the switcher is meant to
+  recognise a person *about to grasp*; the coarse hover, then the precise (slower) descent to
+  the pre-grasp, then hold there for up to ``switch_wait_s`` for the switcher to take over. If
+  it does not, grasp by teleoperation from there.
+
+When the policy gives the robot back holding the object (the hand holds, the arm follows the
+operator), the operator closes their own hand too — gripping along, which is also the first
+half of the release gesture (close, then open) — carries and places as in teleop, and opening
+the hand releases the grasp. When the policy fails (``failure:<reason>``), a person tries the
+tool once more with a fresh approach (the failure may have been the approach), and after a
+second failure stops trusting it for this episode and grasps by teleoperation
+(``policy_requests``). That is also what they do if the policy runs past their patience
+(``take_over``) or never takes the robot after a request.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from collections.abc import Coroutine
+from dataclasses import dataclass
+from typing import Any
+
+from clients.sim_operator.control import ControlLog, HandOver, HandOverStatus, hand_over_outcome
+from clients.sim_operator.errors import SimOperatorError
+from clients.sim_operator.grasp import GraspStrategy
+from clients.sim_operator.plans import (
+    PlanReport,
+    TaskLayout,
+    aim_grasp,
+    backed_off,
+    close_in,
+    hand_posture,
+    place,
+    teleop_grasp,
+)
+from clients.sim_operator.runtime import OperatorRuntime
+from protocol import IntentKind
+
+log = logging.getLogger(__name__)
+
+ASSIST_MANUAL = "assist-manual"
+ASSIST_NEURAL = "assist-neural"
+ASSISTED_MODES = (ASSIST_MANUAL, ASSIST_NEURAL)
+
+
+@dataclass(frozen=True)
+class AssistHabits:
+    """How a person uses the assist; every number is a behavioural choice, said why below."""
+
+    approach_tolerance_m: float = 0.03
+    """How near the pre-grasp a gross approach aims: about an object's width (3-5 cm). The grasp
+    policy plans from wherever the palm is, so a person only needs to bring the hand *near*;
+    Fitts' law with this target width is what makes the approach faster than the fine
+    alignment of a teleoperated grasp."""
+    request_answer_s: float = 1.5
+    """After pressing "grasp", how long before concluding nothing happened (a missed press):
+    several reaction times, longer than a server round trip by far."""
+    policy_patience_s: float = 20.0
+    """How long a person watches the policy before taking over by button (the server's own
+    grasp timeout is 12 s, so this fires only if that does not)."""
+    switch_wait_s: float = 2.0
+    """``assist-neural``: how long a person holds the hand at the pre-grasp for the switcher —
+    a long deliberate pause (pauses between movements are 0.05-0.8 s) — before grasping alone."""
+    policy_requests: int = 2
+    """Hand-overs a person tries per episode before grasping by teleoperation."""
+
+    def __post_init__(self) -> None:
+        if self.approach_tolerance_m <= 0 or self.policy_requests < 1:
+            raise SimOperatorError("approach tolerance must be > 0 and policy_requests >= 1")
+        if min(self.request_answer_s, self.policy_patience_s, self.switch_wait_s) <= 0:
+            raise SimOperatorError("assist waiting times must be > 0")
+
+
+async def assisted_pick_and_place(
+    runtime: OperatorRuntime, layout: TaskLayout, strategy: GraspStrategy, report: PlanReport,
+    *, mode: str, controls: ControlLog, habits: AssistHabits = AssistHabits(),
+) -> PlanReport:
+    """Run the whole plan once in an assisted ``mode`` (grasp by hand-over, carry, place)."""
+    if mode not in ASSISTED_MODES:
+        raise SimOperatorError(f"{mode!r} is not an assisted mode ({', '.join(ASSISTED_MODES)})")
+    target = layout.target_name(list(runtime.seen().state.objects))
+    for attempt in range(1, runtime.skill.max_grasp_attempts + 1):
+        if len(report.policy_failures) >= habits.policy_requests:
+            break  # the tool failed twice: grasp alone
+        await runtime.hesitate()
+        grasp_position, grasp_rotation, pregrasp, above = aim_grasp(runtime, target, strategy,
+                                                                    report)
+        mark = controls.mark()
+        if mode == ASSIST_MANUAL:
+            approach = _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
+        else:
+            approach = _approach_for_switcher(runtime, strategy, habits, above, pregrasp,
+                                              grasp_rotation)
+        handed = await _unless_handed_over(runtime, controls, mark, approach)
+        if not handed and mode == ASSIST_MANUAL:
+            await runtime.wait(runtime.skill.reaction_delay_s)  # sees the hand arrive, presses
+            report.grasp_requests += 1
+            await runtime.client.send_intent(IntentKind.REQUEST_GRASP, source="button")
+        elif not handed:
+            handed = await _unless_handed_over(runtime, controls, mark,
+                                               runtime.wait(habits.switch_wait_s))
+            if not handed:
+                report.notes.append(f"attempt {attempt}: the switcher did not take over")
+                report.self_grasps += 1
+                grasped = await _teleop_or_policy(
+                    runtime, controls, habits, report, strategy,
+                    close_in(runtime, target, strategy, report, grasp_position, grasp_rotation,
+                             attempt))
+                if grasped:
+                    await place(runtime, layout, target, strategy, report)
+                    return report
+                continue
+        status = await _follow_policy(runtime, controls, mark, habits, report,
+                                      requested=mode == ASSIST_MANUAL and not handed)
+        if status.outcome == HandOver.HELD:
+            await _carry_away(runtime, layout, target, strategy, report)
+            return report
+        await _after_policy_failure(runtime, strategy, report, status, attempt)
+    report.self_grasps += 1
+    grasped = await _teleop_or_policy(runtime, controls, habits, report, strategy,
+                                      teleop_grasp(runtime, target, strategy, report))
+    if grasped:
+        await place(runtime, layout, target, strategy, report)
+    return report
+
+
+async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above: Any,
+                          pregrasp: Any, rotation: Any) -> None:
+    tolerance = habits.approach_tolerance_m
+    await runtime.move_to(above, rotation, tolerance=tolerance)
+    await runtime.move_to(pregrasp, rotation, tolerance=tolerance)
+
+
+async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrategy,
+                                 habits: AssistHabits, above: Any, pregrasp: Any,
+                                 rotation: Any) -> None:
+    await runtime.move_to(above, rotation, tolerance=habits.approach_tolerance_m)
+    await runtime.set_hand(*hand_posture(runtime, strategy, "preshape"))
+    await runtime.move_to(pregrasp, rotation)  # slows down near the object: a precise reach
+
+
+async def _unless_handed_over(runtime: OperatorRuntime, controls: ControlLog, mark: int,
+                              work: Coroutine[Any, Any, Any]) -> bool:
+    """Do ``work`` (the operator driving) until it ends or a policy takes the robot; True if a
+    policy took it (the operator then stops driving and holds still)."""
+    task = asyncio.ensure_future(work)
+    try:
+        while not task.done():
+            if hand_over_outcome(controls.since(mark)).outcome != HandOver.NONE:
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+                runtime.yield_to_policy()
+                return True
+            await runtime.tick()
+        task.result()
+    finally:
+        if not task.done():
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+    if hand_over_outcome(controls.since(mark)).outcome != HandOver.NONE:
+        runtime.yield_to_policy()
+        return True
+    return False
+
+
+async def _teleop_or_policy(runtime: OperatorRuntime, controls: ControlLog,
+                            habits: AssistHabits, report: PlanReport, strategy: GraspStrategy,
+                            work: Coroutine[Any, Any, bool]) -> bool:
+    """A teleoperated grasp; in ``assist-neural`` the switcher may still take over during it,
+    and then the operator lets the policy finish. True if the object is in the hand."""
+    mark = controls.mark()
+    grasped: list[bool] = []
+
+    async def run() -> None:
+        grasped.append(await work)
+
+    if not await _unless_handed_over(runtime, controls, mark, run()):
+        return bool(grasped and grasped[0])
+    status = await _follow_policy(runtime, controls, mark, habits, report, requested=False)
+    if status.outcome == HandOver.HELD:
+        report.policy_lifts += 1
+        report.grasped = True
+        await _grip_along(runtime, strategy)
+        return True
+    report.policy_failures.append(status.trigger or "failure:unknown")
+    await runtime.resume_driving()
+    return False
+
+
+async def _follow_policy(runtime: OperatorRuntime, controls: ControlLog, mark: int,
+                         habits: AssistHabits, report: PlanReport, *, requested: bool
+                         ) -> HandOverStatus:
+    """Watch the policy (hands still) until it gives the robot back; the status says how."""
+    started = runtime.clock()
+    seen_running = False
+    took_over = False
+    while True:
+        status = hand_over_outcome(controls.since(mark))
+        if status.outcome != HandOver.NONE and not seen_running:
+            seen_running = True
+            runtime.yield_to_policy()  # (again, if it was the switcher: it is idempotent)
+            report.policy_grasps += 1
+            report.switcher_handovers += int(status.started_trigger == "switcher")
+        if status.outcome in (HandOver.HELD, HandOver.FAILED, HandOver.TAKEN_OVER):
+            await runtime.wait(runtime.skill.reaction_delay_s)  # sees the robot is theirs again
+            return status
+        waited = runtime.clock() - started
+        if status.outcome == HandOver.NONE and requested and waited > habits.request_answer_s:
+            return status  # the press did nothing (e.g. the server held the robot just then)
+        if status.outcome == HandOver.RUNNING and waited > habits.policy_patience_s and not took_over:
+            took_over = True
+            await runtime.client.send_intent(IntentKind.TAKE_OVER, source="button")
+        await runtime.tick()
+
+
+GRIP_ALONG_TRACKED = (0.6, 0.85)
+"""A tracked hand gripping along with a power grasp: half closed, as round the held object.
+The server reads a tracked hand's closure as its thumb-index pinch; a full fist brings the
+fingertips apart again (pinch ~0.35, within tracking noise of the 0.3 release level), whereas
+a half-closed hand reads ~0.8, clearly above the 0.6 that arms the release."""
+
+
+async def _grip_along(runtime: OperatorRuntime, strategy: GraspStrategy) -> None:
+    """The policy holds the object: close one's own hand too (it does not move the held robot
+    hand; closing then opening is the release gesture), and take the arm back."""
+    if runtime.device.tracks_fingers and strategy.hand_style == "power":
+        await runtime.set_hand(*GRIP_ALONG_TRACKED)
+    else:
+        await runtime.set_hand(*hand_posture(runtime, strategy, "closed"))
+    await runtime.resume_driving()
+
+
+async def _carry_away(runtime: OperatorRuntime, layout: TaskLayout, target: str,
+                      strategy: GraspStrategy, report: PlanReport) -> None:
+    report.policy_lifts += 1
+    report.grasped = True
+    await _grip_along(runtime, strategy)
+    await place(runtime, layout, target, strategy, report)
+
+
+async def _after_policy_failure(runtime: OperatorRuntime, strategy: GraspStrategy,
+                                report: PlanReport, status: HandOverStatus, attempt: int) -> None:
+    if status.outcome == HandOver.NONE:
+        report.notes.append(f"attempt {attempt}: the grasp request was not taken")
+        report.policy_failures.append("failure:request_ignored")
+        return
+    report.policy_failures.append(status.trigger or "failure:unknown")
+    report.notes.append(f"attempt {attempt}: the policy gave the robot back ({status.trigger})")
+    await runtime.resume_driving()
+    await runtime.set_hand(*hand_posture(runtime, strategy, "open"))
+    await runtime.move_to(backed_off(runtime, strategy, 0.03), settle=False)

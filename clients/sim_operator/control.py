@@ -1,0 +1,105 @@
+"""Who has the robot, as the operator learns it from the server's ``control`` events.
+
+In the assisted modes authority moves between the operator and the grasp policy. The server
+announces every move as a ``control`` event (``source``, ``trigger`` and, in these modes, the
+arbiter ``state`` and ``previous_state``), which a real client shows on its display. The state
+stream's ``control`` field alone cannot tell a held grasp from plain teleoperation (both are
+``human``/``manual``) and can miss a hand-over that failed within one control step (planning
+found no candidate), so the operator reads the events.
+
+:func:`hand_over_outcome` reduces the events since a mark to what a person needs to know:
+did a policy take the robot, and how did it give it back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any
+
+POLICY_SOURCE = "policy:grasp"
+HELD_STATE = "human+grasp_held"
+
+
+@dataclass(frozen=True)
+class ControlChange:
+    """One ``control`` event as received."""
+
+    source: str
+    trigger: str
+    state: str | None
+    previous_state: str | None
+    received_at: float
+
+    @classmethod
+    def from_event_data(cls, data: dict[str, Any], received_at: float) -> ControlChange:
+        return cls(str(data.get("source", "")), str(data.get("trigger", "")),
+                   _str_or_none(data.get("state")), _str_or_none(data.get("previous_state")),
+                   received_at)
+
+
+class ControlLog:
+    """Every control change of the current episode, in arrival order."""
+
+    def __init__(self) -> None:
+        self.changes: list[ControlChange] = []
+
+    def record(self, data: dict[str, Any], received_at: float) -> None:
+        self.changes.append(ControlChange.from_event_data(data, received_at))
+
+    def mark(self) -> int:
+        """A position to read later changes from (:meth:`since`)."""
+        return len(self.changes)
+
+    def since(self, mark: int) -> list[ControlChange]:
+        return self.changes[mark:]
+
+    def clear(self) -> None:
+        self.changes.clear()
+
+
+class HandOver(StrEnum):
+    """How a hand-over to the grasp policy has gone so far."""
+
+    NONE = "none"  # the policy has not taken the robot
+    RUNNING = "running"  # the policy drives
+    HELD = "held"  # it lifted the object: the hand holds, the operator drives the arm
+    FAILED = "failed"  # it gave the robot back without the object (trigger failure:<reason>)
+    TAKEN_OVER = "taken_over"  # the operator took the robot back (takeover:<how>)
+
+
+@dataclass(frozen=True)
+class HandOverStatus:
+    outcome: HandOver
+    trigger: str | None = None
+    """The trigger of the change that decided ``outcome`` (``switcher``, ``failure:not_lifted``)."""
+    started_trigger: str | None = None
+    """Why the policy took the robot (``manual``: a request, ``switcher``: the switcher)."""
+
+
+def hand_over_outcome(changes: list[ControlChange]) -> HandOverStatus:
+    """The outcome of the first hand-over among ``changes`` (events after a mark)."""
+    started: str | None = None
+    for change in changes:
+        if started is None:
+            if change.source == POLICY_SOURCE:
+                started = change.trigger
+            continue
+        if change.previous_state != POLICY_SOURCE:
+            continue  # e.g. a hold while the grasp is held: not the policy's answer
+        if change.state == HELD_STATE:
+            return HandOverStatus(HandOver.HELD, change.trigger, started)
+        if change.trigger.startswith("takeover:"):
+            return HandOverStatus(HandOver.TAKEN_OVER, change.trigger, started)
+        if change.trigger.startswith("failure:"):
+            return HandOverStatus(HandOver.FAILED, change.trigger, started)
+        # The policy stopped for another reason (a pause or disconnect holds the robot; the
+        # episode ended): it is no longer running and did not lift.
+        return HandOverStatus(HandOver.FAILED, change.trigger, started)
+    if started is not None:
+        return HandOverStatus(HandOver.RUNNING, None, started)
+    return HandOverStatus(HandOver.NONE)
+
+
+def _str_or_none(value: object) -> str | None:
+    return value if isinstance(value, str) else None
