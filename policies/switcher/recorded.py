@@ -87,13 +87,16 @@ def recorded_switcher_episodes(
     n_points: int = 256,
     progress: Progress | None = None,
 ) -> list[SwitcherEpisode]:
-    """Every finished `assist-manual` episode in the index (optionally of one task/robot) that
+    """Every ended `assist-manual` episode in the index (optionally of one task/robot) that
     switched to the grasp policy, read from its recording in the object store."""
     from storage.db import EpisodeFilter, EpisodeStatus, list_episodes
 
+    # Every ended episode, whatever its outcome: the hand-over moment is the operator's choice
+    # before the grasp, so an episode the operator ended (aborted) after it teaches as much.
     criteria = EpisodeFilter(
         task=task, robot=robot, mode=ASSIST_MANUAL,
-        status=(EpisodeStatus.SUCCEEDED, EpisodeStatus.FAILED, EpisodeStatus.INTERRUPTED),
+        status=(EpisodeStatus.SUCCEEDED, EpisodeStatus.FAILED, EpisodeStatus.ABORTED,
+                EpisodeStatus.INTERRUPTED),
         sort="started_at", limit=limit,
     )
     with database.read() as tx:

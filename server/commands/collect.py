@@ -1,0 +1,60 @@
+"""`tandem collect switcher`: record assist-manual episodes through a real server for training.
+
+Starts `tandem serve` on the data directory (default ``TANDEM_DATA_DIR``), runs ``--concurrency``
+simulated operators in `assist-manual` until ``--episodes`` episodes are recorded, and prints
+how many handed over to the grasp policy (the switcher's examples), how long it took and the
+collection rate. Then ``tandem train switcher --from-db`` trains on them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _switcher(args: argparse.Namespace) -> int:
+    from server.collect import CollectConfig, collect_switcher_episodes
+    from server.errors import ServerError
+
+    progress = (lambda m: print(m, file=sys.stderr, flush=True))
+    try:
+        config = CollectConfig(
+            episodes=args.episodes, concurrency=args.concurrency, task=args.task,
+            device=args.device, skill=args.skill, seed=args.seed,
+            data_dir=Path(args.data_dir).absolute() if args.data_dir else None,
+            server_url=args.server,
+        )
+        report = collect_switcher_episodes(config, progress)
+    except (ValueError, ServerError) as exc:
+        print(f"tandem collect switcher: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=2))
+    else:
+        print(f"collected {report.episodes_run}/{report.episodes_requested} episodes "
+              f"({report.handed_over if report.handed_over is not None else '?'} handed over, "
+              f"{report.successes} succeeded) in {report.seconds:.0f} s "
+              f"= {report.episodes_per_hour:.0f} episodes/hour over {len(report.sessions)} "
+              f"sessions -> {report.data_dir or report.server_url}")
+        for error in report.run_errors:
+            print(f"run error: {error}")
+    return 0 if not report.run_errors else 1
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add `tandem collect switcher`."""
+    collect = subparsers.add_parser("collect", help="record training episodes through a server")
+    which = collect.add_subparsers(dest="dataset", metavar="DATA", required=True)
+    sw = which.add_parser("switcher", help="assist-manual episodes with simulated operators")
+    sw.add_argument("--episodes", type=int, default=150)
+    sw.add_argument("--concurrency", type=int, default=1, help="simultaneous operators/sessions")
+    sw.add_argument("--task", default="pick_place")
+    sw.add_argument("--device", default="controller", help="simulated operator device")
+    sw.add_argument("--skill", default="expert", help="simulated operator skill")
+    sw.add_argument("--seed", type=int, default=0)
+    sw.add_argument("--data-dir", help="server data directory (default: TANDEM_DATA_DIR)")
+    sw.add_argument("--server", help="use this running server (base URL) instead of starting one")
+    sw.add_argument("--json", action="store_true", help="print the report as JSON")
+    sw.set_defaults(func=_switcher)

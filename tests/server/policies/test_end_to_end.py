@@ -1,0 +1,139 @@
+"""Policy versions through a real server: a new session runs the version registered before it
+(its recording says so), a running one keeps its own; assist-manual hand-overs recorded through
+the server train a switcher with `tandem train switcher --from-db`, which registers it; a broken
+latest version refuses new sessions with a 503 that names it."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+
+from policies.checkpoints import default_checkpoint_path
+from policies.switcher.recorded import recorded_switcher_episodes
+from server.cli import main as tandem
+from server.policies.storage_access import open_server_storage
+from server.policies.versions import register_checkpoint
+from storage.db import Database, EpisodeFilter, list_episodes, register_policy_version
+from storage.objectstore import ObjectStore
+from storage.recording import read_episode
+from tests.server.live_server import LiveServer, create_session, end_session
+from tests.server.operator_socket import OperatorSocket
+from tests.server.policies.handover_operator import hand_over_episode
+
+pytestmark = pytest.mark.slow
+
+HAND_OVERS = 3
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    live = LiveServer(tmp_path_factory.mktemp("tandem-policies"), {"TANDEM_RECORD_POINTS": "128"})
+    with live.running():
+        yield live
+
+
+def server_storage(server: LiveServer) -> tuple[Database, ObjectStore]:
+    return open_server_storage(f"sqlite:///{server.data_dir / 'tandem.db'}", str(server.data_dir))
+
+
+async def drive_hand_overs(server: LiveServer, created: dict, episodes: int) -> list[dict]:
+    operator = await OperatorSocket.join(server.ws_url, created["id"], created["operator_token"])
+    results = []
+    for index in range(episodes):
+        if index:
+            await operator.intent("reset")
+        results.append(await hand_over_episode(operator))
+    await operator.close()
+    return results
+
+
+def recorded_versions(database: Database, store: ObjectStore, session_id: str, tmp: Path
+                      ) -> set[tuple[str | None, str | None]]:
+    """The (policy_version, switcher_version) pairs of every step the session recorded."""
+    import uuid
+
+    deadline = time.monotonic() + 30
+    while True:  # the journal publishes recordings just after the session ended
+        with database.read() as tx:
+            rows = list_episodes(tx, EpisodeFilter(session_id=uuid.UUID(session_id), limit=None))
+            keys = [r.recording_key for r in rows]
+        if keys and all(keys) or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    versions = set()
+    for key in keys:
+        assert key, f"an episode of {session_id} has no recording"
+        _, steps, _ = read_episode(store.get_file(key, tmp / key))
+        versions |= {(s.policy_version, s.switcher_version) for s in steps}
+    return versions
+
+
+def test_versions_reach_sessions_and_recordings_train_the_switcher(
+        server: LiveServer, tmp_path: Path) -> None:
+    database, store = server_storage(server)
+    try:
+        running = create_session(server, mode="assist-manual")
+        grasp = register_checkpoint(database, store, "grasp", default_checkpoint_path("grasp"))
+        assert grasp.label == "grasp@1"
+        newer = create_session(server, mode="assist-manual", seed=7)
+        results = asyncio.run(drive_hand_overs(server, newer, HAND_OVERS))
+        assert all(r["requested"] for r in results), results
+        for created in (running, newer):
+            assert end_session(server, created["id"])["status"] == "ended"
+
+        # The session that was running when grasp@1 appeared kept the shipped policy.
+        assert recorded_versions(database, store, running["id"], tmp_path) == {
+            ("grasp@shipped", "switcher@shipped")}
+        assert recorded_versions(database, store, newer["id"], tmp_path) == {
+            ("grasp@1", "switcher@shipped")}
+
+        # The hand-overs read back from the DB + store, as the switcher's training data.
+        episodes = recorded_switcher_episodes(database, store, task="pick_place")
+        assert len(episodes) == HAND_OVERS
+        assert all(0 < e.switch_frame < len(e.points) for e in episodes)
+
+        out = tmp_path / "checkpoints"
+        code = tandem(["train", "switcher", "--from-db", "--epochs", "2", "--json",
+                       "--database-url", f"sqlite:///{server.data_dir / 'tandem.db'}",
+                       "--object-store-url", str(server.data_dir), "--out-dir", str(out)])
+        assert code == 0
+        with database.read() as tx:
+            from storage.db import get_latest_policy_version
+
+            switcher = get_latest_policy_version(tx, "switcher")
+            assert switcher is not None and switcher.label == "switcher@1"
+            table = switcher.metrics["table_iii"]
+            assert set(table) == {"default", "camera_frame", "mean_point", "ee_pose"}
+            assert switcher.metrics["data"]["source"] == "storage"
+        assert store.get(switcher.checkpoint_key) == (out / "switcher.pt").read_bytes()
+
+        # A latest version whose file is gone refuses new sessions, naming it.
+        with database.transaction() as tx:
+            register_policy_version(tx, kind="grasp", checkpoint_key="policies/grasp/missing.pt")
+        with httpx.Client(base_url=server.base_url, timeout=60) as client:
+            refused = client.post("/api/v1/sessions", json={"task": "pick_place",
+                                                            "mode": "assist-manual"})
+        assert refused.status_code == 503
+        assert "grasp@2" in refused.json()["detail"]
+    finally:
+        database.close()
+
+
+def test_policies_list_marks_what_new_sessions_run(server: LiveServer, capsys) -> None:
+    code = tandem(["policies", "list", "--json", "--database-url",
+                   f"sqlite:///{server.data_dir / 'tandem.db'}"])
+    assert code == 0
+    rows = json.loads(capsys.readouterr().out)
+    current = {r["kind"]: r["label"] for r in rows if r["current"]}
+    assert current["grasp"] == "grasp@2" and current["switcher"] == "switcher@1"
+    labels = [r["label"] for r in rows]
+    assert labels == ["grasp@shipped", "grasp@1", "grasp@2", "switcher@shipped", "switcher@1"]
+    switcher = next(r for r in rows if r["label"] == "switcher@1")
+    assert switcher["checkpoint_key"].startswith("policies/switcher/")
+    assert "abs_frame_error" in switcher["metrics"]["table_iii"]["default"]
