@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from clients.sim_operator import OperatorConfig, run_operator
+from clients.sim_operator.episode import EpisodeLimits
 from clients.sim_operator.summary import RunSummary
 from server.launcher import ServerProcess
 
@@ -35,6 +36,10 @@ class CollectConfig:
     task: str = "pick_place"
     device: str = "controller"
     skill: str = "expert"
+    patience_s: float = EpisodeLimits.patience_s
+    """How long an operator tries an episode before ending it. The switcher learns from the
+    first hand-over and the frames around it, so a short patience only shortens the part of a
+    failing episode it does not use."""
     seed: int = 0
     """Operator i plays seeds ``seed + 10000 * i + k``: reproducible and disjoint."""
     data_dir: Path | None = None
@@ -89,6 +94,7 @@ async def _play(url: str, config: CollectConfig, progress: Progress) -> list[Run
         return await run_operator(OperatorConfig(
             server=url, task=config.task, mode=MODE, device=config.device, episodes=episodes,
             seed=config.seed + 10000 * index, skill=config.skill, operator=OPERATOR_NAME,
+            limits=EpisodeLimits(patience_s=config.patience_s),
         ), progress=tick)
 
     return list(await asyncio.gather(*(one(i, n) for i, n in enumerate(config.shares()))))

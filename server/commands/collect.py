@@ -22,7 +22,7 @@ def _switcher(args: argparse.Namespace) -> int:
     try:
         config = CollectConfig(
             episodes=args.episodes, concurrency=args.concurrency, task=args.task,
-            device=args.device, skill=args.skill, seed=args.seed,
+            device=args.device, skill=args.skill, seed=args.seed, patience_s=args.patience,
             data_dir=Path(args.data_dir).absolute() if args.data_dir else None,
             server_url=args.server,
         )
@@ -54,6 +54,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--device", default="controller", help="simulated operator device")
     sw.add_argument("--skill", default="expert", help="simulated operator skill")
     sw.add_argument("--seed", type=int, default=0)
+    sw.add_argument("--patience", type=float, default=90.0,
+                    help="seconds an operator tries an episode before ending it")
     sw.add_argument("--data-dir", help="server data directory (default: TANDEM_DATA_DIR)")
     sw.add_argument("--server", help="use this running server (base URL) instead of starting one")
     sw.add_argument("--json", action="store_true", help="print the report as JSON")

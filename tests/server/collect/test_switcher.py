@@ -1,0 +1,39 @@
+"""`tandem collect switcher`: simulated assist-manual operators through a real server, their
+hand-overs stored where `tandem train switcher --from-db` reads them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from policies.switcher.recorded import recorded_switcher_episodes
+from server.cli import main as tandem
+from server.collect import CollectConfig
+from server.policies.storage_access import open_server_storage
+
+
+def test_episodes_are_shared_over_the_operators() -> None:
+    assert CollectConfig(episodes=7, concurrency=3).shares() == [3, 2, 2]
+    assert CollectConfig(episodes=2, concurrency=4).shares() == [1, 1]
+    with pytest.raises(ValueError, match=">= 1"):
+        CollectConfig(episodes=0)
+
+
+@pytest.mark.slow
+def test_collected_hand_overs_land_in_the_servers_storage(tmp_path: Path, capsys) -> None:
+    data = tmp_path / "data"
+    code = tandem(["collect", "switcher", "--episodes", "1", "--patience", "20", "--seed", "3",
+                   "--data-dir", str(data), "--json"])
+    report = json.loads(capsys.readouterr().out)
+    assert code == 0, report
+    assert report["episodes_run"] == 1 and len(report["sessions"]) == 1
+    database, store = open_server_storage(f"sqlite:///{data / 'tandem.db'}", str(data))
+    try:
+        episodes = recorded_switcher_episodes(database, store, task="pick_place")
+    finally:
+        database.close()
+    # What the index counted as handed over is what the reader finds in the recordings.
+    assert len(episodes) == report["handed_over"]
+    assert all(0 < e.switch_frame < len(e.points) for e in episodes)
