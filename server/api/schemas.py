@@ -10,6 +10,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, PLANNED_MODES
 from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
+from server.task_objects import OBJECT_SPLITS
 
 
 class SessionStatus(StrEnum):
@@ -19,6 +20,7 @@ class SessionStatus(StrEnum):
     PAUSED = "paused"
     ENDED = "ended"
     FAILED = "failed"  # the worker crashed or never came up; what was recorded is kept
+    INTERRUPTED = "interrupted"  # the server died while it was live (marked at the next start)
 
 
 LIVE_STATUSES = frozenset({SessionStatus.STARTING, SessionStatus.READY, SessionStatus.RUNNING,
@@ -75,11 +77,22 @@ class ResetRequest(BaseModel):
 
     seed: int | None = Field(None, ge=0, le=2**31 - 1,
                              description="Seed of the next episode; default: session seed + index.")
+    object: str | None = Field(None, max_length=128,
+                               description="Target object id of the next episode, from the "
+                                           "task's object set (default: drawn with the seed).")
+    object_split: str | None = Field(None, description="Object split the next episode's target "
+                                                       "is drawn from: train | held_out "
+                                                       "(default: train).")
+
+    @field_validator("object_split")
+    @classmethod
+    def _known_split(cls, value: str | None) -> str | None:
+        return None if value is None else _one_of("object_split", value, OBJECT_SPLITS)
 
 
 class EpisodeOut(BaseModel):
     index: int
-    seed: int
+    seed: int | None = Field(description="None only in an index row written without one.")
     status: str = Field(description="running | succeeded | failed | aborted | interrupted")
     reason: str | None = None
     steps: int = 0
@@ -102,7 +115,7 @@ class SessionOut(BaseModel):
     robot: str
     mode: str
     operator: str | None
-    seed: int
+    seed: int | None = Field(description="None only in an index row written without one.")
     status: SessionStatus
     failure: str | None = None
     created_at: datetime
@@ -115,7 +128,7 @@ class SessionOut(BaseModel):
 
 class SessionDetail(SessionOut):
     episodes: list[EpisodeOut]
-    worker: WorkerOut | None
+    worker: WorkerOut | None = Field(description="None for a session of an earlier server run.")
 
 
 class SessionCreated(SessionOut):

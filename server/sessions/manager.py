@@ -6,6 +6,7 @@ import asyncio
 import logging
 import time
 from dataclasses import dataclass
+from typing import Any
 
 from server.api.schemas import SessionCreate, SessionStatus
 from server.errors import CapacityExceeded, InvalidSessionState, SessionNotFound
@@ -48,9 +49,15 @@ class SessionManager:
     def find(self, session_id: str) -> LiveSession | None:
         return self._sessions.get(session_id)
 
-    def list(self, query: SessionQuery) -> tuple[list[LiveSession], int]:
-        """Newest first."""
-        matches = [
+    @property
+    def known_ids(self) -> frozenset[str]:
+        """Ids of every session this process created, live or not (their state is in memory)."""
+        return frozenset(self._sessions)
+
+    def matching(self, query: SessionQuery) -> list[LiveSession]:
+        """Every session of this process that matches `query` (limit/offset ignored), newest
+        first."""
+        return [
             s for s in reversed(self._sessions.values())
             if (query.status is None or s.status == query.status)
             and (query.task is None or s.task == query.task)
@@ -58,6 +65,11 @@ class SessionManager:
             and (query.mode is None or s.mode == query.mode)
             and (query.operator is None or s.operator == query.operator)
         ]
+
+    def list(self, query: SessionQuery) -> tuple[list[LiveSession], int]:
+        """This process's sessions, newest first, paged (`server.sessions.history` adds the
+        sessions of earlier runs)."""
+        matches = self.matching(query)
         return matches[query.offset:query.offset + query.limit], len(matches)
 
     @property
@@ -116,13 +128,15 @@ class SessionManager:
             session.set_status(SessionStatus.PAUSED)
             return session
 
-    async def reset(self, session_id: str, seed: int | None = None) -> LiveSession:
+    async def reset(self, session_id: str, seed: int | None = None,
+                    options: dict[str, Any] | None = None) -> LiveSession:
+        """`options`: env reset options of the next episode (see `server.task_objects`)."""
         session = self.get(session_id)
         async with session.lock:
             if session.status not in (SessionStatus.RUNNING, SessionStatus.PAUSED):
                 raise InvalidSessionState(f"session {session_id} is {session.status.value}; "
                                           "only a running or paused session can reset")
-            await session.command("reset", seed=seed)
+            await session.command("reset", seed=seed, options=options or None)
             return session
 
     async def end(self, session_id: str) -> LiveSession:

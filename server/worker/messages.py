@@ -83,6 +83,8 @@ class Command:
     request_id: int
     seed: int | None = None
     options: dict[str, Any] | None = None
+    """``reset``: the env reset options (``object_id``, ``object_split``); the REST API has
+    checked them against the task's object set (`server.task_objects`)."""
 
 
 # --------------------------------------------------------------------------- worker -> server

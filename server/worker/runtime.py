@@ -135,6 +135,7 @@ class SessionRuntime:
                                             switcher_label=config.switcher_label)
         self.assist = assist
         self._switch_prob: float | None = None
+        self._reset_options: dict[str, Any] = {}  # of the current episode
         self.obs: Observation = workcell.reset(self._seed_for(0))
 
     # ------------------------------------------------------------------ the loop
@@ -198,10 +199,13 @@ class SessionRuntime:
             self.paused = False
             self.clock.rebase()
         elif command.kind == "reset":
-            if self.started:
-                self._next_episode(command.seed)
-            else:
+            if not self.started:
                 ok, error = False, "the session has not started"
+            else:
+                try:
+                    self._next_episode(command.seed, command.options)
+                except SimError as exc:  # e.g. an object the task cannot take: refuse, live on
+                    ok, error = False, f"reset refused: {exc}"
         elif command.kind == "abandon":
             if self.episode is not None and self.episode.active:
                 self._end_episode(ABORTED, "operator_lost")
@@ -268,17 +272,21 @@ class SessionRuntime:
     def _seed_for(self, index: int) -> int:
         return self.config.seed + index
 
-    def _next_episode(self, seed: int | None) -> None:
+    def _next_episode(self, seed: int | None, options: dict[str, Any] | None = None) -> None:
         if self.episode is not None and self.episode.active:
             self._end_episode(ABORTED, "reset")
-        self._begin_episode(reset=True, seed=seed)
+        self._begin_episode(reset=True, seed=seed, options=options)
 
-    def _begin_episode(self, *, reset: bool, seed: int | None = None) -> None:
+    def _begin_episode(self, *, reset: bool, seed: int | None = None,
+                       options: dict[str, Any] | None = None) -> None:
+        """`options`: the env reset options (object_id, object_split); the recording keeps
+        them, since seed and options together are what reproduce the scene."""
         index = self._next_index
-        self._next_index += 1
         seed = self._seed_for(index) if seed is None else seed
         if reset:
-            self.obs = self.workcell.reset(seed)
+            self.obs = self.workcell.reset(seed, options=options)
+        self._next_index += 1  # after the reset: a refused reset uses no episode index
+        self._reset_options = dict(options or {})
         self.episode = Episode(index, seed)
         self.arbiter = ControlArbiter(self.config.mode, initial_trigger="failure:no_input")
         self.mapper.reset(self.obs.arm_q, self.obs.hand_q)
@@ -289,7 +297,8 @@ class SessionRuntime:
         self.recording = self._open_recording(self.episode)
         self._extras = self._capture_extras(0)
         self._emit("episode_start", {
-            "seed": seed, "episode_id": self._episode_id(index), "task": self.config.task,
+            "seed": seed, "reset_options": self._reset_options,
+            "episode_id": self._episode_id(index), "task": self.config.task,
             "robot": self.config.robot, "target_object": self.obs.target_object,
             "recording": str(self.recording.path) if self.recording is not None else None,
             "control": {"source": self.arbiter.source.value, "trigger": self.arbiter.trigger},
@@ -336,6 +345,7 @@ class SessionRuntime:
             task=self.config.task, env_id=env_id(self.config.task), robot=self.config.robot,
             mode=self.config.mode, control_mode="pd_joint_pos", control_hz=self.control_hz,
             joint_names=list(self.obs.joint_names), seed=episode.seed,
+            reset_options=dict(self._reset_options),
             env_kwargs={"robot_uids": spec.agent_uid, "object_split": "train"},
             operator_id=self.config.operator, device=self.device_kind,
             max_episode_steps=int(self.config.episode_time_limit_s * self.control_hz),

@@ -5,9 +5,9 @@ from __future__ import annotations
 import asyncio
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Body, Query, status
+from fastapi import APIRouter, Body, Depends, HTTPException, Query, status
 
-from server.api.deps import ManagerDep, PoliciesDep, SessionDep
+from server.api.deps import DatabaseDep, ManagerDep, PoliciesDep
 from server.api.schemas import (
     EpisodeOut,
     ResetRequest,
@@ -21,9 +21,12 @@ from server.api.schemas import (
 )
 from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES
 from server.catalog import ROBOTS, TASKS
+from server.errors import InvalidSessionState, SessionNotFound
 from server.policies.resolver import SessionPolicies
+from server.sessions.history import AnySession, PastEpisode, PastSession, SessionHistory, browse
 from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
+from server.task_objects import InvalidObjectChoice, object_reset_options
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
@@ -46,6 +49,43 @@ def session_out(session: LiveSession) -> SessionOut:
         episode=current.index if current is not None else None,
         episodes_count=len(session.episodes),
     )
+
+
+def past_session_out(session: PastSession) -> SessionOut:
+    return SessionOut(
+        id=session.id, task=session.task, robot=session.robot, mode=session.mode,
+        operator=session.operator, seed=session.seed, status=session.status,
+        failure=session.failure, created_at=session.created_at, ended_at=session.ended_at,
+        control_hz=session.control_hz, operator_connected=False, episode=session.last_episode,
+        episodes_count=session.episodes_count,
+    )
+
+
+def any_session_out(session: AnySession) -> SessionOut:
+    if isinstance(session, LiveSession):
+        return session_out(session)
+    return past_session_out(session)
+
+
+def past_session_detail(session: PastSession, episodes: list[PastEpisode]) -> SessionDetail:
+    return SessionDetail(**past_session_out(session).model_dump(),
+                         episodes=[EpisodeOut(**vars(e)) for e in episodes], worker=None)
+
+
+async def live_session(session_id: str, manager: ManagerDep, database: DatabaseDep
+                       ) -> LiveSession:
+    """The session this server runs; 409 for one of an earlier run, 404 for an unknown id."""
+    session = manager.find(session_id)
+    if session is not None:
+        return session
+    past = await asyncio.to_thread(SessionHistory(database).find, session_id)
+    if past is None:
+        raise SessionNotFound(f"no session {session_id!r}")
+    raise InvalidSessionState(f"session {session_id} is not live in this server: it is "
+                              f"{past.status.value}, from an earlier server run")
+
+
+LiveSessionDep = Annotated[LiveSession, Depends(live_session)]
 
 
 def session_detail(session: LiveSession) -> SessionDetail:
@@ -81,6 +121,7 @@ async def create_session(body: SessionCreate, manager: ManagerDep, resolver: Pol
 @router.get("", response_model=SessionPage)
 async def list_sessions(
     manager: ManagerDep,
+    database: DatabaseDep,
     status_: Annotated[SessionStatus | None, Query(alias="status")] = None,
     task: TaskName | None = None,
     robot: RobotName | None = None,
@@ -89,42 +130,67 @@ async def list_sessions(
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0)] = 0,
 ) -> SessionPage:
-    """Sessions newest first, filtered (AND) and paginated."""
+    """Every indexed session, this run's and earlier runs', newest first, filtered (AND) and
+    paginated. This run's sessions show their live state (operator seat, current episode,
+    ``starting``/``ready``); earlier runs' show what the index holds (``ended``, ``failed``,
+    ``interrupted`` for those a server stopped while they were live)."""
     query = SessionQuery(status=status_, task=task, robot=robot, mode=mode, operator=operator,
                          limit=limit, offset=offset)
-    items, total = manager.list(query)
-    return SessionPage(items=[session_out(s) for s in items], total=total, limit=limit,
+    live, known = manager.matching(query), manager.known_ids  # read together, on the loop
+    items, total = await asyncio.to_thread(browse, live, SessionHistory(database), query, known)
+    return SessionPage(items=[any_session_out(s) for s in items], total=total, limit=limit,
                        offset=offset)
 
 
 @router.get("/{session_id}", response_model=SessionDetail)
-async def get_session(session: SessionDep) -> SessionDetail:
-    return session_detail(session)
+async def get_session(session_id: str, manager: ManagerDep, database: DatabaseDep
+                      ) -> SessionDetail:
+    """Detail of a session of this run (with its worker), or of an earlier run (from the
+    index, ``worker: null``)."""
+    session = manager.find(session_id)
+    if session is not None:
+        return session_detail(session)
+    history = SessionHistory(database)
+
+    def load() -> tuple[PastSession | None, list[PastEpisode]]:
+        past = history.find(session_id)
+        return past, history.episodes(session_id) if past is not None else []
+
+    past, episodes = await asyncio.to_thread(load)
+    if past is None:
+        raise SessionNotFound(f"no session {session_id!r}")
+    return past_session_detail(past, episodes)
 
 
 @router.post("/{session_id}/start", response_model=SessionDetail)
-async def start_session(session: SessionDep, manager: ManagerDep) -> SessionDetail:
+async def start_session(session: LiveSessionDep, manager: ManagerDep) -> SessionDetail:
     """Start (waiting for the worker to be ready) or resume a paused session."""
     return session_detail(await manager.start(session.id))
 
 
 @router.post("/{session_id}/pause", response_model=SessionDetail)
-async def pause_session(session: SessionDep, manager: ManagerDep) -> SessionDetail:
+async def pause_session(session: LiveSessionDep, manager: ManagerDep) -> SessionDetail:
     """Freeze the simulation; the robot is held and nothing is recorded until start."""
     return session_detail(await manager.pause(session.id))
 
 
 @router.post("/{session_id}/reset", response_model=SessionDetail)
 async def reset_session(
-    session: SessionDep, manager: ManagerDep,
+    session: LiveSessionDep, manager: ManagerDep,
     body: Annotated[ResetRequest | None, Body()] = None,
 ) -> SessionDetail:
-    """End the current episode (outcome ``aborted`` unless it already ended) and start the next."""
-    seed = body.seed if body is not None else None
-    return session_detail(await manager.reset(session.id, seed))
+    """End the current episode (outcome ``aborted`` unless it already ended) and start the next,
+    optionally with a chosen seed, target object and/or object split (422 lists the objects the
+    session's task can take)."""
+    body = body or ResetRequest()
+    try:
+        options = object_reset_options(session.task, body.object, body.object_split)
+    except InvalidObjectChoice as exc:
+        raise HTTPException(status_code=422, detail=str(exc)) from None
+    return session_detail(await manager.reset(session.id, body.seed, options))
 
 
 @router.post("/{session_id}/end", response_model=SessionDetail)
-async def end_session(session: SessionDep, manager: ManagerDep) -> SessionDetail:
+async def end_session(session: LiveSessionDep, manager: ManagerDep) -> SessionDetail:
     """End the session: the episode in progress ends ``aborted``, the worker stops."""
     return session_detail(await manager.end(session.id))

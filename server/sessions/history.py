@@ -1,0 +1,191 @@
+"""Every session the database index holds, browsed together with this process's own.
+
+A session this process created is shown from memory: its in-memory state is ahead of the index
+(the journal writes off the event loop, ``starting``/``ready`` are never written, the operator
+seat is not indexed at all). Every other session belongs to an earlier server run, and
+`server.startup` moved whatever that run left live to ``interrupted`` before this one accepted
+requests, so for those the index IS the state. The two sets are disjoint by id, so filters,
+totals and pages stay exact: the index is queried for the sessions this process does not know.
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import Select, func, select
+
+from server.api.schemas import SessionStatus
+from server.catalog import ROBOTS, control_hz
+from server.sessions.manager import SessionQuery
+from server.sessions.session import LiveSession
+from storage.db import Database, EpisodeFilter, list_episodes
+from storage.db.models import CollectionSession, Episode, Operator
+
+# storage.db.vocabulary.SessionStatus -> server.api.schemas.SessionStatus. ``created`` is a
+# session whose worker has not reported yet (the journal writes no ``starting``/``ready``).
+_API_STATUS = {"created": SessionStatus.STARTING, "running": SessionStatus.RUNNING,
+               "paused": SessionStatus.PAUSED, "ended": SessionStatus.ENDED,
+               "failed": SessionStatus.FAILED, "interrupted": SessionStatus.INTERRUPTED}
+_DB_STATUS = {api: db for db, api in _API_STATUS.items()}  # READY: never in the index
+
+
+@dataclass(frozen=True)
+class PastEpisode:
+    index: int
+    seed: int | None
+    status: str
+    reason: str | None
+    steps: int
+    started_at: datetime
+    ended_at: datetime | None
+    sim_time: float | None
+
+
+@dataclass(frozen=True)
+class PastSession:
+    """A session as the index knows it (one this process does not run)."""
+
+    id: str
+    task: str
+    robot: str
+    mode: str
+    operator: str | None
+    seed: int | None
+    status: SessionStatus
+    failure: str | None
+    created_at: datetime
+    ended_at: datetime | None
+    control_hz: float
+    episodes_count: int
+    last_episode: int | None
+
+
+AnySession = LiveSession | PastSession
+
+
+def parse_session_id(session_id: str) -> uuid.UUID | None:
+    """The id as the index stores it; None for a string that cannot be a session id."""
+    try:
+        return uuid.UUID(session_id)
+    except ValueError:
+        return None
+
+
+class SessionHistory:
+    """Read-only queries over the ``sessions`` and ``episodes`` tables; blocking (call it from
+    a thread, as the routes do)."""
+
+    def __init__(self, database: Database) -> None:
+        self.database = database
+
+    def page(self, query: SessionQuery, exclude: Collection[str], *, offset: int, limit: int
+             ) -> tuple[list[PastSession], int]:
+        """Sessions matching `query` whose ids are not in `exclude`, newest first (ties: id
+        descending, as `storage.db.list_sessions` orders): the page and the total."""
+        matching = _where(_with_operator_name(), query, exclude)
+        if matching is None:
+            return [], 0
+        with self.database.read() as tx:
+            total = int(tx.scalar(select(func.count()).select_from(matching.subquery())) or 0)
+            rows = list(tx.execute(
+                matching.order_by(CollectionSession.created_at.desc(),
+                                  CollectionSession.id.desc())
+                .offset(offset).limit(limit)
+            ))
+            counts = _episode_counts(tx, [row.id for row, _ in rows])
+        return [_past(row, name, *counts.get(row.id, (0, None))) for row, name in rows], total
+
+    def find(self, session_id: str) -> PastSession | None:
+        key = parse_session_id(session_id)
+        if key is None:
+            return None
+        with self.database.read() as tx:
+            found = tx.execute(_with_operator_name().where(CollectionSession.id == key)).first()
+            if found is None:
+                return None
+            count, last = _episode_counts(tx, [key]).get(key, (0, None))
+            return _past(found[0], found[1], count, last)
+
+    def episodes(self, session_id: str) -> list[PastEpisode]:
+        """The session's episodes in order, as indexed."""
+        key = parse_session_id(session_id)
+        if key is None:
+            return []
+        with self.database.read() as tx:
+            rows = list_episodes(tx, EpisodeFilter(session_id=key, sort="started_at", limit=None))
+        rows.sort(key=lambda e: e.index_in_session)
+        return [PastEpisode(index=e.index_in_session, seed=e.seed, status=str(e.status),
+                            reason=e.failure_reason, steps=e.step_count, started_at=e.started_at,
+                            ended_at=e.ended_at, sim_time=e.sim_duration_s) for e in rows]
+
+
+def browse(live: Sequence[LiveSession], history: SessionHistory, query: SessionQuery,
+           known: Collection[str]) -> tuple[list[AnySession], int]:
+    """One page of `live` (this process's sessions matching `query`, newest first) merged with
+    the indexed sessions not in `known`, newest first; and the total of both.
+
+    The first ``offset + limit`` places of the merged order hold at least
+    ``offset + limit - len(live)`` indexed sessions, so the index is asked only from there
+    on; every indexed session it skips lies before the page.
+    """
+    offset, limit = query.offset, query.limit
+    skipped = max(0, offset - len(live))
+    past, past_total = history.page(query, known, offset=skipped,
+                                    limit=offset + limit - skipped)
+    merged: list[AnySession] = sorted([*live, *past], key=_newest_first, reverse=True)
+    return merged[offset - skipped:offset - skipped + limit], len(live) + past_total
+
+
+def _newest_first(session: AnySession) -> tuple[datetime, str]:
+    return session.created_at, session.id
+
+
+def _with_operator_name() -> Select[Any]:
+    return (select(CollectionSession, Operator.name)
+            .outerjoin(Operator, Operator.id == CollectionSession.operator_id))
+
+
+def _where(statement: Select[Any], query: SessionQuery, exclude: Collection[str]
+           ) -> Select[Any] | None:
+    """`statement` narrowed to `query`; None when no indexed session can match."""
+    table = CollectionSession
+    if query.status is not None:
+        status = _DB_STATUS.get(query.status)
+        if status is None:
+            return None
+        statement = statement.where(table.status == status)
+    for name in ("task", "robot", "mode"):
+        value = getattr(query, name)
+        if value is not None:
+            statement = statement.where(getattr(table, name) == value)
+    if query.operator is not None:
+        statement = statement.where(
+            table.operator_id.in_(select(Operator.id).where(Operator.name == query.operator)))
+    keys = [key for key in map(parse_session_id, exclude) if key is not None]
+    if keys:
+        statement = statement.where(table.id.not_in(keys))
+    return statement
+
+
+def _episode_counts(tx: Any, keys: list[uuid.UUID]) -> dict[uuid.UUID, tuple[int, int | None]]:
+    if not keys:
+        return {}
+    rows = tx.execute(select(Episode.session_id, func.count(), func.max(Episode.index_in_session))
+                      .where(Episode.session_id.in_(keys)).group_by(Episode.session_id))
+    return {key: (int(count), last) for key, count, last in rows}
+
+
+def _past(row: CollectionSession, operator: str | None, episodes: int, last: int | None
+          ) -> PastSession:
+    return PastSession(
+        id=str(row.id), task=row.task, robot=row.robot, mode=row.mode, operator=operator,
+        seed=row.seed, status=_API_STATUS[str(row.status)], failure=row.end_reason,
+        created_at=row.created_at, ended_at=row.ended_at,
+        # The rate is the robot's; a robot this build no longer knows has none to report.
+        control_hz=control_hz(row.robot) if row.robot in ROBOTS else 0.0,
+        episodes_count=episodes, last_episode=last,
+    )
