@@ -142,11 +142,12 @@ class LiveSession:
             raise WorkerFailed(f"session {self.id} failed: {self.failure}")
 
     async def command(self, kind: CommandKind, *, seed: int | None = None,
-                      timeout: float = 30.0) -> CommandResult:
+                      options: dict[str, Any] | None = None, timeout: float = 30.0
+                      ) -> CommandResult:
         request_id = next(self._request_ids)
         future: asyncio.Future[CommandResult] = asyncio.get_running_loop().create_future()
         self._pending[request_id] = future
-        if not self.worker.send(Command(kind, request_id, seed=seed)):
+        if not self.worker.send(Command(kind, request_id, seed=seed, options=options)):
             self._pending.pop(request_id, None)
             raise WorkerFailed(f"session {self.id}: the worker is not running")
         try:
