@@ -109,8 +109,11 @@ def _stored_episodes(args: argparse.Namespace, progress):
                                               progress=progress)
     finally:
         database.close()
+    ids = [e.episode_id for e in episodes]
     return episodes, {"source": "storage", "database": database.url, "task": args.task,
-                      "robot": args.robot, "episode_ids": [e.episode_id for e in episodes]}
+                      "robot": args.robot, "mode": "assist-manual",
+                      "sessions": len({i.rsplit("-", 1)[0] for i in ids}), "episode_ids": ids,
+                      "note": args.data_note}
 
 
 def _grasp(args: argparse.Namespace) -> int:
@@ -186,6 +189,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--threads", type=int, default=1, help="torch threads")
     sw.add_argument("--regenerate", action="store_true", help="ignore cached simulated episodes")
     sw.add_argument("--out-dir", help="checkpoint directory (default: policies/checkpoints)")
+    sw.add_argument("--data-note", default=None,
+                    help="free-text provenance of the stored episodes, kept in the checkpoint "
+                         "metadata (e.g. the collect command that recorded them)")
     sw.add_argument("--json", action="store_true", help="print the summary as JSON")
     sw.set_defaults(func=_switcher)
 
