@@ -188,7 +188,9 @@ def test_reset_chooses_the_object_and_the_session_survives_a_restart(
     newest = api.get("/api/v1/sessions", params={"limit": 1}).json()
     assert _ids(newest) == [session_id] and newest["total"] == len(ids) + 1
     assert newest["items"][0]["status"] == "running"
-    assert _ids(api.get("/api/v1/sessions", params={"limit": 1, "offset": 1}).json()) == [ids[5]]
+    for offset, expected in ((1, ids[5]), (2, ids[4]), (len(ids), ids[0])):
+        page = api.get("/api/v1/sessions", params={"limit": 1, "offset": offset}).json()
+        assert _ids(page) == [expected], offset
 
     for body, needle in (
         ({"object": "teapot"}, "valid objects: hex_prism_00, hex_prism_01, hex_prism_02, hex_prism_03"),
