@@ -63,6 +63,8 @@ class EpisodeResult:
     (the worker's counter at the last state seen minus at the first): a run with many is not
     real time."""
     mode: str = "teleop"
+    target_object: str | None = None
+    """The object the server put on the table (``episode_start.target_object``)."""
 
     @property
     def success(self) -> bool:
@@ -139,20 +141,23 @@ async def run_episode(
             else:
                 work = pick_and_place(runtime, layout, strategy, report)
             plan = asyncio.ensure_future(work)
-            await asyncio.wait({plan, end_task}, return_when=asyncio.FIRST_COMPLETED)
+            remaining = limits.patience_s - (loop.time() - started_at)
+            await asyncio.wait({plan, end_task}, timeout=max(0.0, remaining),
+                               return_when=asyncio.FIRST_COMPLETED)
             if end_task.done():
+                break
+            if not plan.done():  # out of patience in the middle of an attempt
+                plan.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await plan
+                await _give_up(client, start, end_task, limits)
                 break
             plan.result()  # re-raise what stopped the plan (connection lost, stream failed)
             await asyncio.wait({end_task}, timeout=limits.end_wait_s)
             if end_task.done():
                 break
             if loop.time() - started_at > limits.patience_s:
-                # A person who gives up says the attempt failed (the record then says so too).
-                log.info("operator gives up on episode %s", start.episode)
-                await client.send_intent(IntentKind.MARK_FAILURE, source="ui")
-                await asyncio.wait({end_task}, timeout=limits.end_timeout_s)
-                if not end_task.done():
-                    raise EpisodeRunError("the server did not end the episode when asked")
+                await _give_up(client, start, end_task, limits)
                 break
             # No verdict: open, lift away and look again (the plan starts with a fresh look).
             report.notes.append(f"no verdict after plan run {plan_runs}; trying again")
@@ -181,7 +186,18 @@ async def run_episode(
         loop_overruns=(None if first_overruns is None or last_overruns is None
                        else max(0, last_overruns - first_overruns)),
         mode=mode,
+        target_object=_str_or_none(start.data.get("target_object")),
     )
+
+
+async def _give_up(client: SessionClient, start: Event, end_task: asyncio.Future[Event],
+                   limits: EpisodeLimits) -> None:
+    """A person who gives up says the attempt failed (the record then says so too)."""
+    log.info("operator gives up on episode %s", start.episode)
+    await client.send_intent(IntentKind.MARK_FAILURE, source="ui")
+    await asyncio.wait({end_task}, timeout=limits.end_timeout_s)
+    if not end_task.done():
+        raise EpisodeRunError("the server did not end the episode when asked")
 
 
 async def _wait_for_episode_state(client: SessionClient, runtime: OperatorRuntime,
@@ -202,6 +218,10 @@ async def _wait_for_episode_state(client: SessionClient, runtime: OperatorRuntim
 def _overruns(client: SessionClient) -> int | None:
     state = client.state
     return None if state is None else int(state.timing.loop_overruns)
+
+
+def _str_or_none(value: object) -> str | None:
+    return value if isinstance(value, str) else None
 
 
 def _int_or_none(value: object) -> int | None:

@@ -85,10 +85,12 @@ class OperatorConfig:
 
 
 async def run_operator(config: OperatorConfig, progress: Progress | None = None,
-                       status: Status = _quiet) -> RunSummary:
+                       status: Status = _quiet,
+                       connected: Callable[[RunSummary], None] | None = None) -> RunSummary:
     """Play ``config.episodes`` episodes; never raises a ``ClientError`` (see ``run_error``).
 
-    ``progress`` hears about every finished episode, ``status`` about the steps in between.
+    ``progress`` hears about every finished episode, ``status`` about the steps in between,
+    ``connected`` gets the summary once the session id and the robot are known.
     """
     summary = RunSummary(
         server=config.server, session_id=config.session_id, task=config.task, robot=config.robot,
@@ -110,7 +112,8 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
             summary.session_id = session_id
             detail = await api.wait_until(session_id, ("ready", "running", "paused"),
                                           timeout_s=config.ready_timeout_s)
-            await _play(config, api, session_id, token, detail, summary, progress, status)
+            await _play(config, api, session_id, token, detail, summary, progress, status,
+                        connected)
         except ClientError as exc:
             summary.run_error = f"{type(exc).__name__}: {exc}"
             log.error("run error: %s", summary.run_error)
@@ -123,7 +126,7 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
 
 async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token: str,
                 detail: dict, summary: RunSummary, progress: Progress | None,
-                status: Status) -> None:
+                status: Status, connected: Callable[[RunSummary], None] | None = None) -> None:
     # Separate streams: how many samples the device jitters depends on timing, but what the
     # operator decides (aim, mistakes, pauses) must be the same for the same seed.
     # (Decisions are reseeded from each episode's seed when it starts; see run_episode.)
@@ -135,6 +138,8 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
     status(f"connected to {welcome.task} on {welcome.robot} ({welcome.control_hz:g} Hz control)")
     summary.robot = welcome.robot
     summary.mode = welcome.mode  # a joined session's mode is the server's, not the config's
+    if connected is not None:
+        connected(summary)
     summary.stats = client.stats
     device = make_device(config.device, jitter)
     runtime = OperatorRuntime(client, device, get_skill(config.skill),

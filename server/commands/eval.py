@@ -1,4 +1,4 @@
-"""`tandem eval switcher|grasp`: Neural Teleop's Table III and Table II, in simulation."""
+"""`tandem eval switcher|grasp|modes`: Neural Teleop's Tables III, II and I, in simulation."""
 
 from __future__ import annotations
 
@@ -95,8 +95,39 @@ def _grasp(args: argparse.Namespace) -> int:
     return 0
 
 
+def _modes(args: argparse.Namespace) -> int:
+    from server.evaluation.cells import parse_cells, parse_tasks
+    from server.evaluation.errors import EvaluationError
+    from server.evaluation.harness import ModesEvalConfig, run_modes_eval
+    from server.evaluation.report import modes_report, modes_text
+
+    progress = _progress(args)
+    try:
+        config = ModesEvalConfig(
+            tasks=parse_tasks(args.tasks), cells=parse_cells(args.cells), episodes=args.episodes,
+            first_seed=args.seed, concurrency=args.concurrency, block=args.block,
+            robot=args.robot, skill=args.skill, patience_s=args.patience,
+            results_path=Path(args.results), resume=args.resume, server=args.server,
+            data_dir=Path(args.data_dir) if args.data_dir else None,
+        )
+        run = run_modes_eval(config, progress)
+    except EvaluationError as exc:
+        print(f"tandem eval modes: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"tandem eval modes: interrupted; finished episodes are in {args.results} "
+              "(--resume continues)", file=sys.stderr)
+        return 130
+    report = modes_report(config, run)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        print(modes_text(report))
+    return 1 if run.run_errors else 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `tandem eval switcher` and `tandem eval grasp`."""
+    """Add `tandem eval switcher`, `tandem eval grasp` and `tandem eval modes`."""
     ev = subparsers.add_parser("eval", help="evaluate the switcher or the grasp policy")
     which = ev.add_subparsers(dest="policy", metavar="POLICY", required=True)
 
@@ -114,3 +145,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gr.add_argument("--robot", default="xarm7_ability")
     gr.add_argument("--json", action="store_true")
     gr.set_defaults(func=_grasp)
+
+    from server.evaluation import DEFAULT_PATIENCE_S
+
+    mo = which.add_parser(
+        "modes", help="Table I: success, time to success and episode length per mode",
+        description="Simulated operators play the same seeded episodes in every cell (teleop, "
+                    "assist-manual and assist-neural with a VR hand, assist-neural with a "
+                    "controller) through a real server; per-episode results go to a JSONL file "
+                    "as they finish.")
+    mo.add_argument("--tasks", default="pick_place",
+                    help="comma-separated: pick_place,stack,insertion or all")
+    mo.add_argument("--cells", default="all", help="comma-separated cells or all: "
+                    "teleop-vr,assist-manual-vr,assist-neural-vr,assist-neural-controller")
+    mo.add_argument("--episodes", type=int, default=30, help="seeded episodes per cell")
+    mo.add_argument("--seed", type=int, default=0, help="first seed (episodes use seed..seed+n-1)")
+    mo.add_argument("--concurrency", type=int, default=1, help="sessions at once")
+    mo.add_argument("--block", type=int, default=5, help="episodes per session")
+    mo.add_argument("--robot", default=None, help="robot (default: the server's, xarm7_ability)")
+    mo.add_argument("--skill", default="expert", choices=("expert", "novice"))
+    mo.add_argument("--patience", type=float, default=DEFAULT_PATIENCE_S,
+                    help="seconds an operator tries an episode before giving up")
+    mo.add_argument("--results", default="modes_eval.jsonl", help="per-episode JSONL file")
+    mo.add_argument("--resume", action="store_true", help="continue an interrupted --results file")
+    mo.add_argument("--server", default=None, help="use this running server instead of starting one")
+    mo.add_argument("--data-dir", default=None, help="data directory of the server started here")
+    mo.add_argument("--json", action="store_true", help="print the report as JSON")
+    mo.set_defaults(func=_modes)

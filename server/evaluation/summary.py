@@ -1,0 +1,138 @@
+"""Table I from episode records: per task and cell, success, time to success, episode length.
+
+Time to success is the operator's wall-clock time from the episode's start to the server's
+success verdict, over successful episodes (what a person spends); the simulated time is given
+beside it — the two agree when the control loop kept real time, which the overrun count says.
+The ratio is a cell's mean time to success over the baseline's (teleop) on the same task;
+Neural Teleop's target for the assisted modes is a ratio <= 0.6 (a >= 40 % cut) at equal or
+better success.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from server.evaluation.cells import BASELINE
+from server.evaluation.records import EpisodeRecord
+from server.evaluation.stats import Interval, mean_interval, ratio_interval, wilson_interval
+
+TARGET_RATIO = 0.6
+
+
+@dataclass(frozen=True)
+class CellSummary:
+    task: str
+    cell: str
+    mode: str
+    device: str
+    episodes: int
+    successes: int
+    success: Interval
+    time_to_success_s: Interval
+    sim_time_to_success_s: Interval
+    episode_steps: Interval
+    """Episode length in control steps, over successful episodes (as time to success)."""
+    ratio_to_baseline: Interval
+    overruns: int
+    episodes_with_overruns: int
+    policy_grasps: int
+    switcher_handovers: int
+    policy_lifts: int
+    self_grasps: int
+    failure_reasons: dict[str, int]
+    target_met: bool | None
+    """Assisted cells: ratio <= 0.6 and success rate >= the baseline's (None for the baseline)."""
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "task": self.task, "cell": self.cell, "mode": self.mode, "device": self.device,
+            "episodes": self.episodes, "successes": self.successes,
+            "success_rate": self.success.as_dict(),
+            "time_to_success_s": self.time_to_success_s.as_dict(),
+            "sim_time_to_success_s": self.sim_time_to_success_s.as_dict(),
+            "episode_steps": self.episode_steps.as_dict(),
+            "time_ratio_to_teleop": self.ratio_to_baseline.as_dict(),
+            "loop_overruns": self.overruns, "episodes_with_overruns": self.episodes_with_overruns,
+            "policy_grasps": self.policy_grasps, "switcher_handovers": self.switcher_handovers,
+            "policy_lifts": self.policy_lifts, "self_grasps": self.self_grasps,
+            "failure_reasons": self.failure_reasons, "target_met": self.target_met,
+        }
+
+
+def summarise(records: Sequence[EpisodeRecord], cell_order: Sequence[str],
+              task_order: Sequence[str]) -> list[CellSummary]:
+    """One summary per (task, cell) that has records, tasks then cells in the given order."""
+    rows: list[CellSummary] = []
+    for task in task_order:
+        baseline = [r for r in records if r.task == task and r.cell == BASELINE]
+        baseline_times = [r.wall_s for r in baseline if r.success]
+        baseline_rate = (sum(r.success for r in baseline) / len(baseline)) if baseline else None
+        for cell in cell_order:
+            mine = [r for r in records if r.task == task and r.cell == cell]
+            if mine:
+                rows.append(_cell(task, cell, mine, baseline_times, baseline_rate))
+    return rows
+
+
+def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: list[float],
+          baseline_rate: float | None) -> CellSummary:
+    wins = [r for r in records if r.success]
+    times = [r.wall_s for r in wins]
+    ratio = ratio_interval(times, baseline_times) if cell != BASELINE else Interval(1.0, None, None)
+    rate = len(wins) / len(records)
+    target: bool | None = None
+    if cell != BASELINE and ratio.estimate is not None and baseline_rate is not None:
+        target = ratio.estimate <= TARGET_RATIO and rate >= baseline_rate
+    reasons: dict[str, int] = {}
+    for r in records:
+        if not r.success:
+            key = f"{r.outcome}:{r.reason}"
+            reasons[key] = reasons.get(key, 0) + 1
+    overruns = [r.loop_overruns or 0 for r in records]
+    return CellSummary(
+        task=task, cell=cell, mode=records[0].mode, device=records[0].device,
+        episodes=len(records), successes=len(wins),
+        success=wilson_interval(len(wins), len(records)),
+        time_to_success_s=mean_interval(times),
+        sim_time_to_success_s=mean_interval([r.sim_time_s for r in wins if r.sim_time_s is not None]),
+        episode_steps=mean_interval([float(r.steps) for r in wins if r.steps is not None]),
+        ratio_to_baseline=ratio,
+        overruns=sum(overruns), episodes_with_overruns=sum(1 for o in overruns if o > 0),
+        policy_grasps=sum(int(r.assist.get("policy_grasps", 0)) for r in records),
+        switcher_handovers=sum(int(r.assist.get("switcher_handovers", 0)) for r in records),
+        policy_lifts=sum(int(r.assist.get("policy_lifts", 0)) for r in records),
+        self_grasps=sum(int(r.assist.get("self_grasps", 0)) for r in records),
+        failure_reasons=reasons, target_met=target,
+    )
+
+
+def _fmt(interval: Interval, digits: int = 1, percent: bool = False) -> str:
+    if interval.estimate is None:
+        return "-"
+    scale = 100.0 if percent else 1.0
+    unit = "%" if percent else ""
+    text = f"{interval.estimate * scale:.{digits}f}{unit}"
+    if interval.low is not None and interval.high is not None:
+        text += f" [{interval.low * scale:.{digits}f}, {interval.high * scale:.{digits}f}]"
+    return text
+
+
+def table(rows: Sequence[CellSummary]) -> str:
+    """The summary as a Markdown table (what `docs/benchmarks.md` shows)."""
+    lines = [
+        ("| task | cell | n | success [95% CI] | time to success s [95% CI] | sim s | "
+         "steps [95% CI] | time vs teleop [95% CI] | policy grasps / lifts / switcher | "
+         "self grasps | overruns (episodes) |"),
+        "|---|---|---:|---|---|---:|---|---|---|---:|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r.task} | {r.cell} | {r.episodes} | {r.successes}/{r.episodes} = "
+            f"{_fmt(r.success, 0, percent=True)} | {_fmt(r.time_to_success_s)} | "
+            f"{_fmt(Interval(r.sim_time_to_success_s.estimate, None, None))} | "
+            f"{_fmt(r.episode_steps, 0)} | {_fmt(r.ratio_to_baseline, 2)} | "
+            f"{r.policy_grasps} / {r.policy_lifts} / {r.switcher_handovers} | {r.self_grasps} | "
+            f"{r.overruns} ({r.episodes_with_overruns}) |")
+    return "\n".join(lines)

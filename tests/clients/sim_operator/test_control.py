@@ -1,0 +1,58 @@
+"""`hand_over_outcome`: what the operator concludes from the server's control events."""
+
+from __future__ import annotations
+
+from clients.sim_operator.control import ControlLog, HandOver, hand_over_outcome
+
+
+def _log(*changes: tuple[str, str, str, str]) -> ControlLog:
+    log = ControlLog()
+    for i, (source, trigger, state, previous) in enumerate(changes):
+        log.record({"source": source, "trigger": trigger, "state": state,
+                    "previous_state": previous, "signal": "x"}, float(i))
+    return log
+
+
+HANDOVER = ("policy:grasp", "manual", "policy:grasp", "human")
+
+
+def test_nothing_happened_yet() -> None:
+    log = _log(("human", "manual", "human", "hold"))
+    assert hand_over_outcome(log.since(0)).outcome == HandOver.NONE
+
+
+def test_running_then_held_then_released() -> None:
+    log = _log(HANDOVER)
+    status = hand_over_outcome(log.since(0))
+    assert status.outcome == HandOver.RUNNING and status.started_trigger == "manual"
+    log.record({"source": "human", "trigger": "manual", "state": "human+grasp_held",
+                "previous_state": "policy:grasp"}, 5.0)
+    assert hand_over_outcome(log.since(0)).outcome == HandOver.HELD
+    # The later release does not change what the hand-over's outcome was.
+    log.record({"source": "human", "trigger": "manual", "state": "human",
+                "previous_state": "human+grasp_held"}, 6.0)
+    assert hand_over_outcome(log.since(0)).outcome == HandOver.HELD
+
+
+def test_failure_in_the_same_step_as_the_hand_over() -> None:
+    # No feasible grasp: both transitions arrive together; the state stream never showed it.
+    log = _log(("human", "manual", "human", "hold"), HANDOVER,
+               ("human", "failure:no_candidate", "human", "policy:grasp"))
+    mark = 1
+    status = hand_over_outcome(log.since(mark))
+    assert status.outcome == HandOver.FAILED and status.trigger == "failure:no_candidate"
+
+
+def test_switcher_hand_over_and_take_over() -> None:
+    log = _log(("policy:grasp", "switcher", "policy:grasp", "human"),
+               ("human", "takeover:motion", "human", "policy:grasp"))
+    status = hand_over_outcome(log.since(0))
+    assert status.outcome == HandOver.TAKEN_OVER and status.started_trigger == "switcher"
+
+
+def test_a_mark_hides_earlier_hand_overs() -> None:
+    log = _log(HANDOVER, ("human", "failure:not_lifted", "human", "policy:grasp"))
+    mark = log.mark()
+    assert hand_over_outcome(log.since(mark)).outcome == HandOver.NONE
+    log.clear()
+    assert log.mark() == 0
