@@ -10,8 +10,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
+from types import FrameType
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt  # so the server it started is stopped and its sessions closed
 
 
 def _switcher(args: argparse.Namespace) -> int:
@@ -19,6 +25,9 @@ def _switcher(args: argparse.Namespace) -> int:
     from server.errors import ServerError
 
     progress = (lambda m: print(m, file=sys.stderr, flush=True))
+    # SIGTERM (and SIGINT, which a shell ignores in background jobs) stop it cleanly.
+    signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
     try:
         config = CollectConfig(
             episodes=args.episodes, concurrency=args.concurrency, task=args.task,
