@@ -96,6 +96,9 @@ class EpisodeOut(BaseModel):
     status: str = Field(description="running | succeeded | failed | aborted | interrupted")
     reason: str | None = None
     steps: int = 0
+    reset_options: dict[str, Any] = Field(default_factory=dict,
+                                          description="What the episode was reset with, e.g. "
+                                                      "object_id / object_split.")
     started_at: datetime
     ended_at: datetime | None = None
     sim_time: float | None = Field(None, description="Simulated seconds, once it ended.")

@@ -165,7 +165,8 @@ class DatabaseJournal:
 
         def start(tx: Session) -> None:
             row = create_episode(tx, session.id, seed=episode.seed, control_hz=control_hz,
-                                 recording_key=key, extra={"index": episode.index})
+                                 reset_options=episode.reset_options, recording_key=key,
+                                 extra={"index": episode.index})
             rows.episodes[episode.index] = _EpisodeRow(row.id)
 
         self._submit(start)

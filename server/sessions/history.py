@@ -43,6 +43,7 @@ class PastEpisode:
     started_at: datetime
     ended_at: datetime | None
     sim_time: float | None
+    reset_options: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -120,7 +121,8 @@ class SessionHistory:
         rows.sort(key=lambda e: e.index_in_session)
         return [PastEpisode(index=e.index_in_session, seed=e.seed, status=str(e.status),
                             reason=e.failure_reason, steps=e.step_count, started_at=e.started_at,
-                            ended_at=e.ended_at, sim_time=e.sim_duration_s) for e in rows]
+                            ended_at=e.ended_at, sim_time=e.sim_duration_s,
+                            reset_options=dict(e.reset_options or {})) for e in rows]
 
 
 def browse(live: Sequence[LiveSession], history: SessionHistory, query: SessionQuery,

@@ -8,7 +8,7 @@ import itertools
 import logging
 import secrets
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
@@ -51,6 +51,7 @@ class EpisodeInfo:
     started_at: datetime = datetime.min
     ended_at: datetime | None = None
     sim_time: float | None = None
+    reset_options: dict[str, Any] = field(default_factory=dict)  # e.g. the chosen object
 
 
 def _now() -> datetime:
@@ -285,7 +286,8 @@ class LiveSession:
 
     def _track_episode(self, event: WorkerEvent) -> None:
         if event.kind == "episode_start" and event.episode is not None:
-            info = EpisodeInfo(event.episode, int(event.data.get("seed", 0)), started_at=_now())
+            info = EpisodeInfo(event.episode, int(event.data.get("seed", 0)), started_at=_now(),
+                               reset_options=dict(event.data.get("reset_options") or {}))
             self.episodes.append(info)
             self.journal.episode_started(self, info)
         elif event.kind == "episode_end":

@@ -209,6 +209,7 @@ def test_reset_chooses_the_object_and_the_session_survives_a_restart(
     assert api.post(reset_path, json={"seed": 9}).json()["episode"] == 2  # options reset too
     ended = api.post(f"/api/v1/sessions/{session_id}/end").json()
     assert [e["status"] for e in ended["episodes"]] == ["aborted", "aborted", "aborted"]
+    assert ended["episodes"][1]["reset_options"]["object_id"] == "hex_prism_00"
 
     # The recording of episode 1 names the object: its seed and reset options replay it.
     recordings = sorted((server.data_dir / "recordings" / session_id).glob("*.mcap"))
@@ -224,6 +225,9 @@ def test_reset_chooses_the_object_and_the_session_survives_a_restart(
     assert detail["worker"] is None and detail["status"] == "ended"
     assert [(e["index"], e["seed"], e["status"]) for e in detail["episodes"]] == [
         (0, 3, "aborted"), (1, 4, "aborted"), (2, 9, "aborted")]
+    # The episode index keeps the choice too (what /episodes filters and exports read).
+    assert [e["reset_options"] for e in detail["episodes"]] == [
+        {}, {"object_split": "held_out", "object_id": "hex_prism_00"}, {}]
     assert _ids(api.get("/api/v1/sessions", params={"operator": "hist-live"}).json()) == [
         session_id]
     assert api.post(f"/api/v1/sessions/{session_id}/start").status_code == 409
