@@ -83,7 +83,7 @@ class SessionsApi:
             status = detail.get("status")
             if status in statuses:
                 return detail
-            if status in ("failed", "ended"):
+            if status in ("failed", "ended", "interrupted"):
                 raise RestError(f"session {session_id} is {status}: {detail.get('failure')}")
             if loop.time() > deadline:
                 raise RestError(f"session {session_id} still {status} after {timeout_s} s")
