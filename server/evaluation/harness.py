@@ -171,8 +171,9 @@ def run_modes_eval(config: ModesEvalConfig, progress: Progress = print) -> EvalR
     collected: list[EpisodeRecord] = list(previous)
     errors: list[dict] = []
     started = time.perf_counter()
-    with _server(config, progress) as server:
-        if jobs:
+    server = config.server or "(none started: nothing to play)"
+    if jobs:
+        with _server(config, progress) as server:
             asyncio.run(_play_all(jobs, config, server, results, collected, errors, progress))
     robots = {r.robot for r in collected if r.robot is not None}
     return EvalRun(records=collected, run_errors=errors, server=server,

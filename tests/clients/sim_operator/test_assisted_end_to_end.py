@@ -1,0 +1,145 @@
+"""Simulated operators in the assisted modes, through a real server, sockets, simulator and DB.
+
+``assist-manual``: the operator drives near the can, presses "grasp", holds still while the
+shipped grasp policy grasps and lifts, carries the held can (the arm follows the operator, the
+hand holds the policy's grasp), opens the hand to release. Checked in the recorded episode's
+per-step provenance and in the database's control segments and events.
+
+``assist-neural``: the switcher's probability is recorded on every step, and what the operator
+reports (hand-overs by the switcher, or giving up waiting and grasping alone) is what the
+recording shows.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+import uuid
+from collections.abc import Iterator
+from itertools import groupby
+
+import numpy as np
+import pytest
+
+from clients.sim_operator import OperatorConfig, run_operator
+from server.launcher import ServerProcess
+from storage.db import Database, EpisodeFilter, list_control_segments, list_episodes, list_events
+from storage.recording import read_episode
+
+# pick_place seed 5 puts a can (cylinder_00) where the shipped grasp policy lifted it in every
+# run measured while writing this (6 of 6, VR and controller); the operator also retries one
+# failed hand-over, as a person would, before grasping alone.
+SEED = 5
+N_ARM = 7
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
+    process = ServerProcess(tmp_path_factory.mktemp("tandem-assisted"))
+    with process.running():
+        yield process
+
+
+def _play(server: ServerProcess, mode: str) -> dict:
+    config = OperatorConfig(server=server.base_url, task="pick_place", mode=mode, device="vr",
+                            episodes=1, seed=SEED, binary=True)
+    summary = asyncio.run(asyncio.wait_for(run_operator(config), timeout=240))
+    result = summary.as_dict()
+    assert result["ok"], result["run_error"]
+    return result
+
+
+def _recording(server: ServerProcess, session_id: str) -> tuple[list, list]:
+    paths = sorted(server.data_dir.rglob(f"{session_id}-0000.mcap"))
+    assert paths, f"no recording of {session_id} under {server.data_dir}"
+    _, steps, events = read_episode(paths[0])
+    return list(steps), events
+
+
+def _segments(steps: list) -> list[tuple[str, str, int, int]]:
+    """(source, trigger, first step index, end index) runs of the recorded steps."""
+    runs, index = [], 0
+    for (source, trigger), group in groupby(steps, key=lambda s: (s.control_source, s.trigger)):
+        n = len(list(group))
+        runs.append((source, trigger, index, index + n))
+        index += n
+    return runs
+
+
+def _database_rows(server: ServerProcess, session_id: str, timeout_s: float = 10.0):
+    """The episode's control segments and the session's events, once the journal wrote them."""
+    database = Database.open(f"sqlite:///{server.data_dir / 'tandem.db'}")
+    try:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with database.read() as tx:
+                episodes = list_episodes(tx, EpisodeFilter(session_id=uuid.UUID(session_id)))
+                events = list_events(tx, session_id=session_id)
+                segments = (list_control_segments(tx, episodes[0].id) if episodes else [])
+                if any(e.kind == "episode_end" for e in events) or time.monotonic() > deadline:
+                    return episodes, segments, events
+            time.sleep(0.2)
+    finally:
+        database.engine.dispose()
+
+
+@pytest.mark.slow
+def test_assist_manual_hand_over_hold_release(server: ServerProcess) -> None:
+    result = _play(server, "assist-manual")
+    episode = result["episodes"][0]
+    assert episode["outcome"] == "succeeded", episode
+    assert episode["assist"]["policy_lifts"] == 1 and episode["assist"]["self_grasps"] == 0
+    assert 1 <= episode["assist"]["grasp_requests"] <= 2
+
+    steps, events = _recording(server, result["session_id"])
+    runs = _segments(steps)
+    sources = [(source, trigger) for source, trigger, _, _ in runs]
+    first_policy = sources.index(("policy:grasp", "manual"))
+    assert ("human", "manual") in sources[:first_policy]  # the operator drove there
+    # The last hand-over is the one that lifted: the policy drove, then the human again.
+    last_policy = len(sources) - 1 - sources[::-1].index(("policy:grasp", "manual"))
+    assert sources[last_policy + 1] == ("human", "manual")
+    policy_steps = steps[runs[last_policy][2]:runs[last_policy][3]]
+    assert all(s.policy_proposal is not None and s.operator_input is None for s in policy_steps)
+
+    changes = [e for e in events if e.kind == "control_change"]
+    held = next(e for e in changes if e.payload.get("state") == "human+grasp_held")
+    released = next(e for e in changes if e.payload.get("previous_state") == "human+grasp_held"
+                    and e.payload.get("signal") == "hand_released")
+    assert held.payload["previous_state"] == "policy:grasp" and held.payload["hand_held"] is True
+    assert released.payload["state"] == "human" and released.payload["hand_held"] is False
+    holding = [s for s in steps if held.episode_step <= s.episode_step < released.episode_step]
+    assert len(holding) > 20 and {s.control_source for s in holding} == {"human"}
+    hand = np.stack([s.action[N_ARM:] for s in holding])
+    assert np.ptp(hand, axis=0).max() < 1e-9  # the hand held the policy's grasp...
+    ee = np.stack([s.ee_pose[:3] for s in holding])
+    assert np.linalg.norm(ee[-1] - ee[0]) > 0.05  # ...while the arm followed the operator
+    assert all(s.operator_input is not None for s in holding)
+    after = [s for s in steps if s.episode_step > released.episode_step + 5]
+    assert after and np.abs(after[-1].action[N_ARM:] - hand[0]).max() > 0.1  # the hand opened
+
+    episodes, segments, db_events = _database_rows(server, result["session_id"])
+    assert episodes[0].status == "succeeded"
+    db_sources = [(str(s.source), s.trigger) for s in segments]
+    policy_at = db_sources.index(("policy:grasp", "manual"))
+    assert ("human", "manual") in db_sources[policy_at + 1:]
+    kinds = [e.kind for e in db_events]
+    assert "control_change" in kinds and "episode_end" in kinds
+
+
+@pytest.mark.slow
+def test_assist_neural_records_the_switcher_and_what_the_operator_did(
+        server: ServerProcess) -> None:
+    result = _play(server, "assist-neural")
+    episode = result["episodes"][0]
+    steps, _ = _recording(server, result["session_id"])
+    assert steps and all(s.switch_prob is not None and 0.0 <= s.switch_prob <= 1.0
+                         for s in steps)
+    switched = [r for r in _segments(steps) if r[:2] == ("policy:grasp", "switcher")]
+    assert episode["assist"]["switcher_handovers"] == len(switched)
+    assert episode["assist"]["grasp_requests"] == 0  # nobody pressed a button in this mode
+    if not switched:
+        # The switcher never crossed 0.9: the operator waited, then grasped alone.
+        assert max(s.switch_prob for s in steps) <= 0.9
+        assert episode["assist"]["self_grasps"] >= 1
+        assert {s.control_source for s in steps} <= {"human", "hold"}
