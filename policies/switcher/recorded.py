@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -86,9 +86,13 @@ def recorded_switcher_episodes(
     limit: int | None = None,
     n_points: int = 256,
     progress: Progress | None = None,
+    episode_ids: Collection[str] | None = None,
 ) -> list[SwitcherEpisode]:
     """Every ended `assist-manual` episode in the index (optionally of one task/robot) that
-    switched to the grasp policy, read from its recording in the object store."""
+    switched to the grasp policy, read from its recording in the object store.
+
+    `episode_ids` keeps only those (recording episode ids, as a checkpoint's
+    ``held_out_episode_ids`` lists them), in that order: the held-out set of a trained model."""
     from storage.db import EpisodeFilter, EpisodeStatus, list_episodes
 
     # Every ended episode, whatever its outcome: the hand-over moment is the operator's choice
@@ -111,6 +115,13 @@ def recorded_switcher_episodes(
             os.unlink(local)
             if episode is not None:
                 episodes.append(episode)
+    if episode_ids is not None:
+        by_id = {e.episode_id: e for e in episodes}
+        missing = [i for i in episode_ids if i not in by_id]
+        if missing:
+            raise DatasetError(f"{len(missing)} of the {len(episode_ids)} episodes asked for are "
+                               f"not in this database/object store (e.g. {missing[0]})")
+        episodes = [by_id[i] for i in episode_ids]
     if progress is not None:
         progress(f"[switcher] {len(episodes)} of {len(rows)} assist-manual episodes had a manual switch")
     return episodes

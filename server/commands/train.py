@@ -110,7 +110,8 @@ def _stored_episodes(args: argparse.Namespace, progress):
     finally:
         database.close()
     ids = [e.episode_id for e in episodes]
-    return episodes, {"source": "storage", "database": database.url, "task": args.task,
+    return episodes, {"source": "storage", "database": database.url,
+                      "object_store": type(store).__name__, "task": args.task,
                       "robot": args.robot, "mode": "assist-manual",
                       "sessions": len({i.rsplit("-", 1)[0] for i in ids}), "episode_ids": ids,
                       "note": args.data_note}

@@ -4,7 +4,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
+from policies.errors import DatasetError
 from policies.switcher.recorded import switcher_episode_from_recording
 from sim.robots.specs import get_robot_spec
 from storage.recording import EpisodeMeta, EpisodeRecorder, StepRecord
@@ -90,3 +92,10 @@ def test_episodes_are_found_through_the_index_and_the_object_store(tmp_path: Pat
     episodes = recorded_switcher_episodes(database, store, task="pick_place", n_points=32)
     assert len(episodes) == 1  # the teleop episode is not a switcher example
     assert episodes[0].switch_frame == 12 and episodes[0].n_frames == 20
+    # A held-out set is asked for by recording episode id; an id not stored is an error.
+    wanted = [episodes[0].episode_id]
+    again = recorded_switcher_episodes(database, store, n_points=32, episode_ids=wanted)
+    assert [e.episode_id for e in again] == wanted
+    with pytest.raises(DatasetError, match="1 of the 2 episodes"):
+        recorded_switcher_episodes(database, store, n_points=32,
+                                   episode_ids=[*wanted, "no-such-episode"])
