@@ -9,6 +9,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from policies.checkpoints import CHECKPOINT_DIR
 from policies.switcher.checkpoint import load_switcher, save_switcher
@@ -18,6 +19,10 @@ from policies.switcher.features import VARIANTS
 from policies.switcher.sim_episodes import approach_episodes_by_id, simulated_approach_episodes
 from policies.switcher.training import SwitcherTrainConfig, train_switcher
 from sim.assets import TANDEM_DATA_DIR
+
+if TYPE_CHECKING:
+    from storage.db import Database
+    from storage.objectstore import ObjectStore
 
 Progress = Callable[[str], None]
 
@@ -108,6 +113,34 @@ def held_out_sim_episodes(spec: SimDataSpec, held_out_ids: Sequence[str], progre
         progress(f"[switcher-data] simulating the {len(wanted)} held-out episodes again")
     shares = [wanted[w :: spec.workers] for w in range(spec.workers)]
     return _run([(spec.task, spec.robot, len(ids), 0, ids) for ids in shares if ids])
+
+
+def held_out_episodes_of(metadata: dict[str, Any], database: Database | None = None,
+                         store: ObjectStore | None = None, progress: Progress | None = None
+                         ) -> list[SwitcherEpisode]:
+    """The held-out episodes a saved switcher was evaluated on, from its metadata: simulated
+    again (``trained_on.source == "sim-generator"``) or read back from the recordings in
+    `database` + `store` (``"storage"``: the server's, where `tandem collect switcher` wrote)."""
+    from policies.errors import DatasetError
+
+    data = metadata.get("trained_on") or {}
+    ids = list(metadata.get("held_out_episode_ids") or [])
+    if not ids:
+        raise DatasetError("the checkpoint's metadata lists no held-out episodes")
+    if data.get("source") == "sim-generator":
+        spec = SimDataSpec(data["n_episodes"], data["seed"], data["task"], data["robot"],
+                           data["workers"])
+        return held_out_sim_episodes(spec, ids, progress)
+    if data.get("source") == "storage":
+        if database is None or store is None:
+            raise DatasetError("this switcher was trained on recordings; evaluating it needs the "
+                               "database and object store that hold them")
+        from policies.switcher.recorded import recorded_switcher_episodes
+
+        return recorded_switcher_episodes(database, store, task=data.get("task"),
+                                          robot=data.get("robot"), episode_ids=ids,
+                                          progress=progress)
+    raise DatasetError(f"unknown switcher training data source {data.get('source')!r}")
 
 
 @dataclass(frozen=True)

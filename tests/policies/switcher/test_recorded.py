@@ -99,3 +99,11 @@ def test_episodes_are_found_through_the_index_and_the_object_store(tmp_path: Pat
     with pytest.raises(DatasetError, match="1 of the 2 episodes"):
         recorded_switcher_episodes(database, store, n_points=32,
                                    episode_ids=[*wanted, "no-such-episode"])
+    # What `tandem eval switcher` asks for a switcher trained on recordings: its held-out set.
+    from policies.switcher.pipeline import held_out_episodes_of
+
+    metadata = {"trained_on": {"source": "storage", "task": "pick_place"},
+                "held_out_episode_ids": wanted}
+    assert [e.episode_id for e in held_out_episodes_of(metadata, database, store)] == wanted
+    with pytest.raises(DatasetError, match="needs the database"):
+        held_out_episodes_of(metadata)
