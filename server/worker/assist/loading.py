@@ -9,8 +9,10 @@ when the server resolved the latest registered version from the policy index
 Without a label a shipped checkpoint records ``kind@shipped`` and any other file its content
 hash (``kind-<sha256[:12]>``), so a recording always names the exact model.
 
-`missing_checkpoints` is what the REST API checks before it spawns a worker, so a session that
-could not run is refused with a message instead of failing after start-up.
+`missing_checkpoints` names missing files and the command that makes them; the REST API refuses
+a session whose policies cannot load before it spawns a worker (through the resolver, which
+also checks that each file reads as a checkpoint of its kind), so it fails with a message
+instead of after start-up.
 """
 
 from __future__ import annotations
