@@ -1,4 +1,10 @@
-"""Grasp-policy checkpoints: a `GraspCVAE` with its config, weights and training provenance."""
+"""Grasp-policy checkpoints: a `GraspCVAE` (and its `GraspScorer`, when trained) with their
+configs, weights and training provenance, in one file.
+
+The CVAE's config and weights sit at the top level, as in files written before the scorer
+existed (those still load, without a scorer); the scorer's config is under ``config["scorer"]``
+and its weights under ``scorer.``-prefixed keys.
+"""
 
 from __future__ import annotations
 
@@ -15,8 +21,10 @@ from policies.checkpoints import (
 )
 from policies.errors import CheckpointError
 from policies.grasp.cvae import GraspCVAE
+from policies.grasp.scorer import GraspScorer
 
 KIND = "grasp"
+_SCORER_PREFIX = "scorer."
 
 
 def default_grasp_path() -> Path:
@@ -25,21 +33,47 @@ def default_grasp_path() -> Path:
 
 
 def save_grasp_model(
-    path: str | os.PathLike[str], model: GraspCVAE, metadata: dict[str, Any] | None = None
+    path: str | os.PathLike[str], model: GraspCVAE, metadata: dict[str, Any] | None = None,
+    scorer: GraspScorer | None = None,
 ) -> str:
-    """Write `model` to `path`; returns the checkpoint version string."""
-    saved = save_checkpoint(path, Checkpoint(KIND, model.config(), model.state_dict(), metadata or {}))
+    """Write `model` (and `scorer`) to `path`; returns the checkpoint version string."""
+    config: dict[str, Any] = dict(model.config())
+    state = dict(model.state_dict())
+    if scorer is not None:
+        config["scorer"] = scorer.config()
+        state.update({_SCORER_PREFIX + k: v for k, v in scorer.state_dict().items()})
+    saved = save_checkpoint(path, Checkpoint(KIND, config, state, metadata or {}))
     return saved.version
+
+
+def load_grasp_models(
+    path: str | os.PathLike[str] | None = None,
+) -> tuple[GraspCVAE, GraspScorer | None, Checkpoint]:
+    """The CVAE and scorer (None if the file has none) stored at `path` (default: the shipped
+    one), in eval mode, and the checkpoint."""
+    path = Path(path) if path is not None else default_grasp_path()
+    checkpoint = load_checkpoint(path, KIND)
+    cvae_state = {k: v for k, v in checkpoint.state_dict.items() if not k.startswith(_SCORER_PREFIX)}
+    scorer_state = {
+        k[len(_SCORER_PREFIX):]: v for k, v in checkpoint.state_dict.items() if k.startswith(_SCORER_PREFIX)
+    }
+    try:
+        model = GraspCVAE.from_config(checkpoint.config)
+        scorer_config = checkpoint.config.get("scorer")
+        scorer = GraspScorer.from_config(scorer_config) if scorer_config is not None else None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path}: grasp config {checkpoint.config!r} is invalid: {exc}") from exc
+    load_weights(model, Checkpoint(KIND, checkpoint.config, cvae_state), str(path))
+    model.eval()
+    if scorer is not None:
+        load_weights(scorer, Checkpoint(KIND, checkpoint.config, scorer_state), str(path))
+        scorer.eval()
+    elif scorer_state:
+        raise CheckpointError(f"{path} holds scorer weights but no scorer config")
+    return model, scorer, checkpoint
 
 
 def load_grasp_model(path: str | os.PathLike[str] | None = None) -> tuple[GraspCVAE, Checkpoint]:
     """The CVAE stored at `path` (default: the shipped one), in eval mode, and its checkpoint."""
-    path = Path(path) if path is not None else default_grasp_path()
-    checkpoint = load_checkpoint(path, KIND)
-    try:
-        model = GraspCVAE.from_config(checkpoint.config)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{path}: grasp config {checkpoint.config!r} is invalid: {exc}") from exc
-    load_weights(model, checkpoint, str(path))
-    model.eval()
+    model, _, checkpoint = load_grasp_models(path)
     return model, checkpoint

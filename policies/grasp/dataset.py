@@ -1,8 +1,10 @@
-"""Grasp training data: object clouds and the grasps that lifted the object in simulation.
+"""Grasp training data: object clouds and the grasps lift-tested on them in simulation.
 
 Stored as one ``.npz`` (arrays) with a JSON metadata string, written atomically. Each row is one
-successful lift test: the cloud the camera saw before the grasp (robot base frame), the palm
-pose and the finger targets that lifted it, and the object it was.
+lift test: the cloud the camera saw before the grasp (robot base frame), the palm pose and the
+finger targets tried, the object it was, and whether it lifted (`lifted`). The CVAE learns from
+the rows that lifted (`successes()`); the grasp scorer from all of them. Files written before
+`lifted` existed held successes only and load as all-lifted.
 """
 
 from __future__ import annotations
@@ -28,9 +30,15 @@ class GraspDataset:
     fingers: np.ndarray
     object_ids: np.ndarray  # (M,) str
     metadata: dict[str, Any] = field(default_factory=dict)
+    lifted: np.ndarray | None = None  # (M,) bool; None: every row lifted
 
     def __post_init__(self) -> None:
         m = self.points.shape[0]
+        if self.lifted is None:
+            object.__setattr__(self, "lifted", np.ones(m, dtype=bool))
+        object.__setattr__(self, "lifted", np.asarray(self.lifted, dtype=bool))
+        if self.lifted.shape != (m,):  # type: ignore[union-attr]
+            raise DatasetError("grasp dataset `lifted` must have one flag per grasp")
         if self.points.ndim != 3 or self.points.shape[2] != 3:
             raise DatasetError(f"grasp points must be (M, N, 3), got {self.points.shape}")
         if self.wrists.shape != (m, 4, 4) or self.fingers.shape[0] != m or self.object_ids.shape != (m,):
@@ -55,8 +63,12 @@ class GraspDataset:
         """The rows where `mask` is true."""
         return GraspDataset(
             self.points[mask], self.wrists[mask], self.fingers[mask], self.object_ids[mask],
-            dict(self.metadata),
+            dict(self.metadata), self.lifted[mask],  # type: ignore[index]
         )
+
+    def successes(self) -> GraspDataset:
+        """The rows whose grasp lifted the object (what the CVAE learns)."""
+        return self.subset(self.lifted)  # type: ignore[arg-type]
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write to `path` (``.npz``) atomically."""
@@ -69,6 +81,7 @@ class GraspDataset:
             wrists=self.wrists.astype(np.float64),
             fingers=self.fingers.astype(np.float32),
             object_ids=self.object_ids.astype(str),
+            lifted=np.asarray(self.lifted, dtype=bool),
             metadata=np.array(json.dumps(self.metadata)),
         )
         os.replace(tmp, path)
@@ -86,6 +99,7 @@ class GraspDataset:
                 return cls(
                     data["points"], data["wrists"], data["fingers"], data["object_ids"],
                     json.loads(str(data["metadata"])),
+                    data["lifted"] if "lifted" in data.files else None,
                 )
         except (OSError, KeyError, ValueError) as exc:
             raise DatasetError(f"{path} is not a readable grasp dataset: {exc}") from exc
@@ -101,4 +115,5 @@ def concatenate(datasets: list[GraspDataset]) -> GraspDataset:
         np.concatenate([d.fingers for d in datasets]),
         np.concatenate([d.object_ids for d in datasets]),
         dict(datasets[0].metadata),
+        np.concatenate([d.lifted for d in datasets]),  # type: ignore[misc]
     )

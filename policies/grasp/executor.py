@@ -9,6 +9,13 @@ as teleoperation drives it):
 3. close: fingers and thumb flexion ramp to the grasp's closure and are held;
 4. lift: the palm rises `lift_height`; then the hand holds still for a moment.
 
+`execute` closes the loop at the two points where the arm must have arrived before the next
+phase may start: the end of the transit (the pre-grasp) and the end of the approach (the grasp
+pose). It keeps commanding that pose until the measured palm is within `arrival_position` /
+`arrival_rotation` of it, or `max_arrival_steps` ticks have passed. Measured on held-out objects
+the rate-limited IK arrives at the pre-grasp 0.1 m late after an open-loop transit from the rest
+pose: the approach then came in sideways and the fingers closed while the palm was still moving.
+
 The pre-shape follows what works for the Ability hand in this simulator (see
 `sim.scripted.grasps`): the thumb is already rotated into opposition, standing out of the palm
 like a post, and the fingers are slightly curled. Closing then only flexes: the fingers wrap the
@@ -53,6 +60,11 @@ class ExecutorConfig:
     approach_steps: int = 16
     close_steps: int = 22
     squeeze_steps: int = 0  # extra ticks holding the closed hand before the lift
+    # Closed-loop arrival (`execute` only): hold a phase's end pose until the palm is there.
+    arrival_position: float = 0.004  # m
+    arrival_rotation: float = np.radians(3.0)  # rad
+    max_arrival_steps: int = 40
+    arrival_phases: tuple[str, ...] = ("transit", "approach")
     ik_from_measured: bool = True  # IK seeded from measured joints (else the last command)
     # Share of the close over which each joint group moves (start, end), see `closing`.
     finger_window: tuple[float, float] = (0.0, 1.0)
@@ -237,15 +249,37 @@ class GraspExecutor:
         phases = {"transit": 0, "approach": 0, "close": 0, "lift": 0}
         command = obs.arm_q.copy()
         steps = 0
+        plan = list(self.plan(grasp, pose7_to_matrix(obs.ee_pose), obs.hand_q, from_pregrasp))
         try:
-            for target in self.plan(grasp, pose7_to_matrix(obs.ee_pose), obs.hand_q, from_pregrasp):
-                # `ik_from_measured`: IK from where the arm is, as teleoperation does; otherwise
-                # from the last command (the arm's own lag then does not slow the plan down).
-                seed = obs.arm_q if self.config.ik_from_measured else command
-                command = self.ik.step(seed, target.palm, self.dt)
-                obs = self.workcell.step(np.concatenate([command, target.hand]))
+            for index, target in enumerate(plan):
+                obs, command = self._tick(obs, command, target)
                 phases[target.phase] += 1
                 steps += 1
+                ends_phase = index + 1 < len(plan) and plan[index + 1].phase != target.phase
+                if ends_phase and target.phase in self.config.arrival_phases:
+                    for _ in range(self.config.max_arrival_steps):
+                        if self.arrived(obs, target.palm):
+                            break
+                        obs, command = self._tick(obs, command, target)
+                        phases[target.phase] += 1
+                        steps += 1
         except SimError as exc:  # a solver or physics failure is a failed grasp, not a crash
             return GraspOutcome(False, f"sim_error:{type(exc).__name__}", 0.0, steps, phases)
         return self.judge(obs, name, start_z, steps, phases)
+
+    def arrived(self, obs: Observation, palm: np.ndarray) -> bool:
+        """Whether the measured palm in `obs` is within the arrival tolerances of 4x4 `palm`."""
+        from policies.geometry import rotation_angle
+
+        measured = pose7_to_matrix(obs.ee_pose)
+        return bool(
+            np.linalg.norm(measured[:3, 3] - palm[:3, 3]) < self.config.arrival_position
+            and rotation_angle(measured[:3, :3], palm[:3, :3]) < self.config.arrival_rotation
+        )
+
+    def _tick(self, obs: Observation, command: np.ndarray, target: GraspTarget) -> tuple[Observation, np.ndarray]:
+        # `ik_from_measured`: IK from where the arm is, as teleoperation does; otherwise from
+        # the last command (the arm's own lag then does not slow the plan down).
+        seed = obs.arm_q if self.config.ik_from_measured else command
+        command = self.ik.step(seed, target.palm, self.dt)
+        return self.workcell.step(np.concatenate([command, target.hand])), command

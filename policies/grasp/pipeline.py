@@ -1,5 +1,6 @@
 """End-to-end grasp workflow behind `tandem train grasp` and `tandem eval grasp`: synthesise
-grasps over the train objects, train the CVAE, and measure success on held-out objects."""
+grasps over the train objects, train the CVAE (on the lifts) and the grasp scorer (on every lift
+test), and measure success on held-out objects."""
 
 from __future__ import annotations
 
@@ -13,7 +14,12 @@ from policies.grasp.dataset import GraspDataset
 from policies.grasp.evaluation import GraspEvaluation, evaluate_grasping
 from policies.grasp.policy import GraspPolicy
 from policies.grasp.synthesis import SynthesisConfig, synthesize_in_workers
-from policies.grasp.training import GraspTrainConfig, train_grasp_cvae
+from policies.grasp.training import (
+    GraspScorerTrainConfig,
+    GraspTrainConfig,
+    train_grasp_cvae,
+    train_grasp_scorer,
+)
 from sim.assets import TANDEM_DATA_DIR
 
 Progress = Callable[[str], None]
@@ -22,7 +28,7 @@ Progress = Callable[[str], None]
 def dataset_path(config: SynthesisConfig, robot: str) -> Path:
     """Where a synthesis run's dataset is kept (under the data dir, not in git)."""
     return TANDEM_DATA_DIR / "data" / (
-        f"grasps_{config.task}_{robot}_p{config.placements_per_object}"
+        f"grasps_{config.task}_{robot}_top{round(100 * config.top_fraction)}_p{config.placements_per_object}"
         f"_t{config.trials_per_placement}_s{config.seed}.npz"
     )
 
@@ -83,6 +89,7 @@ class GraspTrainResult:
     final_loss: float
     final_reconstruction: float
     final_kl: float
+    scorer: dict | None = None  # the scorer's report (held-out-object accuracy, AUC), if trained
 
 
 def train_grasp_policy(
@@ -90,17 +97,31 @@ def train_grasp_policy(
     config: GraspTrainConfig | None = None,
     out: Path | None = None,
     progress: Progress | None = None,
+    scorer_config: GraspScorerTrainConfig | None = None,
 ) -> GraspTrainResult:
-    """Train the CVAE on `dataset` and save it (default: the shipped checkpoint path)."""
-    model, report = train_grasp_cvae(dataset, config or GraspTrainConfig(), progress)
+    """Train the CVAE on `dataset`'s lifts and, when it also holds failed lift tests, the grasp
+    scorer on all of them; save both (default: the shipped checkpoint path)."""
+    config = config or GraspTrainConfig()
+    model, report = train_grasp_cvae(dataset, config, progress)
+    scorer = scorer_report = None
+    if not dataset.lifted.all():  # type: ignore[union-attr]
+        scorer_config = scorer_config or GraspScorerTrainConfig(seed=config.seed, threads=config.threads)
+        scorer, scorer_report = train_grasp_scorer(dataset, scorer_config, progress)
     path = out or default_grasp_path()
+    scorer_summary = None
+    if scorer_report is not None:
+        scorer_summary = asdict(scorer_report)
+        scorer_summary.pop("epoch_losses")
+        scorer_summary["final_loss"] = scorer_report.epoch_losses[-1]
     version = save_grasp_model(path, model, {
         "synthesis": dataset.metadata.get("synthesis", {}),
         "train_report": asdict(report),
-    })
+        "scorer_report": scorer_summary,
+    }, scorer)
     return GraspTrainResult(
         str(path), version, report.n_grasps, report.n_objects, report.seconds,
         report.epoch_losses[-1], report.epoch_reconstruction[-1], report.epoch_kl[-1],
+        scorer_summary,
     )
 
 

@@ -5,9 +5,16 @@ Rejection runs cheapest first, so that 128 candidates cost milliseconds:
 
 1. table: any hand keypoint of the grasp or its pre-grasp below the table top;
 2. object collision: the palm block would sit inside the object's cloud;
-3. reach: converged IK for the pre-grasp and then the grasp. IK is the expensive test, so the
-   survivors of 1-2 are sorted by distance to the operator's hand and IK-checked in that order;
+3. likely failure: the grasp scorer (`policies.grasp.scorer`, trained on the synthesis lift
+   tests, successes and failures) rates its lift probability below `min_success_probability`.
+   If it rejects every survivor of 1-2, the `scorer_fallback` best-rated ones stay candidates
+   (a grasp worth trying beats handing back with nothing). Without a scorer this test is off;
+4. reach: converged IK for the pre-grasp and then the grasp. IK is the expensive test, so the
+   survivors of 1-3 are sorted by distance to the operator's hand and IK-checked in that order;
    the first that passes is the answer (it is the nearest feasible one).
+
+The scorer only rejects; the choice among the remaining candidates stays the seed's: nearest to
+the operator's hand.
 
 Distance to the operator's hand compares the candidate's *pre-grasp* (where the hand goes first)
 with the operator's current palm pose: metres of position plus `rotation_weight` metres per
@@ -30,6 +37,7 @@ from policies.grasp.cvae import GraspCVAE
 from policies.grasp.hand_geometry import PALM_SURFACE_Y
 from policies.grasp.hand_pose import HandPose, decode_hand_poses
 from policies.grasp.reach import ReachConfig, solve_pose, table_clear
+from policies.grasp.scorer import GraspScorer
 from sim.robots.specs import get_robot_spec
 from sim.teleop.ik import ArmIK
 
@@ -48,6 +56,8 @@ class GraspPolicyConfig:
     rotation_weight: float = 0.05  # metres per radian in the distance to the operator's hand
     max_ik_checks: int = 12  # nearest candidates IK-checked before giving up
     max_palm_points: float = 0.02  # share of cloud points allowed inside the palm block
+    min_success_probability: float = 0.5  # scorer's lift probability a candidate needs
+    scorer_fallback: int = 8  # best-rated candidates kept when the scorer rejects them all
     reach: ReachConfig = field(default_factory=ReachConfig)
 
 
@@ -64,6 +74,8 @@ class GraspProposal:
     n_rejected_collision: int
     n_ik_checked: int
     seconds: float
+    n_rejected_scorer: int = 0
+    success_probability: float | None = None  # the scorer's rating of the chosen grasp
 
 
 def _as_matrix(pose: np.ndarray) -> np.ndarray:
@@ -84,8 +96,10 @@ class GraspPolicy:
         version: str,
         robot: str = "xarm7_ability",
         config: GraspPolicyConfig = GraspPolicyConfig(),
+        scorer: GraspScorer | None = None,
     ) -> None:
         self.model = model.eval()
+        self.scorer = scorer.eval() if scorer is not None else None
         self.version = version
         self.spec = get_robot_spec(robot)
         self.config = config
@@ -100,11 +114,12 @@ class GraspPolicy:
         cls, path: str | os.PathLike[str] | None = None, robot: str = "xarm7_ability",
         config: GraspPolicyConfig = GraspPolicyConfig(),
     ) -> GraspPolicy:
-        """A policy around the checkpoint at `path` (default: the shipped one)."""
-        from policies.grasp.checkpoint import load_grasp_model
+        """A policy around the checkpoint at `path` (default: the shipped one), with its scorer
+        when the checkpoint has one."""
+        from policies.grasp.checkpoint import load_grasp_models
 
-        model, checkpoint = load_grasp_model(path)
-        return cls(model, checkpoint.version, robot, config)
+        model, scorer, checkpoint = load_grasp_models(path)
+        return cls(model, checkpoint.version, robot, config, scorer)
 
     def sample(
         self, points: np.ndarray, k: int, generator: torch.Generator | None = None
@@ -169,6 +184,15 @@ class GraspPolicy:
         clear = table_clear(wrists, thumb, cfg.reach) & table_clear(pregrasps, thumb, cfg.reach)
         collides = self._palm_collides(wrists, cloud)
         keep = np.flatnonzero(clear & ~collides)
+        probability = np.ones(k)
+        n_rejected_scorer = 0
+        if self.scorer is not None and len(keep):
+            probability[keep] = self.scorer.probability(cloud, wrists[keep], fingers[keep])
+            likely = keep[probability[keep] >= cfg.min_success_probability]
+            if len(likely) == 0:
+                likely = keep[np.argsort(-probability[keep])[: cfg.scorer_fallback]]
+            n_rejected_scorer = len(keep) - len(likely)
+            keep = np.sort(likely)
         distance = np.linalg.norm(pregrasps[keep, :3, 3] - operator[:3, 3], axis=1)
         distance += cfg.rotation_weight * rotation_angle(pregrasps[keep, :3, :3], operator[:3, :3])
         by_distance = np.argsort(distance)
@@ -193,8 +217,11 @@ class GraspPolicy:
                 n_rejected_collision=int(np.count_nonzero(clear & collides)),
                 n_ik_checked=checked,
                 seconds=time.perf_counter() - started,
+                n_rejected_scorer=n_rejected_scorer,
+                success_probability=float(probability[index]) if self.scorer is not None else None,
             )
         raise NoFeasibleGraspError(
             f"no feasible grasp among {k} candidates: {np.count_nonzero(~clear)} hit the table, "
-            f"{np.count_nonzero(clear & collides)} collide with the object, {checked} failed IK"
+            f"{np.count_nonzero(clear & collides)} collide with the object, {n_rejected_scorer} "
+            f"rated unlikely to lift, {checked} failed IK"
         )

@@ -30,6 +30,10 @@ class ReachConfig:
     # m every hand keypoint must stay above the table; slightly negative because the keypoints
     # bound the hand from outside and an open fingertip brushing the table is harmless.
     table_clearance: float = -0.012
+    # The thumb tip may reach further: its rotator yields when the tip meets the table, and the
+    # top cage grasps of low objects (`policies.grasp.synthesis`) stand the thumb on the table
+    # beside the object and lift it nonetheless.
+    thumb_table_clearance: float = -0.035
 
 
 @dataclass(frozen=True)
@@ -124,8 +128,9 @@ def table_clear(
 ) -> np.ndarray:
     """(B,) whether the hand at each (B, 4, 4) palm pose, with its thumb at (rotation,
     flexion) `thumb_q` (2,) or (B, 2), stays above the table."""
-    keypoints = keypoints_in_base(wrists, thumb_q)
-    return keypoints[..., 2].min(axis=1) > config.table_z + config.table_clearance
+    keypoints = keypoints_in_base(wrists, thumb_q)  # the thumb tip is the last keypoint
+    hand_clear = keypoints[..., :-1, 2].min(axis=1) > config.table_z + config.table_clearance
+    return hand_clear & (keypoints[..., -1, 2] > config.table_z + config.thumb_table_clearance)
 
 
 def rotation_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -5,9 +5,22 @@ Sampling uses privileged knowledge the run-time policy never has (the object's t
 mesh): that is what makes the search efficient. What is *kept* is only what the policy will see
 at run time — the camera's cloud of the object before the grasp — and the grasp that worked.
 
-Samples come from the family of side power grasps that works for the Ability hand in this
-simulator (`sim.scripted.grasps`: palm facing the object from the robot's side, fingers wrapping
-its far side, thumb opposed like a post), with every parameter spread around it:
+Two families of grasps are sampled (`SynthesisConfig.top_fraction` sets the mix):
+
+Top cage grasps (`sample_top_grasp`, the default family): the palm comes down over the object,
+pitched so the fingers point forward and down, the thumb opposed like a post on the object's near
+side; closing flexes the fingers only about 1 rad, so the fingertips cage the object's far side
+against the thumb instead of curling into a fist above it. Measured with privileged poses on the
+train objects (`GraspExecutor` with closed-loop arrival): with a pitch of ~0.8 rad it lifted
+capsules, convex hulls, a sphere and a superellipsoid 46/46 times, but tall objects (7.5-8 cm)
+only 2/16; with a pitch of ~0.15 rad it lifted the tall box, can and hex prism and the low sphere
+and superellipsoid 60/60, capsules 0/10. So the pitch is spread over both, and the fingers'
+heading follows the footprint's minor axis (the fingers wrap the narrow side), with jitter.
+The side power grasps below lifted 20 % of their tests and almost never a round object.
+
+Side power grasps (`sample_grasp`, the family `sim.scripted.grasps` uses: palm facing the object
+from the robot's side, fingers wrapping its far side, thumb opposed like a post), with every
+parameter spread around it:
 - approach: the palm normal's azimuth around the robot-to-object direction, and its tilt down;
 - wrist roll: fingers to the left (thumb down) or to the right (thumb up), tilted below the
   horizontal;
@@ -19,8 +32,10 @@ Grasps whose open fingertips would touch the table are raised.
 Each sample is first checked cheaply (table clearance of grasp and pre-grasp, converged IK for
 both), then the arm is placed at the pre-grasp (a kinematic set, to save the transit time) and
 the real approach -> close -> lift runs in the physics (`GraspExecutor`). Once a grasp lifted an
-object at a placement, most further trials there perturb a grasp that worked: the grasps that
-work form small regions, and their neighbourhoods are what the CVAE needs to learn.
+object at a placement, some further trials there perturb a grasp that worked: the grasps that
+work form small regions, and their neighbourhoods are what the CVAE needs to learn. Every lift
+test is kept with its outcome: the CVAE learns the successes, the grasp scorer
+(`policies.grasp.scorer`) successes and failures.
 """
 
 from __future__ import annotations
@@ -68,6 +83,22 @@ class GraspSampleSpace:
 
 
 @dataclass(frozen=True)
+class TopGraspSampleSpace:
+    """Ranges of the top cage grasp (metres, radians), see the module docstring."""
+
+    heading_jitter: float = 0.35  # fingers' heading around the footprint's minor axis
+    radial_share: float = 0.25  # share of grasps heading along the robot-to-object line instead
+    pitch: tuple[float, float] = (0.05, 0.95)  # fingers below horizontal
+    across: tuple[float, float] = (-0.014, 0.0)  # object centre across the palm (thumb at -x)
+    gap: tuple[float, float] = (0.0, 0.007)  # palm face above the object's top
+    along: tuple[float, float] = (0.095, 0.112)  # object centre along the fingers
+    finger_flexion: tuple[float, float] = (0.88, 1.12)
+    finger_jitter: float = 0.04
+    thumb_rotation: tuple[float, float] = (-1.9, -1.7)
+    thumb_flexion: tuple[float, float] = (0.3, 0.6)
+
+
+@dataclass(frozen=True)
 class Perturbation:
     """Size of the local steps taken around a grasp that lifted."""
 
@@ -82,12 +113,14 @@ class SynthesisConfig:
 
     placements_per_object: int = 4
     trials_per_placement: int = 24
-    exploit_fraction: float = 0.7  # share of trials spent next to grasps that already lifted
+    exploit_fraction: float = 0.5  # share of trials spent next to grasps that already lifted
+    top_fraction: float = 1.0  # share of fresh samples from the top family (else side)
     perturbation: Perturbation = field(default_factory=Perturbation)
     n_points: int = 256
     seed: int = 0
     task: str = "pick_place"
     space: GraspSampleSpace = field(default_factory=GraspSampleSpace)
+    top_space: TopGraspSampleSpace = field(default_factory=TopGraspSampleSpace)
     reach: ReachConfig = field(default_factory=ReachConfig)
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
@@ -146,6 +179,56 @@ def sample_grasp(
     flexion = rng.uniform(*space.finger_flexion)
     four = np.clip(flexion + rng.normal(0.0, space.finger_jitter, 4), 0.0, 2.0943951)
     # Ability action order: thumb_q1, index, middle, ring, pinky, thumb_q2.
+    fingers = np.array(
+        [rng.uniform(*space.thumb_rotation), *four, rng.uniform(*space.thumb_flexion)]
+    )
+    return HandPose(wrist, fingers)
+
+
+# Palm down, fingers along +x: columns x_palm = -y, y_palm (normal) = -z, z_palm (fingers) = +x.
+_PALM_DOWN_FINGERS_FORWARD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+def _footprint_minor_heading(vertices: np.ndarray, towards: float) -> float:
+    """Heading (rad, base frame) of the footprint's minor axis, the sign nearest `towards`."""
+    xy = vertices[:, :2] - vertices[:, :2].mean(axis=0)
+    _, vectors = np.linalg.eigh(xy.T @ xy)
+    heading = float(np.arctan2(vectors[1, 0], vectors[0, 0]))
+    return towards + (heading - towards + np.pi / 2) % np.pi - np.pi / 2
+
+
+def sample_top_grasp(
+    rng: np.random.Generator,
+    object_pose: np.ndarray,
+    object_vertices: np.ndarray,
+    space: TopGraspSampleSpace = TopGraspSampleSpace(),
+) -> HandPose:
+    """One top cage grasp of an object at 4x4 `object_pose` with mesh vertices (V, 3) in the
+    base frame (see the module docstring)."""
+    from scipy.spatial.transform import Rotation
+
+    centre = object_pose[:3, 3]
+    radial = float(np.arctan2(centre[1], centre[0]))
+    base = radial if rng.random() < space.radial_share else _footprint_minor_heading(object_vertices, radial)
+    heading = base + rng.uniform(-space.heading_jitter, space.heading_jitter)
+    pitch = rng.uniform(*space.pitch)
+    rotation = (
+        Rotation.from_euler("ZY", [heading, pitch]).as_matrix() @ _PALM_DOWN_FINGERS_FORWARD
+    )
+    normal = rotation[:, 1]
+    towards_palm = float(np.max((centre - object_vertices) @ normal))  # the object's top side
+    grasp_point = np.array(
+        [
+            rng.uniform(*space.across),
+            PALM_SURFACE_Y + towards_palm + rng.uniform(*space.gap),
+            rng.uniform(*space.along),
+        ]
+    )
+    wrist = np.eye(4)
+    wrist[:3, :3] = rotation
+    wrist[:3, 3] = centre - rotation @ grasp_point
+    flexion = rng.uniform(*space.finger_flexion)
+    four = np.clip(flexion + rng.normal(0.0, space.finger_jitter, 4), 0.0, 2.0943951)
     fingers = np.array(
         [rng.uniform(*space.thumb_rotation), *four, rng.uniform(*space.thumb_flexion)]
     )
@@ -248,7 +331,7 @@ def synthesize(
     executor = GraspExecutor(workcell, config=config.executor)
     rest_q = np.asarray(workcell.spec.rest_arm_q, dtype=np.float64)
     limits = (np.asarray(workcell.spec.hand_lower), np.asarray(workcell.spec.hand_upper))
-    rows: dict[str, list] = {"points": [], "wrists": [], "fingers": [], "object_ids": []}
+    rows: dict[str, list] = {"points": [], "wrists": [], "fingers": [], "object_ids": [], "lifted": []}
     for index, object_id in enumerate(object_ids):
         vertices_local = np.asarray(object_mesh(get_object(object_id)).vertices)
         successes = tests = 0
@@ -261,6 +344,7 @@ def synthesize(
             object_pose = pose7_to_matrix(obs.objects[obs.target_object])
             vertices = vertices_local @ object_pose[:3, :3].T + object_pose[:3, 3]
             found: list[HandPose] = []
+            kept_here = 0
             for _ in range(config.trials_per_placement):
                 # Once a grasp lifted this object here, most trials look next to it: the grasps
                 # that work form small regions, and their neighbours are what the CVAE needs.
@@ -268,6 +352,8 @@ def synthesize(
                     grasp = perturb_grasp(
                         rng, found[int(rng.integers(len(found)))], config.perturbation, limits
                     )
+                elif rng.random() < config.top_fraction:
+                    grasp = sample_top_grasp(rng, object_pose, vertices, config.top_space)
                 else:
                     grasp = sample_grasp(rng, object_pose, vertices, config.space)
                 report.samples += 1
@@ -277,16 +363,18 @@ def synthesize(
                     report.rejected[reason] += 1
                     continue
                 tests += 1
+                kept_here += 1
                 if lifted:
                     successes += 1
                     found.append(grasp)
-                    # A fresh draw of the camera's noise and resampling for every kept grasp.
-                    rows["points"].append(
-                        points if len(found) == 1 else workcell_points(workcell, initial, config.n_points, rng)
-                    )
-                    rows["wrists"].append(grasp.wrist)
-                    rows["fingers"].append(grasp.fingers)
-                    rows["object_ids"].append(object_id)
+                # A fresh draw of the camera's noise and resampling for every kept test.
+                rows["points"].append(
+                    points if kept_here == 1 else workcell_points(workcell, initial, config.n_points, rng)
+                )
+                rows["wrists"].append(grasp.wrist)
+                rows["fingers"].append(grasp.fingers)
+                rows["object_ids"].append(object_id)
+                rows["lifted"].append(bool(lifted))
         report.lift_tests += tests
         report.successes += successes
         report.successes_per_object[object_id] = successes
@@ -304,6 +392,7 @@ def synthesize(
         np.asarray(rows["fingers"], dtype=np.float64).reshape(-1, n_fingers),
         np.asarray(rows["object_ids"], dtype=str),
         {"synthesis": report.as_dict(), "config": asdict(config)},
+        np.asarray(rows["lifted"], dtype=bool),
     )
     return dataset, report
 

@@ -1,4 +1,5 @@
-"""Training the grasp CVAE: reconstruction + KL on successful simulated grasps."""
+"""Training the grasp CVAE (reconstruction + KL on the simulated grasps that lifted) and the grasp
+scorer (BCE on every lift test, see `policies.grasp.scorer`)."""
 
 from __future__ import annotations
 
@@ -8,10 +9,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import torch
+from torch import nn
 
 from policies.errors import DatasetError
 from policies.grasp.cvae import GraspCVAE, cvae_loss
 from policies.grasp.dataset import GraspDataset
+from policies.grasp.hand_pose import encode_hand_poses
 from policies.runtime import limit_torch_threads
 
 Progress = Callable[[str], None]
@@ -51,7 +54,8 @@ def train_grasp_cvae(
     config: GraspTrainConfig = GraspTrainConfig(),
     progress: Progress | None = None,
 ) -> tuple[GraspCVAE, GraspTrainReport]:
-    """Fit a `GraspCVAE` to every grasp of `dataset`."""
+    """Fit a `GraspCVAE` to the grasps of `dataset` that lifted."""
+    dataset = dataset.successes()
     if len(dataset) < 2:
         raise DatasetError(f"need at least 2 grasps to train on, got {len(dataset)}")
     limit_torch_threads(config.threads)
@@ -104,3 +108,143 @@ def train_grasp_cvae(
         config=asdict(config),
     )
     return model, report
+
+
+@dataclass(frozen=True)
+class GraspScorerTrainConfig:
+    """Optimisation settings for the grasp scorer (BCE on every lift test)."""
+
+    epochs: int = 60
+    batch_size: int = 128
+    learning_rate: float = 1e-3
+    weight_decay: float = 1e-4
+    n_points: int = 64  # cloud points per candidate, drawn afresh every batch from the stored 256
+    point_jitter: float = 0.002  # metres of Gaussian noise on training clouds
+    pose_jitter: float = 0.002  # metres of noise on the wrist position (a grasp is never exact)
+    validation_fraction: float = 0.2  # of the train objects, held out to measure the scorer
+    seed: int = 0
+    threads: int = 1
+
+
+@dataclass(frozen=True)
+class GraspScorerReport:
+    """Sizes, losses and held-out-object accuracy of one scorer training run."""
+
+    n_tests: int
+    n_lifted: int
+    validation_objects: list[str] = field(default_factory=list)
+    validation_accuracy: float | None = None  # at p = 0.5, scorer fit without those objects
+    validation_auc: float | None = None
+    validation_precision_at_half: float | None = None  # lift rate among tests rated >= 0.5
+    validation_base_rate: float | None = None  # lift rate of all their tests
+    epoch_losses: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+    config: dict = field(default_factory=dict)
+
+
+def _auc(scores: np.ndarray, labels: np.ndarray) -> float | None:
+    positives, negatives = scores[labels], scores[~labels]
+    if len(positives) == 0 or len(negatives) == 0:
+        return None
+    # Probability a random success outranks a random failure (ties count half).
+    greater = (positives[:, None] > negatives[None, :]).mean()
+    ties = (positives[:, None] == negatives[None, :]).mean()
+    return float(greater + 0.5 * ties)
+
+
+def _fit_scorer(dataset: GraspDataset, config: GraspScorerTrainConfig, progress: Progress | None):
+    from policies.grasp.scorer import GraspScorer, clouds_in_palm_frames
+
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    poses_all = dataset.pose_vectors()
+    scorer = GraspScorer(poses_all.shape[1], n_points=config.n_points)
+    scorer.fit_normalization(poses_all)
+    labels = torch.from_numpy(dataset.lifted.astype(np.float32))  # type: ignore[union-attr]
+    positives = float(labels.sum())
+    # Balance the classes so the 0.5 threshold means "as likely to lift as not".
+    pos_weight = torch.tensor(max(len(labels) - positives, 1.0) / max(positives, 1.0))
+    optimiser = torch.optim.AdamW(scorer.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=max(config.epochs, 1))
+    n, n_cloud = len(dataset), dataset.points.shape[1]
+    losses: list[float] = []
+    scorer.train()
+    for epoch in range(config.epochs):
+        order = rng.permutation(n)
+        total = 0.0
+        for start in range(0, n, config.batch_size):
+            idx = order[start : start + config.batch_size]
+            picks = rng.integers(0, n_cloud, (len(idx), config.n_points))
+            clouds = dataset.points[idx[:, None], picks].astype(np.float64)
+            clouds += rng.normal(0.0, config.point_jitter, clouds.shape)
+            wrists = dataset.wrists[idx].copy()
+            wrists[:, :3, 3] += rng.normal(0.0, config.pose_jitter, (len(idx), 3))
+            palm = np.stack([clouds_in_palm_frames(c, w[None])[0] for c, w in zip(clouds, wrists)])
+            poses = encode_hand_poses(wrists, dataset.fingers[idx], clouds.mean(axis=1))
+            logits = scorer(torch.from_numpy(palm.astype(np.float32)), torch.from_numpy(poses.astype(np.float32)))
+            loss = nn.functional.binary_cross_entropy_with_logits(logits, labels[idx], pos_weight=pos_weight)
+            optimiser.zero_grad(set_to_none=True)
+            loss.backward()
+            optimiser.step()
+            total += float(loss.detach()) * len(idx)
+        schedule.step()
+        losses.append(total / n)
+        if progress is not None and (epoch + 1) % max(1, config.epochs // 6) == 0:
+            progress(f"[grasp-scorer] epoch {epoch + 1}/{config.epochs} loss {losses[-1]:.4f}")
+    scorer.eval()
+    return scorer, losses
+
+
+def _validation_split(object_ids: np.ndarray, fraction: float, seed: int) -> list[str]:
+    unique = sorted(set(object_ids.tolist()))
+    order = np.random.default_rng(seed).permutation(len(unique))
+    return sorted(unique[i] for i in order[: max(1, round(fraction * len(unique)))])
+
+
+def train_grasp_scorer(
+    dataset: GraspDataset,
+    config: GraspScorerTrainConfig = GraspScorerTrainConfig(),
+    progress: Progress | None = None,
+):
+    """Fit a `GraspScorer` to every lift test of `dataset` (successes and failures).
+
+    First a scorer is fit without `validation_fraction` of the objects and measured on theirs
+    (accuracy, AUC, lift rate of the tests it accepts); then the shipped one is fit on all.
+    Returns (scorer, `GraspScorerReport`)."""
+    from policies.grasp.scorer import GraspScorer
+
+    lifted = dataset.lifted  # type: ignore[union-attr]
+    if len(dataset) < 2 or lifted.all() or not lifted.any():  # type: ignore[union-attr]
+        raise DatasetError("the scorer needs lift tests that failed and ones that lifted")
+    limit_torch_threads(config.threads)
+    started = time.perf_counter()
+    held = _validation_split(dataset.object_ids, config.validation_fraction, config.seed)
+    is_held = np.isin(dataset.object_ids, held)
+    accuracy = auc = precision = base = None
+    if is_held.any() and (~is_held).any():
+        probe, _ = _fit_scorer(dataset.subset(~is_held), config, None)
+        part = dataset.subset(is_held)
+        scores = np.concatenate([
+            GraspScorer.probability(probe, cloud, wrist[None], fingers[None])
+            for cloud, wrist, fingers in zip(part.points, part.wrists, part.fingers)
+        ])
+        labels = part.lifted.astype(bool)  # type: ignore[union-attr]
+        accuracy = float(((scores >= 0.5) == labels).mean())
+        auc = _auc(scores, labels)
+        accepted = scores >= 0.5
+        precision = float(labels[accepted].mean()) if accepted.any() else None
+        base = float(labels.mean())
+        if progress is not None:
+            progress(
+                f"[grasp-scorer] held-out train objects {held}: accuracy {accuracy:.2f}, AUC "
+                f"{auc if auc is None else round(auc, 3)}, lift rate {base:.2f} -> "
+                f"{precision if precision is None else round(precision, 2)} among accepted"
+            )
+    scorer, losses = _fit_scorer(dataset, config, progress)
+    report = GraspScorerReport(
+        n_tests=len(dataset), n_lifted=int(lifted.sum()), validation_objects=held,  # type: ignore[union-attr]
+        validation_accuracy=accuracy, validation_auc=auc, validation_precision_at_half=precision,
+        validation_base_rate=base, epoch_losses=losses, seconds=time.perf_counter() - started,
+        config=asdict(config),
+    )
+    return scorer, report

@@ -52,3 +52,46 @@ def test_no_feasible_candidate_raises() -> None:
     wrists = np.stack([_palm_down(0.85, 0.0, -0.05)])
     with pytest.raises(NoFeasibleGraspError, match="hit the table"):
         _policy().select(wrists, np.zeros((1, 6)), np.zeros((4, 3)), _palm_down(0.4, 0, 0.3))
+
+
+def _scorer_rejecting_far_wrists():
+    """A real `GraspScorer` whose weights make its rating depend on one input only: the
+    candidate's wrist x relative to the cloud centroid (logit 5 - 20 * max(x, 0))."""
+    import torch
+
+    from policies.grasp.scorer import GraspScorer
+
+    scorer = GraspScorer(pose_dim(6), n_points=8, point_widths=(4,), hidden=(4,))
+    with torch.no_grad():
+        for parameter in scorer.parameters():
+            parameter.zero_()
+        first, last = scorer.head[0], scorer.head[-1]
+        first.weight[0, scorer.points.out_dim + 0] = 1.0  # wrist x, pose_mean 0 / pose_std 1
+        last.weight[0, 0] = -20.0
+        last.bias[0] = 5.0
+    return scorer
+
+
+def test_the_scorer_rejects_a_likely_failure_even_when_it_is_nearest() -> None:
+    cloud = np.random.default_rng(1).normal([0.40, 0.0, 0.02], 0.005, (32, 3))
+    far_past = _palm_down(0.40 + 0.5, 0.0, 0.25)  # 0.5 m past the centroid: logit -5, rejected
+    good = _palm_down(0.35, 0.0, 0.25)  # before the centroid: logit 5
+    wrists = np.stack([far_past, good])
+    fingers = np.zeros((2, 6))
+    policy = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
+                         scorer=_scorer_rejecting_far_wrists())
+    proposal = policy.select(wrists, fingers, cloud, far_past)
+    assert np.allclose(proposal.grasp.wrist, good)
+    assert proposal.n_rejected_scorer == 1 and proposal.success_probability > 0.99
+
+
+def test_when_the_scorer_rejects_everything_the_best_rated_stay_candidates() -> None:
+    cloud = np.random.default_rng(2).normal([0.40, 0.0, 0.02], 0.005, (32, 3))
+    worse, better = _palm_down(0.40 + 0.6, 0.0, 0.25), _palm_down(0.40 + 0.4, 0.0, 0.25)
+    from policies.grasp.policy import GraspPolicyConfig
+
+    policy = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
+                         config=GraspPolicyConfig(scorer_fallback=1), scorer=_scorer_rejecting_far_wrists())
+    with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift, 1 failed IK"):
+        # Only the better-rated one stays, and it is out of the arm's reach.
+        policy.select(np.stack([worse, better]), np.zeros((2, 6)), cloud, worse)

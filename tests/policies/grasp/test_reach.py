@@ -30,3 +30,16 @@ def test_table_clearance_of_a_palm_down_hand() -> None:
     wrists[0, :3, 3] = [0.4, 0.0, 0.2]
     wrists[1, :3, 3] = [0.4, 0.0, 0.01]  # the palm block would be under the table top
     assert table_clear(wrists, np.array([-1.2, 0.8])).tolist() == [True, False]
+
+
+def test_the_thumb_may_stand_on_the_table_but_not_dig_into_it() -> None:
+    from policies.grasp.reach import ReachConfig
+
+    wrists = np.tile(np.eye(4), (1, 1, 1))
+    wrists[:, :3, :3] = PALM_DOWN
+    wrists[0, :3, 3] = [0.4, 0.0, 0.075]  # palm 5 cm up: an opposed, unflexed thumb reaches ~2 cm below
+    thumb = np.array([-1.8, 0.0])
+    assert table_clear(wrists, thumb).tolist() == [True]
+    assert table_clear(wrists, thumb, ReachConfig(thumb_table_clearance=0.0)).tolist() == [False]
+    wrists[0, 2, 3] = 0.04
+    assert table_clear(wrists, thumb).tolist() == [False]

@@ -62,3 +62,29 @@ def test_operator_pregrasps_face_the_object_from_the_robot_side() -> None:
         to_object = points.mean(axis=0) - pose[:3, 3]
         assert pose[:3, 1] @ to_object > 0.05  # the palm faces the object, several cm away
         assert pose[2, 3] >= 0.03
+
+
+def test_top_grasps_put_the_palm_over_the_object_and_the_fingers_across_its_narrow_side() -> None:
+    from policies.grasp.synthesis import TopGraspSampleSpace, sample_top_grasp
+
+    centre = np.array([0.45, 0.05, 0.02])
+    pose = np.eye(4)
+    pose[:3, 3] = centre
+    # A bar long along y: its narrow side is along x, so the fingers should head along +-x.
+    bar = np.array([[x, y, z] for x in (-0.015, 0.015) for y in (-0.04, 0.04) for z in (-0.02, 0.02)]) + centre
+    space = TopGraspSampleSpace(heading_jitter=0.0, radial_share=0.0, pitch=(0.3, 0.3), gap=(0.004, 0.004),
+                                along=(0.1, 0.1), across=(-0.01, -0.01))
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        grasp = sample_top_grasp(rng, pose, bar, space)
+        r = grasp.wrist[:3, :3]
+        assert np.allclose(r.T @ r, np.eye(3), atol=1e-9) and np.isclose(np.linalg.det(r), 1.0)
+        fingers = r[:, 2]
+        assert np.isclose(np.arcsin(-fingers[2]), 0.3)  # pitched 0.3 rad down
+        assert abs(fingers[1]) < 1e-9 and fingers[0] > 0  # along +x: the minor axis nearest radial
+        assert grasp.palm_normal[2] < -0.9  # palm facing down
+        local = r.T @ (centre - grasp.wrist[:3, 3])
+        assert np.allclose(local[[0, 2]], [-0.01, 0.1])
+        # The palm face 4 mm beyond the bar's furthest corner along the palm normal.
+        reach = np.max((centre - bar) @ grasp.palm_normal)
+        assert np.isclose(local[1], PALM_SURFACE_Y + reach + 0.004)
