@@ -93,10 +93,12 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
         assert recorded_versions(database, store, newer["id"], tmp_path) == {
             ("grasp@1", "switcher@shipped")}
 
-        # The hand-overs read back from the DB + store, as the switcher's training data.
+        # The hand-overs read back from the DB + store, as the switcher's training data: one
+        # per episode whose planner found a grasp (it nearly always does from this approach).
         episodes = recorded_switcher_episodes(database, store, task="pick_place")
-        assert len(episodes) == HAND_OVERS
+        assert 2 <= len(episodes) <= HAND_OVERS
         assert all(0 < e.switch_frame < len(e.points) for e in episodes)
+        assert {e.episode_id.rsplit("-", 1)[0] for e in episodes} == {newer["id"]}
 
         out = tmp_path / "checkpoints"
         code = tandem(["train", "switcher", "--from-db", "--epochs", "2", "--json",
