@@ -5,6 +5,12 @@ grasp policy and the top-down heuristic.
 Each trial: reset the task with the object at a seeded pose, observe the camera's cloud, choose
 a grasp (the policy picks the feasible candidate nearest the operator's hand; in autonomous mode
 the "operator's hand" is the robot's current palm pose), execute approach -> close -> lift.
+
+`successes` counts first attempts only (Table II's figure). With `retries > 0` a failed first
+attempt is also retried closed-loop, and counted apart in `successes_with_retry`: the failure is
+detected from the camera alone (the object's cloud has not risen `success_height`), the hand
+opens and rises, the policy proposes again on the new cloud, and the executor runs again. Every
+outcome is judged the same way (object risen 5 cm and near the palm).
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from policies.grasp.policy import GraspPolicy
 from policies.grasp.reach import settle_with_arm_ik
 from policies.grasp.scene import reset_for_grasping
 from policies.grasp.synthesis import place_robot
+from sim.errors import SimError
 
 if TYPE_CHECKING:
     from sim.workcell import Workcell
@@ -47,6 +54,14 @@ class GraspEvaluation:
     failures: dict[str, int] = field(default_factory=dict)  # reason -> count
     choose_ms: list[float] = field(default_factory=list)  # time to pick a grasp, per trial
     seconds: float = 0.0
+    retries: int = 0  # closed-loop retries allowed after a failed first attempt
+    successes_with_retry: int = 0  # trials lifted at the first attempt or a retry
+    retried: int = 0  # trials that needed a retry
+
+    @property
+    def success_rate_with_retry(self) -> float:
+        """Fraction of trials lifted within `retries` closed-loop retries."""
+        return self.successes_with_retry / self.trials if self.trials else 0.0
 
     @property
     def success_rate(self) -> float:
@@ -57,6 +72,7 @@ class GraspEvaluation:
         """Plain data for JSON output (choose_ms summarised)."""
         out = asdict(self)
         out["success_rate"] = self.success_rate
+        out["success_rate_with_retry"] = self.success_rate_with_retry
         out["choose_ms"] = {
             "median": float(np.median(self.choose_ms)) if self.choose_ms else None,
             "max": float(np.max(self.choose_ms)) if self.choose_ms else None,
@@ -77,6 +93,39 @@ def _start_from_operator(workcell: Workcell, executor: GraspExecutor, points: np
     return True
 
 
+def _camera_sees_a_lift(workcell: Workcell, before: np.ndarray, rise: float, rng: np.random.Generator) -> bool:
+    """Run-time failure detection: has the object's cloud risen `rise` above `before`? An
+    object the camera no longer sees is taken to be in the hand."""
+    from sim.errors import SimError
+
+    try:
+        after = workcell.object_points(128, rng=rng)
+    except SimError:
+        return True
+    if len(after) == 0:
+        return True
+    return float(np.median(after[:, 2]) - np.median(before[:, 2])) >= rise
+
+
+def _open_and_rise(workcell: Workcell, executor: GraspExecutor, height: float = 0.1, steps: int = 20) -> None:
+    """Let go and lift the open hand clear of the object before trying again."""
+    obs = workcell.observe()
+    palm = pose7_to_matrix(obs.ee_pose)
+    palm[2, 3] += height
+    hand = np.asarray(workcell.spec.rest_hand_q, dtype=np.float64)
+    for _ in range(steps):
+        obs = workcell.step(np.concatenate([executor.ik.step(obs.arm_q, palm, executor.dt), hand]))
+
+
+def _choose(method: Method, policy: GraspPolicy | None, points: np.ndarray, obs, k: int, seed: int):
+    if method == "heuristic":
+        return top_down_grasp(points)
+    generator = torch.Generator().manual_seed(seed)
+    return policy.propose(  # type: ignore[union-attr]
+        points, pose7_to_matrix(obs.ee_pose), k=k, arm_q=obs.arm_q, generator=generator
+    ).grasp
+
+
 def evaluate_grasping(
     workcell: Workcell,
     object_ids: Sequence[str],
@@ -89,12 +138,14 @@ def evaluate_grasping(
     executor_config: ExecutorConfig | None = None,
     operator_model: OperatorPregraspModel | None = None,
     progress: Progress | None = None,
+    retries: int = 0,
 ) -> GraspEvaluation:
-    """Run `trials_per_object` seeded trials on each object; returns the success counts."""
+    """Run `trials_per_object` seeded trials on each object; returns the success counts
+    (first attempts, and with up to `retries` closed-loop retries, see the module docstring)."""
     if method == "cvae" and policy is None:
         raise ValueError("method 'cvae' needs a GraspPolicy")
     started = time.perf_counter()
-    result = GraspEvaluation(method, mode)
+    result = GraspEvaluation(method, mode, retries=retries)
     executor = GraspExecutor(workcell, config=executor_config or ExecutorConfig())
     operator_model = operator_model or OperatorPregraspModel()
     for index, object_id in enumerate(object_ids):
@@ -111,23 +162,36 @@ def evaluate_grasping(
             obs = workcell.observe()
             tic = time.perf_counter()
             try:
-                if method == "heuristic":
-                    grasp = top_down_grasp(points)
-                else:
-                    generator = torch.Generator().manual_seed(trial_seed)
-                    grasp = policy.propose(  # type: ignore[union-attr]
-                        points, pose7_to_matrix(obs.ee_pose), k=k, arm_q=obs.arm_q, generator=generator
-                    ).grasp
+                grasp = _choose(method, policy, points, obs, k, trial_seed)
             except NoFeasibleGraspError:
                 result.failures["no_feasible_grasp"] = result.failures.get("no_feasible_grasp", 0) + 1
                 continue
             result.choose_ms.append((time.perf_counter() - tic) * 1000)
+            start_z = float(obs.objects[obs.target_object][2])
             outcome = executor.execute(grasp)
             if outcome.success:
                 wins += 1
                 result.successes += 1
-            else:
-                result.failures[outcome.reason] = result.failures.get(outcome.reason, 0) + 1
+                result.successes_with_retry += 1
+                continue
+            result.failures[outcome.reason] = result.failures.get(outcome.reason, 0) + 1
+            if retries:
+                result.retried += 1
+            before = points
+            for attempt in range(1, retries + 1):
+                if _camera_sees_a_lift(workcell, before, executor.config.success_height, rng):
+                    break  # the camera cannot tell this failure from a lift: no retry
+                _open_and_rise(workcell, executor)
+                obs = workcell.observe()
+                try:
+                    before = workcell.object_points(256, rng=rng)
+                    grasp = _choose(method, policy, before, obs, k, trial_seed + 7919 * attempt)
+                except (NoFeasibleGraspError, SimError):
+                    break
+                executor.execute(grasp)
+                if executor.judge(workcell.observe(), obs.target_object, start_z).success:
+                    result.successes_with_retry += 1
+                    break
         result.per_object[object_id] = [wins, trials_per_object]
         if progress is not None:
             progress(f"[eval:{method}:{mode}] {object_id}: {wins}/{trials_per_object}")

@@ -134,8 +134,10 @@ def evaluate_grasp_methods(
     robot: str = "xarm7_ability",
     objects: Sequence[str] | None = None,
     progress: Progress | None = None,
+    retries: int = 0,
 ) -> list[GraspEvaluation]:
-    """Table II in simulation: every (method, mode) on the held-out objects."""
+    """Table II in simulation: every (method, mode) on the held-out objects (`retries`: also
+    count closed-loop retries, apart from first attempts)."""
     from policies.runtime import limit_torch_threads
     from sim.workcell import Workcell
 
@@ -149,5 +151,6 @@ def evaluate_grasp_methods(
                 results.append(evaluate_grasping(
                     workcell, objects, method, mode, policy,  # type: ignore[arg-type]
                     trials_per_object=trials_per_object, seed=seed, progress=progress,
+                    retries=retries,
                 ))
     return results

@@ -44,6 +44,30 @@ def test_a_side_grasp_lifts_a_can_from_the_rest_pose(workcell) -> None:
 
 
 @pytest.mark.slow
+def test_a_top_cage_grasp_lifts_a_ball_from_the_rest_pose(workcell) -> None:
+    from policies.grasp.synthesis import TopGraspSampleSpace, sample_top_grasp
+    from sim.objects import get_object
+    from sim.objects.meshes import object_mesh
+
+    obs = reset_for_grasping(workcell, 1, "sphere_00")
+    pose = pose7_to_matrix(obs.objects["sphere_00"])
+    vertices = np.asarray(object_mesh(get_object("sphere_00")).vertices) + pose[:3, 3]
+    middle = TopGraspSampleSpace(
+        heading_jitter=0.0, radial_share=1.0, pitch=(0.8, 0.8), across=(-0.007, -0.007), gap=(0.004, 0.004),
+        along=(0.103, 0.103), finger_flexion=(1.0, 1.0), finger_jitter=0.0, thumb_rotation=(-1.8, -1.8),
+        thumb_flexion=(0.4, 0.4),
+    )
+    grasp = sample_top_grasp(np.random.default_rng(0), pose, vertices, middle)
+    executor = GraspExecutor(workcell)
+    palm = pose7_to_matrix(obs.ee_pose)
+    assert executor.arrived(obs, palm)
+    palm[1, 3] += 0.01
+    assert not executor.arrived(obs, palm)
+    outcome = executor.execute(grasp)
+    assert outcome.success, outcome
+
+
+@pytest.mark.slow
 def test_a_grasp_beside_the_object_lifts_nothing(workcell) -> None:
     _, grasp = _can_grasp(workcell, offset=(0.0, 0.15, 0.0))
     outcome = GraspExecutor(workcell).execute(grasp)
