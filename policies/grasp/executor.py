@@ -54,6 +54,7 @@ class ExecutorConfig:
     transit_min_steps: int = 8
     transit_clearance: float = 0.1  # m above the pre-grasp the transit passes through
     direct_transit_distance: float = 0.05  # m: closer than this, go straight to the pre-grasp
+    rise_first_below: float = 0.03  # m under the transit's via point: rise vertically first
     settle_steps: int = 4  # ticks at the end of every segment for the arm to arrive
     pregrasp_settle_steps: int = 16  # extra ticks at the pre-grasp after a transit
     finger_preshape: float = 0.3  # rad of finger flexion while approaching
@@ -164,13 +165,21 @@ class GraspExecutor:
     ) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
         """Straight to the pre-grasp when close; otherwise via a point `transit_clearance`
         above it, so the hand comes down onto the pre-grasp instead of sweeping through the
-        object on its way. Each leg: (from, to, hand blend at start, hand blend at end)."""
+        object on its way. A hand that starts below that point (an operator's pre-grasp beside
+        the object) first rises straight up, unchanged: moving across and re-shaping the hand
+        (the thumb swinging into opposition) at the object's height knocked objects over in
+        shared-mode trials. Each leg: (from, to, hand blend at start, hand blend at end)."""
         cfg = self.config
         if np.linalg.norm(pregrasp[:3, 3] - start[:3, 3]) < cfg.direct_transit_distance:
             return [(start, pregrasp, 0.0, 1.0)]
         above = pregrasp.copy()
         above[2, 3] = max(above[2, 3] + cfg.transit_clearance, start[2, 3])
-        return [(start, above, 0.0, 1.0), (above, pregrasp, 1.0, 1.0)]
+        legs = [(start, above, 0.0, 1.0), (above, pregrasp, 1.0, 1.0)]
+        if start[2, 3] < above[2, 3] - cfg.rise_first_below:
+            risen = start.copy()
+            risen[2, 3] = above[2, 3]
+            legs = [(start, risen, 0.0, 0.0), (risen, above, 0.0, 1.0), (above, pregrasp, 1.0, 1.0)]
+        return legs
 
     def plan(
         self, grasp: HandPose, start_pose: np.ndarray, start_hand: np.ndarray,

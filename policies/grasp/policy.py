@@ -10,8 +10,9 @@ Rejection runs cheapest first, so that 128 candidates cost milliseconds:
    If it rejects every survivor of 1-2, the `scorer_fallback` best-rated ones stay candidates
    (a grasp worth trying beats handing back with nothing). Without a scorer this test is off;
 4. reach: converged IK for the pre-grasp and then the grasp. IK is the expensive test, so the
-   survivors of 1-3 are sorted by distance to the operator's hand and IK-checked in that order;
-   the first that passes is the answer (it is the nearest feasible one).
+   survivors of 1-2 are sorted by distance to the operator's hand, rated by the scorer
+   `score_chunk` at a time in that order, and the ones it accepts IK-checked in that order; the
+   first that passes is the answer (it is the nearest feasible one).
 
 The scorer only rejects; the choice among the remaining candidates stays the seed's: nearest to
 the operator's hand.
@@ -56,8 +57,12 @@ class GraspPolicyConfig:
     rotation_weight: float = 0.05  # metres per radian in the distance to the operator's hand
     max_ik_checks: int = 12  # nearest candidates IK-checked before giving up
     max_palm_points: float = 0.02  # share of cloud points allowed inside the palm block
-    min_success_probability: float = 0.5  # scorer's lift probability a candidate needs
+    # The scorer's lift probability a candidate needs. On the scorer's validation objects (train
+    # objects it was not fit on) 0.85 accepts 26 % of the lift tests, and 93 % of those lifted
+    # (0.5: 84 %, 0.7: 89 %, 0.9: 91 %; the checkpoint's scorer_report has the table).
+    min_success_probability: float = 0.85
     scorer_fallback: int = 8  # best-rated candidates kept when the scorer rejects them all
+    score_chunk: int = 32  # candidates rated at a time, nearest first
     reach: ReachConfig = field(default_factory=ReachConfig)
 
 
@@ -184,34 +189,24 @@ class GraspPolicy:
         clear = table_clear(wrists, thumb, cfg.reach) & table_clear(pregrasps, thumb, cfg.reach)
         collides = self._palm_collides(wrists, cloud)
         keep = np.flatnonzero(clear & ~collides)
-        probability = np.ones(k)
-        n_rejected_scorer = 0
-        if self.scorer is not None and len(keep):
-            probability[keep] = self.scorer.probability(cloud, wrists[keep], fingers[keep])
-            likely = keep[probability[keep] >= cfg.min_success_probability]
-            if len(likely) == 0:
-                likely = keep[np.argsort(-probability[keep])[: cfg.scorer_fallback]]
-            n_rejected_scorer = len(keep) - len(likely)
-            keep = np.sort(likely)
-        distance = np.linalg.norm(pregrasps[keep, :3, 3] - operator[:3, 3], axis=1)
-        distance += cfg.rotation_weight * rotation_angle(pregrasps[keep, :3, :3], operator[:3, :3])
-        by_distance = np.argsort(distance)
+        distance = np.full(k, np.inf)
+        distance[keep] = np.linalg.norm(pregrasps[keep, :3, 3] - operator[:3, 3], axis=1)
+        distance[keep] += cfg.rotation_weight * rotation_angle(pregrasps[keep, :3, :3], operator[:3, :3])
+        by_distance = keep[np.argsort(distance[keep], kind="stable")]
         seed = np.asarray(arm_q if arm_q is not None else self.spec.rest_arm_q, dtype=np.float64)
-        checked = 0
-        for rank in by_distance[: cfg.max_ik_checks]:
-            index = keep[rank]
-            checked += 1
+        probability = np.full(k, np.nan) if self.scorer is not None else np.ones(k)
+        checked = n_rejected_scorer = 0
+
+        def reachable(index: int) -> GraspProposal | None:
             pre = solve_pose(self.ik, pregrasps[index], seed, cfg.reach)
-            if not pre.converged:
-                continue
-            final = solve_pose(self.ik, wrists[index], pre.q, cfg.reach)
-            if not final.converged:
-                continue
+            final = solve_pose(self.ik, wrists[index], pre.q, cfg.reach) if pre.converged else None
+            if final is None or not final.converged:
+                return None
             return GraspProposal(
                 grasp=HandPose(wrists[index], fingers[index]),
                 pregrasp=pregrasps[index],
                 arm_q=final.q,
-                distance=float(distance[rank]),
+                distance=float(distance[index]),
                 n_sampled=k,
                 n_rejected_table=int(np.count_nonzero(~clear)),
                 n_rejected_collision=int(np.count_nonzero(clear & collides)),
@@ -220,6 +215,33 @@ class GraspPolicy:
                 n_rejected_scorer=n_rejected_scorer,
                 success_probability=float(probability[index]) if self.scorer is not None else None,
             )
+
+        # Nearest first, rated a chunk at a time: the scorer's cost grows with the candidates
+        # it has to look at before one passes, not with K.
+        any_likely = False
+        for begin in range(0, len(by_distance), cfg.score_chunk):
+            chunk = by_distance[begin : begin + cfg.score_chunk]
+            likely = chunk
+            if self.scorer is not None:
+                probability[chunk] = self.scorer.probability(cloud, wrists[chunk], fingers[chunk])
+                likely = chunk[probability[chunk] >= cfg.min_success_probability]
+                n_rejected_scorer += len(chunk) - len(likely)
+            any_likely |= len(likely) > 0
+            for index in likely:
+                if checked >= cfg.max_ik_checks:
+                    break
+                checked += 1
+                if (proposal := reachable(index)) is not None:
+                    return proposal
+            if checked >= cfg.max_ik_checks:
+                break
+        if self.scorer is not None and not any_likely and len(by_distance):
+            best = by_distance[np.argsort(-probability[by_distance], kind="stable")[: cfg.scorer_fallback]]
+            n_rejected_scorer -= len(best)
+            for index in sorted(best, key=lambda i: distance[i])[: cfg.max_ik_checks]:
+                checked += 1
+                if (proposal := reachable(index)) is not None:
+                    return proposal
         raise NoFeasibleGraspError(
             f"no feasible grasp among {k} candidates: {np.count_nonzero(~clear)} hit the table, "
             f"{np.count_nonzero(clear & collides)} collide with the object, {n_rejected_scorer} "

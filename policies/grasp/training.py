@@ -137,6 +137,8 @@ class GraspScorerReport:
     validation_auc: float | None = None
     validation_precision_at_half: float | None = None  # lift rate among tests rated >= 0.5
     validation_base_rate: float | None = None  # lift rate of all their tests
+    # threshold -> [share of tests accepted, lift rate among them], on the validation objects
+    validation_by_threshold: dict[str, list[float]] = field(default_factory=dict)
     epoch_losses: list[float] = field(default_factory=list)
     seconds: float = 0.0
     config: dict = field(default_factory=dict)
@@ -221,6 +223,7 @@ def train_grasp_scorer(
     held = _validation_split(dataset.object_ids, config.validation_fraction, config.seed)
     is_held = np.isin(dataset.object_ids, held)
     accuracy = auc = precision = base = None
+    by_threshold: dict[str, list[float]] = {}
     if is_held.any() and (~is_held).any():
         probe, _ = _fit_scorer(dataset.subset(~is_held), config, None)
         part = dataset.subset(is_held)
@@ -234,7 +237,15 @@ def train_grasp_scorer(
         accepted = scores >= 0.5
         precision = float(labels[accepted].mean()) if accepted.any() else None
         base = float(labels.mean())
+        by_threshold = {}
+        for threshold in (0.5, 0.6, 0.7, 0.8, 0.85, 0.9):
+            taken = scores >= threshold
+            by_threshold[f"{threshold:.2f}"] = [
+                float(taken.mean()), float(labels[taken].mean()) if taken.any() else float("nan")
+            ]
         if progress is not None:
+            progress("[grasp-scorer] validation threshold -> (accepted, lift rate): " + ", ".join(
+                f"{t}: ({a:.2f}, {r:.2f})" for t, (a, r) in by_threshold.items()))
             progress(
                 f"[grasp-scorer] held-out train objects {held}: accuracy {accuracy:.2f}, AUC "
                 f"{auc if auc is None else round(auc, 3)}, lift rate {base:.2f} -> "
@@ -244,7 +255,7 @@ def train_grasp_scorer(
     report = GraspScorerReport(
         n_tests=len(dataset), n_lifted=int(lifted.sum()), validation_objects=held,  # type: ignore[union-attr]
         validation_accuracy=accuracy, validation_auc=auc, validation_precision_at_half=precision,
-        validation_base_rate=base, epoch_losses=losses, seconds=time.perf_counter() - started,
+        validation_base_rate=base, validation_by_threshold=by_threshold, epoch_losses=losses, seconds=time.perf_counter() - started,
         config=asdict(config),
     )
     return scorer, report
