@@ -20,11 +20,11 @@ def _switcher(args: argparse.Namespace) -> int:
     from policies.switcher.checkpoint import load_switcher
     from policies.switcher.features import VARIANTS
     from policies.switcher.pipeline import (
-        SimDataSpec,
         checkpoint_path,
         evaluate_checkpoints,
-        held_out_sim_episodes,
+        held_out_episodes_of,
     )
+    from storage.errors import StorageError
 
     limit_torch_threads(1)
     progress = _progress(args)
@@ -33,14 +33,20 @@ def _switcher(args: argparse.Namespace) -> int:
     try:
         kwargs = {"directory": directory} if directory else {}
         _, default = load_switcher(checkpoint_path("default", **kwargs))
-        data = default.metadata.get("trained_on", {})
-        if data.get("source") != "sim-generator":
-            raise PolicyError(f"the default checkpoint was trained on {data.get('source')!r} data; "
-                              "only simulated episodes can be regenerated here")
-        spec = SimDataSpec(data["n_episodes"], data["seed"], data["task"], data["robot"], data["workers"])
-        held_out = held_out_sim_episodes(spec, default.metadata["held_out_episode_ids"], progress)
+        database = store = None
+        if (default.metadata.get("trained_on") or {}).get("source") == "storage":
+            # Trained on recordings: its held-out episodes are read back from the storage that
+            # holds them (the server's, or the collection run's given by URL).
+            from server.policies.storage_access import open_server_storage
+
+            database, store = open_server_storage(args.database_url, args.object_store_url)
+        try:
+            held_out = held_out_episodes_of(default.metadata, database, store, progress)
+        finally:
+            if database is not None:
+                database.close()
         rows = evaluate_checkpoints(held_out, VARIANTS, **kwargs)
-    except PolicyError as exc:
+    except (PolicyError, StorageError) as exc:
         print(f"tandem eval switcher: {exc}", file=sys.stderr)
         return 1
     summary = {
@@ -133,6 +139,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     sw = which.add_parser("switcher", help="Table III: switch-frame error, default vs ablations")
     sw.add_argument("--checkpoint-dir", help="directory of switcher*.pt (default: policies/checkpoints)")
+    sw.add_argument("--database-url", help="for a switcher trained on recordings: the database "
+                    "that indexes them (default: the server's)")
+    sw.add_argument("--object-store-url", help="... and the object store holding them")
     sw.add_argument("--json", action="store_true")
     sw.set_defaults(func=_switcher)
 

@@ -75,7 +75,7 @@ def recorded_versions(database: Database, store: ObjectStore, session_id: str, t
 
 
 def test_versions_reach_sessions_and_recordings_train_the_switcher(
-        server: LiveServer, tmp_path: Path) -> None:
+        server: LiveServer, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     database, store = server_storage(server)
     try:
         running = create_session(server, mode="assist-manual")
@@ -114,6 +114,17 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
             assert set(table) == {"default", "camera_frame", "mean_point", "ee_pose"}
             assert switcher.metrics["data"]["source"] == "storage"
         assert store.get(switcher.checkpoint_key) == (out / "switcher.pt").read_bytes()
+
+        # `tandem eval switcher` reads the same held-out recordings back and gives the table the
+        # training run registered.
+        capsys.readouterr()
+        code = tandem(["eval", "switcher", "--json", "--checkpoint-dir", str(out),
+                       "--database-url", f"sqlite:///{server.data_dir / 'tandem.db'}",
+                       "--object-store-url", str(server.data_dir)])
+        assert code == 0
+        evaluated = {r["variant"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
+        assert evaluated["default"]["abs_frame_error"] == pytest.approx(
+            table["default"]["abs_frame_error"], abs=1e-6)
 
         # A latest version whose file is gone refuses new sessions, naming it.
         with database.transaction() as tx:
