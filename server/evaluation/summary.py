@@ -35,6 +35,10 @@ class CellSummary:
     episode_steps: Interval
     """Episode length in control steps, over successful episodes (as time to success)."""
     ratio_to_baseline: Interval
+    paired_ratio: Interval
+    """The same ratio over only the seeds both this cell and the baseline solved (a paired
+    comparison: the baseline's successes are often only the easiest scenes)."""
+    paired_seeds: int
     overruns: int
     episodes_with_overruns: int
     policy_grasps: int
@@ -54,6 +58,8 @@ class CellSummary:
             "sim_time_to_success_s": self.sim_time_to_success_s.as_dict(),
             "episode_steps": self.episode_steps.as_dict(),
             "time_ratio_to_teleop": self.ratio_to_baseline.as_dict(),
+            "paired_time_ratio_to_teleop": self.paired_ratio.as_dict(),
+            "paired_seeds": self.paired_seeds,
             "loop_overruns": self.overruns, "episodes_with_overruns": self.episodes_with_overruns,
             "policy_grasps": self.policy_grasps, "switcher_handovers": self.switcher_handovers,
             "policy_lifts": self.policy_lifts, "self_grasps": self.self_grasps,
@@ -67,7 +73,7 @@ def summarise(records: Sequence[EpisodeRecord], cell_order: Sequence[str],
     rows: list[CellSummary] = []
     for task in task_order:
         baseline = [r for r in records if r.task == task and r.cell == BASELINE]
-        baseline_times = [r.wall_s for r in baseline if r.success]
+        baseline_times = {r.seed: r.wall_s for r in baseline if r.success}
         baseline_rate = (sum(r.success for r in baseline) / len(baseline)) if baseline else None
         for cell in cell_order:
             mine = [r for r in records if r.task == task and r.cell == cell]
@@ -76,11 +82,16 @@ def summarise(records: Sequence[EpisodeRecord], cell_order: Sequence[str],
     return rows
 
 
-def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: list[float],
+def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: dict[int, float],
           baseline_rate: float | None) -> CellSummary:
     wins = [r for r in records if r.success]
     times = [r.wall_s for r in wins]
-    ratio = ratio_interval(times, baseline_times) if cell != BASELINE else Interval(1.0, None, None)
+    both = [r for r in wins if r.seed in baseline_times]
+    if cell == BASELINE:
+        ratio = paired = Interval(1.0, None, None)
+    else:
+        ratio = ratio_interval(times, list(baseline_times.values()))
+        paired = _paired_ratio([r.wall_s for r in both], [baseline_times[r.seed] for r in both])
     rate = len(wins) / len(records)
     target: bool | None = None
     if cell != BASELINE and ratio.estimate is not None and baseline_rate is not None:
@@ -98,7 +109,7 @@ def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: li
         time_to_success_s=mean_interval(times),
         sim_time_to_success_s=mean_interval([r.sim_time_s for r in wins if r.sim_time_s is not None]),
         episode_steps=mean_interval([float(r.steps) for r in wins if r.steps is not None]),
-        ratio_to_baseline=ratio,
+        ratio_to_baseline=ratio, paired_ratio=paired, paired_seeds=len(both),
         overruns=sum(overruns), episodes_with_overruns=sum(1 for o in overruns if o > 0),
         policy_grasps=sum(int(r.assist.get("policy_grasps", 0)) for r in records),
         switcher_handovers=sum(int(r.assist.get("switcher_handovers", 0)) for r in records),
@@ -106,6 +117,23 @@ def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: li
         self_grasps=sum(int(r.assist.get("self_grasps", 0)) for r in records),
         failure_reasons=reasons, target_met=target,
     )
+
+
+def _paired_ratio(mine: list[float], theirs: list[float]) -> Interval:
+    """Ratio of means over paired seeds, with a bootstrap over the pairs (resampled together)."""
+    if not mine:
+        return Interval(None, None, None)
+    estimate = sum(mine) / sum(theirs)
+    if len(mine) < 2:
+        return Interval(estimate, None, None)
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    a, b = np.asarray(mine), np.asarray(theirs)
+    picks = rng.integers(len(a), size=(4000, len(a)))
+    ratios = a[picks].sum(axis=1) / b[picks].sum(axis=1)
+    low, high = np.quantile(ratios, [0.025, 0.975])
+    return Interval(float(estimate), float(low), float(high))
 
 
 def _fmt(interval: Interval, digits: int = 1, percent: bool = False) -> str:
@@ -123,9 +151,9 @@ def table(rows: Sequence[CellSummary]) -> str:
     """The summary as a Markdown table (what `docs/benchmarks.md` shows)."""
     lines = [
         ("| task | cell | n | success [95% CI] | time to success s [95% CI] | sim s | "
-         "steps [95% CI] | time vs teleop [95% CI] | policy grasps / lifts / switcher | "
-         "self grasps | overruns (episodes) |"),
-        "|---|---|---:|---|---|---:|---|---|---|---:|---|",
+         "steps [95% CI] | time vs teleop [95% CI] | same seeds: ratio (n) | "
+         "policy grasps / lifts / switcher | self grasps | overruns (episodes) |"),
+        "|---|---|---:|---|---|---:|---|---|---|---|---:|---|",
     ]
     for r in rows:
         lines.append(
@@ -133,6 +161,7 @@ def table(rows: Sequence[CellSummary]) -> str:
             f"{_fmt(r.success, 0, percent=True)} | {_fmt(r.time_to_success_s)} | "
             f"{_fmt(Interval(r.sim_time_to_success_s.estimate, None, None))} | "
             f"{_fmt(r.episode_steps, 0)} | {_fmt(r.ratio_to_baseline, 2)} | "
+            f"{_fmt(r.paired_ratio, 2)} ({r.paired_seeds}) | "
             f"{r.policy_grasps} / {r.policy_lifts} / {r.switcher_handovers} | {r.self_grasps} | "
             f"{r.overruns} ({r.episodes_with_overruns}) |")
     return "\n".join(lines)

@@ -33,6 +33,9 @@ def test_rows_ratios_and_target() -> None:
     assert (teleop.successes, teleop.episodes) == (6, 10)
     assert teleop.time_to_success_s.estimate == pytest.approx(32.5)
     assert manual.ratio_to_baseline.estimate == pytest.approx(15.5 / 32.5)
+    assert manual.paired_seeds == 6  # seeds 0-5: solved in both cells
+    assert manual.paired_ratio.estimate == pytest.approx(14.5 / 32.5)
+    assert manual.paired_ratio.low <= manual.paired_ratio.estimate <= manual.paired_ratio.high
     assert manual.target_met is True  # 52 % faster at 80 % >= 60 % success
     assert neural.target_met is False and teleop.target_met is None
     assert teleop.overruns == 1 and teleop.episodes_with_overruns == 1
