@@ -5,6 +5,11 @@ starts from an operator's pre-grasp instead of the robot's rest pose. Teleoperat
 hand, an operator brings the palm beside the object, facing it from the robot's side, fingers
 pointing across and a little down — the way Tandem's grasps are made — but imprecisely: the
 heading, the tilt, the distance and the height all vary from one reach to the next.
+
+`style="above"` is the other operator: the one the switcher's simulated approaches model
+(`policies.switcher.sim_episodes`), who hovers the palm down over the object's top before handing
+over, as an operator would once they know the policy grasps from above. `tandem eval grasp`
+reports the side operator; the other is a separate figure.
 """
 
 from __future__ import annotations
@@ -27,12 +32,18 @@ class OperatorPregraspModel:
     rotation_noise: float = np.radians(8)  # extra random rotation about any axis
     position_noise: float = 0.012  # m per axis
     along_fingers: float = 0.1  # m from the palm origin to where the operator aims the object
+    style: str = "side"  # "side": beside the object, facing it; "above": palm down over its top
+    hover: tuple[float, float] = (0.05, 0.07)  # m from the palm face down to the top ("above")
 
 
 def operator_pregrasp(
     points: np.ndarray, rng: np.random.Generator, model: OperatorPregraspModel = OperatorPregraspModel()
 ) -> np.ndarray:
     """A 4x4 palm pose (base frame) an operator might hold next to the object cloud `points`."""
+    if model.style == "above":
+        return _above(points, rng, model)
+    if model.style != "side":
+        raise ValueError(f"unknown operator style {model.style!r}; use 'side' or 'above'")
     centre = points.mean(axis=0).astype(np.float64)
     heading = np.arctan2(centre[1], centre[0]) + rng.normal(0.0, model.heading_noise)
     normal = np.array([np.cos(heading), np.sin(heading), 0.0])
@@ -52,4 +63,22 @@ def operator_pregrasp(
         + rng.normal(0.0, model.position_noise, 3)
     )
     pose[2, 3] = max(pose[2, 3], 0.03)  # an operator keeps the wrist off the table
+    return pose
+
+
+def _above(points: np.ndarray, rng: np.random.Generator, model: OperatorPregraspModel) -> np.ndarray:
+    """Palm down over the object's top, fingers pointing away from the robot, sloppily."""
+    centre = points.mean(axis=0).astype(np.float64)
+    heading = np.arctan2(centre[1], centre[0]) + rng.normal(0.0, model.heading_noise)
+    fingers = np.array([np.cos(heading), np.sin(heading), 0.0])
+    normal = np.array([0.0, 0.0, -1.0])
+    rotation = np.stack([np.cross(normal, fingers), normal, fingers], axis=1)
+    wobble = rng.normal(size=3)
+    wobble *= rng.normal(0.0, model.rotation_noise) / np.linalg.norm(wobble)
+    rotation = Rotation.from_rotvec(wobble).as_matrix() @ rotation
+    top = float(points[:, 2].max())
+    pose = np.eye(4)
+    pose[:3, :3] = rotation
+    pose[:3, 3] = centre - rotation[:, 2] * model.along_fingers + rng.normal(0.0, model.position_noise, 3)
+    pose[2, 3] = top + PALM_SURFACE_Y + rng.uniform(*model.hover)
     return pose

@@ -88,3 +88,15 @@ def test_top_grasps_put_the_palm_over_the_object_and_the_fingers_across_its_narr
         # The palm face 4 mm beyond the bar's furthest corner along the palm normal.
         reach = np.max((centre - bar) @ grasp.palm_normal)
         assert np.isclose(local[1], PALM_SURFACE_Y + reach + 0.004)
+
+
+def test_the_operator_from_above_hovers_the_palm_down_over_the_top() -> None:
+    from policies.grasp.operator_pregrasp import OperatorPregraspModel
+
+    points = np.random.default_rng(5).normal([0.45, 0.1, 0.03], 0.01, (128, 3))
+    model = OperatorPregraspModel(style="above")
+    for seed in range(10):
+        pose = operator_pregrasp(points, np.random.default_rng(seed), model)
+        assert pose[2, 1] < -0.9  # palm normal points down
+        gap = pose[2, 3] - PALM_SURFACE_Y - points[:, 2].max()
+        assert 0.05 - 1e-9 <= gap <= 0.07 + 1e-9
