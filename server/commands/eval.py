@@ -165,8 +165,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "as they finish.")
     mo.add_argument("--tasks", default="pick_place",
                     help="comma-separated: pick_place,stack,insertion or all")
-    mo.add_argument("--cells", default="all", help="comma-separated cells or all: "
-                    "teleop-vr,assist-manual-vr,assist-neural-vr,assist-neural-controller")
+    mo.add_argument("--cells", default="table1",
+                    help="comma-separated cells, table1 (teleop-vr, assist-manual-vr, "
+                         "assist-neural-vr, assist-neural-controller) or all (adds "
+                         "teleop-controller)")
     mo.add_argument("--episodes", type=int, default=30, help="seeded episodes per cell")
     mo.add_argument("--seed", type=int, default=0, help="first seed (episodes use seed..seed+n-1)")
     mo.add_argument("--concurrency", type=int, default=1, help="sessions at once")

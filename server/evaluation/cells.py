@@ -30,13 +30,24 @@ CELLS: dict[str, Cell] = {cell.name: cell for cell in (
     Cell("assist-manual-vr", "assist-manual", "vr"),
     Cell("assist-neural-vr", "assist-neural", "vr"),
     Cell("assist-neural-controller", "assist-neural", "controller"),
+    # Not in Table I: the controller's own teleop baseline, to tell a device effect from a
+    # mode effect in the assist-neural-controller cell.
+    Cell("teleop-controller", "teleop", "controller"),
 )}
+TABLE_I_CELLS: tuple[str, ...] = ("teleop-vr", "assist-manual-vr", "assist-neural-vr",
+                                  "assist-neural-controller")
+"""The default cells: Neural Teleop's Table I comparison."""
 BASELINE = "teleop-vr"
 
 
 def parse_cells(text: str) -> tuple[Cell, ...]:
-    """Comma-separated cell names (``all``: every cell), in the order given."""
-    names = list(CELLS) if text.strip() == "all" else [n.strip() for n in text.split(",") if n.strip()]
+    """Comma-separated cell names (``table1``: the Table I cells, ``all``: every cell), in the
+    order given."""
+    keyword = text.strip()
+    if keyword in ("all", "table1"):
+        names = list(CELLS) if keyword == "all" else list(TABLE_I_CELLS)
+    else:
+        names = [n.strip() for n in text.split(",") if n.strip()]
     unknown = [n for n in names if n not in CELLS]
     if unknown or not names:
         raise EvaluationError(f"unknown cell(s) {', '.join(unknown) or '(none given)'}; "

@@ -21,7 +21,7 @@ from pathlib import Path
 from clients.sim_operator import OperatorConfig, RunSummary, run_operator
 from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
 from server.evaluation import DEFAULT_PATIENCE_S
-from server.evaluation.cells import CELLS, Cell, episode_seeds, seed_blocks
+from server.evaluation.cells import CELLS, TABLE_I_CELLS, Cell, episode_seeds, seed_blocks
 from server.evaluation.errors import EvaluationError
 from server.evaluation.records import EpisodeRecord, RecordFile
 
@@ -32,7 +32,7 @@ Progress = Callable[[str], None]
 @dataclass(frozen=True)
 class ModesEvalConfig:
     tasks: tuple[str, ...] = ("pick_place",)
-    cells: tuple[Cell, ...] = tuple(CELLS.values())
+    cells: tuple[Cell, ...] = tuple(CELLS[name] for name in TABLE_I_CELLS)
     episodes: int = 30
     first_seed: int = 0
     concurrency: int = 1

@@ -2,12 +2,21 @@ from __future__ import annotations
 
 import pytest
 
-from server.evaluation.cells import CELLS, episode_seeds, parse_cells, parse_tasks, seed_blocks
+from server.evaluation.cells import (
+    CELLS,
+    TABLE_I_CELLS,
+    episode_seeds,
+    parse_cells,
+    parse_tasks,
+    seed_blocks,
+)
 from server.evaluation.errors import EvaluationError
 
 
 def test_parse_cells_and_tasks() -> None:
     assert [c.name for c in parse_cells("all")] == list(CELLS)
+    assert [c.name for c in parse_cells("table1")] == list(TABLE_I_CELLS)
+    assert "teleop-controller" not in TABLE_I_CELLS
     cells = parse_cells("assist-neural-controller, teleop-vr")
     assert [(c.mode, c.device) for c in cells] == [("assist-neural", "controller"),
                                                   ("teleop", "vr")]
