@@ -3,7 +3,8 @@ take the one closest to where the operator's hand is (Neural Teleop Sec. III-D, 
 
 Rejection runs cheapest first, so that 128 candidates cost milliseconds:
 
-1. table: any hand keypoint of the grasp or its pre-grasp below the table top;
+1. table: any hand keypoint of the grasp or its pre-grasp below the table top, or the thumb's
+   approach post (opposed, not yet flexed) deep in it at the grasp (`reach.thumb_post_clear`);
 2. object collision: the palm block would sit inside the object's cloud;
 3. likely failure: the grasp scorer (`policies.grasp.scorer`, trained on the synthesis lift
    tests, successes and failures) rates its lift probability below `min_success_probability`.
@@ -37,7 +38,7 @@ from policies.geometry import pose7_to_matrix, rotation_angle
 from policies.grasp.cvae import GraspCVAE
 from policies.grasp.hand_geometry import PALM_SURFACE_Y
 from policies.grasp.hand_pose import HandPose, decode_hand_poses
-from policies.grasp.reach import ReachConfig, solve_pose, table_clear
+from policies.grasp.reach import ReachConfig, solve_pose, table_clear, thumb_post_clear
 from policies.grasp.scorer import GraspScorer
 from sim.robots.specs import get_robot_spec
 from sim.teleop.ik import ArmIK
@@ -187,6 +188,8 @@ class GraspPolicy:
         pregrasps[:, :3, 3] -= cfg.standoff * normals
         thumb = self._thumb_q(fingers)
         clear = table_clear(wrists, thumb, cfg.reach) & table_clear(pregrasps, thumb, cfg.reach)
+        if len(self._thumb) == 2:
+            clear &= thumb_post_clear(wrists, thumb[:, 0], cfg.reach)
         collides = self._palm_collides(wrists, cloud)
         keep = np.flatnonzero(clear & ~collides)
         distance = np.full(k, np.inf)

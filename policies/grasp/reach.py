@@ -34,6 +34,11 @@ class ReachConfig:
     # top cage grasps of low objects (`policies.grasp.synthesis`) stand the thumb on the table
     # beside the object and lift it nonetheless.
     thumb_table_clearance: float = -0.035
+    # During the approach the thumb is opposed but not yet flexed: a post standing out of the
+    # palm. In the synthesis lift tests, grasps whose post tip would end more than 1.9 cm below the
+    # table top at the grasp pose lifted 39 % of the time, against 73-85 % for the next 4 cm: the
+    # post meets the table and the palm stops short. `thumb_post_clear` rejects those.
+    thumb_post_clearance: float = -0.019
 
 
 @dataclass(frozen=True)
@@ -136,3 +141,15 @@ def table_clear(
 def rotation_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Geodesic angle between rotation parts of 4x4 poses (broadcasting)."""
     return rotation_angle(a[..., :3, :3], b[..., :3, :3])
+
+
+def thumb_post_clear(
+    wrists: np.ndarray, thumb_rotation: np.ndarray, config: ReachConfig = ReachConfig()
+) -> np.ndarray:
+    """(B,) whether the opposed, unflexed thumb (rotation `thumb_rotation`, (B,) or scalar) of
+    a hand at each (B, 4, 4) palm pose keeps its tip above `thumb_post_clearance`."""
+    wrists = np.asarray(wrists, dtype=np.float64)
+    rotation = np.broadcast_to(np.asarray(thumb_rotation, dtype=np.float64), (len(wrists),))
+    thumb = np.stack([rotation, np.zeros(len(wrists))], axis=1)
+    tips = keypoints_in_base(wrists, thumb)[:, -1]
+    return tips[:, 2] > config.table_z + config.thumb_post_clearance

@@ -43,3 +43,15 @@ def test_the_thumb_may_stand_on_the_table_but_not_dig_into_it() -> None:
     assert table_clear(wrists, thumb, ReachConfig(thumb_table_clearance=0.0)).tolist() == [False]
     wrists[0, 2, 3] = 0.04
     assert table_clear(wrists, thumb).tolist() == [False]
+
+
+def test_the_thumb_post_must_not_stand_deep_in_the_table_at_the_grasp() -> None:
+    from policies.grasp.reach import thumb_post_clear
+
+    wrists = np.tile(np.eye(4), (2, 1, 1))
+    wrists[:, :3, :3] = PALM_DOWN
+    wrists[0, :3, 3] = [0.4, 0.0, 0.09]  # post tip (~9.5 cm below the palm origin) just under the top
+    wrists[1, :3, 3] = [0.4, 0.0, 0.06]  # 3.5 cm into the table
+    assert thumb_post_clear(wrists, -1.8).tolist() == [True, False]
+    # A thumb beside the palm (not opposed) stands out of nothing.
+    assert thumb_post_clear(wrists, 0.0).tolist() == [True, True]
