@@ -138,9 +138,20 @@ def evaluate_grasp_methods(
 ) -> list[GraspEvaluation]:
     """Table II in simulation: every (method, mode) on the held-out objects (`retries`: also
     count closed-loop retries, apart from first attempts)."""
+    from typing import get_args
+
+    from policies.errors import PolicyInputError
+    from policies.grasp.evaluation import Method, Mode
     from policies.runtime import limit_torch_threads
     from sim.workcell import Workcell
 
+    for given, kind, valid in ((methods, "method", get_args(Method)), (modes, "mode", get_args(Mode))):
+        unknown = [v for v in given if v not in valid]
+        if unknown or not given:
+            raise PolicyInputError(f"unknown grasp evaluation {kind} {unknown or given!r}; "
+                                   f"valid: {', '.join(valid)}")
+    if retries < 0:
+        raise PolicyInputError(f"retries must be >= 0, got {retries}")
     limit_torch_threads(1)
     policy = GraspPolicy.load(checkpoint, robot) if "cvae" in methods else None
     objects = list(objects) if objects is not None else held_out_objects()

@@ -80,6 +80,7 @@ def _grasp(args: argparse.Namespace) -> int:
             Path(args.checkpoint) if args.checkpoint else None,
             methods=args.methods.split(","), modes=args.modes.split(","),
             trials_per_object=args.trials, seed=args.seed, robot=args.robot, progress=progress,
+            retries=args.retries,
         )
     except PolicyError as exc:
         print(f"tandem eval grasp: {exc}", file=sys.stderr)
@@ -94,10 +95,14 @@ def _grasp(args: argparse.Namespace) -> int:
         return 0
     print("\nTable II (held-out objects, simulation)")
     objects = list(results[0].per_object)
-    print(f"{'method':<11}{'mode':<12}" + "".join(f"{o[:12]:>14}" for o in objects) + f"{'mean':>9}")
+    retry_column = f"{f'<={args.retries} retry':>14}" if args.retries else ""
+    print(f"{'method':<11}{'mode':<12}" + "".join(f"{o[:12]:>14}" for o in objects) + f"{'mean':>9}"
+          + retry_column)
     for r in results:
         cells = "".join(f"{f'{r.per_object[o][0]}/{r.per_object[o][1]}':>14}" for o in objects)
-        print(f"{r.method:<11}{r.mode:<12}{cells}{r.success_rate:>9.1%}")
+        # First attempts are Table II's figure; retries are a separate column, never mixed in.
+        retried = f"{r.success_rate_with_retry:>14.1%}" if args.retries else ""
+        print(f"{r.method:<11}{r.mode:<12}{cells}{r.success_rate:>9.1%}{retried}")
     return 0
 
 
@@ -151,6 +156,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gr.add_argument("--modes", default="autonomous,shared")
     gr.add_argument("--trials", type=int, default=5, help="trials per held-out object")
     gr.add_argument("--seed", type=int, default=0)
+    gr.add_argument("--retries", type=int, default=0,
+                    help="closed-loop retries after a failed first attempt (counted apart)")
     gr.add_argument("--robot", default="xarm7_ability")
     gr.add_argument("--json", action="store_true")
     gr.set_defaults(func=_grasp)
