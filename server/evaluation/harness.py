@@ -26,6 +26,10 @@ from server.evaluation.errors import EvaluationError
 from server.evaluation.records import EpisodeRecord, RecordFile
 
 Progress = Callable[[str], None]
+JOB_STARTUP_S = 180.0
+"""Budget for a session to start (worker, simulator, policies) before its first episode."""
+EPISODE_MARGIN_S = 60.0
+"""Budget per episode beyond the operator's patience (reset, verdict, recording close)."""
 
 
 
@@ -107,6 +111,7 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
     )
 
     identity: dict[str, str | None] = {"session_id": None, "robot": config.robot}
+    finished: list[EpisodeRecord] = []  # this job's episodes (lanes share `collected`)
 
     def on_connected(summary: RunSummary) -> None:
         identity.update(session_id=summary.session_id, robot=summary.robot)
@@ -116,20 +121,29 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
                                            identity["session_id"], result, job.seeds[index])
         results.append(record)
         collected.append(record)
+        finished.append(record)
         overruns = "" if record.loop_overruns is None else f", {record.loop_overruns} overruns"
         progress(f"[{next(counter)}/{total}] {job.task} {job.cell.name} seed {record.seed} "
                  f"({record.target_object}): {record.outcome} ({record.reason}) in "
                  f"{record.wall_s:.1f} s, {record.steps} steps{overruns}")
 
-    summary = await run_operator(operator, on_episode, connected=on_connected)
-    if summary.run_error is not None:
+    try:
+        summary = await asyncio.wait_for(
+            run_operator(operator, on_episode, connected=on_connected),
+            timeout=JOB_STARTUP_S + len(job.seeds) * (config.patience_s + EPISODE_MARGIN_S))
+        run_error = summary.run_error
         played = len(summary.episodes)
+    except TimeoutError:
+        # A lane that stops making progress must not stall the evaluation (seen once: a
+        # session stayed connected after its last episode); its unplayed seeds are a run error.
+        run_error = "the operator stopped making progress (job timeout)"
+        played = len(finished)
+    if run_error is not None:
         missing = job.seeds[played:]
         errors.append({"task": job.task, "cell": job.cell.name, "seeds": list(missing),
-                       "error": summary.run_error})
-        results.append_run_error(job.task, job.cell.name, missing, summary.run_error)
-        progress(f"run error in {job.task} {job.cell.name} seeds {list(missing)}: "
-                 f"{summary.run_error}")
+                       "error": run_error})
+        results.append_run_error(job.task, job.cell.name, missing, run_error)
+        progress(f"run error in {job.task} {job.cell.name} seeds {list(missing)}: {run_error}")
 
 
 async def _play_all(jobs: list[Job], config: ModesEvalConfig, server: str, results: RecordFile,
