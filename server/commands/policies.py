@@ -1,7 +1,7 @@
 """`tandem policies list`: the registered policy versions, and which one new sessions run.
 
 Per kind the latest registered version is what a new session runs; with none registered the
-shipped checkpoint (``kind@shipped``) is. Reads the server's database (``TANDEM_*`` settings or
+shipped checkpoint (``kind@shipped+<sha256[:8]>``) is. Reads the server's database (``TANDEM_*`` settings or
 ``--database-url``).
 """
 
@@ -55,7 +55,7 @@ def policy_rows(kind: str | None = None, database_url: str | None = None) -> lis
     for name in sorted({*(r["kind"] for r in registered), *([kind] if kind else KINDS)}):
         own = [r for r in registered if r["kind"] == name]
         shipped = default_checkpoint_path(name)
-        rows.append({"kind": name, "label": shipped_label(name), "version": 0,
+        rows.append({"kind": name, "label": shipped_label(name, shipped), "version": 0,
                      "checkpoint_key": None, "path": str(shipped), "exists": shipped.is_file(),
                      "created_at": None, "parent": None, "metrics": {}, "current": not own})
         if own:

@@ -1,7 +1,7 @@
 """Policy versions end to end: register trained checkpoints, resolve what a session runs.
 
 - `versions`: upload a checkpoint to the object store and register it (``kind@N``); the shipped
-  checkpoints are the fallback "version 0", labelled ``kind@shipped``.
+  checkpoints are the fallback "version 0", labelled ``kind@shipped+<sha256[:8]>``.
 - `resolver`: at session creation, the latest version of each policy a mode needs, fetched
   into a local cache once per object key, checked readable, with its label.
 """

@@ -1,7 +1,7 @@
 """Which checkpoint of each policy a new session runs, resolved once at session creation.
 
 The latest registered version of a kind wins; with none registered the shipped checkpoint is
-used and labelled ``kind@shipped``. A registered version is fetched from the object store into
+used and labelled ``kind@shipped+<file digest>``. A registered version is fetched from the object store into
 a local cache named by its object key (keys are immutable, so a cached file is never re-fetched)
 and loaded once to check it is a readable checkpoint of that kind.
 
@@ -100,7 +100,7 @@ class PolicyResolver:
 
     def _shipped(self, kind: str, mode: str, required: bool) -> ResolvedPolicy | None:
         path = self.shipped_dir / f"{kind}.pt"
-        label = shipped_label(kind)
+        label = shipped_label(kind, path)
         if not path.is_file():
             if not required:
                 return None

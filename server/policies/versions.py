@@ -21,9 +21,17 @@ KEY_PREFIX = "policies"
 _HASH_CHARS = 16
 
 
-def shipped_label(kind: str) -> str:
-    """``kind@shipped``: what a session running the shipped checkpoint records."""
-    return f"{kind}@{SHIPPED}"
+_SHIPPED_HASH_CHARS = 8
+
+
+def shipped_label(kind: str, path: Path | None = None) -> str:
+    """What a session running the shipped checkpoint records: ``kind@shipped+<sha256[:8]>`` of
+    the file at `path` (``kind@shipped`` without one, or when the file is missing). The digest
+    is what tells two recordings apart when a release replaced the shipped file in between."""
+    label = f"{kind}@{SHIPPED}"
+    if path is None or not Path(path).is_file():
+        return label
+    return f"{label}+{hashlib.sha256(Path(path).read_bytes()).hexdigest()[:_SHIPPED_HASH_CHARS]}"
 
 
 def checkpoint_key(kind: str, path: Path) -> str:

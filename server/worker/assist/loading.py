@@ -6,7 +6,7 @@ every step as a label (DAgger) without deciding anything. Paths default to the s
 checkpoints (`policies.checkpoints.default_checkpoint_path`); a `WorkerConfig` names others
 when the server resolved the latest registered version from the policy index
 (`server.policies.PolicyResolver`), together with the ``kind@version`` label every step records.
-Without a label a shipped checkpoint records ``kind@shipped`` and any other file its content
+Without a label a shipped checkpoint records ``kind@shipped+<sha256[:8]>`` and any other file its content
 hash (``kind-<sha256[:12]>``), so a recording always names the exact model.
 
 `missing_checkpoints` names missing files and the command that makes them; the REST API refuses
@@ -71,7 +71,7 @@ def _label(kind: str, path: Path, given: str | None, file_version: str) -> str:
     if path.resolve() == default_checkpoint_path(kind).resolve():
         from server.policies.versions import shipped_label
 
-        return shipped_label(kind)
+        return shipped_label(kind, path)
     return file_version
 
 

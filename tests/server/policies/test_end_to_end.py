@@ -18,7 +18,7 @@ from policies.checkpoints import default_checkpoint_path
 from policies.switcher.recorded import recorded_switcher_episodes
 from server.cli import main as tandem
 from server.policies.storage_access import open_server_storage
-from server.policies.versions import register_checkpoint
+from server.policies.versions import register_checkpoint, shipped_label
 from storage.db import Database, EpisodeFilter, list_episodes, register_policy_version
 from storage.objectstore import ObjectStore
 from storage.recording import read_episode
@@ -88,10 +88,12 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
             assert end_session(server, created["id"])["status"] == "ended"
 
         # The session that was running when grasp@1 appeared kept the shipped policy.
+        shipped_grasp, shipped_switcher = (shipped_label(k, default_checkpoint_path(k))
+                                           for k in ("grasp", "switcher"))
         assert recorded_versions(database, store, running["id"], tmp_path) == {
-            ("grasp@shipped", "switcher@shipped")}
+            (shipped_grasp, shipped_switcher)}
         assert recorded_versions(database, store, newer["id"], tmp_path) == {
-            ("grasp@1", "switcher@shipped")}
+            ("grasp@1", shipped_switcher)}
 
         # The hand-overs read back from the DB + store, as the switcher's training data: one
         # per episode whose planner found a grasp (it nearly always does from this approach).
@@ -146,7 +148,8 @@ def test_policies_list_marks_what_new_sessions_run(server: LiveServer, capsys) -
     current = {r["kind"]: r["label"] for r in rows if r["current"]}
     assert current["grasp"] == "grasp@2" and current["switcher"] == "switcher@1"
     labels = [r["label"] for r in rows]
-    assert labels == ["grasp@shipped", "grasp@1", "grasp@2", "switcher@shipped", "switcher@1"]
+    assert labels == [shipped_label("grasp", default_checkpoint_path("grasp")), "grasp@1", "grasp@2",
+                      shipped_label("switcher", default_checkpoint_path("switcher")), "switcher@1"]
     switcher = next(r for r in rows if r["label"] == "switcher@1")
     assert switcher["checkpoint_key"].startswith("policies/switcher/")
     assert "abs_frame_error" in switcher["metrics"]["table_iii"]["default"]

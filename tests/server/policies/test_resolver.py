@@ -34,7 +34,7 @@ def test_with_nothing_registered_sessions_run_the_shipped_files(storage, tmp_pat
                                                                 ) -> None:
     resolver = resolver_for(storage, tmp_path, shipped_dir)
     manual = resolver.for_mode("assist-manual")
-    assert manual.grasp is not None and manual.grasp.label == "grasp@shipped"
+    assert manual.grasp is not None and manual.grasp.label.startswith("grasp@shipped+")
     assert manual.grasp.path == shipped_dir / "grasp.pt"
     assert manual.switcher is None  # assist-manual runs without a switcher when none exists
     with pytest.raises(PolicyUnavailable, match="none is registered.*tandem train switcher"):
@@ -55,7 +55,7 @@ def test_the_latest_registered_version_is_fetched_once_and_labelled(storage, tmp
     assert policies.switcher.path == tmp_path / "cache" / registered.checkpoint_key
     assert policies.switcher.path.read_bytes() == default_checkpoint_path(
         "switcher_ee_pose").read_bytes()
-    assert policies.grasp is not None and policies.grasp.label == "grasp@shipped"
+    assert policies.grasp is not None and policies.grasp.label.startswith("grasp@shipped+")
     # The cache is keyed by the (immutable) object key: no second download.
     store.delete(registered.checkpoint_key)
     again = resolver.for_mode("assist-neural")

@@ -40,3 +40,14 @@ def test_the_same_bytes_get_the_same_key_and_a_new_version(
     b = register_checkpoint(database, store, "switcher", shipped)
     assert a.checkpoint_key == b.checkpoint_key and (a.label, b.label) == ("switcher@1", "switcher@2")
     assert shipped_label("grasp") == "grasp@shipped"
+
+
+def test_the_shipped_label_names_the_file_it_ran(tmp_path: Path) -> None:
+    first, second = tmp_path / "a.pt", tmp_path / "b.pt"
+    first.write_bytes(b"weights one")
+    second.write_bytes(b"weights two")
+    # A release that replaces the shipped file changes what the recordings say.
+    assert shipped_label("grasp", first).startswith("grasp@shipped+")
+    assert shipped_label("grasp", first) != shipped_label("grasp", second)
+    assert shipped_label("grasp", first) == shipped_label("grasp", first)
+    assert shipped_label("grasp", tmp_path / "missing.pt") == "grasp@shipped"

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from policies.checkpoints import default_checkpoint_path
+from server.policies.versions import shipped_label
 from server.worker.assist.loading import (
     PolicyUnavailable,
     load_assist_controller,
@@ -36,7 +38,6 @@ def test_loading_fails_with_policy_unavailable_not_a_crash(tmp_path: Path) -> No
 
 
 def test_steps_record_the_label_the_server_resolved(tmp_path: Path) -> None:
-    from policies.checkpoints import default_checkpoint_path
 
     spec = get_robot_spec("xarm7_ability")
     copy = tmp_path / "grasp.pt"
@@ -47,7 +48,7 @@ def test_steps_record_the_label_the_server_resolved(tmp_path: Path) -> None:
     assert (labelled.policy_version, labelled.switcher_version) == ("grasp@7", "switcher@3")
     # No label: the shipped file is version 0, any other file names its content hash.
     shipped = load_assist_controller("assist-manual", spec)
-    assert shipped.policy_version == "grasp@shipped"
-    assert shipped.switcher_version == "switcher@shipped"
+    assert shipped.policy_version == shipped_label("grasp", default_checkpoint_path("grasp"))
+    assert shipped.switcher_version == shipped_label("switcher", default_checkpoint_path("switcher"))
     unlabelled = load_assist_controller("assist-manual", spec, str(copy))
     assert unlabelled.policy_version.startswith("grasp-")
