@@ -14,8 +14,9 @@ from server.evaluation.errors import EvaluationError
 
 TASKS: tuple[str, ...] = ("pick_place", "stack", "insertion")
 OBJECT_SET = "train"
-"""The object split sessions draw from. The session API offers no split (its workers reset from
-the train split), so held-out objects cannot be used through a server yet; reports say so."""
+"""The object split sessions draw from: the worker's default, train. REST ``reset`` takes an
+``object_split`` (held_out) since commit 80a4634; the harness does not ask for it yet, so
+reports say which split was used."""
 
 
 @dataclass(frozen=True)

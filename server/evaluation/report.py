@@ -30,8 +30,8 @@ def modes_report(config: ModesEvalConfig, run: EvalRun) -> dict[str, Any]:
         "episodes_per_cell": config.episodes,
         "seeds": [config.first_seed, config.first_seed + config.episodes - 1],
         "object_set": OBJECT_SET,
-        "object_set_note": "sessions draw target objects from the train split; the session API "
-                           "has no option for the held-out split",
+        "object_set_note": "sessions draw target objects from the worker's default (train) "
+                           "split; the harness does not ask reset for the held-out split yet",
         "skill": config.skill,
         "patience_s": config.patience_s,
         "concurrency": config.concurrency,
