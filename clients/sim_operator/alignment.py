@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from clients.sim_operator.errors import SimOperatorError
-from clients.sim_operator.rotations import check_rotation
 from protocol import Alignment
+from protocol.rotations import InvalidRotation, check_rotation
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,10 @@ class TrackingAlignment:
     scale: float
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "rotation", check_rotation(self.rotation))
+        try:
+            object.__setattr__(self, "rotation", check_rotation(self.rotation))
+        except InvalidRotation as exc:
+            raise SimOperatorError(f"alignment rotation: {exc}") from None
         if not (np.isfinite(self.scale) and self.scale > 0):
             raise SimOperatorError(f"alignment scale must be > 0, got {self.scale}")
 

@@ -19,8 +19,8 @@ import numpy as np
 from clients.session.client import SessionClient
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.hand_model import SyntheticHand
-from clients.sim_operator.rotations import matrix_to_quaternion
 from protocol import IntentKind
+from protocol.rotations import matrix_to_quaternion
 
 
 class OperatorDevice(ABC):

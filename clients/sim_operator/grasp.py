@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clients.sim_operator.errors import SimOperatorError
-from clients.sim_operator.rotations import axis_angle_to_matrix
+from protocol.rotations import axis_angle_to_matrix
 
 TABLE_Z = 0.0  # the table top in the robot base frame (the robot stands on the table plane)
 Z = np.array([0.0, 0.0, 1.0])

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from clients.sim_operator.errors import SimOperatorError
-from clients.sim_operator.rotations import axis_angle_to_matrix
 from protocol.hand import HAND_KEYPOINT_NAMES, NUM_HAND_KEYPOINTS
+from protocol.rotations import axis_angle_to_matrix
 
 PALMAR = np.array([1.0, 0.0, 0.0])  # out of the palm
 RADIAL = np.array([0.0, 1.0, 0.0])  # towards the thumb (right hand)

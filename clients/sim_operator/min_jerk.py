@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clients.sim_operator.errors import SimOperatorError
-from clients.sim_operator.rotations import check_rotation, rotation_vector, slerp
+from protocol.rotations import InvalidRotation, check_rotation, rotation_vector, slerp
 
 PEAK_SPEED_FACTOR = 1.875  # max of ds/dtau
 
@@ -69,7 +69,10 @@ class MinJerkReach:
                 raise SimOperatorError(f"{name} must be a finite 3-vector")
             object.__setattr__(self, name, value)
         for name in ("start_rotation", "end_rotation"):
-            object.__setattr__(self, name, check_rotation(getattr(self, name)))
+            try:
+                object.__setattr__(self, name, check_rotation(getattr(self, name)))
+            except InvalidRotation as exc:
+                raise SimOperatorError(f"reach {name}: {exc}") from None
 
     def position(self, t: float) -> np.ndarray:
         s = min_jerk_fraction(t / self.duration)

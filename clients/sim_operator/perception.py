@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from clients.sim_operator.errors import SimOperatorError
-from clients.sim_operator.rotations import quaternion_to_matrix
 from protocol import Pose, State
+from protocol.rotations import quaternion_to_matrix
 
 
 @dataclass(frozen=True)

@@ -32,9 +32,9 @@ from clients.sim_operator.devices import OperatorDevice
 from clients.sim_operator.errors import EpisodeRunError, SimOperatorError
 from clients.sim_operator.min_jerk import MinJerkReach, fitts_duration
 from clients.sim_operator.perception import DelayedView, SceneView, SeenPose
-from clients.sim_operator.rotations import axis_angle_to_matrix, rotation_angle
 from clients.sim_operator.skill import SkillPreset
 from clients.sim_operator.tremor import PhysiologicalTremor
+from protocol.rotations import angle_between, axis_angle_to_matrix
 
 log = logging.getLogger(__name__)
 
@@ -182,7 +182,7 @@ class OperatorRuntime:
                 reach, _ = self._reach
                 duration = self.movement_time(
                     float(np.linalg.norm(reach.end_position - ee.position)),
-                    rotation_angle(ee.rotation, reach.end_rotation), self.skill.settle_tolerance_m)
+                    angle_between(ee.rotation, reach.end_rotation), self.skill.settle_tolerance_m)
                 self._reach = (MinJerkReach(ee.position, reach.end_position, ee.rotation,
                                             reach.end_rotation, duration), now)
 
@@ -330,7 +330,7 @@ class OperatorRuntime:
         now = self.clock()
         start_position, start_rotation = self._commanded_ee(now)
         distance = float(np.linalg.norm(target_position - start_position))
-        angle = rotation_angle(start_rotation, target_rotation)
+        angle = angle_between(start_rotation, target_rotation)
         duration = self.movement_time(distance, angle, tol)
         self._bias = self._bias * BIAS_CARRY_OVER
         self._reach = (MinJerkReach(start_position, target_position, start_rotation,
@@ -361,7 +361,7 @@ class OperatorRuntime:
             seen = self.seen().ee
             error = self._goal_position - seen.position
             distance = float(np.linalg.norm(error))
-            turned = rotation_angle(seen.rotation, self._goal_rotation)
+            turned = angle_between(seen.rotation, self._goal_rotation)
             if distance <= tolerance and turned <= SETTLE_ANGLE_RAD:
                 return MoveResult(True, distance)
             if self.clock() > deadline:

@@ -9,8 +9,8 @@ import pytest
 
 from clients.sim_operator.alignment import TrackingAlignment
 from clients.sim_operator.errors import SimOperatorError
-from clients.sim_operator.rotations import axis_angle_to_matrix, rotation_angle
 from protocol import Alignment
+from protocol.rotations import angle_between, axis_angle_to_matrix
 
 OPENXR_TO_ROBOT = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 
@@ -41,7 +41,7 @@ def test_inverse_lands_the_server_target_on_the_goal(seed: int, scale: float) ->
     position, orientation = _server_target(alignment.rotation, scale, device0, ee0,
                                            (device_p, device_r))
     assert np.allclose(position, goal_p, atol=1e-9)
-    assert rotation_angle(orientation, goal_r) < 1e-9
+    assert angle_between(orientation, goal_r) < 1e-9
 
 
 def test_openxr_directions_are_what_an_operator_expects() -> None:

@@ -3,7 +3,7 @@ import pytest
 
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.grasp import STRATEGIES, get_strategy, object_half_height
-from clients.sim_operator.rotations import axis_angle_to_matrix, check_rotation, rotation_angle
+from protocol.rotations import angle_between, axis_angle_to_matrix, check_rotation
 
 Z = [0.0, 0.0, 1.0]
 
@@ -14,7 +14,7 @@ def test_parallel_gripper_turns_the_least_to_face_a_box() -> None:
                           (np.pi, 0.0)):
         position, rotation = panda.grasp_pose(np.array([0.45, 0.0, 0.03]),
                                               axis_angle_to_matrix(Z, yaw))
-        turned = rotation_angle(panda.palm_rotation, rotation)
+        turned = angle_between(panda.palm_rotation, rotation)
         assert turned == pytest.approx(abs(expected), abs=1e-9)
         assert turned <= np.pi / 4 + 1e-9
         assert np.allclose(position[:2], [0.45, 0.0])  # straight above the centre

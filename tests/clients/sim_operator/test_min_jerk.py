@@ -14,7 +14,7 @@ from clients.sim_operator.min_jerk import (
     min_jerk_fraction,
     min_jerk_rate,
 )
-from clients.sim_operator.rotations import axis_angle_to_matrix, rotation_angle
+from protocol.rotations import angle_between, axis_angle_to_matrix
 
 
 def test_profile_starts_and_ends_at_rest() -> None:
@@ -59,8 +59,8 @@ def test_reach_moves_position_and_rotation_together() -> None:
     reach = MinJerkReach(start, end, r0, r1, duration=2.0)
     assert np.allclose(reach.position(0.0), start) and np.allclose(reach.position(2.0), end)
     assert np.allclose(reach.position(1.0), (start + end) / 2)
-    assert rotation_angle(reach.rotation(1.0), r0) == pytest.approx(math.pi / 4, abs=1e-9)
-    assert rotation_angle(reach.rotation(2.0), r1) == pytest.approx(0.0, abs=1e-9)
+    assert angle_between(reach.rotation(1.0), r0) == pytest.approx(math.pi / 4, abs=1e-9)
+    assert angle_between(reach.rotation(2.0), r1) == pytest.approx(0.0, abs=1e-9)
     # Velocity agrees with differentiating the position.
     h = 1e-6
     fd = (reach.position(0.7 + h) - reach.position(0.7 - h)) / (2 * h)
