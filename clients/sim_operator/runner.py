@@ -58,6 +58,9 @@ class OperatorConfig:
     device: str = "controller"
     episodes: int = 1
     seed: int = 0
+    object_split: str | None = None
+    """A session this operator creates draws its targets from this split (None: the server's
+    default, train)."""
     skill: str = "expert"
     binary: bool = False
     auth: str = "header"
@@ -101,9 +104,10 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
         created = False
         try:
             if config.session_id is None:
+                split = {"object_split": config.object_split} if config.object_split else {}
                 answer = await api.create_session(
                     task=config.task, robot=config.robot, mode=config.mode,
-                    operator=config.operator, seed=config.seed)
+                    operator=config.operator, seed=config.seed, **split)
                 session_id, token = session_credentials(answer)
                 created = True
                 status(f"created session {session_id}; waiting for its simulator")

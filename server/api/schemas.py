@@ -41,6 +41,14 @@ class SessionCreate(BaseModel):
     mode: str = Field("teleop", description=f"One of: {', '.join(AVAILABLE_MODES)}.")
     operator: str | None = Field(None, max_length=128, description="Operator name, for the index.")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="Episode i resets with seed + i.")
+    object_split: str | None = Field(None, description="Object split every episode's target is "
+                                                       "drawn from unless a reset names one: "
+                                                       "train | held_out (default: train).")
+
+    @field_validator("object_split")
+    @classmethod
+    def _session_split(cls, value: str | None) -> str | None:
+        return None if value is None else _one_of("object_split", value, OBJECT_SPLITS)
 
     @field_validator("task")
     @classmethod

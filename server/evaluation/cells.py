@@ -13,10 +13,9 @@ from dataclasses import dataclass
 from server.evaluation.errors import EvaluationError
 
 TASKS: tuple[str, ...] = ("pick_place", "stack", "insertion")
-OBJECT_SET = "train"
-"""The object split sessions draw from: the worker's default, train. REST ``reset`` takes an
-``object_split`` (held_out) since commit 80a4634; the harness does not ask for it yet, so
-reports say which split was used."""
+OBJECT_SPLITS: tuple[str, ...] = ("train", "held_out")
+"""The object splits a run's sessions may draw targets from (``object_split`` at session
+creation); reports say which one was used."""
 
 
 @dataclass(frozen=True)

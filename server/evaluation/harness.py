@@ -21,7 +21,14 @@ from pathlib import Path
 from clients.sim_operator import OperatorConfig, RunSummary, run_operator
 from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
 from server.evaluation import DEFAULT_PATIENCE_S
-from server.evaluation.cells import CELLS, TABLE_I_CELLS, Cell, episode_seeds, seed_blocks
+from server.evaluation.cells import (
+    CELLS,
+    OBJECT_SPLITS,
+    TABLE_I_CELLS,
+    Cell,
+    episode_seeds,
+    seed_blocks,
+)
 from server.evaluation.errors import EvaluationError
 from server.evaluation.records import EpisodeRecord, RecordFile
 
@@ -44,6 +51,8 @@ class ModesEvalConfig:
     robot: str | None = None
     """None: the server's default robot."""
     skill: str = "expert"
+    object_split: str = "train"
+    """Split the sessions draw target objects from: train or held_out."""
     patience_s: float = DEFAULT_PATIENCE_S
     results_path: Path = Path("modes_eval.jsonl")
     resume: bool = False
@@ -55,6 +64,9 @@ class ModesEvalConfig:
     server_env: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if self.object_split not in OBJECT_SPLITS:
+            raise EvaluationError(f"object split must be one of {', '.join(OBJECT_SPLITS)}, "
+                                  f"got {self.object_split!r}")
         if self.concurrency < 1:
             raise EvaluationError("concurrency must be >= 1")
         if self.patience_s <= 0:
@@ -106,6 +118,7 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
     operator = OperatorConfig(
         server=server, task=job.task, robot=config.robot, mode=job.cell.mode,
         device=job.cell.device, episodes=len(job.seeds), seed=job.seeds[0], skill=config.skill,
+        object_split=config.object_split,
         binary=True, operator=f"sim-{job.cell.name}",
         limits=EpisodeLimits(patience_s=config.patience_s),
     )

@@ -5,7 +5,7 @@ from __future__ import annotations
 import datetime as dt
 from typing import Any
 
-from server.evaluation.cells import BASELINE, OBJECT_SET
+from server.evaluation.cells import BASELINE
 from server.evaluation.harness import EvalRun, ModesEvalConfig
 from server.evaluation.summary import TARGET_RATIO, summarise, table
 
@@ -29,9 +29,9 @@ def modes_report(config: ModesEvalConfig, run: EvalRun) -> dict[str, Any]:
         "baseline": BASELINE,
         "episodes_per_cell": config.episodes,
         "seeds": [config.first_seed, config.first_seed + config.episodes - 1],
-        "object_set": OBJECT_SET,
-        "object_set_note": "sessions draw target objects from the worker's default (train) "
-                           "split; the harness does not ask reset for the held-out split yet",
+        "object_set": config.object_split,
+        "object_set_note": "every session draws its targets from this split (object_split at "
+                           "session creation)",
         "skill": config.skill,
         "patience_s": config.patience_s,
         "concurrency": config.concurrency,

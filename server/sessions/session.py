@@ -66,6 +66,7 @@ class LiveSession:
         self.policies = policies or SessionPolicies()
         self.task, self.robot, self.mode = request.task, request.robot, request.mode
         self.operator, self.seed = request.operator, request.seed
+        self.object_split = request.object_split
         self.settings, self.journal = settings, journal
         self.status = SessionStatus.STARTING
         self.failure: str | None = None
@@ -121,6 +122,7 @@ class LiveSession:
             switcher_checkpoint=str(switcher.path) if switcher is not None else None,
             grasp_label=grasp.label if grasp is not None else None,
             switcher_label=switcher.label if switcher is not None else None,
+            object_split=self.object_split,
         )
 
     # ------------------------------------------------------------------ lifecycle

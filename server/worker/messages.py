@@ -41,6 +41,9 @@ class WorkerConfig:
     """``kind@version`` of `grasp_checkpoint` that the steps record (None: see
     `server.worker.assist.loading`)."""
     switcher_label: str | None = None
+    object_split: str | None = None
+    """Object split of every episode's target unless a reset names one (None: the task's
+    default, train)."""
 
 
 # --------------------------------------------------------------------------- server -> worker

@@ -136,7 +136,10 @@ class SessionRuntime:
         self.assist = assist
         self._switch_prob: float | None = None
         self._reset_options: dict[str, Any] = {}  # of the current episode
-        self.obs: Observation = workcell.reset(self._seed_for(0))
+        # The session's own reset options (its object split); a reset command adds to them.
+        self._session_options: dict[str, Any] = (
+            {"object_split": config.object_split} if config.object_split else {})
+        self.obs: Observation = workcell.reset(self._seed_for(0), options=self._session_options)
 
     # ------------------------------------------------------------------ the loop
 
@@ -192,7 +195,7 @@ class SessionRuntime:
         if command.kind == "start":
             if not self.started:
                 self.started = True
-                self._begin_episode(reset=False)
+                self._begin_episode(reset=False, options=self._session_options)
         elif command.kind == "pause":
             self.paused = True
         elif command.kind == "resume":
@@ -275,7 +278,9 @@ class SessionRuntime:
     def _next_episode(self, seed: int | None, options: dict[str, Any] | None = None) -> None:
         if self.episode is not None and self.episode.active:
             self._end_episode(ABORTED, "reset")
-        self._begin_episode(reset=True, seed=seed, options=options)
+        # A reset that names an object or split replaces the session's choice, never mixes
+        # with it (a train object under the session's held-out split would be refused).
+        self._begin_episode(reset=True, seed=seed, options=options or self._session_options)
 
     def _begin_episode(self, *, reset: bool, seed: int | None = None,
                        options: dict[str, Any] | None = None) -> None:

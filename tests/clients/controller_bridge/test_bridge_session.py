@@ -11,9 +11,9 @@ import pytest
 
 from clients.controller_bridge.calibration import CalibrationStore, DeviceKey, PoseCalibration
 from clients.controller_bridge.keyboard import KeyboardDevice
-from protocol.rotations import axis_angle_to_matrix as rotation_about
 from clients.controller_bridge.runtime import BridgeOptions, run_controller_bridge
 from clients.session import SessionClient
+from protocol.rotations import axis_angle_to_matrix as rotation_about
 
 
 class ScriptedKeys:

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from clients.controller_bridge.commands import ControlFrame
-from protocol.rotations import quaternion_to_matrix
 from clients.controller_bridge.virtual_controller import ClutchTiming, VirtualController
+from protocol.rotations import quaternion_to_matrix
 
 DT = 1 / 30
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from protocol.rotations import quaternion_to_matrix
 from clients.vr_bridge.avp import PinchClutch, avp_hand, pinch_strength
 from clients.vr_bridge.errors import InvalidHandData
 from clients.vr_bridge.sender import hand_message
 from protocol import IntentKind
 from protocol.hand_layouts import LAYOUTS
+from protocol.rotations import quaternion_to_matrix
 from tests.clients.vr_bridge.synthetic import avp_frame, rigid, visionos_fingers
 
 

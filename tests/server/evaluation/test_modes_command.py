@@ -23,12 +23,18 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
 def test_smoke_run_records_every_episode_and_resumes(tmp_path: Path) -> None:
     results = tmp_path / "modes.jsonl"
     common = ("--tasks", "pick_place", "--cells", "teleop-vr,assist-manual-vr",
-              "--episodes", "2", "--seed", "5", "--results", str(results), "--json")
+              "--episodes", "2", "--seed", "5", "--results", str(results), "--json",
+              "--object-split", "held_out")
     done = _run(*common, "--concurrency", "2", "--patience", "25",
                 "--data-dir", str(tmp_path / "data"))
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
-    assert report["object_set"] == "train" and report["robot"] == "xarm7_ability"
+    assert report["object_set"] == "held_out" and report["robot"] == "xarm7_ability"
+    # Every session drew its targets from the held-out split it was created with.
+    from sim.objects.catalog import get_object
+
+    targets = [json.loads(line)["target_object"] for line in results.read_text().splitlines()]
+    assert len(targets) == 4 and {get_object(t).split for t in targets} == {"held_out"}
     rows = {row["cell"]: row for row in report["rows"]}
     assert set(rows) == {"teleop-vr", "assist-manual-vr"}
     for row in rows.values():

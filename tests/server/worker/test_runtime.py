@@ -271,3 +271,20 @@ def test_an_object_the_camera_cannot_see_is_recorded_without_points(tmp_path) ->
         assert [s.control_source for s in steps] == ["hold", "human", "human", "human"]
     finally:
         blind.close()
+
+
+def test_a_held_out_session_draws_every_episode_from_the_held_out_split(workcell, mapper) -> None:
+    from sim.objects.catalog import get_object
+
+    runtime, outlet = make_runtime(workcell, mapper, None, object_split="held_out")
+    operator = Operator()
+    for _ in range(2):
+        runtime.tick(MailboxBatch(None, intents=[operator.intent("reset")]))
+    # A reset that names its own object replaces the session's split instead of mixing with it.
+    runtime.tick(MailboxBatch(None, commands=[Command("reset", 7, options={"object_id": "cylinder_00"})]))
+    starts = outlet.events("episode_start")
+    assert [e.data["reset_options"] for e in starts] == [{"object_split": "held_out"}] * 3 + [
+        {"object_id": "cylinder_00"}]
+    held_out = [get_object(e.data["target_object"]).split for e in starts[:3]]
+    assert held_out == ["held_out"] * 3
+    assert starts[3].data["target_object"] == "cylinder_00"

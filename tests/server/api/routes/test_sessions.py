@@ -38,6 +38,7 @@ def test_healthz_and_openapi(api: httpx.Client) -> None:
      ({"task": "stack", "robot": "panda", "mode": "assist-neural"}, "needs a grasp policy"),
      ({"task": "stack", "seed": -1}, "greater than or equal to 0"),
      ({"task": "stack", "colour": "red"}, "Extra inputs are not permitted"),
+     ({"task": "stack", "object_split": "test"}, "valid object_splits: train, held_out"),
      ({}, "Field required")],
 )
 def test_create_rejects_bad_parameters_with_clear_422s(api: httpx.Client, body: dict,
