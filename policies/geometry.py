@@ -90,3 +90,14 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: tuple[float, float, float] 
 def transform_points(t: np.ndarray, points: np.ndarray) -> np.ndarray:
     """Apply 4x4 `t` to (..., 3) points."""
     return points @ t[:3, :3].T + t[:3, 3]
+
+
+def interpolate_pose(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
+    """4x4 pose a fraction `t` from `a` to `b`: linear position, rotation along the geodesic."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    out = np.eye(4)
+    out[:3, 3] = (1 - t) * a[:3, 3] + t * b[:3, 3]
+    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([a[:3, :3], b[:3, :3]])))
+    out[:3, :3] = slerp([t]).as_matrix()[0]
+    return out

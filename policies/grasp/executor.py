@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from policies.geometry import pose7_to_matrix
+from policies.geometry import interpolate_pose, pose7_to_matrix
 from policies.grasp.hand_pose import HandPose
 from sim.teleop.ik import ArmIK
 
@@ -105,17 +105,6 @@ def _ramp(t: float, start: float, end: float) -> float:
 def _smoothstep(t: float) -> float:
     t = min(1.0, max(0.0, t))
     return t * t * (3.0 - 2.0 * t)
-
-
-def _interpolate(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
-    """Pose between 4x4 `a` and `b`: linear position, rotation along the geodesic."""
-    from scipy.spatial.transform import Rotation, Slerp
-
-    out = np.eye(4)
-    out[:3, 3] = (1 - t) * a[:3, 3] + t * b[:3, 3]
-    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([a[:3, :3], b[:3, :3]])))
-    out[:3, :3] = slerp([t]).as_matrix()[0]
-    return out
 
 
 class GraspExecutor:
@@ -199,7 +188,7 @@ class GraspExecutor:
         def segment(phase: str, a: np.ndarray, b: np.ndarray, n: int, hand_of) -> Iterator[GraspTarget]:
             for i in range(1, n + 1):
                 t = _smoothstep(i / n)
-                yield GraspTarget(phase, _interpolate(a, b, t), hand_of(t))
+                yield GraspTarget(phase, interpolate_pose(a, b, t), hand_of(t))
             for _ in range(cfg.settle_steps):
                 yield GraspTarget(phase, b, hand_of(1.0))
 

@@ -15,9 +15,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
-from policies.geometry import pose7_to_matrix
+from policies.geometry import interpolate_pose, pose7_to_matrix
 from policies.grasp.executor import ExecutorConfig, GraspExecutor
 from policies.grasp.hand_pose import HandPose
 from sim.errors import SimError
@@ -35,14 +34,6 @@ class GraspTick:
     done: bool = False
     success: bool = False
     reason: str = ""  # lifted | not_lifted | dropped | timeout | ik_failed
-
-
-def _interpolate(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, 3] = (1 - t) * a[:3, 3] + t * b[:3, 3]
-    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([a[:3, :3], b[:3, :3]])))
-    out[:3, :3] = slerp([t]).as_matrix()[0]
-    return out
 
 
 class SteppedGrasp:
@@ -84,12 +75,12 @@ class SteppedGrasp:
                 np.linalg.norm(b[:3, 3] - a[:3, 3]) / (cfg.transit_speed * self.dt))))
             for i in range(1, n + 1):
                 t = t0 + (t1 - t0) * i / n
-                yield _interpolate(a, b, i / n), (1 - t) * hand_now + t * hand_open
+                yield interpolate_pose(a, b, i / n), (1 - t) * hand_now + t * hand_open
         for _ in range(cfg.settle_steps):
             yield pregrasp, hand_open
         self.phase = "approach"
         for i in range(1, cfg.approach_steps + 1):
-            yield _interpolate(pregrasp, grasp.wrist, i / cfg.approach_steps), hand_open
+            yield interpolate_pose(pregrasp, grasp.wrist, i / cfg.approach_steps), hand_open
         self.phase = "close"
         hand = hand_open
         for i in range(1, cfg.close_steps + cfg.squeeze_steps + 1):
@@ -99,7 +90,7 @@ class SteppedGrasp:
         lifted = grasp.wrist.copy()
         lifted[2, 3] += cfg.lift_height
         for i in range(1, cfg.lift_steps + 1):
-            yield _interpolate(grasp.wrist, lifted, i / cfg.lift_steps), hand
+            yield interpolate_pose(grasp.wrist, lifted, i / cfg.lift_steps), hand
         for _ in range(cfg.hold_steps):
             yield lifted, hand
 
