@@ -115,7 +115,8 @@ def test_assist_manual_hand_over_hold_release(server: ServerProcess) -> None:
     ee = np.stack([s.ee_pose[:3] for s in holding])
     assert np.linalg.norm(ee[-1] - ee[0]) > 0.05  # ...while the arm followed the operator
     assert all(s.operator_input is not None for s in holding)
-    after = [s for s in steps if s.episode_step > released.episode_step + 5]
+    # From the release on (the task may succeed, ending the episode, a few steps after it).
+    after = [s for s in steps if s.episode_step >= released.episode_step]
     assert after and np.abs(after[-1].action[N_ARM:] - hand[0]).max() > 0.1  # the hand opened
 
     episodes, segments, db_events = _database_rows(server, result["session_id"])
