@@ -4,10 +4,14 @@ The motor model (Fitts-timed reaches, tremor, reaction delay, aim error, mistake
 teleoperation uses; what changes is the *plan*, as it would for a person who has been told what
 the mode does:
 
-- ``assist-manual``: a gross approach — the same hover and descent as in teleop, but aiming only
-  to be *near* the pre-grasp (``approach_tolerance_m``, so Fitts' law makes it a fast, coarse
-  reach and the closed-loop settling ends early) — then, a reaction time after seeing the hand
-  arrive, press "grasp" (``request_grasp``). While the policy drives the operator holds the hand
+- ``assist-manual``: a gross approach to the hover point over the pre-grasp, aiming only to be
+  *near* it (``approach_tolerance_m``, so Fitts' law makes it a fast, coarse reach and the
+  closed-loop settling ends early) — then, a reaction time after seeing the hand arrive, press
+  "grasp" (``request_grasp``). A person who has watched the policy once presses there, over the
+  object (``press_at="hover"``): the policy's transit passes a point 10 cm over its own
+  pre-grasp, so a descent beside the object first is undone by the policy rising again.
+  ``press_at="pregrasp"`` keeps the teleop habit of descending first (the recordings of
+  ``tandem collect switcher`` before this habit existed press there). While the policy drives the operator holds the hand
   still (a clutched device moving 5 cm would take control back by motion) and keeps streaming.
 - ``assist-neural``: approach as in teleop, hand pre-shaped, because the switcher is meant to
   recognise a person *about to grasp*; the coarse hover, then the precise (slower) descent to
@@ -54,6 +58,7 @@ log = logging.getLogger(__name__)
 ASSIST_MANUAL = "assist-manual"
 ASSIST_NEURAL = "assist-neural"
 ASSISTED_MODES = (ASSIST_MANUAL, ASSIST_NEURAL)
+PRESS_POINTS = ("hover", "pregrasp")
 
 
 @dataclass(frozen=True)
@@ -76,10 +81,17 @@ class AssistHabits:
     a long deliberate pause (pauses between movements are 0.05-0.8 s) — before grasping alone."""
     policy_requests: int = 2
     """Hand-overs a person tries per episode before grasping by teleoperation."""
+    press_at: str = "hover"
+    """``assist-manual``: where the gross approach ends and "grasp" is pressed: ``hover`` (over
+    the pre-grasp, where the policy's transit passes anyway) or ``pregrasp`` (after the
+    teleop-style descent beside the object)."""
 
     def __post_init__(self) -> None:
         if self.approach_tolerance_m <= 0 or self.policy_requests < 1:
             raise SimOperatorError("approach tolerance must be > 0 and policy_requests >= 1")
+        if self.press_at not in PRESS_POINTS:
+            raise SimOperatorError(
+                f"press_at must be one of {', '.join(PRESS_POINTS)}, not {self.press_at!r}")
         if min(self.request_answer_s, self.policy_patience_s, self.switch_wait_s) <= 0:
             raise SimOperatorError("assist waiting times must be > 0")
 
@@ -141,7 +153,8 @@ async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above:
                           pregrasp: Any, rotation: Any) -> None:
     tolerance = habits.approach_tolerance_m
     await runtime.move_to(above, rotation, tolerance=tolerance)
-    await runtime.move_to(pregrasp, rotation, tolerance=tolerance)
+    if habits.press_at == "pregrasp":
+        await runtime.move_to(pregrasp, rotation, tolerance=tolerance)
 
 
 async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrategy,

@@ -118,7 +118,7 @@ def _modes(args: argparse.Namespace) -> int:
             tasks=parse_tasks(args.tasks), cells=parse_cells(args.cells), episodes=args.episodes,
             first_seed=args.seed, concurrency=args.concurrency, block=args.block,
             robot=args.robot, skill=args.skill, object_split=args.object_split,
-            patience_s=args.patience,
+            press_at=args.press_at, patience_s=args.patience,
             results_path=Path(args.results), resume=args.resume, server=args.server,
             data_dir=Path(args.data_dir) if args.data_dir else None,
         )
@@ -183,6 +183,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     mo.add_argument("--block", type=int, default=5, help="episodes per session")
     mo.add_argument("--robot", default=None, help="robot (default: the server's, xarm7_ability)")
     mo.add_argument("--skill", default="expert", choices=("expert", "novice"))
+    mo.add_argument("--press-at", default="hover", choices=("hover", "pregrasp"),
+                    help="assist-manual: press 'grasp' over the object (hover) or after "
+                         "descending beside it (pregrasp, the teleop habit)")
     mo.add_argument("--object-split", default="train", choices=("train", "held_out"),
                     help="object split the sessions draw their targets from")
     mo.add_argument("--patience", type=float, default=DEFAULT_PATIENCE_S,

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from clients.sim_operator import OperatorConfig, RunSummary, run_operator
+from clients.sim_operator.assisted import PRESS_POINTS, AssistHabits
 from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
 from server.evaluation import DEFAULT_PATIENCE_S
 from server.evaluation.cells import (
@@ -51,6 +52,8 @@ class ModesEvalConfig:
     robot: str | None = None
     """None: the server's default robot."""
     skill: str = "expert"
+    press_at: str = "hover"
+    """``assist-manual``: where the simulated operator presses "grasp" (``AssistHabits``)."""
     object_split: str = "train"
     """Split the sessions draw target objects from: train or held_out."""
     patience_s: float = DEFAULT_PATIENCE_S
@@ -67,6 +70,9 @@ class ModesEvalConfig:
         if self.object_split not in OBJECT_SPLITS:
             raise EvaluationError(f"object split must be one of {', '.join(OBJECT_SPLITS)}, "
                                   f"got {self.object_split!r}")
+        if self.press_at not in PRESS_POINTS:
+            raise EvaluationError(f"press_at must be one of {', '.join(PRESS_POINTS)}, "
+                                  f"got {self.press_at!r}")
         if self.concurrency < 1:
             raise EvaluationError("concurrency must be >= 1")
         if self.patience_s <= 0:
@@ -121,6 +127,7 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
         object_split=config.object_split,
         binary=True, operator=f"sim-{job.cell.name}",
         limits=EpisodeLimits(patience_s=config.patience_s),
+        habits=AssistHabits(press_at=config.press_at),
     )
 
     identity: dict[str, str | None] = {"session_id": None, "robot": config.robot}

@@ -6,6 +6,10 @@ beside it — the two agree when the control loop kept real time, which the over
 The ratio is a cell's mean time to success over the baseline's (teleop) on the same task;
 Neural Teleop's target for the assisted modes is a ratio <= 0.6 (a >= 40 % cut) at equal or
 better success.
+
+Collection time per success is a lab's cost of one demonstration: all the operator's time in the
+cell (failed episodes included, each up to the operator's patience) over the successes. It is
+reported beside the target, not instead of it.
 """
 
 from __future__ import annotations
@@ -39,6 +43,9 @@ class CellSummary:
     """The same ratio over only the seeds both this cell and the baseline solved (a paired
     comparison: the baseline's successes are often only the easiest scenes)."""
     paired_seeds: int
+    collection_s_per_success: Interval
+    """Wall time of every episode in the cell over its successes, with a bootstrap over the
+    episodes (None without a success)."""
     overruns: int
     episodes_with_overruns: int
     policy_grasps: int
@@ -60,6 +67,7 @@ class CellSummary:
             "time_ratio_to_teleop": self.ratio_to_baseline.as_dict(),
             "paired_time_ratio_to_teleop": self.paired_ratio.as_dict(),
             "paired_seeds": self.paired_seeds,
+            "collection_s_per_success": self.collection_s_per_success.as_dict(),
             "loop_overruns": self.overruns, "episodes_with_overruns": self.episodes_with_overruns,
             "policy_grasps": self.policy_grasps, "switcher_handovers": self.switcher_handovers,
             "policy_lifts": self.policy_lifts, "self_grasps": self.self_grasps,
@@ -110,6 +118,8 @@ def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: di
         sim_time_to_success_s=mean_interval([r.sim_time_s for r in wins if r.sim_time_s is not None]),
         episode_steps=mean_interval([float(r.steps) for r in wins if r.steps is not None]),
         ratio_to_baseline=ratio, paired_ratio=paired, paired_seeds=len(both),
+        collection_s_per_success=_per_success([r.wall_s for r in records],
+                                              [r.success for r in records]),
         overruns=sum(overruns), episodes_with_overruns=sum(1 for o in overruns if o > 0),
         policy_grasps=sum(int(r.assist.get("policy_grasps", 0)) for r in records),
         switcher_handovers=sum(int(r.assist.get("switcher_handovers", 0)) for r in records),
@@ -136,6 +146,27 @@ def _paired_ratio(mine: list[float], theirs: list[float]) -> Interval:
     return Interval(float(estimate), float(low), float(high))
 
 
+def _per_success(walls: list[float], successes: list[bool]) -> Interval:
+    """Total time over successes, with a percentile bootstrap over episodes (wall, success)
+    resampled together; resamples without a success are left out of the interval."""
+    wins = sum(successes)
+    if not wins:
+        return Interval(None, None, None)
+    estimate = sum(walls) / wins
+    if len(walls) < 2:
+        return Interval(estimate, None, None)
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    w, s = np.asarray(walls), np.asarray(successes, dtype=np.float64)
+    picks = rng.integers(len(w), size=(4000, len(w)))
+    won = s[picks].sum(axis=1)
+    keep = won > 0
+    costs = w[picks].sum(axis=1)[keep] / won[keep]
+    low, high = np.quantile(costs, [0.025, 0.975])
+    return Interval(float(estimate), float(low), float(high))
+
+
 def _fmt(interval: Interval, digits: int = 1, percent: bool = False) -> str:
     if interval.estimate is None:
         return "-"
@@ -152,8 +183,9 @@ def table(rows: Sequence[CellSummary]) -> str:
     lines = [
         ("| task | cell | n | success [95% CI] | time to success s [95% CI] | sim s | "
          "steps [95% CI] | time vs teleop [95% CI] | same seeds: ratio (n) | "
-         "policy grasps / lifts / switcher | self grasps | overruns (episodes) |"),
-        "|---|---|---:|---|---|---:|---|---|---|---|---:|---|",
+         "collection s / success [95% CI] | policy grasps / lifts / switcher | self grasps | "
+         "overruns (episodes) |"),
+        "|---|---|---:|---|---|---:|---|---|---|---|---|---:|---|",
     ]
     for r in rows:
         lines.append(
@@ -162,6 +194,7 @@ def table(rows: Sequence[CellSummary]) -> str:
             f"{_fmt(Interval(r.sim_time_to_success_s.estimate, None, None))} | "
             f"{_fmt(r.episode_steps, 0)} | {_fmt(r.ratio_to_baseline, 2)} | "
             f"{_fmt(r.paired_ratio, 2)} ({r.paired_seeds}) | "
+            f"{_fmt(r.collection_s_per_success, 0)} | "
             f"{r.policy_grasps} / {r.policy_lifts} / {r.switcher_handovers} | {r.self_grasps} | "
             f"{r.overruns} ({r.episodes_with_overruns}) |")
     return "\n".join(lines)

@@ -64,3 +64,13 @@ def test_a_results_file_is_not_overwritten(tmp_path: Path) -> None:
     done = _run("--episodes", "1", "--results", str(results))
     assert done.returncode == 1 and "--resume" in done.stderr
     assert results.read_text() == "{}\n"
+
+
+def test_an_unknown_press_point_is_refused() -> None:
+    from server.evaluation.errors import EvaluationError
+    from server.evaluation.harness import ModesEvalConfig
+
+    with pytest.raises(EvaluationError, match="press_at"):
+        ModesEvalConfig(press_at="elbow")
+    done = _run("--press-at", "elbow")
+    assert done.returncode == 2 and "--press-at" in done.stderr

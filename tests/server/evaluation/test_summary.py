@@ -40,8 +40,20 @@ def test_rows_ratios_and_target() -> None:
     assert neural.target_met is False and teleop.target_met is None
     assert teleop.overruns == 1 and teleop.episodes_with_overruns == 1
     assert manual.policy_lifts == 8 and teleop.failure_reasons == {"failed:operator_mark": 4}
+    # Collection cost: every episode's time over the successes (teleop: 345 s / 6).
+    assert teleop.collection_s_per_success.estimate == pytest.approx(345.0 / 6)
+    assert manual.collection_s_per_success.estimate == pytest.approx(165.0 / 8)
+    per = manual.collection_s_per_success
+    assert per.low <= per.estimate <= per.high
     text = table(rows)
     assert "| pick_place | assist-manual-vr | 10 | 8/10 = 80% [" in text
+    assert "collection s / success" in text and "| 21 [" in text
+
+
+def test_no_success_has_no_collection_cost() -> None:
+    rows = summarise([_record("teleop-vr", s, False, 60.0) for s in range(3)], list(CELLS),
+                     ["pick_place"])
+    assert rows[0].collection_s_per_success.estimate is None
 
 
 def test_jobs_interleave_cells_and_skip_what_is_done() -> None:
