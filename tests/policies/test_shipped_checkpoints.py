@@ -1,0 +1,121 @@
+"""The shipped checkpoints give the outputs they gave when they were trained.
+
+`REFERENCE` was recorded by running `shipped_outputs()` with the code the checkpoints were
+trained with (commit b91ca66, before the PointNet/MLP/training-loop de-duplication), so a
+refactor of the model classes that renames a parameter, reorders a layer or changes a
+normalisation shows up here as a load error or a changed number. Inputs are built from
+arithmetic (no random generator whose stream could change between numpy versions).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from policies.checkpoints import CHECKPOINT_DIR
+from policies.grasp.checkpoint import load_grasp_models
+from policies.switcher.checkpoint import load_switcher
+
+SWITCHER_FILES = ("switcher", "switcher_camera_frame", "switcher_ee_pose", "switcher_mean_point")
+# Roughly where each variant's clouds sit (base frame; camera frame for camera_frame).
+_CLOUD_CENTRES = {"camera_frame": (0.0, 0.015, 0.7)}
+_BASE_CENTRE = (0.48, 0.0, 0.04)
+
+
+def _pattern(rows: int, cols: int, phase: float) -> np.ndarray:
+    """A fixed, irregular (rows, cols) array in [-1, 1]."""
+    index = np.arange(rows * cols, dtype=np.float64).reshape(rows, cols)
+    return np.sin(0.37 * index * index + phase) * np.cos(1.3 * index + 2.0 * phase)
+
+
+def _palm_down(angle: float, offset: np.ndarray) -> np.ndarray:
+    """4x4 palm pose above the object: fingers (+z) pointing down, turned `angle` about z."""
+    c, s = np.cos(angle), np.sin(angle)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    pose = np.eye(4)
+    pose[:3, :3] = turn @ np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+    pose[:3, 3] = offset
+    return pose
+
+
+def _grasp_outputs() -> dict[str, list[float]]:
+    cvae, scorer, _ = load_grasp_models(CHECKPOINT_DIR / "grasp.pt")
+    assert scorer is not None
+    cloud = np.asarray(_BASE_CENTRE) + 0.03 * _pattern(100, 3, 0.0)
+    centred = torch.from_numpy((cloud - cloud.mean(axis=0)).astype(np.float32))
+    samples = cvae.sample(centred, 2, torch.Generator().manual_seed(0))
+    with torch.inference_mode():
+        feature = cvae.cloud_feature(centred[None])
+        pose = torch.from_numpy(cvae.pose_mean.numpy() + 0.5 * _pattern(1, cvae.pose_dim, 1.0).astype(np.float32))
+        mu, logvar = cvae.encode(pose, feature)
+        wrists = np.stack([
+            _palm_down(a, cloud.mean(axis=0) + np.array([0.0, 0.0, 0.08 + 0.01 * i]))
+            for i, a in enumerate((0.0, 0.8, 2.0))
+        ])
+        fingers = np.tile([-1.8, 1.0, 1.0, 1.0, 1.0, 0.4], (3, 1)) + 0.2 * _pattern(3, 6, 2.0)
+        logits = scorer(*scorer.inputs(cloud, wrists, fingers))
+    return {
+        "cvae.sample": samples.flatten().tolist(),
+        "cvae.encode": torch.cat([mu, logvar], dim=-1).flatten().tolist(),
+        "scorer.logits": logits.flatten().tolist(),
+    }
+
+
+def _switcher_outputs(name: str) -> list[float]:
+    net, _ = load_switcher(CHECKPOINT_DIR / f"{name}.pt")
+    centre = np.asarray(_CLOUD_CENTRES.get(net.variant, _BASE_CENTRE))
+    points = centre + 0.03 * _pattern(3 * net.n_points, 3, 3.0).reshape(3, net.n_points, 3)
+    # Joint/pose vectors within the spread of the training data (the net's own statistics).
+    vectors = net.vector_mean.numpy() + net.vector_std.numpy() * _pattern(3, net.vector_dim, 4.0)
+    with torch.inference_mode():
+        logits = net(torch.from_numpy(points.astype(np.float32)), torch.from_numpy(vectors.astype(np.float32)))
+    return logits.flatten().tolist()
+
+
+def _outputs(name: str) -> dict[str, list[float]]:
+    """The outputs of shipped file `name` (without ``.pt``) on the fixed inputs above."""
+    return _grasp_outputs() if name == "grasp" else {name: _switcher_outputs(name)}
+
+
+REFERENCE: dict[str, list[float]] = {
+    'cvae.sample': [
+        -0.08546554, -0.047007594, 0.06770035, 0.5184335, -0.86408186, 0.04182796, -0.20878762,
+        -0.19714409, -0.97974885, -1.9576974, 0.99802035, 0.98393846, 0.99754065, 0.9997881,
+        0.33777618, -0.08304606, -0.004505625, 0.07987917, -0.013678506, -0.974125, -0.01350593,
+        -0.36593738, -0.0026101172, -0.94295746, -1.9010197, 0.8452909, 0.8052166, 0.88113046,
+        0.9353513, 0.51682067,
+    ],
+    'cvae.encode': [
+        -3.9922419, -2.0190606, -1.0420659, -0.9934568, -0.5290672, 2.2670329, 1.7368017,
+        -2.8339896, -4.3850646, -5.220149, -5.0535946, -5.870442, -5.1774783, -4.077028, -5.053567,
+        -5.367151,
+    ],
+    'scorer.logits': [
+        -3.5664537, -2.37113, -1.9273858,
+    ],
+    'switcher': [
+        0.6083544, 0.74961513, 0.79816,
+    ],
+    'switcher_camera_frame': [
+        0.94163615, 0.8191022, 1.4392015,
+    ],
+    'switcher_ee_pose': [
+        -6.191637, -8.051837, -9.569306,
+    ],
+    'switcher_mean_point': [
+        0.17838593, 0.47120202, -0.43044943,
+    ],
+}
+
+
+@pytest.mark.parametrize("name", ["grasp", *SWITCHER_FILES])
+def test_shipped_checkpoint_gives_its_recorded_outputs(name: str) -> None:
+    for key, values in _outputs(name).items():
+        np.testing.assert_allclose(values, REFERENCE[key], rtol=1e-6, atol=1e-6, err_msg=key)
+
+
+if __name__ == "__main__":
+    # Re-recording is for a deliberate retrain only: print the dict to paste into REFERENCE.
+    outputs = {k: v for name in ["grasp", *SWITCHER_FILES] for k, v in _outputs(name).items()}
+    print({k: [float(str(np.float32(v))) for v in vs] for k, vs in outputs.items()})
