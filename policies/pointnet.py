@@ -2,8 +2,9 @@
 depend on the order of its points (Qi et al., CVPR 2017, the encoder both seeds' networks use).
 
 We leave out PointNet's input/feature transform nets (T-Net): our clouds are already expressed in
-the robot base frame, and the switcher ablation "camera-frame point cloud" measures exactly what a
-frame change costs, so learning an alignment would blur that comparison.
+the frame that matters (the robot base frame; the scorer's, the candidate palm frame), and the
+switcher ablation "camera-frame point cloud" measures exactly what a frame change costs, so
+learning an alignment would blur that comparison.
 """
 
 from __future__ import annotations
@@ -13,24 +14,20 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from policies.layers import mlp
+
 
 class PointNetEncoder(nn.Module):
-    """(B, N, 3) points -> (B, widths[-1]) global feature, permutation invariant in N."""
+    """(B, N, 3) points -> (B, widths[-1]) global feature, permutation invariant in N.
+
+    The encoder of all three networks (switcher, grasp CVAE, grasp scorer); each scales its
+    clouds before calling it, with statistics of its own training data."""
 
     def __init__(self, widths: Sequence[int] = (64, 128, 256), in_dim: int = 3) -> None:
         super().__init__()
         if not widths:
             raise ValueError("PointNetEncoder needs at least one layer width")
-        layers: list[nn.Module] = []
-        previous = in_dim
-        for i, width in enumerate(widths):
-            layers.append(nn.Linear(previous, width))
-            # No activation on the last layer before the max: ReLU there would clip half of the
-            # feature range to zero for every point and waste capacity.
-            if i < len(widths) - 1:
-                layers.append(nn.ReLU())
-            previous = width
-        self.point_mlp = nn.Sequential(*layers)
+        self.point_mlp = mlp([in_dim, *widths])
         self.in_dim = in_dim
         self.out_dim = int(widths[-1])
 

@@ -17,16 +17,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from policies.layers import MIN_STD, fit_standardisation, mlp
 from policies.pointnet import PointNetEncoder
-
-
-def _mlp(sizes: Sequence[int]) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for i in range(len(sizes) - 1):
-        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
-    return nn.Sequential(*layers)
 
 
 class GraspCVAE(nn.Module):
@@ -46,8 +38,8 @@ class GraspCVAE(nn.Module):
         self.hidden = tuple(int(h) for h in hidden)
         self.points = PointNetEncoder(self.point_widths)
         feature = self.points.out_dim
-        self.encoder = _mlp([self.pose_dim + feature, *self.hidden, 2 * self.latent_dim])
-        self.decoder = _mlp([self.latent_dim + feature, *self.hidden, self.pose_dim])
+        self.encoder = mlp([self.pose_dim + feature, *self.hidden, 2 * self.latent_dim])
+        self.decoder = mlp([self.latent_dim + feature, *self.hidden, self.pose_dim])
         self.register_buffer("pose_mean", torch.zeros(self.pose_dim))
         self.register_buffer("pose_std", torch.ones(self.pose_dim))
         self.register_buffer("point_scale", torch.ones(()))
@@ -68,11 +60,9 @@ class GraspCVAE(nn.Module):
 
     def fit_normalization(self, centred_points: np.ndarray, poses: np.ndarray) -> None:
         """Set pose mean/std and the cloud scale from training data."""
-        poses = np.asarray(poses, dtype=np.float64)
-        self.pose_mean.copy_(torch.from_numpy(poses.mean(axis=0)).float())
-        self.pose_std.copy_(torch.from_numpy(np.maximum(poses.std(axis=0), 1e-3)).float())
+        fit_standardisation(self.pose_mean, self.pose_std, poses)
         scale = float(np.asarray(centred_points, dtype=np.float64).std())
-        self.point_scale.copy_(torch.tensor(max(scale, 1e-3)))
+        self.point_scale.copy_(torch.tensor(max(scale, MIN_STD)))
 
     def cloud_feature(self, centred_points: torch.Tensor) -> torch.Tensor:
         """(B, N, 3) clouds centred on their centroid -> (B, F) features."""

@@ -23,16 +23,8 @@ import torch
 from torch import nn
 
 from policies.grasp.hand_pose import encode_hand_poses
+from policies.layers import fit_standardisation, mlp
 from policies.pointnet import PointNetEncoder
-
-
-def _mlp(sizes: Sequence[int]) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for i in range(len(sizes) - 1):
-        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
-        if i < len(sizes) - 2:
-            layers.append(nn.ReLU())
-    return nn.Sequential(*layers)
 
 
 def clouds_in_palm_frames(cloud: np.ndarray, wrists: np.ndarray) -> np.ndarray:
@@ -55,7 +47,7 @@ class GraspScorer(nn.Module):
         self.point_widths = tuple(int(w) for w in point_widths)
         self.hidden = tuple(int(h) for h in hidden)
         self.points = PointNetEncoder(self.point_widths)
-        self.head = _mlp([self.points.out_dim + self.pose_dim, *self.hidden, 1])
+        self.head = mlp([self.points.out_dim + self.pose_dim, *self.hidden, 1])
         self.register_buffer("pose_mean", torch.zeros(self.pose_dim))
         self.register_buffer("pose_std", torch.ones(self.pose_dim))
         # Palm-frame clouds span ~0.2 m; scaled to unit-ish inputs.
@@ -75,9 +67,7 @@ class GraspScorer(nn.Module):
 
     def fit_normalization(self, poses: np.ndarray) -> None:
         """Pose mean/std from training data."""
-        poses = np.asarray(poses, dtype=np.float64)
-        self.pose_mean.copy_(torch.from_numpy(poses.mean(axis=0)).float())
-        self.pose_std.copy_(torch.from_numpy(np.maximum(poses.std(axis=0), 1e-3)).float())
+        fit_standardisation(self.pose_mean, self.pose_std, poses)
 
     def forward(self, palm_clouds: torch.Tensor, poses: torch.Tensor) -> torch.Tensor:
         feature = self.points(palm_clouds / self.point_scale)

@@ -4,7 +4,6 @@ scorer (BCE on every lift test, see `policies.grasp.scorer`)."""
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -15,9 +14,9 @@ from policies.errors import DatasetError
 from policies.grasp.cvae import GraspCVAE, cvae_loss
 from policies.grasp.dataset import GraspDataset
 from policies.grasp.hand_pose import encode_hand_poses
+from policies.grasp.scorer import GraspScorer, clouds_in_palm_frames
 from policies.runtime import limit_torch_threads
-
-Progress = Callable[[str], None]
+from policies.training import Progress, seeded_generator, train_epochs
 
 
 @dataclass(frozen=True)
@@ -27,6 +26,7 @@ class GraspTrainConfig:
     epochs: int = 150
     batch_size: int = 128
     learning_rate: float = 1e-3
+    weight_decay: float = 0.0  # none: the KL term already regularises the latent
     kl_weight: float = 0.05
     latent_dim: int = 8
     point_widths: tuple[int, ...] = (64, 128, 256)
@@ -59,51 +59,28 @@ def train_grasp_cvae(
     if len(dataset) < 2:
         raise DatasetError(f"need at least 2 grasps to train on, got {len(dataset)}")
     limit_torch_threads(config.threads)
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
+    rng = seeded_generator(config.seed)
     started = time.perf_counter()
     points_np, poses_np = dataset.centred_points(), dataset.pose_vectors()
     model = GraspCVAE(poses_np.shape[1], config.latent_dim, config.point_widths, config.hidden)
     model.fit_normalization(points_np, poses_np)
     points, poses = torch.from_numpy(points_np), torch.from_numpy(poses_np)
-    optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
-    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=max(config.epochs, 1))
-    n = len(dataset)
-    totals: list[float] = []
-    recons: list[float] = []
-    kls: list[float] = []
-    model.train()
-    for epoch in range(config.epochs):
-        order = torch.from_numpy(rng.permutation(n))
-        sums = np.zeros(3)
-        for start in range(0, n, config.batch_size):
-            idx = order[start : start + config.batch_size]
-            batch_points = points[idx]
-            if config.point_jitter > 0:
-                batch_points = batch_points + config.point_jitter * torch.randn_like(batch_points)
-            recon, mu, logvar = model(batch_points, poses[idx])
-            loss, reconstruction, kl = cvae_loss(model, recon, poses[idx], mu, logvar, config.kl_weight)
-            optimiser.zero_grad(set_to_none=True)
-            loss.backward()
-            optimiser.step()
-            sums += np.array([float(loss.detach()), float(reconstruction.detach()), float(kl.detach())]) * len(idx)
-        schedule.step()
-        total, reconstruction, kl = sums / n
-        totals.append(total)
-        recons.append(reconstruction)
-        kls.append(kl)
-        if progress is not None and (epoch + 1) % max(1, config.epochs // 15) == 0:
-            progress(
-                f"[grasp] epoch {epoch + 1}/{config.epochs} loss {total:.4f} "
-                f"(reconstruction {reconstruction:.4f}, kl {kl:.3f})"
-            )
-    model.eval()
+
+    def batch_losses(idx: np.ndarray) -> dict[str, torch.Tensor]:
+        batch_points = points[idx]
+        if config.point_jitter > 0:
+            batch_points = batch_points + config.point_jitter * torch.randn_like(batch_points)
+        recon, mu, logvar = model(batch_points, poses[idx])
+        loss, reconstruction, kl = cvae_loss(model, recon, poses[idx], mu, logvar, config.kl_weight)
+        return {"loss": loss, "reconstruction": reconstruction, "kl": kl}
+
+    history = train_epochs(model, len(dataset), batch_losses, config, rng, progress, "grasp", 15)
     report = GraspTrainReport(
-        n_grasps=n,
+        n_grasps=len(dataset),
         n_objects=len(set(dataset.object_ids.tolist())),
-        epoch_losses=totals,
-        epoch_reconstruction=recons,
-        epoch_kl=kls,
+        epoch_losses=history.get("loss", []),
+        epoch_reconstruction=history.get("reconstruction", []),
+        epoch_kl=history.get("kl", []),
         seconds=time.perf_counter() - started,
         config=asdict(config),
     )
@@ -154,11 +131,10 @@ def _auc(scores: np.ndarray, labels: np.ndarray) -> float | None:
     return float(greater + 0.5 * ties)
 
 
-def _fit_scorer(dataset: GraspDataset, config: GraspScorerTrainConfig, progress: Progress | None):
-    from policies.grasp.scorer import GraspScorer, clouds_in_palm_frames
-
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
+def _fit_scorer(
+    dataset: GraspDataset, config: GraspScorerTrainConfig, progress: Progress | None
+) -> tuple[GraspScorer, list[float]]:
+    rng = seeded_generator(config.seed)
     poses_all = dataset.pose_vectors()
     scorer = GraspScorer(poses_all.shape[1], n_points=config.n_points)
     scorer.fit_normalization(poses_all)
@@ -166,35 +142,22 @@ def _fit_scorer(dataset: GraspDataset, config: GraspScorerTrainConfig, progress:
     positives = float(labels.sum())
     # Balance the classes so the 0.5 threshold means "as likely to lift as not".
     pos_weight = torch.tensor(max(len(labels) - positives, 1.0) / max(positives, 1.0))
-    optimiser = torch.optim.AdamW(scorer.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
-    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=max(config.epochs, 1))
-    n, n_cloud = len(dataset), dataset.points.shape[1]
-    losses: list[float] = []
-    scorer.train()
-    for epoch in range(config.epochs):
-        order = rng.permutation(n)
-        total = 0.0
-        for start in range(0, n, config.batch_size):
-            idx = order[start : start + config.batch_size]
-            picks = rng.integers(0, n_cloud, (len(idx), config.n_points))
-            clouds = dataset.points[idx[:, None], picks].astype(np.float64)
-            clouds += rng.normal(0.0, config.point_jitter, clouds.shape)
-            wrists = dataset.wrists[idx].copy()
-            wrists[:, :3, 3] += rng.normal(0.0, config.pose_jitter, (len(idx), 3))
-            palm = np.stack([clouds_in_palm_frames(c, w[None])[0] for c, w in zip(clouds, wrists)])
-            poses = encode_hand_poses(wrists, dataset.fingers[idx], clouds.mean(axis=1))
-            logits = scorer(torch.from_numpy(palm.astype(np.float32)), torch.from_numpy(poses.astype(np.float32)))
-            loss = nn.functional.binary_cross_entropy_with_logits(logits, labels[idx], pos_weight=pos_weight)
-            optimiser.zero_grad(set_to_none=True)
-            loss.backward()
-            optimiser.step()
-            total += float(loss.detach()) * len(idx)
-        schedule.step()
-        losses.append(total / n)
-        if progress is not None and (epoch + 1) % max(1, config.epochs // 6) == 0:
-            progress(f"[grasp-scorer] epoch {epoch + 1}/{config.epochs} loss {losses[-1]:.4f}")
-    scorer.eval()
-    return scorer, losses
+    n_cloud = dataset.points.shape[1]
+
+    def batch_losses(idx: np.ndarray) -> dict[str, torch.Tensor]:
+        picks = rng.integers(0, n_cloud, (len(idx), config.n_points))
+        clouds = dataset.points[idx[:, None], picks].astype(np.float64)
+        clouds += rng.normal(0.0, config.point_jitter, clouds.shape)
+        wrists = dataset.wrists[idx].copy()
+        wrists[:, :3, 3] += rng.normal(0.0, config.pose_jitter, (len(idx), 3))
+        palm = np.stack([clouds_in_palm_frames(c, w[None])[0] for c, w in zip(clouds, wrists)])
+        poses = encode_hand_poses(wrists, dataset.fingers[idx], clouds.mean(axis=1))
+        logits = scorer(torch.from_numpy(palm.astype(np.float32)), torch.from_numpy(poses.astype(np.float32)))
+        loss = nn.functional.binary_cross_entropy_with_logits(logits, labels[idx], pos_weight=pos_weight)
+        return {"loss": loss}
+
+    history = train_epochs(scorer, len(dataset), batch_losses, config, rng, progress, "grasp-scorer", 6)
+    return scorer, history.get("loss", [])
 
 
 def _validation_split(object_ids: np.ndarray, fraction: float, seed: int) -> list[str]:
@@ -207,14 +170,12 @@ def train_grasp_scorer(
     dataset: GraspDataset,
     config: GraspScorerTrainConfig = GraspScorerTrainConfig(),
     progress: Progress | None = None,
-):
+) -> tuple[GraspScorer, GraspScorerReport]:
     """Fit a `GraspScorer` to every lift test of `dataset` (successes and failures).
 
     First a scorer is fit without `validation_fraction` of the objects and measured on theirs
     (accuracy, AUC, lift rate of the tests it accepts); then the shipped one is fit on all.
     Returns (scorer, `GraspScorerReport`)."""
-    from policies.grasp.scorer import GraspScorer
-
     lifted = dataset.lifted  # type: ignore[union-attr]
     if len(dataset) < 2 or lifted.all() or not lifted.any():  # type: ignore[union-attr]
         raise DatasetError("the scorer needs lift tests that failed and ones that lifted")

@@ -18,6 +18,7 @@ import torch
 from torch import nn
 
 from policies.errors import PolicyInputError
+from policies.layers import MIN_STD, fit_standardisation, mlp
 from policies.pointnet import PointNetEncoder
 from policies.switcher.features import VARIANTS, SwitcherVariant, uses_points
 
@@ -43,13 +44,7 @@ class SwitcherNet(nn.Module):
         self.head_widths = tuple(int(w) for w in head_widths)
         self.encoder = PointNetEncoder(self.point_widths) if uses_points(variant) else None
         feature_dim = (self.encoder.out_dim if self.encoder else 0) + self.vector_dim
-        layers: list[nn.Module] = []
-        previous = feature_dim
-        for width in self.head_widths:
-            layers += [nn.Linear(previous, width), nn.ReLU()]
-            previous = width
-        layers.append(nn.Linear(previous, 1))
-        self.head = nn.Sequential(*layers)
+        self.head = mlp([feature_dim, *self.head_widths, 1])
         self.register_buffer("point_center", torch.zeros(3))
         self.register_buffer("point_scale", torch.ones(()))
         self.register_buffer("vector_mean", torch.zeros(self.vector_dim))
@@ -76,13 +71,11 @@ class SwitcherNet(nn.Module):
     def fit_normalization(self, points: np.ndarray | None, vectors: np.ndarray) -> None:
         """Set input statistics from training data: clouds (…, N, 3), vectors (…, D)."""
         vectors = np.asarray(vectors, dtype=np.float64).reshape(-1, self.vector_dim)
-        self.vector_mean.copy_(torch.from_numpy(vectors.mean(axis=0)).float())
-        # A constant input (e.g. an unused joint) would divide by zero; 1e-3 keeps it harmless.
-        self.vector_std.copy_(torch.from_numpy(np.maximum(vectors.std(axis=0), 1e-3)).float())
+        fit_standardisation(self.vector_mean, self.vector_std, vectors)
         if self.encoder is not None and points is not None:
             flat = np.asarray(points, dtype=np.float64).reshape(-1, 3)
             self.point_center.copy_(torch.from_numpy(flat.mean(axis=0)).float())
-            self.point_scale.copy_(torch.tensor(max(float(flat.std()), 1e-3)))
+            self.point_scale.copy_(torch.tensor(max(float(flat.std()), MIN_STD)))
 
     def forward(self, points: torch.Tensor | None, vector: torch.Tensor) -> torch.Tensor:
         parts = []

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -14,8 +14,7 @@ from policies.runtime import limit_torch_threads
 from policies.switcher.dataset import SwitcherEpisode, stack_frames
 from policies.switcher.features import SwitcherVariant
 from policies.switcher.model import SwitcherNet
-
-Progress = Callable[[str], None]
+from policies.training import Progress, seeded_generator, train_epochs
 
 
 @dataclass(frozen=True)
@@ -55,8 +54,7 @@ def train_switcher(
 ) -> tuple[SwitcherNet, SwitcherTrainReport]:
     """Train a `SwitcherNet` of `variant` on every frame of `episodes`."""
     limit_torch_threads(config.threads)
-    torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
+    rng = seeded_generator(config.seed)
     started = time.perf_counter()
     frames = stack_frames(episodes, variant, config.n_points)
     model = SwitcherNet(
@@ -66,48 +64,27 @@ def train_switcher(
     points = None if frames.points is None else torch.from_numpy(frames.points)
     vectors = torch.from_numpy(frames.vectors)
     labels = torch.from_numpy(frames.labels)
-    optimiser = torch.optim.AdamW(
-        model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
-    )
-    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, T_max=max(config.epochs, 1))
+
+    def batch_losses(idx: np.ndarray) -> dict[str, torch.Tensor]:
+        batch_points = None
+        if points is not None:
+            batch_points = points[idx]
+            # Jitter and a random re-draw of the cloud's points: the camera never returns the
+            # same samples twice, so the model must not rely on them.
+            redraw = torch.from_numpy(rng.integers(0, batch_points.shape[1], size=batch_points.shape[:2]))
+            batch_points = torch.gather(batch_points, 1, redraw.unsqueeze(-1).expand(-1, -1, 3))
+            if config.point_jitter > 0:
+                batch_points = batch_points + config.point_jitter * torch.randn_like(batch_points)
+        logits = model(batch_points, vectors[idx])
+        return {"bce": F.binary_cross_entropy_with_logits(logits, labels[idx])}
+
     n = labels.shape[0]
-    losses: list[float] = []
-    model.train()
-    for epoch in range(config.epochs):
-        order = torch.from_numpy(rng.permutation(n))
-        total, count = 0.0, 0
-        for start in range(0, n, config.batch_size):
-            idx = order[start : start + config.batch_size]
-            batch_points = None
-            if points is not None:
-                batch_points = points[idx]
-                # Jitter and a random re-draw of the cloud's points: the camera never returns
-                # the same samples twice, so the model must not rely on them.
-                redraw = torch.from_numpy(
-                    rng.integers(0, batch_points.shape[1], size=batch_points.shape[:2])
-                )
-                batch_points = torch.gather(
-                    batch_points, 1, redraw.unsqueeze(-1).expand(-1, -1, 3)
-                )
-                if config.point_jitter > 0:
-                    batch_points = batch_points + config.point_jitter * torch.randn_like(batch_points)
-            logits = model(batch_points, vectors[idx])
-            loss = F.binary_cross_entropy_with_logits(logits, labels[idx])
-            optimiser.zero_grad(set_to_none=True)
-            loss.backward()
-            optimiser.step()
-            total += float(loss.detach()) * len(idx)
-            count += len(idx)
-        schedule.step()
-        losses.append(total / count)
-        if progress is not None:
-            progress(f"[switcher:{variant}] epoch {epoch + 1}/{config.epochs} bce {losses[-1]:.4f}")
-    model.eval()
+    history = train_epochs(model, n, batch_losses, config, rng, progress, f"switcher:{variant}")
     report = SwitcherTrainReport(
         variant=variant,
         n_episodes=len(episodes),
         n_frames=n,
-        epoch_losses=losses,
+        epoch_losses=history.get("bce", []),
         seconds=time.perf_counter() - started,
         config=asdict(config),
     )
