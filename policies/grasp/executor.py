@@ -9,7 +9,8 @@ as teleoperation drives it):
 3. close: fingers and thumb flexion ramp to the grasp's closure and are held;
 4. lift: the palm rises `lift_height`; then the hand holds still for a moment.
 
-`execute` closes the loop at the two points where the arm must have arrived before the next
+The grasp runs closed-loop (`policies.grasp.stepper.GraspRun`, which `execute` and the session's
+stepped grasp both drive) at the two points where the arm must have arrived before the next
 phase may start: the end of the transit (the pre-grasp) and the end of the approach (the grasp
 pose). It keeps commanding that pose until the measured palm is within `arrival_position` /
 `arrival_rotation` of it, or `max_arrival_steps` ticks have passed. Measured on held-out objects
@@ -36,6 +37,7 @@ import numpy as np
 
 from policies.geometry import interpolate_pose, pose7_to_matrix
 from policies.grasp.hand_pose import HandPose
+from policies.grasp.stepper import GraspRun
 from sim.teleop.ik import ArmIK
 
 if TYPE_CHECKING:
@@ -61,7 +63,7 @@ class ExecutorConfig:
     approach_steps: int = 16
     close_steps: int = 22
     squeeze_steps: int = 0  # extra ticks holding the closed hand before the lift
-    # Closed-loop arrival (`execute` only): hold a phase's end pose until the palm is there.
+    # Closed-loop arrival (`GraspRun`): hold a phase's end pose until the palm is there.
     arrival_position: float = 0.004  # m
     arrival_rotation: float = np.radians(3.0)  # rad
     max_arrival_steps: int = 40
@@ -175,9 +177,8 @@ class GraspExecutor:
         from_pregrasp: bool = False,
     ) -> Iterator[GraspTarget]:
         """The grasp as one (palm target, hand target) per control tick, from the palm pose
-        `start_pose` (4x4) and hand joints `start_hand`. `execute` drives this plan; a session
-        loop that must stay responsive between ticks can drive it itself (one target per tick,
-        `ArmIK.step` for the arm) and judge the end with `judge`.
+        `start_pose` (4x4) and hand joints `start_hand`, open loop: `GraspRun` drives it and adds
+        the arrival holds (`execute` and the session's stepped grasp both go through it).
 
         Every segment eases in and out (smoothstep), and ends with `settle_steps` ticks at its
         end point so the arm arrives before the next segment starts."""
@@ -234,7 +235,8 @@ class GraspExecutor:
     def execute(
         self, grasp: HandPose, target_object: str | None = None, from_pregrasp: bool = False
     ) -> GraspOutcome:
-        """Approach, close and lift; the workcell is left in its final state.
+        """Approach, close and lift; the workcell is left in its final state. The grasp runs as
+        a `GraspRun` (the plan with closed-loop arrival), exactly as a session steps it.
 
         `from_pregrasp`: the arm already stands at the pre-grasp (grasp synthesis places it
         there), so the transit phase is skipped.
@@ -242,28 +244,15 @@ class GraspExecutor:
         from sim.errors import SimError
 
         obs = self.workcell.observe()
-        name = target_object or obs.target_object
-        start_z = float(obs.objects[name][2])
-        phases = {"transit": 0, "approach": 0, "close": 0, "lift": 0}
-        command = obs.arm_q.copy()
-        steps = 0
-        plan = list(self.plan(grasp, pose7_to_matrix(obs.ee_pose), obs.hand_q, from_pregrasp))
+        run = GraspRun(self, grasp, obs, target_object or obs.target_object,
+                       from_pregrasp=from_pregrasp)
         try:
-            for index, target in enumerate(plan):
-                obs, command = self._tick(obs, command, target)
-                phases[target.phase] += 1
-                steps += 1
-                ends_phase = index + 1 < len(plan) and plan[index + 1].phase != target.phase
-                if ends_phase and target.phase in self.config.arrival_phases:
-                    for _ in range(self.config.max_arrival_steps):
-                        if self.arrived(obs, target.palm):
-                            break
-                        obs, command = self._tick(obs, command, target)
-                        phases[target.phase] += 1
-                        steps += 1
+            while (action := run.action(obs)) is not None:
+                obs = self.workcell.step(action)
         except SimError as exc:  # a solver or physics failure is a failed grasp, not a crash
-            return GraspOutcome(False, f"sim_error:{type(exc).__name__}", 0.0, steps, phases)
-        return self.judge(obs, name, start_z, steps, phases)
+            return GraspOutcome(False, f"sim_error:{type(exc).__name__}", 0.0, run.steps,
+                                dict(run.phase_steps))
+        return run.judge(obs)
 
     def arrived(self, obs: Observation, palm: np.ndarray) -> bool:
         """Whether the measured palm in `obs` is within the arrival tolerances of 4x4 `palm`."""
@@ -274,10 +263,3 @@ class GraspExecutor:
             np.linalg.norm(measured[:3, 3] - palm[:3, 3]) < self.config.arrival_position
             and rotation_angle(measured[:3, :3], palm[:3, :3]) < self.config.arrival_rotation
         )
-
-    def _tick(self, obs: Observation, command: np.ndarray, target: GraspTarget) -> tuple[Observation, np.ndarray]:
-        # `ik_from_measured`: IK from where the arm is, as teleoperation does; otherwise from
-        # the last command (the arm's own lag then does not slow the plan down).
-        seed = obs.arm_q if self.config.ik_from_measured else command
-        command = self.ik.step(seed, target.palm, self.dt)
-        return self.workcell.step(np.concatenate([command, target.hand])), command
