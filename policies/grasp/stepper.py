@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from policies.errors import PolicyInputError
 from policies.geometry import pose7_to_matrix
 
 if TYPE_CHECKING:
@@ -41,7 +42,7 @@ class GraspRun:
                  target_object: str, *, from_pregrasp: bool = False,
                  ik: ArmIK | None = None) -> None:
         if target_object not in start.objects:
-            raise ValueError(f"target object {target_object!r} is not in the observation")
+            raise PolicyInputError(f"target object {target_object!r} is not in the observation")
         self.executor = executor
         self.config = executor.config
         self.ik = ik if ik is not None else executor.ik

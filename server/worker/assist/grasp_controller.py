@@ -19,11 +19,16 @@ import numpy as np
 from policies.grasp.executor import ExecutorConfig, GraspExecutor
 from policies.grasp.hand_pose import HandPose
 from policies.grasp.stepper import GraspRun
+from server.errors import ServerError
 from sim.errors import SimError
 from sim.teleop.ik import ArmIK
 from sim.workcell import Observation
 
 DEFAULT_TIMEOUT_S = 12.0
+
+
+class GraspSetupError(ServerError, ValueError):
+    """A stepped grasp asked for with arguments it cannot run with (a caller's mistake)."""
 
 
 @dataclass(frozen=True)
@@ -46,10 +51,10 @@ class SteppedGrasp:
                  target_object: str, *, control_dt: float,
                  timeout_s: float = DEFAULT_TIMEOUT_S) -> None:
         if not math.isclose(control_dt, shaper.dt, rel_tol=1e-9):
-            raise ValueError(f"control_dt {control_dt} s is not the grasp plan's control period "
+            raise GraspSetupError(f"control_dt {control_dt} s is not the grasp plan's control period "
                              f"{shaper.dt} s")
         if not (math.isfinite(timeout_s) and timeout_s > 0.0):
-            raise ValueError(f"timeout_s must be a positive number of seconds, got {timeout_s}")
+            raise GraspSetupError(f"timeout_s must be a positive number of seconds, got {timeout_s}")
         self.config: ExecutorConfig = shaper.config
         self.grasp = grasp
         self.dt = control_dt

@@ -5,11 +5,12 @@ it (arrived, lagging, never there) without a simulator."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
+from policies.errors import PolicyInputError
 from policies.geometry import matrix_to_pose7
 from policies.grasp.executor import ExecutorConfig, GraspExecutor, GraspTarget
 from policies.grasp.hand_pose import HandPose
@@ -178,5 +179,5 @@ def test_judge_counts_the_ticks_and_sees_a_lift_only_in_the_hand() -> None:
 def test_an_unknown_target_object_is_refused() -> None:
     executor = make_executor()
     start = observation(executor, start_palm(executor))
-    with pytest.raises(ValueError, match="bowl"):
-        GraspRun(executor, grasp_below_start(executor), replace(start), "bowl")
+    with pytest.raises(PolicyInputError, match="bowl"):
+        GraspRun(executor, grasp_below_start(executor), start, "bowl")

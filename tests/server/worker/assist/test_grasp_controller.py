@@ -12,7 +12,7 @@ from policies.geometry import pose7_to_matrix
 from policies.grasp.executor import GraspExecutor
 from policies.grasp.scene import reset_for_grasping
 from policies.grasp.synthesis import sample_grasp
-from server.worker.assist.grasp_controller import SteppedGrasp
+from server.worker.assist.grasp_controller import GraspSetupError, SteppedGrasp
 from sim.workcell import Observation, Workcell
 from tests.policies.grasp.test_executor import SIDE_GRASP
 from tests.policies.grasp.test_stepper import (
@@ -105,6 +105,9 @@ def test_an_ik_failure_ends_the_grasp_and_keeps_the_last_command() -> None:
 def test_a_control_period_other_than_the_plans_is_refused() -> None:
     shaper = make_executor()
     start = observation(shaper, start_palm(shaper))
-    with pytest.raises(ValueError, match="control period"):
+    with pytest.raises(GraspSetupError, match="control period"):
         SteppedGrasp(shaper, shaper.ik, grasp_below_start(shaper), start, "can",
                      control_dt=shaper.dt / 2)
+    with pytest.raises(GraspSetupError, match="timeout_s"):
+        SteppedGrasp(shaper, shaper.ik, grasp_below_start(shaper), start, "can",
+                     control_dt=shaper.dt, timeout_s=0.0)
