@@ -67,7 +67,11 @@ class ExecutorConfig:
     arrival_position: float = 0.004  # m
     arrival_rotation: float = np.radians(3.0)  # rad
     max_arrival_steps: int = 40
-    arrival_phases: tuple[str, ...] = ("transit", "approach")
+    # Only the transit waits for the palm. At the end of the approach the palm often stalls
+    # against the object 5-13 mm short of the grasp pose (8 of 14 held-out trials), so a hold
+    # there waited its full 40 ticks (2 s of a session's hand-over) without moving; without it
+    # 20/21 autonomous and 21/21 shared held-out trials lifted, as with it.
+    arrival_phases: tuple[str, ...] = ("transit",)
     ik_from_measured: bool = True  # IK seeded from measured joints (else the last command)
     # Share of the close over which each joint group moves (start, end), see `closing`.
     finger_window: tuple[float, float] = (0.0, 1.0)

@@ -98,7 +98,7 @@ def test_a_palm_that_tracks_the_plan_gets_the_plan_and_no_holds() -> None:
 
 
 def test_a_palm_that_never_arrives_is_held_max_arrival_steps_at_each_arrival_phase() -> None:
-    executor = make_executor(max_arrival_steps=5)
+    executor = make_executor(max_arrival_steps=5, arrival_phases=("transit", "approach"))
     grasp = grasp_below_start(executor)
     run = GraspRun(executor, grasp, observation(executor, start_palm(executor)), "can")
     start = start_palm(executor)
