@@ -9,6 +9,10 @@ class CheckpointError(PolicyError):
     """A checkpoint is missing, unreadable, or was trained for another model shape."""
 
 
+class PolicyConfigError(PolicyError, ValueError):
+    """A model, layer or training setting is out of range (a programming or config mistake)."""
+
+
 class PolicyInputError(PolicyError, ValueError):
     """An observation handed to a policy has the wrong shape or non-finite values."""
 

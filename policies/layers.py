@@ -10,6 +10,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from policies.errors import PolicyConfigError
+
 # A constant input (an unused joint, a finger always closed the same way) has std 0; flooring
 # it keeps the division harmless instead of blowing the input up.
 MIN_STD = 1e-3
@@ -23,7 +25,7 @@ def mlp(sizes: Sequence[int]) -> nn.Sequential:
     layers sit at even indices (0, 2, 4, ...), the index scheme of every shipped checkpoint."""
     sizes = [int(s) for s in sizes]
     if len(sizes) < 2 or min(sizes) < 1:
-        raise ValueError(f"an MLP needs at least two positive layer sizes, got {sizes}")
+        raise PolicyConfigError(f"an MLP needs at least two positive layer sizes, got {sizes}")
     layers: list[nn.Module] = []
     for i in range(len(sizes) - 1):
         layers.append(nn.Linear(sizes[i], sizes[i + 1]))
@@ -37,7 +39,7 @@ def fit_standardisation(mean: torch.Tensor, std: torch.Tensor, samples: np.ndarr
     (D,) buffers `mean` and `std`, in place."""
     samples = np.asarray(samples, dtype=np.float64)
     if samples.ndim != 2 or samples.shape[1:] != tuple(mean.shape) or mean.shape != std.shape:
-        raise ValueError(
+        raise PolicyConfigError(
             f"samples of shape {samples.shape} do not fit buffers of shape {tuple(mean.shape)}"
         )
     mean.copy_(torch.from_numpy(samples.mean(axis=0)).float())

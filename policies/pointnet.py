@@ -14,6 +14,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from policies.errors import PolicyConfigError
 from policies.layers import mlp
 
 
@@ -26,12 +27,12 @@ class PointNetEncoder(nn.Module):
     def __init__(self, widths: Sequence[int] = (64, 128, 256), in_dim: int = 3) -> None:
         super().__init__()
         if not widths:
-            raise ValueError("PointNetEncoder needs at least one layer width")
+            raise PolicyConfigError("PointNetEncoder needs at least one layer width")
         self.point_mlp = mlp([in_dim, *widths])
         self.in_dim = in_dim
         self.out_dim = int(widths[-1])
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         if points.ndim != 3 or points.shape[-1] != self.in_dim:
-            raise ValueError(f"expected points of shape (B, N, {self.in_dim}), got {tuple(points.shape)}")
+            raise PolicyConfigError(f"expected points of shape (B, N, {self.in_dim}), got {tuple(points.shape)}")
         return self.point_mlp(points).max(dim=1).values

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from policies.errors import DatasetError
+from policies.errors import DatasetError, PolicyConfigError
 
 Progress = Callable[[str], None]
 # Sample indices of one batch -> its loss terms; the first entry is the one minimised, the
@@ -66,7 +66,7 @@ def train_epochs(
     if n_samples < 1:
         raise DatasetError(f"[{label}] nothing to train on ({n_samples} samples)")
     if settings.epochs < 0 or settings.batch_size < 1:
-        raise ValueError(
+        raise PolicyConfigError(
             f"[{label}] epochs must be >= 0 and batch_size >= 1, got {settings.epochs} and "
             f"{settings.batch_size}"
         )
@@ -84,7 +84,7 @@ def train_epochs(
             idx = order[start : start + settings.batch_size]
             terms = batch_losses(idx)
             if not terms:
-                raise ValueError(f"[{label}] the batch loss returned no terms")
+                raise PolicyConfigError(f"[{label}] the batch loss returned no terms")
             objective = next(iter(terms.values()))
             optimiser.zero_grad(set_to_none=True)
             objective.backward()
