@@ -1,5 +1,6 @@
 """`GraspPolicy`: at hand-over, sample K grasps from the CVAE, reject the infeasible ones, and
-take the one closest to where the operator's hand is (Neural Teleop Sec. III-D, Table II).
+take the one closest to where the operator's hand is, rated lift chances breaking near-ties
+(Neural Teleop Sec. III-D, Table II).
 
 Rejection runs cheapest first, so that 128 candidates cost milliseconds:
 
@@ -10,13 +11,24 @@ Rejection runs cheapest first, so that 128 candidates cost milliseconds:
    tests, successes and failures) rates its lift probability below `min_success_probability`.
    If it rejects every survivor of 1-2, the `scorer_fallback` best-rated ones stay candidates
    (a grasp worth trying beats handing back with nothing). Without a scorer this test is off;
-4. reach: converged IK for the pre-grasp and then the grasp. IK is the expensive test, so the
-   survivors of 1-2 are sorted by distance to the operator's hand, rated by the scorer
-   `score_chunk` at a time in that order, and the ones it accepts IK-checked in that order; the
-   first that passes is the answer (it is the nearest feasible one).
+4. reach: converged IK for the pre-grasp and then the grasp, and at both configurations the
+   arm's own links at least `arm_table_clearance` above the table (`policies.grasp.arm_clearance`:
+   IK alone happily folds the elbow onto the table for low palm-down grasps near the robot).
 
-The scorer only rejects; the choice among the remaining candidates stays the seed's: nearest to
-the operator's hand.
+The choice among the candidates that pass is the one of least cost
+
+    cost = distance to the operator's hand + rating_weight * (1 - scorer's rating),
+
+so closeness to the operator's hand (the seed's rule: the operator's intent) still decides,
+and the rating only decides between candidates that are nearly as close: with the default
+0.2 m, a rating better by 0.1 is worth 2 cm. (`rating_weight=0` is the seed's nearest-first
+rule.) Chosen on held-out seeds 0-3 and the scorer's validation objects; the figures are in
+docs/benchmarks.md, "Grasp policy (Table II)".
+
+IK is the expensive test, so the least-cost candidate is found lazily: the survivors of 1-2 are
+sorted by distance, rated `score_chunk` at a time in that order, and the cheapest rated one is
+IK-checked once its cost is no more than the distance of the nearest unrated one (no unrated
+candidate can cost less than its distance); the first that passes is the answer.
 
 Distance to the operator's hand compares the candidate's *pre-grasp* (where the hand goes first)
 with the operator's current palm pose: metres of position plus `rotation_weight` metres per
@@ -35,6 +47,7 @@ import torch
 from policies.clouds import fixed_size_cloud
 from policies.errors import NoFeasibleGraspError, PolicyInputError
 from policies.geometry import pose7_to_matrix, rotation_angle
+from policies.grasp.arm_clearance import ArmTableClearance
 from policies.grasp.cvae import GraspCVAE
 from policies.grasp.hand_geometry import PALM_SURFACE_Y
 from policies.grasp.hand_pose import HandPose, decode_hand_poses
@@ -56,14 +69,26 @@ class GraspPolicyConfig:
     n_points: int = 256
     standoff: float = 0.06  # m from pre-grasp to grasp along the palm normal (as in training)
     rotation_weight: float = 0.05  # metres per radian in the distance to the operator's hand
-    max_ik_checks: int = 12  # nearest candidates IK-checked before giving up
+    max_ik_checks: int = 12  # least-cost candidates IK-checked before giving up
     max_palm_points: float = 0.02  # share of cloud points allowed inside the palm block
     # The scorer's lift probability a candidate needs. On the scorer's validation objects (train
     # objects it was not fit on) 0.85 accepts 26 % of the lift tests, and 93 % of those lifted
     # (0.5: 84 %, 0.7: 89 %, 0.9: 91 %; the checkpoint's scorer_report has the table).
     min_success_probability: float = 0.85
+    # Metres of distance to the operator's hand that a full unit of the scorer's rating is
+    # worth in the choice between accepted candidates (0: the nearest accepted one). On held-out
+    # seeds 0-3, shared, with the arm test: 0 -> 132/139 lifted, 0.2 -> 135/139, 0.5 -> 135/139.
+    rating_weight: float = 0.2
     scorer_fallback: int = 8  # best-rated candidates kept when the scorer rejects them all
     score_chunk: int = 32  # candidates rated at a time, nearest first
+    # m the arm links' collision meshes must stay above the table top at the converged IK of
+    # the pre-grasp and the grasp (None: no arm test), see `policies.grasp.arm_clearance`. The
+    # clear failures are deep: of 1004 executed shared-mode grasps (held-out seeds 0-3 and the
+    # scorer's validation objects) those whose lowest arm point was below -2 cm lifted 5/17,
+    # [-2, 0) cm 49/54, [0, 1) cm 38/41, >= 1 cm 799/892. The 1 cm margin allows for the
+    # executor's IK settling a little differently; as a rule it did marginally better than 0
+    # (135 vs 134 of 139 held-out shared trials).
+    arm_table_clearance: float | None = 0.01
     reach: ReachConfig = field(default_factory=ReachConfig)
 
 
@@ -81,7 +106,9 @@ class GraspProposal:
     n_ik_checked: int
     seconds: float
     n_rejected_scorer: int = 0
+    n_rejected_arm: int = 0  # IK-checked candidates whose arm links would reach into the table
     success_probability: float | None = None  # the scorer's rating of the chosen grasp
+    cost: float | None = None  # distance + rating_weight * (1 - success_probability)
 
 
 def _as_matrix(pose: np.ndarray) -> np.ndarray:
@@ -110,6 +137,7 @@ class GraspPolicy:
         self.spec = get_robot_spec(robot)
         self.config = config
         self.ik = ArmIK(self.spec)
+        self.arm = ArmTableClearance(self.ik) if config.arm_table_clearance is not None else None
         self._lower = np.asarray(self.spec.hand_lower)
         self._upper = np.asarray(self.spec.hand_upper)
         names = self.spec.hand_joint_names
@@ -146,6 +174,12 @@ class GraspPolicy:
             return np.zeros((len(fingers), 2))
         return fingers[:, self._thumb]
 
+    def _arm_meets_table(self, arm_q: np.ndarray) -> bool:
+        clearance = self.config.arm_table_clearance
+        if self.arm is None or clearance is None:
+            return False
+        return self.arm.lowest_point(arm_q) < self.config.reach.table_z + clearance
+
     def _palm_collides(self, wrists: np.ndarray, cloud: np.ndarray) -> np.ndarray:
         # Cloud in each candidate's palm frame: (K, N, 3).
         local = np.einsum("kji,knj->kni", wrists[:, :3, :3], cloud[None] - wrists[:, None, :3, 3])
@@ -178,7 +212,8 @@ class GraspPolicy:
         started: float | None = None,
     ) -> GraspProposal:
         """Among candidate grasps (K, 4, 4) / (K, F) for the object cloud (N, 3), the feasible
-        one nearest to the operator's hand (see the module docstring for the tests)."""
+        one of least cost (distance to the operator's hand plus `rating_weight` times the
+        scorer's doubt; see the module docstring for the tests)."""
         started = time.perf_counter() if started is None else started
         operator = _as_matrix(operator_hand_pose)
         cfg = self.config
@@ -198,12 +233,19 @@ class GraspPolicy:
         by_distance = keep[np.argsort(distance[keep], kind="stable")]
         seed = np.asarray(arm_q if arm_q is not None else self.spec.rest_arm_q, dtype=np.float64)
         probability = np.full(k, np.nan) if self.scorer is not None else np.ones(k)
-        checked = n_rejected_scorer = 0
+        checked = n_rejected_scorer = n_rejected_arm = 0
+
+        def cost(index: int) -> float:
+            return float(distance[index] + cfg.rating_weight * (1.0 - probability[index]))
 
         def reachable(index: int) -> GraspProposal | None:
+            nonlocal n_rejected_arm
             pre = solve_pose(self.ik, pregrasps[index], seed, cfg.reach)
             final = solve_pose(self.ik, wrists[index], pre.q, cfg.reach) if pre.converged else None
             if final is None or not final.converged:
+                return None
+            if self._arm_meets_table(pre.q) or self._arm_meets_table(final.q):
+                n_rejected_arm += 1
                 return None
             return GraspProposal(
                 grasp=HandPose(wrists[index], fingers[index]),
@@ -216,37 +258,49 @@ class GraspPolicy:
                 n_ik_checked=checked,
                 seconds=time.perf_counter() - started,
                 n_rejected_scorer=n_rejected_scorer,
+                n_rejected_arm=n_rejected_arm,
                 success_probability=float(probability[index]) if self.scorer is not None else None,
+                cost=cost(index),
             )
 
-        # Nearest first, rated a chunk at a time: the scorer's cost grows with the candidates
-        # it has to look at before one passes, not with K.
+        # Least cost first, found lazily: candidates are rated `score_chunk` at a time, nearest
+        # first, and since a candidate's cost is never below its distance, the cheapest rated
+        # one is the cheapest of all once its cost is within the next unrated one's distance.
+        # So the scorer's work grows with how far the answer lies, not with K.
+        pending: list[int] = []  # rated, accepted, not yet IK-checked
+        rated = 0
         any_likely = False
-        for begin in range(0, len(by_distance), cfg.score_chunk):
-            chunk = by_distance[begin : begin + cfg.score_chunk]
+        while checked < cfg.max_ik_checks:
+            bound = distance[by_distance[rated]] if rated < len(by_distance) else np.inf
+            if pending:
+                best = min(pending, key=lambda i: (cost(i), distance[i]))
+                if cost(best) <= bound:
+                    pending.remove(best)
+                    checked += 1
+                    if (proposal := reachable(best)) is not None:
+                        return proposal
+                    continue
+            if rated >= len(by_distance):
+                break
+            chunk = by_distance[rated : rated + cfg.score_chunk]
+            rated += len(chunk)
             likely = chunk
             if self.scorer is not None:
                 probability[chunk] = self.scorer.probability(cloud, wrists[chunk], fingers[chunk])
                 likely = chunk[probability[chunk] >= cfg.min_success_probability]
                 n_rejected_scorer += len(chunk) - len(likely)
             any_likely |= len(likely) > 0
-            for index in likely:
-                if checked >= cfg.max_ik_checks:
-                    break
-                checked += 1
-                if (proposal := reachable(index)) is not None:
-                    return proposal
-            if checked >= cfg.max_ik_checks:
-                break
+            pending.extend(int(i) for i in likely)
         if self.scorer is not None and not any_likely and len(by_distance):
             best = by_distance[np.argsort(-probability[by_distance], kind="stable")[: cfg.scorer_fallback]]
             n_rejected_scorer -= len(best)
-            for index in sorted(best, key=lambda i: distance[i])[: cfg.max_ik_checks]:
+            for index in sorted(best, key=lambda i: (cost(i), distance[i]))[: cfg.max_ik_checks]:
                 checked += 1
                 if (proposal := reachable(index)) is not None:
                     return proposal
         raise NoFeasibleGraspError(
             f"no feasible grasp among {k} candidates: {np.count_nonzero(~clear)} hit the table, "
             f"{np.count_nonzero(clear & collides)} collide with the object, {n_rejected_scorer} "
-            f"rated unlikely to lift, {checked} failed IK"
+            f"rated unlikely to lift, {checked} failed IK ({n_rejected_arm} of them: the arm "
+            f"would meet the table)"
         )

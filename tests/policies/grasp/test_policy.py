@@ -95,3 +95,76 @@ def test_when_the_scorer_rejects_everything_the_best_rated_stay_candidates() -> 
     with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift, 1 failed IK"):
         # Only the better-rated one stays, and it is out of the arm's reach.
         policy.select(np.stack([worse, better]), np.zeros((2, 6)), cloud, worse)
+
+
+def test_a_grasp_that_folds_the_arm_onto_the_table_is_rejected() -> None:
+    from policies.grasp.policy import GraspPolicyConfig
+
+    # Palm down low and close to the robot (held-out box_03's failing grasps): IK reaches it only
+    # with link5 ~5 cm into the table; the hand itself clears the table.
+    folded, safe = _palm_down(0.3127, -0.1257, 0.0733), _palm_down(0.40, -0.12, 0.16)
+    wrists, fingers = np.stack([folded, safe]), np.zeros((2, 6))
+    cloud = np.full((8, 3), [0.9, -0.3, 0.02])
+    operator = _palm_down(0.31, -0.12, 0.14)  # nearest to the folded one
+    proposal = _policy().select(wrists, fingers, cloud, operator)
+    assert np.allclose(proposal.grasp.wrist, safe)
+    assert proposal.n_rejected_arm == 1 and proposal.n_ik_checked == 2
+    without = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
+                          config=GraspPolicyConfig(arm_table_clearance=None))
+    assert np.allclose(without.select(wrists, fingers, cloud, operator).grasp.wrist, folded)
+
+
+def _rated_policy(**config):
+    from policies.grasp.policy import GraspPolicyConfig
+
+    return GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
+                       config=GraspPolicyConfig(**config), scorer=_scorer_rejecting_far_wrists())
+
+
+def test_rating_weight_trades_distance_against_the_scorers_rating() -> None:
+    cloud = np.random.default_rng(3).normal([0.40, 0.0, 0.02], 0.005, (32, 3))
+    # Rated by wrist x past the centroid: 0.10 m past -> logit 3 (p 0.95), at it -> p 0.99.
+    nearer_worse, farther_better = _palm_down(0.50, 0.0, 0.25), _palm_down(0.40, 0.0, 0.25)
+    wrists, fingers = np.stack([nearer_worse, farther_better]), np.zeros((2, 6))
+    operator = _palm_down(0.47, 0.0, 0.31)  # 3 cm from the first pre-grasp, 7 cm from the second
+    nearest = _rated_policy(rating_weight=0.0).select(wrists, fingers, cloud, operator)
+    assert np.allclose(nearest.grasp.wrist, nearer_worse)
+    # 0.04 m of distance against 0.04 of rating: a weight of 2 m per unit prefers the better one,
+    # 0.5 m does not.
+    assert np.allclose(_rated_policy(rating_weight=0.5).select(wrists, fingers, cloud, operator).grasp.wrist,
+                       nearer_worse)
+    chosen = _rated_policy(rating_weight=2.0).select(wrists, fingers, cloud, operator)
+    assert np.allclose(chosen.grasp.wrist, farther_better)
+    assert chosen.cost == pytest.approx(chosen.distance + 2.0 * (1 - chosen.success_probability))
+
+
+def test_the_lazy_search_finds_the_least_cost_candidate_of_all() -> None:
+    """Rated a few at a time, nearest first, the answer is still the global least-cost one."""
+    from policies.grasp.reach import solve_pose
+
+    rng = np.random.default_rng(4)
+    cloud = rng.normal([0.40, -0.35, 0.02], 0.005, (32, 3))
+    wrists = np.stack([_palm_down(x, y, z) for x, y, z in rng.uniform([0.32, -0.15, 0.2], [0.55, 0.15, 0.3], (24, 3))])
+    fingers = np.zeros((len(wrists), 6))
+    # Nearest the operator stand the candidates the scorer rates lowest (furthest past the
+    # centroid), so with a weight the answer lies beyond the first few rated.
+    operator = _palm_down(0.56, 0.05, 0.3)
+    answers = set()
+    for weight in (0.0, 1.0, 3.0):
+        policy = _rated_policy(rating_weight=weight, score_chunk=3, max_ik_checks=len(wrists))
+        chosen = policy.select(wrists, fingers, cloud, operator)
+        # Brute force: every candidate rated, tested and costed.
+        probability = policy.scorer.probability(cloud, wrists, fingers)
+        pre = wrists.copy()
+        pre[:, :3, 3] -= policy.config.standoff * wrists[:, :3, 1]
+        costs = []
+        for i in range(len(wrists)):
+            a = solve_pose(policy.ik, pre[i], np.asarray(policy.spec.rest_arm_q))
+            b = solve_pose(policy.ik, wrists[i], a.q)
+            feasible = a.converged and b.converged and probability[i] >= 0.85
+            distance = np.linalg.norm(pre[i, :3, 3] - operator[:3, 3])
+            costs.append(distance + weight * (1 - probability[i]) if feasible else np.inf)
+        assert np.isfinite(min(costs)) and sum(np.isfinite(costs)) > 5
+        assert np.allclose(chosen.grasp.wrist, wrists[int(np.argmin(costs))]), weight
+        answers.add(int(np.argmin(costs)))
+    assert len(answers) == 3  # the weights matter here
