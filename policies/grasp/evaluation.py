@@ -3,8 +3,9 @@
 grasp policy and the top-down heuristic.
 
 Each trial: reset the task with the object at a seeded pose, observe the camera's cloud, choose
-a grasp (the policy picks the feasible candidate nearest the operator's hand; in autonomous mode
-the "operator's hand" is the robot's current palm pose), execute approach -> close -> lift.
+a grasp (the policy picks the feasible candidate nearest the operator's hand, the scorer's rating
+breaking near-ties, see `policies.grasp.policy`; in autonomous mode the "operator's hand" is the
+robot's current palm pose), execute approach -> close -> lift.
 
 `successes` counts first attempts only (Table II's figure). With `retries > 0` a failed first
 attempt is also retried closed-loop, and counted apart in `successes_with_retry`: the failure is
