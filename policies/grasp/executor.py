@@ -57,12 +57,8 @@ class ExecutorConfig:
     transit_clearance: float = 0.1  # m above the pre-grasp the transit passes through
     direct_transit_distance: float = 0.05  # m: closer than this, go straight to the pre-grasp
     rise_first_below: float = 0.03  # m under the transit's via point: rise vertically first
-    # Fixed waits at segment ends. The transit's closed-loop arrival below already waits for the
-    # palm, so these only let the arm's lag settle: 2 + 4 ticks instead of 4 + 16 cut a session's
-    # hand-over by ~1.2 s at the same success (held-out seeds 0-3: 136/140 autonomous and 132/139
-    # shared against 133/140 and 134/139; fresh seeds 6-7: 68/70 and 61/70 both ways).
-    settle_steps: int = 2  # ticks at the end of every segment for the arm to arrive
-    pregrasp_settle_steps: int = 4  # extra ticks at the pre-grasp after a transit
+    settle_steps: int = 4  # ticks at the end of every segment for the arm to arrive
+    pregrasp_settle_steps: int = 16  # extra ticks at the pre-grasp after a transit
     finger_preshape: float = 0.3  # rad of finger flexion while approaching
     approach_steps: int = 16
     close_steps: int = 22
