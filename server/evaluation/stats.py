@@ -5,7 +5,9 @@
 - mean time to success: Student's t interval over the successful episodes;
 - ratio of mean times (a cell against teleop): a percentile bootstrap, resampling each cell's
   successful episodes independently (the cells' successes are different seeds, so they cannot
-  be paired), with a fixed generator so a report reproduces.
+  be paired), with a fixed generator so a report reproduces;
+- ratio of sums over pairs (the same seeds in two cells; an episode's time and its success): a
+  percentile bootstrap resampling the pairs together.
 """
 
 from __future__ import annotations
@@ -77,6 +79,31 @@ def ratio_interval(numerator: Sequence[float], denominator: Sequence[float], *,
     tops = top[rng.integers(top.size, size=(resamples, top.size))].mean(axis=1)
     bottoms = bottom[rng.integers(bottom.size, size=(resamples, bottom.size))].mean(axis=1)
     ratios = tops / bottoms
+    alpha = (1.0 - confidence) / 2
+    low, high = np.quantile(ratios, [alpha, 1.0 - alpha])
+    return Interval(estimate, float(low), float(high))
+
+
+def paired_ratio_interval(numerator: Sequence[float], denominator: Sequence[float], *,
+                          confidence: float = 0.95, resamples: int = BOOTSTRAP_RESAMPLES,
+                          seed: int = 0) -> Interval:
+    """sum(numerator) / sum(denominator) over pairs (numerator[i], denominator[i]), with a
+    percentile bootstrap that resamples the pairs together; resamples whose denominator sums to
+    zero (no success drawn, say) are left out of the interval."""
+    top = np.asarray(numerator, dtype=np.float64)
+    bottom = np.asarray(denominator, dtype=np.float64)
+    if top.shape != bottom.shape:
+        raise EvaluationError(f"pairs need equal lengths, got {top.size} and {bottom.size}")
+    if top.size == 0 or bottom.sum() <= 0:
+        return EMPTY
+    estimate = float(top.sum() / bottom.sum())
+    if top.size < 2:
+        return Interval(estimate, None, None)
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(top.size, size=(resamples, top.size))
+    sums = bottom[picks].sum(axis=1)
+    keep = sums > 0
+    ratios = top[picks].sum(axis=1)[keep] / sums[keep]
     alpha = (1.0 - confidence) / 2
     low, high = np.quantile(ratios, [alpha, 1.0 - alpha])
     return Interval(estimate, float(low), float(high))

@@ -20,7 +20,13 @@ from typing import Any
 
 from server.evaluation.cells import BASELINE
 from server.evaluation.records import EpisodeRecord
-from server.evaluation.stats import Interval, mean_interval, ratio_interval, wilson_interval
+from server.evaluation.stats import (
+    Interval,
+    mean_interval,
+    paired_ratio_interval,
+    ratio_interval,
+    wilson_interval,
+)
 
 TARGET_RATIO = 0.6
 
@@ -99,7 +105,8 @@ def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: di
         ratio = paired = Interval(1.0, None, None)
     else:
         ratio = ratio_interval(times, list(baseline_times.values()))
-        paired = _paired_ratio([r.wall_s for r in both], [baseline_times[r.seed] for r in both])
+        paired = paired_ratio_interval([r.wall_s for r in both],
+                                       [baseline_times[r.seed] for r in both])
     rate = len(wins) / len(records)
     target: bool | None = None
     if cell != BASELINE and ratio.estimate is not None and baseline_rate is not None:
@@ -118,8 +125,8 @@ def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: di
         sim_time_to_success_s=mean_interval([r.sim_time_s for r in wins if r.sim_time_s is not None]),
         episode_steps=mean_interval([float(r.steps) for r in wins if r.steps is not None]),
         ratio_to_baseline=ratio, paired_ratio=paired, paired_seeds=len(both),
-        collection_s_per_success=_per_success([r.wall_s for r in records],
-                                              [r.success for r in records]),
+        collection_s_per_success=paired_ratio_interval([r.wall_s for r in records],
+                                                       [float(r.success) for r in records]),
         overruns=sum(overruns), episodes_with_overruns=sum(1 for o in overruns if o > 0),
         policy_grasps=sum(int(r.assist.get("policy_grasps", 0)) for r in records),
         switcher_handovers=sum(int(r.assist.get("switcher_handovers", 0)) for r in records),
@@ -127,44 +134,6 @@ def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: di
         self_grasps=sum(int(r.assist.get("self_grasps", 0)) for r in records),
         failure_reasons=reasons, target_met=target,
     )
-
-
-def _paired_ratio(mine: list[float], theirs: list[float]) -> Interval:
-    """Ratio of means over paired seeds, with a bootstrap over the pairs (resampled together)."""
-    if not mine:
-        return Interval(None, None, None)
-    estimate = sum(mine) / sum(theirs)
-    if len(mine) < 2:
-        return Interval(estimate, None, None)
-    import numpy as np
-
-    rng = np.random.default_rng(0)
-    a, b = np.asarray(mine), np.asarray(theirs)
-    picks = rng.integers(len(a), size=(4000, len(a)))
-    ratios = a[picks].sum(axis=1) / b[picks].sum(axis=1)
-    low, high = np.quantile(ratios, [0.025, 0.975])
-    return Interval(float(estimate), float(low), float(high))
-
-
-def _per_success(walls: list[float], successes: list[bool]) -> Interval:
-    """Total time over successes, with a percentile bootstrap over episodes (wall, success)
-    resampled together; resamples without a success are left out of the interval."""
-    wins = sum(successes)
-    if not wins:
-        return Interval(None, None, None)
-    estimate = sum(walls) / wins
-    if len(walls) < 2:
-        return Interval(estimate, None, None)
-    import numpy as np
-
-    rng = np.random.default_rng(0)
-    w, s = np.asarray(walls), np.asarray(successes, dtype=np.float64)
-    picks = rng.integers(len(w), size=(4000, len(w)))
-    won = s[picks].sum(axis=1)
-    keep = won > 0
-    costs = w[picks].sum(axis=1)[keep] / won[keep]
-    low, high = np.quantile(costs, [0.025, 0.975])
-    return Interval(float(estimate), float(low), float(high))
 
 
 def _fmt(interval: Interval, digits: int = 1, percent: bool = False) -> str:
