@@ -31,13 +31,17 @@ def shipped_label(kind: str, path: Path | None = None) -> str:
     label = f"{kind}@{SHIPPED}"
     if path is None or not Path(path).is_file():
         return label
-    return f"{label}+{hashlib.sha256(Path(path).read_bytes()).hexdigest()[:_SHIPPED_HASH_CHARS]}"
+    return f"{label}+{_file_digest(path)[:_SHIPPED_HASH_CHARS]}"
 
 
 def checkpoint_key(kind: str, path: Path) -> str:
     """The object key of the checkpoint file at `path`: ``policies/<kind>/<sha256[:16]>.pt``."""
-    digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()[:_HASH_CHARS]
-    return f"{KEY_PREFIX}/{kind}/{digest}.pt"
+    return f"{KEY_PREFIX}/{kind}/{_file_digest(path)[:_HASH_CHARS]}.pt"
+
+
+def _file_digest(path: Path) -> str:
+    """Hex SHA-256 of the file's bytes: the one content identity of a checkpoint file."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 @dataclass(frozen=True)
