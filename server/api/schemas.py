@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from datetime import datetime
 from enum import StrEnum
-from typing import Any
+from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, PLANNED_MODES
 from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
@@ -33,6 +33,14 @@ def _one_of(kind: str, value: str, valid: tuple[str, ...]) -> str:
     return value
 
 
+def _known_split(value: str | None) -> str | None:
+    return None if value is None else _one_of("object_split", value, OBJECT_SPLITS)
+
+
+OptionalObjectSplit = Annotated[str | None, AfterValidator(_known_split)]
+"""An object split name (train | held_out), or None for the default."""
+
+
 class SessionCreate(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -41,14 +49,9 @@ class SessionCreate(BaseModel):
     mode: str = Field("teleop", description=f"One of: {', '.join(AVAILABLE_MODES)}.")
     operator: str | None = Field(None, max_length=128, description="Operator name, for the index.")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="Episode i resets with seed + i.")
-    object_split: str | None = Field(None, description="Object split every episode's target is "
-                                                       "drawn from unless a reset names one: "
-                                                       "train | held_out (default: train).")
-
-    @field_validator("object_split")
-    @classmethod
-    def _session_split(cls, value: str | None) -> str | None:
-        return None if value is None else _one_of("object_split", value, OBJECT_SPLITS)
+    object_split: OptionalObjectSplit = Field(
+        None, description="Object split every episode's target is drawn from unless a reset "
+                          "names one: train | held_out (default: train).")
 
     @field_validator("task")
     @classmethod
@@ -88,14 +91,9 @@ class ResetRequest(BaseModel):
     object: str | None = Field(None, max_length=128,
                                description="Target object id of the next episode, from the "
                                            "task's object set (default: drawn with the seed).")
-    object_split: str | None = Field(None, description="Object split the next episode's target "
-                                                       "is drawn from: train | held_out "
-                                                       "(default: train).")
-
-    @field_validator("object_split")
-    @classmethod
-    def _known_split(cls, value: str | None) -> str | None:
-        return None if value is None else _one_of("object_split", value, OBJECT_SPLITS)
+    object_split: OptionalObjectSplit = Field(
+        None, description="Object split the next episode's target is drawn from: train | "
+                          "held_out (default: train).")
 
 
 class EpisodeOut(BaseModel):
