@@ -175,10 +175,10 @@ class GraspPolicy:
         return fingers[:, self._thumb]
 
     def _arm_meets_table(self, arm_q: np.ndarray) -> bool:
-        clearance = self.config.arm_table_clearance
-        if self.arm is None or clearance is None:
+        # `self.arm` exists exactly when `arm_table_clearance` is set.
+        if self.arm is None:
             return False
-        return self.arm.lowest_point(arm_q) < self.config.reach.table_z + clearance
+        return self.arm.lowest_point(arm_q) < self.config.reach.table_z + self.config.arm_table_clearance
 
     def _palm_collides(self, wrists: np.ndarray, cloud: np.ndarray) -> np.ndarray:
         # Cloud in each candidate's palm frame: (K, N, 3).

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies.grasp.executor import ExecutorConfig, GraspExecutor
+from policies.grasp.executor import GraspExecutor
 from policies.grasp.hand_pose import HandPose
 from policies.grasp.stepper import GraspRun
 from server.errors import ServerError
@@ -55,10 +55,6 @@ class SteppedGrasp:
                              f"{shaper.dt} s")
         if not (math.isfinite(timeout_s) and timeout_s > 0.0):
             raise GraspSetupError(f"timeout_s must be a positive number of seconds, got {timeout_s}")
-        self.config: ExecutorConfig = shaper.config
-        self.grasp = grasp
-        self.dt = control_dt
-        self.target_object = target_object
         self._run = GraspRun(shaper, grasp, start, target_object, ik=ik)
         self.hand_cmd = np.asarray(start.hand_q, dtype=np.float64).copy()
         self._max_steps = int(timeout_s / control_dt)
