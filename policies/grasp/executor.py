@@ -10,11 +10,10 @@ as teleoperation drives it):
 4. lift: the palm rises `lift_height`; then the hand holds still for a moment.
 
 The grasp runs closed-loop (`policies.grasp.stepper.GraspRun`, which `execute` and the session's
-stepped grasp both drive) at the two points where the arm must have arrived before the next
-phase may start: the end of the transit (the pre-grasp) and the end of the approach (the grasp
-pose). It keeps commanding that pose until the measured palm is within `arrival_position` /
-`arrival_rotation` of it, or `max_arrival_steps` ticks have passed. Measured on held-out objects
-the rate-limited IK arrives at the pre-grasp 0.1 m late after an open-loop transit from the rest
+stepped grasp both drive) at the end of each phase in `arrival_phases` (by default only the
+transit, the pre-grasp): it keeps commanding that pose until the measured palm is within
+`arrival_position` / `arrival_rotation` of it, or `max_arrival_steps` ticks have passed.
+Measured on held-out objects the rate-limited IK arrives at the pre-grasp 0.1 m late after an open-loop transit from the rest
 pose: the approach then came in sideways and the fingers closed while the palm was still moving.
 
 The pre-shape follows what works for the Ability hand in this simulator (see
