@@ -7,7 +7,12 @@ import pytest
 from scipy import stats as scipy_stats
 
 from server.evaluation.errors import EvaluationError
-from server.evaluation.stats import mean_interval, ratio_interval, wilson_interval
+from server.evaluation.stats import (
+    mean_interval,
+    paired_ratio_interval,
+    ratio_interval,
+    wilson_interval,
+)
 
 
 @pytest.mark.parametrize(("k", "n"), [(0, 10), (3, 10), (10, 10), (17, 30), (1, 1)])
@@ -44,3 +49,12 @@ def test_ratio_interval_brackets_the_ratio_and_reproduces() -> None:
     assert 0.4 < got.low and got.high < 0.6  # the truth is 0.5
     assert ratio_interval(fast, slow) == got  # a fixed generator: the report reproduces
     assert ratio_interval([], slow).estimate is None
+
+
+def test_paired_ratio_is_a_ratio_of_sums_resampling_pairs_together() -> None:
+    ratio = paired_ratio_interval([10.0, 20.0, 30.0], [1.0, 0.0, 1.0])
+    assert ratio.estimate == pytest.approx(30.0)
+    assert ratio.low <= ratio.estimate <= ratio.high
+    assert paired_ratio_interval([5.0, 5.0], [0.0, 0.0]).estimate is None  # nothing to divide by
+    with pytest.raises(EvaluationError, match="equal lengths"):
+        paired_ratio_interval([1.0], [1.0, 2.0])
