@@ -4,7 +4,8 @@ Phases (at the robot's control rate, the arm driven through `ArmIK` one step at 
 as teleoperation drives it):
 
 1. transit: the palm moves to a point `transit_clearance` above the pre-grasp and comes down
-   onto it, while the hand takes its pre-shape;
+   onto it, while the hand takes its pre-shape; each leg is timed by its length and by its
+   turn (`transit_speed`, `transit_turn_speed`), so the arm can follow a large wrist turn;
 2. approach: straight along the palm normal from the pre-grasp into the grasp pose;
 3. close: fingers and thumb flexion ramp to the grasp's closure and are held;
 4. lift: the palm rises `lift_height`; then the hand holds still for a moment.
@@ -34,7 +35,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from policies.geometry import interpolate_pose, pose7_to_matrix
+from policies.geometry import interpolate_pose, pose7_to_matrix, rotation_angle
 from policies.grasp.hand_pose import HandPose
 from policies.grasp.stepper import GraspRun
 from sim.teleop.ik import ArmIK
@@ -52,6 +53,11 @@ class ExecutorConfig:
 
     standoff: float = 0.08  # m between pre-grasp and grasp along the palm normal
     transit_speed: float = 0.35  # m/s of the palm towards the pre-grasp
+    # rad/s of the palm's rotation during the transit. A leg timed by its length alone turned
+    # the palm up to ~5 rad/s from a side-on operator pose to a palm-down pre-grasp; the
+    # differential IK could not follow, the arm swung the palm 20-40 cm off the path and down
+    # onto the object (5 of 16 shared failures on held-out seeds 4-7, none at 1.5 rad/s).
+    transit_turn_speed: float = 1.5
     transit_min_steps: int = 8
     transit_clearance: float = 0.1  # m above the pre-grasp the transit passes through
     direct_transit_distance: float = 0.05  # m: closer than this, go straight to the pre-grasp
@@ -199,9 +205,10 @@ class GraspExecutor:
         if not from_pregrasp:
             hand_now = np.asarray(start_hand, dtype=np.float64)
             for a, b, t0, t1 in self._transit_legs(start_pose, pregrasp):
-                n = max(cfg.transit_min_steps, int(np.ceil(
-                    np.linalg.norm(b[:3, 3] - a[:3, 3]) / (cfg.transit_speed * self.dt)
-                )))
+                n = max(cfg.transit_min_steps, int(np.ceil(max(
+                    np.linalg.norm(b[:3, 3] - a[:3, 3]) / (cfg.transit_speed * self.dt),
+                    rotation_angle(a[:3, :3], b[:3, :3]) / (cfg.transit_turn_speed * self.dt),
+                ))))
                 yield from segment("transit", a, b, n, lambda t, t0=t0, t1=t1: (
                     (1 - (t0 + (t1 - t0) * t)) * hand_now + (t0 + (t1 - t0) * t) * hand_open
                 ))

@@ -83,3 +83,36 @@ def test_plan_phases_come_in_order_and_skip_transit_from_the_pregrasp(workcell) 
     assert [p for i, p in enumerate(phases) if i == 0 or phases[i - 1] != p] == order
     skipped = [t.phase for t in executor.plan(grasp, grasp.pregrasp(0.08), obs.hand_q, True)]
     assert skipped[0] == "approach" and len(skipped) < len(phases)
+
+
+def test_the_transit_turns_the_palm_no_faster_than_its_turn_speed() -> None:
+    # An operator's side-on palm and a palm-down grasp 150 degrees away: a leg timed by its
+    # length alone turned the palm ~5 rad/s, far faster than the arm follows, and the lagging
+    # arm swung the hand down through the object (Table II transit knocks).
+    from dataclasses import dataclass
+
+    from scipy.spatial.transform import Rotation
+
+    from policies.geometry import rotation_angle
+    from policies.grasp.executor import ExecutorConfig
+    from policies.grasp.hand_pose import HandPose
+    from sim.robots.specs import RobotSpec, get_robot_spec
+
+    @dataclass(frozen=True)
+    class SpecOnly:  # all a planning executor reads of its workcell
+        spec: RobotSpec
+
+    spec = get_robot_spec("xarm7_ability")
+    config = ExecutorConfig(transit_turn_speed=1.5)
+    executor = GraspExecutor(SpecOnly(spec), config=config)  # type: ignore[arg-type]
+    start = executor.ik.forward(np.asarray(spec.rest_arm_q, dtype=np.float64))
+    wrist = start.copy()
+    wrist[:3, :3] = Rotation.from_rotvec([0.0, 0.0, np.radians(150)]).as_matrix() @ start[:3, :3]
+    wrist[:3, 3] += (0.1, 0.05, -0.1)
+    targets = [t for t in executor.plan(HandPose(wrist, np.full(len(spec.hand_joint_names), 0.8)),
+                                        start, np.asarray(spec.rest_hand_q)) if t.phase == "transit"]
+    palms = [start] + [t.palm for t in targets]
+    per_tick = [rotation_angle(a[:3, :3], b[:3, :3]) for a, b in zip(palms, palms[1:])]
+    # Each leg eases in and out (smoothstep): its fastest tick is 1.5x its mean.
+    assert max(per_tick) <= 1.5 * config.transit_turn_speed * executor.dt * 1.001
+    assert rotation_angle(targets[-1].palm[:3, :3], wrist[:3, :3]) < 1e-6
