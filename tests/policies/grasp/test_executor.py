@@ -90,6 +90,7 @@ def test_the_transit_turns_the_palm_no_faster_than_its_turn_speed() -> None:
     # length alone turned the palm ~5 rad/s, far faster than the arm follows, and the lagging
     # arm swung the hand down through the object (Table II transit knocks).
     from dataclasses import dataclass
+    from itertools import pairwise
 
     from scipy.spatial.transform import Rotation
 
@@ -112,7 +113,7 @@ def test_the_transit_turns_the_palm_no_faster_than_its_turn_speed() -> None:
     targets = [t for t in executor.plan(HandPose(wrist, np.full(len(spec.hand_joint_names), 0.8)),
                                         start, np.asarray(spec.rest_hand_q)) if t.phase == "transit"]
     palms = [start] + [t.palm for t in targets]
-    per_tick = [rotation_angle(a[:3, :3], b[:3, :3]) for a, b in zip(palms, palms[1:])]
+    per_tick = [rotation_angle(a[:3, :3], b[:3, :3]) for a, b in pairwise(palms)]
     # Each leg eases in and out (smoothstep): its fastest tick is 1.5x its mean.
     assert max(per_tick) <= 1.5 * config.transit_turn_speed * executor.dt * 1.001
     assert rotation_angle(targets[-1].palm[:3, :3], wrist[:3, :3]) < 1e-6
