@@ -54,6 +54,13 @@ class EpisodeInfo:
     reset_options: dict[str, Any] = field(default_factory=dict)  # e.g. the chosen object
 
 
+def new_operator_token() -> str:
+    """A fresh operator token: 192 random bits as hex. Hex, not URL-safe base64: operators paste
+    the token into ``--token`` on a command line, and a base64 token starting with "-" (1 in 64)
+    is taken by argparse for an option, so the command fails with a usage error."""
+    return secrets.token_hex(24)
+
+
 def _now() -> datetime:
     return datetime.now(UTC)
 
@@ -72,7 +79,7 @@ class LiveSession:
         self.failure: str | None = None
         self.created_at = _now()
         self.ended_at: datetime | None = None
-        self._token = secrets.token_urlsafe(24)
+        self._token = new_operator_token()
         self.control_hz = control_hz(self.robot)
         self.joint_names = action_joint_names(self.robot)
         self.alignments: dict[str, Alignment] = {}
