@@ -14,8 +14,9 @@ The grasp runs closed-loop (`policies.grasp.stepper.GraspRun`, which `execute` a
 stepped grasp both drive) at the end of each phase in `arrival_phases` (by default only the
 transit, the pre-grasp): it keeps commanding that pose until the measured palm is within
 `arrival_position` / `arrival_rotation` of it, or `max_arrival_steps` ticks have passed.
-Measured on held-out objects the rate-limited IK arrives at the pre-grasp 0.1 m late after an open-loop transit from the rest
-pose: the approach then came in sideways and the fingers closed while the palm was still moving.
+Measured on held-out objects the rate-limited IK arrives at the pre-grasp 0.1 m late after an
+open-loop transit from the rest pose: the approach then came in sideways and the fingers closed
+while the palm was still moving.
 
 The pre-shape follows what works for the Ability hand in this simulator (see
 `sim.scripted.grasps`): the thumb is already rotated into opposition, standing out of the palm
@@ -35,12 +36,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from policies.errors import PolicyInputError
 from policies.geometry import interpolate_pose, pose7_to_matrix, rotation_angle
 from policies.grasp.hand_pose import HandPose
 from policies.grasp.stepper import GraspRun
 from sim.teleop.ik import ArmIK
 
 if TYPE_CHECKING:
+    from sim.robots.specs import RobotSpec
     from sim.workcell import Observation, Workcell
 
 THUMB_ROTATION = "thumb_q1"  # the Ability thumb's opposition joint
@@ -55,7 +58,7 @@ class ExecutorConfig:
     transit_speed: float = 0.35  # m/s of the palm towards the pre-grasp
     # rad/s of the palm's rotation during the transit. A leg timed by its length alone turned
     # the palm up to ~5 rad/s from a side-on operator pose to a palm-down pre-grasp; the
-    # differential IK could not follow, the arm swung the palm 20-40 cm off the path and down
+    # differential IK could not follow, the arm swung the palm 30-40 cm off the path and down
     # onto the object (5 of 16 shared failures on held-out seeds 4-7, none at 1.5 rad/s).
     transit_turn_speed: float = 1.5
     transit_min_steps: int = 8
@@ -118,8 +121,30 @@ def _smoothstep(t: float) -> float:
     return t * t * (3.0 - 2.0 * t)
 
 
+@dataclass(frozen=True)
+class _NoWorkcell:
+    """The workcell of an executor that only plans (`GraspExecutor.for_planning`): planning
+    reads the robot spec and nothing else; executing needs a real workcell."""
+
+    spec: RobotSpec
+
+    def observe(self) -> Observation:
+        raise PolicyInputError("this GraspExecutor only plans (for_planning): it has no workcell "
+                               "to execute a grasp in")
+
+    def step(self, action: np.ndarray) -> Observation:
+        return self.observe()
+
+
 class GraspExecutor:
     """Runs grasps for one robot in one workcell (anything with the `Workcell` interface)."""
+
+    @classmethod
+    def for_planning(cls, spec: RobotSpec, ik: ArmIK | None = None,
+                     config: ExecutorConfig = ExecutorConfig()) -> GraspExecutor:
+        """An executor without a workcell, for `plan`, the hand shaping helpers and a
+        `GraspRun` driven by someone else (the session's stepped grasp); `execute` refuses."""
+        return cls(_NoWorkcell(spec), ik, config)  # type: ignore[arg-type]
 
     def __init__(self, workcell: Workcell, ik: ArmIK | None = None, config: ExecutorConfig = ExecutorConfig()) -> None:
         self.workcell = workcell
@@ -181,6 +206,14 @@ class GraspExecutor:
             legs = [(start, risen, 0.0, 0.0), (risen, above, 0.0, 1.0), (above, pregrasp, 1.0, 1.0)]
         return legs
 
+    def _transit_steps(self, a: np.ndarray, b: np.ndarray) -> int:
+        """Ticks of the transit leg from pose `a` to `b`: long enough for both its length at
+        `transit_speed` and its turn at `transit_turn_speed`, and at least `transit_min_steps`."""
+        cfg = self.config
+        ticks = max(np.linalg.norm(b[:3, 3] - a[:3, 3]) / (cfg.transit_speed * self.dt),
+                    rotation_angle(a[:3, :3], b[:3, :3]) / (cfg.transit_turn_speed * self.dt))
+        return max(cfg.transit_min_steps, int(np.ceil(ticks)))
+
     def plan(
         self, grasp: HandPose, start_pose: np.ndarray, start_hand: np.ndarray,
         from_pregrasp: bool = False,
@@ -205,10 +238,7 @@ class GraspExecutor:
         if not from_pregrasp:
             hand_now = np.asarray(start_hand, dtype=np.float64)
             for a, b, t0, t1 in self._transit_legs(start_pose, pregrasp):
-                n = max(cfg.transit_min_steps, int(np.ceil(max(
-                    np.linalg.norm(b[:3, 3] - a[:3, 3]) / (cfg.transit_speed * self.dt),
-                    rotation_angle(a[:3, :3], b[:3, :3]) / (cfg.transit_turn_speed * self.dt),
-                ))))
+                n = self._transit_steps(a, b)
                 yield from segment("transit", a, b, n, lambda t, t0=t0, t1=t1: (
                     (1 - (t0 + (t1 - t0) * t)) * hand_now + (t0 + (t1 - t0) * t) * hand_open
                 ))
@@ -266,8 +296,6 @@ class GraspExecutor:
 
     def arrived(self, obs: Observation, palm: np.ndarray) -> bool:
         """Whether the measured palm in `obs` is within the arrival tolerances of 4x4 `palm`."""
-        from policies.geometry import rotation_angle
-
         measured = pose7_to_matrix(obs.ee_pose)
         return bool(
             np.linalg.norm(measured[:3, 3] - palm[:3, 3]) < self.config.arrival_position

@@ -44,11 +44,6 @@ class HandOver:
     seconds: float
 
 
-@dataclass(frozen=True)
-class _SpecOnly:
-    spec: RobotSpec
-
-
 class AssistController:
     def __init__(self, spec: RobotSpec, planner: GraspPlanner,
                  detector: SwitchDetector | None = None, *, grasp_timeout_s: float = 12.0,
@@ -58,9 +53,8 @@ class AssistController:
         self.planner = planner
         self.detector = detector
         self.ik = ArmIK(spec)  # the grasp's own IK: the teleop mapper's keeps its state
-        # Only the executor's pure helpers (pre-shape, staged close) are used: they read the
-        # spec, never the workcell.
-        self._shaper = GraspExecutor(_SpecOnly(spec), ik=self.ik)
+        # The session steps the grasp itself: the executor only plans (it has no workcell).
+        self._shaper = GraspExecutor.for_planning(spec, ik=self.ik)
         self.grasp_timeout_s = grasp_timeout_s
         self.release_detector = release or ReleaseDetector()
         self.takeover_detector = takeover or MotionTakeover()

@@ -89,7 +89,6 @@ def test_the_transit_turns_the_palm_no_faster_than_its_turn_speed() -> None:
     # An operator's side-on palm and a palm-down grasp 150 degrees away: a leg timed by its
     # length alone turned the palm ~5 rad/s, far faster than the arm follows, and the lagging
     # arm swung the hand down through the object (Table II transit knocks).
-    from dataclasses import dataclass
     from itertools import pairwise
 
     from scipy.spatial.transform import Rotation
@@ -97,15 +96,11 @@ def test_the_transit_turns_the_palm_no_faster_than_its_turn_speed() -> None:
     from policies.geometry import rotation_angle
     from policies.grasp.executor import ExecutorConfig
     from policies.grasp.hand_pose import HandPose
-    from sim.robots.specs import RobotSpec, get_robot_spec
-
-    @dataclass(frozen=True)
-    class SpecOnly:  # all a planning executor reads of its workcell
-        spec: RobotSpec
+    from sim.robots.specs import get_robot_spec
 
     spec = get_robot_spec("xarm7_ability")
     config = ExecutorConfig(transit_turn_speed=1.5)
-    executor = GraspExecutor(SpecOnly(spec), config=config)  # type: ignore[arg-type]
+    executor = GraspExecutor.for_planning(spec, config=config)
     start = executor.ik.forward(np.asarray(spec.rest_arm_q, dtype=np.float64))
     wrist = start.copy()
     wrist[:3, :3] = Rotation.from_rotvec([0.0, 0.0, np.radians(150)]).as_matrix() @ start[:3, :3]
@@ -117,3 +112,16 @@ def test_the_transit_turns_the_palm_no_faster_than_its_turn_speed() -> None:
     # Each leg eases in and out (smoothstep): its fastest tick is 1.5x its mean.
     assert max(per_tick) <= 1.5 * config.transit_turn_speed * executor.dt * 1.001
     assert rotation_angle(targets[-1].palm[:3, :3], wrist[:3, :3]) < 1e-6
+
+
+def test_an_executor_that_only_plans_refuses_to_execute() -> None:
+    from policies.errors import PolicyInputError
+    from policies.grasp.hand_pose import HandPose
+    from sim.robots.specs import get_robot_spec
+
+    spec = get_robot_spec("xarm7_ability")
+    executor = GraspExecutor.for_planning(spec)
+    grasp = HandPose(executor.ik.forward(np.asarray(spec.rest_arm_q, dtype=np.float64)),
+                     np.zeros(len(spec.hand_joint_names)))
+    with pytest.raises(PolicyInputError, match="only plans"):
+        executor.execute(grasp)

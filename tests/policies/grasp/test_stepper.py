@@ -5,7 +5,6 @@ it (arrived, lagging, never there) without a simulator."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -15,20 +14,15 @@ from policies.geometry import matrix_to_pose7
 from policies.grasp.executor import ExecutorConfig, GraspExecutor, GraspTarget
 from policies.grasp.hand_pose import HandPose
 from policies.grasp.stepper import GraspRun
-from sim.robots.specs import RobotSpec, get_robot_spec
+from sim.robots.specs import get_robot_spec
 from sim.workcell import Observation
 
 SPEC = get_robot_spec("xarm7_ability")
 OBJECT_START = np.array([0.45, 0.0, 0.05, 1.0, 0.0, 0.0, 0.0])
 
 
-@dataclass(frozen=True)
-class SpecOnly:  # all a planning executor reads of its workcell
-    spec: RobotSpec
-
-
 def make_executor(**config: object) -> GraspExecutor:
-    return GraspExecutor(SpecOnly(SPEC), config=ExecutorConfig(**config))  # type: ignore[arg-type]
+    return GraspExecutor.for_planning(SPEC, config=ExecutorConfig(**config))  # type: ignore[arg-type]
 
 
 def observation(executor: GraspExecutor, palm: np.ndarray, arm_q: np.ndarray | None = None,
