@@ -223,6 +223,11 @@ def test_webxr_hand_tracking_maps_joints_like_the_protocol(browser, live_server,
         page.wait_for_function("window.tandem.session.state.clutch === true",
                                timeout=MOVE_TIMEOUT_MS)
         # What the page recorded is a valid bridge recording (replayable by tandem-vr-bridge).
+        # Hand samples go out once per XR frame, and the clutch can latch after only a few
+        # frames on a busy machine (3 once in CI): wait for a few more before reading.
+        page.wait_for_function("window.tandem.recorder.lines.filter("
+                               "l => JSON.parse(l).type === 'hand').length > 3",
+                               timeout=MOVE_TIMEOUT_MS)
         recording = parse_recording(page.evaluate("window.tandem.recorder.toJSONL()").splitlines())
         kinds = [m.type for m in recording.messages]
         assert recording.header.frame == "y_up" and kinds.count("hand") > 3
