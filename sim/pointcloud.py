@@ -15,7 +15,7 @@ This module imports only numpy/scipy/trimesh so policies and tests can use it wi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import trimesh
@@ -82,6 +82,19 @@ class DepthNoise:
 
 NO_NOISE = DepthNoise(0.0, 0.0)
 DEFAULT_CAMERA = CameraSpec()
+MAX_CAMERA_JITTER = 0.3  # m: beyond this the camera can end up under the table or facing away
+
+
+def jittered_camera(camera: CameraSpec, jitter: float, rng: np.random.Generator) -> CameraSpec:
+    """`camera` re-mounted: eye moved up to `jitter` (m) along each axis, the point it looks
+    at up to `jitter` / 2, uniformly. 0 returns `camera` unchanged."""
+    if not 0.0 <= jitter <= MAX_CAMERA_JITTER:
+        raise SimError(f"camera_jitter must be in [0, {MAX_CAMERA_JITTER}] m, got {jitter}")
+    if jitter == 0.0:
+        return camera
+    eye = np.asarray(camera.eye, float) + rng.uniform(-jitter, jitter, 3)
+    target = np.asarray(camera.target, float) + rng.uniform(-jitter / 2, jitter / 2, 3)
+    return replace(camera, eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in target))
 
 
 def sample_surface(

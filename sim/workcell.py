@@ -167,6 +167,17 @@ class Workcell:
         )
 
     # ------------------------------------------------------------------ point clouds
+    def camera_in_base(self) -> dict[str, list[float]]:
+        """This episode's depth camera in the robot base frame: ``eye`` and the ``target`` it
+        looks at (it moves between episodes only when a reset asks for ``camera_jitter``)."""
+        self._check_open()
+        env = self._env
+        T_base_world = env.base_pose_world.inv().to_transformation_matrix()
+        spec = env.camera_spec
+        return {name: [float(v) for v in T_base_world[:3, :3] @ np.asarray(point, float)
+                       + T_base_world[:3, 3]]
+                for name, point in (("eye", spec.eye), ("target", spec.target))}
+
     def object_points(
         self, n: int = 512, *, source: str = "geometry", rng: np.random.Generator | None = None
     ) -> np.ndarray:

@@ -61,6 +61,9 @@ class OperatorConfig:
     object_split: str | None = None
     """A session this operator creates draws its targets from this split (None: the server's
     default, train)."""
+    camera_jitter: float = 0.0
+    """A session this operator creates re-mounts its depth camera this far (m) at every
+    episode (0: the camera stays put)."""
     skill: str = "expert"
     binary: bool = False
     auth: str = "header"
@@ -104,7 +107,10 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
         created = False
         try:
             if config.session_id is None:
-                split = {"object_split": config.object_split} if config.object_split else {}
+                split: dict[str, object] = (
+                    {"object_split": config.object_split} if config.object_split else {})
+                if config.camera_jitter:
+                    split["camera_jitter"] = config.camera_jitter
                 answer = await api.create_session(
                     task=config.task, robot=config.robot, mode=config.mode,
                     operator=config.operator, seed=config.seed, **split)

@@ -11,6 +11,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, PLANNED_MODES
 from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
 from server.task_objects import OBJECT_SPLITS
+from sim.pointcloud import MAX_CAMERA_JITTER
 
 
 class SessionStatus(StrEnum):
@@ -52,6 +53,12 @@ class SessionCreate(BaseModel):
     object_split: OptionalObjectSplit = Field(
         None, description="Object split every episode's target is drawn from unless a reset "
                           "names one: train | held_out (default: train).")
+    camera_jitter: float = Field(
+        0.0, ge=0.0, le=MAX_CAMERA_JITTER,
+        description="Metres: re-mount the depth camera near its spot at every episode, drawn "
+                    "from the episode's seed (eye up to this far along each axis, the point it "
+                    "looks at half as far), as when a lab moves and re-calibrates its camera. "
+                    "Each recording keeps the camera pose. 0: the camera stays put.")
 
     @field_validator("task")
     @classmethod

@@ -23,6 +23,7 @@ from clients.sim_operator import OperatorConfig, run_operator
 from clients.sim_operator.episode import EpisodeLimits
 from clients.sim_operator.summary import RunSummary
 from server.launcher import ServerProcess
+from sim.pointcloud import MAX_CAMERA_JITTER
 
 MODE = "assist-manual"
 OPERATOR_NAME = "sim-collect"
@@ -40,6 +41,10 @@ class CollectConfig:
     """How long an operator tries an episode before ending it. The switcher learns from the
     first hand-over and the frames around it, so a short patience only shortens the part of a
     failing episode it does not use."""
+    camera_jitter: float = 0.0
+    """m the sessions re-mount their depth camera at every episode (0: it stays put): data
+    from many camera placements, which the base-frame cloud is invariant to and the
+    camera-frame one is not (Table III's Cam Coord PC ablation)."""
     seed: int = 0
     """Operator i plays seeds ``seed + 10000 * i + k``: reproducible and disjoint."""
     data_dir: Path | None = None
@@ -51,6 +56,8 @@ class CollectConfig:
     def __post_init__(self) -> None:
         if self.episodes < 1 or self.concurrency < 1:
             raise ValueError("episodes and concurrency must be >= 1")
+        if not 0.0 <= self.camera_jitter <= MAX_CAMERA_JITTER:
+            raise ValueError(f"camera jitter must be in [0, {MAX_CAMERA_JITTER}] m")
 
     def shares(self) -> list[int]:
         """Episodes per operator (no operator gets zero)."""
@@ -94,6 +101,7 @@ async def _play(url: str, config: CollectConfig, progress: Progress) -> list[Run
         return await run_operator(OperatorConfig(
             server=url, task=config.task, mode=MODE, device=config.device, episodes=episodes,
             seed=config.seed + 10000 * index, skill=config.skill, operator=OPERATOR_NAME,
+            camera_jitter=config.camera_jitter,
             limits=EpisodeLimits(patience_s=config.patience_s),
         ), progress=tick)
 

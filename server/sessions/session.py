@@ -74,6 +74,7 @@ class LiveSession:
         self.task, self.robot, self.mode = request.task, request.robot, request.mode
         self.operator, self.seed = request.operator, request.seed
         self.object_split = request.object_split
+        self.camera_jitter = request.camera_jitter
         self.settings, self.journal = settings, journal
         self.status = SessionStatus.STARTING
         self.failure: str | None = None
@@ -129,7 +130,7 @@ class LiveSession:
             switcher_checkpoint=str(switcher.path) if switcher is not None else None,
             grasp_label=grasp.label if grasp is not None else None,
             switcher_label=switcher.label if switcher is not None else None,
-            object_split=self.object_split,
+            object_split=self.object_split, camera_jitter=self.camera_jitter,
         )
 
     # ------------------------------------------------------------------ lifecycle

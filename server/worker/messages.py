@@ -44,6 +44,9 @@ class WorkerConfig:
     object_split: str | None = None
     """Object split of every episode's target unless a reset names one (None: the task's
     default, train)."""
+    camera_jitter: float = 0.0
+    """m: re-mount the depth camera near its spot at every episode, drawn from the episode's
+    seed (0: it stays where it is mounted)."""
 
 
 # --------------------------------------------------------------------------- server -> worker

@@ -136,9 +136,13 @@ class SessionRuntime:
         self.assist = assist
         self._switch_prob: float | None = None
         self._reset_options: dict[str, Any] = {}  # of the current episode
-        # The session's own reset options (its object split); a reset command adds to them.
-        self._session_options: dict[str, Any] = (
-            {"object_split": config.object_split} if config.object_split else {})
+        # The session's own reset options (its object split, its camera jitter). A reset that
+        # names an object or split replaces the split but keeps the camera jitter.
+        self._camera_options: dict[str, Any] = (
+            {"camera_jitter": config.camera_jitter} if config.camera_jitter else {})
+        self._session_options: dict[str, Any] = {
+            **({"object_split": config.object_split} if config.object_split else {}),
+            **self._camera_options}
         self.obs: Observation = workcell.reset(self._seed_for(0), options=self._session_options)
 
     # ------------------------------------------------------------------ the loop
@@ -280,7 +284,8 @@ class SessionRuntime:
             self._end_episode(ABORTED, "reset")
         # A reset that names an object or split replaces the session's choice, never mixes
         # with it (a train object under the session's held-out split would be refused).
-        self._begin_episode(reset=True, seed=seed, options=options or self._session_options)
+        self._begin_episode(reset=True, seed=seed, options=(
+            {**options, **self._camera_options} if options else self._session_options))
 
     def _begin_episode(self, *, reset: bool, seed: int | None = None,
                        options: dict[str, Any] | None = None) -> None:
@@ -355,7 +360,8 @@ class SessionRuntime:
             operator_id=self.config.operator, device=self.device_kind,
             max_episode_steps=int(self.config.episode_time_limit_s * self.control_hz),
             extra={"action_joint_names": list(spec.action_joint_names),
-                   "episode_index": episode.index, "target_object": self.obs.target_object},
+                   "episode_index": episode.index, "target_object": self.obs.target_object,
+                   "camera": self.workcell.camera_in_base()},
         )
         try:
             return EpisodeRecording(Path(self.config.recordings_dir), meta)

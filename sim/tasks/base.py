@@ -8,7 +8,10 @@ A task subclass builds its fixtures and decides where things go; this base class
   only, never on the episodes before it; the target object is chosen from an object split by
   the seed;
 - `evaluate()` computes `success` and a failure reason (`failure_reason`, a string) every step;
-- an optional depth camera with segmentation (`depth_camera=True`) feeds rendered point clouds.
+- an optional depth camera with segmentation (`depth_camera=True`) feeds rendered point clouds;
+- the depth camera stays where it is mounted unless a reset asks for ``camera_jitter`` (m): then
+  the episode's seed re-mounts it near that spot (see `jittered_camera`), as when a lab moves
+  and re-calibrates its camera between sessions.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from sim.objects.builder import build_object
 from sim.objects.catalog import get_object, objects_in_split
 from sim.objects.meshes import rest_height
 from sim.objects.spec import ObjectSpec
-from sim.pointcloud import DEFAULT_CAMERA, CameraSpec
+from sim.pointcloud import DEFAULT_CAMERA, CameraSpec, jittered_camera
 from sim.robots.agents import full_qpos
 from sim.robots.specs import ROBOT_NAMES, RobotSpec, get_robot_spec
 
@@ -78,7 +81,8 @@ class TandemTaskEnv(BaseEnv):
         **kwargs: Any,
     ) -> None:
         self.robot_spec: RobotSpec = robot_spec_for_uid(robot_uids)
-        self.camera_spec = camera
+        self.mounted_camera = camera  # where the camera is without jitter
+        self.camera_spec = camera  # where it is this episode
         self._with_camera = depth_camera
         self._object_split = object_split
         self._candidates(object_split)  # validate early
@@ -137,6 +141,17 @@ class TandemTaskEnv(BaseEnv):
         rng = np.random.default_rng([seed, 0x0B1EC7])
         return candidates[int(rng.integers(len(candidates)))]
 
+    def _choose_camera(self, seed: int, options: dict) -> CameraSpec:
+        jitter = options.get("camera_jitter")
+        if jitter is None:
+            return self.mounted_camera
+        try:
+            jitter = float(jitter)
+        except (TypeError, ValueError) as exc:
+            raise SimError(f"camera_jitter must be a number of metres, got {jitter!r}") from exc
+        # Its own stream, so that jitter never moves the object or its placement.
+        return jittered_camera(self.mounted_camera, jitter, np.random.default_rng([seed, 0xCA3E7A]))
+
     def reset(self, seed: int | list[int] | None = None, options: dict | None = None):  # type: ignore[override]
         options = dict(options or {})
         if seed is None:
@@ -145,6 +160,8 @@ class TandemTaskEnv(BaseEnv):
             seed = int(next(iter(seed)))  # type: ignore[arg-type]
         self.episode_seed = int(seed)
         self.target_spec = self._choose_target(self.episode_seed, options)
+        # Before the rebuild below, which re-creates the rendered camera from `camera_spec`.
+        self.camera_spec = self._choose_camera(self.episode_seed, options)
         # Rebuild the physics scene on every reset. PhysX keeps contact and solver caches that
         # outlive teleporting actors back to their initial poses, so without a rebuild the same
         # seed replays differently depending on the previous episode (measured: a scripted
