@@ -11,13 +11,13 @@ from __future__ import annotations
 import hashlib
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from policies.errors import DatasetError
-from policies.switcher.features import SwitcherFeatures, build_features
+from policies.switcher.features import DEFAULT_CAMERA_POSE, SwitcherFeatures, build_features
 from policies.switcher.labels import soft_switch_labels
 
 HELD_OUT_FRACTION = 0.2
@@ -35,6 +35,9 @@ class SwitcherEpisode:
     control_dt: float  # seconds per frame
     object_id: str = ""
     source: str = ""  # "recording:<path>" or "sim-generator"
+    # 4x4 depth-camera pose in the robot base frame during the episode: what the camera-frame
+    # ablation sees the cloud from (it changes between episodes when the camera is re-mounted).
+    camera_pose: np.ndarray = field(default_factory=DEFAULT_CAMERA_POSE.copy)
 
     def __post_init__(self) -> None:
         t = self.points.shape[0]
@@ -46,6 +49,8 @@ class SwitcherEpisode:
             raise DatasetError(f"{self.episode_id}: switch frame {self.switch_frame} not in [0, {t})")
         if self.control_dt <= 0:
             raise DatasetError(f"{self.episode_id}: control_dt must be positive")
+        if self.camera_pose.shape != (4, 4):
+            raise DatasetError(f"{self.episode_id}: camera_pose must be 4x4, got {self.camera_pose.shape}")
 
     @property
     def n_frames(self) -> int:
@@ -58,7 +63,7 @@ class SwitcherEpisode:
 
     def features(self, variant: str) -> SwitcherFeatures:
         """Network inputs of every frame for `variant`."""
-        return build_features(variant, self.points, self.joint_q, self.ee_pose)
+        return build_features(variant, self.points, self.joint_q, self.ee_pose, self.camera_pose)
 
 
 def _split_key(episode_id: str) -> float:

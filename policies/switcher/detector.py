@@ -65,8 +65,12 @@ class SwitchDetector:
         model, checkpoint = load_switcher(path)
         return cls(model, checkpoint.version, threshold)
 
-    def reset(self) -> None:
-        """Start a new approach: forget the frame count and whether it fired."""
+    def reset(self, camera_pose: np.ndarray | None = None) -> None:
+        """Start a new approach: forget the frame count and whether it fired. `camera_pose`: the
+        new episode's 4x4 camera pose in the base frame, if the camera moved (only a
+        camera-frame model looks at it)."""
+        if camera_pose is not None:
+            self.camera_pose = np.asarray(camera_pose, dtype=np.float64)
         self._frame = -1
         self._fired_at: int | None = None
         self._rng = np.random.default_rng(0)  # same resampling on every replay of an episode

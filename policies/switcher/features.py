@@ -13,6 +13,7 @@ cloud for the PointNet and a flat vector for the MLP head.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -31,6 +32,23 @@ VARIANTS: tuple[SwitcherVariant, ...] = ("default", "camera_frame", "mean_point"
 DEFAULT_CAMERA_POSE: np.ndarray = look_at(
     eye=np.array([0.965, 0.0, 0.55]), target=np.array([0.465, 0.0, 0.05])
 )
+
+
+def camera_pose_of(camera: Mapping[str, Sequence[float]] | None) -> np.ndarray:
+    """4x4 camera pose in the robot base frame from a recording's ``camera`` entry (``eye`` and
+    the ``target`` it looks at, base frame; `sim.workcell.Workcell.camera_in_base`). None, for
+    recordings from before the camera was recorded: the camera was then always at its mount."""
+    if camera is None:
+        return DEFAULT_CAMERA_POSE.copy()
+    try:
+        eye, target = (np.asarray(camera[k], dtype=np.float64) for k in ("eye", "target"))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise PolicyInputError(f"camera entry needs 'eye' and 'target' points: {exc}") from exc
+    if eye.shape != (3,) or target.shape != (3,) or not np.all(np.isfinite([eye, target])):
+        raise PolicyInputError(f"camera eye and target must be finite 3-vectors: {camera!r}")
+    if np.linalg.norm(target - eye) < 1e-9:
+        raise PolicyInputError("camera eye and target coincide")
+    return look_at(eye, target)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ import numpy as np
 from policies.clouds import fixed_size_cloud
 from policies.errors import DatasetError, PolicyInputError
 from policies.switcher.dataset import SwitcherEpisode
+from policies.switcher.features import camera_pose_of
 from policies.switcher.labels import OUTER_WINDOW
 from sim.robots.specs import get_robot_spec
 
@@ -66,6 +67,10 @@ def switcher_episode_from_recording(
     if switch is None:
         return None
     object_id = str(meta.reset_options.get("object_id", ""))
+    try:
+        camera_pose = camera_pose_of(meta.extra.get("camera"))
+    except PolicyInputError as exc:
+        raise DatasetError(f"{path}: {exc}") from exc
     return SwitcherEpisode(
         episode_id=meta.episode_id,
         points=np.stack(points).astype(np.float32),
@@ -75,6 +80,7 @@ def switcher_episode_from_recording(
         control_dt=1.0 / meta.control_hz,
         object_id=object_id,
         source=f"recording:{Path(path).name}",
+        camera_pose=camera_pose,
     )
 
 

@@ -34,6 +34,7 @@ from server.arbiter import (
     Signal,
     Transition,
 )
+from policies.switcher.features import camera_pose_of
 from server.worker.assist.controller import AssistController
 from server.worker.clock import FixedRateClock
 from server.worker.episode import ABORTED, FAILED, SUCCEEDED, Episode, task_outcome
@@ -301,7 +302,9 @@ class SessionRuntime:
         self.arbiter = ControlArbiter(self.config.mode, initial_trigger="failure:no_input")
         self.mapper.reset(self.obs.arm_q, self.obs.hand_q)
         if self.assist is not None:
-            self.assist.reset()
+            # The camera may have been re-mounted (camera_jitter): a camera-frame switcher
+            # must see the cloud from where it is now.
+            self.assist.reset(camera_pose=camera_pose_of(self.workcell.camera_in_base()))
         self._switch_prob = None
         self._applied, self._applied_key = None, None
         self.recording = self._open_recording(self.episode)

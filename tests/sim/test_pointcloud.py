@@ -145,3 +145,19 @@ def test_rendered_cloud_masks_by_segment_and_depth() -> None:
     with pytest.raises(PointCloudError):
         rendered_point_cloud(position[..., :2], segmentation, 7, np.eye(4), np.eye(4), 10,
                              np.random.default_rng(0))
+
+
+def test_jittered_camera_stays_within_its_bounds() -> None:
+    from sim.pointcloud import DEFAULT_CAMERA, MAX_CAMERA_JITTER, jittered_camera
+
+    rng = np.random.default_rng(0)
+    assert jittered_camera(DEFAULT_CAMERA, 0.0, rng) is DEFAULT_CAMERA
+    mounts = [jittered_camera(DEFAULT_CAMERA, 0.1, rng) for _ in range(200)]
+    eyes = np.array([m.eye for m in mounts]) - np.asarray(DEFAULT_CAMERA.eye)
+    targets = np.array([m.target for m in mounts]) - np.asarray(DEFAULT_CAMERA.target)
+    assert np.abs(eyes).max() <= 0.1 and np.abs(eyes).max() > 0.09  # the whole range is used
+    assert np.abs(targets).max() <= 0.05
+    assert all(m.width == DEFAULT_CAMERA.width and m.fov_y == DEFAULT_CAMERA.fov_y for m in mounts)
+    for bad in (-0.01, MAX_CAMERA_JITTER + 0.01):
+        with pytest.raises(SimError, match="camera_jitter"):
+            jittered_camera(DEFAULT_CAMERA, bad, rng)

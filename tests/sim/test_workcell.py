@@ -217,6 +217,35 @@ def test_object_points_lie_on_the_target_in_the_base_frame(workcell) -> None:
         cell.object_points(16, source="lidar")
 
 
+def test_camera_jitter_remounts_the_camera_per_seed_and_nothing_else(workcell) -> None:
+    cell = workcell("pick_place")
+    fixed_obs = cell.reset(7)
+    fixed = cell.camera_in_base()
+    # The mount in the base frame: the world mount shifted by the robot base.
+    assert np.allclose(fixed["eye"], np.asarray(cell.env.mounted_camera.eye) - cell.base_pose_world[:3])
+    moved_obs = cell.reset(7, {"camera_jitter": 0.15})
+    moved = cell.camera_in_base()
+    offset = np.asarray(moved["eye"]) - np.asarray(fixed["eye"])
+    assert 0.0 < np.abs(offset).max() <= 0.15
+    assert np.abs(np.asarray(moved["target"]) - np.asarray(fixed["target"])).max() <= 0.075
+    # The object and its placement come from their own streams: jitter does not move them.
+    target = fixed_obs.target_object
+    assert moved_obs.target_object == target
+    assert np.allclose(moved_obs.objects[target], fixed_obs.objects[target], atol=1e-5)
+    # The cloud is still in the base frame, seen from the new side.
+    points = cell.object_points(128, rng=np.random.default_rng(0))
+    assert np.linalg.norm(points.mean(axis=0) - moved_obs.objects[target][:3]) < 0.05
+    cell.reset(7, {"camera_jitter": 0.15})
+    assert cell.camera_in_base() == moved  # same seed, same mount
+    cell.reset(8, {"camera_jitter": 0.15})
+    assert cell.camera_in_base() != moved
+    cell.reset(7)
+    assert cell.camera_in_base() == fixed  # without jitter it is back on its mount
+    for bad in (0.5, -0.1, "far"):
+        with pytest.raises(SimError, match="camera_jitter"):
+            cell.reset(7, {"camera_jitter": bad})
+
+
 def test_closed_workcell_and_unknown_task() -> None:
     from sim.workcell import Workcell
 

@@ -71,10 +71,11 @@ class AssistController:
     def switcher_version(self) -> str | None:
         return self.detector.version if self.detector is not None else None
 
-    def reset(self) -> None:
-        """A new episode (or a hand-back): the switcher may fire again, nothing is running."""
+    def reset(self, camera_pose: np.ndarray | None = None) -> None:
+        """A new episode (or a hand-back): the switcher may fire again, nothing is running.
+        `camera_pose`: a new episode's 4x4 depth-camera pose in the base frame."""
         if self.detector is not None:
-            self.detector.reset()
+            self.detector.reset(camera_pose)
         self.grasp, self.plan = None, None
         self.release_detector.reset()
         self.takeover_detector.reset()

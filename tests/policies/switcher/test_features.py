@@ -3,7 +3,13 @@ import pytest
 
 from policies.errors import PolicyInputError
 from policies.geometry import transform_points
-from policies.switcher.features import DEFAULT_CAMERA_POSE, VARIANTS, build_features, vector_dim
+from policies.switcher.features import (
+    DEFAULT_CAMERA_POSE,
+    VARIANTS,
+    build_features,
+    camera_pose_of,
+    vector_dim,
+)
 
 
 def _frame(t: int = 5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -40,3 +46,23 @@ def test_bad_input_is_refused() -> None:
     points[0, 0, 0] = np.nan
     with pytest.raises(PolicyInputError, match="non-finite"):
         build_features("default", points, q, pose)
+
+
+def test_a_recorded_camera_gives_the_pose_the_camera_frame_cloud_is_seen_from() -> None:
+    # Recordings from before the camera was recorded: it was on its mount.
+    assert np.allclose(camera_pose_of(None), DEFAULT_CAMERA_POSE)
+    assert np.allclose(camera_pose_of({"eye": [0.965, 0.0, 0.55], "target": [0.465, 0.0, 0.05]}),
+                       DEFAULT_CAMERA_POSE)
+    moved = camera_pose_of({"eye": [1.0, 0.2, 0.6], "target": [0.4, -0.05, 0.0]})
+    points, q, pose = _frame()
+    seen = build_features("camera_frame", points, q, pose, moved).points
+    assert np.allclose(transform_points(moved, seen), points, atol=1e-5)
+    assert not np.allclose(seen, build_features("camera_frame", points, q, pose).points, atol=1e-2)
+    # Only the camera-frame cloud depends on the camera.
+    for variant in ("default", "mean_point", "ee_pose"):
+        a, b = build_features(variant, points, q, pose, moved), build_features(variant, points, q, pose)
+        assert np.array_equal(a.vector, b.vector)
+    for bad in ({"eye": [1.0, 0.0]}, {"eye": [1, 0, 0], "target": [1, 0, 0]}, {"target": [0, 0, 0]},
+                {"eye": [np.nan, 0, 0], "target": [0, 0, 0]}):
+        with pytest.raises(PolicyInputError, match="camera"):
+            camera_pose_of(bad)

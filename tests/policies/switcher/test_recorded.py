@@ -29,11 +29,11 @@ def _step(i: int, source: str, trigger: str, points: bool = True) -> StepRecord:
     )
 
 
-def _record(path: Path, steps: list[StepRecord]) -> Path:
+def _record(path: Path, steps: list[StepRecord], extra: dict | None = None) -> Path:
     meta = EpisodeMeta(
         episode_id=path.stem, session_id="s", task="pick_place", env_id="TandemPickPlace-v1",
         robot="xarm7_ability", mode="assist-manual", control_mode="pd_joint_pos", control_hz=20.0,
-        joint_names=JOINTS, reset_options={"object_id": "box_00"},
+        joint_names=JOINTS, reset_options={"object_id": "box_00"}, extra=extra or {},
     )
     with EpisodeRecorder(path, meta, fsync=False) as recorder:
         for step in steps:
@@ -53,6 +53,21 @@ def test_the_manual_hand_over_is_the_switch_frame(tmp_path: Path) -> None:
     # Joint 0 in action order is joint1, stored at index 12 of the articulation order.
     expected = [JOINTS.index(n) for n in SPEC.arm_joint_names + SPEC.hand_joint_names]
     assert np.array_equal(episode.joint_q[3], np.asarray(expected, dtype=float) + 3)
+
+
+def test_the_recorded_camera_pose_comes_with_the_episode(tmp_path: Path) -> None:
+    from policies.switcher.features import DEFAULT_CAMERA_POSE
+
+    steps = [_step(i, "human", "manual") for i in range(10)] + [_step(10, "policy:grasp", "manual")]
+    old = switcher_episode_from_recording(_record(tmp_path / "old.mcap", steps))
+    assert old is not None and np.allclose(old.camera_pose, DEFAULT_CAMERA_POSE)
+    camera = {"eye": [1.05, -0.1, 0.6], "target": [0.5, 0.05, 0.0]}
+    moved = switcher_episode_from_recording(_record(tmp_path / "new.mcap", steps, {"camera": camera}))
+    assert moved is not None and np.allclose(moved.camera_pose[:3, 3], camera["eye"])
+    forward = np.asarray(camera["target"]) - camera["eye"]
+    assert np.allclose(moved.camera_pose[:3, 2], forward / np.linalg.norm(forward))
+    with pytest.raises(DatasetError, match="camera"):
+        switcher_episode_from_recording(_record(tmp_path / "bad.mcap", steps, {"camera": {"eye": 1}}))
 
 
 def test_episodes_without_a_manual_switch_or_clouds_are_skipped(tmp_path: Path) -> None:

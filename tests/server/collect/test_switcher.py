@@ -6,8 +6,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from policies.switcher.features import DEFAULT_CAMERA_POSE
 from policies.switcher.recorded import recorded_switcher_episodes
 from server.cli import main as tandem
 from server.collect import CollectConfig
@@ -19,13 +21,15 @@ def test_episodes_are_shared_over_the_operators() -> None:
     assert CollectConfig(episodes=2, concurrency=4).shares() == [1, 1]
     with pytest.raises(ValueError, match=">= 1"):
         CollectConfig(episodes=0)
+    with pytest.raises(ValueError, match="camera jitter"):
+        CollectConfig(episodes=1, camera_jitter=1.0)
 
 
 @pytest.mark.slow
 def test_collected_hand_overs_land_in_the_servers_storage(tmp_path: Path, capsys) -> None:
     data = tmp_path / "data"
     code = tandem(["collect", "switcher", "--episodes", "1", "--patience", "20", "--seed", "3",
-                   "--data-dir", str(data), "--json"])
+                   "--camera-jitter", "0.1", "--data-dir", str(data), "--json"])
     report = json.loads(capsys.readouterr().out)
     assert code == 0, report
     assert report["episodes_run"] == 1 and len(report["sessions"]) == 1
@@ -37,3 +41,5 @@ def test_collected_hand_overs_land_in_the_servers_storage(tmp_path: Path, capsys
     # What the index counted as handed over is what the reader finds in the recordings.
     assert len(episodes) == report["handed_over"]
     assert all(0 < e.switch_frame < len(e.points) for e in episodes)
+    # The session re-mounted its camera, and the episode says from where the cloud was seen.
+    assert all(not np.allclose(e.camera_pose, DEFAULT_CAMERA_POSE) for e in episodes)

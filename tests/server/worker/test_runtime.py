@@ -288,3 +288,24 @@ def test_a_held_out_session_draws_every_episode_from_the_held_out_split(workcell
     held_out = [get_object(e.data["target_object"]).split for e in starts[:3]]
     assert held_out == ["held_out"] * 3
     assert starts[3].data["target_object"] == "cylinder_00"
+
+
+def test_a_jittered_session_records_where_its_camera_was_each_episode(workcell, mapper, tmp_path) -> None:
+    from storage.recording import read_episode
+
+    runtime, outlet = make_runtime(workcell, mapper, tmp_path, camera_jitter=0.1)
+    operator = Operator()
+    runtime.tick(MailboxBatch(operator.controller([0.0, 0.0, 0.0])))
+    runtime.tick(MailboxBatch(None, intents=[operator.intent("reset")]))
+    # A reset naming an object replaces the split, not the camera jitter.
+    runtime.tick(MailboxBatch(None, commands=[Command("reset", 7, options={"object_id": "cylinder_00"})]))
+    runtime.tick(MailboxBatch(None, commands=[Command("end", 9)]))
+    runtime.join_recordings()
+    starts = outlet.events("episode_start")
+    assert [e.data["reset_options"] for e in starts] == [
+        {"camera_jitter": 0.1}, {"camera_jitter": 0.1}, {"object_id": "cylinder_00", "camera_jitter": 0.1}]
+    paths = [e.data["path"] for e in outlet.events("recording_closed")]
+    cameras = [read_episode(p)[0].extra["camera"] for p in paths]
+    assert len(cameras) == 3 and len({tuple(c["eye"]) for c in cameras}) == 3
+    mount = np.array([0.965, 0.0, 0.55])  # the camera's mount in the base frame
+    assert all(0 < np.abs(np.asarray(c["eye"]) - mount).max() <= 0.1 for c in cameras)

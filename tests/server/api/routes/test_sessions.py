@@ -39,6 +39,8 @@ def test_healthz_and_openapi(api: httpx.Client) -> None:
      ({"task": "stack", "seed": -1}, "greater than or equal to 0"),
      ({"task": "stack", "colour": "red"}, "Extra inputs are not permitted"),
      ({"task": "stack", "object_split": "test"}, "valid object_splits: train, held_out"),
+     ({"task": "stack", "camera_jitter": 0.5}, "less than or equal to 0.3"),
+     ({"task": "stack", "camera_jitter": -0.1}, "greater than or equal to 0"),
      ({}, "Field required")],
 )
 def test_create_rejects_bad_parameters_with_clear_422s(api: httpx.Client, body: dict,
