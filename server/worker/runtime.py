@@ -25,6 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from policies.switcher.features import camera_pose_of
 from protocol import HandInput, IntentKind
 from server.arbiter import (
     ASSISTED_MODES,
@@ -34,7 +35,6 @@ from server.arbiter import (
     Signal,
     Transition,
 )
-from policies.switcher.features import camera_pose_of
 from server.worker.assist.controller import AssistController
 from server.worker.clock import FixedRateClock
 from server.worker.episode import ABORTED, FAILED, SUCCEEDED, Episode, task_outcome
