@@ -4,7 +4,9 @@ The seed's metric takes, per held-out episode, the frame with the highest predic
 and reports the mean absolute difference to the ground-truth switch frame, in frames and in
 seconds. We also report what the deployed rule (first frame with p > threshold) does, because
 that is what a session sees: its error over the episodes where it fired, and how often it never
-fired at all.
+fired at all. Models evaluated on the same episodes are compared pairwise (`paired_difference`):
+the per-episode error difference with a bootstrap interval, since a few hard episodes dominate
+a 30-40 episode mean.
 """
 
 from __future__ import annotations
@@ -33,10 +35,43 @@ class SwitcherEvaluation:
     threshold_frame_error: float | None  # mean |first p > threshold - switch| where it fired
     threshold_fire_rate: float  # fraction of episodes where p ever exceeded the threshold
     threshold: float
+    episode_ids: tuple[str, ...] = ()
+    frame_errors: tuple[int, ...] = ()  # |argmax p - switch frame| per episode, same order
+
+    def as_dict(self) -> dict:
+        """Plain-data form for JSON output."""
+        return {**self.__dict__, "episode_ids": list(self.episode_ids),
+                "frame_errors": list(self.frame_errors)}
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """Mean over episodes of (`variant`'s frame error - `baseline`'s), with a 95 % bootstrap
+    interval: an interval above 0 means the baseline is better on these episodes."""
+
+    variant: str
+    baseline: str
+    n_episodes: int
+    mean: float
+    low: float
+    high: float
 
     def as_dict(self) -> dict:
         """Plain-data form for JSON output."""
         return dict(self.__dict__)
+
+
+def paired_difference(baseline: SwitcherEvaluation, other: SwitcherEvaluation, *,
+                      samples: int = 10_000, seed: int = 0) -> PairedDifference:
+    """`other` minus `baseline`, episode by episode (both must cover the same episodes)."""
+    if baseline.episode_ids != other.episode_ids or not baseline.episode_ids:
+        raise DatasetError("a paired comparison needs both models evaluated on the same episodes")
+    diff = np.asarray(other.frame_errors, float) - np.asarray(baseline.frame_errors, float)
+    rng = np.random.default_rng(seed)
+    means = diff[rng.integers(0, diff.size, (samples, diff.size))].mean(axis=1)
+    low, high = np.quantile(means, [0.025, 0.975])
+    return PairedDifference(other.variant, baseline.variant, int(diff.size), float(diff.mean()),
+                            float(low), float(high))
 
 
 def evaluate_switcher(
@@ -63,4 +98,6 @@ def evaluate_switcher(
         threshold_frame_error=float(np.mean(fired_errors)) if fired_errors else None,
         threshold_fire_rate=len(fired_errors) / len(episodes),
         threshold=threshold,
+        episode_ids=tuple(e.episode_id for e in episodes),
+        frame_errors=tuple(int(e) for e in frame_errors),
     )

@@ -24,6 +24,7 @@ def _switcher(args: argparse.Namespace) -> int:
         evaluate_checkpoints,
         held_out_episodes_of,
     )
+    from policies.switcher.evaluation import paired_difference
     from storage.errors import StorageError
 
     limit_torch_threads(1)
@@ -49,11 +50,15 @@ def _switcher(args: argparse.Namespace) -> int:
     except (PolicyError, StorageError) as exc:
         print(f"tandem eval switcher: {exc}", file=sys.stderr)
         return 1
+    by_variant = {r.variant: r for r in rows}
+    paired = [paired_difference(by_variant["default"], r).as_dict()
+              for r in rows if r.variant != "default"] if "default" in by_variant else []
     summary = {
         "held_out_episodes": len(held_out),
         "frame_seconds": held_out[0].control_dt,
         "seed_table_iii": {"default": 5.67, "camera_frame": 7.56, "mean_point": 16.44, "ee_pose": 16.11},
         "rows": [r.as_dict() for r in rows],
+        "paired_vs_default": paired,
         "seconds": round(time.perf_counter() - started, 1),
     }
     if args.json:
@@ -66,6 +71,10 @@ def _switcher(args: argparse.Namespace) -> int:
         thr = "-" if r.threshold_frame_error is None else f"{r.threshold_frame_error:.2f}"
         print(f"{r.variant:<14}{r.abs_frame_error:>14.2f}{r.abs_time_error:>18.3f}{thr:>17}"
               f"{r.threshold_fire_rate:>7.0%}{summary['seed_table_iii'][r.variant]:>13.2f}")
+    if paired:
+        print("\nper-episode frame error, ablation minus default (95% bootstrap CI; > 0: default better)")
+        for d in paired:
+            print(f"{d['variant']:<14}{d['mean']:>+8.2f}  [{d['low']:+.2f}, {d['high']:+.2f}]")
     return 0
 
 

@@ -124,9 +124,17 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
                        "--database-url", f"sqlite:///{server.data_dir / 'tandem.db'}",
                        "--object-store-url", str(server.data_dir)])
         assert code == 0
-        evaluated = {r["variant"]: r for r in json.loads(capsys.readouterr().out)["rows"]}
+        report = json.loads(capsys.readouterr().out)
+        evaluated = {r["variant"]: r for r in report["rows"]}
         assert evaluated["default"]["abs_frame_error"] == pytest.approx(
             table["default"]["abs_frame_error"], abs=1e-6)
+        # Each ablation against the default, episode by episode.
+        paired = {d["variant"]: d for d in report["paired_vs_default"]}
+        assert set(paired) == {"camera_frame", "mean_point", "ee_pose"}
+        for variant, d in paired.items():
+            assert d["mean"] == pytest.approx(
+                evaluated[variant]["abs_frame_error"] - evaluated["default"]["abs_frame_error"])
+            assert d["low"] <= d["mean"] <= d["high"]
 
         # A latest version whose file is gone refuses new sessions, naming it.
         with database.transaction() as tx:
