@@ -18,13 +18,13 @@ def _switcher(args: argparse.Namespace) -> int:
     from policies.errors import PolicyError
     from policies.runtime import limit_torch_threads
     from policies.switcher.checkpoint import load_switcher
+    from policies.switcher.evaluation import paired_difference
     from policies.switcher.features import VARIANTS
     from policies.switcher.pipeline import (
         checkpoint_path,
         evaluate_checkpoints,
         held_out_episodes_of,
     )
-    from policies.switcher.evaluation import paired_difference
     from storage.errors import StorageError
 
     limit_torch_threads(1)
