@@ -35,9 +35,9 @@ from protocol.messages import (
 from protocol.version import PROTOCOL_VERSION, SUPPORTED_VERSIONS
 
 __all__ = [
-    "Alignment",
     "PROTOCOL_VERSION",
     "SUPPORTED_VERSIONS",
+    "Alignment",
     "ClientMessage",
     "CloseCode",
     "ControlSource",

@@ -17,7 +17,13 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ValidationError
 
-from protocol.errors import DecodeError, MessageTooLarge, ProtocolError, UnknownMessageType, ValidationFailed
+from protocol.errors import (
+    DecodeError,
+    MessageTooLarge,
+    ProtocolError,
+    UnknownMessageType,
+    ValidationFailed,
+)
 from protocol.hand import NUM_HAND_KEYPOINTS
 from protocol.limits import Limits
 from protocol.messages import (

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator
 
@@ -136,7 +136,7 @@ class Ping(_Message):
 
 
 ClientMessage = Annotated[
-    Union[Hello, DeviceInfo, ControllerInput, HandInput, Intent, Ping],
+    Hello | DeviceInfo | ControllerInput | HandInput | Intent | Ping,
     Field(discriminator="type"),
 ]
 
@@ -239,15 +239,12 @@ class Pong(_Message):
 
 
 ServerMessage = Annotated[
-    Union[Welcome, State, Event, ErrorMessage, Pong],
+    Welcome | State | Event | ErrorMessage | Pong,
     Field(discriminator="type"),
 ]
 
 AnyMessage = Annotated[
-    Union[
-        Hello, DeviceInfo, ControllerInput, HandInput, Intent, Ping,
-        Welcome, State, Event, ErrorMessage, Pong,
-    ],
+    Hello | DeviceInfo | ControllerInput | HandInput | Intent | Ping | Welcome | State | Event | ErrorMessage | Pong,
     Field(discriminator="type"),
 ]
 
