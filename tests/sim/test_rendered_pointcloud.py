@@ -35,3 +35,26 @@ def test_camera_cloud_matches_the_geometric_cloud_of_the_same_view() -> None:
         assert shifted.mean(axis=0)[1] - camera.mean(axis=0)[1] == pytest.approx(0.05, abs=0.01)
     finally:
         cell.close()
+
+
+@pytest.mark.slow
+def test_a_remounted_camera_renders_from_its_new_pose() -> None:
+    from sim.tasks.base import DEPTH_CAMERA_NAME
+    from sim.workcell import Workcell
+
+    cell = Workcell("pick_place", camera=True)
+    try:
+        obs = cell.reset(3, {"camera_jitter": 0.15})
+        # The rendered sensor was rebuilt at the episode's mount, not the default one.
+        sensor = cell.env.scene.sensors[DEPTH_CAMERA_NAME]
+        rendered_eye = sensor.camera.global_pose.raw_pose[0, :3].cpu().numpy()
+        assert np.allclose(rendered_eye, cell.env.camera_spec.eye, atol=1e-4)
+        assert not np.allclose(rendered_eye, cell.env.mounted_camera.eye, atol=1e-2)
+        camera = cell.object_points(512, source="camera", rng=np.random.default_rng(0))
+        geometry = cell.object_points(512, rng=np.random.default_rng(0))
+        # Both sources see the object from the same new side, in the base frame.
+        assert cKDTree(geometry).query(camera)[0].mean() < 0.006
+        centre = obs.objects[obs.target_object][:3]
+        assert np.linalg.norm(camera.mean(axis=0)[:2] - centre[:2]) < 0.03
+    finally:
+        cell.close()
