@@ -23,7 +23,13 @@ from sim.errors import (
     SimError,
     WorkcellClosedError,
 )
-from sim.pointcloud import DEFAULT_CAMERA, CameraSpec, geometric_point_cloud, rendered_point_cloud
+from sim.pointcloud import (
+    DEFAULT_CAMERA,
+    CameraSpec,
+    geometric_point_cloud,
+    rendered_point_cloud,
+    to_frame,
+)
 from sim.registry import env_id, register_all
 from sim.robots.specs import RobotSpec, get_robot_spec
 
@@ -173,10 +179,8 @@ class Workcell:
         self._check_open()
         env = self._env
         T_base_world = env.base_pose_world.inv().to_transformation_matrix()
-        spec = env.camera_spec
-        return {name: [float(v) for v in T_base_world[:3, :3] @ np.asarray(point, float)
-                       + T_base_world[:3, 3]]
-                for name, point in (("eye", spec.eye), ("target", spec.target))}
+        eye, target = to_frame(np.array([env.camera_spec.eye, env.camera_spec.target]), T_base_world)
+        return {"eye": eye.tolist(), "target": target.tolist()}
 
     def object_points(
         self, n: int = 512, *, source: str = "geometry", rng: np.random.Generator | None = None

@@ -107,13 +107,13 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
         created = False
         try:
             if config.session_id is None:
-                split: dict[str, object] = (
+                options: dict[str, object] = (
                     {"object_split": config.object_split} if config.object_split else {})
                 if config.camera_jitter:
-                    split["camera_jitter"] = config.camera_jitter
+                    options["camera_jitter"] = config.camera_jitter
                 answer = await api.create_session(
                     task=config.task, robot=config.robot, mode=config.mode,
-                    operator=config.operator, seed=config.seed, **split)
+                    operator=config.operator, seed=config.seed, **options)
                 session_id, token = session_credentials(answer)
                 created = True
                 status(f"created session {session_id}; waiting for its simulator")

@@ -137,14 +137,12 @@ class SessionRuntime:
         self.assist = assist
         self._switch_prob: float | None = None
         self._reset_options: dict[str, Any] = {}  # of the current episode
-        # The session's own reset options (its object split, its camera jitter). A reset that
-        # names an object or split replaces the split but keeps the camera jitter.
+        # The session's own reset options: its object split and its camera jitter.
+        self._split_options: dict[str, Any] = (
+            {"object_split": config.object_split} if config.object_split else {})
         self._camera_options: dict[str, Any] = (
             {"camera_jitter": config.camera_jitter} if config.camera_jitter else {})
-        self._session_options: dict[str, Any] = {
-            **({"object_split": config.object_split} if config.object_split else {}),
-            **self._camera_options}
-        self.obs: Observation = workcell.reset(self._seed_for(0), options=self._session_options)
+        self.obs: Observation = workcell.reset(self._seed_for(0), options=self._episode_options())
 
     # ------------------------------------------------------------------ the loop
 
@@ -200,7 +198,7 @@ class SessionRuntime:
         if command.kind == "start":
             if not self.started:
                 self.started = True
-                self._begin_episode(reset=False, options=self._session_options)
+                self._begin_episode(reset=False, options=self._episode_options())
         elif command.kind == "pause":
             self.paused = True
         elif command.kind == "resume":
@@ -283,10 +281,13 @@ class SessionRuntime:
     def _next_episode(self, seed: int | None, options: dict[str, Any] | None = None) -> None:
         if self.episode is not None and self.episode.active:
             self._end_episode(ABORTED, "reset")
-        # A reset that names an object or split replaces the session's choice, never mixes
-        # with it (a train object under the session's held-out split would be refused).
-        self._begin_episode(reset=True, seed=seed, options=(
-            {**options, **self._camera_options} if options else self._session_options))
+        self._begin_episode(reset=True, seed=seed, options=self._episode_options(options))
+
+    def _episode_options(self, chosen: dict[str, Any] | None = None) -> dict[str, Any]:
+        """An episode's env reset options. A reset that names an object or split replaces the
+        session's split, never mixes with it (a train object under the session's held-out split
+        would be refused); the session's camera jitter applies whatever the reset chose."""
+        return {**(chosen or self._split_options), **self._camera_options}
 
     def _begin_episode(self, *, reset: bool, seed: int | None = None,
                        options: dict[str, Any] | None = None) -> None:
@@ -301,13 +302,13 @@ class SessionRuntime:
         self.episode = Episode(index, seed)
         self.arbiter = ControlArbiter(self.config.mode, initial_trigger="failure:no_input")
         self.mapper.reset(self.obs.arm_q, self.obs.hand_q)
+        camera = self.workcell.camera_in_base()  # re-mounted at a reset with camera_jitter
         if self.assist is not None:
-            # The camera may have been re-mounted (camera_jitter): a camera-frame switcher
-            # must see the cloud from where it is now.
-            self.assist.reset(camera_pose=camera_pose_of(self.workcell.camera_in_base()))
+            # A camera-frame switcher must see the cloud from where the camera is now.
+            self.assist.reset(camera_pose=camera_pose_of(camera))
         self._switch_prob = None
         self._applied, self._applied_key = None, None
-        self.recording = self._open_recording(self.episode)
+        self.recording = self._open_recording(self.episode, camera)
         self._extras = self._capture_extras(0)
         self._emit("episode_start", {
             "seed": seed, "reset_options": self._reset_options,
@@ -347,7 +348,8 @@ class SessionRuntime:
     def _episode_id(self, index: int) -> str:
         return f"{self.config.session_id}-{index:04d}"
 
-    def _open_recording(self, episode: Episode) -> EpisodeRecording | None:
+    def _open_recording(self, episode: Episode, camera: dict[str, list[float]]
+                        ) -> EpisodeRecording | None:
         if self.config.recordings_dir is None:
             return None
         from storage.recording import EpisodeMeta
@@ -364,7 +366,7 @@ class SessionRuntime:
             max_episode_steps=int(self.config.episode_time_limit_s * self.control_hz),
             extra={"action_joint_names": list(spec.action_joint_names),
                    "episode_index": episode.index, "target_object": self.obs.target_object,
-                   "camera": self.workcell.camera_in_base()},
+                   "camera": camera},
         )
         try:
             return EpisodeRecording(Path(self.config.recordings_dir), meta)
