@@ -11,8 +11,13 @@ the mode does:
   object (``press_at="hover"``): the policy's transit passes a point 10 cm over its own
   pre-grasp, so a descent beside the object first is undone by the policy rising again.
   ``press_at="pregrasp"`` keeps the teleop habit of descending first (the recordings of
-  ``tandem collect switcher`` before this habit existed press there). While the policy drives the operator holds the hand
-  still (a clutched device moving 5 cm would take control back by motion) and keeps streaming.
+  ``tandem collect switcher`` before this habit existed press there). ``press_at="object"`` is
+  the person who has also seen that the policy turns the wrist to the grasp it picks: they bring
+  the open hand over the object with the wrist as it is and press. The other two turn the wrist
+  into the operator's own side grasp first (~170° from the xArm's rest pose, ~5 s at a person's
+  wrist speed), which the policy then turns back 100-175°. While the policy drives the operator
+  holds the hand still (a clutched device moving 5 cm would take control back by motion) and
+  keeps streaming.
 - ``assist-neural``: approach as in teleop, hand pre-shaped, because the switcher is meant to
   recognise a person *about to grasp*; the coarse hover, then the precise (slower) descent to
   the pre-grasp, then hold there for up to ``switch_wait_s`` for the switcher to take over. If
@@ -44,6 +49,7 @@ from clients.sim_operator.plans import (
     PlanReport,
     TaskLayout,
     aim_grasp,
+    aim_object,
     backed_off,
     close_in,
     hand_posture,
@@ -58,7 +64,7 @@ log = logging.getLogger(__name__)
 ASSIST_MANUAL = "assist-manual"
 ASSIST_NEURAL = "assist-neural"
 ASSISTED_MODES = (ASSIST_MANUAL, ASSIST_NEURAL)
-PRESS_POINTS = ("hover", "pregrasp")
+PRESS_POINTS = ("hover", "pregrasp", "object")
 
 
 @dataclass(frozen=True)
@@ -86,7 +92,13 @@ class AssistHabits:
     the pre-grasp, where the policy's transit passes anyway) or ``pregrasp`` (after the
     teleop-style descent beside the object)."""
 
+    hover_clearance_m: float = 0.05
+    """``press_at="object"``: how far the open hand's lowest point stays above the object's top
+    while a person holds the hand over it: clear of it, with a margin for the aim error."""
+
     def __post_init__(self) -> None:
+        if self.hover_clearance_m < 0:
+            raise SimOperatorError("hover clearance must be >= 0")
         if self.approach_tolerance_m <= 0 or self.policy_requests < 1:
             raise SimOperatorError("approach tolerance must be > 0 and policy_requests >= 1")
         if self.press_at not in PRESS_POINTS:
@@ -108,14 +120,16 @@ async def assisted_pick_and_place(
         if len(report.policy_failures) >= habits.policy_requests:
             break  # the tool failed twice: grasp alone
         await runtime.hesitate()
-        grasp_position, grasp_rotation, pregrasp, above = aim_grasp(runtime, target, strategy,
-                                                                    report)
         mark = controls.mark()
-        if mode == ASSIST_MANUAL:
-            approach = _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
+        if mode == ASSIST_MANUAL and habits.press_at == "object":
+            approach = _hover_over_object(runtime, strategy, habits, target, report)
         else:
-            approach = _approach_for_switcher(runtime, strategy, habits, above, pregrasp,
-                                              grasp_rotation)
+            grasp_position, grasp_rotation, pregrasp, above = aim_grasp(runtime, target,
+                                                                        strategy, report)
+            approach = (
+                _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
+                if mode == ASSIST_MANUAL else
+                _approach_for_switcher(runtime, strategy, habits, above, pregrasp, grasp_rotation))
         handed = await _unless_handed_over(runtime, controls, mark, approach)
         if not handed and mode == ASSIST_MANUAL:
             await runtime.wait(runtime.skill.reaction_delay_s)  # sees the hand arrive, presses
@@ -147,6 +161,18 @@ async def assisted_pick_and_place(
     if grasped:
         await place(runtime, layout, target, strategy, report)
     return report
+
+
+def _hover_over_object(runtime: OperatorRuntime, strategy: GraspStrategy,
+                       habits: AssistHabits, target: str,
+                       report: PlanReport) -> Coroutine[Any, Any, Any]:
+    """The gross approach of a person who leaves the grasp to the policy: bring the open hand
+    over the object (aiming as imprecisely as for any grasp), the wrist left as it is: the
+    policy turns it to the grasp it picks, so turning it first is wasted time."""
+    aimed = aim_object(runtime, target, report)
+    rotation = runtime.goal[1]
+    hover = strategy.hover_over(aimed, rotation, habits.hover_clearance_m)
+    return runtime.move_to(hover, rotation, tolerance=habits.approach_tolerance_m)
 
 
 async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above: Any,
@@ -250,11 +276,13 @@ a half-closed hand reads ~0.8, clearly above the 0.6 that arms the release."""
 
 async def _grip_along(runtime: OperatorRuntime, strategy: GraspStrategy) -> None:
     """The policy holds the object: close one's own hand too (it does not move the held robot
-    hand; closing then opening is the release gesture), and take the arm back."""
+    hand; closing then opening is the release gesture), and take the arm back. The hand closes
+    while the arm sets off, as a person's would: nothing waits on the closing (the release
+    gesture's opening comes only after the carry)."""
     if runtime.device.tracks_fingers and strategy.hand_style == "power":
-        await runtime.set_hand(*GRIP_ALONG_TRACKED)
+        await runtime.set_hand(*GRIP_ALONG_TRACKED, wait=False)
     else:
-        await runtime.set_hand(*hand_posture(runtime, strategy, "closed"))
+        await runtime.set_hand(*hand_posture(runtime, strategy, "closed"), wait=False)
     await runtime.resume_driving()
 
 

@@ -69,6 +69,19 @@ class GraspStrategy:
         position[2] += max(0.0, TABLE_Z + self.min_height - lowest)
         return position, rotation
 
+    def hover_over(self, object_position: np.ndarray, rotation: np.ndarray,
+                   clearance: float) -> np.ndarray:
+        """End-effector position that holds the open hand over an object with the wrist turned
+        as it is (``rotation``): the hand's grasp centre straight above the object's centre, and
+        the lowest open-hand point ``clearance`` above the object's top."""
+        centre = np.asarray(object_position, dtype=np.float64)
+        rotation = np.asarray(rotation, dtype=np.float64)
+        position = centre - rotation @ self.centre_in_hand
+        top = TABLE_Z + 2.0 * object_half_height(centre)
+        lowest = min(float((position + rotation @ point)[2]) for point in self.low_points)
+        position[2] += top + clearance - lowest
+        return position
+
     def pregrasp(self, grasp_position: np.ndarray, grasp_rotation: np.ndarray) -> np.ndarray:
         """Where the hand starts its straight move into the grasp."""
         return grasp_position - self.backoff * (grasp_rotation @ self.approach_axis)

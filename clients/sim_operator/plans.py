@@ -156,10 +156,9 @@ async def teleop_grasp(runtime: OperatorRuntime, target: str, strategy: GraspStr
     return False
 
 
-def aim_grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
-              report: PlanReport) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Look at the object and decide where to grasp it: (grasp position, grasp rotation,
-    pre-grasp position, hover position above the pre-grasp). Counts one grasp attempt."""
+def aim_object(runtime: OperatorRuntime, target: str, report: PlanReport) -> np.ndarray:
+    """Look at the object and aim at its centre, as imprecisely as the skill aims (sometimes a
+    gross miss). Counts one grasp attempt."""
     skill = runtime.skill
     report.grasp_attempts += 1
     seen = runtime.seen().object(target)
@@ -168,7 +167,15 @@ def aim_grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
         report.object_half_height = object_half_height(seen.position)
     gross = bool(runtime.rng.random() < skill.mistake_rate)
     report.gross_misses += int(gross)
-    aimed = seen.position + _aim_error(runtime, gross)
+    return seen.position + _aim_error(runtime, gross)
+
+
+def aim_grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
+              report: PlanReport) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Look at the object and decide where to grasp it: (grasp position, grasp rotation,
+    pre-grasp position, hover position above the pre-grasp). Counts one grasp attempt."""
+    aimed = aim_object(runtime, target, report)
+    seen = runtime.seen().object(target)
     grasp_position, grasp_rotation = strategy.grasp_pose(aimed, seen.rotation)
     pregrasp = strategy.pregrasp(grasp_position, grasp_rotation)
     above = pregrasp + np.array([0.0, 0.0, strategy.approach_height])

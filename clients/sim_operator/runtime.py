@@ -376,9 +376,10 @@ class OperatorRuntime:
         return float(np.linalg.norm(self._goal_position - self.seen().ee.position))
 
     async def set_hand(self, closure: float, thumb: float | None = None,
-                       duration_s: float | None = None) -> None:
+                       duration_s: float | None = None, *, wait: bool = True) -> None:
         """Open (0) or close (1) the hand over ``duration_s`` (default: the skill's);
-        ``thumb`` moves the thumb on its own (``None``: with the fingers)."""
+        ``thumb`` moves the thumb on its own (``None``: with the fingers). ``wait=False``
+        starts the movement and returns at once: the hand goes on closing while the arm moves."""
         now = self.clock()
         target = np.clip([closure, closure if thumb is None else thumb], 0.0, 1.0)
         current = self._posture(now)
@@ -386,7 +387,8 @@ class OperatorRuntime:
         duration = max(1e-3, full * float(np.abs(target - current).max()))
         self._hand_from, self._hand_to = current, target
         self._hand_start, self._hand_duration = now, duration
-        await self.wait(duration)
+        if wait:
+            await self.wait(duration)
 
     @property
     def closure(self) -> float:

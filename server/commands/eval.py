@@ -192,9 +192,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     mo.add_argument("--block", type=int, default=5, help="episodes per session")
     mo.add_argument("--robot", default=None, help="robot (default: the server's, xarm7_ability)")
     mo.add_argument("--skill", default="expert", choices=("expert", "novice"))
-    mo.add_argument("--press-at", default="hover", choices=("hover", "pregrasp"),
-                    help="assist-manual: press 'grasp' over the object (hover) or after "
-                         "descending beside it (pregrasp, the teleop habit)")
+    mo.add_argument("--press-at", default="object", choices=("object", "hover", "pregrasp"),
+                    help="assist-manual: press 'grasp' with the open hand over the object and "
+                         "the wrist as it is (object), over the operator's own pre-grasp with "
+                         "the wrist turned to its grasp (hover), or after descending beside "
+                         "the object (pregrasp, the teleop habit)")
     mo.add_argument("--object-split", default="train", choices=("train", "held_out"),
                     help="object split the sessions draw their targets from")
     mo.add_argument("--patience", type=float, default=DEFAULT_PATIENCE_S,

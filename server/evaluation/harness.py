@@ -52,8 +52,10 @@ class ModesEvalConfig:
     robot: str | None = None
     """None: the server's default robot."""
     skill: str = "expert"
-    press_at: str = "hover"
-    """``assist-manual``: where the simulated operator presses "grasp" (``AssistHabits``)."""
+    press_at: str = "object"
+    """``assist-manual``: where the simulated operator presses "grasp" (``AssistHabits``):
+    with the open hand over the object, the wrist as it is (the habit of a person who has
+    watched the policy turn the wrist itself), unless told otherwise."""
     object_split: str = "train"
     """Split the sessions draw target objects from: train or held_out."""
     patience_s: float = DEFAULT_PATIENCE_S

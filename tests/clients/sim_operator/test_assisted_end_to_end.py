@@ -22,6 +22,8 @@ import numpy as np
 import pytest
 
 from clients.sim_operator import OperatorConfig, run_operator
+from clients.sim_operator.assisted import AssistHabits
+from protocol.rotations import angle_between, quaternion_to_matrix
 from server.launcher import ServerProcess
 from storage.db import Database, EpisodeFilter, list_control_segments, list_episodes, list_events
 from storage.recording import read_episode
@@ -40,9 +42,9 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
         yield process
 
 
-def _play(server: ServerProcess, mode: str) -> dict:
+def _play(server: ServerProcess, mode: str, habits: AssistHabits | None = None) -> dict:
     config = OperatorConfig(server=server.base_url, task="pick_place", mode=mode, device="vr",
-                            episodes=1, seed=SEED, binary=True)
+                            episodes=1, seed=SEED, binary=True, habits=habits or AssistHabits())
     summary = asyncio.run(asyncio.wait_for(run_operator(config), timeout=240))
     result = summary.as_dict()
     assert result["ok"], result["run_error"]
@@ -126,6 +128,31 @@ def test_assist_manual_hand_over_hold_release(server: ServerProcess) -> None:
     assert ("human", "manual") in db_sources[policy_at + 1:]
     kinds = [e.kind for e in db_events]
     assert "control_change" in kinds and "episode_end" in kinds
+
+
+def _rotation(pose7: np.ndarray) -> np.ndarray:
+    return quaternion_to_matrix(pose7[3:7])  # ee poses are xyz + wxyz
+
+
+@pytest.mark.slow
+def test_assist_manual_pressed_over_the_object_with_the_wrist_as_it_is(
+        server: ServerProcess) -> None:
+    result = _play(server, "assist-manual", AssistHabits(press_at="object"))
+    episode = result["episodes"][0]
+    assert episode["outcome"] == "succeeded", episode
+    assert episode["assist"]["policy_lifts"] == 1 and episode["assist"]["self_grasps"] == 0
+    steps, _ = _recording(server, result["session_id"])
+    first_policy = next(i for i, s in enumerate(steps) if s.control_source == "policy:grasp")
+    start, pressed = steps[0], steps[first_policy]
+    # The operator brought the hand over the object without turning the wrist (tremor and
+    # tracking only): the policy turned it, in its own hand-over.
+    assert np.degrees(angle_between(_rotation(start.ee_pose), _rotation(pressed.ee_pose))) < 15
+    assert np.linalg.norm(pressed.ee_pose[:3] - start.ee_pose[:3]) > 0.05
+    target = pressed.object_poses[episode["target_object"]]
+    assert np.linalg.norm(pressed.ee_pose[:2] - np.asarray(target[:2])) < 0.12
+    after = steps[first_policy:]
+    turned = max(angle_between(_rotation(pressed.ee_pose), _rotation(s.ee_pose)) for s in after)
+    assert np.degrees(turned) > 30
 
 
 @pytest.mark.slow

@@ -53,3 +53,23 @@ def test_half_height_and_unknown_robot() -> None:
     assert object_half_height(np.array([0.4, 0.0, -0.2])) > 0
     with pytest.raises(SimOperatorError):
         get_strategy("ur5")
+
+
+def test_hover_over_keeps_the_wrist_and_holds_the_open_hand_clear_of_the_top() -> None:
+    fingers_down = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # xArm rest
+    centre = np.array([0.44, 0.04, 0.02])
+    top = 2 * centre[2]
+    for strategy in STRATEGIES.values():
+        for rotation in (fingers_down, strategy.palm_rotation):
+            position = strategy.hover_over(centre, rotation, 0.05)
+            # The hand's grasp centre is straight above the object's centre...
+            grasp_centre = position + rotation @ strategy.centre_in_hand
+            assert np.allclose(grasp_centre[:2], centre[:2])
+            # ...and the lowest open-hand point 5 cm over its top, not lower.
+            lowest = min((position + rotation @ p)[2] for p in strategy.low_points)
+            assert lowest == pytest.approx(top + 0.05)
+    # A taller object is hovered over higher.
+    ability = get_strategy("xarm7_ability")
+    low = ability.hover_over(centre, fingers_down, 0.05)
+    high = ability.hover_over(centre + [0.0, 0.0, 0.03], fingers_down, 0.05)
+    assert high[2] - low[2] == pytest.approx(0.06)

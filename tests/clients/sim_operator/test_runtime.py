@@ -65,3 +65,19 @@ def test_stream_rate_and_moves_need_an_engaged_clutch() -> None:
     with pytest.raises(SimOperatorError):
         make_device("joystick", np.random.default_rng(0))
 
+
+
+def test_a_hand_change_can_go_on_while_the_operator_does_something_else() -> None:
+    now = [100.0]
+    client = SessionClient("http://127.0.0.1:9", "s", "t")  # never connected
+    rng = np.random.default_rng(0)
+    runtime = OperatorRuntime(client, make_device("vr", rng), EXPERT,
+                              TrackingAlignment(OPENXR_TO_ROBOT, 1.0), rng, clock=lambda: now[0])
+    # Without a streaming loop nothing ticks: a waiting hand change could never return.
+    asyncio.run(asyncio.wait_for(runtime.set_hand(1.0, wait=False), timeout=1.0))
+    assert runtime.closure == pytest.approx(0.0)
+    # The posture still moves over the skill's closing time, from where it was.
+    now[0] += EXPERT.hand_close_s / 2
+    assert 0.3 < runtime.closure < 0.7
+    now[0] += EXPERT.hand_close_s / 2
+    assert runtime.closure == pytest.approx(1.0)
