@@ -65,11 +65,18 @@ class ExecutorConfig:
     transit_clearance: float = 0.1  # m above the pre-grasp the transit passes through
     direct_transit_distance: float = 0.05  # m: closer than this, go straight to the pre-grasp
     rise_first_below: float = 0.03  # m under the transit's via point: rise vertically first
-    settle_steps: int = 4  # ticks at the end of every segment for the arm to arrive
-    pregrasp_settle_steps: int = 16  # extra ticks at the pre-grasp after a transit
+    # Segment lengths. A session's hand-over was ~6 s of which ~2.6 s were these fixed ticks at
+    # their earlier values (settle 4, pre-grasp settle 16, approach 16, close 22, lift 22, hold
+    # 4); the shorter ones lifted as often on held-out objects (Table II, cvae, seeds 0-3:
+    # autonomous 136/140 both, shared 135/139 against 128/139; fresh seeds 12-15: 132/140
+    # against 133/140 and 130/140 both). Shorter still (settle 1, approach 8, close 8, lift 10)
+    # began to drop objects (132/140, 129/139 on seeds 0-3). The transit's closed-loop arrival
+    # is what waits for the arm; the pre-grasp settle only lets it come to rest.
+    settle_steps: int = 2  # ticks at the end of every segment for the arm to arrive
+    pregrasp_settle_steps: int = 4  # extra ticks at the pre-grasp after a transit
     finger_preshape: float = 0.3  # rad of finger flexion while approaching
-    approach_steps: int = 16
-    close_steps: int = 22
+    approach_steps: int = 10
+    close_steps: int = 12
     squeeze_steps: int = 0  # extra ticks holding the closed hand before the lift
     # Closed-loop arrival (`GraspRun`): hold a phase's end pose until the palm is there.
     arrival_position: float = 0.004  # m
@@ -86,8 +93,8 @@ class ExecutorConfig:
     thumb_rotation_window: tuple[float, float] = (0.0, 0.3)  # already there after the pre-shape
     thumb_flexion_window: tuple[float, float] = (0.3, 1.0)
     lift_height: float = 0.12  # m
-    lift_steps: int = 22
-    hold_steps: int = 4  # extra ticks holding the object up before judging
+    lift_steps: int = 12
+    hold_steps: int = 2  # extra ticks holding the object up before judging
     success_height: float = 0.05  # m the object must rise
     in_hand_distance: float = 0.15  # m from the palm origin to the object, after lifting
 
