@@ -4,23 +4,24 @@ The motor model (Fitts-timed reaches, tremor, reaction delay, aim error, mistake
 teleoperation uses; what changes is the *plan*, as it would for a person who has been told what
 the mode does:
 
-- ``assist-manual``: a gross approach, aiming only to be *near* (``approach_tolerance_m``, so
-  Fitts' law makes it a fast, coarse reach and the closed-loop settling ends early) — then, a
-  reaction time after seeing the hand arrive, press "grasp" (``request_grasp``). Where the
-  approach ends is ``press_at``. By default (``"object"``) it is the person who has watched the
-  policy: it plans from wherever the palm is and turns the wrist to the grasp it picks, so they
-  bring the open hand over the object with the wrist as it is. ``"hover"`` turns the wrist into
-  the operator's own side grasp first and stops over its pre-grasp (~170° from the xArm's rest
-  pose, ~5 s at a person's wrist speed, which the policy then turns back 100-175°);
-  ``"pregrasp"`` also descends beside the object first, the teleop habit. While the policy
-  drives the operator holds the hand still (a clutched device moving 5 cm would take control
-  back by motion) and keeps streaming.
-- ``assist-neural``: the same approach without the press (the switcher is to recognise a person
-  who means to hand over; it learns from ``assist-manual`` recordings), then hold there for up
-  to ``switch_wait_s`` for the switcher to take over. If it does not, grasp by teleoperation
-  from there. With ``press_at`` ``"hover"`` or ``"pregrasp"`` the person approaches as in
-  teleop instead, hand pre-shaped: the coarse hover, the precise (slower) descent to the
-  pre-grasp, the wait, and a teleoperated close from there if the switcher does not take over.
+- ``assist-manual``: a gross approach to the hover point over the pre-grasp, aiming only to be
+  *near* it (``approach_tolerance_m``, so Fitts' law makes it a fast, coarse reach and the
+  closed-loop settling ends early) — then, a reaction time after seeing the hand arrive, press
+  "grasp" (``request_grasp``). A person who has watched the policy once presses there, over the
+  object (``press_at="hover"``): the policy's transit passes a point 10 cm over its own
+  pre-grasp, so a descent beside the object first is undone by the policy rising again.
+  ``press_at="pregrasp"`` keeps the teleop habit of descending first (the recordings of
+  ``tandem collect switcher`` before this habit existed press there). ``press_at="object"`` is
+  the person who has also seen that the policy turns the wrist to the grasp it picks: they bring
+  the open hand over the object with the wrist as it is and press. The other two turn the wrist
+  into the operator's own side grasp first (~170° from the xArm's rest pose, ~5 s at a person's
+  wrist speed), which the policy then turns back 100-175°. While the policy drives the operator
+  holds the hand still (a clutched device moving 5 cm would take control back by motion) and
+  keeps streaming.
+- ``assist-neural``: approach as in teleop, hand pre-shaped, because the switcher is meant to
+  recognise a person *about to grasp*; the coarse hover, then the precise (slower) descent to
+  the pre-grasp, then hold there for up to ``switch_wait_s`` for the switcher to take over. If
+  it does not, grasp by teleoperation from there.
 
 When the policy gives the robot back holding the object (the hand holds, the arm follows the
 operator), the operator closes their own hand too — gripping along, which is also the first
@@ -53,7 +54,6 @@ from clients.sim_operator.plans import (
     close_in,
     hand_posture,
     place,
-    teleop_attempt,
     teleop_grasp,
 )
 from clients.sim_operator.runtime import OperatorRuntime
@@ -64,7 +64,7 @@ log = logging.getLogger(__name__)
 ASSIST_MANUAL = "assist-manual"
 ASSIST_NEURAL = "assist-neural"
 ASSISTED_MODES = (ASSIST_MANUAL, ASSIST_NEURAL)
-PRESS_POINTS = ("object", "hover", "pregrasp")
+PRESS_POINTS = ("hover", "pregrasp", "object")
 
 
 @dataclass(frozen=True)
@@ -87,12 +87,10 @@ class AssistHabits:
     a long deliberate pause (pauses between movements are 0.05-0.8 s) — before grasping alone."""
     policy_requests: int = 2
     """Hand-overs a person tries per episode before grasping by teleoperation."""
-    press_at: str = "object"
-    """Where the gross approach ends: ``object`` (the open hand over the object, the wrist as it
-    is; in ``assist-manual`` "grasp" is pressed there, in ``assist-neural`` the person waits
-    there for the switcher), ``hover`` (over the operator's own pre-grasp, where the policy's
-    transit passes anyway) or ``pregrasp`` (after the teleop-style descent beside the object).
-    With ``hover`` or ``pregrasp``, ``assist-neural`` approaches as in teleop instead."""
+    press_at: str = "hover"
+    """``assist-manual``: where the gross approach ends and "grasp" is pressed: ``hover`` (over
+    the pre-grasp, where the policy's transit passes anyway) or ``pregrasp`` (after the
+    teleop-style descent beside the object)."""
 
     hover_clearance_m: float = 0.05
     """``press_at="object"``: how far the open hand's lowest point stays above the object's top
@@ -123,12 +121,11 @@ async def assisted_pick_and_place(
             break  # the tool failed twice: grasp alone
         await runtime.hesitate()
         mark = controls.mark()
-        aimed: tuple[Any, ...] | None = None  # the operator's own grasp, if they aimed one
-        if habits.press_at == "object":
+        if mode == ASSIST_MANUAL and habits.press_at == "object":
             approach = _hover_over_object(runtime, strategy, habits, target, report)
         else:
-            aimed = aim_grasp(runtime, target, strategy, report)
-            _, grasp_rotation, pregrasp, above = aimed
+            grasp_position, grasp_rotation, pregrasp, above = aim_grasp(runtime, target,
+                                                                        strategy, report)
             approach = (
                 _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
                 if mode == ASSIST_MANUAL else
@@ -144,11 +141,10 @@ async def assisted_pick_and_place(
             if not handed:
                 report.notes.append(f"attempt {attempt}: the switcher did not take over")
                 report.self_grasps += 1
-                own_grasp = (
-                    teleop_attempt(runtime, target, strategy, report, attempt) if aimed is None
-                    else close_in(runtime, target, strategy, report, aimed[0], aimed[1], attempt))
-                grasped = await _teleop_or_policy(runtime, controls, habits, report, strategy,
-                                                  own_grasp)
+                grasped = await _teleop_or_policy(
+                    runtime, controls, habits, report, strategy,
+                    close_in(runtime, target, strategy, report, grasp_position, grasp_rotation,
+                             attempt))
                 if grasped:
                     await place(runtime, layout, target, strategy, report)
                     return report

@@ -141,25 +141,19 @@ async def pick_and_place(runtime: OperatorRuntime, layout: TaskLayout,
 async def teleop_grasp(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
                        report: PlanReport) -> bool:
     """Grasp the object by teleoperation alone, with the skill's retries; True if it is up."""
-    for attempt in range(1, runtime.skill.max_grasp_attempts + 1):
+    skill = runtime.skill
+    for attempt in range(1, skill.max_grasp_attempts + 1):
         await runtime.hesitate()
-        if await teleop_attempt(runtime, target, strategy, report, attempt):
+        grasp_position, grasp_rotation, pregrasp, above = aim_grasp(runtime, target, strategy,
+                                                                    report)
+        await runtime.move_to(above, grasp_rotation)
+        await runtime.set_hand(*hand_posture(runtime, strategy, "preshape"))
+        if strategy.backoff > 0:
+            await runtime.move_to(pregrasp, grasp_rotation)  # down beside the object...
+        if await close_in(runtime, target, strategy, report, grasp_position, grasp_rotation,
+                          attempt):
             return True
     return False
-
-
-async def teleop_attempt(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
-                         report: PlanReport, attempt: int) -> bool:
-    """One teleoperated grasp attempt from wherever the hand is: look, reach over the
-    pre-grasp, pre-shape, down beside the object, close in. True if the object came up."""
-    grasp_position, grasp_rotation, pregrasp, above = aim_grasp(runtime, target, strategy,
-                                                                report)
-    await runtime.move_to(above, grasp_rotation)
-    await runtime.set_hand(*hand_posture(runtime, strategy, "preshape"))
-    if strategy.backoff > 0:
-        await runtime.move_to(pregrasp, grasp_rotation)  # down beside the object...
-    return await close_in(runtime, target, strategy, report, grasp_position, grasp_rotation,
-                          attempt)
 
 
 def aim_object(runtime: OperatorRuntime, target: str, report: PlanReport) -> np.ndarray:

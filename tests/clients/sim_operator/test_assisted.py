@@ -9,12 +9,12 @@ from clients.sim_operator.errors import SimOperatorError
 
 
 def test_press_over_the_object_by_default() -> None:
-    assert AssistHabits().press_at == "object"
+    assert AssistHabits().press_at == "hover"
     assert set(PRESS_POINTS) == {"hover", "pregrasp", "object"}
 
 
 def test_an_unknown_press_point_is_refused_with_the_choices() -> None:
-    with pytest.raises(SimOperatorError, match="object, hover, pregrasp"):
+    with pytest.raises(SimOperatorError, match="hover, pregrasp, object"):
         AssistHabits(press_at="elbow")
 
 

@@ -87,7 +87,7 @@ def _database_rows(server: ServerProcess, session_id: str, timeout_s: float = 10
 
 @pytest.mark.slow
 def test_assist_manual_hand_over_hold_release(server: ServerProcess) -> None:
-    result = _play(server, "assist-manual", AssistHabits(press_at="hover"))
+    result = _play(server, "assist-manual")
     episode = result["episodes"][0]
     assert episode["outcome"] == "succeeded", episode
     assert episode["assist"]["policy_lifts"] == 1 and episode["assist"]["self_grasps"] == 0
@@ -137,7 +137,7 @@ def _rotation(pose7: np.ndarray) -> np.ndarray:
 @pytest.mark.slow
 def test_assist_manual_pressed_over_the_object_with_the_wrist_as_it_is(
         server: ServerProcess) -> None:
-    result = _play(server, "assist-manual")  # the default habit: press_at="object"
+    result = _play(server, "assist-manual", AssistHabits(press_at="object"))
     episode = result["episodes"][0]
     assert episode["outcome"] == "succeeded", episode
     assert episode["assist"]["policy_lifts"] == 1 and episode["assist"]["self_grasps"] == 0
