@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from clients.sim_operator import OperatorConfig, run_operator
+from clients.sim_operator.assisted import PRESS_POINTS, AssistHabits
 from clients.sim_operator.episode import EpisodeLimits
 from clients.sim_operator.summary import RunSummary
 from server.launcher import ServerProcess
@@ -45,6 +46,12 @@ class CollectConfig:
     """m the sessions re-mount their depth camera at every episode (0: it stays put): data
     from many camera placements, which the base-frame cloud is invariant to and the
     camera-frame one is not (Table III's Cam Coord PC ablation)."""
+    press_at: str = "hover"
+    """Where the simulated operators press "grasp" (``AssistHabits.press_at``): the switch
+    frames the switcher learns are theirs. ``hover`` (the default): the approach turns the
+    wrist into the operator's own grasp, as ``assist-neural`` operators approach; a switcher
+    trained on ``object`` presses (the wrist left as it is) never reached p > 0.9 in sessions
+    (docs/benchmarks.md, Table III)."""
     seed: int = 0
     """Operator i plays seeds ``seed + 10000 * i + k``: reproducible and disjoint."""
     data_dir: Path | None = None
@@ -58,6 +65,9 @@ class CollectConfig:
             raise ValueError("episodes and concurrency must be >= 1")
         if not 0.0 <= self.camera_jitter <= MAX_CAMERA_JITTER:
             raise ValueError(f"camera jitter must be in [0, {MAX_CAMERA_JITTER}] m")
+        if self.press_at not in PRESS_POINTS:
+            raise ValueError(f"press_at must be one of {', '.join(PRESS_POINTS)}, "
+                             f"got {self.press_at!r}")
 
     def shares(self) -> list[int]:
         """Episodes per operator (no operator gets zero)."""
@@ -103,6 +113,7 @@ async def _play(url: str, config: CollectConfig, progress: Progress) -> list[Run
             seed=config.seed + 10000 * index, skill=config.skill, operator=OPERATOR_NAME,
             camera_jitter=config.camera_jitter,
             limits=EpisodeLimits(patience_s=config.patience_s),
+            habits=AssistHabits(press_at=config.press_at),
         ), progress=tick)
 
     return list(await asyncio.gather(*(one(i, n) for i, n in enumerate(config.shares()))))
