@@ -64,8 +64,7 @@ class GraspStrategy:
         """End-effector (position, rotation) at which to close the hand on the object."""
         centre = np.asarray(object_position, dtype=np.float64)
         rotation = axis_angle_to_matrix(Z, self._yaw(centre, object_rotation)) @ self.palm_rotation
-        position = centre - rotation @ self.centre_in_hand
-        lowest = min(float((position + rotation @ point)[2]) for point in self.low_points)
+        position, lowest = self._centred_on(centre, rotation)
         position[2] += max(0.0, TABLE_Z + self.min_height - lowest)
         return position, rotation
 
@@ -75,12 +74,16 @@ class GraspStrategy:
         as it is (``rotation``): the hand's grasp centre straight above the object's centre, and
         the lowest open-hand point ``clearance`` above the object's top."""
         centre = np.asarray(object_position, dtype=np.float64)
-        rotation = np.asarray(rotation, dtype=np.float64)
-        position = centre - rotation @ self.centre_in_hand
-        top = TABLE_Z + 2.0 * object_half_height(centre)
-        lowest = min(float((position + rotation @ point)[2]) for point in self.low_points)
-        position[2] += top + clearance - lowest
+        position, lowest = self._centred_on(centre, np.asarray(rotation, dtype=np.float64))
+        position[2] += TABLE_Z + 2.0 * object_half_height(centre) + clearance - lowest
         return position
+
+    def _centred_on(self, centre: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, float]:
+        """End-effector position with the hand's grasp centre at ``centre``, and the height of
+        the open hand's lowest point there."""
+        position = centre - rotation @ self.centre_in_hand
+        lowest = min(float((position + rotation @ point)[2]) for point in self.low_points)
+        return position, lowest
 
     def pregrasp(self, grasp_position: np.ndarray, grasp_rotation: np.ndarray) -> np.ndarray:
         """Where the hand starts its straight move into the grasp."""

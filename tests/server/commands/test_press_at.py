@@ -1,0 +1,26 @@
+"""The --press-at choices the commands spell out match the simulated operator's list."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def _press_at_choices(*command: str) -> set[str]:
+    """The ``--press-at`` choices of a ``tandem`` subcommand, from the real parser."""
+    from server.cli import build_parser
+
+    parser = build_parser()
+    for word in command:
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        parser = sub.choices[word]
+    action = next(a for a in parser._actions if "--press-at" in a.option_strings)
+    return set(action.choices)
+
+
+def test_the_commands_offer_every_press_point_and_no_other() -> None:
+    # The commands spell the choices out (importing the operator package would slow every
+    # `tandem` start); this keeps them in step with the operator's own list.
+    from clients.sim_operator.assisted import PRESS_POINTS
+
+    assert _press_at_choices("eval", "modes") == set(PRESS_POINTS)
+    assert _press_at_choices("collect", "switcher") == set(PRESS_POINTS)
