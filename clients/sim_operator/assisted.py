@@ -17,7 +17,8 @@ the mode does:
   into the operator's own side grasp first (~170° from the xArm's rest pose, ~5 s at a person's
   wrist speed), which the policy then turns back 100-175°. While the policy drives the operator
   holds the hand still (a clutched device moving 5 cm would take control back by motion) and
-  keeps streaming.
+  keeps streaming. With ``preshape_on_reach`` a tracked hand forms the grasp on the way in, as
+  people reaching for an object do, and presses once it is formed.
 - ``assist-neural``: approach as in teleop, hand pre-shaped, because the switcher is meant to
   recognise a person *about to grasp*; the coarse hover, then the precise (slower) descent to
   the pre-grasp, then hold there for up to ``switch_wait_s`` for the switcher to take over. If
@@ -42,9 +43,11 @@ from collections.abc import Coroutine
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from clients.sim_operator.control import ControlLog, HandOver, HandOverStatus, hand_over_outcome
 from clients.sim_operator.errors import SimOperatorError
-from clients.sim_operator.grasp import GraspStrategy
+from clients.sim_operator.grasp import GraspStrategy, Posture
 from clients.sim_operator.plans import (
     PlanReport,
     TaskLayout,
@@ -95,10 +98,23 @@ class AssistHabits:
     hover_clearance_m: float = 0.05
     """``press_at="object"``: how far the open hand's lowest point stays above the object's top
     while a person holds the hand over it: clear of it, with a margin for the aim error."""
+    preshape_on_reach: bool = False
+    """``assist-manual`` with a tracked hand and a power grasp: form the grasp with one's own
+    hand during the reach, as people reaching for an object do (the hand starts closing part-way
+    through the transport, to an aperture matched to the object's size, and is formed about when
+    it arrives), and press "grasp" once the hand is formed and the robot is seen there. Off, the
+    hand stays open until the press (the habit of the earlier recordings). A controller's
+    trigger has no shape to form, so controller operators are the same either way."""
+    preshape_lead: float = 0.4
+    """With ``preshape_on_reach``: the share of the reach's duration before the hand starts to
+    close. In reach-to-grasp the aperture peaks at 60-70 % of the transport; the Ability hand's
+    open posture is already wider than any object here, so closing starts a little earlier."""
 
     def __post_init__(self) -> None:
         if self.hover_clearance_m < 0:
             raise SimOperatorError("hover clearance must be >= 0")
+        if not 0.0 <= self.preshape_lead < 1.0:
+            raise SimOperatorError("preshape_lead is a share of the reach: in [0, 1)")
         if self.approach_tolerance_m <= 0 or self.policy_requests < 1:
             raise SimOperatorError("approach tolerance must be > 0 and policy_requests >= 1")
         if self.press_at not in PRESS_POINTS:
@@ -130,6 +146,10 @@ async def assisted_pick_and_place(
                 _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
                 if mode == ASSIST_MANUAL else
                 _approach_for_switcher(runtime, strategy, habits, above, pregrasp, grasp_rotation))
+        if mode == ASSIST_MANUAL and _shapes_on_reach(runtime, strategy, habits):
+            approach = _shaping_while_reaching(
+                runtime, habits, reach_preshape(strategy, report.object_half_height, runtime.rng),
+                approach)
         handed = await _unless_handed_over(runtime, controls, mark, approach)
         if not handed and mode == ASSIST_MANUAL:
             await runtime.wait(runtime.skill.reaction_delay_s)  # sees the hand arrive, presses
@@ -173,6 +193,58 @@ def _hover_over_object(runtime: OperatorRuntime, strategy: GraspStrategy,
     rotation = runtime.goal[1]
     hover = strategy.hover_over(aimed, rotation, habits.hover_clearance_m)
     return runtime.move_to(hover, rotation, tolerance=habits.approach_tolerance_m)
+
+
+REACH_PRESHAPE_CLOSURE = (0.25, 0.5)
+"""Finger closure of the hand formed on the way to a power grasp, from the largest objects
+(half-height >= 6 cm) to the smallest (<= 2 cm): curled part-way, wider for a larger object."""
+REACH_PRESHAPE_SCATTER = 0.03
+"""Trial-to-trial scatter of that closure (a person's aperture varies by a few per cent)."""
+
+
+def reach_preshape(strategy: GraspStrategy, half_height: float | None,
+                   rng: np.random.Generator) -> Posture:
+    """The hand a person forms while reaching for an object of (seen) `half_height`: fingers
+    curled part-way, the less the larger the object, thumb as in the strategy's pre-shape."""
+    small, large = 0.02, 0.06
+    size = float(np.clip(((half_height or 0.03) - small) / (large - small), 0.0, 1.0))
+    tight, wide = REACH_PRESHAPE_CLOSURE[1], REACH_PRESHAPE_CLOSURE[0]
+    closure = tight + (wide - tight) * size + rng.normal(0.0, REACH_PRESHAPE_SCATTER)
+    return float(np.clip(closure, 0.0, 1.0)), strategy.hand_preshape[1]
+
+
+def _shapes_on_reach(runtime: OperatorRuntime, strategy: GraspStrategy,
+                     habits: AssistHabits) -> bool:
+    return (habits.preshape_on_reach and runtime.device.tracks_fingers
+            and strategy.hand_style == "power")
+
+
+async def _shaping_while_reaching(runtime: OperatorRuntime, habits: AssistHabits,
+                                  posture: Posture, approach: Coroutine[Any, Any, Any]) -> None:
+    """Make the `approach` while the hand forms `posture`: it starts closing after
+    ``preshape_lead`` of the first reach and takes the rest of it (a person's timing varies,
+    0.8-1.3x); returns once the approach is done *and* the hand is formed."""
+    task = asyncio.ensure_future(approach)
+    try:
+        await runtime.tick()  # the reach has started: its duration is known
+        reach_s = runtime.reach_remaining_s
+        lead = habits.preshape_lead * reach_s
+        started = runtime.clock()
+        while not task.done() and runtime.clock() - started < lead:
+            await runtime.tick()
+        shape_s = max(0.3, (reach_s - lead) * float(runtime.rng.uniform(0.8, 1.3)))
+        closure, thumb = posture
+        travel = max(abs(closure - runtime.closure), 0.05)
+        await runtime.set_hand(closure, thumb, duration_s=shape_s / travel, wait=False)
+        formed_at = runtime.clock() + shape_s
+        await task
+        if runtime.clock() < formed_at:
+            await runtime.wait(formed_at - runtime.clock())
+    finally:
+        if not task.done():
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
 
 
 async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above: Any,

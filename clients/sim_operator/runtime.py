@@ -343,6 +343,14 @@ class OperatorRuntime:
             return MoveResult(False, self._seen_error())
         return await self._settle(tol)
 
+    @property
+    def reach_remaining_s(self) -> float:
+        """Seconds left of the reach :meth:`move_to` is making (0 when it is not reaching)."""
+        if self._reach is None:
+            return 0.0
+        reach, started = self._reach
+        return max(0.0, reach.duration - (self.clock() - started))
+
     def _reach_done(self) -> bool:
         if self._reach is None:
             return True

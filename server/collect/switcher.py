@@ -52,6 +52,9 @@ class CollectConfig:
     wrist into the operator's own grasp, as ``assist-neural`` operators approach; a switcher
     trained on ``object`` presses (the wrist left as it is) never reached p > 0.9 in sessions
     (docs/benchmarks.md, Table III)."""
+    preshape_on_reach: bool = False
+    """Whether the operators' tracked hands form the grasp during the reach and press once it
+    is formed (``AssistHabits.preshape_on_reach``; controller operators are unaffected)."""
     seed: int = 0
     """Operator i plays seeds ``seed + 10000 * i + k``: reproducible and disjoint."""
     data_dir: Path | None = None
@@ -113,7 +116,8 @@ async def _play(url: str, config: CollectConfig, progress: Progress) -> list[Run
             seed=config.seed + 10000 * index, skill=config.skill, operator=OPERATOR_NAME,
             camera_jitter=config.camera_jitter,
             limits=EpisodeLimits(patience_s=config.patience_s),
-            habits=AssistHabits(press_at=config.press_at),
+            habits=AssistHabits(press_at=config.press_at,
+                                preshape_on_reach=config.preshape_on_reach),
         ), progress=tick)
 
     return list(await asyncio.gather(*(one(i, n) for i, n in enumerate(config.shares()))))

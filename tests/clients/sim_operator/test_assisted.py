@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from clients.sim_operator.assisted import PRESS_POINTS, AssistHabits
+from clients.sim_operator.assisted import (
+    PRESS_POINTS,
+    REACH_PRESHAPE_CLOSURE,
+    AssistHabits,
+    reach_preshape,
+)
 from clients.sim_operator.errors import SimOperatorError
 
 
@@ -22,3 +28,29 @@ def test_the_hover_over_the_object_needs_a_clearance_of_zero_or_more() -> None:
     assert AssistHabits(press_at="object", hover_clearance_m=0.0).hover_clearance_m == 0.0
     with pytest.raises(SimOperatorError, match="clearance"):
         AssistHabits(hover_clearance_m=-0.01)
+
+
+def test_the_hand_formed_on_the_way_in_is_wider_for_a_larger_object() -> None:
+    from clients.sim_operator.grasp import get_strategy
+
+    strategy = get_strategy("xarm7_ability")
+    rng = np.random.default_rng(0)
+
+    def closure(half_height: float) -> float:
+        return float(np.mean([reach_preshape(strategy, half_height, rng)[0] for _ in range(200)]))
+
+    small, medium, large = closure(0.015), closure(0.04), closure(0.08)
+    assert small > medium > large  # a larger object: a wider aperture, fingers less curled
+    assert small == pytest.approx(REACH_PRESHAPE_CLOSURE[1], abs=0.01)
+    assert large == pytest.approx(REACH_PRESHAPE_CLOSURE[0], abs=0.01)
+    # The thumb stays opposed as in the strategy's own pre-shape; a size never seen is medium.
+    assert reach_preshape(strategy, 0.04, rng)[1] == strategy.hand_preshape[1]
+    assert 0.3 < reach_preshape(strategy, None, rng)[0] < 0.5
+
+
+def test_the_preshape_lead_is_a_share_of_the_reach() -> None:
+    assert AssistHabits().preshape_on_reach is False  # the earlier recordings' habit
+    assert AssistHabits(preshape_on_reach=True, preshape_lead=0.0).preshape_lead == 0.0
+    for lead in (-0.1, 1.0):
+        with pytest.raises(SimOperatorError, match="preshape_lead"):
+            AssistHabits(preshape_lead=lead)

@@ -130,6 +130,13 @@ def test_assist_manual_hand_over_hold_release(server: ServerProcess) -> None:
     assert "control_change" in kinds and "episode_end" in kinds
 
 
+def _fingers_moved_before_the_press(steps: list, first_policy: int) -> np.ndarray:
+    """How far the robot hand's joints were, at each step before the press, from where they
+    were an eighth of the way in (the first steps are the robot taking the operator's hand)."""
+    fingers = np.stack([s.action[N_ARM:] for s in steps[:first_policy]])
+    return np.abs(fingers - fingers[len(fingers) // 8]).max(axis=1)
+
+
 def _rotation(pose7: np.ndarray) -> np.ndarray:
     return quaternion_to_matrix(pose7[3:7])  # ee poses are xyz + wxyz
 
@@ -153,6 +160,23 @@ def test_assist_manual_pressed_over_the_object_with_the_wrist_as_it_is(
     after = steps[first_policy:]
     turned = max(angle_between(_rotation(pressed.ee_pose), _rotation(s.ee_pose)) for s in after)
     assert np.degrees(turned) > 30
+    # Without `preshape_on_reach` the hand stays open until the press (tracking noise only).
+    moved = _fingers_moved_before_the_press(steps, first_policy)
+    assert moved[len(moved) // 8:].max() < 0.15
+
+
+@pytest.mark.slow
+def test_assist_manual_hand_formed_on_the_way_in_before_the_press(server: ServerProcess) -> None:
+    result = _play(server, "assist-manual", AssistHabits(preshape_on_reach=True))
+    episode = result["episodes"][0]
+    assert episode["assist"]["grasp_requests"] >= 1
+    steps, _ = _recording(server, result["session_id"])
+    first_policy = next(i for i, s in enumerate(steps) if s.control_source == "policy:grasp")
+    # The robot hand followed the operator's: open once it took the operator's hand (the first
+    # frames), curled by the press, and the curling came in the later part of the approach.
+    moved = _fingers_moved_before_the_press(steps, first_policy)
+    assert moved[-1] > 0.3
+    assert moved[len(moved) // 4] < 0.3 * moved[-1]
 
 
 @pytest.mark.slow

@@ -24,3 +24,11 @@ def test_the_commands_offer_every_press_point_and_no_other() -> None:
 
     assert _press_at_choices("eval", "modes") == set(PRESS_POINTS)
     assert _press_at_choices("collect", "switcher") == set(PRESS_POINTS)
+
+
+def test_collect_switcher_can_have_the_operators_form_the_hand_on_the_way_in() -> None:
+    from server.cli import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["collect", "switcher"]).preshape_on_reach is False
+    assert parser.parse_args(["collect", "switcher", "--preshape-on-reach"]).preshape_on_reach
