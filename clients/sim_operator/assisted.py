@@ -99,12 +99,14 @@ class AssistHabits:
     """``press_at="object"``: how far the open hand's lowest point stays above the object's top
     while a person holds the hand over it: clear of it, with a margin for the aim error."""
     preshape_on_reach: bool = False
-    """``assist-manual`` with a tracked hand and a power grasp: form the grasp with one's own
+    """With a tracked hand and a power grasp (either assisted mode): form the grasp with one's own
     hand during the reach, as people reaching for an object do (the hand starts closing part-way
     through the transport, to an aperture matched to the object's size, and is formed about when
-    it arrives), and press "grasp" once the hand is formed and the robot is seen there. Off, the
-    hand stays open until the press (the habit of the earlier recordings). A controller's
-    trigger has no shape to form, so controller operators are the same either way."""
+    it arrives), and press "grasp" (``assist-manual``) once the hand is formed and the robot is
+    seen there; ``assist-neural`` operators approach the same way, so a switcher trained on
+    such presses sees the hand it learnt from. Off, the hand stays open until the press (the
+    habit of the earlier recordings). A controller's trigger has no shape to form, so
+    controller operators are the same either way."""
     preshape_lead: float = 0.4
     """With ``preshape_on_reach``: the share of the reach's duration before the hand starts to
     close. In reach-to-grasp the aperture peaks at 60-70 % of the transport; the Ability hand's
@@ -145,8 +147,9 @@ async def assisted_pick_and_place(
             approach = (
                 _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
                 if mode == ASSIST_MANUAL else
-                _approach_for_switcher(runtime, strategy, habits, above, pregrasp, grasp_rotation))
-        if mode == ASSIST_MANUAL and _shapes_on_reach(runtime, strategy, habits):
+                _approach_for_switcher(runtime, strategy, habits, above, pregrasp, grasp_rotation,
+                                       formed=_shapes_on_reach(runtime, strategy, habits)))
+        if _shapes_on_reach(runtime, strategy, habits):
             approach = _shaping_while_reaching(
                 runtime, habits, reach_preshape(strategy, report.object_half_height, runtime.rng),
                 approach)
@@ -257,9 +260,12 @@ async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above:
 
 async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrategy,
                                  habits: AssistHabits, above: Any, pregrasp: Any,
-                                 rotation: Any) -> None:
+                                 rotation: Any, *, formed: bool) -> None:
+    """``formed``: the hand is being formed during the reach (``preshape_on_reach``), so it
+    is not re-shaped over the object."""
     await runtime.move_to(above, rotation, tolerance=habits.approach_tolerance_m)
-    await runtime.set_hand(*hand_posture(runtime, strategy, "preshape"))
+    if not formed:
+        await runtime.set_hand(*hand_posture(runtime, strategy, "preshape"))
     await runtime.move_to(pregrasp, rotation)  # slows down near the object: a precise reach
 
 

@@ -127,7 +127,8 @@ def _modes(args: argparse.Namespace) -> int:
             tasks=parse_tasks(args.tasks), cells=parse_cells(args.cells), episodes=args.episodes,
             first_seed=args.seed, concurrency=args.concurrency, block=args.block,
             robot=args.robot, skill=args.skill, object_split=args.object_split,
-            press_at=args.press_at, patience_s=args.patience,
+            press_at=args.press_at, preshape_on_reach=args.preshape_on_reach,
+            patience_s=args.patience,
             results_path=Path(args.results), resume=args.resume, server=args.server,
             data_dir=Path(args.data_dir) if args.data_dir else None,
         )
@@ -192,6 +193,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     mo.add_argument("--block", type=int, default=5, help="episodes per session")
     mo.add_argument("--robot", default=None, help="robot (default: the server's, xarm7_ability)")
     mo.add_argument("--skill", default="expert", choices=("expert", "novice"))
+    mo.add_argument("--preshape-on-reach", action="store_true",
+                    help="tracked hands form the grasp during the reach (assist-manual presses "
+                         "once it is formed), as in `tandem collect switcher --preshape-on-reach`")
     mo.add_argument("--press-at", default="object", choices=("object", "hover", "pregrasp"),
                     help="assist-manual: press 'grasp' with the open hand over the object and "
                          "the wrist as it is (object), over the operator's own pre-grasp with "

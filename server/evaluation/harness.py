@@ -56,6 +56,9 @@ class ModesEvalConfig:
     """``assist-manual``: where the simulated operator presses "grasp" (``AssistHabits``):
     with the open hand over the object, the wrist as it is (the habit of a person who has
     watched the policy turn the wrist itself), unless told otherwise."""
+    preshape_on_reach: bool = False
+    """Whether tracked hands form the grasp during the reach (``AssistHabits``): the habit of
+    the recordings a switcher was trained on, for ``assist-neural`` cells."""
     object_split: str = "train"
     """Split the sessions draw target objects from: train or held_out."""
     patience_s: float = DEFAULT_PATIENCE_S
@@ -129,7 +132,8 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
         object_split=config.object_split,
         binary=True, operator=f"sim-{job.cell.name}",
         limits=EpisodeLimits(patience_s=config.patience_s),
-        habits=AssistHabits(press_at=config.press_at),
+        habits=AssistHabits(press_at=config.press_at,
+                            preshape_on_reach=config.preshape_on_reach),
     )
 
     identity: dict[str, str | None] = {"session_id": None, "robot": config.robot}

@@ -195,3 +195,24 @@ def test_assist_neural_records_the_switcher_and_what_the_operator_did(
         assert max(s.switch_prob for s in steps) <= 0.9
         assert episode["assist"]["self_grasps"] >= 1
         assert {s.control_source for s in steps} <= {"human", "hold"}
+
+
+@pytest.mark.slow
+def test_assist_neural_operator_forms_the_hand_on_the_way_in_too(server: ServerProcess) -> None:
+    result = _play(server, "assist-neural", AssistHabits(preshape_on_reach=True))
+    steps, _ = _recording(server, result["session_id"])
+    policy = [i for i, s in enumerate(steps) if s.control_source == "policy:grasp"]
+    before = steps[:policy[0]] if policy else steps
+    moved = _fingers_moved_before_the_press(before, len(before))
+    if policy:
+        # The switcher took over: by then the operator's hand was formed.
+        assert moved[-1] > 0.3
+        return
+    # It did not: the operator held the formed hand still at the pre-grasp for the switcher
+    # (not re-opened to the teleop pre-shape), then grasped alone. Look for that hold.
+    ee = np.stack([s.ee_pose[:3] for s in before])
+    window = 20  # 1 s at 20 Hz of the 2 s the operator waits
+    held = [k for k in range(len(before) - window)
+            if np.ptp(ee[k:k + window], axis=0).max() < 0.01
+            and moved[k:k + window].min() > 0.3 and np.ptp(moved[k:k + window]) < 0.1]
+    assert held, "no second of a still, formed hand before the operator grasped alone"

@@ -32,3 +32,5 @@ def test_collect_switcher_can_have_the_operators_form_the_hand_on_the_way_in() -
     parser = build_parser()
     assert parser.parse_args(["collect", "switcher"]).preshape_on_reach is False
     assert parser.parse_args(["collect", "switcher", "--preshape-on-reach"]).preshape_on_reach
+    assert not parser.parse_args(["eval", "modes"]).preshape_on_reach
+    assert parser.parse_args(["eval", "modes", "--preshape-on-reach"]).preshape_on_reach
