@@ -6,8 +6,8 @@ the mode does:
 
 - ``assist-manual``: a gross approach to the hover point over the pre-grasp, aiming only to be
   *near* it (``approach_tolerance_m``, so Fitts' law makes it a fast, coarse reach and the
-  closed-loop settling ends early) — then, a reaction time after seeing the hand arrive, press
-  "grasp" (``request_grasp``). A person who has watched the policy once presses there, over the
+  closed-loop settling ends early) — then, on seeing the hand arrive (a reaction delay after
+  it did: the operator's view is that old), press "grasp" (``request_grasp``). A person who has watched the policy once presses there, over the
   object (``press_at="hover"``): the policy's transit passes a point 10 cm over its own
   pre-grasp, so a descent beside the object first is undone by the policy rising again.
   ``press_at="pregrasp"`` keeps the teleop habit of descending first (the recordings of
@@ -155,7 +155,9 @@ async def assisted_pick_and_place(
                 approach)
         handed = await _unless_handed_over(runtime, controls, mark, approach)
         if not handed and mode == ASSIST_MANUAL:
-            await runtime.wait(runtime.skill.reaction_delay_s)  # sees the hand arrive, presses
+            # The approach ended on *seeing* the hand arrive, and what the operator sees is
+            # already the reaction delay old (`OperatorRuntime.view`): press now. (Waiting the
+            # delay again here counted it twice; teleop acts on the same sight at once.)
             report.grasp_requests += 1
             await runtime.client.send_intent(IntentKind.REQUEST_GRASP, source="button")
         elif not handed:
