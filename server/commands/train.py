@@ -7,7 +7,9 @@ The checkpoint it writes is registered as the next policy version (uploaded to t
 indexed with its evaluation metrics, parent = the previous latest version) in the server's
 database and store (``TANDEM_*`` settings, or ``--database-url`` / ``--object-store-url``), so
 the next session runs it; ``--no-register`` only writes the file. For the switcher, the default
-model is the version sessions run; the ablations are evaluation baselines and stay files.
+model is the version sessions run, registered only if its held-out frame error passes the gate
+(``--max-frame-error``, default Neural Teleop's 5.67 frames: a retraining on too few or bad
+corrections must not reach sessions); the ablations are evaluation baselines and stay files.
 """
 
 from __future__ import annotations
@@ -44,6 +46,13 @@ def _register(args: argparse.Namespace, kind: str, path: Path, metrics: dict[str
     return asdict(registered)
 
 
+def _frames(text: str) -> float:
+    value = float(text)
+    if not value >= 0:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"a frame error gate is >= 0 frames, not {text}")
+    return value
+
+
 def _switcher(args: argparse.Namespace) -> int:
     from policies.errors import PolicyError
     from policies.runtime import limit_torch_threads
@@ -72,8 +81,17 @@ def _switcher(args: argparse.Namespace) -> int:
         print(f"tandem train switcher: {exc}", file=sys.stderr)
         return 1
     default = next((r for r in results if r.variant == "default"), None)
-    registered = None
-    if default is not None:
+    registered = refusal = None
+    if default is not None and not args.no_register:
+        from server.policies.versions import SWITCHER_FRAME_ERROR_GATE, switcher_gate_refusal
+
+        gate = SWITCHER_FRAME_ERROR_GATE if args.max_frame_error is None else args.max_frame_error
+        refusal = switcher_gate_refusal(default.evaluation, gate)
+    if refusal is not None:
+        print(f"tandem train switcher: not registered: {refusal} (the checkpoints are written; "
+              f"sessions keep the version they run; --max-frame-error sets the gate)",
+              file=sys.stderr)
+    elif default is not None:
         registered = _register(args, "switcher", Path(default.path), {
             "data": description, "episodes": len(episodes),
             "table_iii": {r.variant: r.evaluation for r in results},
@@ -84,6 +102,7 @@ def _switcher(args: argparse.Namespace) -> int:
         "seconds": round(time.perf_counter() - started, 1),
         "variants": [asdict(r) for r in results],
         "registered": registered,
+        "not_registered": refusal,
     }
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -95,7 +114,9 @@ def _switcher(args: argparse.Namespace) -> int:
                   f"{r.evaluation['abs_time_error']:>18.3f}  {r.path} ({r.version})")
         if registered is not None:
             print(f"registered {registered['label']}")
-    return 0
+        elif refusal is not None:
+            print(f"not registered: {refusal}")
+    return 0 if refusal is None else 1
 
 
 def _stored_episodes(args: argparse.Namespace, progress):
@@ -193,6 +214,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--data-note", default=None,
                     help="free-text provenance of the stored episodes, kept in the checkpoint "
                          "metadata (e.g. the collect command that recorded them)")
+    sw.add_argument("--max-frame-error", type=_frames, default=None, metavar="FRAMES",
+                    help="register the default model only if its held-out abs frame error is "
+                         "at most this (default: Neural Teleop's 5.67); otherwise write the "
+                         "files, say why, and exit 1")
     sw.add_argument("--json", action="store_true", help="print the summary as JSON")
     sw.set_defaults(func=_switcher)
 

@@ -7,6 +7,7 @@ twice uploads nothing new, and a cached copy named by its key never goes stale.
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -69,3 +70,22 @@ def register_checkpoint(database: Database, store: ObjectStore, kind: str, path:
                                       parent_id=None if parent is None else parent.id)
         return RegisteredPolicy(row.label, str(row.id), key,
                                 None if parent is None else parent.label)
+
+
+SWITCHER_FRAME_ERROR_GATE = 5.67
+"""Held-out abs frame error (frames at 20 Hz) a retrained switcher must not exceed to be
+registered: Neural Teleop's own default model (Table III). Registration is what sessions pick
+up, so a scheduled retraining on bad or too few corrections must not reach them."""
+
+
+def switcher_gate_refusal(evaluation: dict[str, Any], max_frame_error: float) -> str | None:
+    """Why a switcher with held-out `evaluation` (`SwitcherEvaluation.as_dict`) must not be
+    registered under the `max_frame_error` gate; None when it passes."""
+    error = evaluation.get("abs_frame_error")
+    episodes = evaluation.get("n_episodes", 0)
+    if not episodes or error is None or not math.isfinite(float(error)):
+        return "no held-out episodes to judge it on"
+    if float(error) > max_frame_error:
+        return (f"held-out abs frame error {float(error):.2f} frames is above the gate of "
+                f"{max_frame_error:.2f} frames")
+    return None

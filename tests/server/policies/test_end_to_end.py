@@ -103,9 +103,12 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
         assert {e.episode_id.rsplit("-", 1)[0] for e in episodes} == {newer["id"]}
 
         out = tmp_path / "checkpoints"
+        storage_args = ["--database-url", f"sqlite:///{server.data_dir / 'tandem.db'}",
+                        "--object-store-url", str(server.data_dir)]
+        # Two epochs on three hand-overs are not a switcher to serve: the gate is opened wide
+        # here to test registration itself, and closed below.
         code = tandem(["train", "switcher", "--from-db", "--epochs", "2", "--json",
-                       "--database-url", f"sqlite:///{server.data_dir / 'tandem.db'}",
-                       "--object-store-url", str(server.data_dir), "--out-dir", str(out)])
+                       "--max-frame-error", "inf", *storage_args, "--out-dir", str(out)])
         assert code == 0
         with database.read() as tx:
             from storage.db import get_latest_policy_version
@@ -116,6 +119,21 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
             assert set(table) == {"default", "camera_frame", "mean_point", "ee_pose"}
             assert switcher.metrics["data"]["source"] == "storage"
         assert store.get(switcher.checkpoint_key) == (out / "switcher.pt").read_bytes()
+
+        # Under a gate it does not pass, the same training writes its files but registers
+        # nothing: sessions keep switcher@1.
+        error = table["default"]["abs_frame_error"]
+        assert error > 0
+        capsys.readouterr()
+        code = tandem(["train", "switcher", "--from-db", "--epochs", "2", "--json",
+                       "--max-frame-error", f"{error / 2}", *storage_args,
+                       "--out-dir", str(tmp_path / "refused")])
+        refused = json.loads(capsys.readouterr().out)
+        assert code == 1 and refused["registered"] is None
+        assert "above the gate" in refused["not_registered"]
+        assert (tmp_path / "refused" / "switcher.pt").is_file()
+        with database.read() as tx:
+            assert get_latest_policy_version(tx, "switcher").label == "switcher@1"
 
         # `tandem eval switcher` reads the same held-out recordings back and gives the table the
         # training run registered.

@@ -51,3 +51,18 @@ def test_the_shipped_label_names_the_file_it_ran(tmp_path: Path) -> None:
     assert shipped_label("grasp", first) != shipped_label("grasp", second)
     assert shipped_label("grasp", first) == shipped_label("grasp", first)
     assert shipped_label("grasp", tmp_path / "missing.pt") == "grasp@shipped"
+
+
+def test_a_switcher_is_registered_only_under_the_frame_error_gate() -> None:
+    from server.policies.versions import SWITCHER_FRAME_ERROR_GATE, switcher_gate_refusal
+
+    assert SWITCHER_FRAME_ERROR_GATE == 5.67  # Neural Teleop's default model, Table III
+    good = {"n_episodes": 40, "abs_frame_error": 3.9}
+    assert switcher_gate_refusal(good, SWITCHER_FRAME_ERROR_GATE) is None
+    assert switcher_gate_refusal({**good, "abs_frame_error": 5.67}, 5.67) is None  # at the gate
+    refusal = switcher_gate_refusal({**good, "abs_frame_error": 7.25}, 5.67)
+    assert refusal is not None and "7.25" in refusal and "5.67" in refusal
+    # Nothing held out (too few episodes) or no figure: nothing to judge it on, so refused.
+    for bad in ({"n_episodes": 0, "abs_frame_error": 0.0},
+                {"n_episodes": 3, "abs_frame_error": float("nan")}, {}):
+        assert "no held-out episodes" in switcher_gate_refusal(bad, 5.67)
