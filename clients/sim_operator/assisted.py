@@ -7,8 +7,8 @@ the mode does:
 - ``assist-manual``: a gross approach to the hover point over the pre-grasp, aiming only to be
   *near* it (``approach_tolerance_m``, so Fitts' law makes it a fast, coarse reach and the
   closed-loop settling ends early) — then, on seeing the hand arrive (a reaction delay after
-  it did: the operator's view is that old), press "grasp" (``request_grasp``). A person who has watched the policy once presses there, over the
-  object (``press_at="hover"``): the policy's transit passes a point 10 cm over its own
+  it did: the operator's view is that old), press "grasp" (``request_grasp``). A person who
+  has watched the policy once presses there, over the object (``press_at="hover"``): the policy's transit passes a point 10 cm over its own
   pre-grasp, so a descent beside the object first is undone by the policy rising again.
   ``press_at="pregrasp"`` keeps the teleop habit of descending first (the recordings of
   ``tandem collect switcher`` before this habit existed press there). ``press_at="object"`` is
