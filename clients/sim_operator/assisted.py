@@ -8,8 +8,9 @@ the mode does:
   *near* it (``approach_tolerance_m``, so Fitts' law makes it a fast, coarse reach and the
   closed-loop settling ends early) — then, on seeing the hand arrive (a reaction delay after
   it did: the operator's view is that old), press "grasp" (``request_grasp``). A person who
-  has watched the policy once presses there, over the object (``press_at="hover"``): the policy's transit passes a point 10 cm over its own
-  pre-grasp, so a descent beside the object first is undone by the policy rising again.
+  has watched the policy once presses there, over the object (``press_at="hover"``): the
+  policy's transit passes a point 10 cm over its own pre-grasp, so a descent beside the object
+  first is undone by the policy rising again.
   ``press_at="pregrasp"`` keeps the teleop habit of descending first (the recordings of
   ``tandem collect switcher`` before this habit existed press there). ``press_at="object"`` is
   the person who has also seen that the policy turns the wrist to the grasp it picks: they bring
