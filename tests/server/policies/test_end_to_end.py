@@ -121,19 +121,21 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
         assert store.get(switcher.checkpoint_key) == (out / "switcher.pt").read_bytes()
 
         # Under a gate it does not pass, the same training writes its files but registers
-        # nothing: sessions keep switcher@1.
+        # nothing: sessions keep switcher@1. (With one or two held-out episodes a 2-epoch model
+        # can hit every switch frame exactly; no gate >= 0 refuses an error of 0, and the gate
+        # itself is covered by test_versions.)
         error = table["default"]["abs_frame_error"]
-        assert error > 0
-        capsys.readouterr()
-        code = tandem(["train", "switcher", "--from-db", "--epochs", "2", "--json",
-                       "--max-frame-error", f"{error / 2}", *storage_args,
-                       "--out-dir", str(tmp_path / "refused")])
-        refused = json.loads(capsys.readouterr().out)
-        assert code == 1 and refused["registered"] is None
-        assert "above the gate" in refused["not_registered"]
-        assert (tmp_path / "refused" / "switcher.pt").is_file()
-        with database.read() as tx:
-            assert get_latest_policy_version(tx, "switcher").label == "switcher@1"
+        if error > 0:
+            capsys.readouterr()
+            code = tandem(["train", "switcher", "--from-db", "--epochs", "2", "--json",
+                           "--max-frame-error", f"{error / 2}", *storage_args,
+                           "--out-dir", str(tmp_path / "refused")])
+            refused = json.loads(capsys.readouterr().out)
+            assert code == 1 and refused["registered"] is None
+            assert "above the gate" in refused["not_registered"]
+            assert (tmp_path / "refused" / "switcher.pt").is_file()
+            with database.read() as tx:
+                assert get_latest_policy_version(tx, "switcher").label == "switcher@1"
 
         # `tandem eval switcher` reads the same held-out recordings back and gives the table the
         # training run registered.
