@@ -135,6 +135,7 @@ async def assisted_pick_and_place(
     if mode not in ASSISTED_MODES:
         raise SimOperatorError(f"{mode!r} is not an assisted mode ({', '.join(ASSISTED_MODES)})")
     target = layout.target_name(list(runtime.seen().state.objects))
+    shapes_on_reach = _shapes_on_reach(runtime, strategy, habits)
     for attempt in range(1, runtime.skill.max_grasp_attempts + 1):
         if len(report.policy_failures) >= habits.policy_requests:
             break  # the tool failed twice: grasp alone
@@ -149,8 +150,8 @@ async def assisted_pick_and_place(
                 _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
                 if mode == ASSIST_MANUAL else
                 _approach_for_switcher(runtime, strategy, habits, above, pregrasp, grasp_rotation,
-                                       formed=_shapes_on_reach(runtime, strategy, habits)))
-        if _shapes_on_reach(runtime, strategy, habits):
+                                       formed=shapes_on_reach))
+        if shapes_on_reach:
             approach = _shaping_while_reaching(
                 runtime, habits, reach_preshape(strategy, report.object_half_height, runtime.rng),
                 approach)
@@ -214,7 +215,7 @@ def reach_preshape(strategy: GraspStrategy, half_height: float | None,
     curled part-way, the less the larger the object, thumb as in the strategy's pre-shape."""
     small, large = 0.02, 0.06
     size = float(np.clip(((half_height or 0.03) - small) / (large - small), 0.0, 1.0))
-    tight, wide = REACH_PRESHAPE_CLOSURE[1], REACH_PRESHAPE_CLOSURE[0]
+    wide, tight = REACH_PRESHAPE_CLOSURE
     closure = tight + (wide - tight) * size + rng.normal(0.0, REACH_PRESHAPE_SCATTER)
     return float(np.clip(closure, 0.0, 1.0)), strategy.hand_preshape[1]
 
@@ -247,10 +248,7 @@ async def _shaping_while_reaching(runtime: OperatorRuntime, habits: AssistHabits
         if runtime.clock() < formed_at:
             await runtime.wait(formed_at - runtime.clock())
     finally:
-        if not task.done():
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await task
+        await _stop(task)
 
 
 async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above: Any,
@@ -272,6 +270,15 @@ async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrate
     await runtime.move_to(pregrasp, rotation)  # slows down near the object: a precise reach
 
 
+async def _stop(task: asyncio.Future[Any]) -> None:
+    """Cancel `task` if it is still running and wait for it, whatever it raises on the way
+    out (the caller is already leaving, on its own result or error)."""
+    if not task.done():
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await task
+
+
 async def _unless_handed_over(runtime: OperatorRuntime, controls: ControlLog, mark: int,
                               work: Coroutine[Any, Any, Any]) -> bool:
     """Do ``work`` (the operator driving) until it ends or a policy takes the robot; True if a
@@ -288,10 +295,7 @@ async def _unless_handed_over(runtime: OperatorRuntime, controls: ControlLog, ma
             await runtime.tick()
         task.result()
     finally:
-        if not task.done():
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await task
+        await _stop(task)
     if hand_over_outcome(controls.since(mark)).outcome != HandOver.NONE:
         runtime.yield_to_policy()
         return True

@@ -22,6 +22,13 @@ from policies.switcher.detector import DEFAULT_THRESHOLD
 from policies.switcher.inference import frame_probabilities
 from policies.switcher.model import SwitcherNet
 
+SEED_TABLE_III: dict[str, float] = {
+    "default": 5.67, "camera_frame": 7.56, "mean_point": 16.44, "ee_pose": 16.11,
+}
+"""Neural Teleop's Table III, abs frame error per variant: the baseline `tandem eval switcher`
+reports beside ours, and (the default's) the gate a retrained switcher must pass to be
+registered."""
+
 
 @dataclass(frozen=True)
 class SwitcherEvaluation:

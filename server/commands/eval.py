@@ -18,7 +18,7 @@ def _switcher(args: argparse.Namespace) -> int:
     from policies.errors import PolicyError
     from policies.runtime import limit_torch_threads
     from policies.switcher.checkpoint import load_switcher
-    from policies.switcher.evaluation import paired_difference
+    from policies.switcher.evaluation import SEED_TABLE_III, paired_difference
     from policies.switcher.features import VARIANTS
     from policies.switcher.pipeline import (
         checkpoint_path,
@@ -56,7 +56,7 @@ def _switcher(args: argparse.Namespace) -> int:
     summary = {
         "held_out_episodes": len(held_out),
         "frame_seconds": held_out[0].control_dt,
-        "seed_table_iii": {"default": 5.67, "camera_frame": 7.56, "mean_point": 16.44, "ee_pose": 16.11},
+        "seed_table_iii": SEED_TABLE_III,
         "rows": [r.as_dict() for r in rows],
         "paired_vs_default": paired,
         "seconds": round(time.perf_counter() - started, 1),

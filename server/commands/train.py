@@ -83,9 +83,10 @@ def _switcher(args: argparse.Namespace) -> int:
     default = next((r for r in results if r.variant == "default"), None)
     registered = refusal = None
     if default is not None and not args.no_register:
-        from server.policies.versions import SWITCHER_FRAME_ERROR_GATE, switcher_gate_refusal
+        from policies.switcher.evaluation import SEED_TABLE_III
+        from server.policies.versions import switcher_gate_refusal
 
-        gate = SWITCHER_FRAME_ERROR_GATE if args.max_frame_error is None else args.max_frame_error
+        gate = SEED_TABLE_III["default"] if args.max_frame_error is None else args.max_frame_error
         refusal = switcher_gate_refusal(default.evaluation, gate)
     if refusal is not None:
         print(f"tandem train switcher: not registered: {refusal} (the checkpoints are written; "

@@ -72,15 +72,12 @@ def register_checkpoint(database: Database, store: ObjectStore, kind: str, path:
                                 None if parent is None else parent.label)
 
 
-SWITCHER_FRAME_ERROR_GATE = 5.67
-"""Held-out abs frame error (frames at 20 Hz) a retrained switcher must not exceed to be
-registered: Neural Teleop's own default model (Table III). Registration is what sessions pick
-up, so a scheduled retraining on bad or too few corrections must not reach them."""
-
-
 def switcher_gate_refusal(evaluation: dict[str, Any], max_frame_error: float) -> str | None:
     """Why a switcher with held-out `evaluation` (`SwitcherEvaluation.as_dict`) must not be
-    registered under the `max_frame_error` gate; None when it passes."""
+    registered under the `max_frame_error` gate (held-out abs frame error, frames at 20 Hz;
+    `tandem train switcher` defaults it to Neural Teleop's default model,
+    `policies.switcher.evaluation.SEED_TABLE_III`); None when it passes. Registration is what
+    sessions pick up, so a retraining on bad or too few corrections must not reach them."""
     error = evaluation.get("abs_frame_error")
     episodes = evaluation.get("n_episodes", 0)
     if not episodes or error is None or not math.isfinite(float(error)):

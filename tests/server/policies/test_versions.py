@@ -54,11 +54,13 @@ def test_the_shipped_label_names_the_file_it_ran(tmp_path: Path) -> None:
 
 
 def test_a_switcher_is_registered_only_under_the_frame_error_gate() -> None:
-    from server.policies.versions import SWITCHER_FRAME_ERROR_GATE, switcher_gate_refusal
+    from policies.switcher.evaluation import SEED_TABLE_III
+    from server.policies.versions import switcher_gate_refusal
 
-    assert SWITCHER_FRAME_ERROR_GATE == 5.67  # Neural Teleop's default model, Table III
+    gate = SEED_TABLE_III["default"]
+    assert gate == 5.67  # Neural Teleop's default model, Table III
     good = {"n_episodes": 40, "abs_frame_error": 3.9}
-    assert switcher_gate_refusal(good, SWITCHER_FRAME_ERROR_GATE) is None
+    assert switcher_gate_refusal(good, gate) is None
     assert switcher_gate_refusal({**good, "abs_frame_error": 5.67}, 5.67) is None  # at the gate
     refusal = switcher_gate_refusal({**good, "abs_frame_error": 7.25}, 5.67)
     assert refusal is not None and "7.25" in refusal and "5.67" in refusal
