@@ -21,17 +21,15 @@ import numpy as np
 
 from policies.errors import PolicyInputError
 from policies.geometry import look_at, pose7_to_matrix, rotation_to_6d, transform_points
+from sim.layout import camera_in_base
 
 SwitcherVariant = Literal["default", "camera_frame", "mean_point", "ee_pose"]
 VARIANTS: tuple[SwitcherVariant, ...] = ("default", "camera_frame", "mean_point", "ee_pose")
 
-# The workcell's depth camera (`sim.pointcloud.DEFAULT_CAMERA`: eye (0.35, 0, 0.55), target
-# (-0.15, 0, 0.05) in the world, robot base at (-0.615, 0, 0)) expressed in the robot base frame:
+# The workcell's mounted depth camera (`sim.pointcloud.DEFAULT_CAMERA`) in the robot base frame:
 # in front of the robot looking back at the table, like the seed's RealSense L515. The ablation
 # only needs the cloud in *a* fixed camera frame; this is the one the points come from.
-DEFAULT_CAMERA_POSE: np.ndarray = look_at(
-    eye=np.array([0.965, 0.0, 0.55]), target=np.array([0.465, 0.0, 0.05])
-)
+DEFAULT_CAMERA_POSE: np.ndarray = look_at(**{k: np.asarray(v) for k, v in camera_in_base().items()})
 
 
 def camera_pose_of(camera: Mapping[str, Sequence[float]] | None) -> np.ndarray:

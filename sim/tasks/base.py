@@ -30,6 +30,7 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 import sim.assets
 import sim.robots.agents  # noqa: F401  (registers Tandem's agents)
 from sim.errors import SimError
+from sim.layout import ROBOT_BASE_POSITION as WORKCELL_BASE_POSITION
 from sim.objects.builder import build_object
 from sim.objects.catalog import get_object, objects_in_split
 from sim.objects.meshes import rest_height
@@ -65,7 +66,7 @@ class TandemTaskEnv(BaseEnv):
     # Families the target object may be drawn from (None: any family of the split).
     target_families: ClassVar[tuple[str, ...] | None] = None
 
-    ROBOT_BASE_POSITION: ClassVar[tuple[float, float, float]] = (-0.615, 0.0, 0.0)
+    ROBOT_BASE_POSITION: ClassVar[tuple[float, float, float]] = WORKCELL_BASE_POSITION
     FELL_BELOW_Z: ClassVar[float] = -0.05  # world z: below the table top means it fell off
     REACH_RADIUS: ClassVar[float] = 0.8  # m from the robot base, in the table plane
     STATIC_LINEAR_SPEED: ClassVar[float] = 0.02  # m/s

@@ -15,6 +15,7 @@ from sim.errors import (
     UnknownTaskError,
     WorkcellClosedError,
 )
+from sim.layout import camera_in_base
 from sim.objects import objects_in_split
 
 
@@ -223,6 +224,9 @@ def test_camera_jitter_remounts_the_camera_per_seed_and_nothing_else(workcell) -
     fixed = cell.camera_in_base()
     # The mount in the base frame: the world mount shifted by the robot base.
     assert np.allclose(fixed["eye"], np.asarray(cell.env.mounted_camera.eye) - cell.base_pose_world[:3])
+    # ...which is what code without a simulator reads from the layout (the switcher's default).
+    assert np.allclose(fixed["eye"], camera_in_base()["eye"])
+    assert np.allclose(fixed["target"], camera_in_base()["target"])
     moved_obs = cell.reset(7, {"camera_jitter": 0.15})
     moved = cell.camera_in_base()
     offset = np.asarray(moved["eye"]) - np.asarray(fixed["eye"])
