@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from clients.sim_operator.cancelling import cancel_and_wait
 from clients.sim_operator.control import ControlLog, HandOver, HandOverStatus, hand_over_outcome
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.grasp import GraspStrategy, Posture
@@ -248,7 +249,7 @@ async def _shaping_while_reaching(runtime: OperatorRuntime, habits: AssistHabits
         if runtime.clock() < formed_at:
             await runtime.wait(formed_at - runtime.clock())
     finally:
-        await _stop(task)
+        await cancel_and_wait(task)
 
 
 async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above: Any,
@@ -270,15 +271,6 @@ async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrate
     await runtime.move_to(pregrasp, rotation)  # slows down near the object: a precise reach
 
 
-async def _stop(task: asyncio.Future[Any]) -> None:
-    """Cancel `task` if it is still running and wait for it, whatever it raises on the way
-    out (the caller is already leaving, on its own result or error)."""
-    if not task.done():
-        task.cancel()
-        with contextlib.suppress(asyncio.CancelledError, Exception):
-            await task
-
-
 async def _unless_handed_over(runtime: OperatorRuntime, controls: ControlLog, mark: int,
                               work: Coroutine[Any, Any, Any]) -> bool:
     """Do ``work`` (the operator driving) until it ends or a policy takes the robot; True if a
@@ -295,7 +287,7 @@ async def _unless_handed_over(runtime: OperatorRuntime, controls: ControlLog, ma
             await runtime.tick()
         task.result()
     finally:
-        await _stop(task)
+        await cancel_and_wait(task)
     if hand_over_outcome(controls.since(mark)).outcome != HandOver.NONE:
         runtime.yield_to_policy()
         return True

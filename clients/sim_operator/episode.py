@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from clients.session.client import SessionClient
 from clients.session.errors import ClientTimeout
 from clients.sim_operator.assisted import ASSISTED_MODES, AssistHabits, assisted_pick_and_place
+from clients.sim_operator.cancelling import cancel_and_wait
 from clients.sim_operator.control import ControlLog
 from clients.sim_operator.errors import EpisodeRunError
 from clients.sim_operator.grasp import GraspStrategy
@@ -165,10 +166,7 @@ async def run_episode(
         end = end_task.result()
     finally:
         for task in (end_task, plan):
-            if task is not None and not task.done():
-                task.cancel()
-                with contextlib.suppress(asyncio.CancelledError, Exception):
-                    await task
+            await cancel_and_wait(task)
     wall = loop.time() - started_at
     last_overruns = _overruns(client)
     await runtime.release()

@@ -22,6 +22,7 @@ from clients.session.errors import ClientError, ClientTimeout
 from clients.session.rest import SessionsApi, session_credentials
 from clients.sim_operator.alignment import TrackingAlignment
 from clients.sim_operator.assisted import AssistHabits
+from clients.sim_operator.cancelling import cancel_and_wait
 from clients.sim_operator.devices import make_device
 from clients.sim_operator.episode import (
     EPISODE_OVER_TRIGGER,
@@ -182,9 +183,7 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
                 progress(index, result)
     finally:
         for task in (pinger, stream):
-            task.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await task
+            await cancel_and_wait(task)
         await client.close()
 
 
@@ -204,9 +203,7 @@ async def _guarded(stream: asyncio.Task[None], work: asyncio.Future | object) ->
     episode = asyncio.ensure_future(work)  # type: ignore[arg-type]
     await asyncio.wait({episode, stream}, return_when=asyncio.FIRST_COMPLETED)
     if not episode.done():
-        episode.cancel()
-        with contextlib.suppress(asyncio.CancelledError, Exception):
-            await episode
+        await cancel_and_wait(episode)
         exc = stream.exception() if not stream.cancelled() else None
         if isinstance(exc, ClientError):
             raise exc
