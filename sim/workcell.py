@@ -23,12 +23,12 @@ from sim.errors import (
     SimError,
     WorkcellClosedError,
 )
+from sim.layout import camera_in_base
 from sim.pointcloud import (
     DEFAULT_CAMERA,
     CameraSpec,
     geometric_point_cloud,
     rendered_point_cloud,
-    to_frame,
 )
 from sim.registry import env_id, register_all
 from sim.robots.specs import RobotSpec, get_robot_spec
@@ -178,9 +178,7 @@ class Workcell:
         looks at (it moves between episodes only when a reset asks for ``camera_jitter``)."""
         self._check_open()
         env = self._env
-        T_base_world = env.base_pose_world.inv().to_transformation_matrix()
-        eye, target = to_frame(np.array([env.camera_spec.eye, env.camera_spec.target]), T_base_world)
-        return {"eye": eye.tolist(), "target": target.tolist()}
+        return camera_in_base(env.camera_spec, env.base_pose_world.inv().to_transformation_matrix())
 
     def object_points(
         self, n: int = 512, *, source: str = "geometry", rng: np.random.Generator | None = None

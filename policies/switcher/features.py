@@ -26,12 +26,6 @@ from sim.layout import camera_in_base
 SwitcherVariant = Literal["default", "camera_frame", "mean_point", "ee_pose"]
 VARIANTS: tuple[SwitcherVariant, ...] = ("default", "camera_frame", "mean_point", "ee_pose")
 
-# The workcell's mounted depth camera (`sim.pointcloud.DEFAULT_CAMERA`) in the robot base frame:
-# in front of the robot looking back at the table, like the seed's RealSense L515. The ablation
-# only needs the cloud in *a* fixed camera frame; this is the one the points come from.
-DEFAULT_CAMERA_POSE: np.ndarray = look_at(**{k: np.asarray(v) for k, v in camera_in_base().items()})
-
-
 def camera_pose_of(camera: Mapping[str, Sequence[float]] | None) -> np.ndarray:
     """4x4 camera pose in the robot base frame from a recording's ``camera`` entry (``eye`` and
     the ``target`` it looks at, base frame; `sim.workcell.Workcell.camera_in_base`). None, for
@@ -47,6 +41,12 @@ def camera_pose_of(camera: Mapping[str, Sequence[float]] | None) -> np.ndarray:
     if np.linalg.norm(target - eye) < 1e-9:
         raise PolicyInputError("camera eye and target coincide")
     return look_at(eye, target)
+
+
+# The workcell's mounted depth camera (`sim.pointcloud.DEFAULT_CAMERA`) in the robot base frame:
+# in front of the robot looking back at the table, like the seed's RealSense L515. The ablation
+# only needs the cloud in *a* fixed camera frame; this is the one the points come from.
+DEFAULT_CAMERA_POSE: np.ndarray = camera_pose_of(camera_in_base())
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 A task subclass builds its fixtures and decides where things go; this base class owns the rest:
 
-- the robot stands at `ROBOT_BASE_POSITION` facing +x over a table whose top is z = 0;
+- the robot stands at `sim.layout.ROBOT_BASE_POSITION` facing +x over a table whose top is z = 0;
 - every reset is seeded (an unseeded reset draws a seed, so it is still reproducible from the
   seed it reports in `episode_seed`) and rebuilds the scene, so an episode depends on its seed
   only, never on the episodes before it; the target object is chosen from an object split by
@@ -30,7 +30,7 @@ from mani_skill.utils.structs.types import SceneConfig, SimConfig
 import sim.assets
 import sim.robots.agents  # noqa: F401  (registers Tandem's agents)
 from sim.errors import SimError
-from sim.layout import ROBOT_BASE_POSITION as WORKCELL_BASE_POSITION
+from sim.layout import ROBOT_BASE_POSITION
 from sim.objects.builder import build_object
 from sim.objects.catalog import get_object, objects_in_split
 from sim.objects.meshes import rest_height
@@ -66,7 +66,6 @@ class TandemTaskEnv(BaseEnv):
     # Families the target object may be drawn from (None: any family of the split).
     target_families: ClassVar[tuple[str, ...] | None] = None
 
-    ROBOT_BASE_POSITION: ClassVar[tuple[float, float, float]] = WORKCELL_BASE_POSITION
     FELL_BELOW_Z: ClassVar[float] = -0.05  # world z: below the table top means it fell off
     REACH_RADIUS: ClassVar[float] = 0.8  # m from the robot base, in the table plane
     STATIC_LINEAR_SPEED: ClassVar[float] = 0.02  # m/s
@@ -173,7 +172,7 @@ class TandemTaskEnv(BaseEnv):
 
     # ------------------------------------------------------------------ scene
     def _load_agent(self, options: dict) -> None:
-        super()._load_agent(options, sapien.Pose(p=list(self.ROBOT_BASE_POSITION)))
+        super()._load_agent(options, sapien.Pose(p=list(ROBOT_BASE_POSITION)))
 
     def _load_scene(self, options: dict) -> None:
         self.table_scene = TableSceneBuilder(self)
@@ -196,7 +195,7 @@ class TandemTaskEnv(BaseEnv):
         spec = self.robot_spec
         names = [j.name for j in self.agent.robot.get_active_joints()]
         self.agent.reset(torch.from_numpy(full_qpos(spec, names, spec.rest_action))[None])
-        self.agent.robot.set_pose(sapien.Pose(p=list(self.ROBOT_BASE_POSITION)))
+        self.agent.robot.set_pose(sapien.Pose(p=list(ROBOT_BASE_POSITION)))
         self._place(np.random.default_rng(self.episode_seed))
         self.failure_reason = None
         self.is_success = False
@@ -249,7 +248,7 @@ class TandemTaskEnv(BaseEnv):
 
     # ------------------------------------------------------------------ success and failure
     def _failure(self) -> str | None:
-        base = np.asarray(self.ROBOT_BASE_POSITION)
+        base = np.asarray(ROBOT_BASE_POSITION)
         for name, actor in self.task_actors().items():
             if actor.px_body_type != "dynamic":
                 continue
