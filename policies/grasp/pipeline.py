@@ -27,9 +27,10 @@ Progress = Callable[[str], None]
 
 def dataset_path(config: SynthesisConfig, robot: str) -> Path:
     """Where a synthesis run's dataset is kept (under the data dir, not in git)."""
+    extra = f"_x{config.extra_objects_per_family}" if config.extra_objects_per_family else ""
     return TANDEM_DATA_DIR / "data" / (
         f"grasps_{config.task}_{robot}_top{round(100 * config.top_fraction)}_p{config.placements_per_object}"
-        f"_t{config.trials_per_placement}_s{config.seed}.npz"
+        f"_t{config.trials_per_placement}{extra}_s{config.seed}.npz"
     )
 
 
@@ -38,6 +39,14 @@ def train_objects() -> list[str]:
     from sim.objects import objects_in_split
 
     return [o.object_id for o in objects_in_split("train")]
+
+
+def synthesis_object_ids(config: SynthesisConfig) -> list[str]:
+    """What a synthesis run lift-tests on: the train split, then `config`'s synthesis objects."""
+    from sim.objects import synthesis_objects
+
+    extra = synthesis_objects(config.extra_objects_per_family)
+    return train_objects() + [o.object_id for o in extra]
 
 
 def held_out_objects() -> list[str]:
@@ -57,10 +66,11 @@ def grasp_dataset(
         if progress:
             progress(f"[grasp-data] using cached synthesis {path}")
         return GraspDataset.load(path)
-    objects = train_objects()
+    objects = synthesis_object_ids(config)
     if progress:
         progress(
-            f"[grasp-data] synthesising over {len(objects)} train objects x "
+            f"[grasp-data] synthesising over {len(objects)} objects "
+            f"({config.extra_objects_per_family} synthesis objects per family) x "
             f"{config.placements_per_object} placements x {config.trials_per_placement} trials "
             f"in {workers} workers"
         )

@@ -113,6 +113,8 @@ class SynthesisConfig:
 
     placements_per_object: int = 4
     trials_per_placement: int = 24
+    extra_objects_per_family: int = 0
+    """Synthesis objects (`sim.objects.synthesis_objects`) per family, over the train split's."""
     exploit_fraction: float = 0.5  # share of trials spent next to grasps that already lifted
     top_fraction: float = 1.0  # share of fresh samples from the top family (else side)
     perturbation: Perturbation = field(default_factory=Perturbation)

@@ -53,6 +53,18 @@ def _frames(text: str) -> float:
     return value
 
 
+def _count(text: str) -> int:
+    from sim.objects.catalog import MAX_SYNTHESIS_OBJECTS
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
+    if not 0 <= value <= MAX_SYNTHESIS_OBJECTS:
+        raise argparse.ArgumentTypeError(f"between 0 and {MAX_SYNTHESIS_OBJECTS}, not {value}")
+    return value
+
+
 def _switcher(args: argparse.Namespace) -> int:
     from policies.errors import PolicyError
     from policies.runtime import limit_torch_threads
@@ -151,6 +163,7 @@ def _grasp(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     synthesis = SynthesisConfig(
         placements_per_object=args.placements, trials_per_placement=args.trials, seed=args.seed,
+        extra_objects_per_family=args.extra_objects,
     )
     try:
         if args.dataset:
@@ -226,6 +239,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gr.add_argument("--dataset", help="train on this grasp dataset (.npz) instead of synthesising")
     gr.add_argument("--placements", type=int, default=4, help="placements per train object")
     gr.add_argument("--trials", type=int, default=24, help="grasp trials per placement")
+    gr.add_argument("--extra-objects", type=_count, default=0, metavar="N",
+                    help="also synthesise over N generated shapes per family that sessions never "
+                         "offer (sim.objects.synthesis_objects; default 0: the train split only)")
     gr.add_argument("--resynthesize", action="store_true", help="ignore a cached synthesis")
     gr.add_argument("--epochs", type=int, default=150)
     gr.add_argument("--seed", type=int, default=0)

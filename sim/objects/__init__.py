@@ -3,7 +3,14 @@
 `sim.objects.builder` (which imports ManiSkill) is not imported here, to keep this cheap.
 """
 
-from sim.objects.catalog import catalog, get_object, objects_in_split, sample_object
+from sim.objects.catalog import (
+    catalog,
+    get_object,
+    objects_in_split,
+    sample_object,
+    synthesis_objects,
+)
 from sim.objects.spec import SHAPES, ObjectSpec
 
-__all__ = ["SHAPES", "ObjectSpec", "catalog", "get_object", "objects_in_split", "sample_object"]
+__all__ = ["SHAPES", "ObjectSpec", "catalog", "get_object", "objects_in_split", "sample_object",
+           "synthesis_objects"]

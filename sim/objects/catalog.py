@@ -9,12 +9,20 @@ Sizes are chosen to be graspable by both robots: widths 3-5 cm, heights 4-10 cm,
 (density 400 kg/m^3). The Ability hand's thumb-to-finger span is what limits the width: its
 fingers only reach about 5 cm below the palm and its opposed thumb meets them about 4-5 cm
 apart, so wider objects get pushed or tipped instead of grasped.
+
+Beside the set, each family also yields *synthesis objects* (`synthesis_object`, ids like
+``convex_hull_g03``): more shapes from the same samplers, on a separate random stream, that only
+grasp synthesis uses. Sessions never offer them and `catalog()` does not list them, so adding
+them changes neither the set, nor its split, nor any session; they widen the shapes the grasp
+policy learns from, which is what generalising to held-out objects needs (Neural Teleop trains
+on a large object collection).
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+import re
 from collections.abc import Callable
 
 import numpy as np
@@ -24,6 +32,10 @@ from sim.objects.spec import ObjectSpec, Split
 
 CATALOG_SEED = 20240613
 HELD_OUT_FRACTION = 0.25
+MAX_SYNTHESIS_OBJECTS = 100
+"""Synthesis objects per family at most (their ids have two digits)."""
+_SYNTHESIS_DRAWS = 20
+_SYNTHESIS_ID = re.compile(r"^(?P<family>[a-z_]+)_g(?P<index>\d{2})$")
 
 Sampler = Callable[[np.random.Generator], tuple[float, ...]]
 
@@ -90,11 +102,53 @@ def objects_in_split(split: Split) -> tuple[ObjectSpec, ...]:
     return tuple(o for o in catalog() if o.split == split)
 
 
+@functools.cache
+def synthesis_object(family: str, index: int) -> ObjectSpec:
+    """Synthesis object `index` of `family`: drawn like the family's catalog objects, from its
+    own random stream (so it never repeats one of them), in the train split. A draw outside the
+    set's graspable size (`fits_the_hand`: a random hull can come out flat) is drawn again, so
+    the shapes the grasp policy learns from are the sizes sessions present."""
+    from sim.objects.meshes import fits_the_hand
+
+    if family not in _FAMILIES:
+        raise SimError(f"unknown object family {family!r}; families: {', '.join(_FAMILIES)}")
+    if not 0 <= index < MAX_SYNTHESIS_OBJECTS:
+        raise SimError(f"synthesis object index must be in [0, {MAX_SYNTHESIS_OBJECTS}), "
+                       f"got {index}")
+    family_index = list(_FAMILIES).index(family)
+    _, sample = _FAMILIES[family]
+    object_id = f"{family}_g{index:02d}"
+    for attempt in range(_SYNTHESIS_DRAWS):
+        rng = np.random.default_rng([CATALOG_SEED, family_index, 1, index, attempt])
+        spec = ObjectSpec(
+            object_id=object_id,
+            shape=family,  # type: ignore[arg-type]
+            dims=tuple(round(float(v), 4) for v in sample(rng)),
+            split="train",
+            mesh_seed=int(rng.integers(2**31)),
+            color=_color(object_id),
+        )
+        if fits_the_hand(spec):
+            return spec
+    raise SimError(f"{object_id}: no graspable draw in {_SYNTHESIS_DRAWS} tries")
+
+
+def synthesis_objects(per_family: int) -> tuple[ObjectSpec, ...]:
+    """The first `per_family` synthesis objects of every family, family by family."""
+    if not 0 <= per_family <= MAX_SYNTHESIS_OBJECTS:
+        raise SimError(f"synthesis objects per family must be in [0, {MAX_SYNTHESIS_OBJECTS}], "
+                       f"got {per_family}")
+    return tuple(synthesis_object(family, i) for family in _FAMILIES for i in range(per_family))
+
+
 def get_object(object_id: str) -> ObjectSpec:
-    """The object with id `object_id`."""
+    """The object with id `object_id`: one of the set, or a synthesis object."""
     for spec in catalog():
         if spec.object_id == object_id:
             return spec
+    match = _SYNTHESIS_ID.match(object_id)
+    if match and match["family"] in _FAMILIES:
+        return synthesis_object(match["family"], int(match["index"]))
     raise SimError(f"unknown object {object_id!r}")
 
 

@@ -134,6 +134,15 @@ def rest_height(spec: ObjectSpec) -> float:
     return float(-object_mesh(spec).bounds[0, 2])
 
 
+def fits_the_hand(spec: ObjectSpec) -> bool:
+    """Whether `spec` has the object set's graspable size (the catalog module docstring): the
+    narrow side 2.5-5.2 cm (the Ability hand's thumb meets its fingers ~5 cm apart), a footprint
+    at most 11 cm across, 2.5-12 cm tall."""
+    extents = object_mesh(spec).extents
+    return bool(0.025 <= min(extents[:2]) <= 0.052 and 2 * footprint_radius(spec) <= 0.11
+                and 0.025 <= extents[2] <= 0.12)
+
+
 def footprint_radius(spec: ObjectSpec) -> float:
     """Radius of the object's footprint on the table (for spacing objects apart)."""
     vertices = object_mesh(spec).vertices

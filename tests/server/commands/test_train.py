@@ -51,3 +51,13 @@ def test_train_grasp_registers_each_checkpoint_as_the_next_version(tmp_path: Pat
                    "--out", str(tmp_path / "solo.pt"), "--json", *urls])
     assert code == 0 and json.loads(capsys.readouterr().out)["registered"] is None
     assert (tmp_path / "solo.pt").is_file()
+
+
+def test_train_grasp_refuses_a_bad_number_of_synthesis_objects(capsys) -> None:
+    for bad in ("-1", "101", "four"):
+        try:
+            code = tandem(["train", "grasp", "--extra-objects", bad])
+        except SystemExit as exit_:  # argparse's own exit
+            code = exit_.code
+        assert code == 2, bad
+        assert "--extra-objects" in capsys.readouterr().err
