@@ -40,6 +40,7 @@ test is kept with its outcome: the CVAE learns the successes, the grasp scorer
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -406,7 +407,9 @@ def _synthesis_worker(args: tuple) -> GraspDataset:
 
     limit_torch_threads(1)
     with Workcell(task, robot) as workcell:
-        dataset, _ = synthesize(workcell, object_ids, config, progress=lambda m: print(m, flush=True))
+        # Progress is diagnostics: on stderr, so a `--json` summary on stdout stays parseable.
+        dataset, _ = synthesize(workcell, object_ids, config,
+                                progress=lambda m: print(m, file=sys.stderr, flush=True))
     return dataset
 
 
@@ -417,7 +420,7 @@ def synthesize_in_workers(
     workers: int = 2,
 ) -> GraspDataset:
     """`synthesize` with the objects dealt round-robin to `workers` processes (one simulator
-    each); every worker prints its own progress. Returns the merged dataset; its metadata sums
+    each); every worker prints its own progress (on stderr). Returns the merged dataset; its metadata sums
     the workers' reports."""
     import multiprocessing
 
