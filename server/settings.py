@@ -68,6 +68,11 @@ class TandemSettings(BaseSettings):
     """Object points stored per recorded step (0 disables point clouds in recordings)."""
     record_points_every: int = Field(1, gt=0)
     """Store the point cloud every k-th step (it is the most expensive part of a step record)."""
+    switch_threshold: float = Field(0.9, gt=0, lt=1)
+    """``assist-neural``: the switcher hands over at the first frame whose probability exceeds
+    this. 0.9 is Neural Teleop's rule (`policies.switcher.detector.DEFAULT_THRESHOLD`); a lab
+    whose switcher peaks lower on its own recordings can calibrate it on their held-out part
+    (`tandem eval switcher --thresholds`). Every episode's ``episode_start`` event records it."""
     log_level: str = "info"
 
     @model_validator(mode="after")

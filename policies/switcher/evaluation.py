@@ -6,7 +6,8 @@ seconds. We also report what the deployed rule (first frame with p > threshold) 
 that is what a session sees: its error over the episodes where it fired, and how often it never
 fired at all. Models evaluated on the same episodes are compared pairwise (`paired_difference`):
 the per-episode error difference with a bootstrap interval, since a few hard episodes dominate
-a 30-40 episode mean.
+a 30-40 episode mean. `threshold_sweep` shows what other thresholds than the seed's 0.9 would
+do on the same episodes, for a lab that calibrates the deployed rule on its own recordings.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from policies.errors import DatasetError
 from policies.switcher.dataset import SwitcherEpisode
 from policies.switcher.detector import DEFAULT_THRESHOLD
 from policies.switcher.inference import frame_probabilities
+from policies.switcher.labels import INNER_WINDOW
 from policies.switcher.model import SwitcherNet
 
 SEED_TABLE_III: dict[str, float] = {
@@ -108,3 +110,54 @@ def evaluate_switcher(
         episode_ids=tuple(e.episode_id for e in episodes),
         frame_errors=tuple(int(e) for e in frame_errors),
     )
+
+
+@dataclass(frozen=True)
+class ThresholdRow:
+    """What the rule "first frame with p > `threshold`" does over a set of episodes."""
+
+    threshold: float
+    fire_rate: float  # share of episodes where it fired at all
+    abs_frame_error: float | None  # mean |first p > threshold - switch| where it fired
+    signed_frame_error: float | None  # the same signed: < 0 fired before the operator pressed
+    early_rate: float | None  # share of those fires more than INNER_WINDOW frames early
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def threshold_sweep(model: SwitcherNet, episodes: Sequence[SwitcherEpisode],
+                    thresholds: Sequence[float]) -> list[ThresholdRow]:
+    """The deployed rule at each of `thresholds` over `episodes` (each episode's probabilities
+    computed once). Firing well before the press is the false positive the seed's high
+    threshold guards against: the switcher taking over while the operator only hovers."""
+    if not episodes:
+        raise DatasetError("no episodes to sweep the switch threshold on")
+    return sweep_traces([(frame_probabilities(model, e.features(model.variant)), e.switch_frame)
+                         for e in episodes], thresholds)
+
+
+def sweep_traces(traces: Sequence[tuple[np.ndarray, int]],
+                 thresholds: Sequence[float]) -> list[ThresholdRow]:
+    """`threshold_sweep` over given (per-frame probabilities, switch frame) pairs."""
+    bad = [t for t in thresholds if not 0.0 < t < 1.0]
+    if bad or not thresholds:
+        raise DatasetError(f"thresholds must lie in (0, 1), got {list(thresholds)!r}")
+    if not traces:
+        raise DatasetError("no episodes to sweep the switch threshold on")
+    rows = []
+    for threshold in thresholds:
+        offsets = []
+        for p, switch_frame in traces:
+            above = np.flatnonzero(np.asarray(p) > threshold)
+            if above.size:
+                offsets.append(int(above[0]) - switch_frame)
+        fired = np.asarray(offsets, dtype=float)
+        rows.append(ThresholdRow(
+            threshold=float(threshold),
+            fire_rate=len(offsets) / len(traces),
+            abs_frame_error=float(np.abs(fired).mean()) if fired.size else None,
+            signed_frame_error=float(fired.mean()) if fired.size else None,
+            early_rate=float((fired < -INNER_WINDOW).mean()) if fired.size else None,
+        ))
+    return rows

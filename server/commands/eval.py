@@ -14,11 +14,21 @@ def _progress(args: argparse.Namespace):
     return lambda message: print(message, file=stream, flush=True)
 
 
+def _thresholds(text: str) -> list[float]:
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"comma-separated numbers, not {text!r}") from None
+    if not all(0.0 < v < 1.0 for v in values):
+        raise argparse.ArgumentTypeError(f"every threshold lies in (0, 1), not {text}")
+    return values
+
+
 def _switcher(args: argparse.Namespace) -> int:
     from policies.errors import PolicyError
     from policies.runtime import limit_torch_threads
     from policies.switcher.checkpoint import load_switcher
-    from policies.switcher.evaluation import SEED_TABLE_III, paired_difference
+    from policies.switcher.evaluation import SEED_TABLE_III, paired_difference, threshold_sweep
     from policies.switcher.features import VARIANTS
     from policies.switcher.pipeline import (
         checkpoint_path,
@@ -47,6 +57,10 @@ def _switcher(args: argparse.Namespace) -> int:
             if database is not None:
                 database.close()
         rows = evaluate_checkpoints(held_out, VARIANTS, **kwargs)
+        sweep = []
+        if args.thresholds:
+            model, _ = load_switcher(checkpoint_path("default", **kwargs))
+            sweep = [r.as_dict() for r in threshold_sweep(model, held_out, args.thresholds)]
     except (PolicyError, StorageError) as exc:
         print(f"tandem eval switcher: {exc}", file=sys.stderr)
         return 1
@@ -59,6 +73,7 @@ def _switcher(args: argparse.Namespace) -> int:
         "seed_table_iii": SEED_TABLE_III,
         "rows": [r.as_dict() for r in rows],
         "paired_vs_default": paired,
+        "threshold_sweep": sweep,
         "seconds": round(time.perf_counter() - started, 1),
     }
     if args.json:
@@ -75,6 +90,15 @@ def _switcher(args: argparse.Namespace) -> int:
         print("\nper-episode frame error, ablation minus default (95% bootstrap CI; > 0: default better)")
         for d in paired:
             print(f"{d['variant']:<14}{d['mean']:>+8.2f}  [{d['low']:+.2f}, {d['high']:+.2f}]")
+    if sweep:
+        print("\ndefault model, first frame with p > threshold (signed < 0: before the press; "
+              "early: > 10 frames before)")
+        print(f"{'threshold':>10}{'fired':>8}{'abs err':>9}{'signed':>8}{'early':>7}")
+        for t in sweep:
+            fired = t["abs_frame_error"] is not None
+            print(f"{t['threshold']:>10.2f}{t['fire_rate']:>8.0%}"
+                  + (f"{t['abs_frame_error']:>9.2f}{t['signed_frame_error']:>+8.2f}"
+                     f"{t['early_rate']:>7.0%}" if fired else f"{'-':>9}{'-':>8}{'-':>7}"))
     return 0
 
 
@@ -158,6 +182,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--database-url", help="for a switcher trained on recordings: the database "
                     "that indexes them (default: the server's)")
     sw.add_argument("--object-store-url", help="... and the object store holding them")
+    sw.add_argument("--thresholds", type=_thresholds, default=None, metavar="T1,T2,...",
+                    help="also sweep the deployed rule (first p > T) of the default model over "
+                         "these thresholds, e.g. 0.8,0.85,0.9 (sessions: TANDEM_SWITCH_THRESHOLD)")
     sw.add_argument("--json", action="store_true")
     sw.set_defaults(func=_switcher)
 

@@ -131,6 +131,7 @@ class LiveSession:
             grasp_label=grasp.label if grasp is not None else None,
             switcher_label=switcher.label if switcher is not None else None,
             object_split=self.object_split, camera_jitter=self.camera_jitter,
+            switch_threshold=self.settings.switch_threshold,
         )
 
     # ------------------------------------------------------------------ lifecycle

@@ -47,6 +47,8 @@ class WorkerConfig:
     camera_jitter: float = 0.0
     """m: re-mount the depth camera near its spot at every episode, drawn from the episode's
     seed (0: it stays where it is mounted)."""
+    switch_threshold: float | None = None
+    """``assist-neural``: the switcher's hand-over threshold (None: the detector's, 0.9)."""
 
 
 # --------------------------------------------------------------------------- server -> worker

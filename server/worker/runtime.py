@@ -133,7 +133,8 @@ class SessionRuntime:
             assist = load_assist_controller(config.mode, workcell.spec, config.grasp_checkpoint,
                                             config.switcher_checkpoint,
                                             grasp_label=config.grasp_label,
-                                            switcher_label=config.switcher_label)
+                                            switcher_label=config.switcher_label,
+                                            switch_threshold=config.switch_threshold)
         self.assist = assist
         self._switch_prob: float | None = None
         self._reset_options: dict[str, Any] = {}  # of the current episode
@@ -403,11 +404,14 @@ class SessionRuntime:
             return Signal.TRACKING_LOST
         return Signal.INPUT_FRESH
 
-    def _versions(self) -> dict[str, str | None]:
+    def _versions(self) -> dict[str, Any]:
         if self.assist is None:
             return {}
-        return {"policy_version": self.assist.policy_version,
-                "switcher_version": self.assist.switcher_version}
+        versions: dict[str, Any] = {"policy_version": self.assist.policy_version,
+                                    "switcher_version": self.assist.switcher_version}
+        if self.assist.detector is not None:
+            versions["switch_threshold"] = self.assist.detector.threshold  # the rule that fires
+        return versions
 
     def _transition(self, transition: Transition | None, *, recorded: bool = True,
                     extra: dict[str, Any] | None = None) -> None:

@@ -77,9 +77,11 @@ def _label(kind: str, path: Path, given: str | None, file_version: str) -> str:
 
 def load_assist_controller(mode: str, spec: RobotSpec, grasp: str | None = None,
                            switcher: str | None = None, *, grasp_label: str | None = None,
-                           switcher_label: str | None = None) -> AssistController:
+                           switcher_label: str | None = None,
+                           switch_threshold: float | None = None) -> AssistController:
     """The assisted-mode controller of a session, with its checkpoints loaded; its
     `policy_version` / `switcher_version` are the labels given (see the module docstring).
+    `switch_threshold`: the switcher's hand-over threshold (None: the detector's default).
 
     Raises `PolicyUnavailable` (never a bare policy error) when a checkpoint is missing or
     unreadable, or the robot has no grasp policy."""
@@ -98,7 +100,9 @@ def load_assist_controller(mode: str, spec: RobotSpec, grasp: str | None = None,
     paths = checkpoints_for(mode, grasp, switcher)
     try:
         planner = CvaeGraspPlanner(GraspPolicy.load(paths.grasp, robot=spec.name))
-        detector = SwitchDetector.load(paths.switcher) if paths.switcher is not None else None
+        detector = (None if paths.switcher is None else
+                    SwitchDetector.load(paths.switcher) if switch_threshold is None else
+                    SwitchDetector.load(paths.switcher, switch_threshold))
     except CheckpointError as exc:
         raise PolicyUnavailable(f"mode {mode!r}: {exc}") from exc
     planner.version = _label("grasp", paths.grasp, grasp_label, planner.version)

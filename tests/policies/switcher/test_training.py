@@ -58,3 +58,42 @@ def test_paired_differences_are_per_episode_with_a_bootstrap_interval() -> None:
     assert d.mean == pytest.approx(30 / 8) and d.low <= 0.0 < d.high
     with pytest.raises(DatasetError, match="same episodes"):
         paired_difference(default, _evaluation("ee_pose", [1] * 8, tuple(f"x{i}" for i in range(8))))
+
+
+def test_a_threshold_sweep_reports_fires_errors_and_early_fires() -> None:
+    import pytest
+
+    from policies.errors import DatasetError
+    from policies.switcher.evaluation import sweep_traces
+
+    ramp = np.r_[np.linspace(0.0, 0.86, 30), 0.95, np.full(9, 0.2)]  # peaks at frame 30
+    early = np.r_[np.zeros(5), 0.88, np.zeros(34)]  # a blip 25 frames before its press
+    flat = np.full(40, 0.5)  # never sure
+    low, mid, high = sweep_traces([(ramp, 30), (early, 30), (flat, 30)], [0.4, 0.87, 0.9])
+    # 0.4: every episode fires, all of them early: the ramp 16 frames before its press (at
+    # frame 14), the blip at 5, the flat one at its first frame.
+    assert int(np.flatnonzero(ramp > 0.4)[0]) == 14
+    assert low.fire_rate == 1.0 and low.early_rate == 1.0
+    assert low.signed_frame_error == pytest.approx((-16 - 25 - 30) / 3)
+    # 0.87: the ramp only at its peak; the blip, 25 frames early.
+    assert mid.fire_rate == pytest.approx(2 / 3) and mid.abs_frame_error == pytest.approx(12.5)
+    assert mid.signed_frame_error == pytest.approx(-12.5) and mid.early_rate == 0.5
+    # 0.9: the ramp alone, at the press.
+    assert high.fire_rate == pytest.approx(1 / 3) and high.abs_frame_error == 0.0
+    assert high.early_rate == 0.0
+    (never,) = sweep_traces([(flat, 30)], [0.6])
+    assert never.fire_rate == 0.0 and never.abs_frame_error is None and never.early_rate is None
+    for bad in ([0.0], [1.0], []):
+        with pytest.raises(DatasetError, match="thresholds"):
+            sweep_traces([(flat, 30)], bad)
+
+
+def test_the_sweep_at_the_seed_threshold_is_the_evaluation_s_own_rule() -> None:
+    from policies.switcher.evaluation import threshold_sweep
+
+    model, _ = train_switcher(tiny_episodes(24, seed=0), "default", CONFIG)
+    held_out = tiny_episodes(8, seed=1)
+    result = evaluate_switcher(model, held_out, threshold=0.6)
+    (row,) = threshold_sweep(model, held_out, [0.6])
+    assert row.fire_rate == result.threshold_fire_rate
+    assert row.abs_frame_error == result.threshold_frame_error

@@ -33,7 +33,8 @@ HAND_OVERS = 3
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    live = LiveServer(tmp_path_factory.mktemp("tandem-policies"), {"TANDEM_RECORD_POINTS": "128"})
+    live = LiveServer(tmp_path_factory.mktemp("tandem-policies"),
+                      {"TANDEM_RECORD_POINTS": "128", "TANDEM_SWITCH_THRESHOLD": "0.85"})
     with live.running():
         yield live
 
@@ -56,6 +57,24 @@ async def drive_hand_overs(server: LiveServer, created: dict, episodes: int) -> 
 def recorded_versions(database: Database, store: ObjectStore, session_id: str, tmp: Path
                       ) -> set[tuple[str | None, str | None]]:
     """The (policy_version, switcher_version) pairs of every step the session recorded."""
+    versions = set()
+    for key in _recording_keys(database, session_id):
+        _, steps, _ = read_episode(store.get_file(key, tmp / key))
+        versions |= {(s.policy_version, s.switcher_version) for s in steps}
+    return versions
+
+
+def recorded_events(database: Database, store: ObjectStore, session_id: str, tmp: Path,
+                    kind: str) -> list:
+    """The `kind` events of every episode the session recorded."""
+    events = []
+    for key in _recording_keys(database, session_id):
+        _, _, episode_events = read_episode(store.get_file(key, tmp / key))
+        events += [e for e in episode_events if e.kind == kind]
+    return events
+
+
+def _recording_keys(database: Database, session_id: str) -> list[str]:
     import uuid
 
     deadline = time.monotonic() + 30
@@ -66,12 +85,9 @@ def recorded_versions(database: Database, store: ObjectStore, session_id: str, t
         if keys and all(keys) or time.monotonic() > deadline:
             break
         time.sleep(0.2)
-    versions = set()
     for key in keys:
         assert key, f"an episode of {session_id} has no recording"
-        _, steps, _ = read_episode(store.get_file(key, tmp / key))
-        versions |= {(s.policy_version, s.switcher_version) for s in steps}
-    return versions
+    return keys
 
 
 def test_versions_reach_sessions_and_recordings_train_the_switcher(
@@ -94,6 +110,11 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
             (shipped_grasp, shipped_switcher)}
         assert recorded_versions(database, store, newer["id"], tmp_path) == {
             ("grasp@1", shipped_switcher)}
+        # The switcher's threshold is the server's setting, and every control change a
+        # recording holds names it beside the versions (in assist-manual the switcher only
+        # records its probability).
+        changes = recorded_events(database, store, newer["id"], tmp_path, "control_change")
+        assert changes and {e.payload.get("switch_threshold") for e in changes} == {0.85}
 
         # The hand-overs read back from the DB + store, as the switcher's training data: one
         # per episode whose planner found a grasp (it nearly always does from this approach).
@@ -142,7 +163,7 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
         capsys.readouterr()
         code = tandem(["eval", "switcher", "--json", "--checkpoint-dir", str(out),
                        "--database-url", f"sqlite:///{server.data_dir / 'tandem.db'}",
-                       "--object-store-url", str(server.data_dir)])
+                       "--object-store-url", str(server.data_dir), "--thresholds", "0.5,0.9"])
         assert code == 0
         report = json.loads(capsys.readouterr().out)
         evaluated = {r["variant"]: r for r in report["rows"]}
@@ -155,6 +176,11 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
             assert d["mean"] == pytest.approx(
                 evaluated[variant]["abs_frame_error"] - evaluated["default"]["abs_frame_error"])
             assert d["low"] <= d["mean"] <= d["high"]
+        # The sweep of the deployed rule: at 0.9 it is the default row's own figure.
+        sweep = report["threshold_sweep"]
+        assert [t["threshold"] for t in sweep] == [0.5, 0.9]
+        assert sweep[0]["fire_rate"] >= sweep[1]["fire_rate"]
+        assert sweep[1]["fire_rate"] == evaluated["default"]["threshold_fire_rate"]
 
         # A latest version whose file is gone refuses new sessions, naming it.
         with database.transaction() as tx:

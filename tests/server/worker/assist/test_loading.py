@@ -52,3 +52,12 @@ def test_steps_record_the_label_the_server_resolved(tmp_path: Path) -> None:
     assert shipped.switcher_version == shipped_label("switcher", default_checkpoint_path("switcher"))
     unlabelled = load_assist_controller("assist-manual", spec, str(copy))
     assert unlabelled.policy_version.startswith("grasp-")
+
+
+def test_the_switch_threshold_given_is_the_one_the_detector_fires_at() -> None:
+    spec = get_robot_spec("xarm7_ability")
+    assert load_assist_controller("assist-neural", spec).detector.threshold == 0.9
+    calibrated = load_assist_controller("assist-neural", spec, switch_threshold=0.8)
+    assert calibrated.detector.threshold == 0.8
+    with pytest.raises(ValueError, match="threshold"):
+        load_assist_controller("assist-neural", spec, switch_threshold=1.5)
