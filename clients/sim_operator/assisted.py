@@ -22,8 +22,9 @@ the mode does:
   people reaching for an object do, and presses once it is formed.
 - ``assist-neural``: approach as in teleop, hand pre-shaped, because the switcher is meant to
   recognise a person *about to grasp*; the coarse hover, then the precise (slower) descent to
-  the pre-grasp, then hold there for up to ``switch_wait_s`` for the switcher to take over. If
-  it does not, grasp by teleoperation from there.
+  the pre-grasp, then hold there for up to ``switch_wait_s`` for the switcher to take over
+  (``neural_hold_at="hover"``: hold at the hover point instead, where an ``assist-manual``
+  operator presses). If it does not, grasp by teleoperation from there.
 
 When the policy gives the robot back holding the object (the hand holds, the arm follows the
 operator), the operator closes their own hand too — gripping along, which is also the first
@@ -70,6 +71,7 @@ ASSIST_MANUAL = "assist-manual"
 ASSIST_NEURAL = "assist-neural"
 ASSISTED_MODES = (ASSIST_MANUAL, ASSIST_NEURAL)
 PRESS_POINTS = ("hover", "pregrasp", "object")
+HOLD_POINTS = ("pregrasp", "hover")
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,12 @@ class AssistHabits:
     switch_wait_s: float = 2.0
     """``assist-neural``: how long a person holds the hand at the pre-grasp for the switcher —
     a long deliberate pause (pauses between movements are 0.05-0.8 s) — before grasping alone."""
+    neural_hold_at: str = "pregrasp"
+    """``assist-neural``: where that hold is: at the pre-grasp after the precise descent, as a
+    teleoperated grasp would go (``pregrasp``), or at the hover point over it (``hover``), where
+    an ``assist-manual`` operator with ``press_at="hover"`` presses: the person holds the hand
+    where they would have pressed, so a switcher trained on those presses sees the moment it
+    learnt."""
     policy_requests: int = 2
     """Hand-overs a person tries per episode before grasping by teleoperation."""
     press_at: str = "hover"
@@ -124,6 +132,9 @@ class AssistHabits:
         if self.press_at not in PRESS_POINTS:
             raise SimOperatorError(
                 f"press_at must be one of {', '.join(PRESS_POINTS)}, not {self.press_at!r}")
+        if self.neural_hold_at not in HOLD_POINTS:
+            raise SimOperatorError(f"neural_hold_at must be one of {', '.join(HOLD_POINTS)}, "
+                                   f"not {self.neural_hold_at!r}")
         if min(self.request_answer_s, self.policy_patience_s, self.switch_wait_s) <= 0:
             raise SimOperatorError("assist waiting times must be > 0")
 
@@ -264,11 +275,13 @@ async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrate
                                  habits: AssistHabits, above: Any, pregrasp: Any,
                                  rotation: Any, *, formed: bool) -> None:
     """``formed``: the hand is being formed during the reach (``preshape_on_reach``), so it
-    is not re-shaped over the object."""
+    is not re-shaped over the object. Ends where the operator holds for the switcher
+    (``habits.neural_hold_at``)."""
     await runtime.move_to(above, rotation, tolerance=habits.approach_tolerance_m)
     if not formed:
         await runtime.set_hand(*hand_posture(runtime, strategy, "preshape"))
-    await runtime.move_to(pregrasp, rotation)  # slows down near the object: a precise reach
+    if habits.neural_hold_at == "pregrasp":
+        await runtime.move_to(pregrasp, rotation)  # slows down near the object: a precise reach
 
 
 async def _unless_handed_over(runtime: OperatorRuntime, controls: ControlLog, mark: int,

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from clients.sim_operator import OperatorConfig, RunSummary, run_operator
-from clients.sim_operator.assisted import PRESS_POINTS, AssistHabits
+from clients.sim_operator.assisted import HOLD_POINTS, PRESS_POINTS, AssistHabits
 from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
 from server.evaluation import DEFAULT_PATIENCE_S
 from server.evaluation.cells import (
@@ -59,6 +59,9 @@ class ModesEvalConfig:
     preshape_on_reach: bool = False
     """Whether tracked hands form the grasp during the reach (``AssistHabits``): the habit of
     the recordings a switcher was trained on, for ``assist-neural`` cells."""
+    neural_hold_at: str = "pregrasp"
+    """``assist-neural``: where the operator holds the hand for the switcher (``AssistHabits``):
+    at the pre-grasp, or at the hover point where recordings with ``press_at="hover"`` pressed."""
     object_split: str = "train"
     """Split the sessions draw target objects from: train or held_out."""
     patience_s: float = DEFAULT_PATIENCE_S
@@ -78,6 +81,9 @@ class ModesEvalConfig:
         if self.press_at not in PRESS_POINTS:
             raise EvaluationError(f"press_at must be one of {', '.join(PRESS_POINTS)}, "
                                   f"got {self.press_at!r}")
+        if self.neural_hold_at not in HOLD_POINTS:
+            raise EvaluationError(f"neural_hold_at must be one of {', '.join(HOLD_POINTS)}, "
+                                  f"got {self.neural_hold_at!r}")
         if self.concurrency < 1:
             raise EvaluationError("concurrency must be >= 1")
         if self.patience_s <= 0:
@@ -133,7 +139,8 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
         binary=True, operator=f"sim-{job.cell.name}",
         limits=EpisodeLimits(patience_s=config.patience_s),
         habits=AssistHabits(press_at=config.press_at,
-                            preshape_on_reach=config.preshape_on_reach),
+                            preshape_on_reach=config.preshape_on_reach,
+                            neural_hold_at=config.neural_hold_at),
     )
 
     identity: dict[str, str | None] = {"session_id": None, "robot": config.robot}

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from clients.sim_operator.assisted import (
+    HOLD_POINTS,
     PRESS_POINTS,
     REACH_PRESHAPE_CLOSURE,
     AssistHabits,
@@ -22,6 +23,14 @@ def test_press_over_the_object_by_default() -> None:
 def test_an_unknown_press_point_is_refused_with_the_choices() -> None:
     with pytest.raises(SimOperatorError, match="hover, pregrasp, object"):
         AssistHabits(press_at="elbow")
+
+
+def test_the_switcher_is_waited_for_at_the_pregrasp_unless_told_the_hover() -> None:
+    assert AssistHabits().neural_hold_at == "pregrasp"
+    assert AssistHabits(neural_hold_at="hover").neural_hold_at == "hover"
+    with pytest.raises(SimOperatorError, match="pregrasp, hover"):
+        AssistHabits(neural_hold_at="elbow")
+    assert set(HOLD_POINTS) == {"pregrasp", "hover"}
 
 
 def test_the_hover_over_the_object_needs_a_clearance_of_zero_or_more() -> None:

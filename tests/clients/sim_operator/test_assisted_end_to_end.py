@@ -216,3 +216,32 @@ def test_assist_neural_operator_forms_the_hand_on_the_way_in_too(server: ServerP
             if np.ptp(ee[k:k + window], axis=0).max() < 0.01
             and moved[k:k + window].min() > 0.3 and np.ptp(moved[k:k + window]) < 0.1]
     assert held, "no second of a still, formed hand before the operator grasped alone"
+
+
+@pytest.mark.slow
+def test_assist_neural_operator_can_hold_at_the_hover_point(server: ServerProcess) -> None:
+    """With ``neural_hold_at="hover"`` the operator waits for the switcher where an
+    assist-manual operator pressing at the hover would press: the palm stays well above the
+    object until the switcher takes over or the wait is over (the default hold descends first)."""
+    result = _play(server, "assist-neural",
+                   AssistHabits(preshape_on_reach=True, neural_hold_at="hover"))
+    episode = result["episodes"][0]
+    steps, _ = _recording(server, result["session_id"])
+    policy = [i for i, s in enumerate(steps) if s.control_source == "policy:grasp"]
+    if policy:
+        waited = steps[:policy[0]]
+    else:
+        # The hold for the switcher is the first 1.5 s of a still hand after the reach (the
+        # wait is 2 s; the settling pauses between movements are shorter).
+        ee = np.stack([s.ee_pose[:3] for s in steps])
+        window = 30
+        held = [k for k in range(len(steps) - window)
+                if np.linalg.norm(ee[k] - ee[0]) > 0.05  # after the reach, not before it
+                and np.ptp(ee[k:k + window], axis=0).max() < 0.01]
+        assert held, "no 1.5 s of a still hand before the operator grasped alone"
+        waited = steps[:held[0] + window]
+    target = episode["target_object"]
+    above = [s.ee_pose[2] - s.object_poses[target][2] for s in waited]
+    # The hover is 10-12 cm over the pre-grasp: held there the palm was ~17 cm over the
+    # object's centre, held at the pre-grasp ~6 cm (measured while writing this).
+    assert min(above) > 0.12, min(above)

@@ -30,6 +30,8 @@ def test_smoke_run_records_every_episode_and_resumes(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert report["object_set"] == "held_out" and report["robot"] == "xarm7_ability"
+    assert report["habits"] == {"press_at": "object", "preshape_on_reach": False,
+                                "neural_hold_at": "pregrasp"}
     # Every session drew its targets from the held-out split it was created with.
     from sim.objects.catalog import get_object
 
@@ -74,3 +76,14 @@ def test_an_unknown_press_point_is_refused() -> None:
         ModesEvalConfig(press_at="elbow")
     done = _run("--press-at", "elbow")
     assert done.returncode == 2 and "--press-at" in done.stderr
+
+
+def test_an_unknown_hold_point_is_refused() -> None:
+    from server.evaluation.errors import EvaluationError
+    from server.evaluation.harness import ModesEvalConfig
+
+    assert ModesEvalConfig().neural_hold_at == "pregrasp"
+    with pytest.raises(EvaluationError, match="neural_hold_at"):
+        ModesEvalConfig(neural_hold_at="elbow")
+    done = _run("--neural-hold-at", "elbow")
+    assert done.returncode == 2 and "--neural-hold-at" in done.stderr
