@@ -131,8 +131,6 @@ def threshold_sweep(model: SwitcherNet, episodes: Sequence[SwitcherEpisode],
     """The deployed rule at each of `thresholds` over `episodes` (each episode's probabilities
     computed once). Firing well before the press is the false positive the seed's high
     threshold guards against: the switcher taking over while the operator only hovers."""
-    if not episodes:
-        raise DatasetError("no episodes to sweep the switch threshold on")
     return sweep_traces([(frame_probabilities(model, e.features(model.variant)), e.switch_frame)
                          for e in episodes], thresholds)
 

@@ -87,7 +87,7 @@ def load_assist_controller(mode: str, spec: RobotSpec, grasp: str | None = None,
     unreadable, or the robot has no grasp policy."""
     from policies.errors import CheckpointError
     from policies.grasp.policy import GraspPolicy
-    from policies.switcher.detector import SwitchDetector
+    from policies.switcher.detector import DEFAULT_THRESHOLD, SwitchDetector
     from server.worker.assist.controller import AssistController
     from server.worker.assist.planner import CvaeGraspPlanner
 
@@ -100,9 +100,10 @@ def load_assist_controller(mode: str, spec: RobotSpec, grasp: str | None = None,
     paths = checkpoints_for(mode, grasp, switcher)
     try:
         planner = CvaeGraspPlanner(GraspPolicy.load(paths.grasp, robot=spec.name))
-        detector = (None if paths.switcher is None else
-                    SwitchDetector.load(paths.switcher) if switch_threshold is None else
-                    SwitchDetector.load(paths.switcher, switch_threshold))
+        detector = None
+        if paths.switcher is not None:
+            threshold = DEFAULT_THRESHOLD if switch_threshold is None else switch_threshold
+            detector = SwitchDetector.load(paths.switcher, threshold)
     except CheckpointError as exc:
         raise PolicyUnavailable(f"mode {mode!r}: {exc}") from exc
     planner.version = _label("grasp", paths.grasp, grasp_label, planner.version)
