@@ -125,6 +125,9 @@ def train_grasp_policy(
         scorer_summary["final_loss"] = scorer_report.epoch_losses[-1]
     version = save_grasp_model(path, model, {
         "synthesis": dataset.metadata.get("synthesis", {}),
+        # How the lift tests were run (objects, placements, executor plan): a checkpoint must say
+        # what its data was, since the executor's plan changes what counts as a lift.
+        "synthesis_config": dataset.metadata.get("config"),
         "train_report": asdict(report),
         "scorer_report": scorer_summary,
     }, scorer)

@@ -19,7 +19,9 @@ def tiny_grasp_dataset(path: Path, n: int = 48) -> Path:
     wrists = np.tile(np.eye(4), (n, 1, 1))
     wrists[:, :3, 3] = np.c_[np.full(n, 0.45), rng.normal(0, 0.01, n), np.full(n, 0.08)]
     fingers = np.c_[np.full(n, -1.5), rng.uniform(0, 1, (n, 4)), np.full(n, 1.0)]
-    GraspDataset(points.astype(np.float32), wrists, fingers, np.array(["box"] * n)).save(path)
+    GraspDataset(points.astype(np.float32), wrists, fingers, np.array(["box"] * n),
+                 metadata={"config": {"placements_per_object": 1, "executor": {"lift_steps": 12}}}
+                 ).save(path)
     return path
 
 
@@ -51,6 +53,12 @@ def test_train_grasp_registers_each_checkpoint_as_the_next_version(tmp_path: Pat
                    "--out", str(tmp_path / "solo.pt"), "--json", *urls])
     assert code == 0 and json.loads(capsys.readouterr().out)["registered"] is None
     assert (tmp_path / "solo.pt").is_file()
+    # The checkpoint keeps how its lift tests were run.
+    from policies.grasp.checkpoint import load_grasp_model
+
+    _, checkpoint = load_grasp_model(tmp_path / "solo.pt")
+    assert checkpoint.metadata["synthesis_config"] == {"placements_per_object": 1,
+                                                       "executor": {"lift_steps": 12}}
 
 
 def test_train_grasp_refuses_a_bad_number_of_synthesis_objects(capsys) -> None:
