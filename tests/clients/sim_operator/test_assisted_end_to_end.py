@@ -30,7 +30,9 @@ from storage.recording import read_episode
 
 # pick_place seed 5 puts a can (cylinder_00) where the shipped grasp policy lifted it in every
 # run measured while writing this (6 of 6, VR and controller); the operator also retries one
-# failed hand-over, as a person would, before grasping alone.
+# failed hand-over, as a person would, before grasping alone. Under load the same seed has
+# ended otherwise twice in recent full-suite runs (once knocked off the table), hence
+# `_play_a_policy_success`.
 SEED = 5
 N_ARM = 7
 
@@ -49,6 +51,24 @@ def _play(server: ServerProcess, mode: str, habits: AssistHabits | None = None) 
     result = summary.as_dict()
     assert result["ok"], result["run_error"]
     return result
+
+
+def _play_a_policy_success(server: ServerProcess, mode: str, habits: AssistHabits | None = None,
+                           tries: int = 3) -> dict:
+    """`_play` until an episode succeeded on the policy's grasp, at most `tries` sessions of the
+    same seed. The sessions run in real time beside the rest of the suite, and on a loaded
+    machine the same seed now and then ends otherwise (a failed close, the object knocked off the
+    table); these tests check the flow of a successful hand-over, not how often one succeeds,
+    which `tandem eval modes` measures. A broken flow fails every try."""
+    outcomes = []
+    for _ in range(tries):
+        result = _play(server, mode, habits)
+        episode = result["episodes"][0]
+        if (episode["outcome"] == "succeeded" and episode["assist"]["policy_lifts"] >= 1
+                and episode["assist"]["self_grasps"] == 0):
+            return result
+        outcomes.append((episode["outcome"], episode["reason"], episode["assist"]))
+    raise AssertionError(f"no success on the policy's grasp in {tries} sessions: {outcomes}")
 
 
 def _recording(server: ServerProcess, session_id: str) -> tuple[list, list]:
@@ -87,7 +107,7 @@ def _database_rows(server: ServerProcess, session_id: str, timeout_s: float = 10
 
 @pytest.mark.slow
 def test_assist_manual_hand_over_hold_release(server: ServerProcess) -> None:
-    result = _play(server, "assist-manual")
+    result = _play_a_policy_success(server, "assist-manual")
     episode = result["episodes"][0]
     assert episode["outcome"] == "succeeded", episode
     assert episode["assist"]["policy_lifts"] == 1 and episode["assist"]["self_grasps"] == 0
@@ -144,7 +164,7 @@ def _rotation(pose7: np.ndarray) -> np.ndarray:
 @pytest.mark.slow
 def test_assist_manual_pressed_over_the_object_with_the_wrist_as_it_is(
         server: ServerProcess) -> None:
-    result = _play(server, "assist-manual", AssistHabits(press_at="object"))
+    result = _play_a_policy_success(server, "assist-manual", AssistHabits(press_at="object"))
     episode = result["episodes"][0]
     assert episode["outcome"] == "succeeded", episode
     assert episode["assist"]["policy_lifts"] == 1 and episode["assist"]["self_grasps"] == 0
