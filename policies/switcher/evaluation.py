@@ -89,23 +89,19 @@ def evaluate_switcher(
     """Table III metrics of `model` over `episodes` (normally the held-out 20 %)."""
     if not episodes:
         raise DatasetError("no episodes to evaluate the switcher on")
-    frame_errors, time_errors, fired_errors = [], [], []
-    for episode in episodes:
-        p = frame_probabilities(model, episode.features(model.variant))
-        error = abs(int(np.argmax(p)) - episode.switch_frame)
-        frame_errors.append(error)
-        time_errors.append(error * episode.control_dt)
-        above = np.flatnonzero(p > threshold)
-        if above.size:
-            fired_errors.append(abs(int(above[0]) - episode.switch_frame))
+    traces = [(frame_probabilities(model, e.features(model.variant)), e.switch_frame)
+              for e in episodes]
+    frame_errors = [abs(int(np.argmax(p)) - switch_frame) for p, switch_frame in traces]
+    time_errors = [error * e.control_dt for error, e in zip(frame_errors, episodes, strict=True)]
+    (deployed,) = sweep_traces(traces, [threshold])  # the rule a session runs
     return SwitcherEvaluation(
         variant=model.variant,
         n_episodes=len(episodes),
         abs_frame_error=float(np.mean(frame_errors)),
         abs_time_error=float(np.mean(time_errors)),
         median_frame_error=float(np.median(frame_errors)),
-        threshold_frame_error=float(np.mean(fired_errors)) if fired_errors else None,
-        threshold_fire_rate=len(fired_errors) / len(episodes),
+        threshold_frame_error=deployed.abs_frame_error,
+        threshold_fire_rate=deployed.fire_rate,
         threshold=threshold,
         episode_ids=tuple(e.episode_id for e in episodes),
         frame_errors=tuple(int(e) for e in frame_errors),

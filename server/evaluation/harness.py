@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from clients.sim_operator import OperatorConfig, RunSummary, run_operator
-from clients.sim_operator.assisted import HOLD_POINTS, PRESS_POINTS, AssistHabits
+from clients.sim_operator.assisted import AssistHabits
 from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
+from clients.sim_operator.errors import SimOperatorError
 from server.evaluation import DEFAULT_PATIENCE_S
 from server.evaluation.cells import (
     CELLS,
@@ -78,16 +79,20 @@ class ModesEvalConfig:
         if self.object_split not in OBJECT_SPLITS:
             raise EvaluationError(f"object split must be one of {', '.join(OBJECT_SPLITS)}, "
                                   f"got {self.object_split!r}")
-        if self.press_at not in PRESS_POINTS:
-            raise EvaluationError(f"press_at must be one of {', '.join(PRESS_POINTS)}, "
-                                  f"got {self.press_at!r}")
-        if self.neural_hold_at not in HOLD_POINTS:
-            raise EvaluationError(f"neural_hold_at must be one of {', '.join(HOLD_POINTS)}, "
-                                  f"got {self.neural_hold_at!r}")
+        try:
+            _ = self.habits  # AssistHabits checks its own fields: press_at, neural_hold_at
+        except SimOperatorError as exc:
+            raise EvaluationError(str(exc)) from None
         if self.concurrency < 1:
             raise EvaluationError("concurrency must be >= 1")
         if self.patience_s <= 0:
             raise EvaluationError("patience must be > 0")
+
+    @property
+    def habits(self) -> AssistHabits:
+        """How the simulated operators use the assisted modes in this run."""
+        return AssistHabits(press_at=self.press_at, preshape_on_reach=self.preshape_on_reach,
+                            neural_hold_at=self.neural_hold_at)
         episode_seeds(self.first_seed, self.episodes)
         if not self.tasks or not self.cells:
             raise EvaluationError("need at least one task and one cell")
@@ -138,9 +143,7 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
         object_split=config.object_split,
         binary=True, operator=f"sim-{job.cell.name}",
         limits=EpisodeLimits(patience_s=config.patience_s),
-        habits=AssistHabits(press_at=config.press_at,
-                            preshape_on_reach=config.preshape_on_reach,
-                            neural_hold_at=config.neural_hold_at),
+        habits=config.habits,
     )
 
     identity: dict[str, str | None] = {"session_id": None, "robot": config.robot}

@@ -24,6 +24,7 @@ import functools
 import hashlib
 import re
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -81,18 +82,24 @@ def catalog() -> tuple[ObjectSpec, ...]:
         n_held_out = max(1, round(HELD_OUT_FRACTION * count))
         held_out = set(sorted(ids, key=lambda i: _hash01("split:" + i))[:n_held_out])
         for i, object_id in enumerate(ids):
-            dims = tuple(round(float(v), 4) for v in sample(rng))
-            objects.append(
-                ObjectSpec(
-                    object_id=object_id,
-                    shape=family,  # type: ignore[arg-type]
-                    dims=dims,
-                    split="held_out" if object_id in held_out else "train",
-                    mesh_seed=CATALOG_SEED + 1000 * family_index + i,
-                    color=_color(object_id),
-                )
-            )
+            objects.append(_drawn(family, object_id, rng,
+                                  split="held_out" if object_id in held_out else "train",
+                                  mesh_seed=CATALOG_SEED + 1000 * family_index + i))
     return tuple(objects)
+
+
+def _drawn(family: str, object_id: str, rng: np.random.Generator, *, split: Split,
+           mesh_seed: int) -> ObjectSpec:
+    """An object of `family` whose size `rng` draws with the family's sampler."""
+    _, sample = _FAMILIES[family]
+    return ObjectSpec(
+        object_id=object_id,
+        shape=family,  # type: ignore[arg-type]
+        dims=tuple(round(float(v), 4) for v in sample(rng)),
+        split=split,
+        mesh_seed=mesh_seed,
+        color=_color(object_id),
+    )
 
 
 def objects_in_split(split: Split) -> tuple[ObjectSpec, ...]:
@@ -116,18 +123,11 @@ def synthesis_object(family: str, index: int) -> ObjectSpec:
         raise SimError(f"synthesis object index must be in [0, {MAX_SYNTHESIS_OBJECTS}), "
                        f"got {index}")
     family_index = list(_FAMILIES).index(family)
-    _, sample = _FAMILIES[family]
     object_id = f"{family}_g{index:02d}"
     for attempt in range(_SYNTHESIS_DRAWS):
         rng = np.random.default_rng([CATALOG_SEED, family_index, 1, index, attempt])
-        spec = ObjectSpec(
-            object_id=object_id,
-            shape=family,  # type: ignore[arg-type]
-            dims=tuple(round(float(v), 4) for v in sample(rng)),
-            split="train",
-            mesh_seed=int(rng.integers(2**31)),
-            color=_color(object_id),
-        )
+        drawn = _drawn(family, object_id, rng, split="train", mesh_seed=0)
+        spec = replace(drawn, mesh_seed=int(rng.integers(2**31)))  # drawn after the size
         if fits_the_hand(spec):
             return spec
     raise SimError(f"{object_id}: no graspable draw in {_SYNTHESIS_DRAWS} tries")
