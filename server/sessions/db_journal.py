@@ -49,6 +49,9 @@ T = TypeVar("T")
 # server.api.schemas.SessionStatus -> storage.db.vocabulary.SessionStatus
 _DB_STATUS = {"starting": None, "ready": None, "running": "running", "paused": "paused",
               "ended": "ended", "failed": "failed"}
+# A worker's control event fields that the control segment itself stores ("previous" is the
+# segment before it); the rest are details of the change.
+CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous"})
 
 
 @dataclass
@@ -207,8 +210,12 @@ class DatabaseJournal:
                                            trigger=control["trigger"], start_step=0)
             if event.kind == "control":
                 if row is not None and row.running and data.get("signal") != "episode_over":
+                    # The rest of the change (arbiter state, versions, switch threshold) goes
+                    # in the event's payload, so the index holds what the recording holds.
+                    details = {k: v for k, v in data.items() if k not in CONTROL_CORE_FIELDS}
                     append_control_segment(tx, row.id, source=data["source"],
-                                           trigger=data["trigger"], start_step=event.step or 0)
+                                           trigger=data["trigger"], start_step=event.step or 0,
+                                           details=details)
                 return
             if event.kind == "recording_closed" and data.get("path"):
                 self._publish(session.id, Path(data["path"]))

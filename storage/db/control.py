@@ -7,6 +7,7 @@ The recording holds the per-step source; the segments summarise it as intervals 
 from __future__ import annotations
 
 import uuid
+from collections.abc import Mapping
 from datetime import datetime
 from typing import Any
 
@@ -40,18 +41,22 @@ def append_control_segment(
     started_at: datetime | None = None,
     policy_version_id: uuid.UUID | str | None = None,
     record_event: bool = True,
+    details: Mapping[str, Any] | None = None,
 ) -> ControlSegment:
     """Hand control to ``source`` from ``start_step`` on; the open segment ends there.
 
     Segments tile the episode: the previous segment becomes ``[its start, start_step)``.
     ``start_step`` may not go back before the open segment's start. With ``record_event`` a
-    ``control_change`` event (previous source, new source, trigger) is appended too.
+    ``control_change`` event (previous source, new source, trigger) is appended too; ``details``
+    (the arbiter's state, the policy versions, the switch threshold...) go into its payload
+    beside those, which they cannot overwrite.
     """
     control = parse_enum(ControlSource, source, "control source")
     validate_trigger(trigger)
     step = non_negative_int(start_step, "start_step")
     sim_time = optional_float(start_sim_time, "start_sim_time")
     moment = utc_now() if started_at is None else require_utc(started_at, "started_at")
+    extra = json_object(dict(details or {}), "details")  # checked before anything is written
     episode = fetch(db, Episode, episode_id, for_update=True)
     if episode.status != EpisodeStatus.RUNNING:
         raise InvalidStateError(f"episode {episode.id} is {episode.status}, not running")
@@ -85,6 +90,7 @@ def append_control_segment(
             sim_time=sim_time,
             occurred_at=moment,
             payload={
+                **extra,
                 "source": control.value,
                 "previous_source": None if previous is None else previous.source.value,
                 "trigger": trigger,

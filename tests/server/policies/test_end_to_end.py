@@ -19,7 +19,13 @@ from policies.switcher.recorded import recorded_switcher_episodes
 from server.cli import main as tandem
 from server.policies.storage_access import open_server_storage
 from server.policies.versions import register_checkpoint, shipped_label
-from storage.db import Database, EpisodeFilter, list_episodes, register_policy_version
+from storage.db import (
+    Database,
+    EpisodeFilter,
+    list_episodes,
+    list_events,
+    register_policy_version,
+)
 from storage.objectstore import ObjectStore
 from storage.recording import read_episode
 from tests.server.live_server import LiveServer, create_session, end_session
@@ -74,6 +80,15 @@ def recorded_events(database: Database, store: ObjectStore, session_id: str, tmp
     return events
 
 
+def indexed_control_changes(database: Database, session_id: str) -> list:
+    """The DB's control_change events of every episode of the session."""
+    import uuid
+
+    with database.read() as tx:
+        rows = list_episodes(tx, EpisodeFilter(session_id=uuid.UUID(session_id), limit=None))
+        return [e for r in rows for e in list_events(tx, episode_id=r.id, kind="control_change")]
+
+
 def _recording_keys(database: Database, session_id: str) -> list[str]:
     import uuid
 
@@ -115,6 +130,11 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
         # records its probability).
         changes = recorded_events(database, store, newer["id"], tmp_path, "control_change")
         assert changes and {e.payload.get("switch_threshold") for e in changes} == {0.85}
+        # The index's control changes carry the same details as the recording's.
+        indexed = indexed_control_changes(database, newer["id"])
+        assert len(indexed) >= len(changes)  # + each episode's opening segment
+        assert {e.payload.get("switch_threshold") for e in indexed if e.step} == {0.85}
+        assert {e.payload["policy_version"] for e in indexed if e.step} == {"grasp@1"}
 
         # The hand-overs read back from the DB + store, as the switcher's training data: one
         # per episode whose planner found a grasp (it nearly always does from this approach).

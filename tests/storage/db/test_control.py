@@ -77,6 +77,29 @@ def test_segments_tile_the_episode_and_log_control_changes(database: Database) -
     assert [e.step for e in changes] == [0, 30, 52]
 
 
+def test_control_change_details_sit_beside_the_core_fields(database: Database) -> None:
+    with database.transaction() as tx:
+        episode = new_episode(tx, new_session(tx))
+        append_control_segment(tx, episode.id, source="human", trigger="manual", start_step=0)
+        append_control_segment(
+            tx, episode.id, source="policy:grasp", trigger="switcher", start_step=40,
+            details={"switch_threshold": 0.85, "state": "policy_grasp", "source": "forged",
+                     "segment": 9},
+        )
+        with pytest.raises(InvalidValueError, match="details"):
+            append_control_segment(tx, episode.id, source="human", trigger="manual",
+                                   start_step=50, details={1: "not a str key"})  # type: ignore[dict-item]
+    with database.read() as tx:
+        changes = list_events(tx, episode_id=episode.id, kind="control_change")
+    assert changes[-1].payload == {
+        "switch_threshold": 0.85, "state": "policy_grasp", "source": "policy:grasp",
+        "previous_source": "human", "trigger": "switcher", "segment": 1,
+    }
+    assert len(changes) == 2  # the refused change left nothing behind
+    with database.read() as tx:
+        assert [s.start_step for s in list_control_segments(tx, episode.id)] == [0, 40]
+
+
 def test_segment_input_is_validated(database: Database) -> None:
     with database.transaction() as tx:
         episode = new_episode(tx, new_session(tx))
