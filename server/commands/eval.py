@@ -43,7 +43,7 @@ def _switcher(args: argparse.Namespace) -> int:
     directory = Path(args.checkpoint_dir) if args.checkpoint_dir else None
     try:
         kwargs = {"directory": directory} if directory else {}
-        _, default = load_switcher(checkpoint_path("default", **kwargs))
+        default_model, default = load_switcher(checkpoint_path("default", **kwargs))
         database = store = None
         if (default.metadata.get("trained_on") or {}).get("source") == "storage":
             # Trained on recordings: its held-out episodes are read back from the storage that
@@ -59,8 +59,7 @@ def _switcher(args: argparse.Namespace) -> int:
         rows = evaluate_checkpoints(held_out, VARIANTS, **kwargs)
         sweep = []
         if args.thresholds:
-            model, _ = load_switcher(checkpoint_path("default", **kwargs))
-            sweep = [r.as_dict() for r in threshold_sweep(model, held_out, args.thresholds)]
+            sweep = [r.as_dict() for r in threshold_sweep(default_model, held_out, args.thresholds)]
     except (PolicyError, StorageError) as exc:
         print(f"tandem eval switcher: {exc}", file=sys.stderr)
         return 1
