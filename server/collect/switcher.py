@@ -20,8 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from clients.sim_operator import OperatorConfig, run_operator
-from clients.sim_operator.assisted import PRESS_POINTS, AssistHabits
+from clients.sim_operator.assisted import AssistHabits
 from clients.sim_operator.episode import EpisodeLimits
+from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.summary import RunSummary
 from server.launcher import ServerProcess
 from sim.pointcloud import MAX_CAMERA_JITTER
@@ -68,9 +69,15 @@ class CollectConfig:
             raise ValueError("episodes and concurrency must be >= 1")
         if not 0.0 <= self.camera_jitter <= MAX_CAMERA_JITTER:
             raise ValueError(f"camera jitter must be in [0, {MAX_CAMERA_JITTER}] m")
-        if self.press_at not in PRESS_POINTS:
-            raise ValueError(f"press_at must be one of {', '.join(PRESS_POINTS)}, "
-                             f"got {self.press_at!r}")
+        try:
+            _ = self.habits  # AssistHabits checks its own fields (press_at)
+        except SimOperatorError as exc:
+            raise ValueError(str(exc)) from None
+
+    @property
+    def habits(self) -> AssistHabits:
+        """How the simulated operators hand over in this collection."""
+        return AssistHabits(press_at=self.press_at, preshape_on_reach=self.preshape_on_reach)
 
     def shares(self) -> list[int]:
         """Episodes per operator (no operator gets zero)."""
@@ -116,8 +123,7 @@ async def _play(url: str, config: CollectConfig, progress: Progress) -> list[Run
             seed=config.seed + 10000 * index, skill=config.skill, operator=OPERATOR_NAME,
             camera_jitter=config.camera_jitter,
             limits=EpisodeLimits(patience_s=config.patience_s),
-            habits=AssistHabits(press_at=config.press_at,
-                                preshape_on_reach=config.preshape_on_reach),
+            habits=config.habits,
         ), progress=tick)
 
     return list(await asyncio.gather(*(one(i, n) for i, n in enumerate(config.shares()))))

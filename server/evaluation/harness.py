@@ -87,15 +87,15 @@ class ModesEvalConfig:
             raise EvaluationError("concurrency must be >= 1")
         if self.patience_s <= 0:
             raise EvaluationError("patience must be > 0")
+        episode_seeds(self.first_seed, self.episodes)
+        if not self.tasks or not self.cells:
+            raise EvaluationError("need at least one task and one cell")
 
     @property
     def habits(self) -> AssistHabits:
         """How the simulated operators use the assisted modes in this run."""
         return AssistHabits(press_at=self.press_at, preshape_on_reach=self.preshape_on_reach,
                             neural_hold_at=self.neural_hold_at)
-        episode_seeds(self.first_seed, self.episodes)
-        if not self.tasks or not self.cells:
-            raise EvaluationError("need at least one task and one cell")
 
 
 @dataclass(frozen=True)

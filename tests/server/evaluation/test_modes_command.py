@@ -87,3 +87,13 @@ def test_an_unknown_hold_point_is_refused() -> None:
         ModesEvalConfig(neural_hold_at="elbow")
     done = _run("--neural-hold-at", "elbow")
     assert done.returncode == 2 and "--neural-hold-at" in done.stderr
+
+
+@pytest.mark.parametrize("bad", [{"episodes": 0}, {"first_seed": -1}, {"tasks": ()}, {"cells": ()},
+                                 {"concurrency": 0}, {"patience_s": 0.0}, {"object_split": "all"}])
+def test_a_config_that_plays_nothing_is_refused(bad: dict) -> None:
+    from server.evaluation.errors import EvaluationError
+    from server.evaluation.harness import ModesEvalConfig
+
+    with pytest.raises(EvaluationError):
+        ModesEvalConfig(**bad)
