@@ -4,6 +4,8 @@ test), and measure success on held-out objects."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -30,8 +32,15 @@ def dataset_path(config: SynthesisConfig, robot: str) -> Path:
     extra = f"_x{config.extra_objects_per_family}" if config.extra_objects_per_family else ""
     return TANDEM_DATA_DIR / "data" / (
         f"grasps_{config.task}_{robot}_top{round(100 * config.top_fraction)}_p{config.placements_per_object}"
-        f"_t{config.trials_per_placement}{extra}_s{config.seed}.npz"
+        f"_t{config.trials_per_placement}{extra}_e{plan_digest(config)}_s{config.seed}.npz"
     )
+
+
+def plan_digest(config: SynthesisConfig) -> str:
+    """Eight hex digits naming the lift tests' executor plan: what counts as a lift depends on
+    it, so lift tests run under another plan are another dataset."""
+    text = json.dumps(asdict(config.executor), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
 
 
 def train_objects() -> list[str]:

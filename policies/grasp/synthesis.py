@@ -44,7 +44,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -108,14 +108,27 @@ class Perturbation:
     fingers: float = 0.08  # rad, per joint
 
 
+# The plan the lift tests execute: longer segments than a session's (`ExecutorConfig`'s
+# defaults, cut in f81274a to shorten hand-overs) and a closed-loop hold at the approach's end
+# too. A grasp that lifts under it is a steadier label. Measured on held-out objects (Table II,
+# docs/benchmarks.md, "The lift tests' plan"): with 49 objects, checkpoints that learnt from
+# these lift tests lifted 526/559 shared and 542/560 autonomous trials on seeds 0-15; with the
+# session's plan, 505/559 and 531/560. The session still executes its own, shorter plan.
+LIFT_TEST_PLAN = replace(
+    ExecutorConfig(), settle_steps=4, pregrasp_settle_steps=16, approach_steps=16, close_steps=22,
+    lift_steps=22, hold_steps=4, arrival_phases=("transit", "approach"),
+)
+
+
 @dataclass(frozen=True)
 class SynthesisConfig:
     """How many objects, placements and grasp trials a run makes."""
 
     placements_per_object: int = 4
     trials_per_placement: int = 24
-    extra_objects_per_family: int = 0
-    """Synthesis objects (`sim.objects.synthesis_objects`) per family, over the train split's."""
+    extra_objects_per_family: int = 4
+    """Synthesis objects (`sim.objects.synthesis_objects`) per family, over the train split's
+    (4: 49 objects, what the shipped checkpoint learnt from)."""
     exploit_fraction: float = 0.5  # share of trials spent next to grasps that already lifted
     top_fraction: float = 1.0  # share of fresh samples from the top family (else side)
     perturbation: Perturbation = field(default_factory=Perturbation)
@@ -125,7 +138,7 @@ class SynthesisConfig:
     space: GraspSampleSpace = field(default_factory=GraspSampleSpace)
     top_space: TopGraspSampleSpace = field(default_factory=TopGraspSampleSpace)
     reach: ReachConfig = field(default_factory=ReachConfig)
-    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+    executor: ExecutorConfig = LIFT_TEST_PLAN
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -161,9 +161,10 @@ def _grasp(args: argparse.Namespace) -> int:
     limit_torch_threads(args.threads)
     progress = _progress(args)
     started = time.perf_counter()
+    wider = {} if args.extra_objects is None else {"extra_objects_per_family": args.extra_objects}
     synthesis = SynthesisConfig(
         placements_per_object=args.placements, trials_per_placement=args.trials, seed=args.seed,
-        extra_objects_per_family=args.extra_objects,
+        **wider,
     )
     try:
         if args.dataset:
@@ -239,9 +240,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gr.add_argument("--dataset", help="train on this grasp dataset (.npz) instead of synthesising")
     gr.add_argument("--placements", type=int, default=4, help="placements per train object")
     gr.add_argument("--trials", type=int, default=24, help="grasp trials per placement")
-    gr.add_argument("--extra-objects", type=_count, default=0, metavar="N",
+    gr.add_argument("--extra-objects", type=_count, default=None, metavar="N",
                     help="also synthesise over N generated shapes per family that sessions never "
-                         "offer (sim.objects.synthesis_objects; default 0: the train split only)")
+                         "offer (sim.objects.synthesis_objects; default 4, as the shipped "
+                         "checkpoint; 0: the train split only)")
     gr.add_argument("--resynthesize", action="store_true", help="ignore a cached synthesis")
     gr.add_argument("--epochs", type=int, default=150)
     gr.add_argument("--seed", type=int, default=0)

@@ -1,7 +1,8 @@
 """The shipped checkpoints give the outputs they gave when they were trained.
 
 `REFERENCE` was recorded by running `shipped_outputs()` with the code the checkpoints were
-trained with (commit b91ca66, before the PointNet/MLP/training-loop de-duplication), so a
+trained with (the switchers: commit b91ca66, before the PointNet/MLP/training-loop
+de-duplication; the grasp policy: its retrain on the lift-test plan's 49 objects), so a
 refactor of the model classes that renames a parameter, reorders a layer or changes a
 normalisation shows up here as a load error or a changed number. Inputs are built from
 arithmetic (no random generator whose stream could change between numpy versions).
@@ -80,19 +81,19 @@ def _outputs(name: str) -> dict[str, list[float]]:
 
 REFERENCE: dict[str, list[float]] = {
     'cvae.sample': [
-        -0.08546554, -0.047007594, 0.06770035, 0.5184335, -0.86408186, 0.04182796, -0.20878762,
-        -0.19714409, -0.97974885, -1.9576974, 0.99802035, 0.98393846, 0.99754065, 0.9997881,
-        0.33777618, -0.08304606, -0.004505625, 0.07987917, -0.013678506, -0.974125, -0.01350593,
-        -0.36593738, -0.0026101172, -0.94295746, -1.9010197, 0.8452909, 0.8052166, 0.88113046,
-        0.9353513, 0.51682067,
+        -0.08441877, 0.021595303, 0.07632396, -0.3916086, -0.9287838, 0.04690622, -0.33250263,
+        0.115161225, -0.950436, -1.890639, 0.9134103, 0.9448266, 1.0520073, 0.81088144, 0.4817254,
+        -0.06217605, 0.023594175, 0.09074352, -0.5578274, -0.84599984, 0.009184567, -0.41390514,
+        0.28298527, -0.8704206, -1.8904009, 0.84979147, 0.89821386, 0.8601942, 0.95284504,
+        0.6284014,
     ],
     'cvae.encode': [
-        -3.9922419, -2.0190606, -1.0420659, -0.9934568, -0.5290672, 2.2670329, 1.7368017,
-        -2.8339896, -4.3850646, -5.220149, -5.0535946, -5.870442, -5.1774783, -4.077028, -5.053567,
-        -5.367151,
+        3.5401642, -2.4010224, -1.5898707, 2.3632872, 0.5866989, 0.9947923, -3.2939725, -3.0431712,
+        -4.075164, -5.063308, -5.3556237, -5.0874085, -5.6416454, -5.0824723, -4.9839034,
+        -5.5114303,
     ],
     'scorer.logits': [
-        -3.5664537, -2.37113, -1.9273858,
+        1.53787, 2.8458788, 2.055995,
     ],
     'switcher': [
         0.6083544, 0.74961513, 0.79816,
