@@ -71,7 +71,9 @@ class ExecutorConfig:
     # autonomous 136/140 both, shared 135/139 against 128/139; fresh seeds 12-15: 132/140
     # against 133/140 and 130/140 both). Shorter still (settle 1, approach 8, close 8, lift 10)
     # began to drop objects (132/140, 129/139 on seeds 0-3). The transit's closed-loop arrival
-    # is what waits for the arm; the pre-grasp settle only lets it come to rest.
+    # is what waits for the arm; the pre-grasp settle only lets it come to rest. Grasp
+    # synthesis still lift-tests under the earlier values (`policies.grasp.synthesis.
+    # LIFT_TEST_PLAN`): labels from the shorter plan trained worse checkpoints.
     settle_steps: int = 2  # ticks at the end of every segment for the arm to arrive
     pregrasp_settle_steps: int = 4  # extra ticks at the pre-grasp after a transit
     finger_preshape: float = 0.3  # rad of finger flexion while approaching

@@ -7,7 +7,6 @@ The recording holds the per-step source; the segments summarise it as intervals 
 from __future__ import annotations
 
 import uuid
-from collections.abc import Mapping
 from datetime import datetime
 from typing import Any
 
@@ -41,7 +40,7 @@ def append_control_segment(
     started_at: datetime | None = None,
     policy_version_id: uuid.UUID | str | None = None,
     record_event: bool = True,
-    details: Mapping[str, Any] | None = None,
+    details: dict[str, Any] | None = None,
 ) -> ControlSegment:
     """Hand control to ``source`` from ``start_step`` on; the open segment ends there.
 
@@ -56,7 +55,7 @@ def append_control_segment(
     step = non_negative_int(start_step, "start_step")
     sim_time = optional_float(start_sim_time, "start_sim_time")
     moment = utc_now() if started_at is None else require_utc(started_at, "started_at")
-    extra = json_object(dict(details or {}), "details")  # checked before anything is written
+    extra = json_object(details, "details")  # checked before anything is written
     episode = fetch(db, Episode, episode_id, for_update=True)
     if episode.status != EpisodeStatus.RUNNING:
         raise InvalidStateError(f"episode {episode.id} is {episode.status}, not running")

@@ -28,8 +28,9 @@ from server.launcher import ServerProcess
 from storage.db import Database, EpisodeFilter, list_control_segments, list_episodes, list_events
 from storage.recording import read_episode
 
-# pick_place seed 5 puts a can (cylinder_00) where the shipped grasp policy lifted it in every
-# run measured while writing this (6 of 6, VR and controller); the operator also retries one
+# pick_place seed 5 puts a can (cylinder_00) where the grasp policy shipped then
+# (grasp-909d08f1753c) lifted it in every run measured while writing this (6 of 6, VR and
+# controller), as the one shipped now did in every full-suite run since; the operator also retries one
 # failed hand-over, as a person would, before grasping alone. Under load the same seed has
 # ended otherwise twice in recent full-suite runs (once knocked off the table), hence
 # `_play_a_policy_success`.

@@ -8,11 +8,13 @@ from __future__ import annotations
 import asyncio
 import json
 import time
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
 import pytest
+from sqlalchemy.orm import Session
 
 from policies.checkpoints import default_checkpoint_path
 from policies.switcher.recorded import recorded_switcher_episodes
@@ -82,21 +84,20 @@ def recorded_events(database: Database, store: ObjectStore, session_id: str, tmp
 
 def indexed_control_changes(database: Database, session_id: str) -> list:
     """The DB's control_change events of every episode of the session."""
-    import uuid
-
     with database.read() as tx:
-        rows = list_episodes(tx, EpisodeFilter(session_id=uuid.UUID(session_id), limit=None))
-        return [e for r in rows for e in list_events(tx, episode_id=r.id, kind="control_change")]
+        return [e for r in _session_episodes(tx, session_id)
+                for e in list_events(tx, episode_id=r.id, kind="control_change")]
+
+
+def _session_episodes(tx: Session, session_id: str) -> list:
+    return list_episodes(tx, EpisodeFilter(session_id=uuid.UUID(session_id), limit=None))
 
 
 def _recording_keys(database: Database, session_id: str) -> list[str]:
-    import uuid
-
     deadline = time.monotonic() + 30
     while True:  # the journal publishes recordings just after the session ended
         with database.read() as tx:
-            rows = list_episodes(tx, EpisodeFilter(session_id=uuid.UUID(session_id), limit=None))
-            keys = [r.recording_key for r in rows]
+            keys = [r.recording_key for r in _session_episodes(tx, session_id)]
         if keys and all(keys) or time.monotonic() > deadline:
             break
         time.sleep(0.2)
