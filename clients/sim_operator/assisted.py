@@ -24,7 +24,8 @@ the mode does:
   recognise a person *about to grasp*; the coarse hover, then the precise (slower) descent to
   the pre-grasp, then hold there for up to ``switch_wait_s`` for the switcher to take over
   (``neural_hold_at="hover"``: hold at the hover point instead, where an ``assist-manual``
-  operator presses). If it does not, grasp by teleoperation from there.
+  operator presses; ``"object"``: the ``press_at="object"`` approach, open hand over the
+  object, wrist as it is). If it does not, grasp by teleoperation from there.
 
 When the policy gives the robot back holding the object (the hand holds, the arm follows the
 operator), the operator closes their own hand too — gripping along, which is also the first
@@ -71,7 +72,7 @@ ASSIST_MANUAL = "assist-manual"
 ASSIST_NEURAL = "assist-neural"
 ASSISTED_MODES = (ASSIST_MANUAL, ASSIST_NEURAL)
 PRESS_POINTS = ("hover", "pregrasp", "object")
-HOLD_POINTS = ("pregrasp", "hover")
+HOLD_POINTS = ("pregrasp", "hover", "object")
 
 
 @dataclass(frozen=True)
@@ -94,10 +95,11 @@ class AssistHabits:
     a long deliberate pause (pauses between movements are 0.05-0.8 s) — before grasping alone."""
     neural_hold_at: str = "pregrasp"
     """``assist-neural``: where that hold is: at the pre-grasp after the precise descent, as a
-    teleoperated grasp would go (``pregrasp``), or at the hover point over it (``hover``), where
-    an ``assist-manual`` operator with ``press_at="hover"`` presses: the person holds the hand
-    where they would have pressed, so a switcher trained on those presses sees the moment it
-    learnt."""
+    teleoperated grasp would go (``pregrasp``), at the hover point over it (``hover``), where
+    an ``assist-manual`` operator with ``press_at="hover"`` presses, or with the open hand over
+    the object, the wrist as it is (``object``), where one with ``press_at="object"`` presses:
+    the person holds the hand where they would have pressed, so a switcher trained on those
+    presses sees the moment it learnt."""
     policy_requests: int = 2
     """Hand-overs a person tries per episode before grasping by teleoperation."""
     press_at: str = "hover"
@@ -105,6 +107,13 @@ class AssistHabits:
     the pre-grasp, where the policy's transit passes anyway) or ``pregrasp`` (after the
     teleop-style descent beside the object)."""
 
+    press_lead_s: float = 0.0
+    """``assist-manual``: how long before one's own reach ends "grasp" is pressed; 0: on seeing
+    the robot there. A practised operator chains the press onto the reach, as people start the
+    next action of a sequence before the current movement has ended, so the robot is still
+    coming in at the press. The hand goes on to the reach's end until the policy takes the
+    robot. (Pressing on sight puts a still hand in the frames before every switch, which a
+    single-frame switcher cannot tell apart: docs/benchmarks.md, Table III.)"""
     hover_clearance_m: float = 0.05
     """``press_at="object"``: how far the open hand's lowest point stays above the object's top
     while a person holds the hand over it: clear of it, with a margin for the aim error."""
@@ -125,6 +134,8 @@ class AssistHabits:
     def __post_init__(self) -> None:
         if self.hover_clearance_m < 0:
             raise SimOperatorError("hover clearance must be >= 0")
+        if self.press_lead_s < 0:
+            raise SimOperatorError("press_lead_s must be >= 0 (seconds before the reach ends)")
         if not 0.0 <= self.preshape_lead < 1.0:
             raise SimOperatorError("preshape_lead is a share of the reach: in [0, 1)")
         if self.approach_tolerance_m <= 0 or self.policy_requests < 1:
@@ -153,16 +164,20 @@ async def assisted_pick_and_place(
             break  # the tool failed twice: grasp alone
         await runtime.hesitate()
         mark = controls.mark()
-        if mode == ASSIST_MANUAL and habits.press_at == "object":
+        aimed = None  # the operator's own grasp, aimed where the approach needs it
+        over_object = (habits.press_at if mode == ASSIST_MANUAL else habits.neural_hold_at)
+        if over_object == "object":
             approach = _hover_over_object(runtime, strategy, habits, target, report)
         else:
-            grasp_position, grasp_rotation, pregrasp, above = aim_grasp(runtime, target,
-                                                                        strategy, report)
+            aimed = aim_grasp(runtime, target, strategy, report)
+            _, grasp_rotation, pregrasp, above = aimed
             approach = (
                 _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
                 if mode == ASSIST_MANUAL else
                 _approach_for_switcher(runtime, strategy, habits, above, pregrasp, grasp_rotation,
                                        formed=shapes_on_reach))
+        if mode == ASSIST_MANUAL and habits.press_lead_s > 0:
+            approach = _until_the_reach_nearly_ends(runtime, habits.press_lead_s, approach)
         if shapes_on_reach:
             approach = _shaping_while_reaching(
                 runtime, habits, reach_preshape(strategy, report.object_half_height, runtime.rng),
@@ -180,6 +195,9 @@ async def assisted_pick_and_place(
             if not handed:
                 report.notes.append(f"attempt {attempt}: the switcher did not take over")
                 report.self_grasps += 1
+                if aimed is None:  # held over the object: aim one's own grasp only now
+                    aimed = aim_grasp(runtime, target, strategy, report)
+                grasp_position, grasp_rotation, _, _ = aimed
                 grasped = await _teleop_or_policy(
                     runtime, controls, habits, report, strategy,
                     close_in(runtime, target, strategy, report, grasp_position, grasp_rotation,
@@ -212,6 +230,23 @@ def _hover_over_object(runtime: OperatorRuntime, strategy: GraspStrategy,
     rotation = runtime.goal[1]
     hover = strategy.hover_over(aimed, rotation, habits.hover_clearance_m)
     return runtime.move_to(hover, rotation, tolerance=habits.approach_tolerance_m)
+
+
+async def _until_the_reach_nearly_ends(runtime: OperatorRuntime, lead_s: float,
+                                       approach: Coroutine[Any, Any, Any]) -> None:
+    """Make the `approach` until its reach has `lead_s` left, then return (the press comes
+    next). The hand keeps to the reach, which stays the runtime's, until the policy takes the
+    robot (`OperatorRuntime.yield_to_policy`) or the next movement replaces it; only the
+    approach's watching for the robot to arrive is dropped."""
+    task = asyncio.ensure_future(approach)
+    try:
+        await runtime.tick()  # the reach has started
+        while not task.done() and runtime.reach_remaining_s > lead_s:
+            await runtime.tick()
+        if task.done():
+            task.result()
+    finally:
+        await cancel_and_wait(task)
 
 
 REACH_PRESHAPE_CLOSURE = (0.25, 0.5)

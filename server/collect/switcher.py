@@ -56,6 +56,9 @@ class CollectConfig:
     preshape_on_reach: bool = False
     """Whether the operators' tracked hands form the grasp during the reach and press once it
     is formed (``AssistHabits.preshape_on_reach``; controller operators are unaffected)."""
+    press_lead_s: float = 0.0
+    """How long before their own reach ends the operators press (``AssistHabits.press_lead_s``;
+    0: on seeing the robot arrive)."""
     seed: int = 0
     """Operator i plays seeds ``seed + 10000 * i + k``: reproducible and disjoint."""
     data_dir: Path | None = None
@@ -70,14 +73,15 @@ class CollectConfig:
         if not 0.0 <= self.camera_jitter <= MAX_CAMERA_JITTER:
             raise ValueError(f"camera jitter must be in [0, {MAX_CAMERA_JITTER}] m")
         try:
-            _ = self.habits  # AssistHabits checks its own fields (press_at)
+            _ = self.habits  # AssistHabits checks its own fields (press_at, press_lead_s)
         except SimOperatorError as exc:
             raise ValueError(str(exc)) from None
 
     @property
     def habits(self) -> AssistHabits:
         """How the simulated operators hand over in this collection."""
-        return AssistHabits(press_at=self.press_at, preshape_on_reach=self.preshape_on_reach)
+        return AssistHabits(press_at=self.press_at, preshape_on_reach=self.preshape_on_reach,
+                            press_lead_s=self.press_lead_s)
 
     def shares(self) -> list[int]:
         """Episodes per operator (no operator gets zero)."""

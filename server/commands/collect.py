@@ -33,7 +33,7 @@ def _switcher(args: argparse.Namespace) -> int:
             episodes=args.episodes, concurrency=args.concurrency, task=args.task,
             device=args.device, skill=args.skill, seed=args.seed, patience_s=args.patience,
             camera_jitter=args.camera_jitter, press_at=args.press_at,
-            preshape_on_reach=args.preshape_on_reach,
+            preshape_on_reach=args.preshape_on_reach, press_lead_s=args.press_lead,
             data_dir=Path(args.data_dir).absolute() if args.data_dir else None,
             server_url=args.server,
         )
@@ -73,6 +73,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--preshape-on-reach", action="store_true",
                     help="tracked hands form the grasp during the reach and press once it is "
                          "formed, as people reaching for an object do (controllers unaffected)")
+    sw.add_argument("--press-lead", type=float, default=0.0, metavar="S",
+                    help="press 'grasp' S seconds before the operator's own reach ends, as a "
+                         "practised operator chains the press onto the reach (default 0: on "
+                         "seeing the robot arrive)")
     sw.add_argument("--camera-jitter", type=float, default=0.0, metavar="M",
                     help="re-mount the depth camera up to M metres from its spot at every "
                          "episode (default 0: fixed camera)")

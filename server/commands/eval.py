@@ -151,7 +151,7 @@ def _modes(args: argparse.Namespace) -> int:
             first_seed=args.seed, concurrency=args.concurrency, block=args.block,
             robot=args.robot, skill=args.skill, object_split=args.object_split,
             press_at=args.press_at, preshape_on_reach=args.preshape_on_reach,
-            neural_hold_at=args.neural_hold_at,
+            neural_hold_at=args.neural_hold_at, press_lead_s=args.press_lead,
             patience_s=args.patience,
             results_path=Path(args.results), resume=args.resume, server=args.server,
             data_dir=Path(args.data_dir) if args.data_dir else None,
@@ -228,10 +228,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                          "the wrist as it is (object), over the operator's own pre-grasp with "
                          "the wrist turned to its grasp (hover), or after descending beside "
                          "the object (pregrasp, the teleop habit)")
-    mo.add_argument("--neural-hold-at", default="pregrasp", choices=("pregrasp", "hover"),
+    mo.add_argument("--neural-hold-at", default="pregrasp", choices=("pregrasp", "hover", "object"),
                     help="assist-neural: hold the hand for the switcher at the pre-grasp, after "
-                         "the teleop-style descent (pregrasp), or at the hover point where an "
-                         "assist-manual operator with --press-at hover presses (hover)")
+                         "the teleop-style descent (pregrasp), at the hover point where an "
+                         "assist-manual operator with --press-at hover presses (hover), or "
+                         "over the object where one with --press-at object presses (object)")
+    mo.add_argument("--press-lead", type=float, default=0.0, metavar="S",
+                    help="assist-manual: press 'grasp' S seconds before the operator's own "
+                         "reach ends (default 0: on seeing the robot arrive)")
     mo.add_argument("--object-split", default="train", choices=("train", "held_out"),
                     help="object split the sessions draw their targets from")
     mo.add_argument("--patience", type=float, default=DEFAULT_PATIENCE_S,

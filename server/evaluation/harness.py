@@ -62,7 +62,11 @@ class ModesEvalConfig:
     the recordings a switcher was trained on, for ``assist-neural`` cells."""
     neural_hold_at: str = "pregrasp"
     """``assist-neural``: where the operator holds the hand for the switcher (``AssistHabits``):
-    at the pre-grasp, or at the hover point where recordings with ``press_at="hover"`` pressed."""
+    at the pre-grasp, at the hover point where recordings with ``press_at="hover"`` pressed, or
+    over the object where those with ``press_at="object"`` pressed."""
+    press_lead_s: float = 0.0
+    """``assist-manual``: how long before the operator's own reach ends it presses
+    (``AssistHabits.press_lead_s``; 0: on seeing the robot arrive)."""
     object_split: str = "train"
     """Split the sessions draw target objects from: train or held_out."""
     patience_s: float = DEFAULT_PATIENCE_S
@@ -80,7 +84,7 @@ class ModesEvalConfig:
             raise EvaluationError(f"object split must be one of {', '.join(OBJECT_SPLITS)}, "
                                   f"got {self.object_split!r}")
         try:
-            _ = self.habits  # AssistHabits checks its own fields: press_at, neural_hold_at
+            _ = self.habits  # AssistHabits checks its own fields: press_at, neural_hold_at, press_lead_s
         except SimOperatorError as exc:
             raise EvaluationError(str(exc)) from None
         if self.concurrency < 1:
@@ -95,7 +99,7 @@ class ModesEvalConfig:
     def habits(self) -> AssistHabits:
         """How the simulated operators use the assisted modes in this run."""
         return AssistHabits(press_at=self.press_at, preshape_on_reach=self.preshape_on_reach,
-                            neural_hold_at=self.neural_hold_at)
+                            neural_hold_at=self.neural_hold_at, press_lead_s=self.press_lead_s)
 
 
 @dataclass(frozen=True)

@@ -34,7 +34,7 @@ def modes_report(config: ModesEvalConfig, run: EvalRun) -> dict[str, Any]:
                            "session creation)",
         "skill": config.skill,
         "habits": {"press_at": config.press_at, "preshape_on_reach": config.preshape_on_reach,
-                   "neural_hold_at": config.neural_hold_at},
+                   "neural_hold_at": config.neural_hold_at, "press_lead_s": config.press_lead_s},
         "patience_s": config.patience_s,
         "concurrency": config.concurrency,
         "results_file": str(config.results_path),

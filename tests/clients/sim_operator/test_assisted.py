@@ -25,12 +25,20 @@ def test_an_unknown_press_point_is_refused_with_the_choices() -> None:
         AssistHabits(press_at="elbow")
 
 
-def test_the_switcher_is_waited_for_at_the_pregrasp_unless_told_the_hover() -> None:
+def test_the_switcher_is_waited_for_at_the_pregrasp_unless_told_otherwise() -> None:
     assert AssistHabits().neural_hold_at == "pregrasp"
     assert AssistHabits(neural_hold_at="hover").neural_hold_at == "hover"
-    with pytest.raises(SimOperatorError, match="pregrasp, hover"):
+    assert AssistHabits(neural_hold_at="object").neural_hold_at == "object"
+    with pytest.raises(SimOperatorError, match="pregrasp, hover, object"):
         AssistHabits(neural_hold_at="elbow")
-    assert set(HOLD_POINTS) == {"pregrasp", "hover"}
+    assert set(HOLD_POINTS) == {"pregrasp", "hover", "object"}
+
+
+def test_the_press_comes_on_sight_unless_a_lead_is_given() -> None:
+    assert AssistHabits().press_lead_s == 0.0
+    assert AssistHabits(press_lead_s=0.3).press_lead_s == 0.3
+    with pytest.raises(SimOperatorError, match="press_lead_s"):
+        AssistHabits(press_lead_s=-0.1)
 
 
 def test_the_hover_over_the_object_needs_a_clearance_of_zero_or_more() -> None:

@@ -26,6 +26,9 @@ def test_episodes_are_shared_over_the_operators() -> None:
     assert CollectConfig(episodes=1).press_at == "hover"
     with pytest.raises(ValueError, match="press_at must be one of hover, pregrasp, object"):
         CollectConfig(episodes=1, press_at="elbow")
+    assert CollectConfig(episodes=1, press_lead_s=0.3).habits.press_lead_s == 0.3
+    with pytest.raises(ValueError, match="press_lead_s"):
+        CollectConfig(episodes=1, press_lead_s=-0.3)
 
 
 @pytest.mark.slow

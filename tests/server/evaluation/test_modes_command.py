@@ -31,7 +31,7 @@ def test_smoke_run_records_every_episode_and_resumes(tmp_path: Path) -> None:
     report = json.loads(done.stdout)
     assert report["object_set"] == "held_out" and report["robot"] == "xarm7_ability"
     assert report["habits"] == {"press_at": "object", "preshape_on_reach": False,
-                                "neural_hold_at": "pregrasp"}
+                                "neural_hold_at": "pregrasp", "press_lead_s": 0.0}
     # Every session drew its targets from the held-out split it was created with.
     from sim.objects.catalog import get_object
 
@@ -90,7 +90,8 @@ def test_an_unknown_hold_point_is_refused() -> None:
 
 
 @pytest.mark.parametrize("bad", [{"episodes": 0}, {"first_seed": -1}, {"tasks": ()}, {"cells": ()},
-                                 {"concurrency": 0}, {"patience_s": 0.0}, {"object_split": "all"}])
+                                 {"concurrency": 0}, {"patience_s": 0.0}, {"object_split": "all"},
+                                 {"press_lead_s": -0.2}])
 def test_a_config_that_plays_nothing_is_refused(bad: dict) -> None:
     from server.evaluation.errors import EvaluationError
     from server.evaluation.harness import ModesEvalConfig
