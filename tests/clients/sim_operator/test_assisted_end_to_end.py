@@ -187,6 +187,47 @@ def test_assist_manual_pressed_over_the_object_with_the_wrist_as_it_is(
 
 
 @pytest.mark.slow
+def test_assist_manual_pressed_ahead_of_the_arrival_while_the_robot_still_moves(
+        server: ServerProcess) -> None:
+    result = _play(server, "assist-manual", AssistHabits(press_at="object", press_lead_s=0.3))
+    episode = result["episodes"][0]
+    assert episode["assist"]["grasp_requests"] >= 1
+    steps, _ = _recording(server, result["session_id"])
+    first_policy = next(i for i, s in enumerate(steps) if s.control_source == "policy:grasp")
+    ee = np.stack([s.ee_pose[:3] for s in steps[:first_policy + 1]])
+    # 0.3 s before the end of a min-jerk reach the hand still moves at over half its mean
+    # speed (~1 cm a frame here); a press on sight comes once the robot is seen there.
+    per_frame = np.linalg.norm(np.diff(ee[-4:], axis=0), axis=1)
+    assert per_frame.mean() > 0.002, per_frame
+
+
+@pytest.mark.slow
+def test_assist_neural_operator_can_hold_over_the_object_with_the_wrist_as_it_is(
+        server: ServerProcess) -> None:
+    result = _play(server, "assist-neural", AssistHabits(neural_hold_at="object"))
+    episode = result["episodes"][0]
+    steps, _ = _recording(server, result["session_id"])
+    policy = [i for i, s in enumerate(steps) if s.control_source == "policy:grasp"]
+    # Until the switcher took over, or for the first 2 s hold (then the operator aims its own
+    # grasp and turns the wrist), the wrist stayed as it was and the hand came over the object.
+    ee = np.stack([s.ee_pose[:3] for s in steps])
+    if policy:
+        waited = steps[:policy[0]]
+    else:
+        window = 30
+        held = [k for k in range(len(steps) - window)
+                if np.linalg.norm(ee[k] - ee[0]) > 0.05
+                and np.ptp(ee[k:k + window], axis=0).max() < 0.01]
+        assert held, "no 1.5 s of a still hand before the operator grasped alone"
+        waited = steps[:held[0] + window]
+        assert episode["assist"]["self_grasps"] >= 1
+    start, last = waited[0], waited[-1]
+    assert np.degrees(angle_between(_rotation(start.ee_pose), _rotation(last.ee_pose))) < 15
+    target = last.object_poses[episode["target_object"]]
+    assert np.linalg.norm(last.ee_pose[:2] - np.asarray(target[:2])) < 0.12
+
+
+@pytest.mark.slow
 def test_assist_manual_hand_formed_on_the_way_in_before_the_press(server: ServerProcess) -> None:
     result = _play(server, "assist-manual", AssistHabits(preshape_on_reach=True))
     episode = result["episodes"][0]
