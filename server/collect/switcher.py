@@ -47,18 +47,20 @@ class CollectConfig:
     """m the sessions re-mount their depth camera at every episode (0: it stays put): data
     from many camera placements, which the base-frame cloud is invariant to and the
     camera-frame one is not (Table III's Cam Coord PC ablation)."""
-    press_at: str = "hover"
+    press_at: str = "object"
     """Where the simulated operators press "grasp" (``AssistHabits.press_at``): the switch
-    frames the switcher learns are theirs. ``hover`` (the default): the approach turns the
-    wrist into the operator's own grasp, as ``assist-neural`` operators approach; a switcher
-    trained on ``object`` presses (the wrist left as it is) never reached p > 0.9 in sessions
-    (docs/benchmarks.md, Table III)."""
+    frames the switcher learns are theirs. ``object`` (the default): the open hand over the
+    object, the wrist as it is, where ``tandem eval modes``' ``assist-neural`` operators hold
+    for the switcher by default (``neural_hold_at="object"``). ``hover`` and ``pregrasp``: the
+    approach turns the wrist into the operator's own grasp first (the earlier recordings)."""
     preshape_on_reach: bool = False
     """Whether the operators' tracked hands form the grasp during the reach and press once it
     is formed (``AssistHabits.preshape_on_reach``; controller operators are unaffected)."""
-    press_lead_s: float = 0.0
+    press_lead_s: float = 0.2
     """How long before their own reach ends the operators press (``AssistHabits.press_lead_s``;
-    0: on seeing the robot arrive)."""
+    0: on seeing the robot arrive). Pressed on sight, every hand-over follows a still hand that
+    a single-frame switcher cannot tell from the switch frame, and it stays under p = 0.9;
+    pressed 0.2 s ahead it learns the arrival (docs/benchmarks.md, Table III)."""
     seed: int = 0
     """Operator i plays seeds ``seed + 10000 * i + k``: reproducible and disjoint."""
     data_dir: Path | None = None

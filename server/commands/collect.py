@@ -67,16 +67,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--seed", type=int, default=0)
     sw.add_argument("--patience", type=float, default=90.0,
                     help="seconds an operator tries an episode before ending it")
-    sw.add_argument("--press-at", default="hover", choices=("hover", "pregrasp", "object"),
+    sw.add_argument("--press-at", default="object", choices=("object", "hover", "pregrasp"),
                     help="where the operators press 'grasp' (see tandem eval modes --press-at); "
-                         "the default is the approach assist-neural operators make")
+                         "the default is where assist-neural operators hold for the switcher "
+                         "(tandem eval modes --neural-hold-at)")
     sw.add_argument("--preshape-on-reach", action="store_true",
                     help="tracked hands form the grasp during the reach and press once it is "
                          "formed, as people reaching for an object do (controllers unaffected)")
-    sw.add_argument("--press-lead", type=float, default=0.0, metavar="S",
+    sw.add_argument("--press-lead", type=float, default=0.2, metavar="S",
                     help="press 'grasp' S seconds before the operator's own reach ends, as a "
-                         "practised operator chains the press onto the reach (default 0: on "
-                         "seeing the robot arrive)")
+                         "practised operator chains the press onto the reach (default 0.2; 0: "
+                         "on seeing the robot arrive)")
     sw.add_argument("--camera-jitter", type=float, default=0.0, metavar="M",
                     help="re-mount the depth camera up to M metres from its spot at every "
                          "episode (default 0: fixed camera)")

@@ -60,10 +60,10 @@ class ModesEvalConfig:
     preshape_on_reach: bool = False
     """Whether tracked hands form the grasp during the reach (``AssistHabits``): the habit of
     the recordings a switcher was trained on, for ``assist-neural`` cells."""
-    neural_hold_at: str = "pregrasp"
+    neural_hold_at: str = "object"
     """``assist-neural``: where the operator holds the hand for the switcher (``AssistHabits``):
-    at the pre-grasp, at the hover point where recordings with ``press_at="hover"`` pressed, or
-    over the object where those with ``press_at="object"`` pressed."""
+    over the object, where the recordings of ``tandem collect switcher`` press by default, at
+    the pre-grasp, or at the hover point where recordings with ``press_at="hover"`` pressed."""
     press_lead_s: float = 0.0
     """``assist-manual``: how long before the operator's own reach ends it presses
     (``AssistHabits.press_lead_s``; 0: on seeing the robot arrive)."""

@@ -23,7 +23,8 @@ def test_episodes_are_shared_over_the_operators() -> None:
         CollectConfig(episodes=0)
     with pytest.raises(ValueError, match="camera jitter"):
         CollectConfig(episodes=1, camera_jitter=1.0)
-    assert CollectConfig(episodes=1).press_at == "hover"
+    assert CollectConfig(episodes=1).press_at == "object"
+    assert CollectConfig(episodes=1).habits.press_lead_s == 0.2
     with pytest.raises(ValueError, match="press_at must be one of hover, pregrasp, object"):
         CollectConfig(episodes=1, press_at="elbow")
     assert CollectConfig(episodes=1, press_lead_s=0.3).habits.press_lead_s == 0.3

@@ -41,6 +41,9 @@ def test_both_commands_take_the_press_lead_in_seconds() -> None:
     from server.cli import build_parser
 
     parser = build_parser()
+    # Recordings press ahead (what the switcher needs to learn the arrival); the operator of
+    # the assist-manual cells presses on sight, as in the Table I runs before the option.
+    assert parser.parse_args(["collect", "switcher"]).press_lead == 0.2
+    assert parser.parse_args(["eval", "modes"]).press_lead == 0.0
     for command in (["collect", "switcher"], ["eval", "modes"]):
-        assert parser.parse_args(command).press_lead == 0.0
         assert parser.parse_args([*command, "--press-lead", "0.3"]).press_lead == 0.3
