@@ -50,9 +50,10 @@ class CollectConfig:
     press_at: str = "object"
     """Where the simulated operators press "grasp" (``AssistHabits.press_at``): the switch
     frames the switcher learns are theirs. ``object`` (the default): the open hand over the
-    object, the wrist as it is, where ``tandem eval modes``' ``assist-neural`` operators hold
-    for the switcher by default (``neural_hold_at="object"``). ``hover`` and ``pregrasp``: the
-    approach turns the wrist into the operator's own grasp first (the earlier recordings)."""
+    object, the wrist as it is; ``assist-neural`` operators that approach the same way
+    (``tandem eval modes --neural-hold-at object``) see a switcher trained on these take over.
+    ``hover`` and ``pregrasp``: the approach turns the wrist into the operator's own grasp
+    first (the earlier recordings)."""
     preshape_on_reach: bool = False
     """Whether the operators' tracked hands form the grasp during the reach and press once it
     is formed (``AssistHabits.preshape_on_reach``; controller operators are unaffected)."""

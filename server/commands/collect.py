@@ -69,8 +69,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     help="seconds an operator tries an episode before ending it")
     sw.add_argument("--press-at", default="object", choices=("object", "hover", "pregrasp"),
                     help="where the operators press 'grasp' (see tandem eval modes --press-at); "
-                         "the default is where assist-neural operators hold for the switcher "
-                         "(tandem eval modes --neural-hold-at)")
+                         "assist-neural operators hold at the same point with tandem eval modes "
+                         "--neural-hold-at object")
     sw.add_argument("--preshape-on-reach", action="store_true",
                     help="tracked hands form the grasp during the reach and press once it is "
                          "formed, as people reaching for an object do (controllers unaffected)")
