@@ -106,7 +106,6 @@ class AssistHabits:
     """``assist-manual``: where the gross approach ends and "grasp" is pressed: ``hover`` (over
     the pre-grasp, where the policy's transit passes anyway) or ``pregrasp`` (after the
     teleop-style descent beside the object)."""
-
     press_lead_s: float = 0.0
     """``assist-manual``: how long before one's own reach ends "grasp" is pressed; 0: on seeing
     the robot there. A practised operator chains the press onto the reach, as people start the
@@ -114,6 +113,7 @@ class AssistHabits:
     coming in at the press. The hand goes on to the reach's end until the policy takes the
     robot. (Pressing on sight puts a still hand in the frames before every switch, which a
     single-frame switcher cannot tell apart: docs/benchmarks.md, Table III.)"""
+
     hover_clearance_m: float = 0.05
     """``press_at="object"``: how far the open hand's lowest point stays above the object's top
     while a person holds the hand over it: clear of it, with a margin for the aim error."""
@@ -167,7 +167,9 @@ async def assisted_pick_and_place(
         aimed = None  # the operator's own grasp, aimed where the approach needs it
         over_object = (habits.press_at if mode == ASSIST_MANUAL else habits.neural_hold_at)
         if over_object == "object":
-            approach = _hover_over_object(runtime, strategy, habits, target, report)
+            approach = _hover_over_object(runtime, strategy, habits, target, report,
+                                          lead_s=habits.press_lead_s if mode == ASSIST_MANUAL
+                                          else 0.0)
         else:
             aimed = aim_grasp(runtime, target, strategy, report)
             _, grasp_rotation, pregrasp, above = aimed
@@ -176,8 +178,6 @@ async def assisted_pick_and_place(
                 if mode == ASSIST_MANUAL else
                 _approach_for_switcher(runtime, strategy, habits, above, pregrasp, grasp_rotation,
                                        formed=shapes_on_reach))
-        if mode == ASSIST_MANUAL and habits.press_lead_s > 0:
-            approach = _until_the_reach_nearly_ends(runtime, habits.press_lead_s, approach)
         if shapes_on_reach:
             approach = _shaping_while_reaching(
                 runtime, habits, reach_preshape(strategy, report.object_half_height, runtime.rng),
@@ -221,24 +221,30 @@ async def assisted_pick_and_place(
 
 
 def _hover_over_object(runtime: OperatorRuntime, strategy: GraspStrategy,
-                       habits: AssistHabits, target: str,
-                       report: PlanReport) -> Coroutine[Any, Any, Any]:
+                       habits: AssistHabits, target: str, report: PlanReport,
+                       *, lead_s: float) -> Coroutine[Any, Any, Any]:
     """The gross approach of a person who leaves the grasp to the policy: bring the open hand
     over the object (aiming as imprecisely as for any grasp), the wrist left as it is: the
-    policy turns it to the grasp it picks, so turning it first is wasted time."""
+    policy turns it to the grasp it picks, so turning it first is wasted time. Ends `lead_s`
+    before the reach does (`_until_the_reach_nearly_ends`)."""
     aimed = aim_object(runtime, target, report)
     rotation = runtime.goal[1]
     hover = strategy.hover_over(aimed, rotation, habits.hover_clearance_m)
-    return runtime.move_to(hover, rotation, tolerance=habits.approach_tolerance_m)
+    return _until_the_reach_nearly_ends(
+        runtime, lead_s, runtime.move_to(hover, rotation, tolerance=habits.approach_tolerance_m))
 
 
 async def _until_the_reach_nearly_ends(runtime: OperatorRuntime, lead_s: float,
-                                       approach: Coroutine[Any, Any, Any]) -> None:
-    """Make the `approach` until its reach has `lead_s` left, then return (the press comes
-    next). The hand keeps to the reach, which stays the runtime's, until the policy takes the
-    robot (`OperatorRuntime.yield_to_policy`) or the next movement replaces it; only the
-    approach's watching for the robot to arrive is dropped."""
-    task = asyncio.ensure_future(approach)
+                                       move: Coroutine[Any, Any, Any]) -> None:
+    """Make `move` (one `OperatorRuntime.move_to`) until its reach has `lead_s` left, then
+    return (the press comes next); with no lead, the whole move. The hand keeps to the reach,
+    which stays the runtime's, until the policy takes the robot
+    (`OperatorRuntime.yield_to_policy`) or the next movement replaces it; only the watching
+    for the robot to arrive is dropped."""
+    if lead_s <= 0:
+        await move
+        return
+    task = asyncio.ensure_future(move)
     try:
         await runtime.tick()  # the reach has started
         while not task.done() and runtime.reach_remaining_s > lead_s:
@@ -300,10 +306,14 @@ async def _shaping_while_reaching(runtime: OperatorRuntime, habits: AssistHabits
 
 async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above: Any,
                           pregrasp: Any, rotation: Any) -> None:
+    """To the hover point, and on down to the pre-grasp if the press is there; the press lead
+    counts from the end of the last reach."""
     tolerance = habits.approach_tolerance_m
-    await runtime.move_to(above, rotation, tolerance=tolerance)
     if habits.press_at == "pregrasp":
-        await runtime.move_to(pregrasp, rotation, tolerance=tolerance)
+        await runtime.move_to(above, rotation, tolerance=tolerance)
+        above = pregrasp
+    await _until_the_reach_nearly_ends(runtime, habits.press_lead_s,
+                                       runtime.move_to(above, rotation, tolerance=tolerance))
 
 
 async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrategy,
