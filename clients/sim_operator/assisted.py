@@ -159,23 +159,23 @@ async def assisted_pick_and_place(
         raise SimOperatorError(f"{mode!r} is not an assisted mode ({', '.join(ASSISTED_MODES)})")
     target = layout.target_name(list(runtime.seen().state.objects))
     shapes_on_reach = _shapes_on_reach(runtime, strategy, habits)
+    manual = mode == ASSIST_MANUAL
     for attempt in range(1, runtime.skill.max_grasp_attempts + 1):
         if len(report.policy_failures) >= habits.policy_requests:
             break  # the tool failed twice: grasp alone
         await runtime.hesitate()
         mark = controls.mark()
         aimed = None  # the operator's own grasp, aimed where the approach needs it
-        over_object = (habits.press_at if mode == ASSIST_MANUAL else habits.neural_hold_at)
-        if over_object == "object":
+        if (habits.press_at if manual else habits.neural_hold_at) == "object":
+            # Only a press has a lead: the assist-neural operator holds there.
             approach = _hover_over_object(runtime, strategy, habits, target, report,
-                                          lead_s=habits.press_lead_s if mode == ASSIST_MANUAL
-                                          else 0.0)
+                                          lead_s=habits.press_lead_s if manual else 0.0)
         else:
             aimed = aim_grasp(runtime, target, strategy, report)
             _, grasp_rotation, pregrasp, above = aimed
             approach = (
                 _gross_approach(runtime, habits, above, pregrasp, grasp_rotation)
-                if mode == ASSIST_MANUAL else
+                if manual else
                 _approach_for_switcher(runtime, strategy, habits, above, pregrasp, grasp_rotation,
                                        formed=shapes_on_reach))
         if shapes_on_reach:
@@ -183,10 +183,11 @@ async def assisted_pick_and_place(
                 runtime, habits, reach_preshape(strategy, report.object_half_height, runtime.rng),
                 approach)
         handed = await _unless_handed_over(runtime, controls, mark, approach)
-        if not handed and mode == ASSIST_MANUAL:
-            # The approach ended on *seeing* the hand arrive, and what the operator sees is
-            # already the reaction delay old (`OperatorRuntime.view`): press now. (Waiting the
-            # delay again here counted it twice; teleop acts on the same sight at once.)
+        if not handed and manual:
+            # The approach ended on *seeing* the hand arrive (or, with a press lead, that long
+            # before the reach ends), and what the operator sees is already the reaction delay
+            # old (`OperatorRuntime.view`): press now. (Waiting the delay again here counted it
+            # twice; teleop acts on the same sight at once.)
             report.grasp_requests += 1
             await runtime.client.send_intent(IntentKind.REQUEST_GRASP, source="button")
         elif not handed:
@@ -207,7 +208,7 @@ async def assisted_pick_and_place(
                     return report
                 continue
         status = await _follow_policy(runtime, controls, mark, habits, report,
-                                      requested=mode == ASSIST_MANUAL and not handed)
+                                      requested=manual and not handed)
         if status.outcome == HandOver.HELD:
             await _carry_away(runtime, layout, target, strategy, report)
             return report
@@ -309,11 +310,12 @@ async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above:
     """To the hover point, and on down to the pre-grasp if the press is there; the press lead
     counts from the end of the last reach."""
     tolerance = habits.approach_tolerance_m
+    last = above
     if habits.press_at == "pregrasp":
         await runtime.move_to(above, rotation, tolerance=tolerance)
-        above = pregrasp
+        last = pregrasp
     await _until_the_reach_nearly_ends(runtime, habits.press_lead_s,
-                                       runtime.move_to(above, rotation, tolerance=tolerance))
+                                       runtime.move_to(last, rotation, tolerance=tolerance))
 
 
 async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrategy,

@@ -76,7 +76,7 @@ class CollectConfig:
         if not 0.0 <= self.camera_jitter <= MAX_CAMERA_JITTER:
             raise ValueError(f"camera jitter must be in [0, {MAX_CAMERA_JITTER}] m")
         try:
-            _ = self.habits  # AssistHabits checks its own fields (press_at, press_lead_s)
+            _ = self.habits  # AssistHabits checks its own fields
         except SimOperatorError as exc:
             raise ValueError(str(exc)) from None
 

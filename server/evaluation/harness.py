@@ -86,7 +86,7 @@ class ModesEvalConfig:
             raise EvaluationError(f"object split must be one of {', '.join(OBJECT_SPLITS)}, "
                                   f"got {self.object_split!r}")
         try:
-            _ = self.habits  # AssistHabits checks its own fields: press_at, neural_hold_at, press_lead_s
+            _ = self.habits  # AssistHabits checks its own fields
         except SimOperatorError as exc:
             raise EvaluationError(str(exc)) from None
         if self.concurrency < 1:

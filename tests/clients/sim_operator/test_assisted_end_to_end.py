@@ -196,7 +196,8 @@ def test_assist_manual_pressed_ahead_of_the_arrival_while_the_robot_still_moves(
     first_policy = next(i for i, s in enumerate(steps) if s.control_source == "policy:grasp")
     ee = np.stack([s.ee_pose[:3] for s in steps[:first_policy + 1]])
     # 0.3 s before the end of a min-jerk reach the hand still moves at over half its mean
-    # speed (~1 cm a frame here); a press on sight comes once the robot is seen there.
+    # speed; a press on sight comes once the robot is seen there (1.3 mm a frame when this
+    # test was run with no lead).
     per_frame = np.linalg.norm(np.diff(ee[-4:], axis=0), axis=1)
     assert per_frame.mean() > 0.002, per_frame
 
@@ -210,10 +211,10 @@ def test_assist_neural_operator_can_hold_over_the_object_with_the_wrist_as_it_is
     policy = [i for i, s in enumerate(steps) if s.control_source == "policy:grasp"]
     # Until the switcher took over, or for the first 2 s hold (then the operator aims its own
     # grasp and turns the wrist), the wrist stayed as it was and the hand came over the object.
-    ee = np.stack([s.ee_pose[:3] for s in steps])
     if policy:
         waited = steps[:policy[0]]
     else:
+        ee = np.stack([s.ee_pose[:3] for s in steps])
         window = 30
         held = [k for k in range(len(steps) - window)
                 if np.linalg.norm(ee[k] - ee[0]) > 0.05
