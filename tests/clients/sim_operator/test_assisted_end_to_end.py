@@ -158,6 +158,19 @@ def _fingers_moved_before_the_press(steps: list, first_policy: int) -> np.ndarra
     return np.abs(fingers - fingers[len(fingers) // 8]).max(axis=1)
 
 
+def _until_the_hold_for_the_switcher(steps: list) -> list:
+    """The steps up to the end of the operator's hold for a switcher that never took over: the
+    first 1.5 s of a still hand after the reach (the wait is 2 s; the settling pauses between
+    movements are shorter)."""
+    ee = np.stack([s.ee_pose[:3] for s in steps])
+    window = 30
+    held = [k for k in range(len(steps) - window)
+            if np.linalg.norm(ee[k] - ee[0]) > 0.05  # after the reach, not before it
+            and np.ptp(ee[k:k + window], axis=0).max() < 0.01]
+    assert held, "no 1.5 s of a still hand before the operator grasped alone"
+    return steps[:held[0] + window]
+
+
 def _rotation(pose7: np.ndarray) -> np.ndarray:
     return quaternion_to_matrix(pose7[3:7])  # ee poses are xyz + wxyz
 
@@ -214,13 +227,7 @@ def test_assist_neural_operator_can_hold_over_the_object_with_the_wrist_as_it_is
     if policy:
         waited = steps[:policy[0]]
     else:
-        ee = np.stack([s.ee_pose[:3] for s in steps])
-        window = 30
-        held = [k for k in range(len(steps) - window)
-                if np.linalg.norm(ee[k] - ee[0]) > 0.05
-                and np.ptp(ee[k:k + window], axis=0).max() < 0.01]
-        assert held, "no 1.5 s of a still hand before the operator grasped alone"
-        waited = steps[:held[0] + window]
+        waited = _until_the_hold_for_the_switcher(steps)
         assert episode["assist"]["self_grasps"] >= 1
     start, last = waited[0], waited[-1]
     assert np.degrees(angle_between(_rotation(start.ee_pose), _rotation(last.ee_pose))) < 15
@@ -294,15 +301,7 @@ def test_assist_neural_operator_can_hold_at_the_hover_point(server: ServerProces
     if policy:
         waited = steps[:policy[0]]
     else:
-        # The hold for the switcher is the first 1.5 s of a still hand after the reach (the
-        # wait is 2 s; the settling pauses between movements are shorter).
-        ee = np.stack([s.ee_pose[:3] for s in steps])
-        window = 30
-        held = [k for k in range(len(steps) - window)
-                if np.linalg.norm(ee[k] - ee[0]) > 0.05  # after the reach, not before it
-                and np.ptp(ee[k:k + window], axis=0).max() < 0.01]
-        assert held, "no 1.5 s of a still hand before the operator grasped alone"
-        waited = steps[:held[0] + window]
+        waited = _until_the_hold_for_the_switcher(steps)
     target = episode["target_object"]
     above = [s.ee_pose[2] - s.object_poses[target][2] for s in waited]
     # The hover is 10-12 cm over the pre-grasp: held there the palm was ~17 cm over the
