@@ -44,6 +44,7 @@ from clients.session.errors import (
 )
 from clients.session.inbox import Inbox
 from clients.session.stats import ClientStats
+from clients.session.tasks import cancel_and_wait
 from clients.session.urls import operator_ws_url
 from protocol import (
     CloseCode,
@@ -191,12 +192,12 @@ class SessionClient:
             with contextlib.suppress(Exception):
                 await ws.close(CloseCode.NORMAL, "operator done")
         reader, self._reader = self._reader, None
-        if reader is not None and reader is not asyncio.current_task():
-            reader.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await reader
-        self._connected.clear()
-        self._inbox.close_with(ConnectionLost("client was closed"))
+        try:
+            if reader is not asyncio.current_task():
+                await cancel_and_wait(reader)
+        finally:  # closed even when the caller is cancelled while the reader stops
+            self._connected.clear()
+            self._inbox.close_with(ConnectionLost("client was closed"))
 
     async def resume(self) -> Welcome:
         """Reconnect now with the resume token (what ``auto_resume`` does by itself)."""
@@ -205,10 +206,10 @@ class SessionClient:
         if self._resume_token is None:
             raise ConnectError("no resume token: the client never connected")
         old = self._ws
-        if self._reader is not None and self._reader is not asyncio.current_task():
-            self._reader.cancel()
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await self._reader
+        if self._reader is not asyncio.current_task():
+            # The reader may be inside a resume handshake's `wait_for`, which can swallow one
+            # cancellation (see `cancel_and_wait`); a reader left running would resume beside us.
+            await cancel_and_wait(self._reader)
             self._reader = None
         if old is not None:
             with contextlib.suppress(Exception):

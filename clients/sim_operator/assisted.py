@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from clients.sim_operator.cancelling import cancel_and_wait
+from clients.session.tasks import cancel_and_wait
 from clients.sim_operator.control import ControlLog, HandOver, HandOverStatus, hand_over_outcome
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.grasp import GraspStrategy, Posture

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 from clients.session.client import SessionClient
 from clients.session.errors import ClientTimeout
+from clients.session.tasks import cancel_and_wait
 from clients.sim_operator.assisted import ASSISTED_MODES, AssistHabits, assisted_pick_and_place
-from clients.sim_operator.cancelling import cancel_and_wait
 from clients.sim_operator.control import ControlLog
 from clients.sim_operator.errors import EpisodeRunError
 from clients.sim_operator.grasp import GraspStrategy

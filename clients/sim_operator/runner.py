@@ -20,9 +20,9 @@ import numpy as np
 from clients.session.client import ClientOptions, SessionClient
 from clients.session.errors import ClientError, ClientTimeout
 from clients.session.rest import SessionsApi, session_credentials
+from clients.session.tasks import cancel_and_wait
 from clients.sim_operator.alignment import TrackingAlignment
 from clients.sim_operator.assisted import AssistHabits
-from clients.sim_operator.cancelling import cancel_and_wait
 from clients.sim_operator.devices import make_device
 from clients.sim_operator.episode import (
     EPISODE_OVER_TRIGGER,

@@ -179,6 +179,57 @@ def test_superseded_connection_is_lost_for_good(live_session) -> None:
     _run(scenario())
 
 
+async def _swallows_one_cancellation() -> None:
+    """A reader caught where `asyncio.wait_for` (Python 3.11) can drop a cancel: it runs on."""
+    try:
+        await asyncio.sleep(60)
+    except asyncio.CancelledError:
+        pass
+    await asyncio.sleep(60)
+
+
+async def _connected_with_a_stubborn_reader(url: str, session_id: str, token: str) -> SessionClient:
+    client = SessionClient(url, session_id, token)
+    await client.connect()
+    client._reader.cancel()  # the real reader goes; one that swallows a cancel takes its place
+    client._reader = asyncio.ensure_future(_swallows_one_cancellation())
+    await asyncio.sleep(0)
+    return client
+
+
+def test_close_stops_a_reader_that_swallows_a_cancellation(live_session) -> None:
+    url, session_id, token = live_session
+
+    async def scenario() -> None:
+        client = await _connected_with_a_stubborn_reader(url, session_id, token)
+        reader = client._reader
+        closing = asyncio.ensure_future(client.close())
+        done, _ = await asyncio.wait({closing}, timeout=5)  # unlike wait_for, never cancels it
+        if not done:  # one cancel only: close() waits out the reader's 60 s
+            closing.cancel()
+            pytest.fail("close() did not stop a reader that swallowed a cancellation")
+        assert reader.done() and client.closed
+
+    _run(scenario())
+
+
+def test_a_cancelled_close_still_closes_the_client(live_session) -> None:
+    url, session_id, token = live_session
+
+    async def scenario() -> None:
+        client = await _connected_with_a_stubborn_reader(url, session_id, token)
+        closing = asyncio.ensure_future(client.close())
+        await asyncio.sleep(0.1)  # close() is now waiting for the reader
+        closing.cancel()
+        with pytest.raises(asyncio.CancelledError):
+            await closing  # the caller's cancellation is not swallowed
+        assert client.closed
+        with pytest.raises(ConnectionLost):
+            await client.next_state(timeout=1)
+
+    _run(scenario())
+
+
 def test_concurrent_senders_never_put_seq_out_of_order(live_session) -> None:
     url, session_id, token = live_session
 

@@ -6,7 +6,7 @@ import asyncio
 
 import pytest
 
-from clients.sim_operator.cancelling import cancel_and_wait
+from clients.session.tasks import cancel_and_wait
 
 
 def test_a_running_task_is_cancelled_and_awaited() -> None:

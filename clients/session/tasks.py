@@ -1,9 +1,10 @@
 """`cancel_and_wait`: stop a background task on the way out, whatever it raises.
 
-The operator runs several things at once (the input stream, the pinger, the episode plan, a
-hand shaping while the arm moves). When one part ends, on its own result or on an error, the
-others are cancelled and awaited so that none outlives its episode or session; what they raise
-while being cancelled is not the caller's result, so it is dropped here.
+The session client stops its reader this way when it closes or resumes, and the simulated
+operators stop theirs (the input stream, the pinger, the episode plan, a hand shaping while the
+arm moves) when one part ends, on its own result or on an error: none may outlive its
+connection, episode or session. What a task raises while being cancelled is not the caller's
+result, so it is dropped here.
 """
 
 from __future__ import annotations
