@@ -150,7 +150,7 @@ def evaluate_grasping(
     executor = GraspExecutor(workcell, config=executor_config or ExecutorConfig())
     operator_model = operator_model or OperatorPregraspModel()
     for index, object_id in enumerate(object_ids):
-        wins = 0
+        wins = played = 0
         for trial in range(trials_per_object):
             trial_seed = 50_000 + seed * 10_007 + index * 101 + trial
             rng = np.random.default_rng(trial_seed)
@@ -160,6 +160,7 @@ def evaluate_grasping(
             if mode == "shared" and not _start_from_operator(workcell, executor, points, rng, operator_model):
                 result.trials -= 1  # an unreachable operator pose is not a grasp trial
                 continue
+            played += 1
             obs = workcell.observe()
             tic = time.perf_counter()
             try:
@@ -193,8 +194,8 @@ def evaluate_grasping(
                 if executor.judge(workcell.observe(), obs.target_object, start_z).success:
                     result.successes_with_retry += 1
                     break
-        result.per_object[object_id] = [wins, trials_per_object]
+        result.per_object[object_id] = [wins, played]
         if progress is not None:
-            progress(f"[eval:{method}:{mode}] {object_id}: {wins}/{trials_per_object}")
+            progress(f"[eval:{method}:{mode}] {object_id}: {wins}/{played}")
     result.seconds = time.perf_counter() - started
     return result
