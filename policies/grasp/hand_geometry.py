@@ -71,4 +71,4 @@ def keypoints_in_base(wrists: np.ndarray, thumb_q: np.ndarray) -> np.ndarray:
     local = np.concatenate(
         [np.broadcast_to(HAND_KEYPOINTS, (len(wrists),) + HAND_KEYPOINTS.shape), thumb[:, None]], 1
     )
-    return np.einsum("bij,bkj->bki", wrists[:, :3, :3], local) + wrists[:, None, :3, 3]
+    return np.matmul(local, np.swapaxes(wrists[:, :3, :3], 1, 2)) + wrists[:, None, :3, 3]

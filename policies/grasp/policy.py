@@ -52,7 +52,7 @@ from policies.grasp.cvae import GraspCVAE
 from policies.grasp.hand_geometry import PALM_SURFACE_Y
 from policies.grasp.hand_pose import HandPose, decode_hand_poses
 from policies.grasp.reach import ReachConfig, solve_pose, table_clear, thumb_post_clear
-from policies.grasp.scorer import GraspScorer
+from policies.grasp.scorer import GraspScorer, clouds_in_palm_frames
 from sim.robots.specs import get_robot_spec
 from sim.teleop.ik import ArmIK
 
@@ -181,8 +181,7 @@ class GraspPolicy:
         return self.arm.lowest_point(arm_q) < self.config.reach.table_z + self.config.arm_table_clearance
 
     def _palm_collides(self, wrists: np.ndarray, cloud: np.ndarray) -> np.ndarray:
-        # Cloud in each candidate's palm frame: (K, N, 3).
-        local = np.einsum("kji,knj->kni", wrists[:, :3, :3], cloud[None] - wrists[:, None, :3, 3])
+        local = clouds_in_palm_frames(cloud, wrists)  # (K, N, 3)
         inside = np.all((local > _PALM_BOX_LOW) & (local < _PALM_BOX_HIGH), axis=-1)
         return inside.mean(axis=1) > self.config.max_palm_points
 

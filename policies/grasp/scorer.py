@@ -31,7 +31,9 @@ def clouds_in_palm_frames(cloud: np.ndarray, wrists: np.ndarray) -> np.ndarray:
     """(N, 3) cloud (base frame) and (K, 4, 4) palm poses -> (K, N, 3) cloud in each palm frame."""
     cloud = np.asarray(cloud, dtype=np.float64)
     wrists = np.asarray(wrists, dtype=np.float64)
-    return np.einsum("kji,knj->kni", wrists[:, :3, :3], cloud[None] - wrists[:, None, :3, 3])
+    # Row vectors times R is R^T p for every point: a batched matmul, ~7x faster than the
+    # equivalent einsum, which took ~40 % of a grasp proposal (`tandem bench modules`).
+    return np.matmul(cloud[None] - wrists[:, None, :3, 3], wrists[:, :3, :3])
 
 
 class GraspScorer(nn.Module):
