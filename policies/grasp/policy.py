@@ -9,8 +9,9 @@ Rejection runs cheapest first, so that 128 candidates cost milliseconds:
 2. object collision: the palm block would sit inside the object's cloud;
 3. likely failure: the grasp scorer (`policies.grasp.scorer`, trained on the synthesis lift
    tests, successes and failures) rates its lift probability below `min_success_probability`.
-   If it rejects every survivor of 1-2, the `scorer_fallback` best-rated ones stay candidates
-   (a grasp worth trying beats handing back with nothing). Without a scorer this test is off;
+   If it rejects every survivor of 1-2, or every one it accepts fails test 4, the
+   `scorer_fallback` best-rated of those it rejected are tried too (a grasp worth trying beats
+   handing back with nothing). Without a scorer this test is off;
 4. reach: converged IK for the pre-grasp and then the grasp, and at both configurations the
    arm's own links at least `arm_table_clearance` above the table (`policies.grasp.arm_clearance`:
    IK alone happily folds the elbow onto the table for low palm-down grasps near the robot).
@@ -69,7 +70,10 @@ class GraspPolicyConfig:
     n_points: int = 256
     standoff: float = 0.06  # m from pre-grasp to grasp along the palm normal (as in training)
     rotation_weight: float = 0.05  # metres per radian in the distance to the operator's hand
-    max_ik_checks: int = 12  # least-cost candidates IK-checked before giving up
+    # Least-cost candidates IK-checked before giving up. Most proposals pass the first check;
+    # the budget only runs out where low grasps near the robot fold the arm onto the table.
+    # 12 gave up on 5 of 1670 held-out shared trials (box_03), 24 found a grasp in all 5.
+    max_ik_checks: int = 24
     max_palm_points: float = 0.02  # share of cloud points allowed inside the palm block
     # The scorer's lift probability a candidate needs. On the scorer's validation objects (train
     # objects it was not fit on) 0.85 accepts 26 % of the lift tests, and 93 % of those lifted
@@ -268,7 +272,6 @@ class GraspPolicy:
         # So the scorer's work grows with how far the answer lies, not with K.
         pending: list[int] = []  # rated, accepted, not yet IK-checked
         rated = 0
-        any_likely = False
         while checked < cfg.max_ik_checks:
             bound = distance[by_distance[rated]] if rated < len(by_distance) else np.inf
             if pending:
@@ -288,12 +291,16 @@ class GraspPolicy:
                 probability[chunk] = self.scorer.probability(cloud, wrists[chunk], fingers[chunk])
                 likely = chunk[probability[chunk] >= cfg.min_success_probability]
                 n_rejected_scorer += len(chunk) - len(likely)
-            any_likely |= len(likely) > 0
             pending.extend(int(i) for i in likely)
-        if self.scorer is not None and not any_likely and len(by_distance):
-            best = by_distance[np.argsort(-probability[by_distance], kind="stable")[: cfg.scorer_fallback]]
+        if self.scorer is not None and checked < cfg.max_ik_checks:
+            # Every candidate rated likely failed the reach test, or none was rated likely:
+            # the best-rated of the rest are tried before handing back with nothing.
+            unlikely = by_distance[probability[by_distance] < cfg.min_success_probability]
+            best = unlikely[np.argsort(-probability[unlikely], kind="stable")[: cfg.scorer_fallback]]
             n_rejected_scorer -= len(best)
-            for index in sorted(best, key=lambda i: (cost(i), distance[i]))[: cfg.max_ik_checks]:
+            for index in sorted(best, key=lambda i: (cost(i), distance[i])):
+                if checked >= cfg.max_ik_checks:
+                    break
                 checked += 1
                 if (proposal := reachable(index)) is not None:
                     return proposal

@@ -97,6 +97,19 @@ def test_when_the_scorer_rejects_everything_the_best_rated_stay_candidates() -> 
         policy.select(np.stack([worse, better]), np.zeros((2, 6)), cloud, worse)
 
 
+def test_when_every_likely_candidate_is_out_of_reach_the_best_rated_of_the_rest_are_tried() -> None:
+    cloud = np.random.default_rng(4).normal([0.40, 0.0, 0.02], 0.005, (32, 3))
+    likely_unreachable = _palm_down(0.35, 0.9, 0.25)  # rated ~0.99, 0.9 m to the robot's side
+    unlikely_reachable = _palm_down(0.40 + 0.2, 0.0, 0.25)  # 0.2 m past the centroid: p ~0.73
+    wrists, fingers = np.stack([likely_unreachable, unlikely_reachable]), np.zeros((2, 6))
+    proposal = _rated_policy().select(wrists, fingers, cloud, likely_unreachable)
+    assert np.allclose(proposal.grasp.wrist, unlikely_reachable)
+    assert proposal.n_ik_checked == 2 and proposal.success_probability < 0.85
+    with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift, 1 failed IK"):
+        # No fallback left: the one the scorer rejected is not tried.
+        _rated_policy(scorer_fallback=0).select(wrists, fingers, cloud, likely_unreachable)
+
+
 def test_a_grasp_that_folds_the_arm_onto_the_table_is_rejected() -> None:
     from policies.grasp.policy import GraspPolicyConfig
 
