@@ -156,11 +156,10 @@ def evaluate_grasping(
             rng = np.random.default_rng(trial_seed)
             obs = reset_for_grasping(workcell, trial_seed, object_id)
             points = workcell.object_points(256, rng=rng)
-            result.trials += 1
             if mode == "shared" and not _start_from_operator(workcell, executor, points, rng, operator_model):
-                result.trials -= 1  # an unreachable operator pose is not a grasp trial
-                continue
+                continue  # an unreachable operator pose is not a grasp trial
             played += 1
+            result.trials += 1
             obs = workcell.observe()
             tic = time.perf_counter()
             try:

@@ -158,17 +158,20 @@ def _fingers_moved_before_the_press(steps: list, first_policy: int) -> np.ndarra
     return np.abs(fingers - fingers[len(fingers) // 8]).max(axis=1)
 
 
-def _until_the_hold_for_the_switcher(steps: list) -> list:
-    """The steps up to the end of the operator's hold for a switcher that never took over: the
-    first 1.5 s of a still hand after the reach (the wait is 2 s; the settling pauses between
-    movements are shorter)."""
+def _while_waiting_for_the_switcher(steps: list) -> tuple[list, bool]:
+    """(the steps the operator waited for the switcher, whether it took over): up to its take-
+    over, or, if it never took over, to the end of the hold: the first 1.5 s of a still hand
+    after the reach (the wait is 2 s; the settling pauses between movements are shorter)."""
+    policy = [i for i, s in enumerate(steps) if s.control_source == "policy:grasp"]
+    if policy:
+        return steps[:policy[0]], True
     ee = np.stack([s.ee_pose[:3] for s in steps])
     window = 30
     held = [k for k in range(len(steps) - window)
             if np.linalg.norm(ee[k] - ee[0]) > 0.05  # after the reach, not before it
             and np.ptp(ee[k:k + window], axis=0).max() < 0.01]
     assert held, "no 1.5 s of a still hand before the operator grasped alone"
-    return steps[:held[0] + window]
+    return steps[:held[0] + window], False
 
 
 def _rotation(pose7: np.ndarray) -> np.ndarray:
@@ -221,13 +224,10 @@ def test_assist_neural_operator_can_hold_over_the_object_with_the_wrist_as_it_is
     result = _play(server, "assist-neural", AssistHabits(neural_hold_at="object"))
     episode = result["episodes"][0]
     steps, _ = _recording(server, result["session_id"])
-    policy = [i for i, s in enumerate(steps) if s.control_source == "policy:grasp"]
     # Until the switcher took over, or for the first 2 s hold (then the operator aims its own
     # grasp and turns the wrist), the wrist stayed as it was and the hand came over the object.
-    if policy:
-        waited = steps[:policy[0]]
-    else:
-        waited = _until_the_hold_for_the_switcher(steps)
+    waited, took_over = _while_waiting_for_the_switcher(steps)
+    if not took_over:
         assert episode["assist"]["self_grasps"] >= 1
     start, last = waited[0], waited[-1]
     assert np.degrees(angle_between(_rotation(start.ee_pose), _rotation(last.ee_pose))) < 15
@@ -297,11 +297,7 @@ def test_assist_neural_operator_can_hold_at_the_hover_point(server: ServerProces
                    AssistHabits(preshape_on_reach=True, neural_hold_at="hover"))
     episode = result["episodes"][0]
     steps, _ = _recording(server, result["session_id"])
-    policy = [i for i, s in enumerate(steps) if s.control_source == "policy:grasp"]
-    if policy:
-        waited = steps[:policy[0]]
-    else:
-        waited = _until_the_hold_for_the_switcher(steps)
+    waited, _ = _while_waiting_for_the_switcher(steps)
     target = episode["target_object"]
     above = [s.ee_pose[2] - s.object_poses[target][2] for s in waited]
     # The hover is 10-12 cm over the pre-grasp: held there the palm was ~17 cm over the
