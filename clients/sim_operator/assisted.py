@@ -15,8 +15,9 @@ the mode does:
   ``tandem collect switcher`` before this habit existed press there). ``press_at="object"`` is
   the person who has also seen that the policy turns the wrist to the grasp it picks: they bring
   the open hand over the object with the wrist as it is and press. The other two turn the wrist
-  into the operator's own side grasp first (~170° from the xArm's rest pose, ~5 s at a person's
-  wrist speed), which the policy then turns back 100-175°. While the policy drives the operator
+  into the operator's own grasp first (with the side grasp the operator used until the top
+  grip, ~170° from the xArm's rest pose, ~5 s at a person's wrist speed), which the policy
+  then turned back 100-175°. While the policy drives the operator
   holds the hand still (a clutched device moving 5 cm would take control back by motion) and
   keeps streaming. With ``preshape_on_reach`` a tracked hand forms the grasp on the way in, as
   people reaching for an object do, and presses once it is formed.

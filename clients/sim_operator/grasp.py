@@ -24,6 +24,40 @@ TYPICAL_RADIUS = 0.025
 
 Posture = tuple[float, float | None]
 """(finger closure, thumb closure) in [0, 1]; ``None`` thumb: it moves with the fingers."""
+Y = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class TopGrip:
+    """A cage grip from above, sized by eye: the palm comes down on the object's top, pitched so
+    the fingers point forward and down, and the fingers close only part-way, so their tips cage
+    the far side against the opposed thumb. What a practised operator of the Ability hand has
+    learnt (the family the grasp synthesis found to lift, ``policies.grasp.synthesis``): pitch
+    the fingers steeply over a low object and hardly at all over a tall one, and put the palm
+    just on the top. Tall and low are judged from the object's centre height."""
+
+    pitch_low: float = 0.8
+    """Fingers below the horizontal over an object of ``low_half_height`` or lower (rad)."""
+    pitch_tall: float = 0.15
+    """... over one of ``tall_half_height`` or taller; linear in between."""
+    low_half_height: float = 0.02
+    tall_half_height: float = 0.04
+    palm_surface: float = 0.025
+    """The palm's inner face along the palm normal (end-effector frame)."""
+    palm_gap: float = 0.004
+    """How far above the object's top the palm face stops."""
+
+    def pitch(self, half_height: float) -> float:
+        share = np.clip((half_height - self.low_half_height)
+                        / (self.tall_half_height - self.low_half_height), 0.0, 1.0)
+        return float(self.pitch_low + share * (self.pitch_tall - self.pitch_low))
+
+    def palm_to_centre(self, half_height: float, palm_normal: np.ndarray) -> float:
+        """Distance from the palm face's plane to the object's centre along the palm normal: the
+        palm on the top of an upright object of `half_height` and the typical radius."""
+        down = abs(float(palm_normal[2]))
+        sideways = float(np.sqrt(max(0.0, 1.0 - down * down)))
+        return self.palm_surface + self.palm_gap + half_height * down + TYPICAL_RADIUS * sideways
 
 
 @dataclass(frozen=True)
@@ -58,13 +92,26 @@ class GraspStrategy:
     """Posture of a tracked hand to release (fingers open; the thumb may stay put)."""
     hand_style: str
     """How a person closes a tracked hand to work this robot's hand (``power`` or ``pinch``)."""
+    top_grip: TopGrip | None = None
+    """Set: the grasp is a top cage grip pitched and sized by the object's height, with
+    ``palm_rotation`` the palm down and fingers forward before the pitch; ``centre_in_hand`` is
+    then the grasp centre for a typical object (where a hover holds it)."""
 
     def grasp_pose(self, object_position: np.ndarray, object_rotation: np.ndarray,
                    ) -> tuple[np.ndarray, np.ndarray]:
         """End-effector (position, rotation) at which to close the hand on the object."""
         centre = np.asarray(object_position, dtype=np.float64)
-        rotation = axis_angle_to_matrix(Z, self._yaw(centre, object_rotation)) @ self.palm_rotation
-        position, lowest = self._centred_on(centre, rotation)
+        yaw = axis_angle_to_matrix(Z, self._yaw(centre, object_rotation))
+        if self.top_grip is None:
+            rotation = yaw @ self.palm_rotation
+            position, lowest = self._centred_on(centre, rotation)
+        else:
+            half = object_half_height(centre)
+            rotation = yaw @ axis_angle_to_matrix(Y, self.top_grip.pitch(half)) @ self.palm_rotation
+            in_hand = self.centre_in_hand.copy()
+            in_hand[1] = self.top_grip.palm_to_centre(half, rotation[:, 1])
+            position = centre - rotation @ in_hand
+            lowest = min(float((position + rotation @ point)[2]) for point in self.low_points)
         position[2] += max(0.0, TABLE_Z + self.min_height - lowest)
         return position, rotation
 
@@ -104,11 +151,9 @@ def object_half_height(object_position: np.ndarray) -> float:
     return max(0.005, float(object_position[2]) - TABLE_Z)
 
 
-def _ability_side_rotation(tilt: float) -> np.ndarray:
-    # Palm frame: +z along the fingers, +y palm normal, thumb on -x. Palm facing away from the
-    # robot (+x), fingers to the left (+y) and `tilt` below the horizontal, thumb side down.
-    c, s = np.cos(tilt), np.sin(tilt)
-    return np.array([[0.0, 1.0, 0.0], [s, 0.0, c], [c, 0.0, -s]])
+# Palm frame: +z along the fingers, +y palm normal, thumb on -x. Palm facing down, fingers
+# pointing away from the robot (+x), thumb on the robot's left (+y).
+_ABILITY_PALM_DOWN_FINGERS_FORWARD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
 _PANDA_DOWN = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
@@ -136,28 +181,30 @@ STRATEGIES: dict[str, GraspStrategy] = {
         hand_open=(0.0, None),
         hand_style="pinch",
     ),
-    # Ability hand: a side power grasp (the one sim.scripted and the grasp policy found to hold
-    # in this simulator): come down behind the object with the palm facing it and the thumb
-    # already opposed like a post, slide in until the object sits against the palm, then wrap
-    # the fingers round its far side. Fingers tilted down lift the forearm off the table.
+    # Ability hand: a top cage grip (`TopGrip`): come down along the palm normal onto the
+    # object's top with the thumb already opposed like a post on the near side, fingers
+    # heading away from the robot, then flex the fingers about 1 rad (closure 0.6 through the
+    # retargeter) so their tips cage the far side. A side power grasp, which this strategy used
+    # before, lifted 4/21 held-out trials with privileged poses (docs/benchmarks.md, Table II).
     "xarm7_ability": GraspStrategy(
         robot="xarm7_ability",
-        palm_rotation=_ability_side_rotation(0.4),
+        palm_rotation=_ABILITY_PALM_DOWN_FINGERS_FORWARD,
         centre_in_hand=np.array(
             [-0.01, _ABILITY_PALM_SURFACE + TYPICAL_RADIUS, TYPICAL_RADIUS + 0.075]),
         low_points=_ABILITY_OPEN_FINGERTIPS,
         min_height=-0.02,  # the little finger may brush the table: it is compliant
         approach_axis=np.array([0.0, 1.0, 0.0]),
-        backoff=0.10,
-        approach_height=0.12,
+        backoff=0.08,
+        approach_height=0.06,
         lift_height=0.12,
         yaw_mode="radial",
         yaw_period=2 * np.pi,
         hand_preshape=(0.1, 0.85),
         trigger_preshape=0.3,
-        hand_closed=(1.0, 0.85),
+        hand_closed=(0.6, 0.85),
         hand_open=(0.0, 0.85),
         hand_style="power",
+        top_grip=TopGrip(palm_surface=_ABILITY_PALM_SURFACE),
     ),
 }
 

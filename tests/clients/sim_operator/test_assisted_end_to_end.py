@@ -159,19 +159,23 @@ def _fingers_moved_before_the_press(steps: list, first_policy: int) -> np.ndarra
 
 
 def _while_waiting_for_the_switcher(steps: list) -> tuple[list, bool]:
-    """(the steps the operator waited for the switcher, whether it took over): up to its take-
-    over, or, if it never took over, to the end of the hold: the first 1.5 s of a still hand
-    after the reach (the wait is 2 s; the settling pauses between movements are shorter)."""
-    policy = [i for i, s in enumerate(steps) if s.control_source == "policy:grasp"]
-    if policy:
-        return steps[:policy[0]], True
+    """(the steps the operator waited for the switcher, whether it took over then): up to its
+    take-over or to the end of the hold, whichever came first. The hold is the first 1.5 s of a
+    still hand after the reach (the wait is 2 s; the settling pauses between movements are
+    shorter). A switcher may also take over later, during the operator's own grasp."""
+    policy = next((i for i, s in enumerate(steps) if s.control_source == "policy:grasp"), None)
     ee = np.stack([s.ee_pose[:3] for s in steps])
     window = 30
     held = [k for k in range(len(steps) - window)
             if np.linalg.norm(ee[k] - ee[0]) > 0.05  # after the reach, not before it
             and np.ptp(ee[k:k + window], axis=0).max() < 0.01]
-    assert held, "no 1.5 s of a still hand before the operator grasped alone"
-    return steps[:held[0] + window], False
+    hold_end = held[0] + window if held else None
+    assert policy is not None or hold_end is not None, \
+        "no 1.5 s of a still hand before the operator grasped alone"
+    if policy is not None and (hold_end is None or policy <= hold_end):
+        return steps[:policy], True
+    assert hold_end is not None
+    return steps[:hold_end], False
 
 
 def _rotation(pose7: np.ndarray) -> np.ndarray:

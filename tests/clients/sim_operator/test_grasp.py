@@ -21,24 +21,42 @@ def test_parallel_gripper_turns_the_least_to_face_a_box() -> None:
         assert np.allclose(panda.pregrasp(position, rotation), position)  # comes straight down
 
 
-def test_ability_side_grasp_comes_in_from_the_robot_side_palm_first() -> None:
+def test_ability_top_grip_comes_down_on_the_top_fingers_forward_and_pitched_by_height() -> None:
     ability = get_strategy("xarm7_ability")
-    for centre in (np.array([0.45, 0.12, 0.04]), np.array([0.42, -0.1, 0.025])):
+    grip = ability.top_grip
+    assert grip is not None
+    pitches = []
+    for centre in (np.array([0.45, 0.12, 0.015]), np.array([0.42, -0.1, 0.03]),
+                   np.array([0.5, 0.05, 0.045])):
         position, rotation = ability.grasp_pose(centre, axis_angle_to_matrix(Z, 1.0))
         check_rotation(rotation)
         radial = np.append(centre[:2] / np.linalg.norm(centre[:2]), 0.0)
         palm_normal, fingers = rotation[:, 1], rotation[:, 2]
-        assert np.allclose(palm_normal, radial)  # the palm faces the object, away from the robot
-        assert fingers[2] < 0  # fingers tilted down: the forearm stays off the table
-        # The object's centre sits in front of the palm; the pre-grasp is further back.
+        assert palm_normal[2] < -0.5  # the palm faces down onto the object
+        # Fingers head away from the robot along the radial line (the object's yaw is ignored)
+        # and point down by the pitch chosen for the object's height.
+        heading = fingers[:2] / np.linalg.norm(fingers[:2])
+        assert np.allclose(heading, radial[:2])
+        pitch = float(np.arcsin(-fingers[2]))
+        assert pitch == pytest.approx(grip.pitch(object_half_height(centre)))
+        pitches.append(pitch)
+        # The palm face stops just over the top: the object's extent along the normal, judged
+        # from its height and a typical radius, plus the gap.
         in_hand = rotation.T @ (centre - position)
-        assert in_hand[1] > 0.025 and in_hand[2] > 0.075
+        top = centre[2] * abs(palm_normal[2]) + 0.025 * np.hypot(*palm_normal[:2])
+        assert in_hand[1] == pytest.approx(grip.palm_surface + grip.palm_gap + top)
+        assert in_hand[2] == pytest.approx(ability.centre_in_hand[2])  # along the fingers
+        # The pre-grasp is back along the palm normal: above the grasp.
         pregrasp = ability.pregrasp(position, rotation)
-        assert np.linalg.norm(pregrasp[:2]) < np.linalg.norm(position[:2])
-        # No open fingertip goes more than the allowed brush below the table.
+        assert pregrasp[2] - position[2] > 0.05
         for tip in ability.low_points:
             assert (position + rotation @ tip)[2] >= ability.min_height - 1e-9
-    assert ability.hand_open[1] == ability.hand_preshape[1]  # releasing keeps the thumb opposed
+    # Steep over the low object, nearly flat over the tall one.
+    assert pitches[0] == pytest.approx(grip.pitch_low) and pitches[2] == pytest.approx(grip.pitch_tall)
+    assert pitches[0] > pitches[1] > pitches[2]
+    # The grip closes the fingers part-way (they cage, not fist) and keeps the thumb opposed.
+    assert 0.4 < ability.hand_closed[0] < 0.8
+    assert ability.hand_open[1] == ability.hand_preshape[1] == ability.hand_closed[1]
 
 
 def test_grasps_keep_the_hand_off_the_table() -> None:
