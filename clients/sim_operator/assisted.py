@@ -411,6 +411,10 @@ The server reads a tracked hand's closure as its thumb-index pinch; a full fist 
 fingertips apart again (pinch ~0.35, within tracking noise of the 0.3 release level), whereas
 a half-closed hand reads ~0.8, clearly above the 0.6 that arms the release."""
 
+GRIP_ALONG_TRIGGER = 1.0
+"""A controller gripping along: the trigger pressed fully, past the 0.6 that arms the release
+(a grasp of one's own may hold it part-way, ``GraspStrategy.trigger_closed``)."""
+
 
 async def _grip_along(runtime: OperatorRuntime, strategy: GraspStrategy) -> None:
     """The policy holds the object: close one's own hand too (it does not move the held robot
@@ -419,8 +423,10 @@ async def _grip_along(runtime: OperatorRuntime, strategy: GraspStrategy) -> None
     gesture's opening comes only after the carry)."""
     if runtime.device.tracks_fingers and strategy.hand_style == "power":
         await runtime.set_hand(*GRIP_ALONG_TRACKED, wait=False)
-    else:
+    elif runtime.device.tracks_fingers:
         await runtime.set_hand(*hand_posture(runtime, strategy, "closed"), wait=False)
+    else:
+        await runtime.set_hand(GRIP_ALONG_TRIGGER, None, wait=False)
     await runtime.resume_driving()
 
 

@@ -92,6 +92,8 @@ class GraspStrategy:
     """Posture of a tracked hand to release (fingers open; the thumb may stay put)."""
     hand_style: str
     """How a person closes a tracked hand to work this robot's hand (``power`` or ``pinch``)."""
+    trigger_closed: float = 1.0
+    """Trigger held to close the hand on an object (a controller's cage grip: part-way)."""
     top_grip: TopGrip | None = None
     """Set: the grasp is a top cage grip pitched and sized by the object's height, with
     ``palm_rotation`` the palm down and fingers forward before the pitch; ``centre_in_hand`` is
@@ -204,6 +206,8 @@ STRATEGIES: dict[str, GraspStrategy] = {
         hand_closed=(0.6, 0.85),
         hand_open=(0.0, 0.85),
         hand_style="power",
+        # Through `sim.teleop.trigger`: fingers ~1 rad, thumb opposed and flexed 0.3 rad.
+        trigger_closed=0.6,
         top_grip=TopGrip(palm_surface=_ABILITY_PALM_SURFACE),
     ),
 }

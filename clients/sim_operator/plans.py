@@ -117,7 +117,8 @@ def hand_posture(runtime: OperatorRuntime, strategy: GraspStrategy, which: str) 
     if runtime.device.tracks_fingers:
         return {"preshape": strategy.hand_preshape, "closed": strategy.hand_closed,
                 "open": strategy.hand_open}[which]
-    trigger = {"preshape": strategy.trigger_preshape, "closed": 1.0, "open": 0.0}[which]
+    trigger = {"preshape": strategy.trigger_preshape, "closed": strategy.trigger_closed,
+               "open": 0.0}[which]
     return trigger, None
 
 

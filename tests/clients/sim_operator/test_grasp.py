@@ -91,3 +91,20 @@ def test_hover_over_keeps_the_wrist_and_holds_the_open_hand_clear_of_the_top() -
     low = ability.hover_over(centre, fingers_down, 0.05)
     high = ability.hover_over(centre + [0.0, 0.0, 0.03], fingers_down, 0.05)
     assert high[2] - low[2] == pytest.approx(0.06)
+
+
+def test_a_controller_cages_with_the_trigger_part_way_and_grips_along_fully() -> None:
+    from clients.sim_operator.assisted import GRIP_ALONG_TRIGGER
+    from server.worker.assist.gestures import RELEASE_CLOSE_ABOVE
+    from sim.teleop.trigger import TriggerMapping
+
+    ability = get_strategy("xarm7_ability")
+    mapping = TriggerMapping.for_robot("xarm7_ability")
+    q = dict(zip(mapping.joint_names, mapping.hand_q(ability.trigger_closed), strict=True))
+    # The fingers flex about 1 rad (a cage, not a fist), the thumb is opposed and flexed a little.
+    for finger in ("index_q1", "middle_q1", "ring_q1", "pinky_q1"):
+        assert 0.85 < q[finger] < 1.2
+    assert q["thumb_q1"] < -1.5 and 0.2 < q["thumb_q2"] < 0.6
+    # Gripping along while the policy holds presses past the level that arms the release.
+    assert GRIP_ALONG_TRIGGER > RELEASE_CLOSE_ABOVE
+    assert get_strategy("panda").trigger_closed == 1.0  # a parallel gripper shuts
