@@ -8,10 +8,12 @@ Rejection runs cheapest first, so that 128 candidates cost milliseconds:
    approach post (opposed, not yet flexed) deep in it at the grasp (`reach.thumb_post_clear`);
 2. object collision: the palm block would sit inside the object's cloud;
 3. likely failure: the grasp scorer (`policies.grasp.scorer`, trained on the synthesis lift
-   tests, successes and failures) rates its lift probability below `min_success_probability`.
-   If it rejects every survivor of 1-2, or every one it accepts fails test 4, the
-   `scorer_fallback` best-rated of those it rejected are tried too (a grasp worth trying beats
-   handing back with nothing). Without a scorer this test is off;
+   tests, successes and failures) rates its lift probability below `min_success_probability`,
+   or fewer than `min_neighbours` of the other samples agree with it
+   (`policies.grasp.consensus`: an isolated sample). If this rejects every survivor of 1-2, or
+   every one it accepts fails test 4, the `scorer_fallback` best-rated of those it rejected are
+   tried too (a grasp worth trying beats handing back with nothing). Without a scorer only the
+   neighbour test runs;
 4. reach: converged IK for the pre-grasp and then the grasp, and at both configurations the
    arm's own links at least `arm_table_clearance` above the table (`policies.grasp.arm_clearance`:
    IK alone happily folds the elbow onto the table for low palm-down grasps near the robot).
@@ -49,6 +51,7 @@ from policies.clouds import fixed_size_cloud
 from policies.errors import NoFeasibleGraspError, PolicyInputError
 from policies.geometry import pose7_to_matrix, rotation_angle
 from policies.grasp.arm_clearance import ArmTableClearance
+from policies.grasp.consensus import neighbour_counts
 from policies.grasp.cvae import GraspCVAE
 from policies.grasp.hand_geometry import PALM_SURFACE_Y
 from policies.grasp.hand_pose import HandPose, decode_hand_poses
@@ -83,6 +86,12 @@ class GraspPolicyConfig:
     # worth in the choice between accepted candidates (0: the nearest accepted one). On held-out
     # seeds 0-3, shared, with the arm test: 0 -> 132/139 lifted, 0.2 -> 135/139, 0.5 -> 135/139.
     rating_weight: float = 0.2
+    # Other samples of the K a candidate needs within `neighbour_radius` and `neighbour_angle`
+    # of its wrist (`policies.grasp.consensus`); isolated samples are held back like those the
+    # scorer rejects (0: off).
+    min_neighbours: int = 4
+    neighbour_radius: float = 0.02
+    neighbour_angle: float = float(np.radians(30.0))
     scorer_fallback: int = 8  # best-rated candidates kept when the scorer rejects them all
     score_chunk: int = 32  # candidates rated at a time, nearest first
     # m the arm links' collision meshes must stay above the table top at the converged IK of
@@ -109,7 +118,7 @@ class GraspProposal:
     n_rejected_collision: int
     n_ik_checked: int
     seconds: float
-    n_rejected_scorer: int = 0
+    n_rejected_scorer: int = 0  # rated unlikely to lift, or isolated among the samples
     n_rejected_arm: int = 0  # IK-checked candidates whose arm links would reach into the table
     success_probability: float | None = None  # the scorer's rating of the chosen grasp
     cost: float | None = None  # distance + rating_weight * (1 - success_probability)
@@ -229,6 +238,8 @@ class GraspPolicy:
         if len(self._thumb) == 2:
             clear &= thumb_post_clear(wrists, thumb[:, 0], cfg.reach)
         collides = self._palm_collides(wrists, cloud)
+        isolated = (neighbour_counts(wrists, cfg.neighbour_radius, cfg.neighbour_angle)
+                    < cfg.min_neighbours)
         keep = np.flatnonzero(clear & ~collides)
         distance = np.full(k, np.inf)
         distance[keep] = np.linalg.norm(pregrasps[keep, :3, 3] - operator[:3, 3], axis=1)
@@ -286,16 +297,16 @@ class GraspPolicy:
                 break
             chunk = by_distance[rated : rated + cfg.score_chunk]
             rated += len(chunk)
-            likely = chunk
             if self.scorer is not None:
                 probability[chunk] = self.scorer.probability(cloud, wrists[chunk], fingers[chunk])
-                likely = chunk[probability[chunk] >= cfg.min_success_probability]
-                n_rejected_scorer += len(chunk) - len(likely)
+            likely = chunk[(probability[chunk] >= cfg.min_success_probability) & ~isolated[chunk]]
+            n_rejected_scorer += len(chunk) - len(likely)
             pending.extend(int(i) for i in likely)
-        if self.scorer is not None and checked < cfg.max_ik_checks:
+        if checked < cfg.max_ik_checks:
             # Every candidate rated likely failed the reach test, or none was rated likely:
             # the best-rated of the rest are tried before handing back with nothing.
-            unlikely = by_distance[probability[by_distance] < cfg.min_success_probability]
+            unlikely = by_distance[(probability[by_distance] < cfg.min_success_probability)
+                                   | isolated[by_distance]]
             best = unlikely[np.argsort(-probability[unlikely], kind="stable")[: cfg.scorer_fallback]]
             n_rejected_scorer -= len(best)
             for index in sorted(best, key=lambda i: (cost(i), distance[i])):
@@ -307,6 +318,6 @@ class GraspPolicy:
         raise NoFeasibleGraspError(
             f"no feasible grasp among {k} candidates: {np.count_nonzero(~clear)} hit the table, "
             f"{np.count_nonzero(clear & collides)} collide with the object, {n_rejected_scorer} "
-            f"rated unlikely to lift, {checked} failed IK ({n_rejected_arm} of them: the arm "
+            f"rated unlikely to lift or isolated, {checked} failed IK ({n_rejected_arm} of them: the arm "
             f"would meet the table)"
         )

@@ -4,8 +4,11 @@ import pytest
 from policies.errors import NoFeasibleGraspError
 from policies.grasp.cvae import GraspCVAE
 from policies.grasp.hand_pose import pose_dim
-from policies.grasp.policy import GraspPolicy
+from policies.grasp.policy import GraspPolicy, GraspPolicyConfig
 
+# The hand-built candidate sets below are not samples of a distribution: the neighbour test
+# (`policies.grasp.consensus`) is off unless a test is about it.
+HAND_BUILT = GraspPolicyConfig(min_neighbours=0)
 PALM_DOWN = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
@@ -17,7 +20,7 @@ def _palm_down(x: float, y: float, z: float) -> np.ndarray:
 
 
 def _policy() -> GraspPolicy:
-    return GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test")
+    return GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test", config=HAND_BUILT)
 
 
 def test_picks_the_nearest_candidate_that_passes_every_test() -> None:
@@ -79,7 +82,7 @@ def test_the_scorer_rejects_a_likely_failure_even_when_it_is_nearest() -> None:
     wrists = np.stack([far_past, good])
     fingers = np.zeros((2, 6))
     policy = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
-                         scorer=_scorer_rejecting_far_wrists())
+                         config=HAND_BUILT, scorer=_scorer_rejecting_far_wrists())
     proposal = policy.select(wrists, fingers, cloud, far_past)
     assert np.allclose(proposal.grasp.wrist, good)
     assert proposal.n_rejected_scorer == 1 and proposal.success_probability > 0.99
@@ -88,11 +91,10 @@ def test_the_scorer_rejects_a_likely_failure_even_when_it_is_nearest() -> None:
 def test_when_the_scorer_rejects_everything_the_best_rated_stay_candidates() -> None:
     cloud = np.random.default_rng(2).normal([0.40, 0.0, 0.02], 0.005, (32, 3))
     worse, better = _palm_down(0.40 + 0.6, 0.0, 0.25), _palm_down(0.40 + 0.4, 0.0, 0.25)
-    from policies.grasp.policy import GraspPolicyConfig
-
     policy = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
-                         config=GraspPolicyConfig(scorer_fallback=1), scorer=_scorer_rejecting_far_wrists())
-    with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift, 1 failed IK"):
+                         config=GraspPolicyConfig(scorer_fallback=1, min_neighbours=0),
+                         scorer=_scorer_rejecting_far_wrists())
+    with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift or isolated, 1 failed IK"):
         # Only the better-rated one stays, and it is out of the arm's reach.
         policy.select(np.stack([worse, better]), np.zeros((2, 6)), cloud, worse)
 
@@ -105,14 +107,12 @@ def test_when_every_likely_candidate_is_out_of_reach_the_best_rated_of_the_rest_
     proposal = _rated_policy().select(wrists, fingers, cloud, likely_unreachable)
     assert np.allclose(proposal.grasp.wrist, unlikely_reachable)
     assert proposal.n_ik_checked == 2 and proposal.success_probability < 0.85
-    with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift, 1 failed IK"):
+    with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift or isolated, 1 failed IK"):
         # No fallback left: the one the scorer rejected is not tried.
         _rated_policy(scorer_fallback=0).select(wrists, fingers, cloud, likely_unreachable)
 
 
 def test_a_grasp_that_folds_the_arm_onto_the_table_is_rejected() -> None:
-    from policies.grasp.policy import GraspPolicyConfig
-
     # Palm down low and close to the robot (held-out box_03's failing grasps): IK reaches it only
     # with link5 ~5 cm into the table; the hand itself clears the table.
     folded, safe = _palm_down(0.3127, -0.1257, 0.0733), _palm_down(0.40, -0.12, 0.16)
@@ -123,13 +123,12 @@ def test_a_grasp_that_folds_the_arm_onto_the_table_is_rejected() -> None:
     assert np.allclose(proposal.grasp.wrist, safe)
     assert proposal.n_rejected_arm == 1 and proposal.n_ik_checked == 2
     without = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
-                          config=GraspPolicyConfig(arm_table_clearance=None))
+                          config=GraspPolicyConfig(arm_table_clearance=None, min_neighbours=0))
     assert np.allclose(without.select(wrists, fingers, cloud, operator).grasp.wrist, folded)
 
 
 def _rated_policy(**config):
-    from policies.grasp.policy import GraspPolicyConfig
-
+    config.setdefault("min_neighbours", 0)
     return GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
                        config=GraspPolicyConfig(**config), scorer=_scorer_rejecting_far_wrists())
 
@@ -181,3 +180,33 @@ def test_the_lazy_search_finds_the_least_cost_candidate_of_all() -> None:
         assert np.allclose(chosen.grasp.wrist, wrists[int(np.argmin(costs))]), weight
         answers.add(int(np.argmin(costs)))
     assert len(answers) == 3  # the weights matter here
+
+
+def _cluster(centre: np.ndarray, n: int, spread: float, rng: np.random.Generator) -> list[np.ndarray]:
+    return [_palm_down(*(centre + rng.uniform(-spread, spread, 3))) for _ in range(n)]
+
+
+def test_an_isolated_sample_is_held_back_for_one_that_others_agree_with() -> None:
+    rng = np.random.default_rng(5)
+    cloud = np.full((8, 3), [0.9, -0.3, 0.02])
+    isolated = _palm_down(0.45, 0.0, 0.25)  # nearest the operator, no other sample near it
+    agreed = _cluster(np.array([0.38, 0.08, 0.25]), 6, 0.005, rng)  # six within 1.7 cm
+    wrists = np.stack([isolated, *agreed])
+    fingers = np.zeros((len(wrists), 6))
+    operator = _palm_down(0.45, 0.0, 0.31)
+    policy = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
+                         config=GraspPolicyConfig(min_neighbours=4))
+    chosen = policy.select(wrists, fingers, cloud, operator)
+    assert any(np.allclose(chosen.grasp.wrist, w) for w in agreed)
+    assert chosen.n_rejected_scorer == 1  # the isolated one
+    # Off, the nearest wins.
+    assert np.allclose(_policy().select(wrists, fingers, cloud, operator).grasp.wrist, isolated)
+
+
+def test_when_every_sample_is_isolated_the_best_of_them_is_still_tried() -> None:
+    cloud = np.full((8, 3), [0.9, -0.3, 0.02])
+    wrists = np.stack([_palm_down(0.45, 0.0, 0.25), _palm_down(0.35, 0.10, 0.25)])
+    policy = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
+                         config=GraspPolicyConfig(min_neighbours=4))
+    chosen = policy.select(wrists, np.zeros((2, 6)), cloud, _palm_down(0.45, 0.0, 0.31))
+    assert np.allclose(chosen.grasp.wrist, wrists[0])
