@@ -88,8 +88,11 @@ class GraspPolicyConfig:
     rating_weight: float = 0.2
     # Other samples of the K a candidate needs within `neighbour_radius` and `neighbour_angle`
     # of its wrist (`policies.grasp.consensus`); isolated samples are held back like those the
-    # scorer rejects (0: off).
-    min_neighbours: int = 4
+    # scorer rejects (0: off). Off by default: at 4 it lifted more of Table II's shared trials
+    # (held-out objects, from operator pre-grasps: 95.3 % against 94.4 % over seeds 0-79), but
+    # in sessions (train objects, hand-overs from the hover over the object) the policy lifted
+    # 48 of 58 hand-overs against 57 of 59 without it (docs/benchmarks.md, Table II).
+    min_neighbours: int = 0
     neighbour_radius: float = 0.02
     neighbour_angle: float = float(np.radians(30.0))
     scorer_fallback: int = 8  # best-rated candidates kept when the scorer rejects them all
@@ -238,8 +241,10 @@ class GraspPolicy:
         if len(self._thumb) == 2:
             clear &= thumb_post_clear(wrists, thumb[:, 0], cfg.reach)
         collides = self._palm_collides(wrists, cloud)
-        isolated = (neighbour_counts(wrists, cfg.neighbour_radius, cfg.neighbour_angle)
-                    < cfg.min_neighbours)
+        isolated = np.zeros(k, dtype=bool)
+        if cfg.min_neighbours > 0:
+            isolated = (neighbour_counts(wrists, cfg.neighbour_radius, cfg.neighbour_angle)
+                        < cfg.min_neighbours)
         keep = np.flatnonzero(clear & ~collides)
         distance = np.full(k, np.inf)
         distance[keep] = np.linalg.norm(pregrasps[keep, :3, 3] - operator[:3, 3], axis=1)
