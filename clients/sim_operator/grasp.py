@@ -112,8 +112,7 @@ class GraspStrategy:
             rotation = yaw @ axis_angle_to_matrix(Y, self.top_grip.pitch(half)) @ self.palm_rotation
             in_hand = self.centre_in_hand.copy()
             in_hand[1] = self.top_grip.palm_to_centre(half, rotation[:, 1])
-            position = centre - rotation @ in_hand
-            lowest = min(float((position + rotation @ point)[2]) for point in self.low_points)
+            position, lowest = self._centred_on(centre, rotation, in_hand)
         position[2] += max(0.0, TABLE_Z + self.min_height - lowest)
         return position, rotation
 
@@ -127,10 +126,11 @@ class GraspStrategy:
         position[2] += TABLE_Z + 2.0 * object_half_height(centre) + clearance - lowest
         return position
 
-    def _centred_on(self, centre: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, float]:
-        """End-effector position with the hand's grasp centre at ``centre``, and the height of
-        the open hand's lowest point there."""
-        position = centre - rotation @ self.centre_in_hand
+    def _centred_on(self, centre: np.ndarray, rotation: np.ndarray,
+                    in_hand: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """End-effector position with the hand's grasp centre (``in_hand``, default
+        ``centre_in_hand``) at ``centre``, and the height of the open hand's lowest point there."""
+        position = centre - rotation @ (self.centre_in_hand if in_hand is None else in_hand)
         lowest = min(float((position + rotation @ point)[2]) for point in self.low_points)
         return position, lowest
 
