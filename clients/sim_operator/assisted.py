@@ -208,7 +208,7 @@ async def assisted_pick_and_place(
                     await place(runtime, layout, target, strategy, report)
                     return report
                 continue
-        status = await _follow_policy(runtime, controls, mark, habits, report,
+        status = await _follow_policy(runtime, controls, mark, habits,
                                       requested=manual and not handed)
         if status.outcome == HandOver.HELD:
             await _carry_away(runtime, layout, target, strategy, report)
@@ -368,7 +368,7 @@ async def _teleop_or_policy(runtime: OperatorRuntime, controls: ControlLog,
 
     if not await _unless_handed_over(runtime, controls, mark, run()):
         return bool(grasped and grasped[0])
-    status = await _follow_policy(runtime, controls, mark, habits, report, requested=False)
+    status = await _follow_policy(runtime, controls, mark, habits, requested=False)
     if status.outcome == HandOver.HELD:
         report.policy_lifts += 1
         report.grasped = True
@@ -380,8 +380,7 @@ async def _teleop_or_policy(runtime: OperatorRuntime, controls: ControlLog,
 
 
 async def _follow_policy(runtime: OperatorRuntime, controls: ControlLog, mark: int,
-                         habits: AssistHabits, report: PlanReport, *, requested: bool
-                         ) -> HandOverStatus:
+                         habits: AssistHabits, *, requested: bool) -> HandOverStatus:
     """Watch the policy (hands still) until it gives the robot back; the status says how."""
     started = runtime.clock()
     seen_running = False
@@ -391,8 +390,6 @@ async def _follow_policy(runtime: OperatorRuntime, controls: ControlLog, mark: i
         if status.outcome != HandOver.NONE and not seen_running:
             seen_running = True
             runtime.yield_to_policy()  # (again, if it was the switcher: it is idempotent)
-            report.policy_grasps += 1
-            report.switcher_handovers += int(status.started_trigger == "switcher")
         if status.outcome in (HandOver.HELD, HandOver.FAILED, HandOver.TAKEN_OVER):
             await runtime.wait(runtime.skill.reaction_delay_s)  # sees the robot is theirs again
             return status

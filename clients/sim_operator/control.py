@@ -57,6 +57,18 @@ class ControlLog:
     def clear(self) -> None:
         self.changes.clear()
 
+    def policy_takeovers(self) -> list[str]:
+        """Why the grasp policy took the robot, once per take-over (``manual``, ``switcher``),
+        in order: every take-over the server announced, including one so brief that it ended
+        before the operator looked."""
+        triggers: list[str] = []
+        previous: str | None = None
+        for change in self.changes:
+            if change.source == POLICY_SOURCE and previous != POLICY_SOURCE:
+                triggers.append(change.trigger)
+            previous = change.source
+        return triggers
+
 
 class HandOver(StrEnum):
     """How a hand-over to the grasp policy has gone so far."""

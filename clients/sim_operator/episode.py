@@ -168,6 +168,10 @@ async def run_episode(
         for task in (end_task, plan):
             await cancel_and_wait(task)
     wall = loop.time() - started_at
+    # Counted from the server's announcements, not from the hand-overs the operator followed.
+    takeovers = watch.controls.policy_takeovers()
+    report.policy_grasps = len(takeovers)
+    report.switcher_handovers = takeovers.count("switcher")
     last_overruns = _overruns(client)
     await runtime.release()
     sim_time = end.data.get("sim_time")

@@ -87,8 +87,10 @@ class PlanReport:
     grasp_requests: int = 0
     """``request_grasp`` intents sent."""
     policy_grasps: int = 0
-    """Hand-overs in which the grasp policy took the robot (requested or by the switcher)."""
+    """Hand-overs in which the grasp policy took the robot (requested or by the switcher), as
+    the server's ``control`` events announced them (set at the episode's end)."""
     switcher_handovers: int = 0
+    """Of those, the ones the switcher started."""
     policy_lifts: int = 0
     """Hand-overs that came back with the object held."""
     policy_failures: list[str] = field(default_factory=list)

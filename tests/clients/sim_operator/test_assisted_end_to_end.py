@@ -258,16 +258,19 @@ def test_assist_neural_records_the_switcher_and_what_the_operator_did(
         server: ServerProcess) -> None:
     result = _play(server, "assist-neural")
     episode = result["episodes"][0]
-    steps, _ = _recording(server, result["session_id"])
+    steps, events = _recording(server, result["session_id"])
     assert steps and all(s.switch_prob is not None and 0.0 <= s.switch_prob <= 1.0
                          for s in steps)
     switched = [r for r in _segments(steps) if r[:2] == ("policy:grasp", "switcher")]
-    # Every take-over the operator followed is in the recording. The recording may hold one
-    # more: a brief take-over (seen once, 6 steps) that ended before the operator looked.
-    assert episode["assist"]["switcher_handovers"] <= len(switched)
-    assert bool(episode["assist"]["switcher_handovers"]) == bool(switched)
+    announced = [e for e in events if e.kind == "control_change"
+                 and e.payload.get("source") == "policy:grasp"
+                 and e.payload.get("trigger") == "switcher"]
+    # The operator counts the take-overs the server announced, so it agrees with the recording
+    # even about one so brief (seen once, 6 steps) that it ended before the operator looked.
+    # (A take-over that failed within its first step, finding no candidate, has no steps.)
+    assert episode["assist"]["switcher_handovers"] == len(announced) >= len(switched)
     assert episode["assist"]["grasp_requests"] == 0  # nobody pressed a button in this mode
-    if not switched:
+    if not announced:
         # The switcher never crossed 0.9: the operator waited, then grasped alone.
         assert max(s.switch_prob for s in steps) <= 0.9
         assert episode["assist"]["self_grasps"] >= 1

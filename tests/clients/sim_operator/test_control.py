@@ -56,3 +56,15 @@ def test_a_mark_hides_earlier_hand_overs() -> None:
     assert hand_over_outcome(log.since(mark)).outcome == HandOver.NONE
     log.clear()
     assert log.mark() == 0
+
+
+def test_policy_takeovers_counts_every_announced_take_over() -> None:
+    # A switcher take-over, a brief manual one that failed at once, and the policy's own
+    # follow-up change within one take-over (not a second take-over).
+    log = _log(("policy:grasp", "switcher", "policy:grasp", "human"),
+               ("human", "takeover:motion", "human", "policy:grasp"),
+               HANDOVER, ("policy:grasp", "manual", "policy:grasp", "policy:grasp"),
+               ("human", "failure:no_candidate", "human", "policy:grasp"),
+               ("human", "manual", "human", "human"))
+    assert log.policy_takeovers() == ["switcher", "manual"]
+    assert ControlLog().policy_takeovers() == []
