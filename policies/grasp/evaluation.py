@@ -49,6 +49,7 @@ class GraspEvaluation:
 
     method: str
     mode: str
+    operator: str | None = None  # shared mode: the simulated operator's style (operator_pregrasp)
     trials: int = 0
     successes: int = 0
     per_object: dict[str, list[int]] = field(default_factory=dict)  # id -> [successes, trials]
@@ -84,7 +85,8 @@ class GraspEvaluation:
 def _start_from_operator(workcell: Workcell, executor: GraspExecutor, points: np.ndarray, rng: np.random.Generator,
                          model: OperatorPregraspModel) -> bool:
     """Put the arm where a simulated operator brought it; False if that pose is unreachable."""
-    pose = operator_pregrasp(points, rng, model)
+    wrist = pose7_to_matrix(workcell.observe().ee_pose)[:3, :3]  # as the reach started
+    pose = operator_pregrasp(points, rng, model, wrist=wrist)
     solution = settle_with_arm_ik(
         executor.ik, pose, np.asarray(workcell.spec.rest_arm_q, dtype=np.float64), executor.dt
     )
@@ -146,9 +148,10 @@ def evaluate_grasping(
     if method == "cvae" and policy is None:
         raise ValueError("method 'cvae' needs a GraspPolicy")
     started = time.perf_counter()
-    result = GraspEvaluation(method, mode, retries=retries)
-    executor = GraspExecutor(workcell, config=executor_config or ExecutorConfig())
     operator_model = operator_model or OperatorPregraspModel()
+    result = GraspEvaluation(method, mode, operator=operator_model.style if mode == "shared" else None,
+                             retries=retries)
+    executor = GraspExecutor(workcell, config=executor_config or ExecutorConfig())
     for index, object_id in enumerate(object_ids):
         wins = played = 0
         for trial in range(trials_per_object):

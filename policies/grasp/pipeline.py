@@ -157,13 +157,16 @@ def evaluate_grasp_methods(
     objects: Sequence[str] | None = None,
     progress: Progress | None = None,
     retries: int = 0,
+    operator: str = "side",
 ) -> list[GraspEvaluation]:
     """Table II in simulation: every (method, mode) on the held-out objects (`retries`: also
-    count closed-loop retries, apart from first attempts)."""
+    count closed-loop retries, apart from first attempts; `operator`: the style of the shared
+    mode's simulated operator, see `policies.grasp.operator_pregrasp`)."""
     from typing import get_args
 
     from policies.errors import PolicyInputError
     from policies.grasp.evaluation import Method, Mode
+    from policies.grasp.operator_pregrasp import OPERATOR_STYLES, OperatorPregraspModel
     from policies.runtime import limit_torch_threads
     from sim.workcell import Workcell
 
@@ -174,6 +177,8 @@ def evaluate_grasp_methods(
                                    f"valid: {', '.join(valid)}")
     if retries < 0:
         raise PolicyInputError(f"retries must be >= 0, got {retries}")
+    if operator not in OPERATOR_STYLES:
+        raise PolicyInputError(f"unknown operator style {operator!r}; valid: {', '.join(OPERATOR_STYLES)}")
     limit_torch_threads(1)
     policy = GraspPolicy.load(checkpoint, robot) if "cvae" in methods else None
     objects = list(objects) if objects is not None else held_out_objects()
@@ -184,6 +189,6 @@ def evaluate_grasp_methods(
                 results.append(evaluate_grasping(
                     workcell, objects, method, mode, policy,  # type: ignore[arg-type]
                     trials_per_object=trials_per_object, seed=seed, progress=progress,
-                    retries=retries,
+                    retries=retries, operator_model=OperatorPregraspModel(style=operator),
                 ))
     return results

@@ -112,7 +112,7 @@ def _grasp(args: argparse.Namespace) -> int:
             Path(args.checkpoint) if args.checkpoint else None,
             methods=args.methods.split(","), modes=args.modes.split(","),
             trials_per_object=args.trials, seed=args.seed, robot=args.robot, progress=progress,
-            retries=args.retries,
+            retries=args.retries, operator=args.operator,
         )
     except PolicyError as exc:
         print(f"tandem eval grasp: {exc}", file=sys.stderr)
@@ -125,7 +125,7 @@ def _grasp(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
-    print("\nTable II (held-out objects, simulation)")
+    print(f"\nTable II (held-out objects, simulation; shared: the {args.operator} operator)")
     objects = list(results[0].per_object)
     retry_column = f"{f'<={args.retries} retry':>14}" if args.retries else ""
     print(f"{'method':<11}{'mode':<12}" + "".join(f"{o[:12]:>14}" for o in objects) + f"{'mean':>9}"
@@ -197,6 +197,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gr.add_argument("--retries", type=int, default=0,
                     help="closed-loop retries after a failed first attempt (counted apart)")
     gr.add_argument("--robot", default="xarm7_ability")
+    gr.add_argument("--operator", default="side", choices=("side", "above", "over"),
+                    help="shared mode's simulated operator: the palm beside the object, facing it "
+                         "(side); palm down over its top (above); or the open hand over it with "
+                         "the wrist as it rests, where the sessions' operators press (over)")
     gr.add_argument("--json", action="store_true")
     gr.set_defaults(func=_grasp)
 

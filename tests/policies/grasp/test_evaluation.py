@@ -29,3 +29,10 @@ def test_per_object_trials_add_up_to_the_total(workcell) -> None:
                                trials_per_object=2)
     assert result.trials == sum(trials for _, trials in result.per_object.values()) == 4
     assert result.successes == sum(wins for wins, _ in result.per_object.values())
+
+
+def test_shared_trials_from_the_over_operator_start_over_the_object(workcell) -> None:
+    # The sessions' operator (open hand over the object, rest wrist) is reachable: trials play.
+    result = evaluate_grasping(workcell, ["box_00"], "heuristic", "shared", trials_per_object=1,
+                               operator_model=OperatorPregraspModel(style="over"))
+    assert result.operator == "over" and result.trials == 1
