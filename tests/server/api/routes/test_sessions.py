@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import time
 from collections.abc import Iterator
 
@@ -26,7 +27,9 @@ def test_healthz_and_openapi(api: httpx.Client) -> None:
     paths = spec["paths"]
     for path in ("/api/v1/sessions", "/api/v1/sessions/{session_id}",
                  "/api/v1/sessions/{session_id}/start", "/api/v1/sessions/{session_id}/pause",
-                 "/api/v1/sessions/{session_id}/reset", "/api/v1/sessions/{session_id}/end"):
+                 "/api/v1/sessions/{session_id}/reset", "/api/v1/sessions/{session_id}/end",
+                 "/api/v1/episodes", "/api/v1/episodes/{episode_id}",
+                 "/api/v1/episodes/{episode_id}/events"):
         assert path in paths, path
 
 
@@ -59,6 +62,13 @@ def test_bad_list_filters_are_422_and_unknown_ids_404(api: httpx.Client) -> None
         response = api.request(method, f"/api/v1/sessions/nope{path}")
         assert response.status_code == 404
         assert "no session 'nope'" in response.json()["detail"]
+    unknown = "00000000-0000-4000-8000-000000000000"
+    for path in ("", "/events"):
+        response = api.get(f"/api/v1/episodes/nope{path}")
+        assert response.status_code == 422 and "must be a UUID" in response.json()["detail"]
+        response = api.get(f"/api/v1/episodes/{unknown}{path}")
+        assert response.status_code == 404 and unknown in response.json()["detail"]
+    assert api.get(f"/api/v1/episodes/{unknown}/events", params={"limit": 0}).status_code == 422
 
 
 def test_session_lifecycle(api: httpx.Client, live_server: LiveServer) -> None:
@@ -136,3 +146,24 @@ def test_session_lifecycle(api: httpx.Client, live_server: LiveServer) -> None:
                                                "control_source": "hold"}).json()
     assert held["total"] == 3  # every episode starts in hold (failure:no_input)
     assert api.get("/api/v1/episodes", params={"status": "sleeping"}).status_code == 422
+
+    # One episode in detail: its control segments tile its steps, in order ...
+    detail = api.get(f"/api/v1/episodes/{first['id']}").json()
+    assert (detail["id"], detail["steps"], detail["seed"]) == (first["id"], first["steps"], 7)
+    segments = detail["control_segments"]
+    assert segments[0]["source"] == "hold" and segments[0]["trigger"] == "failure:no_input"
+    assert [s["ordinal"] for s in segments] == list(range(len(segments)))
+    assert segments[0]["start_step"] == 0 and segments[-1]["end_step"] == first["steps"]
+    assert all(a["end_step"] == b["start_step"] for a, b in itertools.pairwise(segments))
+    assert sum(detail["steps_by_source"].values()) == first["steps"]
+    # ... and its events (control changes, the episode's start and end) come oldest first.
+    events = api.get(f"/api/v1/episodes/{first['id']}/events").json()
+    assert events["total"] == len(events["items"]) > 0
+    stamps = [e["occurred_at"] for e in events["items"]]
+    assert stamps == sorted(stamps)
+    kind = events["items"][0]["kind"]
+    only = api.get(f"/api/v1/episodes/{first['id']}/events", params={"kind": kind}).json()
+    assert only["total"] >= 1 and {e["kind"] for e in only["items"]} == {kind}
+    paged = api.get(f"/api/v1/episodes/{first['id']}/events",
+                    params={"limit": 1, "offset": events["total"] - 1}).json()
+    assert paged["items"] == events["items"][-1:]
