@@ -88,11 +88,13 @@ class GraspPolicyConfig:
     rating_weight: float = 0.2
     # Other samples of the K a candidate needs within `neighbour_radius` and `neighbour_angle`
     # of its wrist (`policies.grasp.consensus`); isolated samples are held back like those the
-    # scorer rejects (0: off). Off by default: at 4 it lifted more of Table II's shared trials
-    # (held-out objects, from operator pre-grasps: 95.3 % against 94.4 % over seeds 0-79), but
-    # in sessions (train objects, hand-overs from the hover over the object) the policy lifted
-    # 48 of 58 hand-overs against 57 of 59 without it (docs/benchmarks.md, Table II).
-    min_neighbours: int = 0
+    # scorer rejects (0: off). On the same Table II trials at 4 against off: shared from
+    # operator pre-grasps beside the object 2654 against 2630 of 2785 (95.3 / 94.4 %, seeds
+    # 0-79); from the sessions' press over the object 1060 against 1058 of 1120; on train
+    # objects from that press 951 against 950 of 1050. In sessions (two A/B runs of 60
+    # `assist-manual` episodes, docs/benchmarks.md "Table II") the hand-overs lifted 105 of
+    # 122 with it and 114 of 130 without: run-to-run spread, one way and then the other.
+    min_neighbours: int = 4
     neighbour_radius: float = 0.02
     neighbour_angle: float = float(np.radians(30.0))
     scorer_fallback: int = 8  # best-rated candidates kept when the scorer rejects them all
