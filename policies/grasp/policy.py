@@ -22,11 +22,12 @@ The choice among the candidates that pass is the one of least cost
 
     cost = distance to the operator's hand + rating_weight * (1 - scorer's rating),
 
-so closeness to the operator's hand (the seed's rule: the operator's intent) still decides,
-and the rating only decides between candidates that are nearly as close: with the default
-0.2 m, a rating better by 0.1 is worth 2 cm. (`rating_weight=0` is the seed's nearest-first
-rule.) Chosen on held-out seeds 0-3 and the scorer's validation objects; the figures are in
-docs/benchmarks.md, "Grasp policy (Table II)".
+so closeness to the operator's hand (the seed's rule: the operator's intent) still counts,
+and the rating decides between candidates within some centimetres of each other: with the
+default 1 m, a rating better by 0.1 is worth 10 cm. The accepted candidates' ratings lie
+between 0.85 and 1, so a candidate more than 15 cm nearer the hand than another always wins.
+(`rating_weight=0` is the seed's nearest-first rule.) Chosen on train objects, then checked on
+fresh held-out seeds; the figures are in docs/benchmarks.md, "Grasp policy (Table II)".
 
 IK is the expensive test, so the least-cost candidate is found lazily: the survivors of 1-2 are
 sorted by distance, rated `score_chunk` at a time in that order, and the cheapest rated one is
@@ -83,9 +84,13 @@ class GraspPolicyConfig:
     # (0.5: 84 %, 0.7: 89 %, 0.9: 91 %; the checkpoint's scorer_report has the table).
     min_success_probability: float = 0.85
     # Metres of distance to the operator's hand that a full unit of the scorer's rating is
-    # worth in the choice between accepted candidates (0: the nearest accepted one). On held-out
-    # seeds 0-3, shared, with the arm test: 0 -> 132/139 lifted, 0.2 -> 135/139, 0.5 -> 135/139.
-    rating_weight: float = 0.2
+    # worth in the choice between accepted candidates (0: the nearest accepted one). Shared
+    # trials lifted from the sessions' press over the object (the "over" operator), train
+    # objects, seeds 0-4: 0.2 -> 482/525, 0.5 -> 481, 1 -> 497, 2 -> 501, 5 -> 503; then 1
+    # against 0.2 on fresh held-out seeds: over the object 541 against 518 of 560, beside it
+    # 542 against 539 of 556 (an earlier check, held-out seeds 0-3 beside the object: 0 ->
+    # 132/139, 0.2 -> 135/139, 0.5 -> 135/139).
+    rating_weight: float = 1.0
     # Other samples of the K a candidate needs within `neighbour_radius` and `neighbour_angle`
     # of its wrist (`policies.grasp.consensus`); isolated samples are held back like those the
     # scorer rejects (0: off). On the same Table II trials at 4 against off: shared from
