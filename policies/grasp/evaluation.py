@@ -83,9 +83,9 @@ class GraspEvaluation:
 
 
 def _start_from_operator(workcell: Workcell, executor: GraspExecutor, points: np.ndarray, rng: np.random.Generator,
-                         model: OperatorPregraspModel) -> bool:
-    """Put the arm where a simulated operator brought it; False if that pose is unreachable."""
-    wrist = pose7_to_matrix(workcell.observe().ee_pose)[:3, :3]  # as the reach started
+                         model: OperatorPregraspModel, wrist: np.ndarray) -> bool:
+    """Put the arm where a simulated operator brought it (`wrist`: the palm's rotation as the
+    reach started); False if that pose is unreachable."""
     pose = operator_pregrasp(points, rng, model, wrist=wrist)
     solution = settle_with_arm_ik(
         executor.ik, pose, np.asarray(workcell.spec.rest_arm_q, dtype=np.float64), executor.dt
@@ -159,7 +159,8 @@ def evaluate_grasping(
             rng = np.random.default_rng(trial_seed)
             obs = reset_for_grasping(workcell, trial_seed, object_id)
             points = workcell.object_points(256, rng=rng)
-            if mode == "shared" and not _start_from_operator(workcell, executor, points, rng, operator_model):
+            if mode == "shared" and not _start_from_operator(
+                    workcell, executor, points, rng, operator_model, pose7_to_matrix(obs.ee_pose)[:3, :3]):
                 continue  # an unreachable operator pose is not a grasp trial
             played += 1
             result.trials += 1

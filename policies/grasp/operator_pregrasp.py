@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from policies.errors import PolicyConfigError
 from policies.grasp.hand_geometry import HAND_KEYPOINTS, PALM_SURFACE_Y
 
 OPERATOR_STYLES = ("side", "above", "over")
@@ -51,6 +52,11 @@ class OperatorPregraspModel:
     """Palm-frame point an "over" operator brings over the object's centre: in front of the palm
     and a little over half-way along the open fingers, where a typical object would sit."""
 
+    def __post_init__(self) -> None:
+        if self.style not in OPERATOR_STYLES:
+            raise PolicyConfigError(f"unknown operator style {self.style!r}; "
+                                    f"use one of {', '.join(OPERATOR_STYLES)}")
+
 
 def operator_pregrasp(
     points: np.ndarray, rng: np.random.Generator, model: OperatorPregraspModel = OperatorPregraspModel(),
@@ -65,8 +71,6 @@ def operator_pregrasp(
         if wrist is None:
             raise ValueError("the 'over' operator keeps the wrist as it is: pass wrist")
         return _over(points, rng, model, np.asarray(wrist, dtype=np.float64))
-    if model.style != "side":
-        raise ValueError(f"unknown operator style {model.style!r}; use one of {', '.join(OPERATOR_STYLES)}")
     centre = points.mean(axis=0).astype(np.float64)
     heading = np.arctan2(centre[1], centre[0]) + rng.normal(0.0, model.heading_noise)
     normal = np.array([np.cos(heading), np.sin(heading), 0.0])

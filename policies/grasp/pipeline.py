@@ -166,7 +166,7 @@ def evaluate_grasp_methods(
 
     from policies.errors import PolicyInputError
     from policies.grasp.evaluation import Method, Mode
-    from policies.grasp.operator_pregrasp import OPERATOR_STYLES, OperatorPregraspModel
+    from policies.grasp.operator_pregrasp import OperatorPregraspModel
     from policies.runtime import limit_torch_threads
     from sim.workcell import Workcell
 
@@ -177,8 +177,7 @@ def evaluate_grasp_methods(
                                    f"valid: {', '.join(valid)}")
     if retries < 0:
         raise PolicyInputError(f"retries must be >= 0, got {retries}")
-    if operator not in OPERATOR_STYLES:
-        raise PolicyInputError(f"unknown operator style {operator!r}; valid: {', '.join(OPERATOR_STYLES)}")
+    operator_model = OperatorPregraspModel(style=operator)  # checks the style
     limit_torch_threads(1)
     policy = GraspPolicy.load(checkpoint, robot) if "cvae" in methods else None
     objects = list(objects) if objects is not None else held_out_objects()
@@ -189,6 +188,6 @@ def evaluate_grasp_methods(
                 results.append(evaluate_grasping(
                     workcell, objects, method, mode, policy,  # type: ignore[arg-type]
                     trials_per_object=trials_per_object, seed=seed, progress=progress,
-                    retries=retries, operator_model=OperatorPregraspModel(style=operator),
+                    retries=retries, operator_model=operator_model,
                 ))
     return results

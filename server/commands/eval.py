@@ -197,7 +197,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gr.add_argument("--retries", type=int, default=0,
                     help="closed-loop retries after a failed first attempt (counted apart)")
     gr.add_argument("--robot", default="xarm7_ability")
-    gr.add_argument("--operator", default="side", choices=("side", "above", "over"),
+    gr.add_argument("--operator", default="side",
                     help="shared mode's simulated operator: the palm beside the object, facing it "
                          "(side); palm down over its top (above); or the open hand over it with "
                          "the wrist as it rests, where the sessions' operators press (over)")
