@@ -18,7 +18,9 @@ def neighbour_counts(wrists: np.ndarray, radius_m: float, max_angle_rad: float) 
     one's position and `max_angle_rad` of its orientation."""
     wrists = np.asarray(wrists, dtype=np.float64)
     positions = wrists[:, :3, 3]
-    squared = np.sum((positions[:, None, :] - positions[None, :, :]) ** 2, axis=-1)
+    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b: one matrix product instead of a (K, K, 3) difference.
+    lengths = np.einsum("ki,ki->k", positions, positions)
+    squared = lengths[:, None] + lengths[None, :] - 2.0 * positions @ positions.T
     near = squared < radius_m * radius_m
     # trace(Ri^T Rj) = sum of the elementwise product: one matrix product for all pairs.
     flat = wrists[:, :3, :3].reshape(len(wrists), 9)

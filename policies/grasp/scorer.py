@@ -31,9 +31,15 @@ def clouds_in_palm_frames(cloud: np.ndarray, wrists: np.ndarray) -> np.ndarray:
     """(N, 3) cloud (base frame) and (K, 4, 4) palm poses -> (K, N, 3) cloud in each palm frame."""
     cloud = np.asarray(cloud, dtype=np.float64)
     wrists = np.asarray(wrists, dtype=np.float64)
-    # Row vectors times R is R^T p for every point: a batched matmul, ~7x faster than the
-    # equivalent einsum, which took ~40 % of a grasp proposal (`tandem bench modules`).
-    return np.matmul(cloud[None] - wrists[:, None, :3, 3], wrists[:, :3, :3])
+    rotations, origins = wrists[:, :3, :3], wrists[:, :3, 3]
+    # Point n in palm frame k is R_k^T (p_n - t_k): its coordinate a is p_n . R_k[:, a] minus
+    # t_k . R_k[:, a]. All K*3 palm axes side by side make that one (N, 3) x (3, 3K) BLAS
+    # product, ~5x faster than a batched (K, N, 3) x (K, 3, 3) matmul of small matrices (and
+    # that in turn was ~7x faster than einsum, once ~40 % of a proposal).
+    axes = rotations.transpose(1, 0, 2).reshape(3, 3 * len(wrists))
+    offsets = np.einsum("ki,kia->ka", origins, rotations)
+    local = (cloud @ axes).reshape(len(cloud), len(wrists), 3).transpose(1, 0, 2)
+    return np.ascontiguousarray(local - offsets[:, None, :])
 
 
 class GraspScorer(nn.Module):

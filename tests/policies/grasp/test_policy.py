@@ -4,7 +4,13 @@ import pytest
 from policies.errors import NoFeasibleGraspError
 from policies.grasp.cvae import GraspCVAE
 from policies.grasp.hand_pose import pose_dim
-from policies.grasp.policy import GraspPolicy, GraspPolicyConfig
+from policies.grasp.policy import (
+    _PALM_BOX_HIGH,
+    _PALM_BOX_LOW,
+    GraspPolicy,
+    GraspPolicyConfig,
+    palm_block_share,
+)
 
 # The hand-built candidate sets below are not samples of a distribution: the neighbour test
 # (`policies.grasp.consensus`) is off unless a test is about it.
@@ -210,3 +216,20 @@ def test_when_every_sample_is_isolated_the_best_of_them_is_still_tried() -> None
                          config=GraspPolicyConfig(min_neighbours=4))
     chosen = policy.select(wrists, np.zeros((2, 6)), cloud, _palm_down(0.45, 0.0, 0.31))
     assert np.allclose(chosen.grasp.wrist, wrists[0])
+
+
+def test_palm_block_share_counts_the_points_inside_each_palm_block() -> None:
+    rng = np.random.default_rng(3)
+    wrists = np.tile(np.eye(4), (6, 1, 1))
+    for wrist in wrists:
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        wrist[:3, :3] = q * np.sign(np.linalg.det(q))
+        wrist[:3, 3] = rng.normal(0.0, 0.03, 3)
+    # Points around the blocks, so that some fall inside each and some outside.
+    cloud = rng.normal(0.0, 0.06, (400, 3))
+    share = palm_block_share(cloud, wrists)
+    for k, wrist in enumerate(wrists):
+        local = (cloud - wrist[:3, 3]) @ wrist[:3, :3]  # R^T (p - t), row-wise
+        inside = np.all((local > _PALM_BOX_LOW) & (local < _PALM_BOX_HIGH), axis=1)
+        assert share[k] == pytest.approx(inside.mean())
+    assert 0.0 < share.min() and share.max() < 1.0
