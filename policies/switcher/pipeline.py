@@ -137,9 +137,18 @@ def held_out_episodes_of(metadata: dict[str, Any], database: Database | None = N
                                "database and object store that hold them")
         from policies.switcher.recorded import recorded_switcher_episodes
 
-        return recorded_switcher_episodes(database, store, task=data.get("task"),
-                                          robot=data.get("robot"), episode_ids=ids,
-                                          progress=progress)
+        try:
+            return recorded_switcher_episodes(database, store, task=data.get("task"),
+                                              robot=data.get("robot"), episode_ids=ids,
+                                              progress=progress)
+        except DatasetError as exc:
+            # The shipped switcher's recordings do not ship with it: say where they were and
+            # how to get a set of one's own, not only that ids are missing.
+            raise DatasetError(
+                f"{exc}. This switcher was trained on the recordings indexed in "
+                f"{data.get('database', 'another database')}; point --database-url and "
+                f"--object-store-url at them, or record and train your own (`tandem collect "
+                f"switcher`, then `tandem train switcher`)") from exc
     raise DatasetError(f"unknown switcher training data source {data.get('source')!r}")
 
 

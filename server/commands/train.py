@@ -143,6 +143,13 @@ def _stored_episodes(args: argparse.Namespace, progress):
                                               progress=progress)
     finally:
         database.close()
+    if len(episodes) < 2:
+        from policies.errors import DatasetError
+
+        raise DatasetError(
+            f"{len(episodes)} assist-manual recordings with a hand-over in {database.url}: record "
+            f"some first (`tandem collect switcher`), point --database-url/--object-store-url at "
+            f"the storage that holds them, or train on simulated approaches (--data sim)")
     ids = [e.episode_id for e in episodes]
     return episodes, {"source": "storage", "database": database.url,
                       "object_store": type(store).__name__, "task": args.task,
@@ -210,12 +217,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     which = train.add_subparsers(dest="policy", metavar="POLICY", required=True)
 
     sw = which.add_parser("switcher", help="neural switcher (default model and Table III ablations)")
-    sw.add_argument("--data", choices=("sim", "storage"), default="sim",
-                    help="simulated approaches (development) or assist-manual recordings")
+    sw.add_argument("--data", choices=("storage", "sim"), default="storage",
+                    help="assist-manual episodes recorded through the server (`tandem collect "
+                         "switcher`, or operators' sessions), read from its database + store, "
+                         "as the shipped checkpoints were trained (storage, the default); or "
+                         "simulated approaches generated on the spot, for development (sim)")
     sw.add_argument("--from-db", dest="data", action="store_const", const="storage",
-                    help="same as --data storage: assist-manual episodes recorded through the "
-                         "server (`tandem collect switcher`), read from its database + store")
-    sw.add_argument("--episodes", type=int, default=200, help="simulated episodes to generate")
+                    help="same as --data storage")
+    sw.add_argument("--episodes", type=int, default=200,
+                    help="--data sim: simulated episodes to generate")
     sw.add_argument("--variant", default="all",
                     choices=("all", "default", "camera_frame", "mean_point", "ee_pose"))
     sw.add_argument("--epochs", type=int, default=40)

@@ -122,3 +122,10 @@ def test_episodes_are_found_through_the_index_and_the_object_store(tmp_path: Pat
     assert [e.episode_id for e in held_out_episodes_of(metadata, database, store)] == wanted
     with pytest.raises(DatasetError, match="needs the database"):
         held_out_episodes_of(metadata)
+    # Storage without those recordings (a fresh server's, for the shipped switcher): the error
+    # says where they were and how to get one's own.
+    elsewhere = {"trained_on": {"source": "storage", "database": "sqlite:////lab/tandem.db"},
+                 "held_out_episode_ids": ["recorded-elsewhere"]}
+    with pytest.raises(DatasetError, match=r"1 of the 1 episodes.*sqlite:////lab/tandem\.db.*"
+                                           r"tandem collect switcher"):
+        held_out_episodes_of(elsewhere, database, store)

@@ -69,3 +69,17 @@ def test_train_grasp_refuses_a_bad_number_of_synthesis_objects(capsys) -> None:
             code = exit_.code
         assert code == 2, bad
         assert "--extra-objects" in capsys.readouterr().err
+
+
+def test_train_switcher_reads_recordings_by_default_and_says_when_there_are_none(
+        tmp_path: Path, capsys) -> None:
+    """The shipped switcher is trained on recordings read back from storage, so that is what
+    `tandem train switcher` does unless told `--data sim`; an empty store is a clear refusal."""
+    urls = ["--database-url", f"sqlite:///{tmp_path / 'tandem.db'}",
+            "--object-store-url", str(tmp_path / "store")]
+    code = tandem(["train", "switcher", "--epochs", "1", "--out-dir", str(tmp_path / "out"), *urls])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "0 assist-manual recordings" in err and "tandem collect switcher" in err
+    assert "--data sim" in err
+    assert not (tmp_path / "out").exists()
