@@ -21,12 +21,15 @@ the mode does:
   holds the hand still (a clutched device moving 5 cm would take control back by motion) and
   keeps streaming. With ``preshape_on_reach`` a tracked hand forms the grasp on the way in, as
   people reaching for an object do, and presses once it is formed.
-- ``assist-neural``: approach as in teleop, hand pre-shaped, because the switcher is meant to
-  recognise a person *about to grasp*; the coarse hover, then the precise (slower) descent to
-  the pre-grasp, then hold there for up to ``switch_wait_s`` for the switcher to take over
-  (``neural_hold_at="hover"``: hold at the hover point instead, where an ``assist-manual``
-  operator presses; ``"object"``: the ``press_at="object"`` approach, open hand over the
-  object, wrist as it is). If it does not, grasp by teleoperation from there.
+- ``assist-neural``: approach the way the switcher's training recordings show people about to
+  hand over, so that it recognises the moment: by default (``neural_hold_at="object"``) the
+  ``press_at="object"`` approach of ``tandem collect switcher``'s operators, whose recordings
+  the shipped switcher learnt from (open hand over the object, wrist as it is), then hold there
+  for up to ``switch_wait_s`` for the switcher to take over. ``"pregrasp"`` approaches as in
+  teleop instead, hand pre-shaped, the coarse hover then the precise descent to the pre-grasp
+  (where switchers trained on simulated descents, ``tandem train switcher --data sim``, learnt
+  to fire); ``"hover"`` holds at the hover point, where an ``assist-manual`` operator with
+  ``press_at="hover"`` presses. If it does not take over, grasp by teleoperation from there.
 
 When the policy gives the robot back holding the object (the hand holds, the arm follows the
 operator), the operator closes their own hand too — gripping along, which is also the first
@@ -94,13 +97,14 @@ class AssistHabits:
     switch_wait_s: float = 2.0
     """``assist-neural``: how long a person holds the hand at the pre-grasp for the switcher —
     a long deliberate pause (pauses between movements are 0.05-0.8 s) — before grasping alone."""
-    neural_hold_at: str = "pregrasp"
-    """``assist-neural``: where that hold is: at the pre-grasp after the precise descent, as a
-    teleoperated grasp would go (``pregrasp``), at the hover point over it (``hover``), where
-    an ``assist-manual`` operator with ``press_at="hover"`` presses, or with the open hand over
-    the object, the wrist as it is (``object``), where one with ``press_at="object"`` presses:
-    the person holds the hand where they would have pressed, so a switcher trained on those
-    presses sees the moment it learnt."""
+    neural_hold_at: str = "object"
+    """``assist-neural``: where that hold is: with the open hand over the object, the wrist as
+    it is (``object``, the default), where an ``assist-manual`` operator with
+    ``press_at="object"`` presses, as in the recordings the shipped switcher learnt from; at the
+    pre-grasp after the precise descent, as a teleoperated grasp would go (``pregrasp``); or at
+    the hover point over it (``hover``), where one with ``press_at="hover"`` presses. The person
+    holds the hand where they would have pressed, so a switcher trained on those presses sees
+    the moment it learnt."""
     policy_requests: int = 2
     """Hand-overs a person tries per episode before grasping by teleoperation."""
     press_at: str = "hover"

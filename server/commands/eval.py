@@ -232,13 +232,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                          "the wrist as it is (object), over the operator's own pre-grasp with "
                          "the wrist turned to its grasp (hover), or after descending beside "
                          "the object (pregrasp, the teleop habit)")
-    mo.add_argument("--neural-hold-at", default="pregrasp", choices=("pregrasp", "object", "hover"),
-                    help="assist-neural: hold the hand for the switcher at the pre-grasp after "
-                         "the teleop-style descent, where the shipped switcher learnt to fire "
-                         "(pregrasp, the default); with the open hand over the object, the wrist "
-                         "as it is, where `tandem collect switcher` operators press (object: for "
-                         "a switcher trained on those recordings); or at the hover point where "
-                         "an assist-manual operator with --press-at hover presses (hover)")
+    mo.add_argument("--neural-hold-at", default="object", choices=("object", "pregrasp", "hover"),
+                    help="assist-neural: hold the hand for the switcher with the open hand over "
+                         "the object, the wrist as it is, where `tandem collect switcher` "
+                         "operators press and the shipped switcher learnt to fire (object, the "
+                         "default); at the pre-grasp after the teleop-style descent, for a "
+                         "switcher trained on simulated descents (`tandem train switcher --data "
+                         "sim`) (pregrasp); or at the hover point where an assist-manual operator "
+                         "with --press-at hover presses (hover)")
     mo.add_argument("--press-lead", type=float, default=0.0, metavar="S",
                     help="assist-manual: press 'grasp' S seconds before the operator's own "
                          "reach ends (default 0: on seeing the robot arrive)")

@@ -60,12 +60,12 @@ class ModesEvalConfig:
     preshape_on_reach: bool = False
     """Whether tracked hands form the grasp during the reach (``AssistHabits``): the habit of
     the recordings a switcher was trained on, for ``assist-neural`` cells."""
-    neural_hold_at: str = "pregrasp"
+    neural_hold_at: str = "object"
     """``assist-neural``: where the operator holds the hand for the switcher (``AssistHabits``):
-    at the pre-grasp, where the shipped switcher's simulated approaches press (the default,
-    for sessions with no switcher registered), over the object, where the recordings of
-    ``tandem collect switcher`` press by default (for a switcher trained on them), or at the
-    hover point where recordings with ``press_at="hover"`` pressed."""
+    over the object, where the recordings of ``tandem collect switcher`` press by default and
+    the shipped switcher was trained on them (the default); at the pre-grasp, where switchers
+    trained on simulated descents (``tandem train switcher --data sim``) learnt to fire; or at
+    the hover point where recordings with ``press_at="hover"`` pressed."""
     press_lead_s: float = 0.0
     """``assist-manual``: how long before the operator's own reach ends it presses
     (``AssistHabits.press_lead_s``; 0: on seeing the robot arrive)."""

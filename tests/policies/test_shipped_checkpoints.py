@@ -1,8 +1,8 @@
 """The shipped checkpoints give the outputs they gave when they were trained.
 
 `REFERENCE` was recorded by running `shipped_outputs()` with the code the checkpoints were
-trained with (the switchers: commit b91ca66, before the PointNet/MLP/training-loop
-de-duplication; the grasp policy: its retrain on the lift-test plan's 49 objects), so a
+trained with (the switchers: commit e75e769, trained on 400 `assist-manual` recordings read back
+from a server's storage; the grasp policy: its retrain on the lift-test plan's 49 objects), so a
 refactor of the model classes that renames a parameter, reorders a layer or changes a
 normalisation shows up here as a load error or a changed number. Inputs are built from
 arithmetic (no random generator whose stream could change between numpy versions).
@@ -96,16 +96,16 @@ REFERENCE: dict[str, list[float]] = {
         1.53787, 2.8458788, 2.055995,
     ],
     'switcher': [
-        0.6083544, 0.74961513, 0.79816,
+        0.8848289, 0.2939093, 0.29204822,
     ],
     'switcher_camera_frame': [
-        0.94163615, 0.8191022, 1.4392015,
+        0.79741555, 0.31376794, 0.3152081,
     ],
     'switcher_ee_pose': [
-        -6.191637, -8.051837, -9.569306,
+        -2.1873455, 0.30890638, -2.332549,
     ],
     'switcher_mean_point': [
-        0.17838593, 0.47120202, -0.43044943,
+        -0.24546619, -1.176863, -0.77986807,
     ],
 }
 

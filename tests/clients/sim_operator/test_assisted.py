@@ -25,10 +25,10 @@ def test_an_unknown_press_point_is_refused_with_the_choices() -> None:
         AssistHabits(press_at="elbow")
 
 
-def test_the_switcher_is_waited_for_at_the_pregrasp_unless_told_otherwise() -> None:
-    assert AssistHabits().neural_hold_at == "pregrasp"
+def test_the_switcher_is_waited_for_over_the_object_unless_told_otherwise() -> None:
+    assert AssistHabits().neural_hold_at == "object"
     assert AssistHabits(neural_hold_at="hover").neural_hold_at == "hover"
-    assert AssistHabits(neural_hold_at="object").neural_hold_at == "object"
+    assert AssistHabits(neural_hold_at="pregrasp").neural_hold_at == "pregrasp"
     with pytest.raises(SimOperatorError, match="pregrasp, hover, object"):
         AssistHabits(neural_hold_at="elbow")
     assert set(HOLD_POINTS) == {"pregrasp", "hover", "object"}

@@ -288,7 +288,7 @@ def test_assist_neural_operator_forms_the_hand_on_the_way_in_too(server: ServerP
         # The switcher took over: by then the operator's hand was formed.
         assert moved[-1] > 0.3
         return
-    # It did not: the operator held the formed hand still at the pre-grasp for the switcher
+    # It did not: the operator held the formed hand still where it waits for the switcher
     # (not re-opened to the teleop pre-shape), then grasped alone. Look for that hold.
     ee = np.stack([s.ee_pose[:3] for s in before])
     window = 20  # 1 s at 20 Hz of the 2 s the operator waits
@@ -302,7 +302,8 @@ def test_assist_neural_operator_forms_the_hand_on_the_way_in_too(server: ServerP
 def test_assist_neural_operator_can_hold_at_the_hover_point(server: ServerProcess) -> None:
     """With ``neural_hold_at="hover"`` the operator waits for the switcher where an
     assist-manual operator pressing at the hover would press: the palm stays well above the
-    object until the switcher takes over or the wait is over (the default hold descends first)."""
+    object until the switcher takes over or the wait is over (the pre-grasp hold descends
+    first)."""
     result = _play(server, "assist-neural",
                    AssistHabits(preshape_on_reach=True, neural_hold_at="hover"))
     episode = result["episodes"][0]

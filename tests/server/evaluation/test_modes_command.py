@@ -31,7 +31,7 @@ def test_smoke_run_records_every_episode_and_resumes(tmp_path: Path) -> None:
     report = json.loads(done.stdout)
     assert report["object_set"] == "held_out" and report["robot"] == "xarm7_ability"
     assert report["habits"] == {"press_at": "object", "preshape_on_reach": False,
-                                "neural_hold_at": "pregrasp", "press_lead_s": 0.0}
+                                "neural_hold_at": "object", "press_lead_s": 0.0}
     # Every session drew its targets from the held-out split it was created with.
     from sim.objects.catalog import get_object
 
@@ -82,7 +82,7 @@ def test_an_unknown_hold_point_is_refused() -> None:
     from server.evaluation.errors import EvaluationError
     from server.evaluation.harness import ModesEvalConfig
 
-    assert ModesEvalConfig().neural_hold_at == "pregrasp"
+    assert ModesEvalConfig().neural_hold_at == "object"
     with pytest.raises(EvaluationError, match="neural_hold_at"):
         ModesEvalConfig(neural_hold_at="elbow")
     done = _run("--neural-hold-at", "elbow")
