@@ -10,9 +10,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from policies.grasp.hand_pose import HandPose
 from protocol import Limits
 from server.worker.assist.controller import AssistController
-from server.worker.assist.planner import HeuristicGraspPlanner
+from server.worker.assist.planner import HeuristicGraspPlanner, PlannedGrasp
 from server.worker.mailbox import MailboxBatch
 from server.worker.messages import Command, OperatorPresence, WorkerConfig
 from server.worker.runtime import SessionRuntime
@@ -30,7 +31,24 @@ def workcell() -> Iterator[Workcell]:
     cell.close()
 
 
-def make_runtime(workcell: Workcell, tmp_path: Path | None, seed: int = 2
+class GraspAboveTheObject(HeuristicGraspPlanner):
+    """The heuristic's top-down grasp raised 15 cm: the hand closes on air, so the grasp fails
+    for certain. The heuristic's own grasp is planned on a cloud with fresh depth noise every
+    run (a session's camera is not seeded), so whether it lifts seed 2's box varies: it lifted
+    it once in CI, where this test had counted on it failing."""
+
+    version = "test:above_the_object"
+
+    def plan(self, points: np.ndarray, operator_palm: np.ndarray, arm_q: np.ndarray
+             ) -> PlannedGrasp:
+        planned = super().plan(points, operator_palm, arm_q)
+        wrist = planned.grasp.wrist.copy()
+        wrist[2, 3] += 0.15
+        return PlannedGrasp(HandPose(wrist, planned.grasp.fingers), planned.seconds, {})
+
+
+def make_runtime(workcell: Workcell, tmp_path: Path | None, seed: int = 2,
+                 planner: HeuristicGraspPlanner | None = None,
                  ) -> tuple[SessionRuntime, Collector, Operator]:
     outlet = Collector()
     config = WorkerConfig(session_id="assist", task="pick_place", robot="xarm7_ability",
@@ -40,7 +58,8 @@ def make_runtime(workcell: Workcell, tmp_path: Path | None, seed: int = 2
                           record_points=64)
     mapper = TeleopMapper(workcell.spec, 1.0 / workcell.control_hz)
     runtime = SessionRuntime(config, workcell, mapper, outlet,
-                             assist=AssistController(workcell.spec, HeuristicGraspPlanner()))
+                             assist=AssistController(workcell.spec,
+                                                     planner or HeuristicGraspPlanner()))
     runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],
                               commands=[Command("start", 1)]))
     operator = Operator()
@@ -61,7 +80,7 @@ def controls(outlet: Collector) -> list[tuple[str, str]]:
 def test_a_failed_grasp_is_recorded_human_policy_human(workcell, tmp_path) -> None:
     from storage.recording import read_episode
 
-    runtime, outlet, operator = make_runtime(workcell, tmp_path)
+    runtime, outlet, operator = make_runtime(workcell, tmp_path, planner=GraspAboveTheObject())
     request_grasp(runtime, operator)
     assert runtime.arbiter.source == "policy:grasp"
     start_arm = runtime.obs.arm_q.copy()
@@ -69,7 +88,7 @@ def test_a_failed_grasp_is_recorded_human_policy_human(workcell, tmp_path) -> No
         runtime.tick(MailboxBatch(operator.controller(STILL)))
         if runtime.arbiter.source != "policy:grasp":
             break
-    # The heuristic top-down grasp does not lift this seed's box: a failure with its reason.
+    # The hand closed on air: a failure with its reason.
     assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("human", "failure:not_lifted")
     assert np.abs(runtime.obs.arm_q - start_arm).max() > 0.1  # the policy moved the arm
     # Control went back without a jump: the arm stays where the policy left it.
@@ -91,7 +110,7 @@ def test_a_failed_grasp_is_recorded_human_policy_human(workcell, tmp_path) -> No
     grasp_steps = steps[first_policy:back]
     assert all(s.policy_proposal is not None and s.policy_proposal.shape == (13,)
                for s in grasp_steps)  # palm xyz + wxyz + 6 finger targets
-    assert all(s.policy_version == "heuristic:top_down" for s in steps)
+    assert all(s.policy_version == "test:above_the_object" for s in steps)
     assert all(s.policy_proposal is None for s in steps[back:])
     kinds = [e.kind for e in events]
     assert kinds.count("control_change") >= 3
