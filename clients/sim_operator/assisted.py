@@ -95,7 +95,7 @@ class AssistHabits:
     """How long a person watches the policy before taking over by button (the server's own
     grasp timeout is 12 s, so this fires only if that does not)."""
     switch_wait_s: float = 2.0
-    """``assist-neural``: how long a person holds the hand at the pre-grasp for the switcher —
+    """``assist-neural``: how long a person holds the hand for the switcher (``neural_hold_at``) —
     a long deliberate pause (pauses between movements are 0.05-0.8 s) — before grasping alone."""
     neural_hold_at: str = "object"
     """``assist-neural``: where that hold is: with the open hand over the object, the wrist as

@@ -72,3 +72,20 @@ def keypoints_in_base(wrists: np.ndarray, thumb_q: np.ndarray) -> np.ndarray:
         [np.broadcast_to(HAND_KEYPOINTS, (len(wrists),) + HAND_KEYPOINTS.shape), thumb[:, None]], 1
     )
     return np.matmul(local, np.swapaxes(wrists[:, :3, :3], 1, 2)) + wrists[:, None, :3, 3]
+
+
+def palm_frame_coordinates(cloud: np.ndarray, wrists: np.ndarray) -> np.ndarray:
+    """(K, 3, N): coordinate a of base-frame point n (`cloud`, (N, 3)) in the palm frame of each
+    (K, 4, 4) palm pose `wrists`, that is R_k^T (p_n - t_k), axis-major.
+
+    Coordinate a of point n in frame k is p_n . R_k[:, a] minus t_k . R_k[:, a], so all K*3 palm
+    axes stacked make one (3K, 3) x (3, N) BLAS product: ~5x faster than a batched (K, N, 3) x
+    (K, 3, 3) matmul of small matrices, which once was ~40 % of a grasp proposal (as einsum).
+    Axis-major, each axis's (K, N) slab is what a box test compares, without the strided
+    (K, N, 3) comparisons that cost ~1.3 ms of a ~10 ms proposal."""
+    cloud = np.asarray(cloud, dtype=np.float64)
+    wrists = np.asarray(wrists, dtype=np.float64)
+    rotations = wrists[:, :3, :3]
+    axes = rotations.transpose(0, 2, 1).reshape(3 * len(wrists), 3)  # row 3k + a: R_k[:, a]
+    offsets = np.einsum("ki,kia->ka", wrists[:, :3, 3], rotations)
+    return (axes @ cloud.T).reshape(len(wrists), 3, len(cloud)) - offsets[:, :, None]

@@ -54,7 +54,7 @@ from policies.geometry import pose7_to_matrix, rotation_angle
 from policies.grasp.arm_clearance import ArmTableClearance
 from policies.grasp.consensus import neighbour_counts
 from policies.grasp.cvae import GraspCVAE
-from policies.grasp.hand_geometry import PALM_SURFACE_Y
+from policies.grasp.hand_geometry import PALM_SURFACE_Y, palm_frame_coordinates
 from policies.grasp.hand_pose import HandPose, decode_hand_poses
 from policies.grasp.reach import ReachConfig, solve_pose, table_clear, thumb_post_clear
 from policies.grasp.scorer import GraspScorer
@@ -67,22 +67,15 @@ _PALM_BOX_LOW = np.array([-0.038, -0.028, 0.004])
 _PALM_BOX_HIGH = np.array([0.038, PALM_SURFACE_Y - 0.006, 0.108])
 
 
-
 def palm_block_share(cloud: np.ndarray, wrists: np.ndarray) -> np.ndarray:
     """(K,) share of the (N, 3) base-frame `cloud` inside the palm block of each (K, 4, 4) palm
     pose: the hand-object collision test."""
-    cloud = np.asarray(cloud, dtype=np.float64)
-    wrists = np.asarray(wrists, dtype=np.float64)
-    # One palm axis at a time: every point's coordinate along it for every candidate is a
-    # (K, N) BLAS product, and the box test stays on contiguous (K, N) arrays. Testing the
-    # (K, N, 3) palm-frame clouds instead took ~1.3 ms of a ~10 ms proposal, this ~0.2 ms.
-    inside = np.ones((len(wrists), len(cloud)), dtype=bool)
+    local = palm_frame_coordinates(cloud, wrists)  # (K, 3, N): one (K, N) slab per palm axis
+    inside = np.ones((local.shape[0], local.shape[2]), dtype=bool)
     for axis in range(3):
-        direction = wrists[:, :3, axis]
-        offset = np.einsum("ki,ki->k", direction, wrists[:, :3, 3])
-        coordinate = direction @ cloud.T - offset[:, None]
-        inside &= (coordinate > _PALM_BOX_LOW[axis]) & (coordinate < _PALM_BOX_HIGH[axis])
-    return np.count_nonzero(inside, axis=1) / max(len(cloud), 1)
+        inside &= (local[:, axis] > _PALM_BOX_LOW[axis]) & (local[:, axis] < _PALM_BOX_HIGH[axis])
+    return np.count_nonzero(inside, axis=1) / max(local.shape[2], 1)
+
 
 @dataclass(frozen=True)
 class GraspPolicyConfig:

@@ -22,6 +22,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from policies.grasp.hand_geometry import palm_frame_coordinates
 from policies.grasp.hand_pose import encode_hand_poses
 from policies.layers import fit_standardisation, mlp
 from policies.pointnet import PointNetEncoder
@@ -29,17 +30,7 @@ from policies.pointnet import PointNetEncoder
 
 def clouds_in_palm_frames(cloud: np.ndarray, wrists: np.ndarray) -> np.ndarray:
     """(N, 3) cloud (base frame) and (K, 4, 4) palm poses -> (K, N, 3) cloud in each palm frame."""
-    cloud = np.asarray(cloud, dtype=np.float64)
-    wrists = np.asarray(wrists, dtype=np.float64)
-    rotations, origins = wrists[:, :3, :3], wrists[:, :3, 3]
-    # Point n in palm frame k is R_k^T (p_n - t_k): its coordinate a is p_n . R_k[:, a] minus
-    # t_k . R_k[:, a]. All K*3 palm axes side by side make that one (N, 3) x (3, 3K) BLAS
-    # product, ~5x faster than a batched (K, N, 3) x (K, 3, 3) matmul of small matrices (and
-    # that in turn was ~7x faster than einsum, once ~40 % of a proposal).
-    axes = rotations.transpose(1, 0, 2).reshape(3, 3 * len(wrists))
-    offsets = np.einsum("ki,kia->ka", origins, rotations)
-    local = (cloud @ axes).reshape(len(cloud), len(wrists), 3).transpose(1, 0, 2)
-    return np.ascontiguousarray(local - offsets[:, None, :])
+    return np.ascontiguousarray(palm_frame_coordinates(cloud, wrists).transpose(0, 2, 1))
 
 
 class GraspScorer(nn.Module):

@@ -13,7 +13,7 @@ import pytest
 from policies.grasp.hand_pose import HandPose
 from protocol import Limits
 from server.worker.assist.controller import AssistController
-from server.worker.assist.planner import HeuristicGraspPlanner, PlannedGrasp
+from server.worker.assist.planner import GraspPlanner, HeuristicGraspPlanner, PlannedGrasp
 from server.worker.mailbox import MailboxBatch
 from server.worker.messages import Command, OperatorPresence, WorkerConfig
 from server.worker.runtime import SessionRuntime
@@ -48,7 +48,7 @@ class GraspAboveTheObject(HeuristicGraspPlanner):
 
 
 def make_runtime(workcell: Workcell, tmp_path: Path | None, seed: int = 2,
-                 planner: HeuristicGraspPlanner | None = None,
+                 planner: GraspPlanner | None = None,
                  ) -> tuple[SessionRuntime, Collector, Operator]:
     outlet = Collector()
     config = WorkerConfig(session_id="assist", task="pick_place", robot="xarm7_ability",
