@@ -22,7 +22,6 @@ from typing import Any
 from clients.sim_operator import OperatorConfig, run_operator
 from clients.sim_operator.assisted import AssistHabits
 from clients.sim_operator.episode import EpisodeLimits
-from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.summary import RunSummary
 from server.launcher import ServerProcess
 from sim.pointcloud import MAX_CAMERA_JITTER
@@ -47,21 +46,16 @@ class CollectConfig:
     """m the sessions re-mount their depth camera at every episode (0: it stays put): data
     from many camera placements, which the base-frame cloud is invariant to and the
     camera-frame one is not (Table III's Cam Coord PC ablation)."""
-    press_at: str = "object"
-    """Where the simulated operators press "grasp" (``AssistHabits.press_at``): the switch
-    frames the switcher learns are theirs. ``object`` (the default): the open hand over the
-    object, the wrist as it is; ``assist-neural`` operators that approach the same way
-    (``tandem eval modes --neural-hold-at object``) see a switcher trained on these take over.
-    ``hover`` and ``pregrasp``: the approach turns the wrist into the operator's own grasp
+    habits: AssistHabits = field(
+        default_factory=lambda: AssistHabits(press_at="object", press_lead_s=0.2))
+    """How the simulated operators hand over (``AssistHabits``, which checks its own fields);
+    their presses are the switch frames the switcher learns. By default they press with the
+    open hand over the object, the wrist as it is (``assist-neural`` operators of `tandem eval
+    modes` hold there), 0.2 s before their own reach ends. Pressed on sight, every hand-over
+    follows a still hand that a single-frame switcher cannot tell from the switch frame, and it
+    stays under p = 0.9; pressed 0.2 s ahead it learns the arrival (docs/benchmarks.md, Table
+    III). ``press_at`` ``hover`` and ``pregrasp`` turn the wrist into the operator's own grasp
     first (the earlier recordings)."""
-    preshape_on_reach: bool = False
-    """Whether the operators' tracked hands form the grasp during the reach and press once it
-    is formed (``AssistHabits.preshape_on_reach``; controller operators are unaffected)."""
-    press_lead_s: float = 0.2
-    """How long before their own reach ends the operators press (``AssistHabits.press_lead_s``;
-    0: on seeing the robot arrive). Pressed on sight, every hand-over follows a still hand that
-    a single-frame switcher cannot tell from the switch frame, and it stays under p = 0.9;
-    pressed 0.2 s ahead it learns the arrival (docs/benchmarks.md, Table III)."""
     seed: int = 0
     """Operator i plays seeds ``seed + 10000 * i + k``: reproducible and disjoint."""
     data_dir: Path | None = None
@@ -75,16 +69,6 @@ class CollectConfig:
             raise ValueError("episodes and concurrency must be >= 1")
         if not 0.0 <= self.camera_jitter <= MAX_CAMERA_JITTER:
             raise ValueError(f"camera jitter must be in [0, {MAX_CAMERA_JITTER}] m")
-        try:
-            _ = self.habits  # AssistHabits checks its own fields
-        except SimOperatorError as exc:
-            raise ValueError(str(exc)) from None
-
-    @property
-    def habits(self) -> AssistHabits:
-        """How the simulated operators hand over in this collection."""
-        return AssistHabits(press_at=self.press_at, preshape_on_reach=self.preshape_on_reach,
-                            press_lead_s=self.press_lead_s)
 
     def shares(self) -> list[int]:
         """Episodes per operator (no operator gets zero)."""

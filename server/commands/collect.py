@@ -21,6 +21,8 @@ def _interrupt(signum: int, frame: FrameType | None) -> None:
 
 
 def _switcher(args: argparse.Namespace) -> int:
+    from clients.sim_operator.assisted import AssistHabits
+    from clients.sim_operator.errors import SimOperatorError
     from server.collect import CollectConfig, collect_switcher_episodes
     from server.errors import ServerError
 
@@ -32,13 +34,14 @@ def _switcher(args: argparse.Namespace) -> int:
         config = CollectConfig(
             episodes=args.episodes, concurrency=args.concurrency, task=args.task,
             device=args.device, skill=args.skill, seed=args.seed, patience_s=args.patience,
-            camera_jitter=args.camera_jitter, press_at=args.press_at,
-            preshape_on_reach=args.preshape_on_reach, press_lead_s=args.press_lead,
+            camera_jitter=args.camera_jitter,
+            habits=AssistHabits(press_at=args.press_at, preshape_on_reach=args.preshape_on_reach,
+                                press_lead_s=args.press_lead),
             data_dir=Path(args.data_dir).absolute() if args.data_dir else None,
             server_url=args.server,
         )
         report = collect_switcher_episodes(config, progress)
-    except (ValueError, ServerError) as exc:
+    except (ValueError, SimOperatorError, ServerError) as exc:
         print(f"tandem collect switcher: {exc}", file=sys.stderr)
         return 1
     if args.json:

@@ -139,6 +139,8 @@ def _grasp(args: argparse.Namespace) -> int:
 
 
 def _modes(args: argparse.Namespace) -> int:
+    from clients.sim_operator.assisted import AssistHabits
+    from clients.sim_operator.errors import SimOperatorError
     from server.evaluation.cells import parse_cells, parse_tasks
     from server.evaluation.errors import EvaluationError
     from server.evaluation.harness import ModesEvalConfig, run_modes_eval
@@ -150,14 +152,14 @@ def _modes(args: argparse.Namespace) -> int:
             tasks=parse_tasks(args.tasks), cells=parse_cells(args.cells), episodes=args.episodes,
             first_seed=args.seed, concurrency=args.concurrency, block=args.block,
             robot=args.robot, skill=args.skill, object_split=args.object_split,
-            press_at=args.press_at, preshape_on_reach=args.preshape_on_reach,
-            neural_hold_at=args.neural_hold_at, press_lead_s=args.press_lead,
+            habits=AssistHabits(press_at=args.press_at, preshape_on_reach=args.preshape_on_reach,
+                                neural_hold_at=args.neural_hold_at, press_lead_s=args.press_lead),
             patience_s=args.patience,
             results_path=Path(args.results), resume=args.resume, server=args.server,
             data_dir=Path(args.data_dir) if args.data_dir else None,
         )
         run = run_modes_eval(config, progress)
-    except EvaluationError as exc:
+    except (EvaluationError, SimOperatorError) as exc:
         print(f"tandem eval modes: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

@@ -21,7 +21,6 @@ from pathlib import Path
 from clients.sim_operator import OperatorConfig, RunSummary, run_operator
 from clients.sim_operator.assisted import AssistHabits
 from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
-from clients.sim_operator.errors import SimOperatorError
 from server.evaluation import DEFAULT_PATIENCE_S
 from server.evaluation.cells import (
     CELLS,
@@ -53,22 +52,12 @@ class ModesEvalConfig:
     robot: str | None = None
     """None: the server's default robot."""
     skill: str = "expert"
-    press_at: str = "object"
-    """``assist-manual``: where the simulated operator presses "grasp" (``AssistHabits``):
-    with the open hand over the object, the wrist as it is (the habit of a person who has
-    watched the policy turn the wrist itself), unless told otherwise."""
-    preshape_on_reach: bool = False
-    """Whether tracked hands form the grasp during the reach (``AssistHabits``): the habit of
-    the recordings a switcher was trained on, for ``assist-neural`` cells."""
-    neural_hold_at: str = "object"
-    """``assist-neural``: where the operator holds the hand for the switcher (``AssistHabits``):
-    over the object, where the recordings of ``tandem collect switcher`` press by default and
-    the shipped switcher was trained on them (the default); at the pre-grasp, where switchers
-    trained on simulated descents (``tandem train switcher --data sim``) learnt to fire; or at
-    the hover point where recordings with ``press_at="hover"`` pressed."""
-    press_lead_s: float = 0.0
-    """``assist-manual``: how long before the operator's own reach ends it presses
-    (``AssistHabits.press_lead_s``; 0: on seeing the robot arrive)."""
+    habits: AssistHabits = field(default_factory=lambda: AssistHabits(press_at="object"))
+    """How the simulated operators use the assisted modes (``AssistHabits``, which checks its
+    own fields). ``assist-manual`` presses with the open hand over the object, the wrist as it
+    is (a person who has watched the policy turn the wrist itself); ``assist-neural`` holds
+    there for the switcher, where the recordings of ``tandem collect switcher`` press and the
+    shipped switcher was trained on them."""
     object_split: str = "train"
     """Split the sessions draw target objects from: train or held_out."""
     patience_s: float = DEFAULT_PATIENCE_S
@@ -85,10 +74,6 @@ class ModesEvalConfig:
         if self.object_split not in OBJECT_SPLITS:
             raise EvaluationError(f"object split must be one of {', '.join(OBJECT_SPLITS)}, "
                                   f"got {self.object_split!r}")
-        try:
-            _ = self.habits  # AssistHabits checks its own fields
-        except SimOperatorError as exc:
-            raise EvaluationError(str(exc)) from None
         if self.concurrency < 1:
             raise EvaluationError("concurrency must be >= 1")
         if self.patience_s <= 0:
@@ -96,12 +81,6 @@ class ModesEvalConfig:
         episode_seeds(self.first_seed, self.episodes)
         if not self.tasks or not self.cells:
             raise EvaluationError("need at least one task and one cell")
-
-    @property
-    def habits(self) -> AssistHabits:
-        """How the simulated operators use the assisted modes in this run."""
-        return AssistHabits(press_at=self.press_at, preshape_on_reach=self.preshape_on_reach,
-                            neural_hold_at=self.neural_hold_at, press_lead_s=self.press_lead_s)
 
 
 @dataclass(frozen=True)

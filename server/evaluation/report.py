@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 from typing import Any
 
@@ -33,8 +34,7 @@ def modes_report(config: ModesEvalConfig, run: EvalRun) -> dict[str, Any]:
         "object_set_note": "every session draws its targets from this split (object_split at "
                            "session creation)",
         "skill": config.skill,
-        "habits": {"press_at": config.press_at, "preshape_on_reach": config.preshape_on_reach,
-                   "neural_hold_at": config.neural_hold_at, "press_lead_s": config.press_lead_s},
+        "habits": dataclasses.asdict(config.habits),
         "patience_s": config.patience_s,
         "concurrency": config.concurrency,
         "results_file": str(config.results_path),

@@ -23,13 +23,17 @@ def test_episodes_are_shared_over_the_operators() -> None:
         CollectConfig(episodes=0)
     with pytest.raises(ValueError, match="camera jitter"):
         CollectConfig(episodes=1, camera_jitter=1.0)
-    assert CollectConfig(episodes=1).press_at == "object"
-    assert CollectConfig(episodes=1).habits.press_lead_s == 0.2
-    with pytest.raises(ValueError, match="press_at must be one of hover, pregrasp, object"):
-        CollectConfig(episodes=1, press_at="elbow")
-    assert CollectConfig(episodes=1, press_lead_s=0.3).habits.press_lead_s == 0.3
-    with pytest.raises(ValueError, match="press_lead_s"):
-        CollectConfig(episodes=1, press_lead_s=-0.3)
+    # The collection's own habits: press over the object, 0.2 s before the reach ends.
+    habits = CollectConfig(episodes=1).habits
+    assert (habits.press_at, habits.press_lead_s) == ("object", 0.2)
+
+
+def test_bad_habits_are_refused_before_a_server_starts(tmp_path: Path, capsys) -> None:
+    code = tandem(["collect", "switcher", "--episodes", "1", "--press-lead", "-0.3",
+                   "--data-dir", str(tmp_path / "data")])
+    assert code == 1
+    assert "press_lead_s must be >= 0" in capsys.readouterr().err
+    assert not (tmp_path / "data").exists()  # nothing was started or written
 
 
 @pytest.mark.slow

@@ -30,8 +30,12 @@ def test_smoke_run_records_every_episode_and_resumes(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert report["object_set"] == "held_out" and report["robot"] == "xarm7_ability"
-    assert report["habits"] == {"press_at": "object", "preshape_on_reach": False,
-                                "neural_hold_at": "object", "press_lead_s": 0.0}
+    habits = report["habits"]  # every habit field, so the run can be reproduced
+    assert {k: habits[k] for k in ("press_at", "preshape_on_reach", "neural_hold_at",
+                                   "press_lead_s")} == {
+        "press_at": "object", "preshape_on_reach": False, "neural_hold_at": "object",
+        "press_lead_s": 0.0}
+    assert habits["switch_wait_s"] > 0 and habits["hover_clearance_m"] >= 0
     # Every session drew its targets from the held-out split it was created with.
     from sim.objects.catalog import get_object
 
@@ -69,29 +73,28 @@ def test_a_results_file_is_not_overwritten(tmp_path: Path) -> None:
 
 
 def test_an_unknown_press_point_is_refused() -> None:
-    from server.evaluation.errors import EvaluationError
-    from server.evaluation.harness import ModesEvalConfig
-
-    with pytest.raises(EvaluationError, match="press_at"):
-        ModesEvalConfig(press_at="elbow")
     done = _run("--press-at", "elbow")
     assert done.returncode == 2 and "--press-at" in done.stderr
 
 
 def test_an_unknown_hold_point_is_refused() -> None:
-    from server.evaluation.errors import EvaluationError
     from server.evaluation.harness import ModesEvalConfig
 
-    assert ModesEvalConfig().neural_hold_at == "object"
-    with pytest.raises(EvaluationError, match="neural_hold_at"):
-        ModesEvalConfig(neural_hold_at="elbow")
+    assert ModesEvalConfig().habits.neural_hold_at == "object"
+    assert ModesEvalConfig().habits.press_at == "object"
     done = _run("--neural-hold-at", "elbow")
     assert done.returncode == 2 and "--neural-hold-at" in done.stderr
 
 
+def test_a_negative_press_lead_is_refused(tmp_path: Path) -> None:
+    results = tmp_path / "modes.jsonl"
+    done = _run("--press-lead", "-0.2", "--results", str(results))
+    assert done.returncode == 1 and "press_lead_s must be >= 0" in done.stderr
+    assert not results.exists()
+
+
 @pytest.mark.parametrize("bad", [{"episodes": 0}, {"first_seed": -1}, {"tasks": ()}, {"cells": ()},
-                                 {"concurrency": 0}, {"patience_s": 0.0}, {"object_split": "all"},
-                                 {"press_lead_s": -0.2}])
+                                 {"concurrency": 0}, {"patience_s": 0.0}, {"object_split": "all"}])
 def test_a_config_that_plays_nothing_is_refused(bad: dict) -> None:
     from server.evaluation.errors import EvaluationError
     from server.evaluation.harness import ModesEvalConfig
