@@ -38,6 +38,9 @@ class TaskLayout:
     """Height above the goal surface at which the object's bottom is released."""
     place_precision: float
     """Settle tolerance for the final placement (the container leaves ~1 cm of clearance)."""
+    upright: bool = False
+    """Whether the object must end standing (its own +z up): a person then turns the hand to
+    stand a tilted object up before setting it down."""
 
     def target_name(self, object_names: list[str]) -> str:
         others = [name for name in object_names if name != self.goal]
@@ -57,9 +60,9 @@ LAYOUTS: dict[str, TaskLayout] = {
     "pick_place": TaskLayout("pick_place", "box", "floor", rim_height=0.05, release_gap=0.02,
                              place_precision=0.02),
     "stack": TaskLayout("stack", "cube", "top", rim_height=0.0, release_gap=0.008,
-                        place_precision=0.008),
+                        place_precision=0.008, upright=True),
     "insertion": TaskLayout("insertion", "container", "floor", rim_height=0.05,
-                            release_gap=0.01, place_precision=0.006),
+                            release_gap=0.01, place_precision=0.006, upright=True),
 }
 
 
@@ -207,6 +210,25 @@ async def close_in(runtime: OperatorRuntime, target: str, strategy: GraspStrateg
     return False
 
 
+MAX_LEVELLING_RAD = np.radians(60.0)
+"""A tilt a person stands up by turning the wrist; beyond it (an object lying in the hand) they
+would regrasp, and the plan sets it down as it is."""
+
+
+def levelling_turn(object_rotation: np.ndarray) -> np.ndarray:
+    """The smallest rotation (3x3, base frame, whose +z is up) that turns the object's own +z
+    axis vertical; identity when it is already, or tilted more than `MAX_LEVELLING_RAD`."""
+    up = np.asarray(object_rotation, dtype=np.float64)[:, 2]
+    axis = np.cross(up, (0.0, 0.0, 1.0))
+    sine, cosine = float(np.linalg.norm(axis)), float(up[2])
+    angle = float(np.arctan2(sine, cosine))
+    if sine < 1e-9 or angle > MAX_LEVELLING_RAD:
+        return np.eye(3)
+    k = axis / sine
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + sine * cross + (1.0 - cosine) * (cross @ cross)
+
+
 async def place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
                 strategy: GraspStrategy, report: PlanReport) -> None:
     """Carry the held object over the goal, lower it, open the hand, back away."""
@@ -223,10 +245,19 @@ async def place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
     carry_centre = release_centre + np.array(
         [0.0, 0.0, max(layout.rim_height, 0.0) + CARRY_CLEARANCE])
     rotation = runtime.goal[1]
-    await runtime.move_to(carry_centre - in_hand, rotation)
+    # A held object tilts in the hand (a tall prism gripped from the side hangs 15-35 degrees
+    # off vertical) and, let go like that on the cube, topples off it. A person turns the hand
+    # to stand it up first, about the hand, so the object's centre swings with it.
+    turn = levelling_turn(obj.rotation) if layout.upright else np.eye(3)
+    rotation = turn @ rotation
+    await runtime.move_to(carry_centre - turn @ in_hand, rotation)
     # Look again before lowering: the carried object may have swung in the hand.
     view = runtime.seen()
-    in_hand = view.object(target).position - view.ee.position
+    held = view.object(target)
+    in_hand = held.position - view.ee.position
+    if layout.upright:
+        turn = levelling_turn(held.rotation)
+        rotation, in_hand = turn @ rotation, turn @ in_hand
     await runtime.move_to(release_centre - in_hand, rotation, tolerance=layout.place_precision)
     await runtime.set_hand(*hand_posture(runtime, strategy, "open"))
     await runtime.wait(0.3)
