@@ -34,7 +34,9 @@ class ServerProcess:
 
     def __init__(self, data_dir: Path, env: dict[str, str] | None = None,
                  startup_timeout_s: float = 90.0) -> None:
-        self.data_dir = Path(data_dir)
+        # Absolute: the server runs in the repository root, and a relative path would put its
+        # database and recordings there rather than where the caller meant.
+        self.data_dir = Path(data_dir).absolute()
         self.port = free_port()
         self.base_url = f"http://127.0.0.1:{self.port}"
         self.ws_url = f"ws://127.0.0.1:{self.port}"
