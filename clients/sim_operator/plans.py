@@ -17,7 +17,9 @@ import numpy as np
 
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.grasp import GraspStrategy, Posture, object_half_height
+from clients.sim_operator.perception import SeenPose
 from clients.sim_operator.runtime import OperatorRuntime
+from protocol.rotations import axis_angle_to_matrix
 
 log = logging.getLogger(__name__)
 
@@ -220,13 +222,20 @@ def levelling_turn(object_rotation: np.ndarray) -> np.ndarray:
     axis vertical; identity when it is already, or tilted more than `MAX_LEVELLING_RAD`."""
     up = np.asarray(object_rotation, dtype=np.float64)[:, 2]
     axis = np.cross(up, (0.0, 0.0, 1.0))
-    sine, cosine = float(np.linalg.norm(axis)), float(up[2])
-    angle = float(np.arctan2(sine, cosine))
-    if sine < 1e-9 or angle > MAX_LEVELLING_RAD:
+    angle = float(np.arctan2(np.linalg.norm(axis), up[2]))
+    if angle > MAX_LEVELLING_RAD:
         return np.eye(3)
-    k = axis / sine
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + sine * cross + (1.0 - cosine) * (cross @ cross)
+    return axis_angle_to_matrix(axis, angle)  # a zero axis (upright or upside down): identity
+
+
+def _stood_up(layout: TaskLayout, held: SeenPose, rotation: np.ndarray,
+              in_hand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The hand's rotation and the object's offset from it once the hand has turned, about
+    itself, to stand the held object up, where the task wants it standing."""
+    if not layout.upright:
+        return rotation, in_hand
+    turn = levelling_turn(held.rotation)
+    return turn @ rotation, turn @ in_hand
 
 
 async def place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
@@ -244,20 +253,15 @@ async def place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
     release_centre = np.array([aim[0], aim[1], surface + layout.release_gap + half])
     carry_centre = release_centre + np.array(
         [0.0, 0.0, max(layout.rim_height, 0.0) + CARRY_CLEARANCE])
-    rotation = runtime.goal[1]
     # A held object tilts in the hand (a tall prism gripped from the side hangs 15-35 degrees
     # off vertical) and, let go like that on the cube, topples off it. A person turns the hand
     # to stand it up first, about the hand, so the object's centre swings with it.
-    turn = levelling_turn(obj.rotation) if layout.upright else np.eye(3)
-    rotation = turn @ rotation
-    await runtime.move_to(carry_centre - turn @ in_hand, rotation)
-    # Look again before lowering: the carried object may have swung in the hand.
+    rotation, in_hand = _stood_up(layout, obj, runtime.goal[1], in_hand)
+    await runtime.move_to(carry_centre - in_hand, rotation)
+    # Look again before lowering: the carried object may have swung (or tilted) in the hand.
     view = runtime.seen()
     held = view.object(target)
-    in_hand = held.position - view.ee.position
-    if layout.upright:
-        turn = levelling_turn(held.rotation)
-        rotation, in_hand = turn @ rotation, turn @ in_hand
+    rotation, in_hand = _stood_up(layout, held, rotation, held.position - view.ee.position)
     await runtime.move_to(release_centre - in_hand, rotation, tolerance=layout.place_precision)
     await runtime.set_hand(*hand_posture(runtime, strategy, "open"))
     await runtime.wait(0.3)

@@ -149,6 +149,7 @@ def collect_switcher_episodes(config: CollectConfig, progress: Progress = print
             data_dir = TandemSettings().data_dir
         env = {"TANDEM_MAX_LIVE_SESSIONS": str(max(8, config.concurrency)), **config.server_env}
         server = ServerProcess(data_dir, env).start()
+        data_dir = server.data_dir  # absolute: where the server keeps it
         progress(f"[collect] server {server.base_url} on {data_dir}")
     url = config.server_url or (server.base_url if server is not None else "")
     try:

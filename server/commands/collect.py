@@ -37,7 +37,7 @@ def _switcher(args: argparse.Namespace) -> int:
             camera_jitter=args.camera_jitter,
             habits=AssistHabits(press_at=args.press_at, preshape_on_reach=args.preshape_on_reach,
                                 press_lead_s=args.press_lead),
-            data_dir=Path(args.data_dir).absolute() if args.data_dir else None,
+            data_dir=Path(args.data_dir) if args.data_dir else None,
             server_url=args.server,
         )
         report = collect_switcher_episodes(config, progress)

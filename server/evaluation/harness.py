@@ -230,7 +230,7 @@ def _server(config: ModesEvalConfig, progress: Progress) -> Iterator[str]:
         env = {"TANDEM_MAX_LIVE_SESSIONS": str(max(8, config.concurrency + 1)),
                **config.server_env}
         process = ServerProcess(Path(data_dir), env=env)
-        progress(f"starting tandem serve (data in {data_dir})")
+        progress(f"starting tandem serve (data in {process.data_dir})")
         stack.enter_context(process.running())
         progress(f"server up at {process.base_url}")
         yield process.base_url
