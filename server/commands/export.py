@@ -14,11 +14,14 @@ import dataclasses
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from storage.db import Database, EpisodeFilter, resolve_database_url
 from storage.errors import StorageError
 from storage.objectstore import ObjectStore, open_object_store
+
+if TYPE_CHECKING:  # imported lazily at run time, like the exporters (keeps `--help` cheap)
+    from storage.export.selection import Selection
 
 #: Every EpisodeFilter field becomes a `--flag` (values parsed as the REST query parses them).
 _FILTER_FIELDS = [f.name for f in dataclasses.fields(EpisodeFilter)]
@@ -91,7 +94,7 @@ def register(subparsers: Any) -> None:
     rerun.set_defaults(func=_export_rerun)
 
 
-def _select(args: argparse.Namespace, workdir: Path) -> list[Path] | None:
+def _select(args: argparse.Namespace, workdir: Path) -> Selection | None:
     from storage.export.selection import select_recordings
 
     database, store = open_stores(args)
@@ -105,7 +108,7 @@ def _select(args: argparse.Namespace, workdir: Path) -> list[Path] | None:
     if not selection.episodes:
         print("tandem export: no episode with a recording matches", file=sys.stderr)
         return None
-    return selection.paths
+    return selection
 
 
 def _run(what: str, action: Any) -> int:
@@ -121,11 +124,14 @@ def _export_lerobot(args: argparse.Namespace) -> int:
         from storage.export.lerobot import export_lerobot
 
         with tempfile.TemporaryDirectory(prefix="tandem-export-") as tmp:
-            paths = _select(args, Path(tmp))
-            if paths is None:
+            selection = _select(args, Path(tmp))
+            if selection is None:
                 return 1
-            result = export_lerobot(paths, args.output, repo_id=args.repo_id,
-                                    include_points=not args.no_points)
+            # The index's ids, not the recordings' own (<session>-<index>): what the REST API
+            # knows an episode by, so a frame joins back to GET /episodes/{id}.
+            result = export_lerobot(selection.paths, args.output, repo_id=args.repo_id,
+                                    include_points=not args.no_points,
+                                    episode_ids=[e.episode_id for e in selection.episodes])
         print(f"{result.root}: LeRobot v3.0 dataset, {result.episodes} episodes, "
               f"{result.frames} frames at {result.fps} fps")
         return 0
@@ -138,10 +144,10 @@ def _export_maniskill(args: argparse.Namespace) -> int:
         from storage.export.maniskill import export_maniskill
 
         with tempfile.TemporaryDirectory(prefix="tandem-export-") as tmp:
-            paths = _select(args, Path(tmp))
-            if paths is None:
+            selection = _select(args, Path(tmp))
+            if selection is None:
                 return 1
-            result = export_maniskill(paths, args.output)
+            result = export_maniskill(selection.paths, args.output)
         print(f"{result.h5_path} (+ {result.json_path.name}): {result.episodes} trajectories, "
               f"{result.with_env_states} with env states")
         return 0

@@ -18,15 +18,42 @@ action), ``policy_proposal`` (the policy's action, also while the human drove: D
 NaN where there was none), ``switch_prob`` and ``latency_ms``. ``timestamp`` is simulated time
 since the episode's first frame, so it follows ``fps`` exactly; ``wall_time`` is the real time.
 A gap in ``timestamp`` means the recorder dropped steps (it says so in its events).
+
+Objects are stored by role, not by name, so that episodes with different target objects (every
+pick_place episode draws its own) share one fixed-size feature: ``observation.environment_state``
+is ``target.{x,y,z,qw,qx,qy,qz}`` followed by the same seven values of each fixture in the first
+episode's order (``box.x``... for pick_place). The target is the recording's
+``meta.extra["target_object"]`` (the session server writes it), else its first object (the sim
+reports the target first). Which object filled the target slot is said twice: per episode in the
+episode table (``tandem/target_object``) and per frame in the string feature ``target_object``,
+so that a frame drawn at random from a shuffled loader still names its object. (String features
+are outside ``observation.*`` on purpose: LeRobot makes every ``observation.*`` key a policy
+input, and it keeps no statistics for strings.)
+
+Episode identity: ``tandem/episode_id`` in the episode table and the per-frame string feature
+``episode_id`` are the database index's episode id when the caller passes ``episode_ids`` (what
+``tandem export lerobot`` does, so a frame joins back to ``GET /api/v1/episodes/{id}``), else the
+recording's own id; ``tandem/recording_id`` is always the recording's id (``<session>-<index>``).
+
+Episodes that cannot share one dataset (different robots, joints, control rates, action sizes
+or fixtures) are refused with :class:`IncompatibleEpisodesError` after reading each recording's
+metadata and first step, before anything is written. The dataset is written into a hidden
+sibling directory and renamed to ``root`` at the end, so a failed export leaves nothing behind
+and ``root`` never holds half a dataset (only a killed process can leave a
+``.<name>.partial-*`` sibling); an existing non-empty ``root`` is refused, never replaced.
 """
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import re
+import shutil
+import uuid
 import warnings
 from collections.abc import Sequence
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -37,6 +64,8 @@ import pyarrow.parquet as pq
 
 from storage.export.episode_arrays import EpisodeArrays, load_episode_arrays
 from storage.export.errors import ExportError, MissingDependencyError
+from storage.recording.reader import iter_steps, read_meta
+from storage.recording.step import EpisodeMeta
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -45,7 +74,13 @@ DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 POSE_NAMES = ["x", "y", "z", "qw", "qx", "qy", "qz"]
+#: The slot of the task's target object in ``observation.environment_state``.
+TARGET_SLOT = "target"
 _REPO_ID = re.compile(r"^[A-Za-z0-9_.\-]+/[A-Za-z0-9_.\-]+$")
+
+
+class IncompatibleEpisodesError(ExportError):
+    """The selected episodes cannot be one LeRobot dataset (two robots, two action sizes...)."""
 
 
 @dataclass(frozen=True)
@@ -60,11 +95,90 @@ class LeRobotExport:
     features: dict[str, dict[str, Any]]
 
 
+@dataclass(frozen=True)
+class _Header:
+    """What the compatibility check needs of a recording: its metadata and first step."""
+
+    path: Path
+    meta: EpisodeMeta
+    dof: int
+    action_dim: int
+    object_names: list[str]
+
+
+def _read_header(path: Path) -> _Header:
+    meta = read_meta(path)
+    # Only the first step is decoded: checking a large selection must not load every episode.
+    with closing(iter_steps(path)) as steps:
+        first = next(steps, None)
+    if first is None:
+        raise ExportError(f"{path} has no steps to export")
+    return _Header(path=path, meta=meta, dof=len(first.qpos), action_dim=len(first.action),
+                   object_names=list(first.object_poses))
+
+
+def _target_of(path: Path, meta: EpisodeMeta, object_names: Sequence[str]) -> str | None:
+    """The name of the episode's target object (None: the episode reports no objects)."""
+    if not object_names:
+        return None
+    named = meta.extra.get("target_object")
+    if named is None:
+        return object_names[0]  # the sim lists the target first (TandemTask.task_actors)
+    if named not in object_names:
+        raise ExportError(f"{path}: target object {named!r} is not among its recorded objects "
+                          f"{list(object_names)!r}")
+    return str(named)
+
+
+def _fixtures_of(path: Path, meta: EpisodeMeta, object_names: Sequence[str]) -> list[str]:
+    target = _target_of(path, meta, object_names)
+    return [name for name in object_names if name != target]
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What every episode of the dataset shares, settled before anything is written."""
+
+    first: _Header
+    fps: int
+    fixtures: list[str]  # fixture slots, in the first episode's order
+    has_objects: bool
+
+
+def _plan(paths: Sequence[Path]) -> _Plan:
+    """Check that all recordings fit one dataset; raises before any output exists."""
+    headers = [_read_header(path) for path in paths]
+    first = headers[0]
+    fps = round(first.meta.control_hz)
+    if abs(fps - first.meta.control_hz) > 1e-6:
+        raise IncompatibleEpisodesError(
+            f"LeRobot needs an integer fps; the control rate is {first.meta.control_hz} Hz")
+    fixtures = _fixtures_of(first.path, first.meta, first.object_names)
+    for other in headers[1:]:
+        other_fixtures = _fixtures_of(other.path, other.meta, other.object_names)
+        for name, a, b in [
+            ("robot", first.meta.robot, other.meta.robot),
+            ("joint names", first.meta.joint_names, other.meta.joint_names),
+            ("joint count", first.dof, other.dof),
+            ("control rate", first.meta.control_hz, other.meta.control_hz),
+            ("action size", first.action_dim, other.action_dim),
+            # The target may differ (it has its own slot); the fixtures fill fixed slots.
+            ("objects", bool(first.object_names), bool(other.object_names)),
+            ("fixtures", sorted(fixtures), sorted(other_fixtures)),
+        ]:
+            if a != b:
+                raise IncompatibleEpisodesError(
+                    f"cannot mix episodes in one LeRobot dataset: {other.path} has {name} {b!r}, "
+                    f"the first episode ({first.path}) {a!r}")
+    return _Plan(first=first, fps=fps, fixtures=fixtures, has_objects=bool(first.object_names))
+
+
 def _feature(dtype: str, shape: Sequence[int], names: Any = None) -> dict[str, Any]:
     return {"dtype": dtype, "shape": list(shape), "names": names}
 
 
-def _features(first: EpisodeArrays, include_points: bool) -> dict[str, dict[str, Any]]:
+def _features(plan: _Plan, first: EpisodeArrays, include_points: bool
+              ) -> dict[str, dict[str, Any]]:
     meta = first.meta
     dof = first.qpos.shape[1]
     joint_names = meta.joint_names if len(meta.joint_names) == dof else None
@@ -74,10 +188,10 @@ def _features(first: EpisodeArrays, include_points: bool) -> dict[str, dict[str,
         "observation.velocity": _feature("float32", (dof,), joint_names),
         "observation.ee_pose": _feature("float32", (7,), POSE_NAMES),
     }
-    if first.object_names:
+    if plan.has_objects:
+        slots = [TARGET_SLOT, *plan.fixtures]
         features["observation.environment_state"] = _feature(
-            "float32", (7 * len(first.object_names),),
-            [f"{name}.{axis}" for name in first.object_names for axis in POSE_NAMES])
+            "float32", (7 * len(slots),), [f"{slot}.{axis}" for slot in slots for axis in POSE_NAMES])
     if include_points and first.points is not None:
         features["observation.points"] = _feature("float32", first.points.shape[1:],
                                                   ["point", "xyz"])
@@ -90,6 +204,11 @@ def _features(first: EpisodeArrays, include_points: bool) -> dict[str, dict[str,
         "switch_prob": _feature("float32", (1,)),
         "latency_ms": _feature("float32", (1,)),
         "wall_time": _feature("float64", (1,)),
+        "episode_id": _feature("string", (1,)),
+    })
+    if plan.has_objects:
+        features["target_object"] = _feature("string", (1,))
+    features.update({
         "next.done": _feature("bool", (1,)),
         "timestamp": _feature("float32", (1,)),
         "frame_index": _feature("int64", (1,)),
@@ -100,8 +219,21 @@ def _features(first: EpisodeArrays, include_points: bool) -> dict[str, dict[str,
     return features
 
 
-def _columns(episode: EpisodeArrays, features: dict[str, dict[str, Any]], episode_index: int,
-             first_index: int, task_index: int) -> dict[str, np.ndarray | list[str]]:
+def _environment_state(episode: EpisodeArrays, target: str, fixtures: Sequence[str]
+                       ) -> np.ndarray:
+    """(T, 7 * slots) poses in slot order: the target, then the fixtures."""
+    names = episode.object_names
+    if sorted(names) != sorted([target, *fixtures]):
+        # _plan checked the first step; the full read says the set held, so this is a bug guard.
+        raise ExportError(f"{episode.path}: objects {names!r} do not fill the slots "
+                          f"{[target, *fixtures]!r}")
+    order = [names.index(target), *(names.index(name) for name in fixtures)]
+    return episode.object_poses[:, order, :].reshape(episode.length, -1)
+
+
+def _columns(episode: EpisodeArrays, plan: _Plan, features: dict[str, dict[str, Any]],
+             episode_index: int, first_index: int, task_index: int, episode_id: str
+             ) -> dict[str, np.ndarray | list[str]]:
     t = episode.length
     columns: dict[str, np.ndarray | list[str]] = {
         "observation.state": episode.qpos,
@@ -115,6 +247,7 @@ def _columns(episode: EpisodeArrays, features: dict[str, dict[str, Any]], episod
         "switch_prob": episode.switch_prob,
         "latency_ms": episode.latency_ms,
         "wall_time": (episode.wall_time_ns - episode.wall_time_ns[0]) / 1e9,
+        "episode_id": [episode_id] * t,
         "next.done": np.arange(t) == t - 1,
         "timestamp": (episode.sim_time - episode.sim_time[0]).astype(np.float32),
         "frame_index": np.arange(t, dtype=np.int64),
@@ -122,12 +255,17 @@ def _columns(episode: EpisodeArrays, features: dict[str, dict[str, Any]], episod
         "index": np.arange(first_index, first_index + t, dtype=np.int64),
         "task_index": np.full(t, task_index, dtype=np.int64),
     }
-    if "observation.environment_state" in features:
-        columns["observation.environment_state"] = episode.object_poses.reshape(t, -1)
+    if plan.has_objects:
+        target = _target_of(episode.path, episode.meta, episode.object_names)
+        assert target is not None  # has_objects and _plan's check: every episode has objects
+        columns["observation.environment_state"] = _environment_state(
+            episode, target, plan.fixtures)
+        columns["target_object"] = [target] * t
     if "observation.points" in features:
         if episode.points is None or list(episode.points.shape[1:]) != features[
                 "observation.points"]["shape"]:
-            raise ExportError(f"{episode.path}: point clouds differ from the first episode's")
+            raise ExportError(f"{episode.path}: point clouds differ from the first episode's "
+                              "(pass include_points=False / --no-points to leave them out)")
         columns["observation.points"] = episode.points
     return columns
 
@@ -201,17 +339,34 @@ def _write_tasks(root: Path, tasks: list[str]) -> None:
     frame.to_parquet(path)
 
 
-def _check_compatible(first: EpisodeArrays, other: EpisodeArrays) -> None:
-    for name, a, b in [
-        ("robot", first.meta.robot, other.meta.robot),
-        ("joint names", first.meta.joint_names, other.meta.joint_names),
-        ("control rate", first.meta.control_hz, other.meta.control_hz),
-        ("action size", first.action.shape[1], other.action.shape[1]),
-        ("objects", first.object_names, other.object_names),
-    ]:
-        if a != b:
-            raise ExportError(f"cannot mix episodes in one LeRobot dataset: {other.path} has "
-                              f"{name} {b!r}, the first episode {a!r}")
+def _check_target(root: Path) -> None:
+    if root.is_dir():
+        if any(root.iterdir()):
+            raise ExportError(f"{root} exists and is not empty")
+    elif root.exists():
+        raise ExportError(f"{root} exists and is not a directory")
+
+
+def _missing_ancestors(path: Path) -> list[Path]:
+    """The ancestors of ``path`` that do not exist yet, deepest first."""
+    missing = []
+    for parent in path.absolute().parents:
+        if parent.exists():
+            break
+        missing.append(parent)
+    return missing
+
+
+def _move_into_place(staging: Path, root: Path) -> None:
+    try:
+        # rename(2) replaces an empty directory and refuses a non-empty one (or a file), so a
+        # target that filled up since _check_target is never clobbered.
+        os.rename(staging, root)
+    except OSError as exc:
+        if exc.errno in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR, errno.EISDIR):
+            raise ExportError(f"{root} appeared or filled up during the export; "
+                              "left it as it was") from exc
+        raise
 
 
 def export_lerobot(
@@ -221,26 +376,55 @@ def export_lerobot(
     repo_id: str = "tandem/episodes",
     include_points: bool = True,
     robot_type: str | None = None,
+    episode_ids: Sequence[str] | None = None,
 ) -> LeRobotExport:
     """Write ``recordings`` (finished ``.mcap`` files) as one LeRobot v3.0 dataset at ``root``.
 
-    ``root`` must not exist or be empty. All episodes must share robot, joints, control rate,
-    action size and objects. The task text of an episode is ``meta.extra["instruction"]`` if
-    given, else ``meta.task``.
+    ``root`` must not exist or be empty; it appears complete or not at all. All episodes must
+    share robot, joints, control rate, action size and fixtures (the target object may differ;
+    see the module docstring); otherwise :class:`IncompatibleEpisodesError` is raised before
+    anything is written. ``episode_ids`` (one per recording) are the database index's ids, stored
+    as ``tandem/episode_id``; without them the recordings' own ids are. The task text of an
+    episode is ``meta.extra["instruction"]`` if given, else ``meta.task``.
     """
     if not recordings:
         raise ExportError("nothing to export: no recordings given")
     if not _REPO_ID.match(repo_id):
         raise ExportError(f"repo_id must look like 'owner/name', got {repo_id!r}")
+    if episode_ids is not None and len(episode_ids) != len(recordings):
+        raise ExportError(f"{len(episode_ids)} episode ids for {len(recordings)} recordings")
     root = Path(root)
-    if root.exists() and any(root.iterdir()):
-        raise ExportError(f"{root} exists and is not empty")
-    first = load_episode_arrays(recordings[0])
-    fps_float = first.meta.control_hz
-    fps = round(fps_float)
-    if abs(fps - fps_float) > 1e-6:
-        raise ExportError(f"LeRobot needs an integer fps; the control rate is {fps_float} Hz")
-    features = _features(first, include_points)
+    paths = [Path(recording) for recording in recordings]
+    _check_target(root)
+    plan = _plan(paths)
+
+    created = _missing_ancestors(root)
+    root.parent.mkdir(parents=True, exist_ok=True)
+    # A sibling, so that the final rename stays on one file system (and so is atomic).
+    staging = root.parent / f".{root.name}.partial-{uuid.uuid4().hex[:12]}"
+    staging.mkdir()
+    try:
+        result = _write(staging, paths, plan, repo_id=repo_id, include_points=include_points,
+                        robot_type=robot_type, episode_ids=episode_ids)
+        _move_into_place(staging, root)
+    except BaseException:
+        # BaseException: an interrupted export (Ctrl-C) must not leave a partial dataset either.
+        shutil.rmtree(staging, ignore_errors=True)
+        for directory in created:
+            try:
+                directory.rmdir()
+            except OSError:
+                break  # someone else put something there meanwhile: theirs now
+        raise
+    return LeRobotExport(root=root, repo_id=repo_id, episodes=result.episodes,
+                         frames=result.frames, fps=result.fps, features=result.features)
+
+
+def _write(root: Path, paths: Sequence[Path], plan: _Plan, *, repo_id: str,
+           include_points: bool, robot_type: str | None, episode_ids: Sequence[str] | None
+           ) -> LeRobotExport:
+    first = load_episode_arrays(paths[0])
+    features = _features(plan, first, include_points)
 
     tasks: list[str] = []
     episode_rows: list[dict[str, Any]] = []
@@ -251,13 +435,15 @@ def export_lerobot(
     file_bytes = 0
     total_frames = 0
     try:
-        for episode_index, recording in enumerate(recordings):
-            episode = first if episode_index == 0 else load_episode_arrays(recording)
-            _check_compatible(first, episode)
+        for episode_index, path in enumerate(paths):
+            episode = first if episode_index == 0 else load_episode_arrays(path)
+            recording_id = episode.meta.episode_id
+            episode_id = recording_id if episode_ids is None else str(episode_ids[episode_index])
             task = str(episode.meta.extra.get("instruction") or episode.meta.task)
             if task not in tasks:
                 tasks.append(task)
-            columns = _columns(episode, features, episode_index, total_frames, tasks.index(task))
+            columns = _columns(episode, plan, features, episode_index, total_frames,
+                               tasks.index(task), episode_id)
             table = pa.table({key: _arrow_column(columns[key], features[key]) for key in features})
             if writer is not None and file_bytes + table.nbytes > DATA_FILE_SIZE_IN_MB * 2**20:
                 writer.close()
@@ -266,9 +452,9 @@ def export_lerobot(
                 if file_index == CHUNKS_SIZE:
                     chunk_index, file_index = chunk_index + 1, 0
             if writer is None:
-                path = root / DATA_PATH.format(chunk_index=chunk_index, file_index=file_index)
-                path.parent.mkdir(parents=True, exist_ok=True)
-                writer = pq.ParquetWriter(path, schema=table.schema, compression="snappy")
+                data_path = root / DATA_PATH.format(chunk_index=chunk_index, file_index=file_index)
+                data_path.parent.mkdir(parents=True, exist_ok=True)
+                writer = pq.ParquetWriter(data_path, schema=table.schema, compression="snappy")
                 file_bytes = 0
             writer.write_table(table)
             file_bytes += table.nbytes
@@ -276,6 +462,7 @@ def export_lerobot(
                      if (s := _stats(columns[key], features[key])) is not None}
             episode_stats.append(stats)
             frame_counts.append(episode.length)
+            target = _target_of(episode.path, episode.meta, episode.object_names)
             row: dict[str, Any] = {
                 "episode_index": episode_index,
                 "tasks": [task],
@@ -286,8 +473,10 @@ def export_lerobot(
                 "dataset_to_index": total_frames + episode.length,
                 "meta/episodes/chunk_index": 0,
                 "meta/episodes/file_index": 0,
-                "tandem/episode_id": episode.meta.episode_id,
+                "tandem/episode_id": episode_id,
+                "tandem/recording_id": recording_id,
                 "tandem/session_id": episode.meta.session_id,
+                "tandem/target_object": target or "",
                 "tandem/outcome": episode.outcome or "",
                 "tandem/seed": -1 if episode.meta.seed is None else int(episode.meta.seed),
                 "tandem/intervention_frames": int(episode.intervention.sum()),
@@ -314,7 +503,7 @@ def export_lerobot(
         "chunks_size": CHUNKS_SIZE,
         "data_files_size_in_mb": DATA_FILE_SIZE_IN_MB,
         "video_files_size_in_mb": 200,
-        "fps": fps,
+        "fps": plan.fps,
         "splits": {"train": f"0:{len(episode_rows)}"},
         "data_path": DATA_PATH,
         "video_path": None,
@@ -324,4 +513,4 @@ def export_lerobot(
     (root / "meta" / "stats.json").write_text(
         json.dumps(_merge_stats(episode_stats, frame_counts), indent=2))
     return LeRobotExport(root=root, repo_id=repo_id, episodes=len(episode_rows),
-                         frames=total_frames, fps=fps, features=features)
+                         frames=total_frames, fps=plan.fps, features=features)

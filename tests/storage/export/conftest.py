@@ -4,26 +4,50 @@ from __future__ import annotations
 
 import importlib
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from storage.recording import EpisodeRecorder
-from storage.recording.step import EpisodeMeta
+from storage.recording.step import EpisodeMeta, StepRecord
 from storage.recording.synthetic import synthetic_meta, synthetic_step
 
 
+def _pose(rng: np.random.Generator) -> np.ndarray:
+    quat = rng.standard_normal(4)
+    return np.concatenate([rng.standard_normal(3), quat / np.linalg.norm(quat)]).astype(np.float32)
+
+
 def _record(path: Path, steps: int, *, seed: int = 0, episode_id: str = "ep",
-            outcome: str = "succeeded", meta: EpisodeMeta | None = None) -> Path:
+            outcome: str = "succeeded", meta: EpisodeMeta | None = None,
+            objects: Sequence[str] | None = None,
+            sources: Sequence[tuple[str, str]] | None = None,
+            points: int | None = 512,
+            edit: Callable[[StepRecord], None] | None = None) -> Path:
+    """A recording made by the real recorder.
+
+    ``objects``: the step's object names, target first, as a pick_place session records them
+    (the target is also named in ``meta.extra["target_object"]``); default the synthetic cube.
+    ``sources``: (control_source, trigger) per step, cycled. ``edit`` changes each step last.
+    """
     rng = np.random.default_rng(seed)
-    recorder = EpisodeRecorder(path, meta or synthetic_meta(episode_id))
+    meta = meta or synthetic_meta(episode_id)
+    if objects is not None:
+        meta.extra["target_object"] = objects[0]
+    recorder = EpisodeRecorder(path, meta)
     for i in range(steps):
-        step = synthetic_step(i, rng)
+        step = synthetic_step(i, rng, points=points)
         if i % 4 == 3:
             step.policy_proposal = None  # some steps without a proposal
             step.switch_prob = None
+        if objects is not None:
+            step.object_poses = {name: _pose(rng) for name in objects}
+        if sources is not None:
+            step.control_source, step.trigger = sources[i % len(sources)]
+        if edit is not None:
+            edit(step)
         recorder.write(step)
         time.sleep(0.0005)
     recorder.event("control_change", steps // 2, {"to": "policy:grasp"})

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import h5py
+import numpy as np
 import pytest
 
 from server.cli import main
@@ -19,10 +20,13 @@ from storage.db import (
     create_episode,
     create_session,
     finish_episode,
+    get_episode,
     sqlite_url_for,
     upgrade_database,
 )
 from storage.objectstore import LocalObjectStore
+from storage.recording import iter_steps
+from storage.recording.step import is_intervention
 
 
 @pytest.fixture
@@ -53,6 +57,100 @@ def test_export_lerobot_selects_with_episode_filters(tmp_path: Path, data_dir: P
     assert info["total_episodes"] == 2 and info["total_frames"] == 12
     assert "observation.points" not in info["features"]
     assert "2 episodes" in capsys.readouterr().out
+
+
+#: (control_source, trigger) pairs the recorder accepts: every control source of the contract.
+CONTROL = [("human", "manual"), ("policy:grasp", "switcher"), ("human:correction",
+           "takeover:button"), ("policy:task", "manual"), ("hold", "manual")]
+#: pick_place draws its target per episode; "box" is the task's fixture.
+TARGETS = ["cylinder_00", "capsule_02", "mug_01", "cube_03"]
+
+
+def test_export_lerobot_of_many_pick_place_objects_loads_frame_by_frame(
+        tmp_path: Path, make_recording: Callable[..., Path], lerobot_dataset_class: type) -> None:
+    """Twelve episodes, four target objects: one dataset, every frame checked against its file."""
+    directory = tmp_path / "data"
+    directory.mkdir()
+    url = sqlite_url_for(directory)
+    upgrade_database(url)
+    store = LocalObjectStore(directory)
+    recorded: dict[str, tuple[Path, str]] = {}  # index id -> (recording, target object)
+    with Database.open(url) as database, database.transaction() as tx:
+        session = create_session(tx, task="pick_place", robot="xarm7_ability", mode="shared")
+        for i in range(12):
+            target = TARGETS[i % len(TARGETS)]
+            # Rotated and cut so that episodes differ in who drove when.
+            sources = (CONTROL[i % 5:] + CONTROL[:i % 5])[: 2 + i % 4]
+            status = "failed" if i % 5 == 4 else "succeeded"
+            path = make_recording(f"{session.id}-{i:04d}", 5 + i % 4, seed=i, outcome=status,
+                                  objects=[target, "box"], sources=sources)
+            key = f"recordings/{session.id}/{path.name}"
+            store.put_file(key, path)
+            episode = create_episode(tx, session.id, seed=i, recording_key=key)
+            finish_episode(tx, episode.id, status=status, step_count=5 + i % 4)
+            recorded[str(episode.id)] = (path, target)
+
+    out = tmp_path / "lerobot"
+    assert main(["export", "lerobot", str(out), "--data-dir", str(directory),
+                 "--repo-id", "tandem/pick_place"]) == 0
+    dataset = lerobot_dataset_class("tandem/pick_place", root=out)
+    assert dataset.num_episodes == 12
+    names = dataset.features["observation.environment_state"]["names"]
+    assert names[:7] == [f"target.{a}" for a in ("x", "y", "z", "qw", "qx", "qy", "qz")]
+    assert names[7] == "box.x" and len(names) == 14
+
+    seen: set[str] = set()
+    index = 0
+    with Database.open(url) as database, database.read() as tx:
+        for episode_index in range(dataset.num_episodes):
+            row = dataset.meta.episodes[episode_index]
+            episode_id = row["tandem/episode_id"]
+            path, target = recorded[episode_id]
+            assert str(get_episode(tx, episode_id).id) == episode_id  # joins back to the index
+            assert row["tandem/recording_id"] == path.stem  # <session>-<index>, kept too
+            assert row["tandem/target_object"] == target
+            steps = list(iter_steps(path))
+            assert row["length"] == len(steps)
+            assert row["tandem/intervention_frames"] == sum(
+                is_intervention(s.control_source) for s in steps)
+            for frame, step in enumerate(steps):
+                item = dataset[index]
+                index += 1
+                assert item["episode_index"].item() == episode_index
+                assert item["frame_index"].item() == frame
+                assert item["episode_id"] == episode_id
+                assert item["control_source"] == step.control_source
+                assert item["trigger"] == step.trigger
+                assert item["intervention"].item() == is_intervention(step.control_source)
+                assert item["target_object"] == target
+                state = item["observation.environment_state"].numpy()
+                np.testing.assert_array_equal(state[:7], step.object_poses[target])
+                np.testing.assert_array_equal(state[7:], step.object_poses["box"])
+            seen.add(target)
+    assert index == len(dataset)  # every frame was visited
+    assert seen == set(TARGETS)
+    sources = {dataset[i]["control_source"] for i in range(len(dataset))}
+    assert sources == {source for source, _ in CONTROL}
+
+
+def test_export_lerobot_refuses_two_robots_and_writes_nothing(
+        tmp_path: Path, data_dir: Path, make_recording: Callable[..., Path],
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from storage.recording.synthetic import synthetic_meta
+
+    meta = synthetic_meta("panda-0000", joints=9)
+    meta.robot = "panda"
+    url = sqlite_url_for(data_dir)
+    with Database.open(url) as database, database.transaction() as tx:
+        session = create_session(tx, task="pick_place", robot="panda", mode="shared")
+        key = f"recordings/{session.id}/panda-0000.mcap"
+        LocalObjectStore(data_dir).put_file(key, make_recording("panda-0000", 4, meta=meta))
+        episode = create_episode(tx, session.id, seed=1, recording_key=key)
+        finish_episode(tx, episode.id, status="succeeded", step_count=4)
+    out = tmp_path / "exports" / "mixed"
+    assert main(["export", "lerobot", str(out), "--data-dir", str(data_dir)]) == 1
+    assert "robot" in capsys.readouterr().err
+    assert not (tmp_path / "exports").exists()
 
 
 def test_export_maniskill_of_all_finished_episodes(tmp_path: Path, data_dir: Path) -> None:

@@ -9,9 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from storage.errors import StorageError
 from storage.export.errors import ExportError
-from storage.export.lerobot import export_lerobot
+from storage.export.lerobot import IncompatibleEpisodesError, export_lerobot
 from storage.recording import read_episode
+from storage.recording.step import EpisodeMeta, StepRecord
 from storage.recording.synthetic import synthetic_meta
 
 
@@ -45,7 +47,11 @@ def test_lerobot_loads_the_export_with_provenance_columns(
 
     # Provenance survives in the episode table, and stats cover the numeric features.
     assert dataset.meta.episodes[1]["tandem/outcome"] == "failed"
+    # Without the index's ids (no database behind this export) the recordings' ids stand in.
     assert dataset.meta.episodes[0]["tandem/episode_id"] == "a"
+    assert dataset.meta.episodes[0]["tandem/recording_id"] == "a"
+    assert item["episode_id"] == "b" and item["target_object"] == "cube"
+    assert dataset.meta.episodes[1]["tandem/target_object"] == "cube"
     stats = dataset.meta.stats
     assert stats["observation.state"]["mean"].shape == (13,)
     assert "control_source" not in stats
@@ -75,12 +81,67 @@ def test_export_refuses_bad_input(tmp_path: Path, make_recording: Callable[..., 
     (tmp_path / "full" / "file").write_text("x")
     with pytest.raises(ExportError, match="not empty"):
         export_lerobot([recording], tmp_path / "full")
-    other = make_recording("b", 3, meta=_other_robot())
-    with pytest.raises(ExportError, match="robot"):
-        export_lerobot([recording, other], tmp_path / "mixed")
+    with pytest.raises(ExportError, match="episode ids"):
+        export_lerobot([recording], tmp_path / "x", episode_ids=["one", "two"])
+    assert not (tmp_path / "x").exists()
 
 
-def _other_robot():
-    meta = synthetic_meta("b")
+def _other_robot(name: str) -> EpisodeMeta:
+    meta = synthetic_meta(name, joints=9)
     meta.robot = "panda"
     return meta
+
+
+def _listing(directory: Path) -> list[str]:
+    return sorted(str(p.relative_to(directory)) for p in directory.rglob("*"))
+
+
+def test_episodes_that_cannot_share_a_dataset_are_refused_before_writing(
+        tmp_path: Path, make_recording: Callable[..., Path]) -> None:
+    xarm = [make_recording(f"x{i}", 3, seed=i, objects=["cylinder_00", "box"]) for i in range(3)]
+    # The odd one out comes last: the check reads every episode before the first is written.
+    panda = make_recording("panda", 3, meta=_other_robot("panda"), objects=["cube_01", "box"])
+    other_task = make_recording("insert", 3, objects=["can_00", "container"])
+
+    def wider_action(step: StepRecord) -> None:
+        step.action = np.zeros(14, np.float32)
+        step.policy_proposal = None
+
+    wider = make_recording("wider", 3, objects=["cube_01", "box"], edit=wider_action)
+    out = tmp_path / "out"
+    out.mkdir()
+    before = _listing(tmp_path)
+    for odd, reason in ((panda, "robot"), (other_task, "fixtures"), (wider, "action size")):
+        with pytest.raises(IncompatibleEpisodesError, match=reason):
+            export_lerobot([*xarm, odd], out / "dataset")
+        assert _listing(tmp_path) == before, f"{reason}: something was written"
+
+
+def test_an_export_failing_midway_leaves_nothing_behind(
+        tmp_path: Path, make_recording: Callable[..., Path]) -> None:
+    good = [make_recording(f"g{i}", 4, seed=i, objects=[f"obj_{i}", "box"]) for i in range(3)]
+
+    def box_vanishes(step: StepRecord) -> None:
+        # Its first step is fine (the pre-write check passes); its third drops the box, which
+        # only the full read finds, after three episodes were written.
+        if step.episode_step == 2:
+            del step.object_poses["box"]
+
+    late = make_recording("late", 4, objects=["obj_9", "box"], edit=box_vanishes)
+    corrupt = tmp_path / "corrupt.mcap"
+    corrupt.write_bytes(good[0].read_bytes()[: good[0].stat().st_size // 2])
+    out = tmp_path / "exports"
+    out.mkdir()
+    (out / "empty").mkdir()  # an empty target is allowed, and must stay as it was on failure
+    before = _listing(tmp_path)
+    with pytest.raises(ExportError, match="mid-episode"):
+        export_lerobot([*good, late], out / "nested" / "dataset")
+    assert _listing(tmp_path) == before
+    with pytest.raises(StorageError, match="not a readable MCAP"):  # refused before writing
+        export_lerobot([*good, corrupt], out / "empty")
+    assert _listing(tmp_path) == before
+
+    # And the same selection without the bad episode fills the empty target.
+    result = export_lerobot(good, out / "empty", include_points=False)
+    assert result.episodes == 3 and (out / "empty" / "meta" / "info.json").is_file()
+    assert sorted(p.name for p in out.iterdir()) == ["empty"]  # no staging directory is left
