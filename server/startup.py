@@ -1,10 +1,15 @@
 """What the server does before it accepts connections: data dir, schema, crashed recordings.
 
 1. Upgrade the database schema (idempotent).
-2. Recover recordings a crash left as ``.partial`` files into valid MCAP files, and mark their
-   episodes ``interrupted`` with the steps the file really holds. This runs before any worker
-   starts: a ``.partial`` being written by a live recorder would look like a crashed one.
-3. Mark whatever the previous server left running (episodes, sessions) ``interrupted``.
+2. Recover recordings a crash left as ``.partial`` files into valid MCAP files. This runs
+   before any worker starts: a ``.partial`` being written by a live recorder would look like a
+   crashed one.
+3. Rebuild, from their recordings, the episodes of every session the previous run left live,
+   and of every recovered recording (:mod:`server.sessions.reconcile`): the index then holds
+   exactly the steps, control segments and outcome the files hold. A worker that outlived its
+   server closed its file ``interrupted`` (reason ``server_gone``); a file recovered from a
+   ``.partial`` is ``interrupted`` too, with the reason ``server_restart``.
+4. Mark whatever is still running (episodes without a recording, sessions) ``interrupted``.
 
 All of it blocks on I/O, so it runs in a thread.
 """
@@ -16,12 +21,13 @@ import logging
 
 from sqlalchemy import select
 
-from server.sessions.db_journal import DatabaseJournal, recording_key
+from server.sessions.db_journal import DatabaseJournal
+from server.sessions.reconcile import reconcile_session
 from server.settings import TandemSettings
-from storage.db import Database, mark_episode_interrupted, mark_unfinished_interrupted
+from storage.db import Database, mark_unfinished_interrupted
 from storage.db.migrate import upgrade_database
-from storage.db.models import Episode
-from storage.errors import StorageError
+from storage.db.models import CollectionSession
+from storage.db.sessions import FINAL_SESSION_STATUSES
 from storage.objectstore import open_object_store
 from storage.recording import recover_interrupted
 
@@ -36,26 +42,30 @@ def _prepare(settings: TandemSettings) -> DatabaseJournal:
     upgrade_database(settings.database_url)
     database = Database.open(settings.database_url)
     store = open_object_store(settings.object_store_url)
+    journal = DatabaseJournal(database, store, settings.recordings_dir)
     recovered = recover_interrupted(settings.recordings_dir)
+    for recording in recovered:
+        log.warning("recovered interrupted recording %s (%d steps)", recording.path,
+                    recording.steps_recovered)
     with database.transaction() as tx:
-        for recording in recovered:
-            session_id = recording.path.parent.name
-            key = recording_key(session_id, recording.path)
-            episode = tx.scalars(select(Episode).where(Episode.recording_key == key)).first()
-            log.warning("recovered interrupted recording %s (%d steps)", recording.path,
-                        recording.steps_recovered)
-            if episode is None:
-                continue
-            try:
-                mark_episode_interrupted(tx, episode.id, step_count=recording.steps_recovered,
-                                         reason=RESTART_REASON, recording_key=key)
-            except StorageError:  # it had finished; the partial was a late copy
-                pass
+        live = tx.scalars(select(CollectionSession.id)
+                          .where(CollectionSession.status.not_in(FINAL_SESSION_STATUSES)))
+        sessions = {str(session_id) for session_id in live}
+        sessions |= {recording.path.parent.name for recording in recovered}
+        rebuilt = []
+        for session_id in sorted(sessions):
+            rebuilt += reconcile_session(tx, session_id, settings.recordings_dir,
+                                         crash_reason=RESTART_REASON, adopt_orphans=True)
         left = mark_unfinished_interrupted(tx, reason=RESTART_REASON)
+    for path in rebuilt:  # e.g. to S3: the previous run died before it could upload them
+        journal.publish(path.parent.name, path)
+    if rebuilt:
+        log.warning("rebuilt %d episodes of the previous run from their recordings",
+                    len(rebuilt))
     if left.sessions or left.episodes:
         log.warning("marked %d sessions and %d episodes of the previous run interrupted",
                     len(left.sessions), len(left.episodes))
-    return DatabaseJournal(database, store, settings.recordings_dir)
+    return journal
 
 
 async def prepare_storage(settings: TandemSettings) -> DatabaseJournal:

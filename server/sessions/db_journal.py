@@ -5,6 +5,10 @@ each in its own transaction, so the index is written in the order things happene
 loop never waits for the database. A failed write is logged and the next one goes on: the
 recordings (written by the workers) are the primary data, the index can be rebuilt from them.
 
+Every recording, once finished (closed by its worker, or recovered after the worker died), is
+the truth the index is rebuilt from (:mod:`server.sessions.reconcile`): the live rows written
+from events are a running summary, the reconciled ones what the file holds.
+
 Finished recordings are published to the object store under ``recordings/<session>/<file>``.
 With the default local store rooted at the data directory that key IS the file the worker wrote,
 so nothing is copied; with S3 the file is uploaded.
@@ -22,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from server.sessions.reconcile import reconcile_file, reconcile_session, recording_key
 from storage.db import (
     Database,
     append_control_segment,
@@ -51,7 +56,7 @@ _DB_STATUS = {"starting": None, "ready": None, "running": "running", "paused": "
               "ended": "ended", "failed": "failed"}
 # A worker's control event fields that the control segment itself stores ("previous" is the
 # segment before it); the rest are details of the change.
-CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous"})
+CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous", "sim_time"})
 
 
 @dataclass
@@ -63,10 +68,6 @@ class _EpisodeRow:
 @dataclass
 class _SessionRows:
     episodes: dict[int, _EpisodeRow] = field(default_factory=dict)
-
-
-def recording_key(session_id: str, path: Path) -> str:
-    return f"recordings/{session_id}/{path.name}"
 
 
 class DatabaseJournal:
@@ -137,7 +138,11 @@ class DatabaseJournal:
             self._submit(lambda tx: set_session_status(tx, session.id, status, reason=reason))
 
     def session_failed(self, session: LiveSession, reason: str) -> None:
-        """The worker died: recover its recordings, mark the episode interrupted."""
+        """The worker died: recover its unfinished recordings, rebuild their episodes from them.
+
+        The server's own ``interrupted`` (queued just before, with the steps it knew) is
+        overwritten by what the recovered file holds; the index's reason stays the server's.
+        """
         rows = self._rows.get(session.id)
         directory = self.recordings_dir / session.id
 
@@ -145,19 +150,13 @@ class DatabaseJournal:
             from storage.recording import recover_interrupted
 
             for recovered in recover_interrupted(directory):
-                index = (recovered.meta.extra or {}).get("episode_index") if recovered.meta else None
-                row = rows.episodes.get(index) if rows is not None and index is not None else None
-                key = self._publish(session.id, recovered.path)
-                if row is None:
-                    continue
-                try:  # idempotent for an episode already marked interrupted
-                    mark_episode_interrupted(tx, row.id, step_count=recovered.steps_recovered,
-                                             reason=reason[:200], recording_key=key)
-                except StorageError:  # it finished while its file was being closed
-                    log.warning("episode %s finished before the crash; kept as is", row.id)
-                row.running = False
+                self.publish(session.id, recovered.path)
                 log.warning("session %s: recovered %s (%d steps)", session.id, recovered.path,
                             recovered.steps_recovered)
+            reconcile_session(tx, session.id, self.recordings_dir, crash_reason=reason[:200])
+            if rows is not None:
+                for row in rows.episodes.values():
+                    row.running = False
 
         self._submit(recover)
 
@@ -207,7 +206,8 @@ class DatabaseJournal:
                 control = data.get("control") or {}
                 if control:
                     append_control_segment(tx, row.id, source=control["source"],
-                                           trigger=control["trigger"], start_step=0)
+                                           trigger=control["trigger"], start_step=0,
+                                           start_sim_time=control.get("sim_time"))
             if event.kind == "control":
                 if row is not None and row.running and data.get("signal") != "episode_over":
                     # The rest of the change (arbiter state, versions, switch threshold) goes
@@ -215,10 +215,13 @@ class DatabaseJournal:
                     details = {k: v for k, v in data.items() if k not in CONTROL_CORE_FIELDS}
                     append_control_segment(tx, row.id, source=data["source"],
                                            trigger=data["trigger"], start_step=event.step or 0,
-                                           details=details)
+                                           start_sim_time=data.get("sim_time"), details=details)
                 return
             if event.kind == "recording_closed" and data.get("path"):
-                self._publish(session.id, Path(data["path"]))
+                path = Path(data["path"])
+                if row is not None:  # the file is the truth: the index follows it
+                    reconcile_file(tx, row.id, path)
+                self.publish(session.id, path)
             append_event(tx, kind=event.kind, session_id=session.id,
                          episode_id=row.id if row is not None else None, step=event.step,
                          payload=data)
@@ -227,7 +230,8 @@ class DatabaseJournal:
 
     # ------------------------------------------------------------------ object store
 
-    def _publish(self, session_id: str, path: Path) -> str | None:
+    def publish(self, session_id: str, path: Path) -> str | None:
+        """Put a finished recording in the object store (a no-op for the local default)."""
         key = recording_key(session_id, path)
         if self.store is None or not path.exists():
             return key

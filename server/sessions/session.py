@@ -283,6 +283,10 @@ class LiveSession:
                 future.set_result(message)
         elif isinstance(message, LoopReport):
             self.loop_report = message
+            current = self.current_episode
+            if (current is not None and current.status == "running"
+                    and current.index == message.episode):
+                current.steps = message.episode_steps  # the live count the detail shows
         elif isinstance(message, WorkerReady):
             self.alignments = message.alignments
             self.control_hz = message.control_hz

@@ -5,8 +5,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-# Outcomes use the storage vocabulary (storage.db.vocabulary.EpisodeStatus).
+# Outcomes use the storage vocabulary (storage.db.vocabulary.EpisodeStatus). INTERRUPTED: a
+# crash cut the episode short and nobody decided how it ended (here: the server vanished); the
+# recording and the index say the same word (docs/architecture.md, "After a crash").
 SUCCEEDED, FAILED, ABORTED = "succeeded", "failed", "aborted"
+INTERRUPTED = "interrupted"
 
 
 @dataclass

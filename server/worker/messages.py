@@ -161,6 +161,10 @@ class LoopReport:
     switcher_ms_p99: float | None = None
     grasp_plan_ms_max: float | None = None
     """Assisted modes: the slowest grasp plan at a hand-over so far."""
+    episode: int | None = None
+    """The episode in progress (None between episodes), and the steps it has taken so far:
+    what the session detail shows as the running episode's ``steps``."""
+    episode_steps: int = 0
 
 
 @dataclass(frozen=True)

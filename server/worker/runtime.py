@@ -37,7 +37,7 @@ from server.arbiter import (
 )
 from server.worker.assist.controller import AssistController
 from server.worker.clock import FixedRateClock
-from server.worker.episode import ABORTED, FAILED, SUCCEEDED, Episode, task_outcome
+from server.worker.episode import ABORTED, FAILED, INTERRUPTED, SUCCEEDED, Episode, task_outcome
 from server.worker.mailbox import InputMailbox, MailboxBatch
 from server.worker.messages import (
     STATE_SLOT,
@@ -155,7 +155,7 @@ class SessionRuntime:
             batch = mailbox.take()
             if batch.server_gone:
                 log.warning("server went away; ending session %s", self.config.session_id)
-                self.end_session("server_gone")
+                self.end_session("server_gone", outcome=INTERRUPTED)
                 break
             self.tick(batch)
             self.clock.wait_next()
@@ -316,7 +316,8 @@ class SessionRuntime:
             "episode_id": self._episode_id(index), "task": self.config.task,
             "robot": self.config.robot, "target_object": self.obs.target_object,
             "recording": str(self.recording.path) if self.recording is not None else None,
-            "control": {"source": self.arbiter.source.value, "trigger": self.arbiter.trigger},
+            "control": {"source": self.arbiter.source.value, "trigger": self.arbiter.trigger,
+                        "sim_time": self.obs.sim_time},
             **self._versions(),
         })
         self.clock.rebase()  # a reset is not a control step: do not count it as an overrun
@@ -341,9 +342,9 @@ class SessionRuntime:
                 lambda summary, error: self._recording_closed(index, summary, error)))
         self._transition(self.arbiter.apply(Signal.EPISODE_OVER), recorded=False)
 
-    def end_session(self, reason: str) -> None:
+    def end_session(self, reason: str, *, outcome: str = ABORTED) -> None:
         if self.episode is not None and self.episode.active:
-            self._end_episode(ABORTED, reason)
+            self._end_episode(outcome, reason)
         self.finished = True
 
     def _episode_id(self, index: int) -> str:
@@ -421,7 +422,8 @@ class SessionRuntime:
             self.mapper.release()  # a hold opens the clutch: no jump when input comes back
         self._authority_changed(transition)
         data = {"source": transition.target.value, "trigger": transition.trigger,
-                "previous": transition.source.value, "signal": transition.signal.value}
+                "previous": transition.source.value, "signal": transition.signal.value,
+                "sim_time": self.obs.sim_time}
         if self.assist is not None:
             data.update(state=transition.state.value, previous_state=transition.previous_state.value,
                         hand_held=self.arbiter.hand_held, **self._versions(), **(extra or {}))
@@ -646,7 +648,7 @@ class SessionRuntime:
         self.outlet.send(StateUpdate(state), coalesce=STATE_SLOT)
 
     def report(self) -> LoopReport:
-        assist = self.assist
+        assist, episode = self.assist, self.episode
         return LoopReport(
             ticks=self.ticks, steps=self.steps, overruns=self.clock.overruns,
             max_lateness_ms=self.clock.max_lateness_s * 1000.0,
@@ -658,4 +660,6 @@ class SessionRuntime:
             switcher_ms_p50=_percentile(assist.switcher_ms, 50) if assist else None,
             switcher_ms_p99=_percentile(assist.switcher_ms, 99) if assist else None,
             grasp_plan_ms_max=max(assist.plan_ms) if assist and assist.plan_ms else None,
+            episode=episode.index if episode is not None and episode.active else None,
+            episode_steps=episode.steps if episode is not None and episode.active else 0,
         )

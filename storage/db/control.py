@@ -44,8 +44,9 @@ def append_control_segment(
 ) -> ControlSegment:
     """Hand control to ``source`` from ``start_step`` on; the open segment ends there.
 
-    Segments tile the episode: the previous segment becomes ``[its start, start_step)``.
-    ``start_step`` may not go back before the open segment's start. With ``record_event`` a
+    Segments tile the episode: the previous segment becomes ``[its start, start_step)``; an open
+    segment that has no step yet (``start_step`` equals its start) is replaced instead, so that
+    no segment is empty. ``start_step`` may not go back before the open segment's start. With ``record_event`` a
     ``control_change`` event (previous source, new source, trigger) is appended too; ``details``
     (the arbiter's state, the policy versions, the switch threshold...) go into its payload
     beside those, which they cannot overwrite.
@@ -63,23 +64,33 @@ def append_control_segment(
     if policy_version_id is not None:
         version_id = fetch(db, PolicyVersion, policy_version_id).id
     previous = current_control_segment(db, episode.id)
-    if previous is not None:
-        if step < previous.start_step:
-            raise InvalidValueError(
-                f"start_step {step} is before the open segment's start {previous.start_step}"
-            )
-        _close(previous, step, sim_time, moment)
-    segment = ControlSegment(
-        episode_id=episode.id,
-        ordinal=0 if previous is None else previous.ordinal + 1,
-        source=control,
-        trigger=trigger,
-        start_step=step,
-        start_sim_time=sim_time,
-        started_at=moment,
-        policy_version_id=version_id,
-    )
-    insert(db, segment, f"control segment {segment.ordinal} of episode {episode.id} exists")
+    previous_source = None if previous is None else previous.source
+    if previous is not None and step < previous.start_step:
+        raise InvalidValueError(
+            f"start_step {step} is before the open segment's start {previous.start_step}"
+        )
+    if previous is not None and step == previous.start_step:
+        # The open segment drove no step (e.g. the hold an episode starts in, left at once when
+        # the operator's first input arrives): it is replaced, so no segment is ever empty.
+        segment = previous
+        segment.source, segment.trigger, segment.policy_version_id = control, trigger, version_id
+        if sim_time is not None:
+            segment.start_sim_time = sim_time
+        db.flush()
+    else:
+        if previous is not None:
+            _close(previous, step, sim_time, moment)
+        segment = ControlSegment(
+            episode_id=episode.id,
+            ordinal=0 if previous is None else previous.ordinal + 1,
+            source=control,
+            trigger=trigger,
+            start_step=step,
+            start_sim_time=sim_time,
+            started_at=moment,
+            policy_version_id=version_id,
+        )
+        insert(db, segment, f"control segment {segment.ordinal} of episode {episode.id} exists")
     if record_event:
         append_event(
             db,
@@ -91,7 +102,7 @@ def append_control_segment(
             payload={
                 **extra,
                 "source": control.value,
-                "previous_source": None if previous is None else previous.source.value,
+                "previous_source": None if previous_source is None else previous_source.value,
                 "trigger": trigger,
                 "segment": segment.ordinal,
             },
@@ -130,10 +141,15 @@ def close_open_segment(
 ) -> None:
     """End the open segment at ``end_step`` (the episode ended); used by ``storage.db.episodes``."""
     segment = current_control_segment(db, episode_id)
-    if segment is not None:
-        # A crash can leave the index behind the recording in either direction; never let the
-        # segment end before it began.
-        _close(segment, max(end_step, segment.start_step), end_sim_time, ended_at)
+    if segment is None:
+        return
+    if end_step <= segment.start_step:
+        # It drove no step (control changed on the episode's last tick, or the index lags a
+        # crashed recording, which reconciliation rebuilds): no segment is ever empty.
+        db.delete(segment)
+        db.flush()
+        return
+    _close(segment, end_step, end_sim_time, ended_at)
 
 
 def append_event(

@@ -183,6 +183,22 @@ def iter_steps(path: str | os.PathLike[str]) -> Iterator[StepRecord]:
             raise RecordingFormatError(f"cannot read steps of {path}: {exc}") from exc
 
 
+def iter_step_provenance(path: str | os.PathLike[str]) -> Iterator[tuple[int, float, int, str, str]]:
+    """``(episode_step, sim_time, wall_time_ns, control_source, trigger)`` of every step, in
+    order; only the step messages are decoded (no points, env states or arrays)."""
+    path = Path(path)
+    _check_finished(path)
+    with _open_reader(path) as reader:
+        try:
+            for _, _, message in reader.iter_messages(topics=[TOPIC_STEP], log_time_order=False):
+                step = json.loads(message.data)
+                yield (int(step["episode_step"]), float(step["sim_time"]),
+                       int(step["wall_time_ns"]), str(step["control_source"]),
+                       str(step["trigger"]))
+        except (*_READ_ERRORS, TypeError) as exc:
+            raise RecordingFormatError(f"cannot read the steps of {path}: {exc}") from exc
+
+
 def read_episode(
     path: str | os.PathLike[str],
 ) -> tuple[EpisodeMeta, Iterator[StepRecord], list[EpisodeEvent]]:

@@ -268,9 +268,11 @@ class EpisodeRecorder:
         If the writer has failed this raises :class:`RecorderFailedError` and leaves the
         ``.partial`` file for :func:`recover_interrupted`.
         """
-        if outcome not in OUTCOMES - {"interrupted"}:
+        # ``interrupted``: nobody decided the episode's outcome (its server vanished); recovery
+        # writes the same word into a file a crash left unfinished.
+        if outcome not in OUTCOMES:
             raise InvalidRecordError(
-                f"outcome must be one of succeeded, failed, aborted; got {outcome!r}"
+                f"outcome must be one of {', '.join(sorted(OUTCOMES))}; got {outcome!r}"
             )
         if final_env_state is not None and (not isinstance(final_env_state, dict)
                                             or not final_env_state):

@@ -95,7 +95,8 @@ def test_start_begins_episode_zero_with_the_session_seed(workcell, mapper) -> No
     _, outlet = make_runtime(workcell, mapper, None)
     start = outlet.events("episode_start")
     assert [(e.episode, e.data["seed"]) for e in start] == [(0, 3)]
-    assert start[0].data["control"] == {"source": "hold", "trigger": "failure:no_input"}
+    assert start[0].data["control"] == {"source": "hold", "trigger": "failure:no_input",
+                                        "sim_time": 0.0}
     assert any(isinstance(m, CommandResult) and m.ok for m in outlet.messages)
 
 

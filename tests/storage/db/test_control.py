@@ -173,3 +173,30 @@ def test_event_input_is_validated(database: Database) -> None:
             append_event(tx, kind="marker", session_id=session.id, sim_time=float("nan"))
         with pytest.raises(InvalidValueError, match="payload"):
             append_event(tx, kind="marker", session_id=session.id, payload={1: "x"})  # type: ignore[dict-item]
+
+
+def test_no_segment_is_ever_empty(database: Database) -> None:
+    """The hold an episode starts in, left before its first step, is replaced, not kept as a
+    zero-length segment; a change on the last tick leaves no empty segment at the end."""
+    with database.transaction() as tx:
+        episode = new_episode(tx, new_session(tx), started_at=at(0))
+        append_control_segment(tx, episode.id, source="hold", trigger="failure:no_input",
+                               start_step=0)
+        append_control_segment(tx, episode.id, source="human", trigger="manual", start_step=0,
+                               start_sim_time=0.0)
+        append_control_segment(tx, episode.id, source="policy:grasp", trigger="switcher",
+                               start_step=20, start_sim_time=1.0)
+        append_control_segment(tx, episode.id, source="human", trigger="manual", start_step=35,
+                               start_sim_time=1.75)
+        finish_episode(tx, episode.id, status="succeeded", step_count=35, ended_at=at(4))
+    with database.read() as tx:
+        segments = list_control_segments(tx, episode.id)
+        changes = list_events(tx, episode_id=episode.id, kind="control_change")
+    assert [(s.ordinal, s.source, s.trigger, s.start_step, s.end_step, s.start_sim_time)
+            for s in segments] == [
+        (0, ControlSource.HUMAN, "manual", 0, 20, 0.0),
+        (1, ControlSource.POLICY_GRASP, "switcher", 20, 35, 1.0),
+    ]
+    # The history of changes keeps every one, in order.
+    assert [(e.payload["previous_source"], e.payload["source"]) for e in changes] == [
+        (None, "hold"), ("hold", "human"), ("human", "policy:grasp"), ("policy:grasp", "human")]

@@ -1,0 +1,85 @@
+"""One truth: an episode's index rows rebuilt from its recording.
+
+The recording is the primary data (every step, with who drove it); the database index
+summarises it (step count, control segments, outcome) so that queries need no file scans. The
+server writes the index live from the worker's events, and those can be lost or cut short by a
+crash of the server or the worker. So whenever a recording is finished — closed normally, or
+recovered after a crash — :func:`reconcile_episode` rewrites the episode's row and its control
+segments from the file: afterwards ``steps``, the segments and ``steps_by_source`` equal what
+the file holds, and the outcome in the index is the outcome word in the file.
+
+Control-change *events* are history (what the arbiter said, with its details) and are kept as
+they were written.
+"""
+
+from __future__ import annotations
+
+import uuid
+from datetime import UTC, datetime
+
+from sqlalchemy import delete
+from sqlalchemy.orm import Session
+
+from storage.db.models import ControlSegment, Episode
+from storage.db.rows import fetch
+from storage.db.vocabulary import ControlSource, EpisodeStatus, parse_enum
+from storage.recording.provenance import RecordedProvenance
+
+#: ``Episode.extra`` key saying the row was last rebuilt from its recording (and from which).
+RECONCILED_KEY = "reconciled_from"
+
+
+def _utc(wall_ns: int) -> datetime:
+    return datetime.fromtimestamp(wall_ns / 1e9, UTC)
+
+
+def reconcile_episode(
+    db: Session,
+    episode_id: uuid.UUID | str,
+    recorded: RecordedProvenance,
+    *,
+    failure_reason: str | None = None,
+    recording_key: str | None = None,
+) -> Episode:
+    """Make the episode's row and control segments say what ``recorded`` says.
+
+    ``failure_reason`` replaces the file's reason when the caller knows more (the server knows
+    the worker's exit code; the file only that its recorder died). A file without an outcome
+    record is ``interrupted``. Idempotent: reconciling twice writes the same rows.
+    """
+    episode = fetch(db, Episode, episode_id, for_update=True)
+    status = parse_enum(EpisodeStatus, recorded.outcome or EpisodeStatus.INTERRUPTED.value,
+                        "recorded outcome")
+    if status == EpisodeStatus.RUNNING:  # a file never says that; refuse rather than reopen
+        status = EpisodeStatus.INTERRUPTED
+    db.execute(delete(ControlSegment).where(ControlSegment.episode_id == episode.id))
+    db.flush()
+    for ordinal, run in enumerate(recorded.runs):
+        db.add(ControlSegment(
+            episode_id=episode.id, ordinal=ordinal,
+            source=parse_enum(ControlSource, run.source, "control source"), trigger=run.trigger,
+            start_step=run.start_step, end_step=run.end_step,
+            start_sim_time=run.start_sim_time, end_sim_time=run.end_sim_time,
+            started_at=max(_utc(run.start_wall_ns), episode.started_at),
+            ended_at=max(_utc(run.end_wall_ns), episode.started_at),
+        ))
+    episode.status = status
+    episode.step_count = recorded.steps
+    episode.sim_duration_s = recorded.sim_duration_s
+    if status == EpisodeStatus.SUCCEEDED:
+        episode.failure_reason = None
+    else:
+        episode.failure_reason = failure_reason or recorded.failure_reason or None
+    if episode.ended_at is None:
+        last_wall = recorded.runs[-1].end_wall_ns if recorded.runs else None
+        episode.ended_at = max(_utc(last_wall) if last_wall else datetime.now(UTC),
+                               episode.started_at)
+    if recording_key is not None:
+        episode.recording_key = recording_key
+    # A new dict: the JSON column only notices assignment, not mutation.
+    episode.extra = {**(episode.extra or {}), RECONCILED_KEY: recorded.path.name}
+    db.flush()
+    return episode
+
+
+__all__ = ["RECONCILED_KEY", "reconcile_episode"]
