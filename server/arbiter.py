@@ -4,7 +4,7 @@ The session worker turns what it sees each control step (operator connected? inp
 episode running? paused?) and what the operator asks for (intents) into `Signal`s; the arbiter
 answers with a `Transition` or nothing. Every transition is published as a ``control`` event and
 every recorded step carries the arbiter's current source and trigger (see "Per-step provenance"
-in DESIGN.md).
+in docs/architecture.md).
 
 The machine is a transition TABLE per mode rather than code paths: the assisted modes of issue 6
 are rows in the same machine, e.g. ``(HUMAN, GRASP_REQUESTED) -> (POLICY_GRASP, "manual")`` or

@@ -5,7 +5,7 @@ per-frame alignment (`welcome.alignment`): a rotation applied to the device's tr
 an operator who does not face the robot the way the frame convention assumes), a motion scale,
 and free-form per-device offsets (a controller's grip-to-wrist offset, a SpaceMouse's rest bias,
 hand size...). Bridges apply it on the operator side before they send, so the server and the
-recordings always see the input the operator's motion meant (DESIGN.md: Bunny-VisionPro
+recordings always see the input the operator's motion meant (Bunny-VisionPro
 re-averages 200 frames at every start; GELLO loses offsets on a power cycle).
 
 Keyed by (operator, device kind, device model): the same Quest used by two people is two

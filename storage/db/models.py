@@ -61,8 +61,8 @@ class Device(Base):
     """An input device (VR headset hand tracking, 6-DoF controller).
 
     Its calibration lives in `calibrations`, keyed by (operator, device kind, model), so that an
-    operator does not recalibrate at every start (the Bunny-VisionPro / GELLO complaint in
-    DESIGN.md).
+    operator does not recalibrate at every start (Bunny-VisionPro re-averages at
+    every start; GELLO loses offsets on a power cycle).
     """
 
     __tablename__ = "devices"

@@ -36,7 +36,7 @@ FINISHED_EPISODE_STATUSES = frozenset(
 
 
 class ControlSource(StrEnum):
-    """Who produced the applied action (see "Per-step provenance" in DESIGN.md)."""
+    """Who produced the applied action (see "Per-step provenance" in docs/architecture.md)."""
 
     HUMAN = "human"
     POLICY_GRASP = "policy:grasp"
