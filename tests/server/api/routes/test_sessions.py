@@ -144,14 +144,18 @@ def test_session_lifecycle(api: httpx.Client, live_server: LiveServer) -> None:
     assert first["recording_key"] == f"recordings/{session_id}/{recordings[0].name}"
     held = api.get("/api/v1/episodes", params={"session_id": session_id,
                                                "control_source": "hold"}).json()
-    assert held["total"] == 3  # every episode starts in hold (failure:no_input)
+    assert held["total"] == 3  # every episode starts in hold (no operator input yet)
     assert api.get("/api/v1/episodes", params={"status": "sleeping"}).status_code == 422
 
     # One episode in detail: its control segments tile its steps, in order ...
     detail = api.get(f"/api/v1/episodes/{first['id']}").json()
     assert (detail["id"], detail["steps"], detail["seed"]) == (first["id"], first["steps"], 7)
     segments = detail["control_segments"]
-    assert segments[0]["source"] == "hold" and segments[0]["trigger"] == "failure:no_input"
+    # The first recorded step is a hold (no operator yet); the zero-step hold the episode was
+    # opened in (failure:no_input) is not kept as an empty segment.
+    assert segments[0]["source"] == "hold" and segments[0]["trigger"].startswith("failure:")
+    assert all(s["end_step"] > s["start_step"] and s["start_sim_time"] is not None
+               for s in segments)
     assert [s["ordinal"] for s in segments] == list(range(len(segments)))
     assert segments[0]["start_step"] == 0 and segments[-1]["end_step"] == first["steps"]
     assert all(a["end_step"] == b["start_step"] for a, b in itertools.pairwise(segments))
