@@ -7,11 +7,13 @@ fail under CI (``CI`` set), like the PostgreSQL tests.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import NoReturn
 
 import pytest
+
+from tests.fixtures import services
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = [
@@ -20,10 +22,8 @@ CHROMIUM_ARGS = [
 ]
 
 
-def unavailable(reason: str) -> None:
-    if os.environ.get("CI"):
-        pytest.fail(f"{reason}: CI must run the browser tests (scripts/setup.sh installs it)")
-    pytest.skip(reason)
+def unavailable(reason: str) -> NoReturn:
+    services.unavailable("Chromium", reason, "scripts/setup.sh installs it from Debian's packages")
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ import pytest
 from storage.recording import EpisodeRecorder
 from storage.recording.step import EpisodeMeta, StepRecord
 from storage.recording.synthetic import synthetic_meta, synthetic_step
+from tests.fixtures.services import require_module
 
 
 def _pose(rng: np.random.Generator) -> np.ndarray:
@@ -78,7 +79,7 @@ def lerobot_dataset_class() -> type:
     defined. Defining just those two schemas lets the pure-Python torchvision (which LeRobot
     imports for image transforms we do not use) import; calling nms would still fail loudly.
     """
-    pytest.importorskip("lerobot", reason="install the lerobot extra (see storage/export)")
+    require_module("lerobot", "lerobot", "scripts/setup.sh installs the lerobot extra")
     import torch
 
     if not hasattr(torch.ops, "torchvision") or not hasattr(torch.ops.torchvision, "nms"):

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from storage.objectstore import LocalObjectStore, ObjectStore, S3ObjectStore
+from tests.fixtures.services import require_module
 
 REGION = "us-east-1"
 
@@ -16,7 +17,9 @@ REGION = "us-east-1"
 @pytest.fixture(scope="session")
 def s3_endpoint() -> Iterator[str]:
     """moto's S3-compatible HTTP server on 127.0.0.1 (a real socket, a real HTTP stack)."""
-    from moto.server import ThreadedMotoServer
+    server_module = require_module("moto.server", "an S3 server (moto)",
+                                   "pip install -e '.[dev]' installs moto")
+    ThreadedMotoServer = server_module.ThreadedMotoServer
 
     with pytest.MonkeyPatch.context() as patch:
         # boto3's credential chain needs something; moto accepts any key.
