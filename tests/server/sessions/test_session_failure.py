@@ -19,18 +19,20 @@ def test_killed_worker_fails_its_session_and_nothing_else(live_server: LiveServe
     session_id = created["id"]
     api = httpx.Client(base_url=live_server.base_url, timeout=60)
 
-    async def scenario() -> tuple[int | None, list]:
+    async def scenario() -> tuple[int | None, list, int]:
         operator = await OperatorSocket.join(live_server.ws_url, session_id,
                                              created["operator_token"])
         for i in range(20):  # drive a little, so the episode has recorded steps
             await operator.controller([0.0, 0.001 * i, 0.0], grip=1.0)
             await asyncio.sleep(0.05)
-        await operator.wait_for(lambda m: m.type == "state" and m.step >= 20)
+        seen = await operator.wait_for(lambda m: m.type == "state" and m.step >= 20)
         pid = api.get(f"/api/v1/sessions/{session_id}").json()["worker"]["pid"]
         os.kill(pid, signal.SIGKILL)
-        return await operator.closed(timeout=30)
+        code, messages = await operator.closed(timeout=30)
+        states = [m for m in messages if m.type == "state"]
+        return code, messages, max([seen.step] + [m.step for m in states])
 
-    code, messages = asyncio.run(scenario())
+    code, messages, last_seen = asyncio.run(scenario())
     assert code == CloseCode.SESSION_FAILED
     errors = [m for m in messages if m.type == "error"]
     assert errors and errors[-1].code == "session_failed" and errors[-1].fatal
@@ -48,7 +50,10 @@ def test_killed_worker_fails_its_session_and_nothing_else(live_server: LiveServe
     recordings = live_server.data_dir / "recordings" / session_id
     deadline = asyncio.run(_wait_for(lambda: list(recordings.glob("*.mcap")), 30))
     info = read_recording_info(deadline[0])
-    assert info.step_count > 0
+    # The recorder flushes every 0.25 s: a kill costs at most that and what was queued, i.e. a
+    # handful of 20 Hz steps of those the operator had been shown.
+    assert info.step_count > 0 and last_seen - info.step_count <= 10, (
+        f"operator saw step {last_seen}, the file kept {info.step_count} steps")
     # The index says the same: interrupted, with the steps the recovered file holds.
     indexed = asyncio.run(_wait_for(lambda: [
         e for e in api.get("/api/v1/episodes", params={"session_id": session_id}).json()["items"]
