@@ -176,7 +176,8 @@ def _modes(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add `tandem eval switcher`, `tandem eval grasp` and `tandem eval modes`."""
-    ev = subparsers.add_parser("eval", help="evaluate the switcher or the grasp policy")
+    ev = subparsers.add_parser(
+        "eval", help="reproduce the seed tables: switcher (III), grasp policy (II), modes (I)")
     which = ev.add_subparsers(dest="policy", metavar="POLICY", required=True)
 
     sw = which.add_parser("switcher", help="Table III: switch-frame error, default vs ablations")

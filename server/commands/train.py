@@ -213,7 +213,8 @@ def _grasp(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add `tandem train switcher` and `tandem train grasp`."""
-    train = subparsers.add_parser("train", help="train the switcher or the grasp policy")
+    train = subparsers.add_parser(
+        "train", help="train the switcher or the grasp policy and register the new version")
     which = train.add_subparsers(dest="policy", metavar="POLICY", required=True)
 
     sw = which.add_parser("switcher", help="neural switcher (default model and Table III ablations)")
