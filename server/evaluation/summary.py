@@ -8,8 +8,9 @@ Neural Teleop's target for the assisted modes is a ratio <= 0.6 (a >= 40 % cut) 
 better success.
 
 Collection time per success is a lab's cost of one demonstration: all the operator's time in the
-cell (failed episodes included, each up to the operator's patience) over the successes. It is
-reported beside the target, not instead of it.
+cell (failed episodes included, each up to the operator's patience) over the successes; its
+inverse, successes per operator-hour, is the collection rate a lab plans with. Both are reported
+beside the target, not instead of it.
 """
 
 from __future__ import annotations
@@ -62,6 +63,16 @@ class CellSummary:
     target_met: bool | None
     """Assisted cells: ratio <= 0.6 and success rate >= the baseline's (None for the baseline)."""
 
+    @property
+    def successes_per_operator_hour(self) -> Interval:
+        """3600 s over the collection time per success (the interval's ends swap)."""
+        per = self.collection_s_per_success
+        if per.estimate is None or per.estimate <= 0:
+            return Interval(None, None, None)
+        return Interval(3600.0 / per.estimate,
+                        3600.0 / per.high if per.high else None,
+                        3600.0 / per.low if per.low else None)
+
     def as_dict(self) -> dict[str, Any]:
         return {
             "task": self.task, "cell": self.cell, "mode": self.mode, "device": self.device,
@@ -74,6 +85,7 @@ class CellSummary:
             "paired_time_ratio_to_teleop": self.paired_ratio.as_dict(),
             "paired_seeds": self.paired_seeds,
             "collection_s_per_success": self.collection_s_per_success.as_dict(),
+            "successes_per_operator_hour": self.successes_per_operator_hour.as_dict(),
             "loop_overruns": self.overruns, "episodes_with_overruns": self.episodes_with_overruns,
             "policy_grasps": self.policy_grasps, "switcher_handovers": self.switcher_handovers,
             "policy_lifts": self.policy_lifts, "self_grasps": self.self_grasps,
@@ -152,9 +164,9 @@ def table(rows: Sequence[CellSummary]) -> str:
     lines = [
         ("| task | cell | n | success [95% CI] | time to success s [95% CI] | sim s | "
          "steps [95% CI] | time vs teleop [95% CI] | same seeds: ratio (n) | "
-         "collection s / success [95% CI] | policy grasps / lifts / switcher | self grasps | "
-         "overruns (episodes) |"),
-        "|---|---|---:|---|---|---:|---|---|---|---|---|---:|---|",
+         "collection s / success [95% CI] | successes / operator-hour | "
+         "policy grasps / lifts / switcher | self grasps | overruns (episodes) |"),
+        "|---|---|---:|---|---|---:|---|---|---|---|---|---|---:|---|",
     ]
     for r in rows:
         lines.append(
@@ -163,7 +175,7 @@ def table(rows: Sequence[CellSummary]) -> str:
             f"{_fmt(Interval(r.sim_time_to_success_s.estimate, None, None))} | "
             f"{_fmt(r.episode_steps, 0)} | {_fmt(r.ratio_to_baseline, 2)} | "
             f"{_fmt(r.paired_ratio, 2)} ({r.paired_seeds}) | "
-            f"{_fmt(r.collection_s_per_success, 0)} | "
+            f"{_fmt(r.collection_s_per_success, 0)} | {_fmt(r.successes_per_operator_hour, 0)} | "
             f"{r.policy_grasps} / {r.policy_lifts} / {r.switcher_handovers} | {r.self_grasps} | "
             f"{r.overruns} ({r.episodes_with_overruns}) |")
     return "\n".join(lines)

@@ -48,12 +48,20 @@ def test_rows_ratios_and_target() -> None:
     text = table(rows)
     assert "| pick_place | assist-manual-vr | 10 | 8/10 = 80% [" in text
     assert "collection s / success" in text and "| 21 [" in text
+    # Its inverse is the collection rate: 8 successes in 165 s of operator time.
+    rate = manual.successes_per_operator_hour
+    assert rate.estimate == pytest.approx(3600.0 * 8 / 165.0)
+    assert rate.low == pytest.approx(3600.0 / per.high) and rate.high == pytest.approx(
+        3600.0 / per.low)
+    assert "successes / operator-hour" in text and f"| {rate.estimate:.0f} [" in text
+    assert manual.as_dict()["successes_per_operator_hour"]["estimate"] == rate.estimate
 
 
 def test_no_success_has_no_collection_cost() -> None:
     rows = summarise([_record("teleop-vr", s, False, 60.0) for s in range(3)], list(CELLS),
                      ["pick_place"])
     assert rows[0].collection_s_per_success.estimate is None
+    assert rows[0].successes_per_operator_hour.estimate is None
 
 
 def test_jobs_interleave_cells_and_skip_what_is_done() -> None:
