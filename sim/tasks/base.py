@@ -7,7 +7,13 @@ A task subclass builds its fixtures and decides where things go; this base class
   seed it reports in `episode_seed`) and rebuilds the scene, so an episode depends on its seed
   only, never on the episodes before it; the target object is chosen from an object split by
   the seed;
-- `evaluate()` computes `success` and a failure reason (`failure_reason`, a string) every step;
+- `evaluate()` computes `success` and a failure reason (`failure_reason`, a string) every step.
+  Success is the task's goal condition (`_success()`) held for `SUCCESS_HOLD_S` in a row, and the
+  count of steps it has held is task state in `get_state_dict()` (see `TASK_STATE_KEY`), so that
+  ManiSkill's replay by env states (`python -m sim.replay --use-env-states`) reaches the recorded
+  outcome; why both are needed is in `evaluate()`;
+- `robot_uids` takes a Tandem robot name (`xarm7_ability`) or its agent uid
+  (`tandem_xarm7_ability`); either builds Tandem's agent, which `SUPPORTED_ROBOTS` lists;
 - an optional depth camera with segmentation (`depth_camera=True`) feeds rendered point clouds;
 - the depth camera stays where it is mounted unless a reset asks for ``camera_jitter`` (m): then
   the episode's seed re-mounts it near that spot (see `jittered_camera`), as when a lab moves
@@ -42,6 +48,10 @@ from sim.robots.specs import ROBOT_NAMES, RobotSpec, get_robot_spec
 AGENT_UIDS: dict[str, str] = {get_robot_spec(n).agent_uid: n for n in ROBOT_NAMES}
 DEPTH_CAMERA_NAME = "tandem_depth"
 SOLVER_POSITION_ITERATIONS = 25
+TASK_STATE_KEY = "task"
+"""The group of `get_state_dict()` with the task's own state, beside ManiSkill's ``actors`` and
+``articulations``: ``goal_held_steps``, the control steps in a row the goal condition has held
+((num_envs, 1) float32, like ManiSkill's state vectors)."""
 
 
 def robot_spec_for_uid(agent_uid: str) -> RobotSpec:
@@ -59,6 +69,8 @@ def yaw_quaternion(yaw: float) -> list[float]:
 class TandemTaskEnv(BaseEnv):
     """Base of Tandem's tabletop tasks (single env, CPU physics)."""
 
+    # ManiSkill's BaseEnv warns unless the `robot_uids` it is given is in this list; __init__
+    # hands it the agent uid whatever name the caller used, so the agent uids are what it sees.
     SUPPORTED_ROBOTS: ClassVar[list[str]] = list(AGENT_UIDS)
     SUPPORTED_REWARD_MODES = ("none", "sparse")
 
@@ -70,6 +82,8 @@ class TandemTaskEnv(BaseEnv):
     REACH_RADIUS: ClassVar[float] = 0.8  # m from the robot base, in the table plane
     STATIC_LINEAR_SPEED: ClassVar[float] = 0.02  # m/s
     STATIC_ANGULAR_SPEED: ClassVar[float] = 0.5  # rad/s
+    # How long the goal condition must hold before the episode succeeds (see evaluate()).
+    SUCCESS_HOLD_S: ClassVar[float] = 0.25
 
     def __init__(
         self,
@@ -81,6 +95,10 @@ class TandemTaskEnv(BaseEnv):
         **kwargs: Any,
     ) -> None:
         self.robot_spec: RobotSpec = robot_spec_for_uid(robot_uids)
+        # A Tandem robot name ("xarm7_ability", "panda") is also the uid of one of ManiSkill's own
+        # agents; passed on as it is, ManiSkill would build its upstream robot (mimic tendons,
+        # other controllers) under Tandem's spec and warn that it is unsupported.
+        robot_uids = self.robot_spec.agent_uid
         self.mounted_camera = camera  # where the camera is without jitter
         self.camera_spec = camera  # where it is this episode
         self._with_camera = depth_camera
@@ -91,6 +109,7 @@ class TandemTaskEnv(BaseEnv):
         self.episode_seed: int = 0
         self.failure_reason: str | None = None
         self.is_success: bool = False
+        self.goal_held_steps: int = 0
         self.target: Actor
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
 
@@ -199,6 +218,7 @@ class TandemTaskEnv(BaseEnv):
         self._place(np.random.default_rng(self.episode_seed))
         self.failure_reason = None
         self.is_success = False
+        self.goal_held_steps = 0
 
     # ------------------------------------------------------------------ frames and queries
     @property
@@ -264,15 +284,62 @@ class TandemTaskEnv(BaseEnv):
         return None
 
     def _success(self) -> bool:
+        """Whether the task's goal condition holds right now (success once it has held for
+        `SUCCESS_HOLD_S`)."""
         raise NotImplementedError
 
+    @property
+    def success_hold_steps(self) -> int:
+        """Control steps in a row the goal condition must hold for `success`."""
+        return max(1, round(self.SUCCESS_HOLD_S * self.control_freq))
+
+    def _after_control_step(self) -> None:
+        super()._after_control_step()
+        # Counted here, once per control step, not in evaluate(), which ManiSkill also calls on
+        # reset and Workcell.restore_state calls after a rewind.
+        held = self._failure() is None and self._success()
+        self.goal_held_steps = self.goal_held_steps + 1 if held else 0
+
     def evaluate(self) -> dict[str, torch.Tensor]:
+        # Why success needs the goal to hold for SUCCESS_HOLD_S rather than for one step: replay
+        # by env states (ManiSkill's `--use-env-states`) sets the recorded state before each
+        # step and reads `success` from the step it then simulates. The env state is poses and
+        # velocities only; PhysX's contact and solver caches and its sleep counters are not in
+        # it, and setting a state wakes every body and restarts its sleep count. Live, PhysX
+        # stops a body that has moved slowly (below its sleep threshold) for a while: a ball
+        # rolling at 2.2 cm/s in the box, above STATIC_LINEAR_SPEED, stopped dead in one step
+        # and the episode succeeded there, while the same step from the recorded state kept it
+        # rolling. At an impact, or while a finger brushes the object, a step from the recorded
+        # state also differs from the live one well beyond the thresholds. The step where the
+        # goal condition first holds is exactly such a step: with one step of evidence 3 of 10
+        # recorded assisted pick_place episodes replayed by state as failed. After the object
+        # has rested for a few steps one step from its state cannot flip the verdict, and the
+        # earlier steps' part of it is the counter, which is in get_state_dict(), so a replay
+        # sets it as recorded.
         self.failure_reason = self._failure()
-        self.is_success = self.failure_reason is None and self._success()
+        self.is_success = (self.failure_reason is None
+                           and self.goal_held_steps >= self.success_hold_steps)
         return {
             "success": torch.tensor([self.is_success]),
             "fail": torch.tensor([self.failure_reason is not None]),
         }
+
+    def get_state_dict(self) -> dict[str, Any]:
+        """ManiSkill's simulation state plus the task's own (`TASK_STATE_KEY`)."""
+        state = super().get_state_dict()
+        held = torch.full((self.num_envs, 1), float(self.goal_held_steps))
+        state[TASK_STATE_KEY] = {"goal_held_steps": held}
+        return state
+
+    def set_state_dict(self, state: dict[str, Any], env_idx: torch.Tensor | None = None) -> None:
+        """Inverse of `get_state_dict`; a state without the task's group (recorded before it
+        existed) leaves the goal counter as it is."""
+        state = dict(state)
+        held = (state.pop(TASK_STATE_KEY, None) or {}).get("goal_held_steps")
+        super().set_state_dict(state, env_idx)
+        if held is not None:
+            # (num_envs, 1) from get_state_dict, (1,) from an unbatched trajectory file.
+            self.goal_held_steps = int(np.asarray(held, dtype=np.float64).reshape(-1)[0])
 
     def _get_obs_extra(self, info: dict) -> dict:
         return {}

@@ -1,10 +1,13 @@
 """Export recordings as a ManiSkill trajectory dataset (``name.h5`` + ``name.json``).
 
-The files follow what ManiSkill's ``RecordEpisode`` writes, so ManiSkill's own tools read them
-(``python -m mani_skill.trajectory.replay_trajectory --traj-path name.h5``): per episode a group
-``traj_<i>`` with ``actions`` (T, A) float32, ``terminated``/``truncated`` (T,) and, when the
-recording holds an env state for every step plus the final one, ``env_states`` (T + 1 states,
-nested like ``env.get_state_dict()``). The JSON holds ``env_info`` (``env_id``, ``env_kwargs``,
+The files follow what ManiSkill's ``RecordEpisode`` writes, so ManiSkill's own tools read them:
+``python -m sim.replay --traj-path name.h5 [--use-env-states]`` is ManiSkill's replay tool with
+Tandem's tasks registered (``python -m mani_skill.trajectory.replay_trajectory`` alone cannot
+make a Tandem env). Per episode a group ``traj_<i>`` with ``actions`` (T, A) float32,
+``terminated``/``truncated`` (T,) and, when the recording holds an env state for every step plus
+the final one, ``env_states`` (T + 1 states, nested like ``env.get_state_dict()``, including the
+task's own ``task/goal_held_steps``, without which a replay by env states could not reach the
+recorded outcome). The JSON holds ``env_info`` (``env_id``, ``env_kwargs``,
 ``max_episode_steps``) and per episode its seed, reset kwargs, control mode and length, which
 is what replaying the actions from ``env.reset(seed=..., options=...)`` needs.
 

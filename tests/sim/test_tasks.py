@@ -91,3 +91,67 @@ def test_stack_is_not_solved_by_a_tipped_prism(workcell) -> None:
     lying = sapien.Pose(p=list(goal.p + [0, 0, 0.01]), q=[np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0])
     env.target.set_pose(lying)
     assert not any(cell.step(cell.spec.rest_action).success for _ in range(10))
+
+
+@pytest.mark.parametrize("task", list_tasks())
+def test_success_waits_for_the_goal_to_hold_and_the_count_is_env_state(workcell, task) -> None:
+    cell = workcell(task)
+    cell.reset(21)
+    env = cell.env
+    _put_target_at_goal(cell)
+    held, success = [], []
+    for _ in range(20):
+        success.append(cell.step(cell.spec.rest_action).success)
+        held.append(env.goal_held_steps)
+    first = success.index(True)
+    # Success on the step the goal has held for SUCCESS_HOLD_S, not on the first step it holds.
+    assert env.success_hold_steps == 5  # 0.25 s at 20 Hz
+    assert held[first] == env.success_hold_steps and held[first - 1] == env.success_hold_steps - 1
+    assert all(success[first:])
+
+    # The count travels with the env state, so a replay that sets a recorded state sets it too.
+    state = env.get_state_dict()
+    assert float(state["task"]["goal_held_steps"][0, 0]) == held[-1]
+    cell.reset(21)
+    assert env.goal_held_steps == 0 and not cell.observe().success
+    env.set_state_dict(state)
+    assert env.goal_held_steps == held[-1]
+    assert cell.step(cell.spec.rest_action).success  # holding on from the restored count
+    # A state recorded before the task had its own state leaves the count alone.
+    env.set_state_dict({k: v for k, v in state.items() if k != "task"})
+    assert env.goal_held_steps == held[-1] + 1
+
+
+@pytest.mark.parametrize("task", list_tasks())
+def test_every_robot_by_name_or_agent_uid_builds_tandems_agent_without_warning(task) -> None:
+    """ManiSkill warns unless `robot_uids` is in SUPPORTED_ROBOTS; a Tandem robot name is also
+    the uid of ManiSkill's own robot, which it would build instead of Tandem's."""
+    import logging
+
+    import gymnasium as gym
+    from mani_skill.utils.logging_utils import logger
+
+    from sim.registry import env_id, register_all
+    from sim.robots.specs import get_robot_spec
+
+    register_all()
+    records: list[logging.LogRecord] = []
+    handler = logging.Handler()
+    handler.emit = records.append  # type: ignore[method-assign]
+    logger.addHandler(handler)  # ManiSkill's logger does not propagate to pytest's caplog
+    try:
+        for robot in list_robots():
+            spec = get_robot_spec(robot)
+            for robot_uids in (robot, spec.agent_uid):
+                env = gym.make(env_id(task), robot_uids=robot_uids, obs_mode="none",
+                               reward_mode="none", render_backend="none")
+                try:
+                    assert env.unwrapped.agent.uid == spec.agent_uid, robot_uids
+                    assert env.unwrapped.robot_uids == spec.agent_uid
+                    env.reset(seed=0)
+                finally:
+                    env.close()
+    finally:
+        logger.removeHandler(handler)
+    unsupported = [r.getMessage() for r in records if "supported robots" in r.getMessage()]
+    assert not unsupported, unsupported
