@@ -147,7 +147,8 @@ def _export_maniskill(args: argparse.Namespace) -> int:
             selection = _select(args, Path(tmp))
             if selection is None:
                 return 1
-            result = export_maniskill(selection.paths, args.output)
+            result = export_maniskill(selection.paths, args.output,
+                                      episode_ids=[e.episode_id for e in selection.episodes])
         print(f"{result.h5_path} (+ {result.json_path.name}): {result.episodes} trajectories, "
               f"{result.with_env_states} with env states")
         return 0

@@ -89,14 +89,21 @@ def export_maniskill(
     h5_path: str | os.PathLike[str],
     *,
     source_desc: str | None = None,
+    episode_ids: Sequence[str] | None = None,
 ) -> ManiSkillExport:
     """Write ``recordings`` as one ManiSkill trajectory file ``h5_path`` (+ the ``.json``).
 
     All episodes must share ``env_id``, ``env_kwargs`` and ``control_mode`` (ManiSkill keeps
-    one ``env_info`` per file), have a seed and no missing steps.
+    one ``env_info`` per file), have a seed and no missing steps. ``episode_ids`` are the
+    index's ids of the recordings, in order (``info.tandem_episode_id``, what
+    ``GET /api/v1/episodes/{id}`` knows them by); the recording's own id stays beside it as
+    ``info.tandem_recording_id``. Both files are written aside and moved into place at the end,
+    so a failed export leaves nothing behind.
     """
     if not recordings:
         raise ExportError("nothing to export: no recordings given")
+    if episode_ids is not None and len(episode_ids) != len(recordings):
+        raise ExportError(f"{len(episode_ids)} episode ids for {len(recordings)} recordings")
     h5_path = Path(h5_path)
     if h5_path.suffix != ".h5":
         raise ExportError(f"the trajectory file must end in .h5, got {h5_path}")
@@ -114,7 +121,43 @@ def export_maniskill(
             raise ExportError(f"{episode.path}: env {episode.meta.env_id} {_env_kwargs(episode)} "
                               f"differs from the first episode's; export them separately")
 
+    created = _missing_parents(h5_path.parent)
     h5_path.parent.mkdir(parents=True, exist_ok=True)
+    staged_h5 = h5_path.with_name(f".{h5_path.name}.partial-{os.getpid()}")
+    staged_json = json_path.with_name(f".{json_path.name}.partial-{os.getpid()}")
+    try:
+        with_states = _write(episodes, staged_h5, staged_json, env_info, source_desc,
+                             episode_ids)
+        if h5_path.exists() or json_path.exists():
+            raise ExportError(f"{h5_path} or its .json appeared while exporting")
+        os.replace(staged_json, json_path)
+        os.replace(staged_h5, h5_path)
+    except BaseException:
+        for leftover in (staged_h5, staged_json):
+            leftover.unlink(missing_ok=True)
+        for directory in created:  # innermost first
+            try:
+                directory.rmdir()
+            except OSError:
+                break
+        raise
+    return ManiSkillExport(h5_path=h5_path, json_path=json_path, episodes=len(episodes),
+                           with_env_states=with_states)
+
+
+def _missing_parents(directory: Path) -> list[Path]:
+    """The directories an export would create for ``directory``, innermost first."""
+    missing = []
+    while not directory.exists():
+        missing.append(directory)
+        directory = directory.parent
+    return missing
+
+
+def _write(episodes: list[EpisodeArrays], h5_path: Path, json_path: Path,
+           env_info: dict[str, Any], source_desc: str | None,
+           episode_ids: Sequence[str] | None) -> int:
+    """Write the trajectory file and its JSON; the number of episodes with env states."""
     json_episodes = []
     with_states = 0
     with h5py.File(h5_path, "w") as h5:
@@ -155,7 +198,9 @@ def export_maniskill(
                 "control_mode": episode.meta.control_mode,
                 "elapsed_steps": length,
                 "success": episode.outcome == "succeeded",
-                "info": {"tandem_episode_id": episode.meta.episode_id,
+                "info": {"tandem_episode_id": (episode_ids[index] if episode_ids is not None
+                                               else episode.meta.episode_id),
+                         "tandem_recording_id": episode.meta.episode_id,
                          "tandem_session_id": episode.meta.session_id,
                          "outcome": episode.outcome,
                          "intervention_steps": int(episode.intervention.sum())},
@@ -168,5 +213,4 @@ def export_maniskill(
             "Tandem human-in-the-loop collection: human teleoperation, autonomous policies and "
             "human corrections; per-step control source in traj_<i>/tandem/control_source"),
     }, indent=2))
-    return ManiSkillExport(h5_path=h5_path, json_path=json_path, episodes=len(episodes),
-                           with_env_states=with_states)
+    return with_states

@@ -171,3 +171,30 @@ def test_export_refuses_what_cannot_be_replayed(tmp_path: Path,
     with pytest.raises(ExportError, match="differs"):
         export_maniskill([make_recording("b2", 3), make_recording("c", 3, meta=other)],
                          tmp_path / "y.h5")
+
+
+def test_export_carries_the_index_ids_and_leaves_nothing_when_it_fails(
+        tmp_path: Path, make_recording: Callable[..., Path],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    recordings = [make_recording("r0", 4), make_recording("r1", 5)]
+    ids = ["0190f1a2-0000-7000-8000-00000000000a", "0190f1a2-0000-7000-8000-00000000000b"]
+    result = export_maniskill(recordings, tmp_path / "ok" / "t.h5", episode_ids=ids)
+    infos = [e["info"] for e in json.loads(result.json_path.read_text())["episodes"]]
+    assert [i["tandem_episode_id"] for i in infos] == ids
+    assert [i["tandem_recording_id"] for i in infos] == ["r0", "r1"]
+    with pytest.raises(ExportError, match="1 episode ids for 2"):
+        export_maniskill(recordings, tmp_path / "n.h5", episode_ids=ids[:1])
+
+    import storage.export.maniskill as module
+
+    def broken(*args: Any, **kwargs: Any) -> str:
+        raise OSError("disk full")
+
+    # Fails once the trajectory file is written, while writing the JSON beside it.
+    monkeypatch.setattr(module.json, "dumps", broken)
+    target = tmp_path / "new" / "deeper" / "t.h5"
+    with pytest.raises(OSError, match="disk full"):
+        export_maniskill(recordings, target)
+    assert not (tmp_path / "new").exists()  # nor the directories it made for the export
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["ok", "r0.mcap", "r1.mcap"])
