@@ -5,13 +5,16 @@ Binary frames start with a 3-byte header ``b"T" | version:u8 | kind:u8``. The hi
 resolution at arm's length); every other message travels as kind 0 with a UTF-8 JSON body, so the
 binary encoding never lags the JSON one in what it can express.
 
-``decode`` raises only :class:`protocol.errors.ProtocolError` subclasses, whatever the input.
+``decode`` raises only :class:`protocol.errors.ProtocolError` subclasses, whatever the input, and
+validates in pydantic's strict mode: a field of the wrong JSON type is ``invalid`` (never
+coerced), in both encodings (kind 0 carries JSON; the fixed layouts can only carry their types).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import struct
 from typing import Any, Literal
 
@@ -25,7 +28,7 @@ from protocol.errors import (
     ValidationFailed,
 )
 from protocol.hand import NUM_HAND_KEYPOINTS
-from protocol.limits import Limits
+from protocol.limits import MAX_BINARY_STRING_BYTES, Limits
 from protocol.messages import (
     ANY_MESSAGE,
     MESSAGE_TYPES,
@@ -50,6 +53,9 @@ _CONTROLLER = struct.Struct("<Qd7fff")
 _HAND = struct.Struct(f"<Qd7f{3 * NUM_HAND_KEYPOINTS}fffB")
 _STATE_HEAD = struct.Struct("<Qdqid")
 _STATE_TAIL = struct.Struct("<fBIffqd")
+# A JSON escape of a UTF-16 surrogate (\ud800-\udfff): a pair decodes to one character, a lone one
+# to a str that is not valid Unicode (it could not even be written to a UTF-8 log).
+_SURROGATE_ESCAPE = re.compile(r"\\u[dD][89a-fA-F]")
 
 
 # --------------------------------------------------------------------------- encoding
@@ -115,7 +121,7 @@ def _opt(value: float | None) -> float:
 
 def _pack_str(text: str) -> bytes:
     raw = text.encode()
-    if len(raw) > 255:
+    if len(raw) > MAX_BINARY_STRING_BYTES:
         raise ValidationFailed(f"string too long for binary encoding: {len(raw)} bytes")
     return struct.pack("<B", len(raw)) + raw
 
@@ -143,7 +149,8 @@ def decode(
         else:
             obj = _parse_binary(bytes(data))
         _check_type(obj, expect)
-        return ANY_MESSAGE.validate_python(obj)
+        # Strict: a wrong type is invalid, not coerced ("5" is no int, true no float).
+        return ANY_MESSAGE.validate_python(obj, strict=True)
     except ProtocolError:
         raise
     except ValidationError as exc:
@@ -163,7 +170,25 @@ def _parse_json(text: str) -> dict[str, Any]:
         raise DecodeError(f"invalid JSON: {exc.msg} at position {exc.pos}") from None
     if not isinstance(obj, dict):
         raise DecodeError("a message must be a JSON object")
+    if _SURROGATE_ESCAPE.search(text) is not None:
+        _check_unicode(obj)
     return obj
+
+
+def _check_unicode(value: Any) -> None:
+    """Every string (keys too) must be valid Unicode: no lone surrogate from a ``\\u`` escape."""
+    if isinstance(value, str):
+        try:
+            value.encode()
+        except UnicodeEncodeError:
+            raise DecodeError("a string is not valid Unicode (a lone surrogate escape)") from None
+    elif isinstance(value, dict):
+        for key, item in value.items():
+            _check_unicode(key)
+            _check_unicode(item)
+    elif isinstance(value, list):
+        for item in value:
+            _check_unicode(item)
 
 
 def _check_type(obj: dict[str, Any], expect: Direction | None) -> None:
@@ -210,6 +235,13 @@ def _none_if_nan(value: float) -> float | None:
     return None if math.isnan(value) else value
 
 
+def _flag(value: int, name: str) -> bool:
+    """A u8 that must be 0 or 1: anything else is not a frame this version writes."""
+    if value not in (0, 1):
+        raise DecodeError(f"binary {name} byte is {value}, expected 0 or 1")
+    return bool(value)
+
+
 def _pose(values: tuple[float, ...]) -> dict[str, list[float]]:
     return {"p": list(values[:3]), "q": list(values[3:7])}
 
@@ -241,7 +273,7 @@ def _parse_binary(raw: bytes) -> dict[str, Any]:
         return {"type": "hand", "seq": seq, "t": t, "wrist": _pose(pose),
                 "keypoints": [list(flat[i:i + 3]) for i in range(0, len(flat), 3)],
                 "confidence": confidence, "pinch": _none_if_nan(pinch),
-                "handedness": "right" if right else "left"}
+                "handedness": "right" if _flag(right, "handedness") else "left"}
     if kind == _KIND_STATE:
         return _parse_state(reader)
     raise UnknownMessageType(f"unknown binary message kind {kind}")
@@ -268,7 +300,7 @@ def _parse_state(reader: _Reader) -> dict[str, Any]:
         "episode": None if episode < 0 else episode, "sim_time": sim_time, "qpos": qpos,
         "ee_pose": _pose(ee), "objects": objects,
         "control": {"source": _SOURCES[source_index].value, "trigger": trigger},
-        "switch_prob": _none_if_nan(switch_prob), "clutch": bool(clutch),
+        "switch_prob": _none_if_nan(switch_prob), "clutch": _flag(clutch, "clutch"),
         "timing": {"loop_overruns": overruns, "input_age_ms": _none_if_nan(age),
                    "latency_ms": _none_if_nan(latency)},
         "echo_seq": None if echo_seq < 0 else echo_seq, "echo_t": _none_if_nan(echo_t),

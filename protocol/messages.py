@@ -6,20 +6,47 @@ Conventions:
 - ``t`` is the sender's clock in seconds (any epoch, monotonic preferred); the receiver only ever
   differences it against values it echoed back, so clocks need not be synchronised.
 - Every float must be finite; NaN/inf are rejected at decode time.
+
+Types are strict on the wire: `protocol.decode` validates in pydantic's strict mode, so a wrong
+JSON type is ``invalid`` and never coerced (``"seq": "5"``, ``"grip": true``, ``"binary": 1``,
+``"seq": 5.0`` are all refused; an integer where a float is expected is fine, JSON has one number
+type). Building a message in Python stays lax (``Pose(p=np.zeros(3).tolist())``, an enum's value
+as a string): what `encode` writes is always of the declared types.
 """
 
 from __future__ import annotations
 
 import math
 from enum import StrEnum
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, field_validator
 
 from protocol.hand import NUM_HAND_KEYPOINTS
+from protocol.limits import MAX_BUTTON_NAME_CHARS, MAX_SEQ
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Quat = Annotated[list[float], Field(min_length=4, max_length=4)]
+Seq = Annotated[int, Field(ge=0, le=MAX_SEQ)]
+"""A per-connection sequence number (and the ``echo_seq``/``ref_seq`` that refer to one)."""
+
+_E = TypeVar("_E", bound=StrEnum)
+
+
+def _enum_by_value(enum: type[_E]) -> BeforeValidator:
+    """Accept an enum's string value in strict mode too (JSON can only carry the value); any other
+    type still fails the strict enum check."""
+
+    def convert(value: object) -> object:
+        if type(value) is not str:
+            return value
+        try:
+            return enum(value)
+        except ValueError:
+            choices = ", ".join(repr(member.value) for member in enum)
+            raise ValueError(f"Input should be one of {choices}") from None
+
+    return BeforeValidator(convert)
 
 
 class _Message(BaseModel):
@@ -48,6 +75,9 @@ class ControlSource(StrEnum):
     HOLD = "hold"
 
 
+ControlSourceField = Annotated[ControlSource, _enum_by_value(ControlSource)]
+
+
 class IntentKind(StrEnum):
     CLUTCH_ENGAGE = "clutch_engage"
     CLUTCH_RELEASE = "clutch_release"
@@ -60,6 +90,9 @@ class IntentKind(StrEnum):
     END_EPISODE = "end_episode"
 
 
+IntentKindField = Annotated[IntentKind, _enum_by_value(IntentKind)]
+
+
 # --------------------------------------------------------------------------- operator -> server
 
 
@@ -68,7 +101,7 @@ class Hello(_Message):
 
     type: Literal["hello"] = "hello"
     v: int
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
     session_id: str = Field(min_length=1, max_length=64)
     token: str | None = Field(default=None, max_length=256)
@@ -80,7 +113,7 @@ class Hello(_Message):
 
 class DeviceInfo(_Message):
     type: Literal["device"] = "device"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
     kind: Literal["vr_hand", "controller", "keyboard", "gamepad", "spacemouse", "replay", "sim"]
     frame: Literal["y_up", "z_up"] = "y_up"
@@ -96,12 +129,13 @@ class ControllerInput(_Message):
     """6-DoF controller sample: pose in the tracking frame plus analogue trigger/grip and buttons."""
 
     type: Literal["controller"] = "controller"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
     pose: Pose
     trigger: float = Field(default=0.0, ge=0.0, le=1.0)
     grip: float = Field(default=0.0, ge=0.0, le=1.0)
-    buttons: list[str] = Field(default_factory=list, max_length=32)
+    buttons: list[Annotated[str, Field(max_length=MAX_BUTTON_NAME_CHARS)]] = Field(
+        default_factory=list, max_length=32)
     """Names of buttons currently held, e.g. ``["a", "thumbstick"]``."""
 
 
@@ -109,7 +143,7 @@ class HandInput(_Message):
     """Tracked hand sample: wrist pose in the tracking frame and 21 keypoints in the wrist frame."""
 
     type: Literal["hand"] = "hand"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
     wrist: Pose
     keypoints: Annotated[
@@ -123,15 +157,15 @@ class HandInput(_Message):
 
 class Intent(_Message):
     type: Literal["intent"] = "intent"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
-    intent: IntentKind
+    intent: IntentKindField
     source: Literal["button", "motion", "ui", "voice", "script"] = "button"
 
 
 class Ping(_Message):
     type: Literal["ping"] = "ping"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
 
 
@@ -158,7 +192,7 @@ class Alignment(_Message):
 class Welcome(_Message):
     type: Literal["welcome"] = "welcome"
     v: int
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
     session_id: str
     resume_token: str
@@ -177,12 +211,12 @@ class Welcome(_Message):
 
 
 class ControlStatus(_Message):
-    source: ControlSource
+    source: ControlSourceField
     trigger: str
 
 
 class Timing(_Message):
-    loop_overruns: int
+    loop_overruns: int = Field(ge=0, le=2**32 - 1)
     input_age_ms: float | None = None
     """Age of the input applied this step, by server receive time."""
     latency_ms: float | None = None
@@ -191,10 +225,10 @@ class Timing(_Message):
 
 class State(_Message):
     type: Literal["state"] = "state"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
-    step: int
-    episode: int | None
+    step: int = Field(ge=0, le=2**63 - 1)
+    episode: int | None = Field(ge=0, le=2**31 - 1)
     sim_time: float
     qpos: list[float]
     ee_pose: Pose
@@ -203,7 +237,7 @@ class State(_Message):
     switch_prob: float | None = None
     clutch: bool = False
     timing: Timing
-    echo_seq: int | None = None
+    echo_seq: Seq | None = None
     """``seq`` of the latest operator input applied at this step."""
     echo_t: float | None = None
     """That input's client ``t``, echoed so the client can compute its own round-trip time."""
@@ -211,7 +245,7 @@ class State(_Message):
 
 class Event(_Message):
     type: Literal["event"] = "event"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
     kind: str
     step: int | None = None
@@ -221,20 +255,20 @@ class Event(_Message):
 
 class ErrorMessage(_Message):
     type: Literal["error"] = "error"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
     code: str
     message: str
-    ref_seq: int | None = None
+    ref_seq: Seq | None = None
     """``seq`` of the offending message when it could be read."""
     fatal: bool = False
 
 
 class Pong(_Message):
     type: Literal["pong"] = "pong"
-    seq: int = Field(ge=0)
+    seq: Seq
     t: float
-    echo_seq: int
+    echo_seq: Seq
     echo_t: float
 
 

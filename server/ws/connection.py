@@ -3,12 +3,18 @@
 Messages are stamped with this connection's ``seq`` and the server clock as they are written, so
 ``seq`` counts exactly what this client received. State goes through a one-message slot (a slow
 client gets the newest state, never a backlog); everything else queues in order, bounded.
+
+Every close goes through `OperatorConnection.close`, which fits the reason to the WebSocket
+limit (`protocol.limits.close_reason`: 123 bytes of UTF-8, cut on a character boundary), so a
+reason quoting what a client sent can never make the close frame itself fail.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import itertools
+import logging
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -16,7 +22,10 @@ from dataclasses import dataclass
 from pydantic import BaseModel
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from protocol import ErrorMessage, Event, State, encode
+from protocol import CloseCode, ErrorMessage, Event, ProtocolError, State, encode
+from protocol.limits import close_reason
+
+log = logging.getLogger(__name__)
 
 MAX_QUEUED_MESSAGES = 512
 # What sending on a socket the client has left raises (Starlette, uvicorn's transports).
@@ -35,7 +44,7 @@ class OperatorConnection:
         self.websocket = websocket
         self.id = next(_connection_ids)
         self.binary = False
-        self._seq = itertools.count(0)
+        self._seq = 0  # of the next message written
         self._state: State | None = None
         self._queue: deque[BaseModel | _Close] = deque()
         self._wake = asyncio.Event()
@@ -78,9 +87,10 @@ class OperatorConnection:
         self.send(Event(seq=0, t=0.0, kind=kind, step=step, episode=episode, data=data or {}))
 
     def close(self, code: int, reason: str = "") -> None:
-        """Send what is queued, then close with `code`. Idempotent; the first code wins."""
+        """Send what is queued, then close with `code`. Idempotent; the first code wins. `reason`
+        may be anything (a client's text included): it is cut to fit the close frame."""
         if self._closing is None:
-            self._closing = _Close(code, reason[:120])  # a close reason must fit in 123 bytes
+            self._closing = _Close(code, close_reason(reason))
             self._queue.append(self._closing)
             self._wake.set()
 
@@ -110,12 +120,23 @@ class OperatorConnection:
                     self.sent_states += 1
         except _GONE:
             pass  # the client went away; the receive side sees the disconnect
+        except Exception:  # a server bug: say so now, not as "Task exception was never retrieved"
+            log.exception("operator connection %d: the sender failed", self.id)
+            with contextlib.suppress(Exception):
+                await self.websocket.close(code=CloseCode.INTERNAL_ERROR,
+                                           reason=close_reason("server error"))
         finally:
             self.closed.set()
 
     async def _write(self, message: BaseModel) -> None:
-        stamped = message.model_copy(update={"seq": next(self._seq), "t": time.time()})
-        data = encode(stamped, binary=self.binary)
+        stamped = message.model_copy(update={"seq": self._seq, "t": time.time()})
+        try:
+            data = encode(stamped, binary=self.binary)
+        except ProtocolError as exc:  # e.g. a state value beyond float32 in binary: skip it
+            log.warning("operator connection %d: %s not sent: %s", self.id,
+                        type(message).__name__, exc)
+            return
+        self._seq += 1  # seq counts what this client received
         if isinstance(data, bytes):
             await self.websocket.send_bytes(data)
         else:

@@ -7,11 +7,14 @@ carries the protocol version. The answer is ``welcome`` or an ``error`` plus a c
 `protocol.CloseCode`.
 
 After the handshake every frame passes, in this order: the size limit (error + close
-MESSAGE_TOO_BIG), the rate limit (dropped; one ``rate_limited`` error per second; close
-POLICY_VIOLATION after repeated seconds), decoding (error; close PROTOCOL_ERROR after too many
-in a row), the per-connection ``seq`` order (stale or repeated seq -> ``out_of_order`` error, not
-applied). Nothing a client sends raises out of this handler: the receive loop only ever ends
-because the client left or we closed it.
+MESSAGE_TOO_BIG), the rate limit (dropped; a ``rate_limited`` error at most once a second; close
+POLICY_VIOLATION after ``rate_violations_before_close`` seconds of continuous violation, see
+`server.ws.ratelimit`), decoding (strict types, `protocol.codec`; an error; close PROTOCOL_ERROR
+after too many in a row), the per-connection ``seq`` order (stale or repeated seq ->
+``out_of_order`` error, not applied). Nothing a client sends raises out of this handler: the
+receive loop only ever ends because the client left or we closed it. Nor does any of it log a
+traceback: a client's fault is at most one WARNING line (`server.ws.transport_log` does the same
+for what the transport logs).
 """
 
 from __future__ import annotations
@@ -40,14 +43,17 @@ from protocol import (
     Welcome,
     decode,
 )
+from protocol.limits import MAX_SEQ
 from server.api.deps import ManagerDep, SettingsDep
 from server.sessions.session import LiveSession
 from server.worker.alignment import alignment_message
 from server.ws.connection import OperatorConnection
 from server.ws.ratelimit import RateGuard, RateVerdict
+from server.ws.transport_log import install_client_fault_filter
 
 log = logging.getLogger(__name__)
 router = APIRouter()
+install_client_fault_filter()  # with this router, i.e. when the app is built
 
 FRAMES: dict[str, str] = {
     "base": "robot base frame (URDF root link): +x forward, +y left, +z up, metres; every pose "
@@ -79,7 +85,7 @@ def _peek_seq(data: str | bytes) -> int | None:
     except (ValueError, RecursionError):
         return None
     seq = value.get("seq") if isinstance(value, dict) else None
-    return seq if isinstance(seq, int) and not isinstance(seq, bool) and seq >= 0 else None
+    return seq if type(seq) is int and 0 <= seq <= MAX_SEQ else None
 
 
 def _limits_dict(limits: Limits) -> dict[str, float]:
@@ -196,7 +202,7 @@ class OperatorEndpoint:
         ))
         session.operator_connected(self.conn.id, grant.resumed)
         self._last_seq = hello.seq
-        log.info("session %s: operator connection %d (%s, resumed=%s)", session.id,
+        log.info("session %s: operator connection %d (client %r, resumed=%s)", session.id,
                  self.conn.id, hello.client, grant.resumed)
         return session
 
@@ -227,7 +233,8 @@ class OperatorEndpoint:
                 continue
             if verdict is RateVerdict.CLOSE:
                 self._reject(CloseCode.POLICY_VIOLATION, "rate_limited",
-                             f"rate limit exceeded for {guard.consecutive_violation_seconds} s")
+                             f"over {limits.max_messages_per_s:g} messages/s for "
+                             f"{guard.violation_s:.1f} s")
                 return
             try:
                 message = decode(data, expect="client", max_bytes=limits.max_message_bytes)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import json
 import time
 from collections.abc import Iterator
@@ -208,8 +209,18 @@ def test_flooding_is_dropped_then_closed_and_the_loop_keeps_its_rate(live_server
         before = (await watcher.state()).step
         sent = 0
         flood = await join(live_server, session)  # takes the seat; the watcher is superseded
-        # Read while flooding (an unread client stops reading its socket, close frame included).
-        reader = asyncio.create_task(flood.closed(timeout=30))
+        arrivals: list[tuple[float, object]] = []
+
+        async def read_all() -> int | None:
+            # Read while flooding (an unread client stops reading its socket, close frame
+            # included), noting when each message arrived.
+            with contextlib.suppress(websockets.ConnectionClosed):
+                while True:
+                    message = await flood.next_message(timeout=30)
+                    arrivals.append((time.monotonic(), message))
+            return flood.ws.close_code
+
+        reader = asyncio.create_task(read_all())
         flood_started = time.monotonic()
         with contextlib.suppress(websockets.ConnectionClosed):
             while time.monotonic() - flood_started < 10 and not reader.done():
@@ -217,11 +228,18 @@ def test_flooding_is_dropped_then_closed_and_the_loop_keeps_its_rate(live_server
                     await flood.ping()
                     sent += 1
                 await asyncio.sleep(0.01)
-        code, received = await reader
+        code = await reader
         assert code == CloseCode.POLICY_VIOLATION
-        errors = [m.code for m in received if m.type == "error"]
-        assert "rate_limited" in errors
-        pongs = sum(1 for m in received if m.type == "pong")
+        limited = [(at, m) for at, m in arrivals if m.type == "error" and m.code == "rate_limited"]
+        assert limited and limited[-1][1].fatal and not any(m.fatal for _, m in limited[:-1])
+        # docs/protocol.md: one error a second from the first drop, the close after
+        # rate_violations_before_close (2 on this server) seconds of it. Arrival times carry
+        # the sender's jitter (2 busy cores), hence the slack; test_ratelimit.py is exact.
+        first = limited[0][0]
+        warned = [at - first for at, _ in limited[:-1]]
+        assert all(b - a > 0.7 for a, b in itertools.pairwise(warned)), warned
+        assert 1.7 < limited[-1][0] - first < 5.0, limited[-1][0] - first
+        pongs = sum(1 for _, m in arrivals if m.type == "pong")
         assert pongs < sent  # the excess was dropped, not queued
         # The session's loop was not stalled: steps went on at (about) the control rate.
         again = await join(live_server, session)
