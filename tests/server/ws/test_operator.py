@@ -245,7 +245,10 @@ def test_flooding_is_dropped_then_closed_and_the_loop_keeps_its_rate(live_server
         again = await join(live_server, session)
         after = (await again.state()).step
         elapsed = time.monotonic() - flood_started
-        assert after - before >= 0.2 * 20 * elapsed  # a stalled loop would give ~0
+        # The flood is the server process's to absorb; the worker's 20 Hz loop must not feel
+        # it. 0.75: the slack the busy 2-core box needs (joins, CI neighbours), while a loop
+        # slowed by a quarter is no longer real time and fails.
+        assert after - before >= 0.75 * 20 * elapsed, (after - before, elapsed)
         await again.close()
         await watcher.close()
 
