@@ -9,7 +9,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
-from server.api.errors import install_error_handlers
+from server.api.errors import error_responses, install_error_handlers
 from server.api.routes import episodes, health, sessions
 from server.policies.resolver import PolicyResolver
 from server.sessions.manager import SessionManager
@@ -54,5 +54,6 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     app.include_router(sessions.router, prefix=API_PREFIX)
     app.include_router(episodes.router, prefix=API_PREFIX)
     app.include_router(operator.router, prefix=API_PREFIX)
-    app.include_router(web_routes.router)  # operator page, robot models, /api/v1/calibrations
+    # Operator page, robot models, /api/v1/calibrations: their errors are `ErrorBody`s too.
+    app.include_router(web_routes.router, responses=error_responses(400, 404, 422))
     return app

@@ -7,6 +7,7 @@ from typing import Annotated
 from fastapi import Depends
 from starlette.requests import HTTPConnection
 
+from server.api.params import SessionId
 from server.policies.resolver import PolicyResolver
 from server.sessions.manager import SessionManager
 from server.sessions.session import LiveSession
@@ -36,7 +37,7 @@ DatabaseDep = Annotated[Database, Depends(get_database)]
 PoliciesDep = Annotated[PolicyResolver, Depends(get_policy_resolver)]
 
 
-def get_session(session_id: str, manager: ManagerDep) -> LiveSession:
+def get_session(session_id: SessionId, manager: ManagerDep) -> LiveSession:
     return manager.get(session_id)  # SessionNotFound -> 404 (see server.api.errors)
 
 

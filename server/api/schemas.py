@@ -8,10 +8,12 @@ from typing import Annotated, Any
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from server.api.params import MAX_NAME_LENGTH, NAME_PATTERN, Seed, check_name
 from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, PLANNED_MODES
 from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
 from server.task_objects import OBJECT_SPLITS
 from sim.pointcloud import MAX_CAMERA_JITTER
+from storage.db.vocabulary import EpisodeStatus
 
 
 class SessionStatus(StrEnum):
@@ -38,18 +40,31 @@ def _known_split(value: str | None) -> str | None:
     return None if value is None else _one_of("object_split", value, OBJECT_SPLITS)
 
 
-OptionalObjectSplit = Annotated[str | None, AfterValidator(_known_split)]
+OptionalObjectSplit = Annotated[str | None, AfterValidator(_known_split),
+                                Field(json_schema_extra={"enum": [*OBJECT_SPLITS, None]})]
 """An object split name (train | held_out), or None for the default."""
 
 
-class SessionCreate(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+def _enum(values: tuple[str, ...]) -> dict[str, Any]:
+    """The schema's ``enum`` for a name field whose validator (with its message listing the
+    valid names) does the checking."""
+    return {"enum": list(values)}
 
-    task: str = Field(description=f"One of: {', '.join(TASKS)}.")
-    robot: str = Field(DEFAULT_ROBOT, description=f"One of: {', '.join(ROBOTS)}.")
-    mode: str = Field("teleop", description=f"One of: {', '.join(AVAILABLE_MODES)}.")
-    operator: str | None = Field(None, max_length=128, description="Operator name, for the index.")
-    seed: int = Field(0, ge=0, le=2**31 - 1, description="Episode i resets with seed + i.")
+
+class SessionCreate(BaseModel):
+    # strict: ``"0.1"`` is no jitter nor ``true`` a seed (what the schema's types say).
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    task: str = Field(description=f"One of: {', '.join(TASKS)}.", json_schema_extra=_enum(TASKS))
+    robot: str = Field(DEFAULT_ROBOT, description=f"One of: {', '.join(ROBOTS)}.",
+                       json_schema_extra=_enum(ROBOTS))
+    mode: str = Field("teleop", description=f"One of: {', '.join(AVAILABLE_MODES)}. The assisted "
+                                            "modes need a robot the grasp policy exists for.",
+                      json_schema_extra=_enum(AVAILABLE_MODES))
+    operator: Annotated[str | None, AfterValidator(check_name)] = Field(
+        None, min_length=1, max_length=MAX_NAME_LENGTH, json_schema_extra={"pattern": NAME_PATTERN},
+        description="Operator name, for the index (not blank).")
+    seed: Seed = Field(0, description="Episode i resets with seed + i.")
     object_split: OptionalObjectSplit = Field(
         None, description="Object split every episode's target is drawn from unless a reset "
                           "names one: train | held_out (default: train).")
@@ -91,11 +106,11 @@ class SessionCreate(BaseModel):
 
 
 class ResetRequest(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)
 
-    seed: int | None = Field(None, ge=0, le=2**31 - 1,
-                             description="Seed of the next episode; default: session seed + index.")
-    object: str | None = Field(None, max_length=128,
+    seed: Seed | None = Field(None, description="Seed of the next episode; default: session "
+                                                "seed + index.")
+    object: str | None = Field(None, min_length=1, max_length=MAX_NAME_LENGTH,
                                description="Target object id of the next episode, from the "
                                            "task's object set (default: drawn with the seed).")
     object_split: OptionalObjectSplit = Field(
@@ -106,7 +121,7 @@ class ResetRequest(BaseModel):
 class EpisodeOut(BaseModel):
     index: int
     seed: int | None = Field(description="None only in an index row written without one.")
-    status: str = Field(description="running | succeeded | failed | aborted | interrupted")
+    status: EpisodeStatus
     reason: str | None = None
     steps: int = 0
     reset_options: dict[str, Any] = Field(default_factory=dict,
@@ -126,7 +141,7 @@ class WorkerOut(BaseModel):
 
 
 class SessionOut(BaseModel):
-    id: str
+    id: str = Field(json_schema_extra={"format": "uuid"})
     task: str
     robot: str
     mode: str

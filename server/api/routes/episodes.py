@@ -12,10 +12,25 @@ import asyncio
 from datetime import datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, Query
-from pydantic import BaseModel
+from fastapi import APIRouter, Query
+from pydantic import BaseModel, Field
 
 from server.api.deps import DatabaseDep
+from server.api.errors import error_responses, invalid
+from server.api.params import (
+    KIND_PATTERN,
+    EpisodeId,
+    EpisodeSort,
+    ModeName,
+    Offset,
+    OperatorFilter,
+    RobotName,
+    SessionIdFilter,
+    StartedAfter,
+    StartedBefore,
+    TaskName,
+    matching,
+)
 from storage.db import (
     EpisodeFilter,
     count_episodes,
@@ -24,20 +39,21 @@ from storage.db import (
     list_episodes,
     list_events,
 )
+from storage.db.vocabulary import ControlSource, EpisodeStatus
 from storage.errors import InvalidValueError, NotFoundError
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
 
 
 class IndexedEpisode(BaseModel):
-    id: str
-    session_id: str
+    id: str = Field(json_schema_extra={"format": "uuid"})
+    session_id: str = Field(json_schema_extra={"format": "uuid"})
     index: int
-    task: str
+    task: str = Field(description="The session's task (a name `task` filters by).")
     robot: str
     mode: str
     seed: int | None
-    status: str
+    status: EpisodeStatus
     failure_reason: str | None
     steps: int
     sim_duration_s: float | None
@@ -50,8 +66,9 @@ class ControlSegmentOut(BaseModel):
     """Steps ``[start_step, end_step)`` driven by ``source`` (``end_step`` null while open)."""
 
     ordinal: int
-    source: str
-    trigger: str
+    source: ControlSource
+    trigger: str = Field(description="What handed control to `source`: manual | switcher | "
+                                     "failure:<reason> | takeover:<button|motion>.")
     start_step: int
     end_step: int | None
     start_sim_time: float | None
@@ -60,7 +77,7 @@ class ControlSegmentOut(BaseModel):
 
 class EpisodeDetail(IndexedEpisode):
     control_segments: list[ControlSegmentOut]
-    steps_by_source: dict[str, int]
+    steps_by_source: dict[ControlSource, int]
     """Steps each control source drove, over the closed segments."""
 
 
@@ -96,32 +113,49 @@ def _out(row: Any) -> IndexedEpisode:
     )
 
 
-@router.get("", response_model=EpisodePage)
+STATUSES = ", ".join(EpisodeStatus)
+_ONE_STATUS = f" *(?:{'|'.join(EpisodeStatus)}) *"
+STATUS_LIST = f"^{_ONE_STATUS}(?:,{_ONE_STATUS})*$"
+"""Comma-separated episode statuses (one at least)."""
+
+
+@router.get("", response_model=EpisodePage, responses=error_responses(422))
 async def list_indexed_episodes(
     database: DatabaseDep,
-    task: str | None = None,
-    robot: str | None = None,
-    mode: str | None = None,
-    operator: str | None = None,
-    session_id: str | None = None,
-    status: Annotated[str | None, Query(description="comma-separated statuses")] = None,
-    control_source: str | None = None,
-    started_after: datetime | None = None,
-    started_before: datetime | None = None,
-    sort: str = "-started_at",
-    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    task: TaskName | None = None,
+    robot: RobotName | None = None,
+    mode: ModeName | None = None,
+    operator: OperatorFilter = None,
+    session_id: SessionIdFilter = None,
+    status: Annotated[str | None, Query(
+        json_schema_extra={"pattern": STATUS_LIST},
+        description=f"Any of these statuses, comma-separated: {STATUSES}."
+    ), matching(STATUS_LIST, f"comma-separated statuses of {STATUSES}")] = None,
+    control_source: Annotated[ControlSource | None, Query(
+        description="Only episodes with at least one control segment of this source "
+                    "(`human:correction`: the DAgger corrections).")] = None,
+    started_after: StartedAfter = None,
+    started_before: StartedBefore = None,
+    sort: Annotated[EpisodeSort, Query(
+        description="Order: a key, `-` in front for descending (ties broken by id).")
+    ] = "-started_at",
+    limit: Annotated[int, Query(ge=1, le=1000, description="At most this many.")] = 100,
+    offset: Offset = 0,
 ) -> EpisodePage:
     """Episodes newest first (``sort``), filtered (AND) and paginated."""
+    if started_after is not None and started_before is not None \
+            and started_after >= started_before:
+        raise invalid(["query", "started_before"],
+                      f"started_before ({started_before.isoformat()}) must be after "
+                      f"started_after ({started_after.isoformat()})")
     given = {"task": task, "robot": robot, "mode": mode, "operator": operator,
              "session_id": session_id, "status": status, "control_source": control_source,
-             "started_after": started_after.isoformat() if started_after else None,
-             "started_before": started_before.isoformat() if started_before else None,
-             "sort": sort, "limit": str(limit), "offset": str(offset)}
+             "started_after": started_after, "started_before": started_before,
+             "sort": sort, "limit": limit, "offset": offset}
     try:
         criteria = EpisodeFilter.from_mapping({k: v for k, v in given.items() if v is not None})
     except InvalidValueError as exc:
-        raise HTTPException(status_code=422, detail=str(exc)) from None
+        raise invalid(["query"], str(exc)) from None
 
     def query() -> tuple[list[Any], int]:
         with database.read() as tx:
@@ -132,18 +166,19 @@ async def list_indexed_episodes(
 
 
 def _load_episode(tx: Any, episode_id: str) -> Any:
-    """The episode row, or the HTTP error a bad or unknown id deserves."""
+    """The episode row, or the HTTP error an unknown id deserves."""
     try:
         return get_episode(tx, episode_id)
-    except InvalidValueError:
-        raise HTTPException(status_code=422, detail=f"episode id must be a UUID, got {episode_id!r}"
-                            ) from None
+    except InvalidValueError:  # the path's pattern already refused it
+        raise invalid(["path", "episode_id"], f"episode id must be a UUID, got {episode_id!r}"
+                      ) from None
     except NotFoundError:
-        raise HTTPException(status_code=404, detail=f"no episode {episode_id!r}") from None
+        raise NotFoundError(f"no episode {episode_id!r}") from None
 
 
-@router.get("/{episode_id}", response_model=EpisodeDetail)
-async def get_indexed_episode(episode_id: str, database: DatabaseDep) -> EpisodeDetail:
+@router.get("/{episode_id}", response_model=EpisodeDetail,
+            responses=error_responses((404, "No episode with this id."), 422))
+async def get_indexed_episode(episode_id: EpisodeId, database: DatabaseDep) -> EpisodeDetail:
     """One episode with its control segments, in order."""
 
     def query() -> tuple[Any, list[Any]]:
@@ -152,11 +187,11 @@ async def get_indexed_episode(episode_id: str, database: DatabaseDep) -> Episode
             return row, list_control_segments(tx, row.id)
 
     row, segments = await asyncio.to_thread(query)
-    out = [ControlSegmentOut(ordinal=s.ordinal, source=str(s.source), trigger=s.trigger,
+    out = [ControlSegmentOut(ordinal=s.ordinal, source=s.source, trigger=s.trigger,
                              start_step=s.start_step, end_step=s.end_step,
                              start_sim_time=s.start_sim_time, end_sim_time=s.end_sim_time)
            for s in segments]
-    by_source: dict[str, int] = {}
+    by_source: dict[ControlSource, int] = {}
     for segment in out:
         if segment.end_step is not None:
             by_source[segment.source] = (by_source.get(segment.source, 0)
@@ -164,13 +199,18 @@ async def get_indexed_episode(episode_id: str, database: DatabaseDep) -> Episode
     return EpisodeDetail(**_out(row).model_dump(), control_segments=out, steps_by_source=by_source)
 
 
-@router.get("/{episode_id}/events", response_model=EventPage)
+@router.get("/{episode_id}/events", response_model=EventPage,
+            responses=error_responses((404, "No episode with this id."), 422))
 async def list_episode_events(
-    episode_id: str,
+    episode_id: EpisodeId,
     database: DatabaseDep,
-    kind: str | None = None,
-    limit: Annotated[int, Query(ge=1, le=1000)] = 200,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    kind: Annotated[str | None, Query(
+        max_length=64, json_schema_extra={"pattern": KIND_PATTERN},
+        description="Only events of this kind (`control_change`, `episode_start`, ...).",
+    ), matching(KIND_PATTERN, "an event kind (a-z, 0-9, '_.:-', starting with a letter)")
+    ] = None,
+    limit: Annotated[int, Query(ge=1, le=1000, description="At most this many.")] = 200,
+    offset: Offset = 0,
 ) -> EventPage:
     """The episode's events in the order they happened (``kind``: only those of that kind)."""
 

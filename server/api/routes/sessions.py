@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import asyncio
-from typing import Annotated, Literal
+from typing import Annotated
 
-from fastapi import APIRouter, Body, Depends, HTTPException, Query, status
+from fastapi import APIRouter, Body, Depends, Query, status
 
 from server.api.deps import DatabaseDep, ManagerDep, PoliciesDep
+from server.api.errors import error_responses, invalid
+from server.api.params import (
+    ModeName,
+    Offset,
+    OperatorFilter,
+    RobotName,
+    SessionId,
+    TaskName,
+)
 from server.api.schemas import (
     EpisodeOut,
     ResetRequest,
@@ -19,8 +28,7 @@ from server.api.schemas import (
     SessionStatus,
     WorkerOut,
 )
-from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES
-from server.catalog import ROBOTS, TASKS
+from server.arbiter import ASSISTED_MODES
 from server.errors import InvalidSessionState, SessionNotFound
 from server.policies.resolver import SessionPolicies
 from server.sessions.history import AnySession, PastEpisode, PastSession, SessionHistory, browse
@@ -30,9 +38,12 @@ from server.task_objects import InvalidObjectChoice, object_reset_options
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
-TaskName = Literal[TASKS]  # type: ignore[valid-type]  # 422s then list the valid names
-RobotName = Literal[ROBOTS]  # type: ignore[valid-type]
-ModeName = Literal[AVAILABLE_MODES]  # type: ignore[valid-type]
+NOT_FOUND = (404, "No session with this id.")
+NOT_LIVE = (409, ("The session is not live in this server (an earlier run's), or its state "
+                  "does not allow this (e.g. pause before start, anything after end), or its "
+                  "worker failed."))
+NO_CAPACITY = (503, ("As many live sessions run as the server allows (TANDEM_MAX_LIVE_SESSIONS), "
+                     "or an assisted mode's policy checkpoint is missing or unreadable."))
 
 
 def operator_path(session_id: str) -> str:
@@ -72,7 +83,7 @@ def past_session_detail(session: PastSession, episodes: list[PastEpisode]) -> Se
                          episodes=[EpisodeOut(**vars(e)) for e in episodes], worker=None)
 
 
-async def live_session(session_id: str, manager: ManagerDep, database: DatabaseDep
+async def live_session(session_id: SessionId, manager: ManagerDep, database: DatabaseDep
                        ) -> LiveSession:
     """The session this server runs; 409 for one of an earlier run, 404 for an unknown id."""
     session = manager.find(session_id)
@@ -101,7 +112,8 @@ def session_detail(session: LiveSession) -> SessionDetail:
     )
 
 
-@router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionCreated)
+@router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionCreated,
+             responses=error_responses(400, 422, NO_CAPACITY))
 async def create_session(body: SessionCreate, manager: ManagerDep, resolver: PoliciesDep
                          ) -> SessionCreated:
     """Create a session and spawn its worker; returns the operator join token (once).
@@ -118,7 +130,7 @@ async def create_session(body: SessionCreate, manager: ManagerDep, resolver: Pol
                           operator_url=operator_path(session.id))
 
 
-@router.get("", response_model=SessionPage)
+@router.get("", response_model=SessionPage, responses=error_responses(422))
 async def list_sessions(
     manager: ManagerDep,
     database: DatabaseDep,
@@ -126,9 +138,9 @@ async def list_sessions(
     task: TaskName | None = None,
     robot: RobotName | None = None,
     mode: ModeName | None = None,
-    operator: Annotated[str | None, Query(max_length=128)] = None,
-    limit: Annotated[int, Query(ge=1, le=500)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    operator: OperatorFilter = None,
+    limit: Annotated[int, Query(ge=1, le=500, description="At most this many.")] = 50,
+    offset: Offset = 0,
 ) -> SessionPage:
     """Every indexed session, this run's and earlier runs', newest first, filtered (AND) and
     paginated. This run's sessions show their live state (operator seat, current episode,
@@ -142,8 +154,9 @@ async def list_sessions(
                        offset=offset)
 
 
-@router.get("/{session_id}", response_model=SessionDetail)
-async def get_session(session_id: str, manager: ManagerDep, database: DatabaseDep
+@router.get("/{session_id}", response_model=SessionDetail,
+            responses=error_responses(NOT_FOUND, 422))
+async def get_session(session_id: SessionId, manager: ManagerDep, database: DatabaseDep
                       ) -> SessionDetail:
     """Detail of a session of this run (with its worker), or of an earlier run (from the
     index, ``worker: null``)."""
@@ -162,19 +175,23 @@ async def get_session(session_id: str, manager: ManagerDep, database: DatabaseDe
     return past_session_detail(past, episodes)
 
 
-@router.post("/{session_id}/start", response_model=SessionDetail)
+@router.post("/{session_id}/start", response_model=SessionDetail,
+             responses=error_responses(NOT_FOUND, NOT_LIVE, 422,
+                                       (504, "The worker did not come up in time.")))
 async def start_session(session: LiveSessionDep, manager: ManagerDep) -> SessionDetail:
     """Start (waiting for the worker to be ready) or resume a paused session."""
     return session_detail(await manager.start(session.id))
 
 
-@router.post("/{session_id}/pause", response_model=SessionDetail)
+@router.post("/{session_id}/pause", response_model=SessionDetail,
+             responses=error_responses(NOT_FOUND, NOT_LIVE, 422))
 async def pause_session(session: LiveSessionDep, manager: ManagerDep) -> SessionDetail:
     """Freeze the simulation; the robot is held and nothing is recorded until start."""
     return session_detail(await manager.pause(session.id))
 
 
-@router.post("/{session_id}/reset", response_model=SessionDetail)
+@router.post("/{session_id}/reset", response_model=SessionDetail,
+             responses=error_responses(400, NOT_FOUND, NOT_LIVE, 422))
 async def reset_session(
     session: LiveSessionDep, manager: ManagerDep,
     body: Annotated[ResetRequest | None, Body()] = None,
@@ -186,11 +203,13 @@ async def reset_session(
     try:
         options = object_reset_options(session.task, body.object, body.object_split)
     except InvalidObjectChoice as exc:
-        raise HTTPException(status_code=422, detail=str(exc)) from None
+        field = "object" if body.object is not None else "object_split"
+        raise invalid(["body", field], str(exc)) from None
     return session_detail(await manager.reset(session.id, body.seed, options))
 
 
-@router.post("/{session_id}/end", response_model=SessionDetail)
+@router.post("/{session_id}/end", response_model=SessionDetail,
+             responses=error_responses(NOT_FOUND, NOT_LIVE, 422))
 async def end_session(session: LiveSessionDep, manager: ManagerDep) -> SessionDetail:
     """End the session: the episode in progress ends ``aborted``, the worker stops."""
     return session_detail(await manager.end(session.id))

@@ -160,7 +160,7 @@ def test_the_detail_of_an_earlier_session_comes_from_the_index(
     unknown = "0190f1a2-0000-7000-8000-000000000000"
     response = api.get(f"/api/v1/sessions/{unknown}")
     assert response.status_code == 404 and f"no session '{unknown}'" in response.text
-    assert api.get("/api/v1/sessions/not-an-id").status_code == 404
+    assert api.get("/api/v1/sessions/not-an-id").status_code == 422  # not a UUID
 
 
 @pytest.mark.parametrize("action", ["start", "pause", "reset", "end"])

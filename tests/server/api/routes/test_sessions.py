@@ -57,15 +57,20 @@ def test_bad_list_filters_are_422_and_unknown_ids_404(api: httpx.Client) -> None
     assert api.get("/api/v1/sessions", params={"task": "juggle"}).status_code == 422
     assert api.get("/api/v1/sessions", params={"status": "sleeping"}).status_code == 422
     assert api.get("/api/v1/sessions", params={"limit": 0}).status_code == 422
+    unknown = "00000000-0000-4000-8000-000000000000"
     for method, path in (("GET", ""), ("POST", "/start"), ("POST", "/pause"),
                          ("POST", "/reset"), ("POST", "/end")):
-        response = api.request(method, f"/api/v1/sessions/nope{path}")
+        response = api.request(method, f"/api/v1/sessions/nope{path}")  # not an id at all
+        assert response.status_code == 422
+        assert response.json()["errors"][0]["loc"] == ["path", "session_id"]
+        assert "must be a UUID" in response.json()["detail"]
+        response = api.request(method, f"/api/v1/sessions/{unknown}{path}")
         assert response.status_code == 404
-        assert "no session 'nope'" in response.json()["detail"]
-    unknown = "00000000-0000-4000-8000-000000000000"
+        assert response.json() == {"detail": f"no session '{unknown}'", "errors": []}
     for path in ("", "/events"):
         response = api.get(f"/api/v1/episodes/nope{path}")
         assert response.status_code == 422 and "must be a UUID" in response.json()["detail"]
+        assert response.json()["errors"][0]["loc"] == ["path", "episode_id"]
         response = api.get(f"/api/v1/episodes/{unknown}{path}")
         assert response.status_code == 404 and unknown in response.json()["detail"]
     assert api.get(f"/api/v1/episodes/{unknown}/events", params={"limit": 0}).status_code == 422

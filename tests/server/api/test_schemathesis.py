@@ -1,0 +1,152 @@
+"""Schemathesis, every check, over the REST API of a real `tandem serve`.
+
+The schema is the app factory's (`test_the_server_publishes_it`: the very document the
+session's `live_server` serves at ``/openapi.json``), and every case goes over a real socket to
+that server: schemathesis' examples, coverage (boundaries, every enum value, missing and
+malformed parameters, methods the path lacks, ``OPTIONS``) and fuzzing (positive and negative
+data) phases, with every built-in check (`test_every_check_is_on`): ``not_a_server_error``,
+``status_code_conformance``, ``content_type_conformance``, ``response_schema_conformance``,
+``response_headers_conformance``, ``positive_data_acceptance``, ``negative_data_rejection``,
+``missing_required_header``, ``unsupported_method``, ``allow_header_conformance``, ... (the
+stateful ones, ``use_after_free`` and ``ensure_resource_availability``, need links between
+operations, which this schema does not declare: they pass vacuously).
+
+What is fuzzed: every GET route and the POST routes that spawn nothing: ``/healthz``,
+``/api/v1/sessions`` (list, detail, start/pause/reset/end), ``/api/v1/episodes`` (list, detail,
+events). `test_the_api_conforms_to_its_schema` sends the generated ids, which name nothing (404,
+or 422 for a malformed one); `test_real_resources_conform_to_the_schema` sends the routes with
+an id one more time with the well-formed ids replaced by those of one real session of the
+server and its first episode, so their 200s and 409s are checked too (``end`` comes after
+``start``, ``pause`` and ``reset`` in the schema's order, so those see it live first).
+
+Left out, on purpose:
+
+- ``POST /api/v1/sessions``: every body it accepts spawns a simulator worker process (~5 s and a
+  CPU core each), so fuzzing it would take minutes; ``test_sessions.py`` checks its 201 and its
+  422s, ``test_errors.py`` its malformed bodies. (The one real session is made once.)
+- ``/api/v1/calibrations``: `server.web.calibration`'s, whose schema does not state its rules
+  yet (``device_kind`` must be an identifier, as `storage.db.calibration` checks: the schema
+  says any string of 1-64 characters), so positive cases are refused with 422.
+- ``/web/...``: the operator page's assets (robot and object meshes as binary blobs, hand
+  layouts), which `server.web` serves and which are not part of the REST API.
+
+Bounded for CI: ``max_examples`` per operation and phase, derandomized (the same cases every
+run): about 25 s in all, the server's start and the one session included.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from collections.abc import Iterator
+from datetime import datetime
+from typing import Any
+
+import httpx
+import pytest
+import schemathesis
+from hypothesis import HealthCheck, settings
+from schemathesis.checks import CHECKS, load_all_checks
+
+from server.api.params import UUID_PATTERN
+from server.app import create_app
+from tests.server.live_server import LiveServer, create_session, end_session
+
+MAX_EXAMPLES = 100
+REAL_MAX_EXAMPLES = 15  # each reset ends an episode and starts the next in the worker
+
+# Built at collection so that pytest can list one test per operation.
+OPENAPI: dict[str, Any] = create_app().openapi()
+schema = (schemathesis.openapi.from_dict(OPENAPI)
+          .exclude(method="POST", path="/api/v1/sessions")
+          .exclude(path="/api/v1/calibrations")
+          .exclude(path_regex="^/web/"))
+with_ids = schema.include(path_regex=r"\{(session|episode)_id\}")
+UUID = re.compile(UUID_PATTERN)
+FUZZ = settings(max_examples=MAX_EXAMPLES, derandomize=True, database=None, deadline=None,
+                suppress_health_check=list(HealthCheck))
+
+
+def test_the_server_publishes_it(live_server: LiveServer) -> None:
+    assert httpx.get(f"{live_server.base_url}/openapi.json").json() == OPENAPI
+
+
+def test_every_check_is_on() -> None:
+    """`call_and_validate()` with no ``checks`` runs every registered check the config enables:
+    all of them, none switched off."""
+    load_all_checks()
+    config = schema.config.checks_config_for()
+    names = CHECKS.get_all_names()
+    assert {"not_a_server_error", "status_code_conformance", "content_type_conformance",
+            "response_schema_conformance", "response_headers_conformance",
+            "negative_data_rejection", "positive_data_acceptance", "unsupported_method",
+            "allow_header_conformance", "missing_required_header"} <= set(names)
+    assert [n for n in names if not config.get_by_name(name=n).enabled] == []
+
+
+def _time(value: object) -> datetime | None:
+    try:
+        return datetime.fromisoformat(str(value).replace("Z", "+00:00").replace("z", "+00:00"))
+    except ValueError:
+        return None
+
+
+def _positive(case: schemathesis.Case) -> bool:
+    """A case generated to be valid (negative ones may keep what they hold: it is refused)."""
+    return case.meta is not None and case.meta.generation.mode.is_positive
+
+
+def keep_the_time_window(case: schemathesis.Case) -> None:
+    """``started_before`` must be after ``started_after``: a rule between two parameters,
+    which OpenAPI cannot state (their descriptions say it; the route answers 422 otherwise), so
+    the test keeps it for the generated cases: an empty or inverted window loses
+    ``started_before``. (A `map_query` hook would do it, but the coverage phase applies none.)"""
+    query = case.query
+    if case.operation.path != "/api/v1/episodes" or not query or not _positive(case):
+        return
+    after, before = _time(query.get("started_after")), _time(query.get("started_before"))
+    if after is not None and before is not None and after.tzinfo and before.tzinfo \
+            and after >= before:
+        del query["started_before"]
+
+
+@schema.parametrize()
+@FUZZ
+def test_the_api_conforms_to_its_schema(case: schemathesis.Case, live_server: LiveServer
+                                        ) -> None:
+    keep_the_time_window(case)
+    case.call_and_validate(base_url=live_server.base_url)
+
+
+@pytest.fixture(scope="module")
+def real_ids(live_server: LiveServer) -> Iterator[dict[str, str]]:
+    """One running session of the live server and the id of its first episode."""
+    session = create_session(live_server, operator="schemathesis", seed=11)
+    try:
+        with httpx.Client(base_url=live_server.base_url, timeout=30) as client:
+            deadline = time.monotonic() + 30
+            while True:  # the journal indexes the episode off the event loop
+                page = client.get("/api/v1/episodes", params={"session_id": session["id"]}).json()
+                if page["items"] or time.monotonic() > deadline:
+                    break
+                time.sleep(0.1)
+        assert page["items"], f"session {session['id']}: no episode indexed in 30 s"
+        yield {"session_id": session["id"], "episode_id": page["items"][0]["id"]}
+    finally:
+        end_session(live_server, session["id"])
+
+
+@with_ids.parametrize()
+@settings(FUZZ, max_examples=REAL_MAX_EXAMPLES)
+def test_real_resources_conform_to_the_schema(case: schemathesis.Case, live_server: LiveServer,
+                                              real_ids: dict[str, str]) -> None:
+    """Well-formed ids become the real ones (malformed ones stay: those cases test the 422).
+    A valid reset's ``object`` is left out: which objects are valid depends on the session's
+    task and split, a rule across resources that the schema cannot state (the 422 lists
+    them)."""
+    for name, real in real_ids.items():
+        if UUID.fullmatch(str(case.path_parameters.get(name))):
+            case.path_parameters[name] = real
+    if _positive(case) and isinstance(case.body, dict) and "object" in case.body:
+        del case.body["object"]
+    case.call_and_validate(base_url=live_server.base_url)
