@@ -16,8 +16,10 @@ from fastapi import APIRouter, HTTPException, Query
 from pydantic import BaseModel, ConfigDict, Field
 from starlette.requests import HTTPConnection
 
+from server.api.errors import error_responses
+from server.api.params import KIND_PATTERN, NAME_PATTERN
 from storage.db import Database, get_calibration, save_calibration
-from storage.db.calibration import CalibrationRecord
+from storage.db.calibration import SCALE_RANGE, CalibrationRecord
 from storage.errors import InvalidValueError, NotFoundError
 
 router = APIRouter(prefix="/calibrations", tags=["calibrations"])
@@ -26,13 +28,15 @@ router = APIRouter(prefix="/calibrations", tags=["calibrations"])
 class CalibrationIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    operator: str = Field(min_length=1, max_length=128)
-    device_kind: str = Field(min_length=1, max_length=64,
+    operator: str = Field(min_length=1, max_length=128, pattern=NAME_PATTERN)
+    device_kind: str = Field(min_length=1, max_length=64, pattern=KIND_PATTERN,
                              description="DeviceInfo.kind: vr_hand, controller, keyboard, ...")
     device_model: str = Field("", max_length=128, description="DeviceInfo.model")
     rotation: list[float] = Field(min_length=9, max_length=9,
-                                  description="Row-major 3x3 applied to tracking-frame poses.")
-    scale: float = Field(gt=0, description="Motion scale applied with the rotation.")
+                                  description="Row-major 3x3 applied to tracking-frame poses: "
+                                              "a proper rotation (orthonormal, determinant +1).")
+    scale: float = Field(ge=SCALE_RANGE[0], le=SCALE_RANGE[1],
+                         description="Motion scale applied with the rotation.")
     offsets: dict[str, Any] = Field(default_factory=dict,
                                     description="Per-device values (bias, dead zone, offsets).")
 
@@ -61,11 +65,13 @@ def calibration_database(connection: HTTPConnection) -> Database:
     return database
 
 
-@router.get("", response_model=CalibrationOut)
+@router.get("", response_model=CalibrationOut,
+            responses=error_responses((404, "No calibration saved for this operator and device."),
+                                      422))
 async def read_calibration(
     connection: HTTPConnection,
-    operator: Annotated[str, Query(min_length=1, max_length=128)],
-    device_kind: Annotated[str, Query(min_length=1, max_length=64)],
+    operator: Annotated[str, Query(min_length=1, max_length=128, pattern=NAME_PATTERN)],
+    device_kind: Annotated[str, Query(min_length=1, max_length=64, pattern=KIND_PATTERN)],
     device_model: Annotated[str, Query(max_length=128)] = "",
 ) -> CalibrationOut:
     database = calibration_database(connection)
@@ -83,7 +89,7 @@ async def read_calibration(
         raise HTTPException(422, str(exc)) from None
 
 
-@router.put("", response_model=CalibrationOut)
+@router.put("", response_model=CalibrationOut, responses=error_responses(400, 422))
 async def write_calibration(connection: HTTPConnection, body: CalibrationIn) -> CalibrationOut:
     database = calibration_database(connection)
 

@@ -24,9 +24,9 @@ Left out, on purpose:
 - ``POST /api/v1/sessions``: every body it accepts spawns a simulator worker process (~5 s and a
   CPU core each), so fuzzing it would take minutes; ``test_sessions.py`` checks its 201 and its
   422s, ``test_errors.py`` its malformed bodies. (The one real session is made once.)
-- ``/api/v1/calibrations``: `server.web.calibration`'s, whose schema does not state its rules
-  yet (``device_kind`` must be an identifier, as `storage.db.calibration` checks: the schema
-  says any string of 1-64 characters), so positive cases are refused with 422.
+- ``PUT /api/v1/calibrations``: its ``rotation`` must be a proper rotation matrix
+  (orthonormal, determinant +1), which no JSON Schema can state, so generated "valid" bodies are
+  refused with 422; ``tests/server/web`` checks it with real rotations. Its ``GET`` is fuzzed.
 - ``/web/...``: the operator page's assets (robot and object meshes as binary blobs, hand
   layouts), which `server.web` serves and which are not part of the REST API.
 
@@ -59,7 +59,7 @@ REAL_MAX_EXAMPLES = 15  # each reset ends an episode and starts the next in the 
 OPENAPI: dict[str, Any] = create_app().openapi()
 schema = (schemathesis.openapi.from_dict(OPENAPI)
           .exclude(method="POST", path="/api/v1/sessions")
-          .exclude(path="/api/v1/calibrations")
+          .exclude(method="PUT", path="/api/v1/calibrations")
           .exclude(path_regex="^/web/"))
 with_ids = schema.include(path_regex=r"\{(session|episode)_id\}")
 UUID = re.compile(UUID_PATTERN)
