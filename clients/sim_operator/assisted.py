@@ -117,7 +117,7 @@ class AssistHabits:
     next action of a sequence before the current movement has ended, so the robot is still
     coming in at the press. The hand goes on to the reach's end until the policy takes the
     robot. (Pressing on sight puts a still hand in the frames before every switch, which a
-    single-frame switcher cannot tell apart: docs/benchmarks.md, Table III.)"""
+    single-frame switcher cannot tell apart: docs/benchmarks-history.md, Table III.)"""
 
     hover_clearance_m: float = 0.05
     """``press_at="object"``: how far the open hand's lowest point stays above the object's top

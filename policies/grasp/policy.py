@@ -107,7 +107,7 @@ class GraspPolicyConfig:
     # operator pre-grasps beside the object 2654 against 2630 of 2785 (95.3 / 94.4 %, seeds
     # 0-79); from the sessions' press over the object 1060 against 1058 of 1120; on train
     # objects from that press 951 against 950 of 1050. In sessions (two A/B runs of 60
-    # `assist-manual` episodes, docs/benchmarks.md "Table II") the hand-overs lifted 105 of
+    # `assist-manual` episodes, docs/benchmarks-history.md "Grasp policy (Table II)") the hand-overs lifted 105 of
     # 122 with it and 114 of 130 without: run-to-run spread, one way and then the other.
     min_neighbours: int = 4
     neighbour_radius: float = 0.02

@@ -111,7 +111,7 @@ class Perturbation:
 # The plan the lift tests execute: longer segments than a session's (`ExecutorConfig`'s
 # defaults, cut in f81274a to shorten hand-overs) and a closed-loop hold at the approach's end
 # too. A grasp that lifts under it is a steadier label. Measured on held-out objects (Table II,
-# docs/benchmarks.md, "The lift tests' plan"): with 49 objects, checkpoints that learnt from
+# docs/benchmarks-history.md, "The lift tests' plan"): with 49 objects, checkpoints that learnt from
 # these lift tests lifted 526/559 shared and 542/560 autonomous trials on seeds 0-15; with the
 # session's plan, 505/559 and 531/560. The session still executes its own, shorter plan.
 LIFT_TEST_PLAN = replace(
