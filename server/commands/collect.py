@@ -4,6 +4,10 @@ Starts `tandem serve` on the data directory (default ``TANDEM_DATA_DIR``), runs 
 simulated operators in `assist-manual` until ``--episodes`` episodes are recorded, and prints
 how many handed over to the grasp policy (the switcher's examples), how long it took and the
 collection rate. Then ``tandem train switcher --from-db`` trains on them.
+
+`tandem collect switcher-heldout` records again the held-out episodes of the shipped switcher
+(same seeds and operators; `server.collect.heldout`) and writes their features to
+``policies/checkpoints/switcher_heldout.npz``, what `tandem eval switcher` evaluates on.
 """
 
 from __future__ import annotations
@@ -57,8 +61,58 @@ def _switcher(args: argparse.Namespace) -> int:
     return 0 if not report.run_errors else 1
 
 
+def _switcher_heldout(args: argparse.Namespace) -> int:
+    from datetime import UTC, datetime
+
+    from clients.sim_operator.errors import SimOperatorError
+    from policies.checkpoints import load_checkpoint
+    from policies.errors import PolicyError
+    from policies.switcher.checkpoint import default_switcher_path
+    from policies.switcher.heldout import HELDOUT_FEATURES_PATH
+    from server.collect.heldout import collect_heldout, held_out_plan, write_heldout_features
+    from server.errors import ServerError
+
+    progress = (lambda m: print(m, file=sys.stderr, flush=True))
+    signal.signal(signal.SIGTERM, _interrupt)
+    signal.signal(signal.SIGINT, _interrupt)
+    out = Path(args.out) if args.out else HELDOUT_FEATURES_PATH
+    try:
+        checkpoint = load_checkpoint(args.checkpoint or default_switcher_path(), "switcher")
+        plan = held_out_plan(checkpoint.metadata)
+        progress(f"[heldout] {len(plan)} held-out episodes of {checkpoint.version}")
+        found, report = collect_heldout(plan, Path(args.data_dir), args.concurrency, progress,
+                                        attempts=args.attempts)
+        if not report.missing_seeds:
+            command = (f"tandem collect switcher-heldout --data-dir {args.data_dir} "
+                       f"--concurrency {args.concurrency} --attempts {args.attempts}")
+            written = datetime.now(UTC).isoformat(timespec="seconds")
+            write_heldout_features(out, plan, found, checkpoint.version, {
+                "description": f"the held-out {len(plan)} of {checkpoint.version}, recorded "
+                               f"again on {written[:10]} (same seeds and operators, new "
+                               f"recordings: docs/benchmarks.md \"Table III out of the box\")",
+                "made_by": command, "data_dir": report.data_dir, "written": written,
+            })
+            report.out, report.file_bytes = str(out), out.stat().st_size
+    except (ValueError, PolicyError, SimOperatorError, ServerError) as exc:
+        print(f"tandem collect switcher-heldout: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=2))
+    else:
+        print(f"recorded {report.recorded}/{report.planned} held-out seeds ({report.already_recorded} "
+              f"already in {report.data_dir}; {report.episodes_played} episodes in "
+              f"{report.sessions_played} sessions, {report.seconds:.0f} s)"
+              + (f" -> {report.out} ({report.file_bytes / 1e6:.1f} MB)" if report.out else ""))
+        if report.missing_seeds:
+            print(f"no hand-over recorded for seeds {report.missing_seeds}: nothing written; run "
+                  f"it again to retry them")
+        for error in report.run_errors:
+            print(f"run error: {error}")
+    return 0 if report.out else 1
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `tandem collect switcher`."""
+    """Add `tandem collect switcher` and `tandem collect switcher-heldout`."""
     collect = subparsers.add_parser("collect", help="record training episodes through a server")
     which = collect.add_subparsers(dest="dataset", metavar="DATA", required=True)
     sw = which.add_parser("switcher", help="assist-manual episodes with simulated operators")
@@ -88,3 +142,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.add_argument("--server", help="use this running server (base URL) instead of starting one")
     sw.add_argument("--json", action="store_true", help="print the report as JSON")
     sw.set_defaults(func=_switcher)
+
+    ho = which.add_parser(
+        "switcher-heldout", help="record the shipped switcher's held-out episodes again and "
+                                 "write their features (what `tandem eval switcher` reads)",
+        description="Plays, through a real server, the seeds and operators of the held-out "
+                    "episodes named in the switcher checkpoint's metadata (the 80 of the 400 "
+                    "recordings the shipped switcher was measured on), then writes their "
+                    "per-frame features to a compact .npz. Seeds already recorded in the data "
+                    "directory are not played again, so an interrupted run resumes.")
+    ho.add_argument("--checkpoint", help="switcher checkpoint whose held-out episodes to record "
+                                         "(default: policies/checkpoints/switcher.pt)")
+    ho.add_argument("--data-dir", default=".tandem/switcher_heldout/data",
+                    help="server data directory for the recordings (default: %(default)s)")
+    ho.add_argument("--concurrency", type=int, default=2, help="simultaneous sessions")
+    ho.add_argument("--attempts", type=int, default=2,
+                    help="passes over the seeds that recorded no hand-over (default 2)")
+    ho.add_argument("--out", help="feature file (default: policies/checkpoints/switcher_heldout.npz)")
+    ho.add_argument("--json", action="store_true", help="print the report as JSON")
+    ho.set_defaults(func=_switcher_heldout)

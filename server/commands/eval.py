@@ -24,38 +24,87 @@ def _thresholds(text: str) -> list[float]:
     return values
 
 
+def _shipped_features(directory: Path | None):
+    """The held-out feature file `tandem eval switcher` reads when no storage is named: the
+    checkpoint directory's own ``switcher_heldout.npz``, else the shipped one."""
+    from policies.switcher.heldout import HELDOUT_FEATURES_PATH
+
+    if directory is not None and (directory / HELDOUT_FEATURES_PATH.name).is_file():
+        return directory / HELDOUT_FEATURES_PATH.name
+    return HELDOUT_FEATURES_PATH
+
+
+def _switcher_held_out(args: argparse.Namespace, metadata: dict, directory: Path | None, progress):
+    """(held-out episodes, where they came from) for the checkpoint with `metadata`: the feature
+    file given, or the storage given by URL, or (neither given) the shipped feature file when it
+    is this checkpoint's, else the server's storage (a switcher trained on one's own
+    recordings) or the simulator (one trained on simulated approaches)."""
+    from policies.errors import DatasetError
+    from policies.switcher.heldout import load_heldout_features
+    from policies.switcher.pipeline import held_out_episodes_of
+
+    def from_file(path: Path, features):
+        return features.episodes, {
+            "kind": "features", "path": str(path), "own": features.belongs_to(metadata),
+            "description": features.provenance.get("description", ""),
+            "provenance": features.provenance}
+
+    if args.heldout_features:
+        path = Path(args.heldout_features)
+        return from_file(path, load_heldout_features(path))
+    trained_on_storage = (metadata.get("trained_on") or {}).get("source") == "storage"
+    missing = None
+    if trained_on_storage and not (args.database_url or args.object_store_url):
+        path = _shipped_features(directory)
+        if path.is_file():
+            features = load_heldout_features(path)  # a corrupt file is an error, not skipped
+            if features.belongs_to(metadata):
+                return from_file(path, features)
+        else:
+            missing = path
+    database = store = None
+    if trained_on_storage:
+        # Trained on recordings: its held-out episodes are read back from the storage that
+        # holds them (the server's, or the collection run's given by URL).
+        from server.policies.storage_access import open_server_storage
+
+        database, store = open_server_storage(args.database_url, args.object_store_url)
+    try:
+        episodes = held_out_episodes_of(metadata, database, store, progress)
+    except DatasetError as exc:
+        if missing is None:
+            raise
+        raise DatasetError(f"the held-out features {missing} are missing (`tandem collect "
+                           f"switcher-heldout` writes them), and {exc}") from exc
+    finally:
+        if database is not None:
+            database.close()
+    source = {"kind": "storage", "database": database.url} if database is not None else \
+        {"kind": "simulated"}
+    return episodes, source
+
+
 def _switcher(args: argparse.Namespace) -> int:
     from policies.errors import PolicyError
     from policies.runtime import limit_torch_threads
     from policies.switcher.checkpoint import load_switcher
     from policies.switcher.evaluation import SEED_TABLE_III, paired_difference, threshold_sweep
     from policies.switcher.features import VARIANTS
-    from policies.switcher.pipeline import (
-        checkpoint_path,
-        evaluate_checkpoints,
-        held_out_episodes_of,
-    )
+    from policies.switcher.pipeline import checkpoint_path, evaluate_checkpoints
     from storage.errors import StorageError
 
     limit_torch_threads(1)
     progress = _progress(args)
     started = time.perf_counter()
+    if args.heldout_features and (args.database_url or args.object_store_url):
+        print("tandem eval switcher: --heldout-features or --database-url/--object-store-url, "
+              "not both", file=sys.stderr)
+        return 2
     directory = Path(args.checkpoint_dir) if args.checkpoint_dir else None
     try:
         kwargs = {"directory": directory} if directory else {}
         default_model, default = load_switcher(checkpoint_path("default", **kwargs))
-        database = store = None
-        if (default.metadata.get("trained_on") or {}).get("source") == "storage":
-            # Trained on recordings: its held-out episodes are read back from the storage that
-            # holds them (the server's, or the collection run's given by URL).
-            from server.policies.storage_access import open_server_storage
-
-            database, store = open_server_storage(args.database_url, args.object_store_url)
-        try:
-            held_out = held_out_episodes_of(default.metadata, database, store, progress)
-        finally:
-            if database is not None:
-                database.close()
+        held_out, source = _switcher_held_out(args, default.metadata, directory, progress)
         rows = evaluate_checkpoints(held_out, VARIANTS, **kwargs)
         sweep = []
         if args.thresholds:
@@ -68,6 +117,7 @@ def _switcher(args: argparse.Namespace) -> int:
               for r in rows if r.variant != "default"] if "default" in by_variant else []
     summary = {
         "held_out_episodes": len(held_out),
+        "held_out_source": source,
         "frame_seconds": held_out[0].control_dt,
         "seed_table_iii": SEED_TABLE_III,
         "rows": [r.as_dict() for r in rows],
@@ -78,6 +128,10 @@ def _switcher(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
+    if source["kind"] == "features":
+        own = "" if source["own"] else " (not this switcher's own held-out set)"
+        print(f"held-out episodes: {source['path']}{own}"
+              + (f"\n  {source['description']}" if source["description"] else ""))
     print(f"\nTable III (held-out {len(held_out)} episodes, {1 / held_out[0].control_dt:.0f} Hz)")
     print(f"{'setting':<14}{'abs frame err':>14}{'abs time err (s)':>18}{'first p>0.9 err':>17}{'fired':>7}"
           f"{'seed frames':>13}")
@@ -182,8 +236,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
     sw = which.add_parser("switcher", help="Table III: switch-frame error, default vs ablations")
     sw.add_argument("--checkpoint-dir", help="directory of switcher*.pt (default: policies/checkpoints)")
-    sw.add_argument("--database-url", help="for a switcher trained on recordings: the database "
-                    "that indexes them (default: the server's)")
+    sw.add_argument("--heldout-features", metavar="PATH",
+                    help="evaluate on this held-out feature file (`tandem collect "
+                         "switcher-heldout`); default, for a switcher trained on recordings with "
+                         "no storage named: the checkpoint directory's switcher_heldout.npz or "
+                         "the shipped policies/checkpoints/switcher_heldout.npz, if it is that "
+                         "switcher's held-out set")
+    sw.add_argument("--database-url", help="for a switcher trained on recordings: evaluate on "
+                    "its held-out recordings indexed in this database (default, when its "
+                    "held-out feature file is not found: the server's)")
     sw.add_argument("--object-store-url", help="... and the object store holding them")
     sw.add_argument("--thresholds", type=_thresholds, default=None, metavar="T1,T2,...",
                     help="also sweep the deployed rule (first p > T) of the default model over "
