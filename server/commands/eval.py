@@ -228,8 +228,39 @@ def _modes(args: argparse.Namespace) -> int:
     return 1 if run.run_errors else 0
 
 
+def _phases(args: argparse.Namespace) -> int:
+    from server.evaluation.cells import TABLE_I_CELLS
+    from server.evaluation.errors import EvaluationError
+    from server.evaluation.phases import episode_phases, phases_table, summarise_phases
+    from server.evaluation.records import RecordFile
+    from storage.errors import StorageError
+
+    progress = _progress(args)
+    try:
+        records, _ = RecordFile(args.results).load()
+        if not records:
+            raise EvaluationError(f"no episode records in {args.results}")
+        progress(f"reading the recordings of {sum(r.success for r in records)} successful "
+                 f"episodes under {args.data_dir} ...")
+        episodes = episode_phases(records, Path(args.data_dir))
+    except (EvaluationError, StorageError, OSError) as exc:
+        print(f"tandem eval phases: {exc}", file=sys.stderr)
+        return 1
+    cells = list(dict.fromkeys([*TABLE_I_CELLS, *(r.cell for r in records)]))
+    rows = summarise_phases(episodes, cells)
+    if args.json:
+        print(json.dumps([{"task": r.task, "cell": r.cell, "successes": r.episodes,
+                           "mean_seconds": r.mean_seconds, "total_s": r.total} for r in rows],
+                         indent=2))
+        return 0
+    print(f"\nWhere the successful episodes' time goes (simulated s, mean; {len(episodes)} of "
+          f"{sum(r.success for r in records)} successes had a recording)")
+    print(phases_table(rows))
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `tandem eval switcher`, `tandem eval grasp` and `tandem eval modes`."""
+    """Add `tandem eval switcher`, `grasp`, `modes` and `phases`."""
     ev = subparsers.add_parser(
         "eval", help="reproduce the seed tables: switcher (III), grasp policy (II), modes (I)")
     which = ev.add_subparsers(dest="policy", metavar="POLICY", required=True)
@@ -317,3 +348,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     mo.add_argument("--data-dir", default=None, help="data directory of the server started here")
     mo.add_argument("--json", action="store_true", help="print the report as JSON")
     mo.set_defaults(func=_modes)
+
+    ph = which.add_parser(
+        "phases", help="where Table I's successful episodes spend their time (approach, policy, "
+                       "carry), from a modes run's recordings",
+        description="Reads a `tandem eval modes` run's per-episode JSONL and the recordings in "
+                    "its --data-dir, and splits each successful episode by who drove each step.")
+    ph.add_argument("--results", required=True, help="the modes run's per-episode JSONL file")
+    ph.add_argument("--data-dir", required=True, help="the modes run's --data-dir")
+    ph.add_argument("--json", action="store_true")
+    ph.set_defaults(func=_phases)
