@@ -44,13 +44,18 @@ def test_collected_hand_overs_land_in_the_servers_storage(tmp_path: Path, capsys
     report = json.loads(capsys.readouterr().out)
     assert code == 0, report
     assert report["episodes_run"] == 1 and len(report["sessions"]) == 1
+    assert report["run_errors"] == []
+    # Every collected episode hands over: the operator presses "grasp" in each, and the
+    # collection runs have always stored one per episode (docs/benchmarks-history.md: 140 of
+    # 140, 400 of 400). An episode without one is no training example.
+    assert report["handed_over"] == report["episodes_run"]
     database, store = open_server_storage(f"sqlite:///{data / 'tandem.db'}", str(data))
     try:
         episodes = recorded_switcher_episodes(database, store, task="pick_place")
     finally:
         database.close()
     # What the index counted as handed over is what the reader finds in the recordings.
-    assert len(episodes) == report["handed_over"]
+    assert len(episodes) == report["handed_over"] == 1
     assert all(0 < e.switch_frame < len(e.points) for e in episodes)
     # The session re-mounted its camera, and the episode says from where the cloud was seen.
     assert all(not np.allclose(e.camera_pose, DEFAULT_CAMERA_POSE) for e in episodes)

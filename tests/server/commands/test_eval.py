@@ -9,19 +9,51 @@ import pytest
 
 from server.cli import main as tandem
 
+# Table II's quality floor: `tandem eval grasp` on the 7 held-out objects x 5 placements of seed 0
+# (35 first attempts a mode), the shipped checkpoint, both modes. Each floor is the documented
+# rate p (docs/benchmarks.md, "Grasp policy (Table II)", seeds 0-15) less two binomial standard
+# errors at n = 35, rounded down: floor(35 (p - 2 sqrt(p (1 - p) / 35))).
+#   autonomous: p = 537/560 = 0.959, SE = 0.0335, 35 (0.959 - 0.067) = 31.2 -> 31 (88.6 %)
+#   shared (the operator beside the object): p = 535/559 = 0.957, SE = 0.0343,
+#       35 (0.957 - 0.069) = 31.1 -> 31
+# (A policy at the documented rate lands below 31 with probability 1.4 % / 1.6 %, exact binomial.)
+# Measured on this machine (2026-12-24): seed 0 autonomous 33/35 and shared 34/35, the same in
+# two runs (seed 1: 32/35 and 32/35); the test takes ~30 s. A broken policy is far below:
+# random CVAE weights with the shipped scorer lifted 0/35 in both modes (no feasible grasp),
+# the top-down heuristic 0/35 in both.
+TABLE_II_SEED = 0
+TABLE_II_TRIALS = 5
+TABLE_II_FLOORS = {"autonomous": 31, "shared": 31}
+
 
 @pytest.mark.slow
-def test_eval_grasp_reports_first_attempts_and_retries_apart(capsys: pytest.CaptureFixture[str]) -> None:
-    code = tandem(["eval", "grasp", "--methods", "cvae", "--modes", "autonomous", "--trials", "1",
+def test_eval_grasp_meets_its_floors_and_counts_retries_apart(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    code = tandem(["eval", "grasp", "--methods", "cvae", "--modes", "autonomous,shared",
+                   "--trials", str(TABLE_II_TRIALS), "--seed", str(TABLE_II_SEED),
                    "--retries", "1", "--json"])
     assert code == 0
-    (result,) = json.loads(capsys.readouterr().out)["results"]
-    assert result["method"] == "cvae" and result["mode"] == "autonomous"
-    assert result["trials"] == len(result["per_object"]) == 7  # one per held-out object
-    assert result["retries"] == 1
-    # A retry can only add lifts to the first attempts, never replace them.
-    assert result["successes"] <= result["successes_with_retry"] <= result["trials"]
-    assert result["success_rate_with_retry"] >= result["success_rate"]
+    results = {r["mode"]: r for r in json.loads(capsys.readouterr().out)["results"]}
+    assert list(results) == ["autonomous", "shared"]
+    for mode, floor in TABLE_II_FLOORS.items():
+        result = results[mode]
+        assert result["method"] == "cvae" and result["retries"] == 1
+        per_object = result["per_object"]
+        assert len(per_object) == 7  # the held-out objects
+        assert result["trials"] == sum(played for _, played in per_object.values())
+        assert result["successes"] == sum(wins for wins, _ in per_object.values())
+        # Every placement is a trial, but for a shared one whose operator pose is unreachable.
+        assert result["trials"] == 7 * TABLE_II_TRIALS or (
+            mode == "shared" and result["trials"] >= 7 * TABLE_II_TRIALS - 2), result["trials"]
+        assert result["successes"] >= floor, (mode, per_object, result["failures"])
+        # Every first attempt that failed says why; each failed execution was retried once.
+        assert sum(result["failures"].values()) == result["trials"] - result["successes"]
+        assert result["retried"] == (result["trials"] - result["successes"]
+                                     - result["failures"].get("no_feasible_grasp", 0))
+        # A retry can only add lifts to the first attempts, never replace them.
+        assert result["successes"] <= result["successes_with_retry"] <= result["trials"]
+        assert result["success_rate_with_retry"] >= result["success_rate"]
+        assert result["success_rate"] == result["successes"] / result["trials"]
 
 
 def test_eval_grasp_rejects_an_unknown_method(capsys: pytest.CaptureFixture[str]) -> None:
