@@ -15,7 +15,6 @@ import os
 import struct
 import time
 import urllib.parse
-from collections.abc import Iterator
 
 import pytest
 
@@ -29,15 +28,8 @@ from protocol import (
     encode_binary,
 )
 from protocol.limits import MAX_CLOSE_REASON_BYTES, MAX_SEQ
-from tests.server.live_server import LiveServer, create_session, end_session
+from tests.server.live_server import LiveServer
 from tests.server.operator_socket import OperatorSocket
-
-
-@pytest.fixture(scope="module")
-def session(live_server: LiveServer) -> Iterator[dict]:
-    created = create_session(live_server)
-    yield created
-    end_session(live_server, created["id"])
 
 
 def run(coroutine):

@@ -7,7 +7,6 @@ import contextlib
 import itertools
 import json
 import time
-from collections.abc import Iterator
 
 import httpx
 import numpy as np
@@ -16,15 +15,8 @@ import websockets
 
 from protocol import PROTOCOL_VERSION, CloseCode, HandInput, Hello, Pose, encode
 from sim.teleop.synthetic_hand import synthetic_hand
-from tests.server.live_server import LiveServer, create_session, end_session
+from tests.server.live_server import LiveServer
 from tests.server.operator_socket import OperatorSocket
-
-
-@pytest.fixture(scope="module")
-def session(live_server: LiveServer) -> Iterator[dict]:
-    created = create_session(live_server)
-    yield created
-    end_session(live_server, created["id"])
 
 
 def run(coroutine):
