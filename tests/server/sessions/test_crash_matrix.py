@@ -240,7 +240,14 @@ def test_index_equals_recording_after_a_kill(rig: Rig, victim: str, moment: str)
         rows = _episode_rows(api, session_id)
         detail = api.get(f"/api/v1/sessions/{session_id}").json()
     crashed = next(r for r in rows if r["index"] == seen.episode)
-    assert crashed["status"] == "interrupted"
+    # The episode in progress when the kill came is the session's last; a crash cut it short.
+    assert rows[-1]["status"] == "interrupted", rows[-1]
+    if moment == "reset" and crashed is not rows[-1]:
+        # The kill came after the worker had ended the shown episode for the reset (its file
+        # closed as aborted) and begun the next one: both are what the files say.
+        assert (crashed["status"], crashed["failure_reason"]) == ("aborted", "reset"), crashed
+    else:
+        assert crashed["status"] == "interrupted", crashed
     assert detail["status"] in ("failed", "interrupted")
     if moment == "takeover":  # the kill came while the policy drove, and the file says so
         assert crashed["steps_by_source"].get("policy:grasp", 0) > 0, crashed
