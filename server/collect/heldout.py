@@ -39,6 +39,8 @@ from clients.sim_operator.episode import EpisodeLimits
 from policies.errors import DatasetError
 from server.collect.switcher import MODE, CollectConfig
 from server.launcher import ServerProcess
+from storage.recording.errors import InvalidRecordError
+from storage.recording.ids import parse_episode_recording_id
 
 OPERATOR_NAME = "sim-heldout"
 Progress = Callable[[str], None]
@@ -93,12 +95,12 @@ class HeldOutEpisode:
 
 
 def _session_and_index(episode_id: str) -> tuple[str, int]:
-    session, _, index = episode_id.rpartition("-")
     try:
+        session, index = parse_episode_recording_id(episode_id)
         uuid.UUID(session)
-        return session, int(index)
-    except ValueError:
+    except (InvalidRecordError, ValueError):
         raise DatasetError(f"{episode_id!r} is not a <session id>-<index> episode id") from None
+    return session, index
 
 
 def held_out_plan(metadata: Mapping[str, Any],

@@ -136,6 +136,7 @@ def _stored_episodes(args: argparse.Namespace, progress):
     """assist-manual episodes recorded through the server, read back from its DB + store."""
     from policies.switcher.recorded import recorded_switcher_episodes
     from server.policies.storage_access import open_server_storage
+    from storage.recording.ids import parse_episode_recording_id
 
     database, store = open_server_storage(args.database_url, args.object_store_url)
     try:
@@ -154,7 +155,8 @@ def _stored_episodes(args: argparse.Namespace, progress):
     return episodes, {"source": "storage", "database": database.url,
                       "object_store": type(store).__name__, "task": args.task,
                       "robot": args.robot, "mode": "assist-manual",
-                      "sessions": len({i.rsplit("-", 1)[0] for i in ids}), "episode_ids": ids,
+                      "sessions": len({parse_episode_recording_id(i)[0] for i in ids}),
+                      "episode_ids": ids,
                       "note": args.data_note}
 
 

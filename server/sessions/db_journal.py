@@ -40,6 +40,7 @@ from storage.db import (
 from storage.db.sessions import set_session_status
 from storage.errors import StorageError
 from storage.objectstore import LocalObjectStore, ObjectStore
+from storage.recording.ids import episode_recording_id
 
 if TYPE_CHECKING:
     from sqlalchemy.orm import Session
@@ -163,7 +164,8 @@ class DatabaseJournal:
     def episode_started(self, session: LiveSession, episode: EpisodeInfo) -> None:
         rows = self._rows.setdefault(session.id, _SessionRows())
         control_hz = session.control_hz
-        key = recording_key(session.id, Path(f"{session.id}-{episode.index:04d}.mcap"))
+        name = f"{episode_recording_id(session.id, episode.index)}.mcap"
+        key = recording_key(session.id, Path(name))
 
         def start(tx: Session) -> None:
             row = create_episode(tx, session.id, seed=episode.seed, control_hz=control_hz,

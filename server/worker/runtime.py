@@ -59,6 +59,7 @@ from sim.errors import NonFiniteStateError, SimError
 from sim.pointcloud import PointCloudError
 from sim.registry import env_id
 from sim.workcell import Observation, Workcell
+from storage.recording.ids import episode_recording_id
 
 log = logging.getLogger(__name__)
 
@@ -348,7 +349,7 @@ class SessionRuntime:
         self.finished = True
 
     def _episode_id(self, index: int) -> str:
-        return f"{self.config.session_id}-{index:04d}"
+        return episode_recording_id(self.config.session_id, index)
 
     def _open_recording(self, episode: Episode, camera: dict[str, list[float]]
                         ) -> EpisodeRecording | None:
