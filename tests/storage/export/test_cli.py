@@ -21,11 +21,14 @@ from storage.db import (
     create_session,
     finish_episode,
     get_episode,
+    list_control_segments,
     sqlite_url_for,
     upgrade_database,
 )
 from storage.objectstore import LocalObjectStore
+from storage.reconcile import reconcile_episode
 from storage.recording import iter_steps
+from storage.recording.provenance import read_provenance
 from storage.recording.step import is_intervention
 
 
@@ -88,6 +91,8 @@ def test_export_lerobot_of_many_pick_place_objects_loads_frame_by_frame(
             store.put_file(key, path)
             episode = create_episode(tx, session.id, seed=i, recording_key=key)
             finish_episode(tx, episode.id, status=status, step_count=5 + i % 4)
+            # As the server does once a file is closed: the index's segments are the file's runs.
+            reconcile_episode(tx, episode.id, read_provenance(path))
             recorded[str(episode.id)] = (path, target)
 
     out = tmp_path / "lerobot"
@@ -110,7 +115,11 @@ def test_export_lerobot_of_many_pick_place_objects_loads_frame_by_frame(
             assert row["tandem/recording_id"] == path.stem  # <session>-<index>, kept too
             assert row["tandem/target_object"] == target
             steps = list(iter_steps(path))
-            assert row["length"] == len(steps)
+            assert row["length"] == len(steps) == get_episode(tx, episode_id).step_count
+            segments = list_control_segments(tx, episode_id)
+            # Who drove each frame, by the index: the segment [start, end) that holds it.
+            by_index = {step: str(s.source) for s in segments
+                        for step in range(s.start_step, s.end_step)}
             assert row["tandem/intervention_frames"] == sum(
                 is_intervention(s.control_source) for s in steps)
             for frame, step in enumerate(steps):
@@ -119,9 +128,9 @@ def test_export_lerobot_of_many_pick_place_objects_loads_frame_by_frame(
                 assert item["episode_index"].item() == episode_index
                 assert item["frame_index"].item() == frame
                 assert item["episode_id"] == episode_id
-                assert item["control_source"] == step.control_source
+                assert item["control_source"] == step.control_source == by_index[frame]
                 assert item["trigger"] == step.trigger
-                assert item["intervention"].item() == is_intervention(step.control_source)
+                assert item["intervention"].item() == is_intervention(by_index[frame])
                 assert item["target_object"] == target
                 state = item["observation.environment_state"].numpy()
                 np.testing.assert_array_equal(state[:7], step.object_poses[target])
