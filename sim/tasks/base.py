@@ -313,9 +313,11 @@ class TandemTaskEnv(BaseEnv):
         # state also differs from the live one well beyond the thresholds. The step where the
         # goal condition first holds is exactly such a step: with one step of evidence 3 of 10
         # recorded assisted pick_place episodes replayed by state as failed. After the object
-        # has rested for a few steps one step from its state cannot flip the verdict, and the
-        # earlier steps' part of it is the counter, which is in get_state_dict(), so a replay
-        # sets it as recorded.
+        # has rested for a few steps one step from its state flips the verdict far more rarely,
+        # and the earlier steps' part of it is the counter, which is in get_state_dict(), so a
+        # replay sets it as recorded. Rarely is not never: the last step's static and touch
+        # checks still run on a step simulated from a state (a CI run saw 2 of 3 flip); judging
+        # that step on the object's pose alone would close it.
         self.failure_reason = self._failure()
         self.is_success = (self.failure_reason is None
                            and self.goal_held_steps >= self.success_hold_steps)
