@@ -15,22 +15,18 @@ they were written.
 from __future__ import annotations
 
 import uuid
-from datetime import UTC, datetime
 
 from sqlalchemy import delete
 from sqlalchemy.orm import Session
 
 from storage.db.models import ControlSegment, Episode
 from storage.db.rows import fetch
+from storage.db.types import utc_from_ns, utc_now
 from storage.db.vocabulary import ControlSource, EpisodeStatus, parse_enum
 from storage.recording.provenance import RecordedProvenance
 
 #: ``Episode.extra`` key saying the row was last rebuilt from its recording (and from which).
 RECONCILED_KEY = "reconciled_from"
-
-
-def _utc(wall_ns: int) -> datetime:
-    return datetime.fromtimestamp(wall_ns / 1e9, UTC)
 
 
 def reconcile_episode(
@@ -60,8 +56,8 @@ def reconcile_episode(
             source=parse_enum(ControlSource, run.source, "control source"), trigger=run.trigger,
             start_step=run.start_step, end_step=run.end_step,
             start_sim_time=run.start_sim_time, end_sim_time=run.end_sim_time,
-            started_at=max(_utc(run.start_wall_ns), episode.started_at),
-            ended_at=max(_utc(run.end_wall_ns), episode.started_at),
+            started_at=max(utc_from_ns(run.start_wall_ns), episode.started_at),
+            ended_at=max(utc_from_ns(run.end_wall_ns), episode.started_at),
         ))
     episode.status = status
     episode.step_count = recorded.steps
@@ -72,7 +68,7 @@ def reconcile_episode(
         episode.failure_reason = failure_reason or recorded.failure_reason or None
     if episode.ended_at is None:
         last_wall = recorded.runs[-1].end_wall_ns if recorded.runs else None
-        episode.ended_at = max(_utc(last_wall) if last_wall else datetime.now(UTC),
+        episode.ended_at = max(utc_from_ns(last_wall) if last_wall else utc_now(),
                                episode.started_at)
     if recording_key is not None:
         episode.recording_key = recording_key

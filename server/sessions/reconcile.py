@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import logging
 import uuid
-from datetime import UTC, datetime
 from pathlib import Path
 
 from sqlalchemy import select
@@ -19,6 +18,7 @@ from sqlalchemy.orm import Session
 from storage.db import create_episode
 from storage.db.models import Episode
 from storage.db.rows import as_uuid
+from storage.db.types import utc_from_ns
 from storage.db.vocabulary import EpisodeStatus
 from storage.errors import StorageError
 from storage.reconcile import RECONCILED_KEY, reconcile_episode
@@ -102,7 +102,7 @@ def _adopt(tx: Session, session_id: str, path: Path, key: str) -> uuid.UUID | No
         row = create_episode(
             tx, session_id, seed=meta.seed, reset_options=meta.reset_options,
             control_hz=meta.control_hz, recording_key=key,
-            started_at=datetime.fromtimestamp(meta.started_at_ns / 1e9, UTC),
+            started_at=utc_from_ns(meta.started_at_ns),
             extra={"index": meta.extra.get("episode_index")})
     except (RecordingError, StorageError) as exc:
         log.error("cannot index the orphan recording %s: %s", path, exc)

@@ -22,6 +22,11 @@ def utc_now() -> datetime:
     return datetime.now(UTC)
 
 
+def utc_from_ns(wall_time_ns: int) -> datetime:
+    """An aware UTC datetime of a nanosecond Unix timestamp (what recordings stamp)."""
+    return datetime.fromtimestamp(wall_time_ns / 1e9, UTC)
+
+
 def require_utc(value: datetime, field: str) -> datetime:
     """``value`` converted to UTC; a naive datetime is refused because its zone is a guess."""
     if not isinstance(value, datetime):
