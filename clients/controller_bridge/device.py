@@ -24,14 +24,18 @@ class InputDevice(ABC):
         thing (a terminal keyboard)."""
 
     def open(self) -> None:
-        """Acquire the device; raises `DeviceUnavailable` with what is missing."""
+        """Acquire the device; raises `DeviceUnavailable` with what is missing. An optional
+        hook: by default there is nothing to acquire."""
+        return None
 
     @abstractmethod
     def poll(self) -> ControlFrame:
         """Everything that happened since the last poll, as one frame. Never blocks."""
 
     def close(self) -> None:
-        """Release the device (restore the terminal, close the joystick). Idempotent."""
+        """Release the device (restore the terminal, close the joystick). Idempotent. An optional
+        hook: by default there is nothing to release."""
+        return None
 
     def help(self) -> str:
         """One paragraph for the operator: which control does what."""

@@ -118,7 +118,7 @@ class SyntheticHand:
         flex_axis = _unit(np.cross(direction, PALMAR))
         joints = [knuckle]
         angle = 0.0
-        for bone, fist_deg in zip(finger.bones, flexion_deg):
+        for bone, fist_deg in zip(finger.bones, flexion_deg, strict=True):
             angle += np.deg2rad(fist_deg) * c
             bone_direction = axis_angle_to_matrix(flex_axis, angle) @ direction
             joints.append(joints[-1] + bone * bone_direction)
@@ -136,7 +136,7 @@ class SyntheticHand:
         flex_axis = _unit(np.cross(metacarpal, fold))
         joints = [cmc, cmc + THUMB_BONES[0] * metacarpal]
         angle = 0.0
-        for bone, fist_deg in zip(THUMB_BONES[1:], THUMB_FIST_FLEXION_DEG):
+        for bone, fist_deg in zip(THUMB_BONES[1:], THUMB_FIST_FLEXION_DEG, strict=True):
             angle += np.deg2rad(fist_deg) * c
             direction = axis_angle_to_matrix(flex_axis, angle) @ metacarpal
             joints.append(joints[-1] + bone * direction)

@@ -94,7 +94,7 @@ class ArmTableClearance:
             raise PolicyInputError(f"arm_q must have shape ({self.model.nq},), got {q.shape}")
         pin.framesForwardKinematics(self.model, self._data, q)
         lowest = np.inf
-        for frame_id, vertices in zip(self._frame_ids, self._vertices):
+        for frame_id, vertices in zip(self._frame_ids, self._vertices, strict=True):
             placement = self._data.oMf[frame_id]
             z = vertices @ placement.rotation[2] + placement.translation[2]
             lowest = min(lowest, float(z.min()))

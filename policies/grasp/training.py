@@ -150,7 +150,7 @@ def _fit_scorer(
         clouds += rng.normal(0.0, config.point_jitter, clouds.shape)
         wrists = dataset.wrists[idx].copy()
         wrists[:, :3, 3] += rng.normal(0.0, config.pose_jitter, (len(idx), 3))
-        palm = np.stack([clouds_in_palm_frames(c, w[None])[0] for c, w in zip(clouds, wrists)])
+        palm = np.stack([clouds_in_palm_frames(c, w[None])[0] for c, w in zip(clouds, wrists, strict=True)])
         poses = encode_hand_poses(wrists, dataset.fingers[idx], clouds.mean(axis=1))
         logits = scorer(torch.from_numpy(palm.astype(np.float32)), torch.from_numpy(poses.astype(np.float32)))
         loss = nn.functional.binary_cross_entropy_with_logits(logits, labels[idx], pos_weight=pos_weight)
@@ -190,7 +190,7 @@ def train_grasp_scorer(
         part = dataset.subset(is_held)
         scores = np.concatenate([
             GraspScorer.probability(probe, cloud, wrist[None], fingers[None])
-            for cloud, wrist, fingers in zip(part.points, part.wrists, part.fingers)
+            for cloud, wrist, fingers in zip(part.points, part.wrists, part.fingers, strict=True)
         ])
         labels = part.lifted.astype(bool)  # type: ignore[union-attr]
         accuracy = float(((scores >= 0.5) == labels).mean())

@@ -30,7 +30,9 @@ def _switcher(args: argparse.Namespace) -> int:
     from server.collect import CollectConfig, collect_switcher_episodes
     from server.errors import ServerError
 
-    progress = (lambda m: print(m, file=sys.stderr, flush=True))
+    def progress(m: str) -> None:
+        print(m, file=sys.stderr, flush=True)
+
     # SIGTERM (and SIGINT, which a shell ignores in background jobs) stop it cleanly.
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
@@ -72,7 +74,9 @@ def _switcher_heldout(args: argparse.Namespace) -> int:
     from server.collect.heldout import collect_heldout, held_out_plan, write_heldout_features
     from server.errors import ServerError
 
-    progress = (lambda m: print(m, file=sys.stderr, flush=True))
+    def progress(m: str) -> None:
+        print(m, file=sys.stderr, flush=True)
+
     signal.signal(signal.SIGTERM, _interrupt)
     signal.signal(signal.SIGINT, _interrupt)
     out = Path(args.out) if args.out else HELDOUT_FEATURES_PATH

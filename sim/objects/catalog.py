@@ -76,7 +76,7 @@ def _color(object_id: str) -> tuple[float, float, float, float]:
 def catalog() -> tuple[ObjectSpec, ...]:
     """Every object in the set, in a stable order."""
     objects: list[ObjectSpec] = []
-    for family_index, (family, (count, sample)) in enumerate(_FAMILIES.items()):
+    for family_index, (family, (count, _sample)) in enumerate(_FAMILIES.items()):
         rng = np.random.default_rng([CATALOG_SEED, family_index])
         ids = [f"{family}_{i:02d}" for i in range(count)]
         n_held_out = max(1, round(HELD_OUT_FRACTION * count))

@@ -161,7 +161,7 @@ def full_qpos(spec: RobotSpec, active_joint_names: list[str], action: np.ndarray
 
     Coupled joints get their linkage value, so a reset starts consistent with the controller.
     """
-    values = dict(zip(spec.action_joint_names, np.asarray(action, dtype=np.float64)))
+    values = dict(zip(spec.action_joint_names, np.asarray(action, dtype=np.float64), strict=True))
     for joint in spec.coupled_joints:
         values[joint.name] = joint.multiplier * values[joint.driver] + joint.offset
     missing = [n for n in active_joint_names if n not in values]

@@ -47,7 +47,7 @@ def test_out_of_range_targets_are_clipped_to_the_joint_limits(workcell) -> None:
     robot = cell.env.agent.robot
     names = [j.name for j in robot.get_active_joints()]
     targets = robot.get_drive_targets()[0].numpy()
-    for name, upper in zip(cell.spec.hand_joint_names, cell.spec.hand_upper):
+    for name, upper in zip(cell.spec.hand_joint_names, cell.spec.hand_upper, strict=True):
         assert targets[names.index(name)] == pytest.approx(upper, abs=1e-5)
     # Coupled finger joints follow q2 = 1.0585 q1 + 0.7235, clipped to their own limit.
     limits = robot.get_qlimits()[0].numpy()
@@ -134,7 +134,7 @@ def test_restore_reproduces_the_next_steps_exactly(workcell, task: str, robot: s
     cell.restore_state(state)
     assert cell.observe().step == state["step"]
     second = [cell.step(a) for a in future]
-    for a, b in zip(first, second):
+    for a, b in zip(first, second, strict=True):
         assert a.step == b.step
         assert np.array_equal(a.qpos, b.qpos) and np.array_equal(a.qvel, b.qvel)
         for name in a.objects:
@@ -156,7 +156,7 @@ def test_sim_state_reads_without_touching_the_simulation(workcell) -> None:
         state = cell.sim_state()
         read.append(cell.step(a).qpos)
     # Reading every step leaves the trajectory bit-identical to never reading.
-    assert all(np.array_equal(x, y) for x, y in zip(plain, read))
+    assert all(np.array_equal(x, y) for x, y in zip(plain, read, strict=True))
     current = cell.sim_state()
     snapshot = cell.save_state()["sim"]  # reads first, then writes back (see its docstring)
     assert state.keys() == snapshot.keys() == current.keys()

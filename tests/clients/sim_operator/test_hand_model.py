@@ -39,7 +39,7 @@ def test_open_hand_is_flat_and_extended() -> None:
     points = SyntheticHand().keypoints(0.0)
     # Fingers in the palm plane (x = palm normal ~ 0) and pointing along +z.
     assert np.abs(points[5:, 0]).max() < 0.01
-    for tip, mcp in zip(FINGER_TIPS, FINGER_MCPS):
+    for tip, mcp in zip(FINGER_TIPS, FINGER_MCPS, strict=True):
         assert points[tip, 2] - points[mcp, 2] > 0.06
     # Right hand: the thumb is on +y, the little finger on -y.
     assert points[4, 1] > 0.05 and points[20, 1] < -0.03

@@ -28,7 +28,7 @@ def test_movement_time_follows_fitts_and_respects_the_speed_cap() -> None:
     distances = [0.01, 0.05, 0.1, 0.3]
     times = [expert.movement_time(d, 0.0, 0.01) for d in distances]
     assert times == sorted(times)
-    for d, t in zip(distances, times):
+    for d, t in zip(distances, times, strict=True):
         assert PEAK_SPEED_FACTOR * d / t <= EXPERT.max_speed_mps + 1e-9
         assert novice.movement_time(d, 0.0, 0.01) > t
     # A tighter target takes longer (Fitts), and a big wrist turn takes its own time.

@@ -22,7 +22,7 @@ def test_save_and_load_round_trip(tmp_path: Path) -> None:
     save_episodes(tmp_path / "e.npz", episodes)
     loaded = load_episodes(tmp_path / "e.npz")
     assert [e.episode_id for e in loaded] == [e.episode_id for e in episodes]
-    for a, b in zip(loaded, episodes):
+    for a, b in zip(loaded, episodes, strict=True):
         assert a.switch_frame == b.switch_frame and np.array_equal(a.points, b.points)
     with pytest.raises(DatasetError):
         load_episodes(tmp_path / "missing.npz")
