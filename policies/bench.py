@@ -118,6 +118,7 @@ def inference_latency(repeats: int = 200, warmup: int = 10) -> list[LatencyFigur
     ):
         ms = _time(fn, repeats, warmup)
         figures.append(LatencyFigure(
-            name, float(np.median(ms)), float(np.percentile(ms, 99)), repeats, TABLE_V_MS[name], weights
+            name, float(np.median(ms)), float(np.percentile(ms, 99)), repeats, TABLE_V_MS[name],
+            weights,
         ))
     return figures

@@ -13,7 +13,10 @@ from policies.errors import PolicyInputError
 
 
 def fixed_size_cloud(
-    points: np.ndarray, n: int, mask: np.ndarray | None = None, rng: np.random.Generator | None = None
+    points: np.ndarray,
+    n: int,
+    mask: np.ndarray | None = None,
+    rng: np.random.Generator | None = None,
 ) -> np.ndarray:
     """(n, 3) float32 resampled from the visible rows of `points` (M, 3).
 

@@ -73,7 +73,9 @@ def rotation_angle(r_a: np.ndarray, r_b: np.ndarray) -> np.ndarray:
     return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: tuple[float, float, float] = (0.0, 0.0, 1.0)) -> np.ndarray:
+def look_at(
+    eye: np.ndarray, target: np.ndarray, up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+) -> np.ndarray:
     """4x4 pose of a camera at `eye` looking at `target` (+z forward, +x right, +y down)."""
     eye, target, up_ = (np.asarray(a, dtype=np.float64) for a in (eye, target, up))
     forward = target - eye

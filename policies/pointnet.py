@@ -34,7 +34,8 @@ class PointNetEncoder(nn.Module):
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         if points.ndim != 3 or points.shape[-1] != self.in_dim:
-            raise PolicyConfigError(f"expected points of shape (B, N, {self.in_dim}), got {tuple(points.shape)}")
+            raise PolicyConfigError(
+                f"expected points of shape (B, N, {self.in_dim}), got {tuple(points.shape)}")
         # `amax`, not `max(dim=1).values`: the same values, but `max` also computes the
         # arg-max indices, which made it ~15x slower on CPU (0.49 vs 0.03 ms for 32 clouds of
         # 64 points x 128 features) and a sixth of a grasp proposal.

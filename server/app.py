@@ -31,7 +31,8 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
         journal = await prepare_storage(settings)
         app.state.database = journal.db
         assert settings.object_store_url is not None  # filled in by the settings validator
-        app.state.policies = PolicyResolver(journal.db, open_object_store(settings.object_store_url),
+        app.state.policies = PolicyResolver(journal.db,
+                                            open_object_store(settings.object_store_url),
                                             settings.data_dir / "policy_cache")
         manager = SessionManager(settings, journal)
         app.state.manager = manager

@@ -55,7 +55,8 @@ class TandemSettings(BaseSettings):
     max_live_sessions: int = Field(8, gt=0)
     """Live session workers at most; each one is a process stepping physics."""
     worker_start_timeout_s: float = Field(120.0, gt=0)
-    """Spawning a worker imports ManiSkill/SAPIEN/torch and builds the scene: seconds on a busy box."""
+    """Spawning a worker imports ManiSkill/SAPIEN/torch and builds the scene: seconds on a busy
+    box."""
     worker_stop_timeout_s: float = Field(10.0, gt=0)
     worker_stall_timeout_s: float = Field(15.0, gt=0)
     """A ready worker that sends nothing for this long (it reports every second) is killed and

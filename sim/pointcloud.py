@@ -220,7 +220,8 @@ def rendered_point_cloud(
     `position_gl` is (H, W, 3+) in the OpenGL camera frame (metres; SAPIEN's "Position" texture),
     `segmentation` (H, W) per-pixel actor ids; pixels with depth 0 (no geometry) are ignored.
     """
-    if position_gl.ndim != 3 or position_gl.shape[2] < 3 or segmentation.shape != position_gl.shape[:2]:
+    if (position_gl.ndim != 3 or position_gl.shape[2] < 3
+            or segmentation.shape != position_gl.shape[:2]):
         raise PointCloudError(
             f"bad camera images: position {position_gl.shape}, segmentation {segmentation.shape}"
         )

@@ -57,7 +57,8 @@ class Observation:
 
 
 def _pose7(pose: Any) -> np.ndarray:
-    return np.concatenate([np.asarray(pose.p, dtype=np.float64), np.asarray(pose.q, dtype=np.float64)])
+    return np.concatenate(
+        [np.asarray(pose.p, dtype=np.float64), np.asarray(pose.q, dtype=np.float64)])
 
 
 def _to_numpy(tree: Any) -> Any:
@@ -154,7 +155,10 @@ class Workcell:
         qvel = robot.get_qvel()[0].cpu().numpy().astype(np.float64)
         base_inv = env.base_pose_world.inv()
         ee = base_inv * env.actor_pose_world(robot.links_map[self.spec.ee_link])
-        objects = {name: _pose7(base_inv * env.actor_pose_world(a)) for name, a in env.task_actors().items()}
+        objects = {
+            name: _pose7(base_inv * env.actor_pose_world(a))
+            for name, a in env.task_actors().items()
+        }
         goal = env.goal_pose_world()
         return Observation(
             step=self._step,
@@ -264,7 +268,8 @@ class Workcell:
         env = self._env
         if state["object_id"] != env.target_spec.object_id:
             # Rebuild the scene with the snapshot's object first.
-            self._env.reset(seed=int(state["episode_seed"]), options={"object_id": state["object_id"]})
+            self._env.reset(seed=int(state["episode_seed"]),
+                            options={"object_id": state["object_id"]})
             self._index_joints()
         env.episode_seed = int(state["episode_seed"])
         try:

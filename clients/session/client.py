@@ -262,7 +262,8 @@ class SessionClient:
         handedness: Literal["left", "right"] = "right",
         pinch: float | None = None,
     ) -> int | None:
-        """Stream one hand sample (21 keypoints, wrist frame). ``None`` if dropped while resuming."""
+        """Stream one hand sample (21 keypoints, wrist frame). ``None`` if dropped while
+        resuming."""
         wire_pose = _as_pose(wrist)
         points = [[float(c) for c in point] for point in keypoints]
         return await self._send_stream(lambda s, t: HandInput(
@@ -389,7 +390,9 @@ class SessionClient:
         self._welcome = welcome
         self._resume_token = welcome.resume_token
         self._connected.set()
-        self._reader = asyncio.create_task(self._read_loop(ws), name=f"tandem-read-{self.session_id}")
+        self._reader = asyncio.create_task(
+            self._read_loop(ws), name=f"tandem-read-{self.session_id}"
+        )
 
     # ------------------------------------------------------------------ internals: reading
 
@@ -561,7 +564,7 @@ class SessionClient:
             except ConnectionLost:
                 if self.closed:
                     raise
-                        # Dropped mid-send: the reader is resuming; send again on the new connection.
+                # Dropped mid-send: the reader is resuming; send again on the new connection.
                 await asyncio.sleep(0.01)
 
 

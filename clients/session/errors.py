@@ -1,4 +1,5 @@
-"""The closed set of errors the client library raises. Catch :class:`ClientError` for all of them."""
+"""The closed set of errors the client library raises. Catch :class:`ClientError` for all of
+them."""
 
 from __future__ import annotations
 

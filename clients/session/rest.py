@@ -19,7 +19,9 @@ from clients.session.urls import API_PREFIX, http_base
 class SessionsApi:
     """REST calls against the server at ``base_url``. Use ``async with SessionsApi(url) as api``."""
 
-    def __init__(self, base_url: str, *, timeout_s: float = 30.0, api_key: str | None = None) -> None:
+    def __init__(
+        self, base_url: str, *, timeout_s: float = 30.0, api_key: str | None = None
+    ) -> None:
         headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
         self._http = httpx.AsyncClient(
             base_url=http_base(base_url) + API_PREFIX,
@@ -107,13 +109,17 @@ class SessionsApi:
             try:
                 return response.json()
             except ValueError:
-                raise RestError(f"{method} {path}: answer is not JSON", response.status_code) from None
+                raise RestError(
+                    f"{method} {path}: answer is not JSON", response.status_code
+                ) from None
         try:
             detail: Any = response.json().get("detail", response.text)
         except (ValueError, AttributeError):
             detail = response.text
         raise RestError(
-            f"{method} {path} -> HTTP {response.status_code}: {detail}", response.status_code, detail
+            f"{method} {path} -> HTTP {response.status_code}: {detail}",
+            response.status_code,
+            detail,
         )
 
 

@@ -400,7 +400,8 @@ async def _follow_policy(runtime: OperatorRuntime, controls: ControlLog, mark: i
         waited = runtime.clock() - started
         if status.outcome == HandOver.NONE and requested and waited > habits.request_answer_s:
             return status  # the press did nothing (e.g. the server held the robot just then)
-        if status.outcome == HandOver.RUNNING and waited > habits.policy_patience_s and not took_over:
+        if (status.outcome == HandOver.RUNNING and waited > habits.policy_patience_s
+                and not took_over):
             took_over = True
             await runtime.client.send_intent(IntentKind.TAKE_OVER, source="button")
         await runtime.tick()

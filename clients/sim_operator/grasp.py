@@ -187,7 +187,8 @@ STRATEGIES: dict[str, GraspStrategy] = {
     # object's top with the thumb already opposed like a post on the near side, fingers
     # heading away from the robot, then flex the fingers about 1 rad (closure 0.6 through the
     # retargeter) so their tips cage the far side. A side power grasp, which this strategy used
-    # before, lifted 4/21 held-out trials with privileged poses (docs/benchmarks-history.md, Table II).
+    # before, lifted 4/21 held-out trials with privileged poses
+    # (docs/benchmarks-history.md, Table II).
     "xarm7_ability": GraspStrategy(
         robot="xarm7_ability",
         palm_rotation=_ABILITY_PALM_DOWN_FINGERS_FORWARD,
@@ -218,5 +219,6 @@ def get_strategy(robot: str) -> GraspStrategy:
         return STRATEGIES[robot]
     except KeyError:
         raise SimOperatorError(
-            f"the simulated operator has no grasp for robot {robot!r}; known: {', '.join(STRATEGIES)}"
+            f"the simulated operator has no grasp for robot {robot!r}; "
+            f"known: {', '.join(STRATEGIES)}"
         ) from None

@@ -254,7 +254,8 @@ class OperatorRuntime:
                 return self.view.latest()
             except SimOperatorError:
                 if self.clock() > deadline:
-                    raise EpisodeRunError(f"no state from the server within {timeout_s} s") from None
+                    raise EpisodeRunError(
+                        f"no state from the server within {timeout_s} s") from None
                 await self._next_tick()
 
     # ------------------------------------------------------------------ what the operator does

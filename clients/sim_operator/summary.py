@@ -123,6 +123,6 @@ class RunSummary:
                                ("server latency", "server_input_to_actuation")):
                 p = d["latency"][key]
                 if p["count"]:
-                    lines.append(f"  {label:<17} p50 {p['p50_ms']:.1f} ms, p99 {p['p99_ms']:.1f} ms "
-                                 f"({p['count']} samples)")
+                    lines.append(f"  {label:<17} p50 {p['p50_ms']:.1f} ms, "
+                                 f"p99 {p['p99_ms']:.1f} ms ({p['count']} samples)")
         return "\n".join(lines)

@@ -32,6 +32,8 @@ def downgrade() -> None:
     with op.batch_alter_table("devices") as batch:
         batch.add_column(
             sa.Column(
-                "calibration", sa.JSON().with_variant(postgresql.JSONB(), "postgresql"), nullable=True
+                "calibration",
+                sa.JSON().with_variant(postgresql.JSONB(), "postgresql"),
+                nullable=True,
             )
         )

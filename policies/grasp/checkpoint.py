@@ -53,16 +53,18 @@ def load_grasp_models(
     one), in eval mode, and the checkpoint."""
     path = Path(path) if path is not None else default_grasp_path()
     checkpoint = load_checkpoint(path, KIND)
-    cvae_state = {k: v for k, v in checkpoint.state_dict.items() if not k.startswith(_SCORER_PREFIX)}
+    state = checkpoint.state_dict
+    cvae_state = {k: v for k, v in state.items() if not k.startswith(_SCORER_PREFIX)}
     scorer_state = {
-        k[len(_SCORER_PREFIX):]: v for k, v in checkpoint.state_dict.items() if k.startswith(_SCORER_PREFIX)
+        k[len(_SCORER_PREFIX):]: v for k, v in state.items() if k.startswith(_SCORER_PREFIX)
     }
     try:
         model = GraspCVAE.from_config(checkpoint.config)
         scorer_config = checkpoint.config.get("scorer")
         scorer = GraspScorer.from_config(scorer_config) if scorer_config is not None else None
     except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{path}: grasp config {checkpoint.config!r} is invalid: {exc}") from exc
+        raise CheckpointError(
+            f"{path}: grasp config {checkpoint.config!r} is invalid: {exc}") from exc
     load_weights(model, Checkpoint(KIND, checkpoint.config, cvae_state), str(path))
     model.eval()
     if scorer is not None:

@@ -2,10 +2,10 @@
 
 A grasp drawn from a dense region of the CVAE's distribution, one that many other samples land
 near, sits in a basin of grasps that work; an isolated sample is more often an outlier of the
-decoder. On held-out shared trials (seeds 48-63, 558 trials, docs/benchmarks-history.md "Grasp policy
-(Table II)") the chosen grasp's neighbour count predicted its lift better than the scorer's
-rating (AUC 0.63 against 0.59): chosen grasps with 0-3 neighbours lifted 88 %, those with more
-94-96 %.
+decoder. On held-out shared trials (seeds 48-63, 558 trials, docs/benchmarks-history.md
+"Grasp policy (Table II)") the chosen grasp's neighbour count predicted its lift better than the
+scorer's rating (AUC 0.63 against 0.59): chosen grasps with 0-3 neighbours lifted 88 %, those
+with more 94-96 %.
 """
 
 from __future__ import annotations

@@ -56,7 +56,9 @@ class GraspCVAE(nn.Module):
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> GraspCVAE:
         """Rebuild a model from `config()` output."""
-        return cls(config["pose_dim"], config["latent_dim"], config["point_widths"], config["hidden"])
+        return cls(
+            config["pose_dim"], config["latent_dim"], config["point_widths"], config["hidden"]
+        )
 
     def fit_normalization(self, centred_points: np.ndarray, poses: np.ndarray) -> None:
         """Set pose mean/std and the cloud scale from training data."""
@@ -68,7 +70,9 @@ class GraspCVAE(nn.Module):
         """(B, N, 3) clouds centred on their centroid -> (B, F) features."""
         return self.points(centred_points / self.point_scale)
 
-    def encode(self, poses: torch.Tensor, feature: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def encode(
+        self, poses: torch.Tensor, feature: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Posterior mean and log-variance of z for (B, pose_dim) poses."""
         normalised = (poses - self.pose_mean) / self.pose_std
         out = self.encoder(torch.cat([normalised, feature], dim=-1))

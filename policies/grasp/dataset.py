@@ -41,7 +41,8 @@ class GraspDataset:
             raise DatasetError("grasp dataset `lifted` must have one flag per grasp")
         if self.points.ndim != 3 or self.points.shape[2] != 3:
             raise DatasetError(f"grasp points must be (M, N, 3), got {self.points.shape}")
-        if self.wrists.shape != (m, 4, 4) or self.fingers.shape[0] != m or self.object_ids.shape != (m,):
+        if (self.wrists.shape != (m, 4, 4) or self.fingers.shape[0] != m
+                or self.object_ids.shape != (m,)):
             raise DatasetError("grasp dataset arrays disagree on the number of grasps")
 
     def __len__(self) -> int:

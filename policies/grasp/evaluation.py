@@ -82,8 +82,9 @@ class GraspEvaluation:
         return out
 
 
-def _start_from_operator(workcell: Workcell, executor: GraspExecutor, points: np.ndarray, rng: np.random.Generator,
-                         model: OperatorPregraspModel, wrist: np.ndarray) -> bool:
+def _start_from_operator(workcell: Workcell, executor: GraspExecutor, points: np.ndarray,
+                         rng: np.random.Generator, model: OperatorPregraspModel,
+                         wrist: np.ndarray) -> bool:
     """Put the arm where a simulated operator brought it (`wrist`: the palm's rotation as the
     reach started); False if that pose is unreachable."""
     pose = operator_pregrasp(points, rng, model, wrist=wrist)
@@ -96,7 +97,8 @@ def _start_from_operator(workcell: Workcell, executor: GraspExecutor, points: np
     return True
 
 
-def _camera_sees_a_lift(workcell: Workcell, before: np.ndarray, rise: float, rng: np.random.Generator) -> bool:
+def _camera_sees_a_lift(workcell: Workcell, before: np.ndarray, rise: float,
+                        rng: np.random.Generator) -> bool:
     """Run-time failure detection: has the object's cloud risen `rise` above `before`? An
     object the camera no longer sees is taken to be in the hand."""
     from sim.errors import SimError
@@ -110,7 +112,8 @@ def _camera_sees_a_lift(workcell: Workcell, before: np.ndarray, rise: float, rng
     return float(np.median(after[:, 2]) - np.median(before[:, 2])) >= rise
 
 
-def _open_and_rise(workcell: Workcell, executor: GraspExecutor, height: float = 0.1, steps: int = 20) -> None:
+def _open_and_rise(workcell: Workcell, executor: GraspExecutor, height: float = 0.1,
+                   steps: int = 20) -> None:
     """Let go and lift the open hand clear of the object before trying again."""
     obs = workcell.observe()
     palm = pose7_to_matrix(obs.ee_pose)
@@ -149,7 +152,8 @@ def evaluate_grasping(
         raise ValueError("method 'cvae' needs a GraspPolicy")
     started = time.perf_counter()
     operator_model = operator_model or OperatorPregraspModel()
-    result = GraspEvaluation(method, mode, operator=operator_model.style if mode == "shared" else None,
+    result = GraspEvaluation(method, mode,
+                             operator=operator_model.style if mode == "shared" else None,
                              retries=retries)
     executor = GraspExecutor(workcell, config=executor_config or ExecutorConfig())
     for index, object_id in enumerate(object_ids):
@@ -160,7 +164,8 @@ def evaluate_grasping(
             obs = reset_for_grasping(workcell, trial_seed, object_id)
             points = workcell.object_points(256, rng=rng)
             if mode == "shared" and not _start_from_operator(
-                    workcell, executor, points, rng, operator_model, pose7_to_matrix(obs.ee_pose)[:3, :3]):
+                    workcell, executor, points, rng, operator_model,
+                    pose7_to_matrix(obs.ee_pose)[:3, :3]):
                 continue  # an unreachable operator pose is not a grasp trial
             played += 1
             result.trials += 1
@@ -169,7 +174,8 @@ def evaluate_grasping(
             try:
                 grasp = _choose(method, policy, points, obs, k, trial_seed)
             except NoFeasibleGraspError:
-                result.failures["no_feasible_grasp"] = result.failures.get("no_feasible_grasp", 0) + 1
+                failures = result.failures
+                failures["no_feasible_grasp"] = failures.get("no_feasible_grasp", 0) + 1
                 continue
             result.choose_ms.append((time.perf_counter() - tic) * 1000)
             start_z = float(obs.objects[obs.target_object][2])

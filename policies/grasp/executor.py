@@ -155,7 +155,8 @@ class GraspExecutor:
         `GraspRun` driven by someone else (the session's stepped grasp); `execute` refuses."""
         return cls(_NoWorkcell(spec), ik, config)  # type: ignore[arg-type]
 
-    def __init__(self, workcell: Workcell, ik: ArmIK | None = None, config: ExecutorConfig = ExecutorConfig()) -> None:
+    def __init__(self, workcell: Workcell, ik: ArmIK | None = None,
+                 config: ExecutorConfig = ExecutorConfig()) -> None:
         self.workcell = workcell
         self.spec = workcell.spec
         self.ik = ik if ik is not None else ArmIK(self.spec)
@@ -237,7 +238,8 @@ class GraspExecutor:
         pregrasp = grasp.pregrasp(cfg.standoff)
         hand_open = self.preshape(grasp.fingers)
 
-        def segment(phase: str, a: np.ndarray, b: np.ndarray, n: int, hand_of) -> Iterator[GraspTarget]:
+        def segment(phase: str, a: np.ndarray, b: np.ndarray, n: int,
+                    hand_of) -> Iterator[GraspTarget]:
             for i in range(1, n + 1):
                 t = _smoothstep(i / n)
                 yield GraspTarget(phase, interpolate_pose(a, b, t), hand_of(t))
@@ -256,7 +258,8 @@ class GraspExecutor:
             # the hand sideways into the object.
             for _ in range(cfg.pregrasp_settle_steps):
                 yield GraspTarget("transit", pregrasp, hand_open)
-        yield from segment("approach", pregrasp, grasp.wrist, cfg.approach_steps, lambda t: hand_open)
+        yield from segment("approach", pregrasp, grasp.wrist, cfg.approach_steps,
+                           lambda t: hand_open)
         yield from segment("close", grasp.wrist, grasp.wrist, cfg.close_steps,
                            lambda t: self.closing(hand_open, grasp.fingers, t))
         for _ in range(cfg.squeeze_steps):

@@ -54,7 +54,8 @@ def encode_hand_poses(wrists: np.ndarray, fingers: np.ndarray, centroids: np.nda
     centroids = np.asarray(centroids, dtype=np.float64)
     if wrists.ndim != 3 or wrists.shape[1:] != (4, 4):
         raise PolicyInputError(f"wrists must be (B, 4, 4), got {wrists.shape}")
-    if fingers.ndim != 2 or fingers.shape[0] != wrists.shape[0] or centroids.shape != (wrists.shape[0], 3):
+    batch = wrists.shape[0]
+    if fingers.ndim != 2 or fingers.shape[0] != batch or centroids.shape != (batch, 3):
         raise PolicyInputError("wrists, fingers and centroids disagree on the batch size")
     relative = wrists[:, :3, 3] - centroids
     return np.concatenate([relative, rotation_to_6d(wrists[:, :3, :3]), fingers], axis=1)

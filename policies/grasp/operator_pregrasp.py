@@ -59,7 +59,9 @@ class OperatorPregraspModel:
 
 
 def operator_pregrasp(
-    points: np.ndarray, rng: np.random.Generator, model: OperatorPregraspModel = OperatorPregraspModel(),
+    points: np.ndarray,
+    rng: np.random.Generator,
+    model: OperatorPregraspModel = OperatorPregraspModel(),
     wrist: np.ndarray | None = None,
 ) -> np.ndarray:
     """A 4x4 palm pose (base frame) an operator might hold next to the object cloud `points`;
@@ -93,7 +95,9 @@ def operator_pregrasp(
     return pose
 
 
-def _above(points: np.ndarray, rng: np.random.Generator, model: OperatorPregraspModel) -> np.ndarray:
+def _above(
+    points: np.ndarray, rng: np.random.Generator, model: OperatorPregraspModel
+) -> np.ndarray:
     """Palm down over the object's top, fingers pointing away from the robot, sloppily."""
     centre = points.mean(axis=0).astype(np.float64)
     heading = np.arctan2(centre[1], centre[0]) + rng.normal(0.0, model.heading_noise)
@@ -106,7 +110,8 @@ def _above(points: np.ndarray, rng: np.random.Generator, model: OperatorPregrasp
     top = float(points[:, 2].max())
     pose = np.eye(4)
     pose[:3, :3] = rotation
-    pose[:3, 3] = centre - rotation[:, 2] * model.along_fingers + rng.normal(0.0, model.position_noise, 3)
+    noise = rng.normal(0.0, model.position_noise, 3)
+    pose[:3, 3] = centre - rotation[:, 2] * model.along_fingers + noise
     pose[2, 3] = top + PALM_SURFACE_Y + rng.uniform(*model.hover)
     return pose
 
@@ -118,7 +123,8 @@ def _over(points: np.ndarray, rng: np.random.Generator, model: OperatorPregraspM
     wobble *= rng.normal(0.0, model.rotation_noise) / np.linalg.norm(wobble)
     rotation = Rotation.from_rotvec(wobble).as_matrix() @ wrist
     centre = points.mean(axis=0).astype(np.float64)
-    position = centre - rotation @ np.asarray(model.grasp_point) + rng.normal(0.0, model.position_noise, 3)
+    noise = rng.normal(0.0, model.position_noise, 3)
+    position = centre - rotation @ np.asarray(model.grasp_point) + noise
     lowest = float((position + HAND_KEYPOINTS @ rotation.T)[:, 2].min())
     top = float(points[:, 2].max())
     position[2] += top + rng.uniform(*model.over_clearance) - lowest

@@ -31,8 +31,9 @@ def dataset_path(config: SynthesisConfig, robot: str) -> Path:
     """Where a synthesis run's dataset is kept (under the data dir, not in git)."""
     extra = f"_x{config.extra_objects_per_family}" if config.extra_objects_per_family else ""
     return TANDEM_DATA_DIR / "data" / (
-        f"grasps_{config.task}_{robot}_top{round(100 * config.top_fraction)}_p{config.placements_per_object}"
-        f"_t{config.trials_per_placement}{extra}_e{plan_digest(config)}_s{config.seed}.npz"
+        f"grasps_{config.task}_{robot}_top{round(100 * config.top_fraction)}"
+        f"_p{config.placements_per_object}_t{config.trials_per_placement}{extra}"
+        f"_e{plan_digest(config)}_s{config.seed}.npz"
     )
 
 
@@ -124,7 +125,8 @@ def train_grasp_policy(
     model, report = train_grasp_cvae(dataset, config, progress)
     scorer = scorer_report = None
     if not dataset.lifted.all():  # type: ignore[union-attr]
-        scorer_config = scorer_config or GraspScorerTrainConfig(seed=config.seed, threads=config.threads)
+        scorer_config = scorer_config or GraspScorerTrainConfig(
+            seed=config.seed, threads=config.threads)
         scorer, scorer_report = train_grasp_scorer(dataset, scorer_config, progress)
     path = out or default_grasp_path()
     scorer_summary = None
@@ -170,7 +172,8 @@ def evaluate_grasp_methods(
     from policies.runtime import limit_torch_threads
     from sim.workcell import Workcell
 
-    for given, kind, valid in ((methods, "method", get_args(Method)), (modes, "mode", get_args(Mode))):
+    checks = ((methods, "method", get_args(Method)), (modes, "mode", get_args(Mode)))
+    for given, kind, valid in checks:
         unknown = [v for v in given if v not in valid]
         if unknown or not given:
             raise PolicyInputError(f"unknown grasp evaluation {kind} {unknown or given!r}; "

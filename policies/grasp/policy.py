@@ -107,8 +107,9 @@ class GraspPolicyConfig:
     # operator pre-grasps beside the object 2654 against 2630 of 2785 (95.3 / 94.4 %, seeds
     # 0-79); from the sessions' press over the object 1060 against 1058 of 1120; on train
     # objects from that press 951 against 950 of 1050. In sessions (two A/B runs of 60
-    # `assist-manual` episodes, docs/benchmarks-history.md "Grasp policy (Table II)") the hand-overs lifted 105 of
-    # 122 with it and 114 of 130 without: run-to-run spread, one way and then the other.
+    # `assist-manual` episodes, docs/benchmarks-history.md "Grasp policy (Table II)") the
+    # hand-overs lifted 105 of 122 with it and 114 of 130 without: run-to-run spread, one way
+    # and then the other.
     min_neighbours: int = 4
     neighbour_radius: float = 0.02
     neighbour_angle: float = float(np.radians(30.0))
@@ -211,7 +212,8 @@ class GraspPolicy:
         # `self.arm` exists exactly when `arm_table_clearance` is set.
         if self.arm is None:
             return False
-        return self.arm.lowest_point(arm_q) < self.config.reach.table_z + self.config.arm_table_clearance
+        floor = self.config.reach.table_z + self.config.arm_table_clearance
+        return self.arm.lowest_point(arm_q) < floor
 
     def _palm_collides(self, wrists: np.ndarray, cloud: np.ndarray) -> np.ndarray:
         return palm_block_share(cloud, wrists) > self.config.max_palm_points
@@ -263,7 +265,8 @@ class GraspPolicy:
         keep = np.flatnonzero(clear & ~collides)
         distance = np.full(k, np.inf)
         distance[keep] = np.linalg.norm(pregrasps[keep, :3, 3] - operator[:3, 3], axis=1)
-        distance[keep] += cfg.rotation_weight * rotation_angle(pregrasps[keep, :3, :3], operator[:3, :3])
+        distance[keep] += cfg.rotation_weight * rotation_angle(
+            pregrasps[keep, :3, :3], operator[:3, :3])
         by_distance = keep[np.argsort(distance[keep], kind="stable")]
         seed = np.asarray(arm_q if arm_q is not None else self.spec.rest_arm_q, dtype=np.float64)
         probability = np.full(k, np.nan) if self.scorer is not None else np.ones(k)
@@ -327,7 +330,8 @@ class GraspPolicy:
             # the best-rated of the rest are tried before handing back with nothing.
             unlikely = by_distance[(probability[by_distance] < cfg.min_success_probability)
                                    | isolated[by_distance]]
-            best = unlikely[np.argsort(-probability[unlikely], kind="stable")[: cfg.scorer_fallback]]
+            by_rating = np.argsort(-probability[unlikely], kind="stable")
+            best = unlikely[by_rating[: cfg.scorer_fallback]]
             n_rejected_scorer -= len(best)
             for index in sorted(best, key=lambda i: (cost(i), distance[i])):
                 if checked >= cfg.max_ik_checks:
@@ -338,6 +342,6 @@ class GraspPolicy:
         raise NoFeasibleGraspError(
             f"no feasible grasp among {k} candidates: {np.count_nonzero(~clear)} hit the table, "
             f"{np.count_nonzero(clear & collides)} collide with the object, {n_rejected_scorer} "
-            f"rated unlikely to lift or isolated, {checked} failed IK ({n_rejected_arm} of them: the arm "
-            f"would meet the table)"
+            f"rated unlikely to lift or isolated, {checked} failed IK ({n_rejected_arm} of them: "
+            f"the arm would meet the table)"
         )

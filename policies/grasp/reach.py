@@ -101,7 +101,11 @@ def solve_pose(
 
 
 def settle_with_arm_ik(
-    ik: ArmIK, target: np.ndarray, q_seed: np.ndarray, dt: float, config: ReachConfig = ReachConfig(),
+    ik: ArmIK,
+    target: np.ndarray,
+    q_seed: np.ndarray,
+    dt: float,
+    config: ReachConfig = ReachConfig(),
     max_steps: int = 120,
 ) -> IKResult:
     """The joints `ArmIK.step` itself settles on for `target`, stepping from `q_seed`.
@@ -122,7 +126,8 @@ def settle_with_arm_ik(
         rot_err = float(rotation_angle(current[:3, :3], target[:3, :3]))
         # Done when at the pose *and* the redundant degree of freedom has stopped drifting
         # towards the posture target, or the executor's first steps would still swing the elbow.
-        if pos_err < config.position_tolerance and rot_err < config.rotation_tolerance and moved < 2e-3:
+        at_pose = pos_err < config.position_tolerance and rot_err < config.rotation_tolerance
+        if at_pose and moved < 2e-3:
             return IKResult(q, True, pos_err, rot_err, step)
     converged = pos_err < config.position_tolerance and rot_err < config.rotation_tolerance
     return IKResult(q, converged, pos_err, rot_err, max_steps)

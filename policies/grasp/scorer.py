@@ -74,7 +74,11 @@ class GraspScorer(nn.Module):
         return self.head(torch.cat([feature, normalised], dim=-1))[..., 0]
 
     def inputs(
-        self, cloud: np.ndarray, wrists: np.ndarray, fingers: np.ndarray, rng: np.random.Generator | None = None
+        self,
+        cloud: np.ndarray,
+        wrists: np.ndarray,
+        fingers: np.ndarray,
+        rng: np.random.Generator | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Network inputs for candidates (K, 4, 4) / (K, F) on one base-frame cloud (M, 3):
         `n_points` of the cloud (a fixed subsample) in each palm frame, and the pose vectors."""

@@ -165,7 +165,8 @@ def sample_grasp(
     centre = object_pose[:3, 3]
     azimuth = np.arctan2(centre[1], centre[0]) + rng.uniform(-space.azimuth, space.azimuth)
     tilt = rng.uniform(*space.normal_tilt)
-    normal = np.array([np.cos(tilt) * np.cos(azimuth), np.cos(tilt) * np.sin(azimuth), -np.sin(tilt)])
+    normal = np.array(
+        [np.cos(tilt) * np.cos(azimuth), np.cos(tilt) * np.sin(azimuth), -np.sin(tilt)])
     side = 1.0 if rng.random() < space.fingers_left else -1.0
     horizontal = np.cross([0.0, 0.0, 1.0], normal)  # left of the palm normal
     horizontal = side * horizontal / np.linalg.norm(horizontal)
@@ -225,7 +226,8 @@ def sample_top_grasp(
 
     centre = object_pose[:3, 3]
     radial = float(np.arctan2(centre[1], centre[0]))
-    base = radial if rng.random() < space.radial_share else _footprint_minor_heading(object_vertices, radial)
+    base = (radial if rng.random() < space.radial_share
+            else _footprint_minor_heading(object_vertices, radial))
     heading = base + rng.uniform(-space.heading_jitter, space.heading_jitter)
     pitch = rng.uniform(*space.pitch)
     rotation = (
@@ -272,7 +274,9 @@ def perturb_grasp(
     return HandPose(wrist, fingers)
 
 
-def workcell_points(workcell: Workcell, state: dict, n: int, rng: np.random.Generator) -> np.ndarray:
+def workcell_points(
+    workcell: Workcell, state: dict, n: int, rng: np.random.Generator
+) -> np.ndarray:
     """The camera's cloud of the target in the scene `state` (restored first)."""
     workcell.restore_state(state)
     return workcell.object_points(n, rng=rng)
@@ -313,7 +317,11 @@ class SynthesisReport:
 
 
 def lift_test(
-    workcell: Workcell, executor: GraspExecutor, grasp: HandPose, reach: ReachConfig, rest_q: np.ndarray
+    workcell: Workcell,
+    executor: GraspExecutor,
+    grasp: HandPose,
+    reach: ReachConfig,
+    rest_q: np.ndarray,
 ) -> tuple[bool, str]:
     """Check one grasp: cheap filters, then approach -> close -> lift from its pre-grasp.
     Returns (lifted, reason)."""
@@ -347,7 +355,9 @@ def synthesize(
     executor = GraspExecutor(workcell, config=config.executor)
     rest_q = np.asarray(workcell.spec.rest_arm_q, dtype=np.float64)
     limits = (np.asarray(workcell.spec.hand_lower), np.asarray(workcell.spec.hand_upper))
-    rows: dict[str, list] = {"points": [], "wrists": [], "fingers": [], "object_ids": [], "lifted": []}
+    rows: dict[str, list] = {
+        "points": [], "wrists": [], "fingers": [], "object_ids": [], "lifted": [],
+    }
     for index, object_id in enumerate(object_ids):
         vertices_local = np.asarray(object_mesh(get_object(object_id)).vertices)
         successes = tests = 0
@@ -385,7 +395,8 @@ def synthesize(
                     found.append(grasp)
                 # A fresh draw of the camera's noise and resampling for every kept test.
                 rows["points"].append(
-                    points if kept_here == 1 else workcell_points(workcell, initial, config.n_points, rng)
+                    points if kept_here == 1
+                    else workcell_points(workcell, initial, config.n_points, rng)
                 )
                 rows["wrists"].append(grasp.wrist)
                 rows["fingers"].append(grasp.fingers)
@@ -397,8 +408,8 @@ def synthesize(
         report.tests_per_object[object_id] = tests
         if progress is not None:
             progress(
-                f"[synthesis] {index + 1}/{len(object_ids)} {object_id}: {successes}/{tests} lifted "
-                f"({time.perf_counter() - started:.0f} s)"
+                f"[synthesis] {index + 1}/{len(object_ids)} {object_id}: "
+                f"{successes}/{tests} lifted ({time.perf_counter() - started:.0f} s)"
             )
     report.seconds = time.perf_counter() - started
     n_fingers = len(workcell.spec.hand_joint_names)
@@ -433,8 +444,8 @@ def synthesize_in_workers(
     workers: int = 2,
 ) -> GraspDataset:
     """`synthesize` with the objects dealt round-robin to `workers` processes (one simulator
-    each); every worker prints its own progress (on stderr). Returns the merged dataset; its metadata sums
-    the workers' reports."""
+    each); every worker prints its own progress (on stderr). Returns the merged dataset; its
+    metadata sums the workers' reports."""
     import multiprocessing
 
     from policies.grasp.dataset import concatenate
@@ -453,7 +464,9 @@ def synthesize_in_workers(
         "lift_tests": sum(r["lift_tests"] for r in reports),
         "successes": sum(r["successes"] for r in reports),
         "rejected": dict(sum((Counter(r["rejected"]) for r in reports), Counter())),
-        "successes_per_object": {k: v for r in reports for k, v in r["successes_per_object"].items()},
+        "successes_per_object": {
+            k: v for r in reports for k, v in r["successes_per_object"].items()
+        },
         "tests_per_object": {k: v for r in reports for k, v in r["tests_per_object"].items()},
         "worker_seconds": [r["seconds"] for r in reports],
         "workers": len(jobs),

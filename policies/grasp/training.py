@@ -150,13 +150,18 @@ def _fit_scorer(
         clouds += rng.normal(0.0, config.point_jitter, clouds.shape)
         wrists = dataset.wrists[idx].copy()
         wrists[:, :3, 3] += rng.normal(0.0, config.pose_jitter, (len(idx), 3))
-        palm = np.stack([clouds_in_palm_frames(c, w[None])[0] for c, w in zip(clouds, wrists, strict=True)])
+        palm = np.stack([
+            clouds_in_palm_frames(c, w[None])[0] for c, w in zip(clouds, wrists, strict=True)
+        ])
         poses = encode_hand_poses(wrists, dataset.fingers[idx], clouds.mean(axis=1))
-        logits = scorer(torch.from_numpy(palm.astype(np.float32)), torch.from_numpy(poses.astype(np.float32)))
-        loss = nn.functional.binary_cross_entropy_with_logits(logits, labels[idx], pos_weight=pos_weight)
+        logits = scorer(torch.from_numpy(palm.astype(np.float32)),
+                        torch.from_numpy(poses.astype(np.float32)))
+        loss = nn.functional.binary_cross_entropy_with_logits(
+            logits, labels[idx], pos_weight=pos_weight)
         return {"loss": loss}
 
-    history = train_epochs(scorer, len(dataset), batch_losses, config, rng, progress, "grasp-scorer", 6)
+    history = train_epochs(
+        scorer, len(dataset), batch_losses, config, rng, progress, "grasp-scorer", 6)
     return scorer, history.get("loss", [])
 
 
@@ -216,7 +221,7 @@ def train_grasp_scorer(
     report = GraspScorerReport(
         n_tests=len(dataset), n_lifted=int(lifted.sum()), validation_objects=held,  # type: ignore[union-attr]
         validation_accuracy=accuracy, validation_auc=auc, validation_precision_at_half=precision,
-        validation_base_rate=base, validation_by_threshold=by_threshold, epoch_losses=losses, seconds=time.perf_counter() - started,
-        config=asdict(config),
+        validation_base_rate=base, validation_by_threshold=by_threshold, epoch_losses=losses,
+        seconds=time.perf_counter() - started, config=asdict(config),
     )
     return scorer, report

@@ -28,18 +28,21 @@ def save_switcher(
     path: str | os.PathLike[str], model: SwitcherNet, metadata: dict[str, Any] | None = None
 ) -> str:
     """Write `model` to `path`; returns the checkpoint version string."""
-    saved = save_checkpoint(path, Checkpoint(KIND, model.config(), model.state_dict(), metadata or {}))
+    checkpoint = Checkpoint(KIND, model.config(), model.state_dict(), metadata or {})
+    saved = save_checkpoint(path, checkpoint)
     return saved.version
 
 
 def load_switcher(path: str | os.PathLike[str] | None = None) -> tuple[SwitcherNet, Checkpoint]:
-    """The switcher stored at `path` (default: the shipped one), in eval mode, and its checkpoint."""
+    """The switcher stored at `path` (default: the shipped one), in eval mode, and its
+    checkpoint."""
     path = Path(path) if path is not None else default_switcher_path()
     checkpoint = load_checkpoint(path, KIND)
     try:
         model = SwitcherNet.from_config(checkpoint.config)
     except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{path}: switcher config {checkpoint.config!r} is invalid: {exc}") from exc
+        raise CheckpointError(
+            f"{path}: switcher config {checkpoint.config!r} is invalid: {exc}") from exc
     load_weights(model, checkpoint, str(path))
     model.eval()
     return model, checkpoint

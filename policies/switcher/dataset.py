@@ -42,15 +42,18 @@ class SwitcherEpisode:
     def __post_init__(self) -> None:
         t = self.points.shape[0]
         if self.points.ndim != 3 or self.points.shape[2] != 3:
-            raise DatasetError(f"{self.episode_id}: points must be (T, N, 3), got {self.points.shape}")
+            raise DatasetError(
+                f"{self.episode_id}: points must be (T, N, 3), got {self.points.shape}")
         if self.joint_q.shape[0] != t or self.ee_pose.shape != (t, 7):
             raise DatasetError(f"{self.episode_id}: points, joint_q and ee_pose disagree on T")
         if not 0 <= self.switch_frame < t:
-            raise DatasetError(f"{self.episode_id}: switch frame {self.switch_frame} not in [0, {t})")
+            raise DatasetError(
+                f"{self.episode_id}: switch frame {self.switch_frame} not in [0, {t})")
         if self.control_dt <= 0:
             raise DatasetError(f"{self.episode_id}: control_dt must be positive")
         if self.camera_pose.shape != (4, 4):
-            raise DatasetError(f"{self.episode_id}: camera_pose must be 4x4, got {self.camera_pose.shape}")
+            raise DatasetError(
+                f"{self.episode_id}: camera_pose must be 4x4, got {self.camera_pose.shape}")
 
     @property
     def n_frames(self) -> int:

@@ -82,7 +82,8 @@ class SwitchDetector:
 
     def probability(self, points: np.ndarray, joint_q: np.ndarray, ee_pose: np.ndarray) -> float:
         """Switch probability of one frame, without touching the streaming state."""
-        cloud = points if points.shape[0] == self.n_points else fixed_size_cloud(points, self.n_points, rng=self._rng)
+        cloud = (points if points.shape[0] == self.n_points
+                 else fixed_size_cloud(points, self.n_points, rng=self._rng))
         features = build_features(self.model.variant, cloud, joint_q, ee_pose, self.camera_pose)
         with torch.inference_mode():
             pts = None if features.points is None else torch.from_numpy(features.points)[None]

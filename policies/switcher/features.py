@@ -73,7 +73,8 @@ def vector_dim(variant: SwitcherVariant, n_joints: int) -> int:
 
 def _check_variant(variant: str) -> SwitcherVariant:
     if variant not in VARIANTS:
-        raise PolicyInputError(f"unknown switcher variant {variant!r}; known: {', '.join(VARIANTS)}")
+        raise PolicyInputError(
+            f"unknown switcher variant {variant!r}; known: {', '.join(VARIANTS)}")
     return variant  # type: ignore[return-value]
 
 
@@ -109,5 +110,7 @@ def build_features(
         return SwitcherFeatures(points_cam.astype(np.float32), joint_q.astype(np.float32))
     if variant == "mean_point":
         centroid = points_base.mean(axis=-2)
-        return SwitcherFeatures(None, np.concatenate([centroid, joint_q], axis=-1).astype(np.float32))
-    return SwitcherFeatures(points_base.astype(np.float32), ee_pose_vector(ee_pose).astype(np.float32))
+        vector = np.concatenate([centroid, joint_q], axis=-1)
+        return SwitcherFeatures(None, vector.astype(np.float32))
+    return SwitcherFeatures(points_base.astype(np.float32),
+                            ee_pose_vector(ee_pose).astype(np.float32))

@@ -134,7 +134,8 @@ def load_heldout_features(path: str | os.PathLike[str] = HELDOUT_FEATURES_PATH) 
             raise ValueError(f"{len(stands_for)} held-out ids for {len(episodes)} episodes")
         provenance = json.loads(str(data["provenance"]))
     except DatasetError as exc:
-        raise DatasetError(f"{path} is not a readable switcher held-out feature file: {exc}") from exc
+        raise DatasetError(
+            f"{path} is not a readable switcher held-out feature file: {exc}") from exc
     except _READ_ERRORS as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise DatasetError(f"{path} is not a readable switcher held-out feature file "

@@ -16,7 +16,8 @@ def frame_probabilities(
     """(T,) switch probability of every frame in `features`."""
     model.eval()
     vectors = torch.from_numpy(np.ascontiguousarray(features.vector))
-    points = None if features.points is None else torch.from_numpy(np.ascontiguousarray(features.points))
+    points = (None if features.points is None
+              else torch.from_numpy(np.ascontiguousarray(features.points)))
     out = []
     for start in range(0, vectors.shape[0], batch_size):
         batch_points = None if points is None else points[start : start + batch_size]

@@ -85,7 +85,9 @@ def generate_sim_episodes(spec: SimDataSpec) -> list[SwitcherEpisode]:
     ])
 
 
-def sim_episodes(spec: SimDataSpec, progress: Progress | None = None, use_cache: bool = True) -> list[SwitcherEpisode]:
+def sim_episodes(
+    spec: SimDataSpec, progress: Progress | None = None, use_cache: bool = True
+) -> list[SwitcherEpisode]:
     """The simulated episodes of `spec`, from the cache when present (written on first use)."""
     path = spec.cache_path()
     if use_cache and path.is_file():
@@ -96,11 +98,14 @@ def sim_episodes(spec: SimDataSpec, progress: Progress | None = None, use_cache:
     episodes = generate_sim_episodes(spec)
     save_episodes(path, episodes)
     if progress:
-        progress(f"[switcher-data] generated {len(episodes)} episodes in {time.perf_counter() - started:.0f} s -> {path}")
+        progress(f"[switcher-data] generated {len(episodes)} episodes in "
+                 f"{time.perf_counter() - started:.0f} s -> {path}")
     return episodes
 
 
-def held_out_sim_episodes(spec: SimDataSpec, held_out_ids: Sequence[str], progress: Progress | None = None) -> list[SwitcherEpisode]:
+def held_out_sim_episodes(
+    spec: SimDataSpec, held_out_ids: Sequence[str], progress: Progress | None = None
+) -> list[SwitcherEpisode]:
     """The held-out episodes a checkpoint was evaluated on: from the cached episodes if present,
     else simulated again (only those: each attempt is seeded on its own)."""
     path = spec.cache_path()
@@ -191,7 +196,8 @@ def train_and_evaluate(
             "evaluation": evaluation.as_dict(),
         })
         results.append(SwitcherTrainResult(
-            variant, str(path), version, report.seconds, report.epoch_losses[-1], evaluation.as_dict()
+            variant, str(path), version, report.seconds, report.epoch_losses[-1],
+            evaluation.as_dict(),
         ))
         if progress:
             progress(
@@ -202,7 +208,12 @@ def train_and_evaluate(
 
 
 def evaluate_checkpoints(
-    held_out: Sequence[SwitcherEpisode], variants: Sequence[str] = VARIANTS, directory: Path = CHECKPOINT_DIR
+    held_out: Sequence[SwitcherEpisode],
+    variants: Sequence[str] = VARIANTS,
+    directory: Path = CHECKPOINT_DIR,
 ) -> list[SwitcherEvaluation]:
     """Table III rows for the saved checkpoints of `variants` on `held_out`."""
-    return [evaluate_switcher(load_switcher(checkpoint_path(v, directory))[0], held_out) for v in variants]
+    return [
+        evaluate_switcher(load_switcher(checkpoint_path(v, directory))[0], held_out)
+        for v in variants
+    ]

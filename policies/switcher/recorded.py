@@ -54,7 +54,8 @@ def switcher_episode_from_recording(
     for step in steps:
         if switch is None and step.control_source == GRASP_SOURCE and step.trigger == "manual":
             switch = len(points)
-        if switch is not None and (step.control_source != GRASP_SOURCE or len(points) > switch + after_switch):
+        if switch is not None and (step.control_source != GRASP_SOURCE
+                                   or len(points) > switch + after_switch):
             break
         if step.points is None:
             return None
@@ -129,5 +130,6 @@ def recorded_switcher_episodes(
                                f"not in this database/object store (e.g. {missing[0]})")
         episodes = [by_id[i] for i in episode_ids]
     if progress is not None:
-        progress(f"[switcher] {len(episodes)} of {len(rows)} assist-manual episodes had a manual switch")
+        progress(f"[switcher] {len(episodes)} of {len(rows)} assist-manual episodes "
+                 "had a manual switch")
     return episodes

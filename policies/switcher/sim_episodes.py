@@ -84,7 +84,8 @@ def _blend(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
 
     out = np.eye(4)
     out[:3, 3] = (1 - s) * a[:3, 3] + s * b[:3, 3]
-    out[:3, :3] = Slerp([0, 1], Rotation.from_matrix(np.stack([a[:3, :3], b[:3, :3]])))([s]).as_matrix()[0]
+    slerp = Slerp([0, 1], Rotation.from_matrix(np.stack([a[:3, :3], b[:3, :3]])))
+    out[:3, :3] = slerp([s]).as_matrix()[0]
     return out
 
 
@@ -149,11 +150,13 @@ def simulate_approach(
         else:
             target = _blend(hover, pregrasp, _minimum_jerk((t - t_reach - t_pause) / t_descend))
         if switch is None:
-            hand = open_hand + _minimum_jerk((t - t_shape0) / (t_shape1 - t_shape0)) * (preshape - open_hand)
+            shaping = _minimum_jerk((t - t_shape0) / (t_shape1 - t_shape0))
+            hand = open_hand + shaping * (preshape - open_hand)
         target = target.copy()
         target[:3, 3] += rng.normal(0.0, operator.tremor, 3)
         arm_cmd = ik.step(arm_cmd, target, dt)
-        obs = workcell.step(np.concatenate([arm_cmd, np.clip(hand, spec.hand_lower, spec.hand_upper)]))
+        hand_cmd = np.clip(hand, spec.hand_lower, spec.hand_upper)
+        obs = workcell.step(np.concatenate([arm_cmd, hand_cmd]))
         points.append(workcell.object_points(operator.n_points, rng=rng))
         joints.append(np.concatenate([obs.arm_q, obs.hand_q]))
         poses.append(obs.ee_pose.copy())
@@ -228,7 +231,8 @@ def simulated_approach_episodes(
     attempt = failures = 0
     while len(episodes) < n_episodes:
         if failures > n_episodes + 10:
-            raise DatasetError(f"only {len(episodes)} of {n_episodes} simulated approaches reached a pre-grasp")
+            raise DatasetError(f"only {len(episodes)} of {n_episodes} simulated approaches "
+                               "reached a pre-grasp")
         episode = simulate_attempt(workcell, seed, attempt, operator, object_ids)
         attempt += 1
         if episode is None:
@@ -244,13 +248,16 @@ def simulated_approach_episodes(
 
 
 def approach_episodes_by_id(
-    workcell: Workcell, episode_ids: Sequence[str], operator: SimulatedOperator = SimulatedOperator(),
+    workcell: Workcell,
+    episode_ids: Sequence[str],
+    operator: SimulatedOperator = SimulatedOperator(),
     object_ids: Sequence[str] | None = None,
 ) -> list[SwitcherEpisode]:
     """The simulated approaches with these ids, simulated again."""
     episodes = []
     for episode_id in episode_ids:
-        episode = simulate_attempt(workcell, *parse_approach_episode_id(episode_id), operator, object_ids)
+        seed, attempt = parse_approach_episode_id(episode_id)
+        episode = simulate_attempt(workcell, seed, attempt, operator, object_ids)
         if episode is None:
             raise DatasetError(f"{episode_id} no longer reaches a pre-grasp (simulator changed?)")
         episodes.append(episode)

@@ -71,7 +71,8 @@ def train_switcher(
             batch_points = points[idx]
             # Jitter and a random re-draw of the cloud's points: the camera never returns the
             # same samples twice, so the model must not rely on them.
-            redraw = torch.from_numpy(rng.integers(0, batch_points.shape[1], size=batch_points.shape[:2]))
+            redraw = torch.from_numpy(
+                rng.integers(0, batch_points.shape[1], size=batch_points.shape[:2]))
             batch_points = torch.gather(batch_points, 1, redraw.unsqueeze(-1).expand(-1, -1, 3))
             if config.point_jitter > 0:
                 batch_points = batch_points + config.point_jitter * torch.randn_like(batch_points)

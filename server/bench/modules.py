@@ -53,7 +53,9 @@ class ModuleTiming:
         return None if self.target_ms is None else self.median_ms <= self.target_ms
 
 
-def time_calls(call: Callable[[int], object], repeats: int, warmup: int = WARMUP_CALLS) -> np.ndarray:
+def time_calls(
+    call: Callable[[int], object], repeats: int, warmup: int = WARMUP_CALLS
+) -> np.ndarray:
     """Seconds taken by each of `repeats` calls ``call(i)``, after `warmup` untimed calls."""
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
@@ -132,7 +134,9 @@ def bench_retarget(repeats: int, objective: str = "numpy") -> ModuleTiming:
     return summarise("retarget_step", variant, time_calls(call, repeats), RETARGET_TARGET_MS)
 
 
-def bench_workcell(task: str, robot: str, sim_repeats: int, point_repeats: int) -> list[ModuleTiming]:
+def bench_workcell(
+    task: str, robot: str, sim_repeats: int, point_repeats: int
+) -> list[ModuleTiming]:
     """`Workcell.step` latency for (task, robot) and, if `point_repeats`, `object_points`."""
     from sim.teleop.trigger import TriggerMapping
     from sim.workcell import Workcell

@@ -103,8 +103,9 @@ def _session_and_index(episode_id: str) -> tuple[str, int]:
     return session, index
 
 
-def held_out_plan(metadata: Mapping[str, Any],
-                  collection: Sequence[CollectCommand] = SHIPPED_COLLECTION) -> list[HeldOutEpisode]:
+def held_out_plan(
+    metadata: Mapping[str, Any], collection: Sequence[CollectCommand] = SHIPPED_COLLECTION
+) -> list[HeldOutEpisode]:
     """The held-out episodes of a checkpoint trained on `collection`'s recordings, in the order
     its metadata lists them, each with its seed and command."""
     trained_on = metadata.get("trained_on") or {}

@@ -17,7 +17,8 @@ from server import bench
 def register(subparsers: Any) -> None:
     """Add ``bench`` and its discovered subcommands to the ``tandem`` command line."""
     parser = subparsers.add_parser(
-        "bench", help="benchmarks: per-module latency (Table V) and the session loop's latency and capacity")
+        "bench",
+        help="benchmarks: per-module latency (Table V) and the session loop's latency and capacity")
     benchmarks = parser.add_subparsers(dest="bench_command", metavar="BENCHMARK", required=True)
     for info in sorted(pkgutil.iter_modules(bench.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"{bench.__name__}.{info.name}")

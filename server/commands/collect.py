@@ -103,8 +103,9 @@ def _switcher_heldout(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report.as_dict(), indent=2))
     else:
-        print(f"recorded {report.recorded}/{report.planned} held-out seeds ({report.already_recorded} "
-              f"already in {report.data_dir}; {report.episodes_played} episodes in "
+        print(f"recorded {report.recorded}/{report.planned} held-out seeds "
+              f"({report.already_recorded} already in {report.data_dir}; "
+              f"{report.episodes_played} episodes in "
               f"{report.sessions_played} sessions, {report.seconds:.0f} s)"
               + (f" -> {report.out} ({report.file_bytes / 1e6:.1f} MB)" if report.out else ""))
         if report.missing_seeds:
@@ -162,6 +163,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ho.add_argument("--concurrency", type=int, default=2, help="simultaneous sessions")
     ho.add_argument("--attempts", type=int, default=2,
                     help="passes over the seeds that recorded no hand-over (default 2)")
-    ho.add_argument("--out", help="feature file (default: policies/checkpoints/switcher_heldout.npz)")
+    ho.add_argument("--out",
+                    help="feature file (default: policies/checkpoints/switcher_heldout.npz)")
     ho.add_argument("--json", action="store_true", help="print the report as JSON")
     ho.set_defaults(func=_switcher_heldout)

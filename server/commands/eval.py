@@ -133,14 +133,15 @@ def _switcher(args: argparse.Namespace) -> int:
         print(f"held-out episodes: {source['path']}{own}"
               + (f"\n  {source['description']}" if source["description"] else ""))
     print(f"\nTable III (held-out {len(held_out)} episodes, {1 / held_out[0].control_dt:.0f} Hz)")
-    print(f"{'setting':<14}{'abs frame err':>14}{'abs time err (s)':>18}{'first p>0.9 err':>17}{'fired':>7}"
-          f"{'seed frames':>13}")
+    print(f"{'setting':<14}{'abs frame err':>14}{'abs time err (s)':>18}"
+          f"{'first p>0.9 err':>17}{'fired':>7}{'seed frames':>13}")
     for r in rows:
         thr = "-" if r.threshold_frame_error is None else f"{r.threshold_frame_error:.2f}"
         print(f"{r.variant:<14}{r.abs_frame_error:>14.2f}{r.abs_time_error:>18.3f}{thr:>17}"
               f"{r.threshold_fire_rate:>7.0%}{summary['seed_table_iii'][r.variant]:>13.2f}")
     if paired:
-        print("\nper-episode frame error, ablation minus default (95% bootstrap CI; > 0: default better)")
+        print("\nper-episode frame error, ablation minus default "
+              "(95% bootstrap CI; > 0: default better)")
         for d in paired:
             print(f"{d['variant']:<14}{d['mean']:>+8.2f}  [{d['low']:+.2f}, {d['high']:+.2f}]")
     if sweep:
@@ -266,7 +267,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     which = ev.add_subparsers(dest="policy", metavar="POLICY", required=True)
 
     sw = which.add_parser("switcher", help="Table III: switch-frame error, default vs ablations")
-    sw.add_argument("--checkpoint-dir", help="directory of switcher*.pt (default: policies/checkpoints)")
+    sw.add_argument("--checkpoint-dir",
+                    help="directory of switcher*.pt (default: policies/checkpoints)")
     sw.add_argument("--heldout-features", metavar="PATH",
                     help="evaluate on this held-out feature file (`tandem collect "
                          "switcher-heldout`); default, for a switcher trained on recordings with "
@@ -284,7 +286,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sw.set_defaults(func=_switcher)
 
     gr = which.add_parser("grasp", help="Table II: grasp success on held-out objects")
-    gr.add_argument("--checkpoint", help="grasp checkpoint (default: policies/checkpoints/grasp.pt)")
+    gr.add_argument("--checkpoint",
+                    help="grasp checkpoint (default: policies/checkpoints/grasp.pt)")
     gr.add_argument("--methods", default="cvae,heuristic")
     gr.add_argument("--modes", default="autonomous,shared")
     gr.add_argument("--trials", type=int, default=5, help="trials per held-out object")
@@ -344,7 +347,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     help="seconds an operator tries an episode before giving up")
     mo.add_argument("--results", default="modes_eval.jsonl", help="per-episode JSONL file")
     mo.add_argument("--resume", action="store_true", help="continue an interrupted --results file")
-    mo.add_argument("--server", default=None, help="use this running server instead of starting one")
+    mo.add_argument("--server", default=None,
+                    help="use this running server instead of starting one")
     mo.add_argument("--data-dir", default=None, help="data directory of the server started here")
     mo.add_argument("--json", action="store_true", help="print the report as JSON")
     mo.set_defaults(func=_modes)

@@ -1,8 +1,8 @@
 """`tandem policies list`: the registered policy versions, and which one new sessions run.
 
 Per kind the latest registered version is what a new session runs; with none registered the
-shipped checkpoint (``kind@shipped+<sha256[:8]>``) is. Reads the server's database (``TANDEM_*`` settings or
-``--database-url``).
+shipped checkpoint (``kind@shipped+<sha256[:8]>``) is. Reads the server's database (``TANDEM_*``
+settings or ``--database-url``).
 """
 
 from __future__ import annotations

@@ -181,7 +181,8 @@ def _grasp(args: argparse.Namespace) -> int:
 
             dataset = GraspDataset.load(args.dataset)
         else:
-            dataset = grasp_dataset(synthesis, args.robot, args.workers, args.resynthesize, progress)
+            dataset = grasp_dataset(
+                synthesis, args.robot, args.workers, args.resynthesize, progress)
         result = train_grasp_policy(
             dataset, GraspTrainConfig(epochs=args.epochs, seed=args.seed, threads=args.threads),
             Path(args.out) if args.out else None, progress,
@@ -206,7 +207,8 @@ def _grasp(args: argparse.Namespace) -> int:
         print(f"\ngrasp training: {result.n_grasps} grasps over {result.n_objects} objects "
               f"(synthesis: {s.get('successes')} lifted / {s.get('lift_tests')} tests / "
               f"{s.get('samples')} samples), {summary['seconds']} s")
-        print(f"final loss {result.final_loss:.4f} (reconstruction {result.final_reconstruction:.4f}, "
+        print(f"final loss {result.final_loss:.4f} "
+              f"(reconstruction {result.final_reconstruction:.4f}, "
               f"kl {result.final_kl:.3f}) -> {result.path} ({result.version})")
         if summary["registered"] is not None:
             print(f"registered {summary['registered']['label']}")
@@ -219,7 +221,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "train", help="train the switcher or the grasp policy and register the new version")
     which = train.add_subparsers(dest="policy", metavar="POLICY", required=True)
 
-    sw = which.add_parser("switcher", help="neural switcher (default model and Table III ablations)")
+    sw = which.add_parser("switcher",
+                          help="neural switcher (default model and Table III ablations)")
     sw.add_argument("--data", choices=("storage", "sim"), default="storage",
                     help="assist-manual episodes recorded through the server (`tandem collect "
                          "switcher`, or operators' sessions), read from its database + store, "

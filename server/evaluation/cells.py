@@ -58,7 +58,10 @@ def parse_cells(text: str) -> tuple[Cell, ...]:
 
 
 def parse_tasks(text: str) -> tuple[str, ...]:
-    names = list(TASKS) if text.strip() == "all" else [n.strip() for n in text.split(",") if n.strip()]
+    if text.strip() == "all":
+        names = list(TASKS)
+    else:
+        names = [n.strip() for n in text.split(",") if n.strip()]
     unknown = [n for n in names if n not in TASKS]
     if unknown or not names:
         raise EvaluationError(f"unknown task(s) {', '.join(unknown) or '(none given)'}; "

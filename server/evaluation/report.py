@@ -52,7 +52,8 @@ def modes_report(config: ModesEvalConfig, run: EvalRun) -> dict[str, Any]:
 def modes_text(report: dict[str, Any]) -> str:
     lines = [
         (f"Table I (simulated operators, {report['skill']}) on {report['robot']}, "
-        f"{report['episodes_per_cell']} seeds per cell ({report['seeds'][0]}-{report['seeds'][1]}), "
+        f"{report['episodes_per_cell']} seeds per cell "
+        f"({report['seeds'][0]}-{report['seeds'][1]}), "
         f"objects: {report['object_set']} split ({report['object_set_note']})"),
         "",
         report["table_markdown"],
@@ -61,7 +62,8 @@ def modes_text(report: dict[str, Any]) -> str:
     ]
     for row in report["rows"]:
         if row["target_met"] is not None:
-            lines.append(f"  {row['task']} {row['cell']}: {'met' if row['target_met'] else 'not met'}")
+            met = "met" if row["target_met"] else "not met"
+            lines.append(f"  {row['task']} {row['cell']}: {met}")
     if report["episodes_with_overruns"]:
         lines.append(f"{report['episodes_with_overruns']} episode(s) had control-loop overruns: "
                      "their times are not real-time measurements")

@@ -134,7 +134,8 @@ def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: di
         episodes=len(records), successes=len(wins),
         success=wilson_interval(len(wins), len(records)),
         time_to_success_s=mean_interval(times),
-        sim_time_to_success_s=mean_interval([r.sim_time_s for r in wins if r.sim_time_s is not None]),
+        sim_time_to_success_s=mean_interval(
+            [r.sim_time_s for r in wins if r.sim_time_s is not None]),
         episode_steps=mean_interval([float(r.steps) for r in wins if r.steps is not None]),
         ratio_to_baseline=ratio, paired_ratio=paired, paired_seeds=len(both),
         collection_s_per_success=paired_ratio_interval([r.wall_s for r in records],

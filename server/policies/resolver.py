@@ -1,9 +1,9 @@
 """Which checkpoint of each policy a new session runs, resolved once at session creation.
 
 The latest registered version of a kind wins; with none registered the shipped checkpoint is
-used and labelled ``kind@shipped+<file digest>``. A registered version is fetched from the object store into
-a local cache named by its object key (keys are immutable, so a cached file is never re-fetched)
-and loaded once to check it is a readable checkpoint of that kind.
+used and labelled ``kind@shipped+<file digest>``. A registered version is fetched from the object
+store into a local cache named by its object key (keys are immutable, so a cached file is never
+re-fetched) and loaded once to check it is a readable checkpoint of that kind.
 
 A latest version that is missing from the store or unreadable refuses the session
 (`PolicyUnavailable`, HTTP 503) with the label named, rather than falling back to an older

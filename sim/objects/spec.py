@@ -9,7 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-Shape = Literal["box", "cylinder", "sphere", "capsule", "hex_prism", "convex_hull", "superellipsoid"]
+Shape = Literal[
+    "box", "cylinder", "sphere", "capsule", "hex_prism", "convex_hull", "superellipsoid"
+]
 Split = Literal["train", "held_out"]
 
 SHAPES: tuple[str, ...] = (

@@ -101,7 +101,8 @@ if _XARM.agent_uid not in REGISTERED_AGENTS:
 
     @register_agent()
     class TandemXArm7Ability(XArm7Ability):
-        """xArm7 + Ability hand without URDF mimic tendons; finger q2 follows q1 in the controller."""
+        """xArm7 + Ability hand without URDF mimic tendons; finger q2 follows q1 in the
+        controller."""
 
         uid = _XARM.agent_uid
         urdf_path = str(mimic_free_copy(Path(_XARM.urdf_path)))

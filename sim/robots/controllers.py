@@ -43,7 +43,9 @@ class CoupledJointPosController(PDJointPosController):
         self._multiplier = torch.tensor(
             [m for _, m, _ in self.config.coupled.values()], device=self.device
         )
-        self._offset = torch.tensor([o for _, _, o in self.config.coupled.values()], device=self.device)
+        self._offset = torch.tensor(
+            [o for _, _, o in self.config.coupled.values()], device=self.device
+        )
         limits = self.articulation.get_qlimits()[0, self.active_joint_indices]
         self._coupled_low = limits[self._coupled_idx, 0]
         self._coupled_high = limits[self._coupled_idx, 1]

@@ -199,5 +199,6 @@ def get_robot_spec(name: str) -> RobotSpec:
     try:
         builder = _BUILDERS[name]
     except KeyError:
-        raise UnknownRobotError(f"unknown robot {name!r}; known: {', '.join(ROBOT_NAMES)}") from None
+        raise UnknownRobotError(
+            f"unknown robot {name!r}; known: {', '.join(ROBOT_NAMES)}") from None
     return builder()

@@ -55,7 +55,10 @@ class _Phase:
     elapsed: int = 0
 
 
-PHASES = ("rise", "above", "descend", "approach", "close", "lift", "carry", "lower", "release", "retreat", "done")
+PHASES = (
+    "rise", "above", "descend", "approach", "close", "lift", "carry", "lower", "release",
+    "retreat", "done",
+)
 
 
 @dataclass

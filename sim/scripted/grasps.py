@@ -95,7 +95,9 @@ _PALM_DOWN_FINGERS_FORWARD = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, 
 
 
 def ability_top_grasp(
-    spec: ObjectSpec, T_base_obj: np.ndarray, params: AbilityTopGraspParams = AbilityTopGraspParams()
+    spec: ObjectSpec,
+    T_base_obj: np.ndarray,
+    params: AbilityTopGraspParams = AbilityTopGraspParams(),
 ) -> Grasp:
     """Palm-down grasp of a low object: the fingers hook its far side, the flexed thumb its near
     side, both within the object's height, so nothing tips."""

@@ -48,12 +48,15 @@ OPENXR_TO_ROBOT: np.ndarray = np.array(
 )
 
 
-def operator_alignment(operator_yaw_deg: float = 0.0, device_to_z_up: np.ndarray | None = None) -> np.ndarray:
+def operator_alignment(
+    operator_yaw_deg: float = 0.0, device_to_z_up: np.ndarray | None = None
+) -> np.ndarray:
     """Operator->robot rotation for an operator whose forward is `operator_yaw_deg` from the
     robot's +x, counter-clockwise seen from above (180 = operator facing the robot across the
     table, motions mirrored). `device_to_z_up` maps the device frame to a z-up frame with x
     forward; the default is OpenXR's (`OPENXR_TO_ROBOT`)."""
-    base = OPENXR_TO_ROBOT if device_to_z_up is None else as_rotation(device_to_z_up, "device_to_z_up")
+    base = (OPENXR_TO_ROBOT if device_to_z_up is None
+            else as_rotation(device_to_z_up, "device_to_z_up"))
     yaw = np.deg2rad(operator_yaw_deg)
     rotation_z = np.array(
         [[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]]
@@ -72,8 +75,10 @@ class WorkspaceBox:
         lower, upper = np.asarray(self.lower, float), np.asarray(self.upper, float)
         if lower.shape != (3,) or upper.shape != (3,):
             raise TeleopError("workspace bounds must be 3-vectors")
-        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):
-            raise TeleopError(f"workspace needs finite lower < upper, got {self.lower}, {self.upper}")
+        finite = np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))
+        if not (finite and np.all(lower < upper)):
+            raise TeleopError(
+                f"workspace needs finite lower < upper, got {self.lower}, {self.upper}")
 
     def clamp(self, position: np.ndarray) -> np.ndarray:
         """`position` moved to the nearest point of the box."""

@@ -88,7 +88,8 @@ class ArmIK:
         self.dof: int = self.model.nq
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
-        self.velocity_limit = np.asarray(spec.arm_velocity_limit, float) * self.config.velocity_scale
+        self.velocity_limit = (np.asarray(spec.arm_velocity_limit, float)
+                               * self.config.velocity_scale)
         self._ee_frame_id = self.model.getFrameId(spec.ee_link)
         self._fk_data = self.model.createData()
 

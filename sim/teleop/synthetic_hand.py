@@ -52,7 +52,8 @@ def synthetic_hand(closure: float, handedness: Handedness = "right") -> np.ndarr
             joint = joint + length * np.array([np.sin(angle), 0.0, np.cos(angle)])
             points[base + 1 + k] = joint
     if handedness == "left":
-        points[:, 1] *= -1.0  # a left hand is the mirror image; the frame's y then points pinky-wards
+        # A left hand is the mirror image; the frame's y then points pinky-wards.
+        points[:, 1] *= -1.0
     elif handedness != "right":
         raise InvalidKeypointsError(f"handedness must be 'right' or 'left', got {handedness!r}")
     return points

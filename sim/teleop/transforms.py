@@ -44,7 +44,8 @@ def assert_rotation(rotation: np.ndarray, name: str) -> None:
     """Raise `InvalidPoseError` unless `rotation` is orthonormal with determinant +1."""
     error = np.abs(rotation.T @ rotation - np.eye(3)).max()
     if error > ORTHONORMAL_TOLERANCE:
-        raise InvalidPoseError(f"{name} rotation is not orthonormal (max |R^T R - I| = {error:.2e})")
+        raise InvalidPoseError(
+            f"{name} rotation is not orthonormal (max |R^T R - I| = {error:.2e})")
     if np.linalg.det(rotation) < 0:
         raise InvalidPoseError(f"{name} rotation is a reflection (det < 0)")
 

@@ -42,7 +42,8 @@ class JointRamp:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.start < self.end <= 1.0:
-            raise TeleopError(f"{self.joint}: need 0 <= start < end <= 1, got {self.start}, {self.end}")
+            raise TeleopError(
+                f"{self.joint}: need 0 <= start < end <= 1, got {self.start}, {self.end}")
 
     def value(self, trigger: float) -> float:
         share = min(1.0, max(0.0, (trigger - self.start) / (self.end - self.start)))
@@ -87,8 +88,8 @@ class TriggerMapping:
         if spec.gripper_kind == "parallel":
             ramps = tuple(
                 JointRamp(name, upper, lower)
-                for name, lower, upper in zip(spec.hand_joint_names, spec.hand_lower, spec.hand_upper,
-                                              strict=True)
+                for name, lower, upper in zip(
+                    spec.hand_joint_names, spec.hand_lower, spec.hand_upper, strict=True)
             )
             return cls(spec, ramps)
         raise TeleopError(f"no trigger mapping for gripper kind {spec.gripper_kind!r}")

@@ -191,7 +191,8 @@ def _features(plan: _Plan, first: EpisodeArrays, include_points: bool
     if plan.has_objects:
         slots = [TARGET_SLOT, *plan.fixtures]
         features["observation.environment_state"] = _feature(
-            "float32", (7 * len(slots),), [f"{slot}.{axis}" for slot in slots for axis in POSE_NAMES])
+            "float32", (7 * len(slots),),
+            [f"{slot}.{axis}" for slot in slots for axis in POSE_NAMES])
     if include_points and first.points is not None:
         features["observation.points"] = _feature("float32", first.points.shape[1:],
                                                   ["point", "xyz"])
