@@ -59,7 +59,8 @@ def test_numpy_metadata_is_stored_as_plain_data(tmp_path: Path) -> None:
 
     path = tmp_path / "m.pt"
     metadata = {"angle": np.float64(0.5), "range": (np.radians(10), 2), "ids": np.arange(3)}
-    save_checkpoint(path, Checkpoint("grasp", {"n": np.int64(3)}, torch.nn.Linear(1, 1).state_dict(), metadata))
+    weights = torch.nn.Linear(1, 1).state_dict()
+    save_checkpoint(path, Checkpoint("grasp", {"n": np.int64(3)}, weights, metadata))
     loaded = load_checkpoint(path, "grasp")
     assert loaded.metadata == {"angle": 0.5, "range": [float(np.radians(10)), 2], "ids": [0, 1, 2]}
     assert loaded.config == {"n": 3} and type(loaded.config["n"]) is int

@@ -10,7 +10,8 @@ def test_mlp_has_relu_between_layers_and_none_after_the_last() -> None:
     net = mlp([3, 8, 5, 2])
     kinds = [type(layer) for layer in net]
     assert kinds == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU, nn.Linear]
-    assert [(net[i].in_features, net[i].out_features) for i in (0, 2, 4)] == [(3, 8), (8, 5), (5, 2)]
+    shapes = [(net[i].in_features, net[i].out_features) for i in (0, 2, 4)]
+    assert shapes == [(3, 8), (8, 5), (5, 2)]
     # Without a final ReLU the output can be negative (a logit, a normalised pose).
     torch.nn.init.constant_(net[4].bias, -1.0)
     torch.nn.init.zeros_(net[4].weight)

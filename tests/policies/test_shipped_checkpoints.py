@@ -48,7 +48,8 @@ def _grasp_outputs() -> dict[str, list[float]]:
     samples = cvae.sample(centred, 2, torch.Generator().manual_seed(0))
     with torch.inference_mode():
         feature = cvae.cloud_feature(centred[None])
-        pose = torch.from_numpy(cvae.pose_mean.numpy() + 0.5 * _pattern(1, cvae.pose_dim, 1.0).astype(np.float32))
+        offset = 0.5 * _pattern(1, cvae.pose_dim, 1.0).astype(np.float32)
+        pose = torch.from_numpy(cvae.pose_mean.numpy() + offset)
         mu, logvar = cvae.encode(pose, feature)
         wrists = np.stack([
             _palm_down(a, cloud.mean(axis=0) + np.array([0.0, 0.0, 0.08 + 0.01 * i]))
@@ -70,7 +71,8 @@ def _switcher_outputs(name: str) -> list[float]:
     # Joint/pose vectors within the spread of the training data (the net's own statistics).
     vectors = net.vector_mean.numpy() + net.vector_std.numpy() * _pattern(3, net.vector_dim, 4.0)
     with torch.inference_mode():
-        logits = net(torch.from_numpy(points.astype(np.float32)), torch.from_numpy(vectors.astype(np.float32)))
+        logits = net(torch.from_numpy(points.astype(np.float32)),
+                     torch.from_numpy(vectors.astype(np.float32)))
     return logits.flatten().tolist()
 
 

@@ -33,7 +33,8 @@ def _fit(settings: Settings, seed: int = 0, progress=None, progress_lines=None, 
         error = model(x[idx])[:, 0] - y[idx]
         return {"mse": (error**2).mean(), "mae": error.abs().mean()}
 
-    history = train_epochs(model, len(y), batch_losses, settings, rng, progress, "toy", progress_lines)
+    history = train_epochs(
+        model, len(y), batch_losses, settings, rng, progress, "toy", progress_lines)
     return model, history
 
 

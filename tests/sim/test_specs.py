@@ -31,7 +31,8 @@ def test_joints_and_links_exist_in_the_urdf_with_its_limits(name: str) -> None:
     joints = {j.get("name"): j for j in root.iter("joint")}
     links = {link.get("name") for link in root.iter("link")}
     assert spec.ee_link in links and spec.base_link in links
-    for joint_name, lo, hi in zip(spec.action_joint_names, spec.action_lower, spec.action_upper, strict=True):
+    limits = zip(spec.action_joint_names, spec.action_lower, spec.action_upper, strict=True)
+    for joint_name, lo, hi in limits:
         limit = joints[joint_name].find("limit")
         assert limit is not None
         assert float(limit.get("lower")) == pytest.approx(lo)

@@ -79,7 +79,8 @@ def test_success_needs_the_object_at_the_goal(workcell, task) -> None:
     env = cell.env
     goal = env.goal_pose_world()
     # Next to the goal, on the table: not a success.
-    env.target.set_pose(sapien.Pose(p=[goal.p[0], goal.p[1] - 0.18, env.actor_pose_world(env.target).p[2]]))
+    on_table = env.actor_pose_world(env.target).p[2]
+    env.target.set_pose(sapien.Pose(p=[goal.p[0], goal.p[1] - 0.18, on_table]))
     assert not any(cell.step(cell.spec.rest_action).success for _ in range(10))
 
 
@@ -88,7 +89,8 @@ def test_stack_is_not_solved_by_a_tipped_prism(workcell) -> None:
     cell.reset(22)
     env = cell.env
     goal = env.goal_pose_world()
-    lying = sapien.Pose(p=list(goal.p + [0, 0, 0.01]), q=[np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0])
+    lying = sapien.Pose(p=list(goal.p + [0, 0, 0.01]),
+                        q=[np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0])
     env.target.set_pose(lying)
     assert not any(cell.step(cell.spec.rest_action).success for _ in range(10))
 

@@ -223,7 +223,8 @@ def test_camera_jitter_remounts_the_camera_per_seed_and_nothing_else(workcell) -
     fixed_obs = cell.reset(7)
     fixed = cell.camera_in_base()
     # The mount in the base frame: the world mount shifted by the robot base.
-    assert np.allclose(fixed["eye"], np.asarray(cell.env.mounted_camera.eye) - cell.base_pose_world[:3])
+    mount = np.asarray(cell.env.mounted_camera.eye)
+    assert np.allclose(fixed["eye"], mount - cell.base_pose_world[:3])
     # ...which is what code without a simulator reads from the layout (the switcher's default).
     assert np.allclose(fixed["eye"], camera_in_base()["eye"])
     assert np.allclose(fixed["target"], camera_in_base()["target"])

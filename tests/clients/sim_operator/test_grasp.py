@@ -52,7 +52,8 @@ def test_ability_top_grip_comes_down_on_the_top_fingers_forward_and_pitched_by_h
         for tip in ability.low_points:
             assert (position + rotation @ tip)[2] >= ability.min_height - 1e-9
     # Steep over the low object, nearly flat over the tall one.
-    assert pitches[0] == pytest.approx(grip.pitch_low) and pitches[2] == pytest.approx(grip.pitch_tall)
+    assert pitches[0] == pytest.approx(grip.pitch_low)
+    assert pitches[2] == pytest.approx(grip.pitch_tall)
     assert pitches[0] > pitches[1] > pitches[2]
     # The grip closes the fingers part-way (they cage, not fist) and keeps the thumb opposed.
     assert 0.4 < ability.hand_closed[0] < 0.8

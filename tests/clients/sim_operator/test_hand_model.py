@@ -61,7 +61,8 @@ def test_closing_curls_fingers_towards_the_palm_monotonically() -> None:
     assert np.all(fist[list(FINGER_TIPS), 2] < fist[list(FINGER_MCPS), 2])
     # And the thumb tip crosses to the palm side, over the fingers.
     assert fist[4, 0] > 0.03
-    assert np.linalg.norm(fist[4] - fist[8]) < np.linalg.norm(hand.keypoints(0.0)[4] - hand.keypoints(0.0)[8])
+    open_hand = hand.keypoints(0.0)
+    assert np.linalg.norm(fist[4] - fist[8]) < np.linalg.norm(open_hand[4] - open_hand[8])
 
 
 def test_left_hand_is_the_mirror_image() -> None:

@@ -34,7 +34,8 @@ def test_the_levelling_turn_stands_a_tilted_object_up_and_keeps_its_yaw(tilt_deg
     rng = np.random.default_rng(int(tilt_deg))
     yaw = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi))
     tilt_axis = np.array([*rng.normal(size=2), 0.0])
-    tilted = Rotation.from_rotvec(np.radians(tilt_deg) * tilt_axis / np.linalg.norm(tilt_axis)) * yaw
+    tilt = np.radians(tilt_deg) * tilt_axis / np.linalg.norm(tilt_axis)
+    tilted = Rotation.from_rotvec(tilt) * yaw
     turn = levelling_turn(tilted.as_matrix())
     stood = turn @ tilted.as_matrix()
     assert stood[:, 2] == pytest.approx([0.0, 0.0, 1.0], abs=1e-9)

@@ -27,7 +27,8 @@ def clearance(ik: ArmIK) -> ArmTableClearance:
 def _oracle_lowest(ik: ArmIK, q: np.ndarray) -> float:
     """The same question answered by Pinocchio's own collision model (meshes loaded by coal)."""
     geometry = pin.buildGeomFromUrdf(
-        ik.model, ik.spec.urdf_path, pin.COLLISION, package_dirs=[os.path.dirname(ik.spec.urdf_path)]
+        ik.model, ik.spec.urdf_path, pin.COLLISION,
+        package_dirs=[os.path.dirname(ik.spec.urdf_path)],
     )
     data, geometry_data = ik.model.createData(), pin.GeometryData(geometry)
     pin.updateGeometryPlacements(ik.model, data, geometry, geometry_data, q)
@@ -37,18 +38,23 @@ def _oracle_lowest(ik: ArmIK, q: np.ndarray) -> float:
             continue
         placement = geometry_data.oMg[index]
         vertices = np.asarray(item.geometry.vertices())
-        lowest = min(lowest, float((vertices @ placement.rotation.T + placement.translation)[:, 2].min()))
+        world = vertices @ placement.rotation.T + placement.translation
+        lowest = min(lowest, float(world[:, 2].min()))
     return lowest
 
 
-def test_lowest_point_matches_pinocchios_collision_geometry(ik: ArmIK, clearance: ArmTableClearance) -> None:
+def test_lowest_point_matches_pinocchios_collision_geometry(
+    ik: ArmIK, clearance: ArmTableClearance
+) -> None:
     rng = np.random.default_rng(0)
     lower, upper = np.maximum(ik.lower, -np.pi), np.minimum(ik.upper, np.pi)
     for q in [FOLDED_ONTO_TABLE, *rng.uniform(lower, upper, (4, len(lower)))]:
         assert clearance.lowest_point(q) == pytest.approx(_oracle_lowest(ik, q), abs=1e-6)
 
 
-def test_rest_pose_clears_the_table_and_a_folded_arm_does_not(ik: ArmIK, clearance: ArmTableClearance) -> None:
+def test_rest_pose_clears_the_table_and_a_folded_arm_does_not(
+    ik: ArmIK, clearance: ArmTableClearance
+) -> None:
     assert clearance.lowest_point(np.asarray(ik.spec.rest_arm_q)) > 0.1
     assert clearance.lowest_point(FOLDED_ONTO_TABLE) < -0.05
 

@@ -20,7 +20,8 @@ def _tiny_dataset(n: int = 96) -> GraspDataset:
 
 
 def test_reconstruction_plus_kl_falls_on_a_tiny_set() -> None:
-    config = GraspTrainConfig(epochs=30, batch_size=32, latent_dim=4, point_widths=(16, 32), hidden=(64, 64))
+    config = GraspTrainConfig(epochs=30, batch_size=32, latent_dim=4, point_widths=(16, 32),
+                              hidden=(64, 64))
     _, report = train_grasp_cvae(_tiny_dataset(), config)
     assert len(report.epoch_losses) == 30 and report.n_grasps == 96 and report.n_objects == 1
     assert report.epoch_losses[-1] < 0.5 * report.epoch_losses[0]

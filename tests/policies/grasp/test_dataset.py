@@ -19,12 +19,14 @@ def test_lift_outcomes_survive_save_subset_and_concatenate(tmp_path) -> None:
     back = GraspDataset.load(tmp_path / "d.npz")
     assert back.lifted.tolist() == [True, False, True]
     assert back.successes().object_ids.tolist() == ["a", "c"]
-    assert concatenate([back, _dataset(None)]).lifted.tolist() == [True, False, True, True, True, True]
+    joined = concatenate([back, _dataset(None)])
+    assert joined.lifted.tolist() == [True, False, True, True, True, True]
 
 
 def test_a_file_from_before_lift_outcomes_loads_as_all_lifted(tmp_path) -> None:
-    np.savez(tmp_path / "old.npz", points=np.zeros((2, 4, 3), np.float32), wrists=np.tile(np.eye(4), (2, 1, 1)),
-             fingers=np.zeros((2, 6), np.float32), object_ids=np.array(["a", "b"]), metadata=np.array("{}"))
+    np.savez(tmp_path / "old.npz", points=np.zeros((2, 4, 3), np.float32),
+             wrists=np.tile(np.eye(4), (2, 1, 1)), fingers=np.zeros((2, 6), np.float32),
+             object_ids=np.array(["a", "b"]), metadata=np.array("{}"))
     assert GraspDataset.load(tmp_path / "old.npz").lifted.tolist() == [True, True]
 
 

@@ -53,9 +53,9 @@ def test_a_top_cage_grasp_lifts_a_ball_from_the_rest_pose(workcell) -> None:
     pose = pose7_to_matrix(obs.objects["sphere_00"])
     vertices = np.asarray(object_mesh(get_object("sphere_00")).vertices) + pose[:3, 3]
     middle = TopGraspSampleSpace(
-        heading_jitter=0.0, radial_share=1.0, pitch=(0.8, 0.8), across=(-0.007, -0.007), gap=(0.004, 0.004),
-        along=(0.103, 0.103), finger_flexion=(1.0, 1.0), finger_jitter=0.0, thumb_rotation=(-1.8, -1.8),
-        thumb_flexion=(0.4, 0.4),
+        heading_jitter=0.0, radial_share=1.0, pitch=(0.8, 0.8), across=(-0.007, -0.007),
+        gap=(0.004, 0.004), along=(0.103, 0.103), finger_flexion=(1.0, 1.0), finger_jitter=0.0,
+        thumb_rotation=(-1.8, -1.8), thumb_flexion=(0.4, 0.4),
     )
     grasp = sample_top_grasp(np.random.default_rng(0), pose, vertices, middle)
     executor = GraspExecutor(workcell)
@@ -105,8 +105,9 @@ def test_the_transit_turns_the_palm_no_faster_than_its_turn_speed() -> None:
     wrist = start.copy()
     wrist[:3, :3] = Rotation.from_rotvec([0.0, 0.0, np.radians(150)]).as_matrix() @ start[:3, :3]
     wrist[:3, 3] += (0.1, 0.05, -0.1)
-    targets = [t for t in executor.plan(HandPose(wrist, np.full(len(spec.hand_joint_names), 0.8)),
-                                        start, np.asarray(spec.rest_hand_q)) if t.phase == "transit"]
+    grasp = HandPose(wrist, np.full(len(spec.hand_joint_names), 0.8))
+    targets = [t for t in executor.plan(grasp, start, np.asarray(spec.rest_hand_q))
+               if t.phase == "transit"]
     palms = [start] + [t.palm for t in targets]
     per_tick = [rotation_angle(a[:3, :3], b[:3, :3]) for a, b in pairwise(palms)]
     # Each leg eases in and out (smoothstep): its fastest tick is 1.5x its mean.

@@ -29,7 +29,9 @@ def test_synthesis_runs_over_the_train_split_then_the_synthesis_objects() -> Non
 
 def test_a_wider_synthesis_or_another_plan_is_cached_apart() -> None:
     shipped = dataset_path(SynthesisConfig(), "xarm7_ability")
-    assert shipped.name == f"grasps_pick_place_xarm7_ability_top100_p4_t24_x4_e{plan_digest(SynthesisConfig())}_s0.npz"
+    assert shipped.name == (
+        f"grasps_pick_place_xarm7_ability_top100_p4_t24_x4_e{plan_digest(SynthesisConfig())}_s0.npz"
+    )
     narrow = dataset_path(SynthesisConfig(extra_objects_per_family=0), "xarm7_ability")
     assert narrow.name == shipped.name.replace("_x4", "")
     session_plan = SynthesisConfig(executor=ExecutorConfig())

@@ -16,6 +16,7 @@ from policies.grasp.policy import (
 # (`policies.grasp.consensus`) is off unless a test is about it.
 HAND_BUILT = GraspPolicyConfig(min_neighbours=0)
 PALM_DOWN = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+ONE_UNLIKELY_ONE_UNREACHABLE = "1 rated unlikely to lift or isolated, 1 failed IK"
 
 
 def _palm_down(x: float, y: float, z: float) -> np.ndarray:
@@ -26,7 +27,8 @@ def _palm_down(x: float, y: float, z: float) -> np.ndarray:
 
 
 def _policy() -> GraspPolicy:
-    return GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test", config=HAND_BUILT)
+    return GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
+                       config=HAND_BUILT)
 
 
 def test_picks_the_nearest_candidate_that_passes_every_test() -> None:
@@ -100,7 +102,7 @@ def test_when_the_scorer_rejects_everything_the_best_rated_stay_candidates() -> 
     policy = GraspPolicy(GraspCVAE(pose_dim(6), point_widths=(8,), hidden=(8,)), "test",
                          config=GraspPolicyConfig(scorer_fallback=1, min_neighbours=0),
                          scorer=_scorer_rejecting_far_wrists())
-    with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift or isolated, 1 failed IK"):
+    with pytest.raises(NoFeasibleGraspError, match=ONE_UNLIKELY_ONE_UNREACHABLE):
         # Only the better-rated one stays, and it is out of the arm's reach.
         policy.select(np.stack([worse, better]), np.zeros((2, 6)), cloud, worse)
 
@@ -113,7 +115,7 @@ def test_when_every_likely_candidate_is_out_of_reach_the_best_rated_of_the_rest_
     proposal = _rated_policy().select(wrists, fingers, cloud, likely_unreachable)
     assert np.allclose(proposal.grasp.wrist, unlikely_reachable)
     assert proposal.n_ik_checked == 2 and proposal.success_probability < 0.85
-    with pytest.raises(NoFeasibleGraspError, match="1 rated unlikely to lift or isolated, 1 failed IK"):
+    with pytest.raises(NoFeasibleGraspError, match=ONE_UNLIKELY_ONE_UNREACHABLE):
         # No fallback left: the one the scorer rejected is not tried.
         _rated_policy(scorer_fallback=0).select(wrists, fingers, cloud, likely_unreachable)
 
@@ -149,8 +151,8 @@ def test_rating_weight_trades_distance_against_the_scorers_rating() -> None:
     assert np.allclose(nearest.grasp.wrist, nearer_worse)
     # 0.04 m of distance against 0.04 of rating: a weight of 2 m per unit prefers the better one,
     # 0.5 m does not.
-    assert np.allclose(_rated_policy(rating_weight=0.5).select(wrists, fingers, cloud, operator).grasp.wrist,
-                       nearer_worse)
+    by_distance = _rated_policy(rating_weight=0.5).select(wrists, fingers, cloud, operator)
+    assert np.allclose(by_distance.grasp.wrist, nearer_worse)
     chosen = _rated_policy(rating_weight=2.0).select(wrists, fingers, cloud, operator)
     assert np.allclose(chosen.grasp.wrist, farther_better)
     assert chosen.cost == pytest.approx(chosen.distance + 2.0 * (1 - chosen.success_probability))
@@ -162,7 +164,8 @@ def test_the_lazy_search_finds_the_least_cost_candidate_of_all() -> None:
 
     rng = np.random.default_rng(4)
     cloud = rng.normal([0.40, -0.35, 0.02], 0.005, (32, 3))
-    wrists = np.stack([_palm_down(x, y, z) for x, y, z in rng.uniform([0.32, -0.15, 0.2], [0.55, 0.15, 0.3], (24, 3))])
+    positions = rng.uniform([0.32, -0.15, 0.2], [0.55, 0.15, 0.3], (24, 3))
+    wrists = np.stack([_palm_down(x, y, z) for x, y, z in positions])
     fingers = np.zeros((len(wrists), 6))
     # Nearest the operator stand the candidates the scorer rates lowest (furthest past the
     # centroid), so with a weight the answer lies beyond the first few rated.
@@ -188,7 +191,9 @@ def test_the_lazy_search_finds_the_least_cost_candidate_of_all() -> None:
     assert len(answers) == 3  # the weights matter here
 
 
-def _cluster(centre: np.ndarray, n: int, spread: float, rng: np.random.Generator) -> list[np.ndarray]:
+def _cluster(
+    centre: np.ndarray, n: int, spread: float, rng: np.random.Generator
+) -> list[np.ndarray]:
     return [_palm_down(*(centre + rng.uniform(-spread, spread, 3))) for _ in range(n)]
 
 

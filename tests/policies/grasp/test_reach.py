@@ -37,7 +37,8 @@ def test_the_thumb_may_stand_on_the_table_but_not_dig_into_it() -> None:
 
     wrists = np.tile(np.eye(4), (1, 1, 1))
     wrists[:, :3, :3] = PALM_DOWN
-    wrists[0, :3, 3] = [0.4, 0.0, 0.075]  # palm 5 cm up: an opposed, unflexed thumb reaches ~2 cm below
+    # Palm 5 cm up: an opposed, unflexed thumb reaches ~2 cm below.
+    wrists[0, :3, 3] = [0.4, 0.0, 0.075]
     thumb = np.array([-1.8, 0.0])
     assert table_clear(wrists, thumb).tolist() == [True]
     assert table_clear(wrists, thumb, ReachConfig(thumb_table_clearance=0.0)).tolist() == [False]
@@ -50,7 +51,8 @@ def test_the_thumb_post_must_not_stand_deep_in_the_table_at_the_grasp() -> None:
 
     wrists = np.tile(np.eye(4), (2, 1, 1))
     wrists[:, :3, :3] = PALM_DOWN
-    wrists[0, :3, 3] = [0.4, 0.0, 0.09]  # post tip (~9.5 cm below the palm origin) just under the top
+    # Post tip (~9.5 cm below the palm origin) just under the top.
+    wrists[0, :3, 3] = [0.4, 0.0, 0.09]
     wrists[1, :3, 3] = [0.4, 0.0, 0.06]  # 3.5 cm into the table
     assert thumb_post_clear(wrists, -1.8).tolist() == [True, False]
     # A thumb beside the palm (not opposed) stands out of nothing.

@@ -55,7 +55,8 @@ def test_scorer_learns_which_tests_lifted_and_measures_itself_on_unseen_objects(
     assert report.validation_auc is not None and report.validation_auc > 0.85
     fresh = _synthetic_tests(200, 2)
     p = np.concatenate([
-        scorer.probability(c, w[None], f[None]) for c, w, f in zip(fresh.points, fresh.wrists, fresh.fingers)
+        scorer.probability(c, w[None], f[None])
+        for c, w, f in zip(fresh.points, fresh.wrists, fresh.fingers, strict=True)
     ])
     assert ((p >= 0.5) == fresh.lifted).mean() > 0.8
 
@@ -65,11 +66,13 @@ def test_checkpoint_keeps_the_scorer_and_reads_files_without_one(tmp_path) -> No
     scorer = GraspScorer(pose_dim(6), n_points=16, point_widths=(8,), hidden=(8,))
     torch.nn.init.normal_(scorer.head[-1].weight)
     rng = np.random.default_rng(3)
-    cloud, wrists, fingers = rng.normal(size=(40, 3)), np.stack([_random_pose(rng)]), np.zeros((1, 6))
+    cloud = rng.normal(size=(40, 3))
+    wrists, fingers = np.stack([_random_pose(rng)]), np.zeros((1, 6))
     save_grasp_model(tmp_path / "with.pt", cvae, {}, scorer)
     _, loaded, _ = load_grasp_models(tmp_path / "with.pt")
     assert loaded is not None
-    assert np.allclose(loaded.probability(cloud, wrists, fingers), scorer.probability(cloud, wrists, fingers))
+    assert np.allclose(loaded.probability(cloud, wrists, fingers),
+                       scorer.probability(cloud, wrists, fingers))
     save_grasp_model(tmp_path / "without.pt", cvae, {})
     model, none, _ = load_grasp_models(tmp_path / "without.pt")
     assert none is None and model.pose_dim == pose_dim(6)

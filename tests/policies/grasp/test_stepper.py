@@ -46,8 +46,9 @@ def grasp_below_start(executor: GraspExecutor) -> HandPose:
     return HandPose(wrist, np.full(len(SPEC.hand_joint_names), 0.8))
 
 
-def drive(run: GraspRun, executor: GraspExecutor, palm_after: Callable[[int, GraspTarget], np.ndarray]
-          ) -> list[GraspTarget]:
+def drive(
+    run: GraspRun, executor: GraspExecutor, palm_after: Callable[[int, GraspTarget], np.ndarray]
+) -> list[GraspTarget]:
     """Step `run` to its end; the palm measured after tick k is `palm_after(k, target_k)`."""
     targets: list[GraspTarget] = []
     obs = observation(executor, start_palm(executor))

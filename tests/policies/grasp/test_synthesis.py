@@ -25,7 +25,9 @@ def test_samples_put_the_object_where_the_parameters_say() -> None:
         local = r.T @ (centre - grasp.wrist[:3, 3])
         # Palm face `gap` from the cube's face towards the palm, which is 2 cm from its centre
         # for a palm normal that is horizontal (any heading: the half-diagonal is larger).
-        assert PALM_SURFACE_Y + 0.02 + 0.004 - 1e-9 <= local[1] <= PALM_SURFACE_Y + 0.02 * np.sqrt(2) + 0.004 + 1e-9
+        low = PALM_SURFACE_Y + 0.02 + 0.004 - 1e-9
+        high = PALM_SURFACE_Y + 0.02 * np.sqrt(2) + 0.004 + 1e-9
+        assert low <= local[1] <= high
         assert np.isclose(local[0], -0.01)
         assert abs(grasp.palm_normal[2]) < 1e-9  # horizontal palm normal (tilt 0)
         assert grasp.palm_normal @ np.r_[centre[:2], 0.0] > 0  # facing away from the robot
@@ -39,7 +41,8 @@ def test_open_fingertips_are_lifted_off_the_table() -> None:
     space = GraspSampleSpace(finger_tilt=(0.6, 0.6))
     for _ in range(10):
         grasp = sample_grasp(rng, pose, _cube(centre, 0.015), space)
-        tips = [grasp.wrist[:3, :3] @ t + grasp.wrist[:3, 3] for t in ([-0.03, 0, 0.173], [0.034, 0, 0.168])]
+        tips = [grasp.wrist[:3, :3] @ t + grasp.wrist[:3, 3]
+                for t in ([-0.03, 0, 0.173], [0.034, 0, 0.168])]
         assert min(t[2] for t in tips) >= space.min_fingertip_height - 1e-9
 
 
@@ -71,9 +74,10 @@ def test_top_grasps_put_the_palm_over_the_object_and_the_fingers_across_its_narr
     pose = np.eye(4)
     pose[:3, 3] = centre
     # A bar long along y: its narrow side is along x, so the fingers should head along +-x.
-    bar = np.array([[x, y, z] for x in (-0.015, 0.015) for y in (-0.04, 0.04) for z in (-0.02, 0.02)]) + centre
-    space = TopGraspSampleSpace(heading_jitter=0.0, radial_share=0.0, pitch=(0.3, 0.3), gap=(0.004, 0.004),
-                                along=(0.1, 0.1), across=(-0.01, -0.01))
+    corners = [[x, y, z] for x in (-0.015, 0.015) for y in (-0.04, 0.04) for z in (-0.02, 0.02)]
+    bar = np.array(corners) + centre
+    space = TopGraspSampleSpace(heading_jitter=0.0, radial_share=0.0, pitch=(0.3, 0.3),
+                                gap=(0.004, 0.004), along=(0.1, 0.1), across=(-0.01, -0.01))
     rng = np.random.default_rng(4)
     for _ in range(10):
         grasp = sample_top_grasp(rng, pose, bar, space)

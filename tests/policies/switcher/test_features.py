@@ -60,7 +60,8 @@ def test_a_recorded_camera_gives_the_pose_the_camera_frame_cloud_is_seen_from() 
     assert not np.allclose(seen, build_features("camera_frame", points, q, pose).points, atol=1e-2)
     # Only the camera-frame cloud depends on the camera.
     for variant in ("default", "mean_point", "ee_pose"):
-        a, b = build_features(variant, points, q, pose, moved), build_features(variant, points, q, pose)
+        a = build_features(variant, points, q, pose, moved)
+        b = build_features(variant, points, q, pose)
         assert np.array_equal(a.vector, b.vector)
     for bad in ({"eye": [1.0, 0.0]}, {"eye": [1, 0, 0], "target": [1, 0, 0]}, {"target": [0, 0, 0]},
                 {"eye": [np.nan, 0, 0], "target": [0, 0, 0]}):

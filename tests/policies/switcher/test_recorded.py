@@ -62,12 +62,14 @@ def test_the_recorded_camera_pose_comes_with_the_episode(tmp_path: Path) -> None
     old = switcher_episode_from_recording(_record(tmp_path / "old.mcap", steps))
     assert old is not None and np.allclose(old.camera_pose, DEFAULT_CAMERA_POSE)
     camera = {"eye": [1.05, -0.1, 0.6], "target": [0.5, 0.05, 0.0]}
-    moved = switcher_episode_from_recording(_record(tmp_path / "new.mcap", steps, {"camera": camera}))
+    moved = switcher_episode_from_recording(
+        _record(tmp_path / "new.mcap", steps, {"camera": camera}))
     assert moved is not None and np.allclose(moved.camera_pose[:3, 3], camera["eye"])
     forward = np.asarray(camera["target"]) - camera["eye"]
     assert np.allclose(moved.camera_pose[:3, 2], forward / np.linalg.norm(forward))
     with pytest.raises(DatasetError, match="camera"):
-        switcher_episode_from_recording(_record(tmp_path / "bad.mcap", steps, {"camera": {"eye": 1}}))
+        switcher_episode_from_recording(
+            _record(tmp_path / "bad.mcap", steps, {"camera": {"eye": 1}}))
 
 
 def test_episodes_without_a_manual_switch_or_clouds_are_skipped(tmp_path: Path) -> None:

@@ -29,7 +29,8 @@ def test_bce_falls_and_the_switch_is_found_on_new_episodes() -> None:
     guess = np.mean([abs(mean_frame - e.switch_frame) for e in held_out])
     assert result.abs_frame_error < guess
     assert np.isclose(result.abs_time_error, result.abs_frame_error * 0.05)
-    assert len(result.frame_errors) == 8 and np.isclose(np.mean(result.frame_errors), result.abs_frame_error)
+    assert len(result.frame_errors) == 8
+    assert np.isclose(np.mean(result.frame_errors), result.abs_frame_error)
     assert result.episode_ids == tuple(e.episode_id for e in held_out)
 
 
@@ -37,8 +38,8 @@ def _evaluation(variant: str, errors: list[int], ids: tuple[str, ...] | None = N
     from policies.switcher.evaluation import SwitcherEvaluation
 
     ids = ids or tuple(f"ep{i}" for i in range(len(errors)))
-    return SwitcherEvaluation(variant, len(errors), float(np.mean(errors)), 0.0, 0.0, None, 0.0, 0.9,
-                              ids, tuple(errors))
+    return SwitcherEvaluation(variant, len(errors), float(np.mean(errors)), 0.0, 0.0, None, 0.0,
+                              0.9, ids, tuple(errors))
 
 
 def test_paired_differences_are_per_episode_with_a_bootstrap_interval() -> None:
@@ -51,13 +52,14 @@ def test_paired_differences_are_per_episode_with_a_bootstrap_interval() -> None:
     worse = _evaluation("mean_point", [3, 4, 3, 2, 5, 3, 4, 3])  # 2 frames worse on every episode
     d = paired_difference(default, worse)
     assert d.variant == "mean_point" and d.baseline == "default" and d.n_episodes == 8
-    assert d.mean == pytest.approx(2.0) and d.low == pytest.approx(2.0) and d.high == pytest.approx(2.0)
+    assert (d.mean, d.low, d.high) == pytest.approx((2.0, 2.0, 2.0))
     # One bad episode: a positive mean, but an interval that reaches 0.
     outlier = _evaluation("camera_frame", [1, 2, 1, 0, 3, 1, 2, 31])
     d = paired_difference(default, outlier)
     assert d.mean == pytest.approx(30 / 8) and d.low <= 0.0 < d.high
     with pytest.raises(DatasetError, match="same episodes"):
-        paired_difference(default, _evaluation("ee_pose", [1] * 8, tuple(f"x{i}" for i in range(8))))
+        other_ids = tuple(f"x{i}" for i in range(8))
+        paired_difference(default, _evaluation("ee_pose", [1] * 8, other_ids))
 
 
 def test_a_threshold_sweep_reports_fires_errors_and_early_fires() -> None:

@@ -9,7 +9,9 @@ import numpy as np
 from policies.switcher.dataset import SwitcherEpisode
 
 
-def tiny_episodes(n: int, seed: int = 0, frames: int = 60, points: int = 32) -> list[SwitcherEpisode]:
+def tiny_episodes(
+    n: int, seed: int = 0, frames: int = 60, points: int = 32
+) -> list[SwitcherEpisode]:
     rng = np.random.default_rng(seed)
     episodes = []
     for i in range(n):

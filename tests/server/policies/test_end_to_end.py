@@ -223,8 +223,10 @@ def test_policies_list_marks_what_new_sessions_run(server: LiveServer, capsys) -
     current = {r["kind"]: r["label"] for r in rows if r["current"]}
     assert current["grasp"] == "grasp@2" and current["switcher"] == "switcher@1"
     labels = [r["label"] for r in rows]
-    assert labels == [shipped_label("grasp", default_checkpoint_path("grasp")), "grasp@1", "grasp@2",
-                      shipped_label("switcher", default_checkpoint_path("switcher")), "switcher@1"]
+    assert labels == [
+        shipped_label("grasp", default_checkpoint_path("grasp")), "grasp@1", "grasp@2",
+        shipped_label("switcher", default_checkpoint_path("switcher")), "switcher@1",
+    ]
     switcher = next(r for r in rows if r["label"] == "switcher@1")
     assert switcher["checkpoint_key"].startswith("policies/switcher/")
     assert "abs_frame_error" in switcher["metrics"]["table_iii"]["default"]

@@ -38,7 +38,8 @@ def test_the_same_bytes_get_the_same_key_and_a_new_version(
     shipped = default_checkpoint_path("switcher")
     a = register_checkpoint(database, store, "switcher", shipped)
     b = register_checkpoint(database, store, "switcher", shipped)
-    assert a.checkpoint_key == b.checkpoint_key and (a.label, b.label) == ("switcher@1", "switcher@2")
+    assert a.checkpoint_key == b.checkpoint_key
+    assert (a.label, b.label) == ("switcher@1", "switcher@2")
     assert shipped_label("grasp") == "grasp@shipped"
 
 

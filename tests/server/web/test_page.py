@@ -215,7 +215,8 @@ def test_webxr_hand_tracking_maps_joints_like_the_protocol(browser, live_server,
         np.testing.assert_allclose(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(),
                                    wrist[:3, :3], atol=1e-5)
         assert page.evaluate("window.tandem.device.kind") == "vr_hand"
-        assert not page.evaluate("window.tandem.sentIntents.some(i => i.intent === 'clutch_engage')")
+        assert not page.evaluate(
+            "window.tandem.sentIntents.some(i => i.intent === 'clutch_engage')")
         page.evaluate("(left) => window.__fakeXR.setJoints('left', left)",
                       _column_major(left_pinched))
         page.wait_for_function("window.tandem.sentIntents.some(i => i.intent === 'clutch_engage')")

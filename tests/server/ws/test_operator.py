@@ -298,7 +298,8 @@ def test_stale_input_holds_the_robot_still(live_server, session) -> None:
         for i in range(30):
             await operator.controller([0.0, 0.002 * i, 0.0], grip=1.0)
             await asyncio.sleep(0.03)
-        driving = await operator.wait_for(lambda m: m.type == "state" and m.echo_seq == operator.seq)
+        driving = await operator.wait_for(
+            lambda m: m.type == "state" and m.echo_seq == operator.seq)
         assert driving.control.source == "human"
         assert driving.echo_seq is not None and driving.timing.latency_ms is not None
         # Stop sending: after stale_input_ms the arbiter holds and the EE stays where it is.

@@ -31,7 +31,8 @@ class SapienForwardKinematics:
         self._links = {link.name: link for link in self._robot.get_links()}
 
     def link_pose(self, arm_q: np.ndarray, link: str | None = None) -> np.ndarray:
-        """4x4 pose of `link` (default: the EE link) in the robot base frame at arm joints `arm_q`."""
+        """4x4 pose of `link` (default: the EE link) in the robot base frame at arm joints
+        `arm_q`."""
         qpos = np.zeros(len(self._joint_names), dtype=np.float32)
         qpos[self._arm_index] = arm_q
         self._robot.set_qpos(qpos)
@@ -51,7 +52,9 @@ def sapien_fk_cache() -> dict[str, SapienForwardKinematics]:
 
 
 @pytest.fixture()
-def sapien_fk(robot_name: str, sapien_fk_cache: dict[str, SapienForwardKinematics]) -> SapienForwardKinematics:
+def sapien_fk(
+    robot_name: str, sapien_fk_cache: dict[str, SapienForwardKinematics]
+) -> SapienForwardKinematics:
     if robot_name not in sapien_fk_cache:
         sapien_fk_cache[robot_name] = SapienForwardKinematics(get_robot_spec(robot_name))
     return sapien_fk_cache[robot_name]

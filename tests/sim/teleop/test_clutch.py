@@ -1,4 +1,5 @@
-"""ClutchMapping: the seed's formula, the world-frame convention, indexing, clamp, scale, alignment."""
+"""ClutchMapping: the seed's formula, the world-frame convention, indexing, clamp, scale,
+alignment."""
 
 from __future__ import annotations
 
@@ -24,7 +25,9 @@ def _rot(axis: tuple[float, float, float], degrees: float) -> np.ndarray:
     return pin.exp3(a / np.linalg.norm(a) * np.deg2rad(degrees))
 
 
-def _pose(axis: tuple[float, float, float], degrees: float, position: tuple[float, ...]) -> np.ndarray:
+def _pose(
+    axis: tuple[float, float, float], degrees: float, position: tuple[float, ...]
+) -> np.ndarray:
     return make_pose(_rot(axis, degrees), np.asarray(position, dtype=np.float64))
 
 
@@ -92,7 +95,8 @@ def test_translation_scale_scales_translation_not_rotation() -> None:
     controller_t = make_pose(_rot((1.0, 0.0, 0.0), 20.0), (0.1, -0.2, 1.3))
     target = clutch.target(controller_t)
     np.testing.assert_allclose(target[:3, 3], EE_0[:3, 3] + (0.05, -0.1, 0.15), atol=1e-12)
-    np.testing.assert_allclose(target[:3, :3], _rot((1.0, 0.0, 0.0), 20.0) @ EE_0[:3, :3], atol=1e-12)
+    np.testing.assert_allclose(target[:3, :3], _rot((1.0, 0.0, 0.0), 20.0) @ EE_0[:3, :3],
+                               atol=1e-12)
 
 
 def test_workspace_clamp_holds_at_the_wall_and_keeps_correspondence() -> None:
@@ -124,7 +128,8 @@ def test_openxr_alignment_maps_forward_up_right() -> None:
         clutch.engage(controller_0, EE_0)
         moved = controller_0.copy()
         moved[:3, 3] += xr_move
-        np.testing.assert_allclose(clutch.target(moved)[:3, 3] - EE_0[:3, 3], robot_move, atol=1e-12)
+        np.testing.assert_allclose(clutch.target(moved)[:3, 3] - EE_0[:3, 3], robot_move,
+                                   atol=1e-12)
     # A yaw of the hand about OpenXR's up axis is a yaw about the robot's z.
     clutch.engage(controller_0, EE_0)
     turned = make_pose(_rot((0.0, 1.0, 0.0), 30.0), controller_0[:3, 3])

@@ -1,4 +1,5 @@
-"""HandRetargeter: open/closed hands -> open/closed fingers; numpy objective == dex-retargeting's."""
+"""HandRetargeter: open/closed hands -> open/closed fingers; numpy objective ==
+dex-retargeting's."""
 
 from __future__ import annotations
 
@@ -87,7 +88,8 @@ def test_low_pass_filter_and_reset_seed() -> None:
     first = retargeter.retarget(closed)
     i = retargeter.joint_names.index("index_q1")
     # One call moves only part of the way from the seeded (open) state.
-    assert 0.0 < first[i] < 0.5 * HandRetargeter(RetargetConfig(low_pass_alpha=1.0)).retarget(closed)[i]
+    settled = HandRetargeter(RetargetConfig(low_pass_alpha=1.0)).retarget(closed)
+    assert 0.0 < first[i] < 0.5 * settled[i]
     outputs = [retargeter.retarget(closed)[i] for _ in range(30)]
     assert np.all(np.diff(outputs) >= -1e-6)  # converges monotonically, no overshoot
     assert outputs[-1] > 1.2

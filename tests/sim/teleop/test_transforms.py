@@ -43,7 +43,8 @@ def test_pose_from_unnormalised_quaternion_and_inverse() -> None:
 
 def test_rotation_angle_small_and_large() -> None:
     for angle in (0.0, 1e-7, 0.3, 2.0, np.pi - 1e-6):
-        assert rotation_angle(pin.exp3(np.array([0.0, angle, 0.0]))) == pytest.approx(angle, abs=1e-9)
+        rotation = pin.exp3(np.array([0.0, angle, 0.0]))
+        assert rotation_angle(rotation) == pytest.approx(angle, abs=1e-9)
 
 
 def test_as_pose_rejects_what_is_not_a_rigid_transform() -> None:

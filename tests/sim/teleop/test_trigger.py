@@ -16,7 +16,8 @@ TRIGGERS = np.linspace(0.0, 1.0, 41)
 
 def _ability_tips(mapping: TriggerMapping, hand_q: np.ndarray) -> dict[str, np.ndarray]:
     """Fingertip positions in the standalone hand's base_link (x = out of the palm)."""
-    model = pin.buildModelFromUrdf(str(maniskill_robot_asset("ability_hand", "ability_hand_right.urdf")))
+    urdf = maniskill_robot_asset("ability_hand", "ability_hand_right.urdf")
+    model = pin.buildModelFromUrdf(str(urdf))
     data = model.createData()
     q = pin.neutral(model)
     for name, value in zip(mapping.joint_names, hand_q, strict=True):
