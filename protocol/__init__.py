@@ -1,4 +1,5 @@
-"""Tandem's operator wire protocol: messages, limits, close codes and the one codec.
+"""Tandem's operator wire protocol: messages, limits, close codes, the one codec, and the
+vocabulary (statuses, control sources, triggers, event kinds) every package shares.
 
 Depends on the standard library, pydantic and numpy only, so every client (bridges, the browser
 page's server side, simulated operators) can use it without pulling the simulator in.
@@ -33,6 +34,16 @@ from protocol.messages import (
     Welcome,
 )
 from protocol.version import PROTOCOL_VERSION, SUPPORTED_VERSIONS
+from protocol.vocabulary import (
+    EpisodeOutcome,
+    EpisodeStatus,
+    EventKind,
+    SessionStatus,
+    TakeoverMethod,
+    TrainingRunStatus,
+    Trigger,
+    TriggerKind,
+)
 
 __all__ = [
     "PROTOCOL_VERSION",
@@ -44,8 +55,11 @@ __all__ = [
     "ControllerInput",
     "DecodeError",
     "DeviceInfo",
+    "EpisodeOutcome",
+    "EpisodeStatus",
     "ErrorMessage",
     "Event",
+    "EventKind",
     "HandInput",
     "Hello",
     "Intent",
@@ -57,7 +71,12 @@ __all__ = [
     "Pose",
     "ProtocolError",
     "ServerMessage",
+    "SessionStatus",
     "State",
+    "TakeoverMethod",
+    "TrainingRunStatus",
+    "Trigger",
+    "TriggerKind",
     "UnknownMessageType",
     "ValidationFailed",
     "Welcome",

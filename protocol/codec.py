@@ -31,21 +31,21 @@ from protocol.hand import NUM_HAND_KEYPOINTS
 from protocol.limits import MAX_BINARY_STRING_BYTES, Limits
 from protocol.messages import (
     ANY_MESSAGE,
+    CLIENT_MESSAGE_TYPES,
     MESSAGE_TYPES,
+    SERVER_MESSAGE_TYPES,
     ControllerInput,
-    ControlSource,
     HandInput,
     State,
 )
 from protocol.version import PROTOCOL_VERSION
+from protocol.vocabulary import ControlSource
 
 Direction = Literal["client", "server"]
 
 _MAGIC = 0x54  # "T"
 _KIND_JSON, _KIND_CONTROLLER, _KIND_HAND, _KIND_STATE = 0, 1, 2, 3
 _HEADER = struct.Struct("<BBB")
-_CLIENT_TYPES = frozenset({"hello", "device", "controller", "hand", "intent", "ping"})
-_SERVER_TYPES = MESSAGE_TYPES - _CLIENT_TYPES
 _SOURCES = list(ControlSource)
 _NONE = float("nan")  # binary-only sentinel for an absent optional float; JSON never carries NaN
 
@@ -197,7 +197,8 @@ def _check_type(obj: dict[str, Any], expect: Direction | None) -> None:
         raise DecodeError("message has no string 'type' field")
     if kind not in MESSAGE_TYPES:
         raise UnknownMessageType(f"unknown message type {kind[:40]!r}")
-    allowed = {"client": _CLIENT_TYPES, "server": _SERVER_TYPES, None: MESSAGE_TYPES}[expect]
+    allowed = {"client": CLIENT_MESSAGE_TYPES, "server": SERVER_MESSAGE_TYPES,
+               None: MESSAGE_TYPES}[expect]
     if kind not in allowed:
         raise UnknownMessageType(f"{kind!r} is not a {expect}-sent message")
 
@@ -252,7 +253,8 @@ def _parse_binary(raw: bytes) -> dict[str, Any]:
     if magic != _MAGIC:
         raise DecodeError("binary frame does not start with the Tandem magic byte")
     if version != PROTOCOL_VERSION:
-        raise DecodeError(f"binary frame is protocol version {version}, expected {PROTOCOL_VERSION}")
+        raise DecodeError(
+            f"binary frame is protocol version {version}, expected {PROTOCOL_VERSION}")
     if kind == _KIND_JSON:
         try:
             return _parse_json(raw[_HEADER.size:].decode())

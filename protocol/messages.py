@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import math
 from enum import StrEnum
-from typing import Annotated, Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar, get_args
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, field_validator
 
 from protocol.hand import NUM_HAND_KEYPOINTS
 from protocol.limits import MAX_BUTTON_NAME_CHARS, MAX_SEQ
+from protocol.vocabulary import ControlSource
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Quat = Annotated[list[float], Field(min_length=4, max_length=4)]
@@ -65,14 +66,6 @@ class Pose(_Message):
         if not 0.9 < norm < 1.1:
             raise ValueError(f"quaternion norm {norm:.3f} is not ~1")
         return [c / norm for c in q]
-
-
-class ControlSource(StrEnum):
-    HUMAN = "human"
-    POLICY_GRASP = "policy:grasp"
-    POLICY_TASK = "policy:task"
-    HUMAN_CORRECTION = "human:correction"
-    HOLD = "hold"
 
 
 ControlSourceField = Annotated[ControlSource, _enum_by_value(ControlSource)]
@@ -126,7 +119,7 @@ class DeviceInfo(_Message):
 
 
 class ControllerInput(_Message):
-    """6-DoF controller sample: pose in the tracking frame plus analogue trigger/grip and buttons."""
+    """6-DoF controller sample: pose in the tracking frame, analogue trigger/grip and buttons."""
 
     type: Literal["controller"] = "controller"
     seq: Seq
@@ -169,10 +162,8 @@ class Ping(_Message):
     t: float
 
 
-ClientMessage = Annotated[
-    Hello | DeviceInfo | ControllerInput | HandInput | Intent | Ping,
-    Field(discriminator="type"),
-]
+_ClientMessages = Hello | DeviceInfo | ControllerInput | HandInput | Intent | Ping
+ClientMessage = Annotated[_ClientMessages, Field(discriminator="type")]
 
 # --------------------------------------------------------------------------- server -> operator
 
@@ -272,20 +263,25 @@ class Pong(_Message):
     echo_t: float
 
 
-ServerMessage = Annotated[
-    Welcome | State | Event | ErrorMessage | Pong,
-    Field(discriminator="type"),
-]
+_ServerMessages = Welcome | State | Event | ErrorMessage | Pong
+ServerMessage = Annotated[_ServerMessages, Field(discriminator="type")]
 
-AnyMessage = Annotated[
-    Hello | DeviceInfo | ControllerInput | HandInput | Intent | Ping | Welcome | State | Event | ErrorMessage | Pong,
-    Field(discriminator="type"),
-]
+AnyMessage = Annotated[_ClientMessages | _ServerMessages, Field(discriminator="type")]
 
 ANY_MESSAGE: TypeAdapter[Any] = TypeAdapter(AnyMessage)
 CLIENT_MESSAGE: TypeAdapter[Any] = TypeAdapter(ClientMessage)
 SERVER_MESSAGE: TypeAdapter[Any] = TypeAdapter(ServerMessage)
-MESSAGE_TYPES: frozenset[str] = frozenset(
-    {"hello", "device", "controller", "hand", "intent", "ping",
-     "welcome", "state", "event", "error", "pong"}
-)
+
+
+def _type_names(union: object) -> frozenset[str]:
+    """The ``type`` tags of a union's models, read from the models themselves (so that adding a
+    message to a union is the only step)."""
+    models: tuple[type[_Message], ...] = get_args(union)
+    return frozenset(str(model.model_fields["type"].default) for model in models)
+
+
+CLIENT_MESSAGE_TYPES: frozenset[str] = _type_names(_ClientMessages)
+"""The ``type`` of every message an operator may send."""
+SERVER_MESSAGE_TYPES: frozenset[str] = _type_names(_ServerMessages)
+"""The ``type`` of every message the server sends."""
+MESSAGE_TYPES: frozenset[str] = CLIENT_MESSAGE_TYPES | SERVER_MESSAGE_TYPES
