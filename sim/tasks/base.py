@@ -8,10 +8,11 @@ A task subclass builds its fixtures and decides where things go; this base class
   only, never on the episodes before it; the target object is chosen from an object split by
   the seed;
 - `evaluate()` computes `success` and a failure reason (`failure_reason`, a string) every step.
-  Success is the task's goal condition (`_success()`) held for `SUCCESS_HOLD_S` in a row, and the
-  count of steps it has held is task state in `get_state_dict()` (see `TASK_STATE_KEY`), so that
+  Success is the task's goal condition (`goal_holds()`: the goal pose reached and the scene
+  settled) held for `SUCCESS_HOLD_S` in a row, the last step judged on the pose alone; the count
+  of steps it has held is task state in `get_state_dict()` (see `TASK_STATE_KEY`), so that
   ManiSkill's replay by env states (`python -m sim.replay --use-env-states`) reaches the recorded
-  outcome; why both are needed is in `evaluate()`;
+  outcome; why all three are needed is in `evaluate()`;
 - `robot_uids` takes a Tandem robot name (`xarm7_ability`) or its agent uid
   (`tandem_xarm7_ability`); either builds Tandem's agent, which `SUPPORTED_ROBOTS` lists;
 - an optional depth camera with segmentation (`depth_camera=True`) feeds rendered point clouds;
@@ -110,6 +111,7 @@ class TandemTaskEnv(BaseEnv):
         self.failure_reason: str | None = None
         self.is_success: bool = False
         self.goal_held_steps: int = 0
+        self.goal_held_before_step: int = 0  # goal_held_steps as the last control step began
         self.target: Actor
         super().__init__(*args, robot_uids=robot_uids, **kwargs)
 
@@ -219,6 +221,7 @@ class TandemTaskEnv(BaseEnv):
         self.failure_reason = None
         self.is_success = False
         self.goal_held_steps = 0
+        self.goal_held_before_step = 0
 
     # ------------------------------------------------------------------ frames and queries
     @property
@@ -249,7 +252,8 @@ class TandemTaskEnv(BaseEnv):
         robot_entities = {link._objs[0].entity for link in self.agent.robot.get_links()}
         for contact in self.scene.px.get_contacts():
             a, b = (body.entity for body in contact.bodies)
-            touching = (a is target and b in robot_entities) or (b is target and a in robot_entities)
+            touching = ((a is target and b in robot_entities)
+                        or (b is target and a in robot_entities))
             if touching and any(np.linalg.norm(p.impulse) > 1e-6 for p in contact.points):
                 return True
         return False
@@ -283,10 +287,18 @@ class TandemTaskEnv(BaseEnv):
     def _task_failure(self) -> str | None:
         return None
 
-    def _success(self) -> bool:
-        """Whether the task's goal condition holds right now (success once it has held for
-        `SUCCESS_HOLD_S`)."""
+    def _goal_pose_reached(self) -> bool:
+        """Whether the task's objects are where the goal wants them (poses only)."""
         raise NotImplementedError
+
+    def _settled(self) -> bool:
+        """Whether the scene is at rest around the goal: the target still and let go. A task
+        whose other objects must be still too (a stack's base) extends it."""
+        return self.is_static(self.target) and not self.robot_touches(self.target)
+
+    def goal_holds(self) -> bool:
+        """The goal condition: the goal pose reached and the scene settled around it."""
+        return self._goal_pose_reached() and self._settled()
 
     @property
     def success_hold_steps(self) -> int:
@@ -297,30 +309,31 @@ class TandemTaskEnv(BaseEnv):
         super()._after_control_step()
         # Counted here, once per control step, not in evaluate(), which ManiSkill also calls on
         # reset and Workcell.restore_state calls after a rewind.
-        held = self._failure() is None and self._success()
+        self.goal_held_before_step = self.goal_held_steps
+        held = self._failure() is None and self.goal_holds()
         self.goal_held_steps = self.goal_held_steps + 1 if held else 0
 
     def evaluate(self) -> dict[str, torch.Tensor]:
-        # Why success needs the goal to hold for SUCCESS_HOLD_S rather than for one step: replay
-        # by env states (ManiSkill's `--use-env-states`) sets the recorded state before each
-        # step and reads `success` from the step it then simulates. The env state is poses and
-        # velocities only; PhysX's contact and solver caches and its sleep counters are not in
-        # it, and setting a state wakes every body and restarts its sleep count. Live, PhysX
-        # stops a body that has moved slowly (below its sleep threshold) for a while: a ball
-        # rolling at 2.2 cm/s in the box, above STATIC_LINEAR_SPEED, stopped dead in one step
-        # and the episode succeeded there, while the same step from the recorded state kept it
-        # rolling. At an impact, or while a finger brushes the object, a step from the recorded
-        # state also differs from the live one well beyond the thresholds. The step where the
-        # goal condition first holds is exactly such a step: with one step of evidence 3 of 10
-        # recorded assisted pick_place episodes replayed by state as failed. After the object
-        # has rested for a few steps one step from its state flips the verdict far more rarely,
-        # and the earlier steps' part of it is the counter, which is in get_state_dict(), so a
-        # replay sets it as recorded. Rarely is not never: the last step's static and touch
-        # checks still run on a step simulated from a state (a CI run saw 2 of 3 flip); judging
-        # that step on the object's pose alone would close it.
+        # Why success needs the goal to hold for SUCCESS_HOLD_S, with the last step judged on the
+        # pose alone: replay by env states (ManiSkill's `--use-env-states`) sets the recorded
+        # state before each step and reads `success` from the step it then simulates. The env
+        # state is poses and velocities only; PhysX's contact and solver caches and its sleep
+        # counters are not in it, and setting a state wakes every body and restarts its sleep
+        # count. Live, PhysX stops a body that has moved slowly (below its sleep threshold) for a
+        # while: a ball rolling at 2.2 cm/s in the box, above STATIC_LINEAR_SPEED, stopped dead
+        # in one step, while the same step from the recorded state kept it rolling. At an impact,
+        # or while a finger brushes the object, a step from the recorded state also differs
+        # from the live one well beyond the velocity and contact thresholds, but barely in pose.
+        # So the dynamic part of the verdict (`_settled`) is only ever taken from live steps:
+        # the steps before the last are the counter, which is in get_state_dict() and so set as
+        # recorded by a replay; the last step, the one a replay simulates, adds its pose only.
+        # (Judged on one step's full verdict, 3 of 10 recorded assisted pick_place episodes
+        # replayed by state as failed; with the full verdict on the last of the held steps, a
+        # CI run still saw 2 of 3 flip.)
         self.failure_reason = self._failure()
         self.is_success = (self.failure_reason is None
-                           and self.goal_held_steps >= self.success_hold_steps)
+                           and self.goal_held_before_step >= self.success_hold_steps - 1
+                           and self._goal_pose_reached())
         return {
             "success": torch.tensor([self.is_success]),
             "fail": torch.tensor([self.failure_reason is not None]),
@@ -330,21 +343,32 @@ class TandemTaskEnv(BaseEnv):
         """ManiSkill's simulation state plus the task's own (`TASK_STATE_KEY`)."""
         state = super().get_state_dict()
         held = torch.full((self.num_envs, 1), float(self.goal_held_steps))
-        state[TASK_STATE_KEY] = {"goal_held_steps": held}
+        before = torch.full((self.num_envs, 1), float(self.goal_held_before_step))
+        state[TASK_STATE_KEY] = {"goal_held_steps": held, "goal_held_before_step": before}
         return state
 
     def set_state_dict(self, state: dict[str, Any], env_idx: torch.Tensor | None = None) -> None:
         """Inverse of `get_state_dict`; a state without the task's group (recorded before it
         existed) leaves the goal counter as it is."""
         state = dict(state)
-        held = (state.pop(TASK_STATE_KEY, None) or {}).get("goal_held_steps")
+        task = state.pop(TASK_STATE_KEY, None) or {}
         super().set_state_dict(state, env_idx)
-        if held is not None:
-            # (num_envs, 1) from get_state_dict, (1,) from an unbatched trajectory file.
-            self.goal_held_steps = int(np.asarray(held, dtype=np.float64).reshape(-1)[0])
+        if (held := task.get("goal_held_steps")) is not None:
+            self.goal_held_steps = _count(held)
+            before = task.get("goal_held_before_step")
+            # A state recorded before that key existed: a count above zero means the goal held
+            # on the step itself too, so it began one lower (exact but for the count's reset).
+            self.goal_held_before_step = (_count(before) if before is not None
+                                          else max(self.goal_held_steps - 1, 0))
 
     def _get_obs_extra(self, info: dict) -> dict:
         return {}
 
     def compute_sparse_reward(self, obs: Any, action: torch.Tensor, info: dict) -> torch.Tensor:
         return info["success"].float()
+
+
+def _count(value: Any) -> int:
+    """A step count from a state: (num_envs, 1) from get_state_dict, (1,) from an unbatched
+    trajectory file."""
+    return int(np.asarray(value, dtype=np.float64).reshape(-1)[0])

@@ -58,12 +58,11 @@ class InsertionEnv(TandemTaskEnv):
         cup = self.actor_pose_world(self.container)
         return sapien.Pose(p=cup.p + [0.0, 0.0, rest_height(self.target_spec)], q=cup.q)
 
-    def _success(self) -> bool:
+    def _goal_pose_reached(self) -> bool:
         can = self.actor_pose_world(self.target)
         goal = self.goal_pose_world()
-        inside = (
+        return bool(
             np.linalg.norm(can.p[:2] - goal.p[:2]) < self.CLEARANCE + 0.003
             and can.p[2] - goal.p[2] < self.BOTTOM_TOLERANCE
             and self.tilt(can) < self.MAX_TILT
         )
-        return bool(inside and self.is_static(self.target) and not self.robot_touches(self.target))

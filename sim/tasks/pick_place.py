@@ -57,9 +57,9 @@ class PickPlaceEnv(TandemTaskEnv):
         box = self.actor_pose_world(self.box)
         return sapien.Pose(p=box.p + [0.0, 0.0, rest_height(self.target_spec)], q=box.q)
 
-    def _success(self) -> bool:
+    def _goal_pose_reached(self) -> bool:
         box = self.actor_pose_world(self.box)
         local = box.inv() * self.actor_pose_world(self.target)
         hx, hy = self.BOX_INNER_HALF
-        inside = abs(local.p[0]) < hx and abs(local.p[1]) < hy and local.p[2] < self.BOX_WALL_HEIGHT
-        return bool(inside and self.is_static(self.target) and not self.robot_touches(self.target))
+        return bool(abs(local.p[0]) < hx and abs(local.p[1]) < hy
+                    and local.p[2] < self.BOX_WALL_HEIGHT)

@@ -62,21 +62,18 @@ class StackEnv(TandemTaskEnv):
         top = cube.p[2] + BASE_CUBE.dims[2]
         return sapien.Pose(p=[cube.p[0], cube.p[1], top + rest_height(self.target_spec)], q=cube.q)
 
-    def _success(self) -> bool:
+    def _goal_pose_reached(self) -> bool:
         prism = self.actor_pose_world(self.target)
         goal = self.goal_pose_world()
         # Stacked = the prism's centre of mass is over the cube's top face (so the cube carries
         # it), its bottom sits on that face, and it stands upright.
         local = self.actor_pose_world(self.cube).inv() * prism
         over_top = max(abs(local.p[0]), abs(local.p[1])) < BASE_CUBE.dims[0] - self.EDGE_MARGIN
-        on_top = (
+        return bool(
             over_top
             and abs(prism.p[2] - goal.p[2]) < self.Z_TOLERANCE
             and self.tilt(prism) < self.MAX_TILT
         )
-        return bool(
-            on_top
-            and self.is_static(self.target)
-            and self.is_static(self.cube)
-            and not self.robot_touches(self.target)
-        )
+
+    def _settled(self) -> bool:
+        return super()._settled() and self.is_static(self.cube)

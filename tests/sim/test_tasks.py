@@ -157,3 +157,26 @@ def test_every_robot_by_name_or_agent_uid_builds_tandems_agent_without_warning(t
         logger.removeHandler(handler)
     unsupported = [r.getMessage() for r in records if "supported robots" in r.getMessage()]
     assert not unsupported, unsupported
+
+
+@pytest.mark.parametrize("task", list_tasks())
+def test_the_last_step_of_the_hold_is_judged_on_the_pose(workcell, task) -> None:
+    """The steps before the last must be settled (still, let go); the last needs the pose only,
+    the one part of the verdict a replay from a recorded state reproduces (see evaluate())."""
+    hold = workcell(task).env.success_hold_steps
+
+    def spun_after(held: int) -> tuple[bool, bool]:
+        """Settle at the goal for ``held`` steps, then spin the target in place about the
+        vertical for a step: (success on that step, whether the target was still moving)."""
+        cell = workcell(task)
+        cell.reset(21)
+        _put_target_at_goal(cell)
+        env = cell.env
+        while env.goal_held_steps < held:
+            assert not cell.step(cell.spec.rest_action).success
+        env.target.set_angular_velocity(torch.tensor([0.0, 0.0, 60.0]))
+        success = cell.step(cell.spec.rest_action).success
+        return success, not env.is_static(env.target)
+
+    assert spun_after(hold - 1) == (True, True)  # the last step: moving, still at the goal
+    assert spun_after(hold - 2) == (False, True)  # the one before: the hold starts again

@@ -123,14 +123,9 @@ def test_replay_by_env_states_replays_every_episode_and_invents_no_success(
             outcomes
 
 
-# A known gap, not a pass: in one clean-clone CI run of three, 2 of 3 recorded successes
-# replayed by env states as failures. ManiSkill's replay simulates each step from the recorded
-# state, and the last step's verdict (is the object static, does the robot touch it) depends on
-# PhysX's contact and sleep caches, which no env state holds; the 0.25 s hold made this rarer,
-# not impossible. The fix to come: the last step judged on the object's pose alone, with the
-# hold counted in the recorded state. Until then this runs and reports, without failing CI.
-@pytest.mark.xfail(strict=False, reason="env-state replay can flip the last step's success "
-                   "verdict (PhysX caches are not in the state); see the comment above")
+# ManiSkill's replay simulates each step from the recorded state, and a step from a state differs
+# from the live one in velocities and contacts (PhysX's caches are not in the state), barely in
+# pose: so the task judges the last step of the hold on the pose alone (sim/tasks/base.py).
 def test_replay_by_env_states_reaches_each_recorded_success(exports: list[Export],
                                                           tmp_path: Path) -> None:
     for export in exports:
