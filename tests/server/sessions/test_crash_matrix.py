@@ -37,6 +37,9 @@ from tests.server.policies.handover_operator import NEAR_M, STEP_M, drain_state
 
 pytestmark = pytest.mark.slow
 
+# The task's own failure words (sim/tasks/base.py: a dynamic actor fell or left the reach).
+TASK_FAILURES = {"object_fell_off_table", "object_out_of_reach"}
+
 MOMENTS = ["mid_steps", "episode_start", "reset", "takeover"]
 CASES = ([("server", m) for m in MOMENTS] + [("worker", m) for m in MOMENTS]
          + [("both", "mid_steps")])
@@ -240,6 +243,18 @@ def test_index_equals_recording_after_a_kill(rig: Rig, victim: str, moment: str)
         rows = _episode_rows(api, session_id)
         detail = api.get(f"/api/v1/sessions/{session_id}").json()
     crashed = next(r for r in rows if r["index"] == seen.episode)
+    # While the grasp policy drives, the task itself can end the episode (a knocked object rolls
+    # out of reach) in the ~50 ms between the last state the operator saw and the kill. That
+    # episode was not cut short: file and index agree on the task's verdict (checked above),
+    # and only a later episode, if the worker had begun one, is interrupted.
+    ended_by_task = (moment == "takeover" and crashed["status"] == "failed"
+                     and crashed["failure_reason"] in TASK_FAILURES)
+    if ended_by_task:
+        print(f"\ncrash: {victim} takeover: the task ended episode {crashed['index']} "
+              f"({crashed['failure_reason']}) before the kill landed")
+        assert crashed["steps_by_source"].get("policy:grasp", 0) > 0, crashed
+        assert all(r["status"] == "interrupted" for r in rows if r["index"] > crashed["index"])
+        return
     # The episode in progress when the kill came is the session's last; a crash cut it short.
     assert rows[-1]["status"] == "interrupted", rows[-1]
     if moment == "reset" and crashed is not rows[-1]:
