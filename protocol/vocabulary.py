@@ -206,8 +206,8 @@ class EventKind(StrEnum):
     """What Tandem says happened, under one name on the wire (``event.kind``), in the worker's
     events, in the recordings' event topic and in the index's ``events`` table.
 
-    Event kinds are an open set (the index and the recordings take any short identifier); these
-    are the ones Tandem writes. Where each appears: docs/protocol.md "Events".
+    Event kinds are an open set (the index and the recordings take any `EVENT_KIND_PATTERN`);
+    these are the ones Tandem writes. Where each appears: docs/protocol.md "Events".
     """
 
     EPISODE_START = "episode_start"
@@ -223,6 +223,9 @@ class EventKind(StrEnum):
     RECORDER_DROPPED_STEPS = "recorder.dropped_steps"  # recording: the recorder fell behind
     RECORDER_UNENCODABLE_STEP = "recorder.unencodable_step"  # recording: a step it could not write
 
+
+#: What any event kind must look like, Tandem's or another: a short lower-case identifier.
+EVENT_KIND_PATTERN: re.Pattern[str] = re.compile(r"[a-z][a-z0-9_.:-]{0,63}")
 
 #: Names that files and rows written by earlier versions use for an `EventKind`: recordings
 #: and the index called the ``control`` event ``control_change`` (migration 0004 renamed the
@@ -258,6 +261,7 @@ class TrainingRunStatus(StrEnum):
 
 
 __all__ = [
+    "EVENT_KIND_PATTERN",
     "FAILURE_REASON_PATTERN",
     "FINAL_SESSION_STATUSES",
     "LEGACY_EVENT_KINDS",

@@ -27,7 +27,7 @@ from server.settings import TandemSettings
 from storage.db import Database, mark_unfinished_interrupted
 from storage.db.migrate import upgrade_database
 from storage.db.models import CollectionSession
-from storage.db.sessions import FINAL_SESSION_STATUSES
+from storage.db.vocabulary import FINAL_SESSION_STATUSES
 from storage.objectstore import open_object_store
 from storage.recording import recover_interrupted
 

@@ -3,31 +3,19 @@
 from __future__ import annotations
 
 from datetime import datetime
-from enum import StrEnum
 from typing import Annotated, Any
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from protocol.vocabulary import LIVE_SESSION_STATUSES, EpisodeStatus, SessionStatus
 from server.api.params import MAX_NAME_LENGTH, NAME_PATTERN, Seed, check_name
 from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, PLANNED_MODES
 from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
 from server.task_objects import OBJECT_SPLITS
 from sim.pointcloud import MAX_CAMERA_JITTER
-from storage.db.vocabulary import EpisodeStatus
 
-
-class SessionStatus(StrEnum):
-    STARTING = "starting"  # worker process spawning, scene being built
-    READY = "ready"  # worker up, waiting for start
-    RUNNING = "running"
-    PAUSED = "paused"
-    ENDED = "ended"
-    FAILED = "failed"  # the worker crashed or never came up; what was recorded is kept
-    INTERRUPTED = "interrupted"  # the server died while it was live (marked at the next start)
-
-
-LIVE_STATUSES = frozenset({SessionStatus.STARTING, SessionStatus.READY, SessionStatus.RUNNING,
-                           SessionStatus.PAUSED})
+# The old name of protocol.vocabulary.LIVE_SESSION_STATUSES (server.sessions.session uses it).
+LIVE_STATUSES = LIVE_SESSION_STATUSES
 
 
 def _one_of(kind: str, value: str, valid: tuple[str, ...]) -> str:

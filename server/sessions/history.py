@@ -18,26 +18,19 @@ from typing import Any
 
 from sqlalchemy import Select, func, select
 
-from server.api.schemas import SessionStatus
+from protocol.vocabulary import EpisodeStatus, SessionStatus
 from server.catalog import ROBOTS, control_hz
 from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
 from storage.db import Database, EpisodeFilter, list_episodes
 from storage.db.models import CollectionSession, Episode, Operator
 
-# storage.db.vocabulary.SessionStatus -> server.api.schemas.SessionStatus. ``created`` is a
-# session whose worker has not reported yet (the journal writes no ``starting``/``ready``).
-_API_STATUS = {"created": SessionStatus.STARTING, "running": SessionStatus.RUNNING,
-               "paused": SessionStatus.PAUSED, "ended": SessionStatus.ENDED,
-               "failed": SessionStatus.FAILED, "interrupted": SessionStatus.INTERRUPTED}
-_DB_STATUS = {api: db for db, api in _API_STATUS.items()}  # READY: never in the index
-
 
 @dataclass(frozen=True)
 class PastEpisode:
     index: int
     seed: int | None
-    status: str
+    status: EpisodeStatus
     reason: str | None
     steps: int
     started_at: datetime
@@ -88,8 +81,6 @@ class SessionHistory:
         """Sessions matching `query` whose ids are not in `exclude`, newest first (ties: id
         descending, as `storage.db.list_sessions` orders): the page and the total."""
         matching = _where(_with_operator_name(), query, exclude)
-        if matching is None:
-            return [], 0
         with self.database.read() as tx:
             total = int(tx.scalar(select(func.count()).select_from(matching.subquery())) or 0)
             rows = list(tx.execute(
@@ -119,7 +110,7 @@ class SessionHistory:
         with self.database.read() as tx:
             rows = list_episodes(tx, EpisodeFilter(session_id=key, sort="started_at", limit=None))
         rows.sort(key=lambda e: e.index_in_session)
-        return [PastEpisode(index=e.index_in_session, seed=e.seed, status=str(e.status),
+        return [PastEpisode(index=e.index_in_session, seed=e.seed, status=e.status,
                             reason=e.failure_reason, steps=e.step_count, started_at=e.started_at,
                             ended_at=e.ended_at, sim_time=e.sim_duration_s,
                             reset_options=dict(e.reset_options or {})) for e in rows]
@@ -152,14 +143,13 @@ def _with_operator_name() -> Select[Any]:
 
 
 def _where(statement: Select[Any], query: SessionQuery, exclude: Collection[str]
-           ) -> Select[Any] | None:
-    """`statement` narrowed to `query`; None when no indexed session can match."""
+           ) -> Select[Any]:
+    """`statement` narrowed to `query`."""
     table = CollectionSession
     if query.status is not None:
-        status = _DB_STATUS.get(query.status)
-        if status is None:
-            return None
-        statement = statement.where(table.status == status)
+        # The index and the API share the status words: an indexed session is shown as it is
+        # stored (the journal never stores ``ready``, so that filter finds none here).
+        statement = statement.where(table.status == query.status)
     for name in ("task", "robot", "mode"):
         value = getattr(query, name)
         if value is not None:
@@ -185,7 +175,7 @@ def _past(row: CollectionSession, operator: str | None, episodes: int, last: int
           ) -> PastSession:
     return PastSession(
         id=str(row.id), task=row.task, robot=row.robot, mode=row.mode, operator=operator,
-        seed=row.seed, status=_API_STATUS[str(row.status)], failure=row.end_reason,
+        seed=row.seed, status=row.status, failure=row.end_reason,
         created_at=row.created_at, ended_at=row.ended_at,
         # The rate is the robot's; a robot this build no longer knows has none to report.
         control_hz=control_hz(row.robot) if row.robot in ROBOTS else 0.0,

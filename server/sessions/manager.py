@@ -8,7 +8,8 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from server.api.schemas import SessionCreate, SessionStatus
+from protocol.vocabulary import SessionStatus
+from server.api.schemas import SessionCreate
 from server.errors import CapacityExceeded, InvalidSessionState, SessionNotFound
 from server.policies.resolver import SessionPolicies
 from server.sessions.journal import Journal, MemoryJournal

@@ -104,7 +104,9 @@ from storage.db.training import (
 )
 from storage.db.vocabulary import (
     ControlSource,
+    EpisodeOutcome,
     EpisodeStatus,
+    EventKind,
     SessionStatus,
     TrainingRunStatus,
     validate_trigger,
@@ -122,8 +124,10 @@ __all__ = [
     "Device",
     "Episode",
     "EpisodeFilter",
+    "EpisodeOutcome",
     "EpisodeStatus",
     "Event",
+    "EventKind",
     "InterruptedRows",
     "Operator",
     "PolicyVersion",

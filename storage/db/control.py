@@ -19,14 +19,19 @@ from storage.db.types import require_utc, utc_now
 from storage.db.vocabulary import (
     ControlSource,
     EpisodeStatus,
+    EventKind,
+    canonical_event_kind,
+    event_kind_spellings,
     parse_enum,
     validate_identifier,
     validate_trigger,
 )
 from storage.errors import InvalidStateError, InvalidValueError
 
-CONTROL_CHANGE_EVENT = "control_change"
-FAILURE_EVENT = "failure"
+# Kept for callers of the old names; the kinds are protocol.vocabulary's (``control`` was
+# ``control_change`` in the index before migration 0004, and still is in older recordings).
+CONTROL_CHANGE_EVENT = EventKind.CONTROL
+FAILURE_EVENT = EventKind.FAILURE
 
 
 def append_control_segment(
@@ -46,8 +51,9 @@ def append_control_segment(
 
     Segments tile the episode: the previous segment becomes ``[its start, start_step)``; an open
     segment that has no step yet (``start_step`` equals its start) is replaced instead, so that
-    no segment is empty. ``start_step`` may not go back before the open segment's start. With ``record_event`` a
-    ``control_change`` event (previous source, new source, trigger) is appended too; ``details``
+    no segment is empty. ``start_step`` may not go back before the open segment's start. With
+    ``record_event`` a ``control`` event (previous source, new source, trigger) is appended
+    too; ``details``
     (the arbiter's state, the policy versions, the switch threshold...) go into its payload
     beside those, which they cannot overwrite.
     """
@@ -94,7 +100,7 @@ def append_control_segment(
     if record_event:
         append_event(
             db,
-            kind=CONTROL_CHANGE_EVENT,
+            kind=EventKind.CONTROL,
             episode_id=episode.id,
             step=step,
             sim_time=sim_time,
@@ -165,12 +171,14 @@ def append_event(
 ) -> Event:
     """Record an event. Give ``episode_id`` (its session is implied) or just ``session_id``.
 
-    ``kind`` is a short identifier (``control_change``, ``takeover``, ``failure``,
-    ``operator_disconnected``...); a ``failure`` event must carry ``payload["reason"]``.
+    ``kind`` is a short identifier (an `EventKind` such as ``control``, ``failure`` or
+    ``operator_disconnected``, or another: ``takeover``...); a ``failure`` event must carry
+    ``payload["reason"]``. A legacy name is stored under its current one (``control_change``
+    as ``control``), so that the index holds one name per kind.
     """
-    validate_identifier(kind, "event kind")
+    kind = canonical_event_kind(validate_identifier(kind, "event kind"))
     body = json_object(payload, "payload")
-    if kind == FAILURE_EVENT and not (isinstance(body.get("reason"), str) and body["reason"]):
+    if kind == EventKind.FAILURE and not (isinstance(body.get("reason"), str) and body["reason"]):
         raise InvalidValueError("a failure event's payload must carry a non-empty 'reason'")
     if episode_id is None and session_id is None:
         raise InvalidValueError("an event needs an episode_id or a session_id")
@@ -201,14 +209,17 @@ def list_events(
     kind: str | None = None,
     limit: int | None = None,
 ) -> list[Event]:
-    """Events of a session or an episode (or of a kind), in the order they happened."""
+    """Events of a session or an episode (or of a kind), in the order they happened.
+
+    ``kind`` may be a legacy name (``control_change``): it finds the events of its kind
+    under any name they were stored with."""
     query = select(Event)
     if session_id is not None:
         query = query.where(Event.session_id == as_uuid(session_id, "session_id"))
     if episode_id is not None:
         query = query.where(Event.episode_id == as_uuid(episode_id, "episode_id"))
     if kind is not None:
-        query = query.where(Event.kind == kind)
+        query = query.where(Event.kind.in_(sorted(event_kind_spellings(kind))))
     query = query.order_by(Event.occurred_at, Event.id)
     if limit is not None:
         query = query.limit(non_negative_int(limit, "limit"))

@@ -98,7 +98,7 @@ class CollectionSession(Base):
     mode: Mapped[str] = mapped_column(String(64))
     seed: Mapped[int | None] = mapped_column(BigInteger)
     status: Mapped[SessionStatus] = mapped_column(
-        string_enum(SessionStatus, "session_status"), default=SessionStatus.CREATED, index=True
+        string_enum(SessionStatus, "session_status"), default=SessionStatus.STARTING, index=True
     )
     config: Mapped[dict[str, Any]] = mapped_column(default=dict)
     created_at: Mapped[datetime] = mapped_column(default=utc_now, index=True)

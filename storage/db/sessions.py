@@ -13,14 +13,15 @@ from storage.db.filters import SessionFilter, sort_key
 from storage.db.models import CollectionSession, Device, Operator
 from storage.db.rows import fetch, insert, json_object
 from storage.db.types import require_utc, utc_now
-from storage.db.vocabulary import SessionStatus, parse_enum, validate_name
+from storage.db.vocabulary import FINAL_SESSION_STATUSES, SessionStatus, parse_enum, validate_name
 from storage.errors import InvalidStateError, InvalidValueError
 
-FINAL_SESSION_STATUSES = frozenset(
-    {SessionStatus.ENDED, SessionStatus.FAILED, SessionStatus.INTERRUPTED}
-)
+# The lifecycle the REST API shows (docs/protocol.md). A writer may skip ``ready`` (the
+# journal does: readiness matters only to the process that spawned the worker).
 _ALLOWED_TRANSITIONS: dict[SessionStatus, frozenset[SessionStatus]] = {
-    SessionStatus.CREATED: frozenset({SessionStatus.RUNNING}) | FINAL_SESSION_STATUSES,
+    SessionStatus.STARTING: frozenset({SessionStatus.READY, SessionStatus.RUNNING})
+    | FINAL_SESSION_STATUSES,
+    SessionStatus.READY: frozenset({SessionStatus.RUNNING}) | FINAL_SESSION_STATUSES,
     SessionStatus.RUNNING: frozenset({SessionStatus.PAUSED}) | FINAL_SESSION_STATUSES,
     SessionStatus.PAUSED: frozenset({SessionStatus.RUNNING}) | FINAL_SESSION_STATUSES,
 }
@@ -38,14 +39,14 @@ def create_session(
     config: dict[str, Any] | None = None,
     created_at: datetime | None = None,
 ) -> CollectionSession:
-    """A new session in status ``created``."""
+    """A new session in status ``starting`` (its worker is not running yet)."""
     row = CollectionSession(
         task=validate_name(task, "task"),
         robot=validate_name(robot, "robot"),
         mode=validate_name(mode, "mode", max_length=64),
         seed=_seed(seed),
         config=json_object(config, "config"),
-        status=SessionStatus.CREATED,
+        status=SessionStatus.STARTING,
         created_at=utc_now() if created_at is None else require_utc(created_at, "created_at"),
     )
     if operator_id is not None:
@@ -81,7 +82,8 @@ def set_session_status(
     reason: str | None = None,
     at: datetime | None = None,
 ) -> CollectionSession:
-    """Move a session to ``status`` (created -> running <-> paused -> ended|failed|interrupted).
+    """Move a session to ``status`` (starting -> [ready ->] running <-> paused -> ended |
+    failed | interrupted).
 
     ``started_at`` is set the first time it runs; ``ended_at`` and ``end_reason`` when it
     reaches a final status. A transition out of a final status is :class:`InvalidStateError`.

@@ -1,7 +1,9 @@
-"""The closed vocabularies of the index: statuses, control sources, triggers.
+"""The index's vocabularies: the shared enums, and the checks its repositories apply.
 
-Values are stored as strings (with CHECK constraints for the enums) so that the database reads
-the same as the recordings and the wire protocol, where these words also appear.
+The enums are `protocol.vocabulary`'s (one definition for the wire, the recordings and the
+index), re-exported here so that storage code and its callers have one import. Values are
+stored as strings with CHECK constraints built from those enums (`storage.db.base.string_enum`),
+so the database reads the same as the recordings and the wire protocol.
 """
 
 from __future__ import annotations
@@ -10,62 +12,36 @@ import re
 from enum import StrEnum
 from typing import TypeVar
 
+from protocol.vocabulary import (
+    EVENT_KIND_PATTERN,
+    FINAL_SESSION_STATUSES,
+    LIVE_SESSION_STATUSES,
+    TRIGGER_PATTERN,
+    ControlSource,
+    EpisodeOutcome,
+    EpisodeStatus,
+    EventKind,
+    SessionStatus,
+    TrainingRunStatus,
+    canonical_event_kind,
+    event_kind_spellings,
+    is_recorded_trigger,
+)
 from storage.errors import InvalidValueError
 
-
-class SessionStatus(StrEnum):
-    CREATED = "created"
-    RUNNING = "running"
-    PAUSED = "paused"
-    ENDED = "ended"
-    FAILED = "failed"  # the worker crashed; what was recorded is kept
-    INTERRUPTED = "interrupted"  # the server died while the session was live
-
-
-class EpisodeStatus(StrEnum):
-    RUNNING = "running"
-    SUCCEEDED = "succeeded"
-    FAILED = "failed"
-    ABORTED = "aborted"  # ended by the operator or the server before success or failure
-    INTERRUPTED = "interrupted"  # a crash cut it short; its recording was recovered
-
-
-FINISHED_EPISODE_STATUSES = frozenset(
+#: What `finish_episode` takes: an outcome someone decided (a crash's ``interrupted`` has its
+#: own path, `mark_episode_interrupted`).
+FINISHED_EPISODE_STATUSES: frozenset[EpisodeStatus] = frozenset(
     {EpisodeStatus.SUCCEEDED, EpisodeStatus.FAILED, EpisodeStatus.ABORTED}
 )
 
-
-class ControlSource(StrEnum):
-    """Who produced the applied action (see "Per-step provenance" in docs/architecture.md)."""
-
-    HUMAN = "human"
-    POLICY_GRASP = "policy:grasp"
-    POLICY_TASK = "policy:task"
-    HUMAN_CORRECTION = "human:correction"
-    HOLD = "hold"
-
-
-class TrainingRunStatus(StrEnum):
-    QUEUED = "queued"
-    RUNNING = "running"
-    SUCCEEDED = "succeeded"
-    FAILED = "failed"
-    CANCELLED = "cancelled"
-
-
-FINISHED_TRAINING_STATUSES = frozenset(
+FINISHED_TRAINING_STATUSES: frozenset[TrainingRunStatus] = frozenset(
     {TrainingRunStatus.SUCCEEDED, TrainingRunStatus.FAILED, TrainingRunStatus.CANCELLED}
 )
 
-# What handed control to the current source: manual | switcher | failure:<reason> |
-# takeover:<button|motion>. The failure reason is a short snake_case word (object_dropped).
-TRIGGER_PATTERN = re.compile(
-    r"manual|switcher|failure:[a-z0-9][a-z0-9_.-]{0,63}|takeover:(button|motion)"
-)
-
-# Event kinds and policy kinds are open sets of short identifiers (control_change, takeover,
-# failure, episode_start...; grasp, switcher, task:pick_place...).
-IDENTIFIER_PATTERN = re.compile(r"[a-z][a-z0-9_.:-]{0,63}")
+# Event kinds and policy kinds are open sets of short identifiers, under one rule (the EventKinds
+# Tandem writes, and others: takeover...; grasp, switcher, task:pick_place...).
+IDENTIFIER_PATTERN: re.Pattern[str] = EVENT_KIND_PATTERN
 
 
 E = TypeVar("E", bound=StrEnum)
@@ -84,7 +60,7 @@ def parse_enum(enum_type: type[E], value: object, field: str) -> E:
 
 def validate_trigger(trigger: str) -> str:
     """``trigger`` unchanged if it is in the trigger vocabulary, else :class:`InvalidValueError`."""
-    if not isinstance(trigger, str) or not TRIGGER_PATTERN.fullmatch(trigger):
+    if not is_recorded_trigger(trigger):
         raise InvalidValueError(
             "trigger must be manual, switcher, failure:<reason> or takeover:<button|motion>; "
             f"got {trigger!r}"
@@ -109,3 +85,25 @@ def validate_name(value: str, field: str, max_length: int = 128) -> str:
             f"{field} must be a non-blank string of at most {max_length} characters; got {value!r}"
         )
     return value
+
+
+__all__ = [
+    "FINAL_SESSION_STATUSES",
+    "FINISHED_EPISODE_STATUSES",
+    "FINISHED_TRAINING_STATUSES",
+    "IDENTIFIER_PATTERN",
+    "LIVE_SESSION_STATUSES",
+    "TRIGGER_PATTERN",
+    "ControlSource",
+    "EpisodeOutcome",
+    "EpisodeStatus",
+    "EventKind",
+    "SessionStatus",
+    "TrainingRunStatus",
+    "canonical_event_kind",
+    "event_kind_spellings",
+    "parse_enum",
+    "validate_identifier",
+    "validate_name",
+    "validate_trigger",
+]

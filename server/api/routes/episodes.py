@@ -15,6 +15,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query
 from pydantic import BaseModel, Field
 
+from protocol.vocabulary import LEGACY_EVENT_KINDS, ControlSource, EpisodeStatus, EventKind
 from server.api.deps import DatabaseDep
 from server.api.errors import error_responses, invalid
 from server.api.params import (
@@ -39,7 +40,6 @@ from storage.db import (
     list_episodes,
     list_events,
 )
-from storage.db.vocabulary import ControlSource, EpisodeStatus
 from storage.errors import InvalidValueError, NotFoundError
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
@@ -112,6 +112,11 @@ def _out(row: Any) -> IndexedEpisode:
         started_at=row.started_at, ended_at=row.ended_at,
     )
 
+
+# Older names of event kinds (the index used them before migration 0004): a client that asks
+# by one gets the events of its kind.
+_LEGACY_KINDS = "; ".join(f"`{old}` is the old name of `{new}` and finds the same events"
+                          for old, new in LEGACY_EVENT_KINDS.items())
 
 STATUSES = ", ".join(EpisodeStatus)
 _ONE_STATUS = f" *(?:{'|'.join(EpisodeStatus)}) *"
@@ -206,7 +211,8 @@ async def list_episode_events(
     database: DatabaseDep,
     kind: Annotated[str | None, Query(
         max_length=64, json_schema_extra={"pattern": KIND_PATTERN},
-        description="Only events of this kind (`control_change`, `episode_start`, ...).",
+        description=f"Only events of this kind (`{EventKind.CONTROL}`, "
+                    f"`{EventKind.EPISODE_START}`, ...); {_LEGACY_KINDS}.",
     ), matching(KIND_PATTERN, "an event kind (a-z, 0-9, '_.:-', starting with a letter)")
     ] = None,
     limit: Annotated[int, Query(ge=1, le=1000, description="At most this many.")] = 200,

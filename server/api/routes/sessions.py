@@ -7,6 +7,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Body, Depends, Query, status
 
+from protocol.vocabulary import SessionStatus
 from server.api.deps import DatabaseDep, ManagerDep, PoliciesDep
 from server.api.errors import error_responses, invalid
 from server.api.params import (
@@ -25,7 +26,6 @@ from server.api.schemas import (
     SessionDetail,
     SessionOut,
     SessionPage,
-    SessionStatus,
     WorkerOut,
 )
 from server.arbiter import ASSISTED_MODES

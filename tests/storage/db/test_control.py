@@ -3,6 +3,7 @@ import pytest
 from storage.db import (
     ControlSource,
     Database,
+    EventKind,
     append_control_segment,
     append_event,
     current_control_segment,
@@ -51,7 +52,7 @@ def test_segments_tile_the_episode_and_log_control_changes(database: Database) -
         finish_episode(tx, episode.id, status="succeeded", step_count=80, ended_at=at(4))
     with database.read() as tx:
         segments = list_control_segments(tx, episode.id)
-        changes = list_events(tx, episode_id=episode.id, kind="control_change")
+        changes = list_events(tx, episode_id=episode.id, kind=EventKind.CONTROL)
     assert [(s.ordinal, s.source, s.start_step, s.end_step) for s in segments] == [
         (0, ControlSource.POLICY_TASK, 0, 30),
         (1, ControlSource.HUMAN_CORRECTION, 30, 52),
@@ -90,7 +91,7 @@ def test_control_change_details_sit_beside_the_core_fields(database: Database) -
             append_control_segment(tx, episode.id, source="human", trigger="manual",
                                    start_step=50, details={1: "not a str key"})  # type: ignore[dict-item]
     with database.read() as tx:
-        changes = list_events(tx, episode_id=episode.id, kind="control_change")
+        changes = list_events(tx, episode_id=episode.id, kind="control_change")  # the old name
     assert changes[-1].payload == {
         "switch_threshold": 0.85, "state": "policy_grasp", "source": "policy:grasp",
         "previous_source": "human", "trigger": "switcher", "segment": 1,
@@ -98,6 +99,19 @@ def test_control_change_details_sit_beside_the_core_fields(database: Database) -
     assert len(changes) == 2  # the refused change left nothing behind
     with database.read() as tx:
         assert [s.start_step for s in list_control_segments(tx, episode.id)] == [0, 40]
+
+
+def test_control_events_are_stored_under_the_wire_name(database: Database) -> None:
+    with database.transaction() as tx:
+        episode = new_episode(tx, new_session(tx))
+        append_control_segment(tx, episode.id, source="human", trigger="manual", start_step=0)
+        # A writer that still says control_change (as recordings did) is stored under the
+        # new name, so the index holds one name per kind.
+        append_event(tx, kind="control_change", episode_id=episode.id, step=3)
+    with database.read() as tx:
+        stored = list_events(tx, episode_id=episode.id)
+        found = list_events(tx, episode_id=episode.id, kind=EventKind.CONTROL)
+    assert [e.kind for e in stored] == ["control", "control"] and len(found) == 2
 
 
 def test_segment_input_is_validated(database: Database) -> None:
@@ -191,7 +205,7 @@ def test_no_segment_is_ever_empty(database: Database) -> None:
         finish_episode(tx, episode.id, status="succeeded", step_count=35, ended_at=at(4))
     with database.read() as tx:
         segments = list_control_segments(tx, episode.id)
-        changes = list_events(tx, episode_id=episode.id, kind="control_change")
+        changes = list_events(tx, episode_id=episode.id, kind=EventKind.CONTROL)
     assert [(s.ordinal, s.source, s.trigger, s.start_step, s.end_step, s.start_sim_time)
             for s in segments] == [
         (0, ControlSource.HUMAN, "manual", 0, 20, 0.0),

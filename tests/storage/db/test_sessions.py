@@ -32,7 +32,7 @@ def test_create_and_get_a_session(database: Database) -> None:
     with database.read() as tx:
         row = get_session(tx, created.id)
     assert (row.task, row.robot, row.mode, row.seed) == ("stack", "panda", "assisted", 2**40)
-    assert row.status is SessionStatus.CREATED
+    assert row.status is SessionStatus.STARTING
     assert row.operator_id == alice.id and row.config == {"device": "vr"}
     assert row.started_at is None and row.ended_at is None
 
@@ -132,3 +132,14 @@ def test_session_status_transitions(database: Database) -> None:
             set_session_status(tx, session.id, "exploded")
         # Asking for the status it already has is a no-op, not an error.
         assert set_session_status(tx, session.id, "failed").status is SessionStatus.FAILED
+
+
+def test_a_session_may_pass_through_ready_as_the_api_shows_it(database: Database) -> None:
+    with database.transaction() as tx:
+        session = new_session(tx)
+        assert session.status is SessionStatus.STARTING
+        assert set_session_status(tx, session.id, "ready").status is SessionStatus.READY
+        with pytest.raises(InvalidStateError, match="ready"):
+            set_session_status(tx, session.id, SessionStatus.STARTING)
+        running = set_session_status(tx, session.id, SessionStatus.RUNNING, at=at(2))
+        assert running.started_at == at(2)

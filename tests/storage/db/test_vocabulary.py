@@ -60,3 +60,22 @@ def test_identifiers_and_names_are_validated() -> None:
     for bad in ("", "   ", "x" * 129, 5):
         with pytest.raises(InvalidValueError):
             validate_name(bad, "task")  # type: ignore[arg-type]
+
+
+def test_the_index_uses_the_shared_enums_not_copies() -> None:
+    import protocol.vocabulary as shared
+    import storage.db as db
+    import storage.db.vocabulary as index
+
+    for name in ("SessionStatus", "EpisodeStatus", "EpisodeOutcome", "ControlSource",
+                 "EventKind", "TrainingRunStatus", "TRIGGER_PATTERN", "FINAL_SESSION_STATUSES"):
+        assert getattr(index, name) is getattr(shared, name), name
+    for name in ("SessionStatus", "EpisodeStatus", "EpisodeOutcome", "ControlSource",
+                 "EventKind", "TrainingRunStatus"):
+        assert getattr(db, name) is getattr(shared, name), name
+
+
+def test_finish_takes_the_decided_outcomes() -> None:
+    from storage.db.vocabulary import FINISHED_EPISODE_STATUSES, EpisodeOutcome
+
+    assert FINISHED_EPISODE_STATUSES == set(EpisodeOutcome) - {EpisodeOutcome.INTERRUPTED}

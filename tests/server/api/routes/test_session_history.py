@@ -19,6 +19,7 @@ import pytest
 from server.launcher import ServerProcess
 from storage.db import (
     Database,
+    append_control_segment,
     create_episode,
     create_session,
     ensure_operator,
@@ -61,6 +62,8 @@ def _index_earlier_runs(data_dir: Path) -> list[str]:
             for j, outcome in enumerate(outcomes):
                 episode = create_episode(tx, row.id, seed=100 + i + j, control_hz=20.0,
                                          started_at=at + timedelta(seconds=10 * j))
+                append_control_segment(tx, episode.id, source="human", trigger="manual",
+                                       start_step=0, started_at=at)
                 if outcome != "running":
                     finish_episode(tx, episode.id, status=outcome, step_count=40 + j,
                                    sim_duration_s=2.0 + j,
@@ -153,7 +156,8 @@ def test_the_detail_of_an_earlier_session_comes_from_the_index(
     assert detail["operator"] == "hist-ada" and detail["episode"] == 1
     episodes = [(e["index"], e["seed"], e["status"], e["reason"], e["steps"], e["sim_time"])
                 for e in detail["episodes"]]
-    assert episodes == [(0, 100, "succeeded", None, 40, 2.0), (1, 101, "failed", "timeout", 41, 3.0)]
+    assert episodes == [(0, 100, "succeeded", None, 40, 2.0),
+                        (1, 101, "failed", "timeout", 41, 3.0)]
     crashed = api.get(f"/api/v1/sessions/{ids[4]}").json()
     assert [(e["status"], e["reason"]) for e in crashed["episodes"]] == [
         ("interrupted", "server_restart")]
@@ -161,6 +165,19 @@ def test_the_detail_of_an_earlier_session_comes_from_the_index(
     response = api.get(f"/api/v1/sessions/{unknown}")
     assert response.status_code == 404 and f"no session '{unknown}'" in response.text
     assert api.get("/api/v1/sessions/not-an-id").status_code == 422  # not a UUID
+
+
+def test_the_events_filter_takes_the_old_name_of_control(
+        api: httpx.Client, earlier: tuple[ServerProcess, list[str]]) -> None:
+    first = api.get("/api/v1/episodes", params={"session_id": earlier[1][0],
+                                                "sort": "started_at"}).json()["items"][0]
+    path = f"/api/v1/episodes/{first['id']}/events"
+    control = api.get(path, params={"kind": "control"}).json()
+    assert control["total"] == 1 and control["items"][0]["kind"] == "control"
+    assert control["items"][0]["payload"]["source"] == "human"
+    # `control_change`, the index's name for it before migration 0004, finds the same events.
+    assert api.get(path, params={"kind": "control_change"}).json() == control
+    assert api.get(path, params={"kind": "episode_start"}).json()["total"] == 0
 
 
 @pytest.mark.parametrize("action", ["start", "pause", "reset", "end"])
@@ -193,7 +210,8 @@ def test_reset_chooses_the_object_and_the_session_survives_a_restart(
         assert _ids(page) == [expected], offset
 
     for body, needle in (
-        ({"object": "teapot"}, "valid objects: hex_prism_00, hex_prism_01, hex_prism_02, hex_prism_03"),
+        ({"object": "teapot"},
+         "valid objects: hex_prism_00, hex_prism_01, hex_prism_02, hex_prism_03"),
         ({"object": "cylinder_00"}, "not in the object set of stack"),
         ({"object": "hex_prism_01", "object_split": "held_out"},
          "valid objects: hex_prism_00"),
