@@ -15,11 +15,11 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from protocol.vocabulary import EpisodeOutcome
 from storage.db import create_episode
 from storage.db.models import Episode
 from storage.db.rows import as_uuid
 from storage.db.types import utc_from_ns
-from storage.db.vocabulary import EpisodeStatus
 from storage.errors import StorageError
 from storage.reconcile import RECONCILED_KEY, reconcile_episode
 from storage.recording import RecordingError, read_meta
@@ -52,7 +52,7 @@ def reconcile_file(tx: Session, episode_id: object, path: Path, *,
         return None
     # A recovered file's own reason only says that its recorder died; a worker that closed
     # its file itself (e.g. ``server_gone``) knew better than the caller.
-    unclosed = recorded.recovered and recorded.outcome in (None, EpisodeStatus.INTERRUPTED.value)
+    unclosed = recorded.recovered and recorded.outcome in (None, EpisodeOutcome.INTERRUPTED)
     reason = crash_reason if unclosed else None
     try:
         reconcile_episode(tx, episode_id, recorded,  # type: ignore[arg-type]

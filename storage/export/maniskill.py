@@ -28,6 +28,7 @@ from typing import Any
 import h5py
 import numpy as np
 
+from protocol.vocabulary import EpisodeOutcome
 from storage.export.episode_arrays import EpisodeArrays, load_episode_arrays
 from storage.export.errors import ExportError
 from storage.recording.env_state import unflatten_env_state
@@ -164,7 +165,7 @@ def _write(episodes: list[EpisodeArrays], h5_path: Path, json_path: Path,
         for index, episode in enumerate(episodes):
             group = h5.create_group(f"traj_{index}", track_order=True)
             length = episode.length
-            ended = episode.outcome in ("succeeded", "failed")
+            ended = episode.outcome in (EpisodeOutcome.SUCCEEDED, EpisodeOutcome.FAILED)
             terminated = np.zeros(length, dtype=bool)
             truncated = np.zeros(length, dtype=bool)
             terminated[-1] = ended
@@ -197,7 +198,7 @@ def _write(episodes: list[EpisodeArrays], h5_path: Path, json_path: Path,
                 "reset_kwargs": reset_kwargs,
                 "control_mode": episode.meta.control_mode,
                 "elapsed_steps": length,
-                "success": episode.outcome == "succeeded",
+                "success": episode.outcome == EpisodeOutcome.SUCCEEDED,
                 "info": {"tandem_episode_id": (episode_ids[index] if episode_ids is not None
                                                else episode.meta.episode_id),
                          "tandem_recording_id": episode.meta.episode_id,

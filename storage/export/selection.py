@@ -11,6 +11,7 @@ import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
+from protocol.vocabulary import EpisodeStatus
 from storage.db import Database, EpisodeFilter, get_episode, list_episodes
 from storage.db.models import Episode
 from storage.export.errors import ExportError
@@ -61,7 +62,7 @@ def select_recordings(database: Database, store: ObjectStore, criteria: EpisodeF
     episodes: list[SelectedEpisode] = []
     missing: list[str] = []
     for row in rows:
-        if str(row.status) == "running":
+        if row.status == EpisodeStatus.RUNNING:
             continue
         if row.recording_key is None:
             missing.append(str(row.id))

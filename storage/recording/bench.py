@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from protocol.vocabulary import EpisodeOutcome
 from storage.recording.recorder import EpisodeRecorder
 from storage.recording.synthetic import SYNTHETIC_POINTS, synthetic_meta, synthetic_step
 
@@ -43,7 +44,7 @@ def _session(args: tuple[str, int, int, float]) -> dict[str, float]:
         called = time.perf_counter()
         recorder.write(step)
         write_s[i] = time.perf_counter() - called
-    summary = recorder.close("succeeded")
+    summary = recorder.close(EpisodeOutcome.SUCCEEDED)
     elapsed = time.perf_counter() - began
     return {"steps": summary.steps_written, "dropped": summary.steps_dropped,
             "elapsed_s": elapsed, "bytes": summary.bytes_written,

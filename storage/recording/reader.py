@@ -18,6 +18,7 @@ import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader, make_reader
 
+from protocol.vocabulary import event_kind_spellings
 from storage.recording import codec
 from storage.recording.durable import PARTIAL_SUFFIX
 from storage.recording.errors import RecordingFormatError
@@ -145,16 +146,20 @@ def read_recording_info(path: str | os.PathLike[str]) -> RecordingInfo:
     )
 
 
-def read_events(path: str | os.PathLike[str]) -> list[EpisodeEvent]:
-    """All events of a finished recording, in file order."""
+def read_events(path: str | os.PathLike[str], kind: str | None = None) -> list[EpisodeEvent]:
+    """The events of a finished recording, in file order, each with the kind it was written
+    with; ``kind``: only the events of that kind under any of its names, so that
+    ``EventKind.CONTROL`` also finds the ``control_change`` events of older files."""
     path = Path(path)
     _check_finished(path)
+    wanted = None if kind is None else event_kind_spellings(kind)
     with _open_reader(path) as reader:
         try:
-            return [codec.decode_event(message.data) for _, _, message in
-                    reader.iter_messages(topics=[TOPIC_EVENT], log_time_order=False)]
+            events = [codec.decode_event(message.data) for _, _, message in
+                      reader.iter_messages(topics=[TOPIC_EVENT], log_time_order=False)]
         except _READ_ERRORS as exc:
             raise RecordingFormatError(f"cannot read events of {path}: {exc}") from exc
+    return events if wanted is None else [event for event in events if event.kind in wanted]
 
 
 def iter_steps(path: str | os.PathLike[str]) -> Iterator[StepRecord]:
@@ -183,7 +188,8 @@ def iter_steps(path: str | os.PathLike[str]) -> Iterator[StepRecord]:
             raise RecordingFormatError(f"cannot read steps of {path}: {exc}") from exc
 
 
-def iter_step_provenance(path: str | os.PathLike[str]) -> Iterator[tuple[int, float, int, str, str]]:
+def iter_step_provenance(path: str | os.PathLike[str]
+                         ) -> Iterator[tuple[int, float, int, str, str]]:
     """``(episode_step, sim_time, wall_time_ns, control_source, trigger)`` of every step, in
     order; only the step messages are decoded (no points, env states or arrays)."""
     path = Path(path)

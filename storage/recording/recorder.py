@@ -30,6 +30,7 @@ from typing import Any, Self
 import numpy as np
 from mcap.writer import CompressionType, Writer
 
+from protocol.vocabulary import EpisodeOutcome
 from storage.recording import codec
 from storage.recording.durable import fsync_directory, partial_path, publish
 from storage.recording.errors import (
@@ -76,7 +77,7 @@ class RecordingSummary:
 
     path: Path
     episode_id: str
-    outcome: str
+    outcome: EpisodeOutcome
     steps_written: int
     steps_dropped: int
     events_written: int
@@ -257,7 +258,7 @@ class EpisodeRecorder:
 
     def close(
         self,
-        outcome: str,
+        outcome: EpisodeOutcome | str,
         *,
         final_env_state: dict[str, np.ndarray] | None = None,
         failure_reason: str | None = None,
@@ -274,6 +275,7 @@ class EpisodeRecorder:
             raise InvalidRecordError(
                 f"outcome must be one of {', '.join(sorted(OUTCOMES))}; got {outcome!r}"
             )
+        outcome = EpisodeOutcome(outcome)
         if final_env_state is not None and (not isinstance(final_env_state, dict)
                                             or not final_env_state):
             raise InvalidRecordError("final_env_state must be a non-empty dict or None")
@@ -293,7 +295,7 @@ class EpisodeRecorder:
             ) from self._error
         try:
             self._writer.add_metadata(OUTCOME_RECORD, {
-                "outcome": outcome,
+                "outcome": outcome.value,
                 "failure_reason": failure_reason or "",
                 "steps_written": str(self._steps_written),
                 "steps_dropped": str(self._steps_dropped),
@@ -324,7 +326,7 @@ class EpisodeRecorder:
 
     def __exit__(self, *exc_info: object) -> None:
         if not self._closed and not self._closing:
-            self.close("aborted")
+            self.close(EpisodeOutcome.ABORTED)
 
     def _check_open(self) -> None:
         if self._closed or self._closing:

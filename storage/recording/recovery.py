@@ -35,6 +35,7 @@ from mcap.records import (
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from protocol.vocabulary import EpisodeOutcome
 from storage.recording.durable import (
     PARTIAL_SUFFIX,
     RECOVERING_SUFFIX,
@@ -59,7 +60,7 @@ class RecoveredRecording:
     path: Path  # the valid .mcap file now in place
     episode_id: str | None  # None: the crash came before the metadata was durable
     meta: EpisodeMeta | None
-    outcome: str  # "interrupted", or the real outcome if only the final rename was missing
+    outcome: str  # interrupted, or the file's own outcome if only the final rename was missing
     steps_recovered: int
     last_step: int | None
     bytes_discarded: int  # torn tail that could not be kept
@@ -171,7 +172,7 @@ def _rewrite(salvage: _Salvage, target: Path, discarded: int, source: Path) -> t
                                       record.media_type, record.data)
         if not have_outcome:
             writer.add_metadata(OUTCOME_RECORD, {
-                "outcome": "interrupted",
+                "outcome": EpisodeOutcome.INTERRUPTED.value,
                 "failure_reason": "recorder process died before close",
                 "steps_written": str(steps),
             })
@@ -208,7 +209,7 @@ def recover_file(partial: str | os.PathLike[str]) -> RecoveredRecording:
         os.unlink(partial)
         fsync_directory(partial.parent)
         return RecoveredRecording(path=final, episode_id=info.meta.episode_id, meta=info.meta,
-                                  outcome=info.outcome or "interrupted",
+                                  outcome=info.outcome or EpisodeOutcome.INTERRUPTED,
                                   steps_recovered=info.step_count, last_step=None,
                                   bytes_discarded=0)
     temporary = final.with_name(final.name + RECOVERING_SUFFIX)
@@ -216,9 +217,9 @@ def recover_file(partial: str | os.PathLike[str]) -> RecoveredRecording:
     publish(temporary, final)
     os.unlink(partial)
     fsync_directory(partial.parent)
-    outcome = "interrupted"
+    outcome: str = EpisodeOutcome.INTERRUPTED
     if salvage.complete:
-        outcome = read_recording_info(final).outcome or "interrupted"
+        outcome = read_recording_info(final).outcome or EpisodeOutcome.INTERRUPTED
     return RecoveredRecording(
         path=final, episode_id=meta.episode_id if meta else None, meta=meta, outcome=outcome,
         steps_recovered=steps, last_step=last_step, bytes_discarded=size - salvage.good_bytes)

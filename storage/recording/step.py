@@ -11,25 +11,25 @@ recorder (it encodes them later, on its own thread); do not mutate them afterwar
 
 from __future__ import annotations
 
-import re
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 
+from protocol.vocabulary import (
+    EVENT_KIND_PATTERN,
+    ControlSource,
+    EpisodeOutcome,
+    is_recorded_trigger,
+)
 from storage.recording.errors import InvalidRecordError
 
-#: Control sources of the provenance contract (the same closed set as the database index).
-CONTROL_SOURCES: frozenset[str] = frozenset(
-    {"human", "policy:grasp", "policy:task", "human:correction", "hold"}
-)
-#: ``manual``, ``switcher``, ``failure:<reason>``, ``takeover:<button|motion>``.
-# Same vocabulary as the database index (storage.db.vocabulary) so rows and files agree.
-_TRIGGER = re.compile(r"manual|switcher|failure:[a-z0-9][a-z0-9_.-]{0,63}|takeover:(button|motion)")
-_EVENT_KIND = re.compile(r"[a-z][a-z0-9_.:-]{0,63}")
-#: How an episode ended; the words of ``storage.db.vocabulary.EpisodeStatus`` minus ``running``.
-OUTCOMES: frozenset[str] = frozenset({"succeeded", "failed", "aborted", "interrupted"})
+# The recordings speak protocol.vocabulary, as the wire and the index do, so rows and files agree.
+#: Control sources of the provenance contract (`ControlSource`'s values).
+CONTROL_SOURCES: frozenset[str] = frozenset(source.value for source in ControlSource)
+#: How an episode ended (`EpisodeOutcome`'s values; a file never says ``running``).
+OUTCOMES: frozenset[str] = frozenset(outcome.value for outcome in EpisodeOutcome)
 
 
 def is_valid_control_source(source: str) -> bool:
@@ -39,17 +39,18 @@ def is_valid_control_source(source: str) -> bool:
 
 def is_valid_trigger(trigger: str) -> bool:
     """Whether ``trigger`` follows ``manual | switcher | failure:<reason> | takeover:<how>``."""
-    return isinstance(trigger, str) and bool(_TRIGGER.fullmatch(trigger))
+    return is_recorded_trigger(trigger)
 
 
 def is_valid_event_kind(kind: str) -> bool:
-    """Whether ``kind`` is a short lower-case identifier (``control_change``, ``takeover``...)."""
-    return isinstance(kind, str) and bool(_EVENT_KIND.fullmatch(kind))
+    """Whether ``kind`` is a short lower-case identifier (an `EventKind` such as ``control``,
+    or another: ``takeover``...)."""
+    return isinstance(kind, str) and bool(EVENT_KIND_PATTERN.fullmatch(kind))
 
 
 def is_intervention(control_source: str) -> bool:
     """True where a human chose the action (LeRobot's single ``intervention`` bit)."""
-    return control_source == "human" or control_source.startswith("human:")
+    return control_source == ControlSource.HUMAN or control_source.startswith("human:")
 
 
 @dataclass

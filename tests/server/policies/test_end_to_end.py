@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session
 
 from policies.checkpoints import default_checkpoint_path
 from policies.switcher.recorded import recorded_switcher_episodes
+from protocol.vocabulary import EventKind
 from server.cli import main as tandem
 from server.policies.storage_access import open_server_storage
 from server.policies.versions import register_checkpoint, shipped_label
@@ -29,7 +30,7 @@ from storage.db import (
     register_policy_version,
 )
 from storage.objectstore import ObjectStore
-from storage.recording import read_episode
+from storage.recording import read_episode, read_events
 from tests.server.live_server import LiveServer, create_session, end_session
 from tests.server.operator_socket import OperatorSocket
 from tests.server.policies.handover_operator import hand_over_episode
@@ -77,16 +78,16 @@ def recorded_events(database: Database, store: ObjectStore, session_id: str, tmp
     """The `kind` events of every episode the session recorded."""
     events = []
     for key in _recording_keys(database, session_id):
-        _, _, episode_events = read_episode(store.get_file(key, tmp / key))
-        events += [e for e in episode_events if e.kind == kind]
+        # By kind: the worker's recordings may still call a control event control_change.
+        events += read_events(store.get_file(key, tmp / key), kind=kind)
     return events
 
 
 def indexed_control_changes(database: Database, session_id: str) -> list:
-    """The DB's control_change events of every episode of the session."""
+    """The DB's control events of every episode of the session."""
     with database.read() as tx:
         return [e for r in _session_episodes(tx, session_id)
-                for e in list_events(tx, episode_id=r.id, kind="control_change")]
+                for e in list_events(tx, episode_id=r.id, kind=EventKind.CONTROL)]
 
 
 def _session_episodes(tx: Session, session_id: str) -> list:
@@ -129,7 +130,7 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
         # The switcher's threshold is the server's setting, and every control change a
         # recording holds names it beside the versions (in assist-manual the switcher only
         # records its probability).
-        changes = recorded_events(database, store, newer["id"], tmp_path, "control_change")
+        changes = recorded_events(database, store, newer["id"], tmp_path, EventKind.CONTROL)
         assert changes and {e.payload.get("switch_threshold") for e in changes} == {0.85}
         # The index's control changes carry the same details as the recording's.
         indexed = indexed_control_changes(database, newer["id"])

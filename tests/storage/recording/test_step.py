@@ -7,9 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
+from protocol.vocabulary import ControlSource, EpisodeOutcome, EventKind
 from storage.errors import StorageError
 from storage.recording.errors import InvalidRecordError
 from storage.recording.step import (
+    CONTROL_SOURCES,
+    OUTCOMES,
     EpisodeMeta,
     StepRecord,
     is_intervention,
@@ -61,7 +64,14 @@ def test_vocabulary_matches_the_provenance_contract() -> None:
     assert not is_valid_trigger("manualx")
     assert is_intervention("human") and is_intervention("human:correction")
     assert not is_intervention("policy:task") and not is_intervention("hold")
-    assert is_valid_event_kind("control_change") and not is_valid_event_kind("Control Change")
+    assert is_valid_event_kind("control") and not is_valid_event_kind("Control Change")
+    assert is_valid_event_kind("control_change")  # what older recordings (and the worker) wrote
+
+
+def test_the_recordings_speak_the_shared_vocabulary() -> None:
+    assert CONTROL_SOURCES == {source.value for source in ControlSource}
+    assert OUTCOMES == {outcome.value for outcome in EpisodeOutcome}
+    assert all(is_valid_event_kind(kind) for kind in EventKind)
 
 
 def test_meta_round_trips_and_keeps_unknown_keys() -> None:
