@@ -1,0 +1,208 @@
+"""The arbiter's table, per mode: which signal moves which state where, and what entering or
+leaving each state does (the hand-over actions), side by side so one place says what a
+hand-over does.
+
+Actions are performed by the session's control mode (`server.worker.modes`) in the order a
+`Transition` lists them: the exit actions of the state left (then of its superstate, unless the
+new state shares it), the rule's own effects, then the entry actions (the superstate's, then
+the state's). A rule that changes only the trigger performs its effects alone. An action listed
+in `ACTION_ANSWERS` may answer with one of its signals, which the machine applies next through
+this same table (e.g. ``START_GRASP`` -> ``GRASP_FAILED`` when no grasp can be planned, and
+``(POLICY_GRASP, GRASP_FAILED)`` is a row).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import StrEnum
+
+from server.arbiter.states import LIVENESS_SIGNALS, ControlState, Signal
+from server.errors import ServerError
+
+# --------------------------------------------------------------------------- hand-over actions
+
+
+class Action(StrEnum):
+    """What entering or leaving a state does to the robot's controllers."""
+
+    # The human stops driving: the next engage re-anchors where the robot is then, so nothing
+    # jumps when input comes back.
+    OPEN_CLUTCH = "open_clutch"
+    # The human drives (again): judge their input at once, since the state before may have
+    # ignored it (a policy needs no input). Answers with this step's liveness signal.
+    JUDGE_INPUT = "judge_input"
+    # Plan a grasp on the object's cloud near the palm and start the grasp policy. Answers
+    # GRASP_FAILED (with the reason) when no grasp can be planned.
+    START_GRASP = "start_grasp"
+    # The teleop targets continue from where the policy left the robot: the arm where it IS
+    # (a take-over must stop the arm, not finish the stroke), the policy's hand, clutch open.
+    ADOPT_POLICY_TARGETS = "adopt_policy_targets"
+    STOP_GRASP = "stop_grasp"
+    # The hand keeps its commanded posture whatever the operator does (a held grasp) ...
+    HOLD_HAND = "hold_hand"
+    # ... until the operator's hand drives it again.
+    FREE_HAND = "free_hand"
+    # The object was let go: the switcher may fire on the next approach.
+    REARM_SWITCHER = "rearm_switcher"
+
+
+class Superstate(StrEnum):
+    """States that share entry and exit actions: moving between two of them performs none."""
+
+    HAND_HELD = "hand_held"  # the hand holds the policy's grasp (split authority)
+
+
+@dataclass(frozen=True)
+class StateActions:
+    entry: tuple[Action, ...] = ()
+    exit: tuple[Action, ...] = ()
+
+
+_A = Action
+SUPERSTATE_OF: Mapping[ControlState, Superstate] = {
+    ControlState.GRASP_HELD: Superstate.HAND_HELD,
+    ControlState.GRASP_HELD_HOLD: Superstate.HAND_HELD,
+}
+STATE_ACTIONS: Mapping[ControlState | Superstate, StateActions] = {
+    ControlState.HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
+    ControlState.HUMAN: StateActions(entry=(_A.JUDGE_INPUT,)),
+    # Leaving the policy for whatever reason (outcome, takeover, hold): the arm stops where it
+    # is, with the policy's hand and the clutch open, and the policy stops.
+    ControlState.POLICY_GRASP: StateActions(entry=(_A.OPEN_CLUTCH, _A.START_GRASP),
+                                            exit=(_A.ADOPT_POLICY_TARGETS, _A.STOP_GRASP)),
+    Superstate.HAND_HELD: StateActions(entry=(_A.HOLD_HAND,), exit=(_A.FREE_HAND,)),
+    ControlState.GRASP_HELD: StateActions(entry=(_A.JUDGE_INPUT,)),
+    ControlState.GRASP_HELD_HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
+    ControlState.POLICY_TASK: StateActions(entry=(_A.OPEN_CLUTCH,)),
+    ControlState.HUMAN_CORRECTION: StateActions(entry=(_A.JUDGE_INPUT,)),
+}
+ACTION_ANSWERS: Mapping[Action, frozenset[Signal]] = {
+    Action.JUDGE_INPUT: LIVENESS_SIGNALS,
+    Action.START_GRASP: frozenset({Signal.GRASP_FAILED}),
+}
+"""The signals an action may answer with; the machine applies them next, through the table."""
+HAND_HELD_STATES = frozenset(s for s, group in SUPERSTATE_OF.items()
+                             if group == Superstate.HAND_HELD)
+
+
+# --------------------------------------------------------------------------- the rules
+
+
+@dataclass(frozen=True)
+class Rule:
+    target: ControlState
+    trigger: str
+    """Why the new source is in control; ``{reason}`` is filled from the signal's reason."""
+    effects: tuple[Action, ...] = ()
+    """What this transition does besides its states' exit and entry actions."""
+
+
+Table = Mapping[tuple[ControlState, Signal], Rule]
+_C = ControlState
+# Triggers use the provenance vocabulary of the recordings and the index (manual | switcher |
+# failure:<reason> | takeover:<how>): a hold because input stopped is a failure of the human
+# source; a pause is someone's manual decision. "episode_end" only ever appears between
+# episodes, where nothing is recorded.
+_HOLD_REASONS: Mapping[Signal, str] = {
+    Signal.INPUT_STALE: "failure:stale_input",
+    Signal.NO_INPUT: "failure:no_input",
+    Signal.TRACKING_LOST: "failure:tracking_lost",
+    Signal.OPERATOR_LEFT: "failure:operator_disconnected",
+    Signal.PAUSED: "manual",
+    Signal.EPISODE_OVER: "episode_end",
+}
+_INPUT_LOSS = (Signal.INPUT_STALE, Signal.NO_INPUT, Signal.TRACKING_LOST)
+
+
+def _teleop_rules() -> dict[tuple[ControlState, Signal], Rule]:
+    rules: dict[tuple[ControlState, Signal], Rule] = {
+        (_C.HOLD, Signal.INPUT_FRESH): Rule(_C.HUMAN, "manual"),
+    }
+    for signal, reason in _HOLD_REASONS.items():
+        # From HUMAN and from HOLD: a hold whose cause changes is a transition too, so the
+        # recording says why the robot stood still at every step.
+        rules[(_C.HUMAN, signal)] = Rule(_C.HOLD, reason)
+        rules[(_C.HOLD, signal)] = Rule(_C.HOLD, reason)
+    return rules
+
+
+def _grasp_rules(*, switcher: bool) -> dict[tuple[ControlState, Signal], Rule]:
+    """Teleop plus the grasp hand-over of Neural Teleop Sec. III: human -> policy:grasp ->
+    (success) human with the hand held -> (release) human; failure and takeover go straight
+    back to the human."""
+    rules = _teleop_rules()
+    rules[(_C.HUMAN, Signal.GRASP_REQUESTED)] = Rule(_C.POLICY_GRASP, "manual")
+    if switcher:
+        rules[(_C.HUMAN, Signal.SWITCH_FIRED)] = Rule(_C.POLICY_GRASP, "switcher")
+    rules.update({
+        (_C.POLICY_GRASP, Signal.GRASP_SUCCEEDED): Rule(_C.GRASP_HELD, "manual"),
+        (_C.POLICY_GRASP, Signal.GRASP_FAILED): Rule(_C.HUMAN, "failure:{reason}"),
+        (_C.POLICY_GRASP, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN, "takeover:button"),
+        (_C.POLICY_GRASP, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN, "takeover:motion"),
+        # The policy needs no operator input (stale input or lost tracking do not stop it),
+        # but nobody supervising it, or a pause, does.
+        (_C.POLICY_GRASP, Signal.OPERATOR_LEFT): Rule(_C.HOLD, "failure:operator_disconnected"),
+        (_C.POLICY_GRASP, Signal.PAUSED): Rule(_C.HOLD, "manual"),
+        (_C.POLICY_GRASP, Signal.EPISODE_OVER): Rule(_C.HOLD, "episode_end"),
+        (_C.GRASP_HELD, Signal.HAND_RELEASED): Rule(_C.HUMAN, "manual",
+                                                    effects=(Action.REARM_SWITCHER,)),
+        (_C.GRASP_HELD, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN, "takeover:button"),
+        (_C.GRASP_HELD_HOLD, Signal.INPUT_FRESH): Rule(_C.GRASP_HELD, "manual"),
+        (_C.GRASP_HELD_HOLD, Signal.EPISODE_OVER): Rule(_C.HOLD, "episode_end"),
+        (_C.GRASP_HELD, Signal.EPISODE_OVER): Rule(_C.HOLD, "episode_end"),
+        (_C.GRASP_HELD, Signal.PAUSED): Rule(_C.GRASP_HELD_HOLD, "manual"),
+        (_C.GRASP_HELD_HOLD, Signal.PAUSED): Rule(_C.GRASP_HELD_HOLD, "manual"),
+    })
+    for signal in (*_INPUT_LOSS, Signal.OPERATOR_LEFT):
+        # The arm stops but the hand keeps its grasp: the object must not drop because a
+        # packet was late.
+        rules[(_C.GRASP_HELD, signal)] = Rule(_C.GRASP_HELD_HOLD, _HOLD_REASONS[signal])
+        rules[(_C.GRASP_HELD_HOLD, signal)] = Rule(_C.GRASP_HELD_HOLD, _HOLD_REASONS[signal])
+    return rules
+
+
+def corrective_rules() -> dict[tuple[ControlState, Signal], Rule]:
+    """Autonomy with corrective takeover (DexGrasp Copilot): the task policy drives, a human
+    takes over on failure or at will and hands back. No mode uses it until a task policy
+    exists; the rows are here so that mode is a table, not a second machine."""
+    rules = _grasp_rules(switcher=False)
+    rules.update({
+        (_C.POLICY_TASK, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN_CORRECTION, "takeover:button"),
+        (_C.POLICY_TASK, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN_CORRECTION, "takeover:motion"),
+        (_C.POLICY_TASK, Signal.TASK_POLICY_FAILED): Rule(_C.HUMAN_CORRECTION,
+                                                          "failure:{reason}"),
+        (_C.HUMAN_CORRECTION, Signal.HAND_BACK): Rule(_C.POLICY_TASK, "manual"),
+        (_C.POLICY_TASK, Signal.OPERATOR_LEFT): Rule(_C.HOLD, "failure:operator_disconnected"),
+        (_C.POLICY_TASK, Signal.PAUSED): Rule(_C.HOLD, "manual"),
+        (_C.POLICY_TASK, Signal.EPISODE_OVER): Rule(_C.HOLD, "episode_end"),
+    })
+    for signal, reason in _HOLD_REASONS.items():
+        rules[(_C.HUMAN_CORRECTION, signal)] = Rule(_C.HOLD, reason)
+    return rules
+
+
+MODE_RULES: Mapping[str, Table] = {
+    "teleop": _teleop_rules(),
+    "assist-manual": _grasp_rules(switcher=False),
+    "assist-neural": _grasp_rules(switcher=True),
+}
+AVAILABLE_MODES: tuple[str, ...] = tuple(MODE_RULES)
+ASSISTED_MODES: tuple[str, ...] = ("assist-manual", "assist-neural")
+PLANNED_MODES: tuple[str, ...] = ()
+"""Modes the API knows by name but rejects until their policy lands (none at present; the
+corrective-takeover table `corrective_rules` waits for a task policy)."""
+
+
+class UnknownModeError(ServerError, ValueError):
+    """A mode the arbiter has no transition table for."""
+
+
+def rules_for(mode: str) -> Table:
+    """The transition table of `mode`; `UnknownModeError` for a mode that has none."""
+    try:
+        return MODE_RULES[mode]
+    except KeyError:
+        raise UnknownModeError(
+            f"no arbiter for mode {mode!r}; available: {', '.join(AVAILABLE_MODES)}"
+        ) from None

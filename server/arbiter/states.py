@@ -1,0 +1,60 @@
+"""The arbiter's words: the signals it is fed, its states, and the source each state records."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from enum import StrEnum
+
+from protocol import ControlSource
+
+
+class Signal(StrEnum):
+    """What the worker observed or was asked. The liveness signals are raised every step."""
+
+    INPUT_FRESH = "input_fresh"  # connected, running, latest input younger than stale_input_ms
+    INPUT_STALE = "input_stale"  # connected, but the latest input is too old
+    NO_INPUT = "no_input"  # connected, but nothing to apply has arrived yet
+    TRACKING_LOST = "tracking_lost"  # the latest hand sample's tracking confidence is too low
+    OPERATOR_LEFT = "operator_left"  # no operator connection
+    PAUSED = "paused"  # the session is paused
+    EPISODE_OVER = "episode_over"  # between episodes: the last one ended, the next not started
+    # Assisted modes (issue 6).
+    GRASP_REQUESTED = "grasp_requested"  # the operator's request_grasp intent
+    SWITCH_FIRED = "switch_fired"  # the switcher's probability crossed its threshold
+    GRASP_SUCCEEDED = "grasp_succeeded"  # the grasp policy lifted the object: hand it back
+    GRASP_FAILED = "grasp_failed"  # not lifted / timeout / no feasible candidate (reason given)
+    TAKE_OVER_BUTTON = "take_over_button"  # the operator's take_over intent
+    TAKE_OVER_MOTION = "take_over_motion"  # the clutched device moved beyond the threshold
+    HAND_RELEASED = "hand_released"  # the operator opened the hand / sent hand_back
+    # Autonomy with corrective takeover (planned; rows below, no mode uses them yet).
+    TASK_POLICY_FAILED = "task_policy_failed"
+    HAND_BACK = "hand_back"  # the correcting human returns control to the task policy
+
+
+class ControlState(StrEnum):
+    """The arbiter's states. Each records as one `ControlSource` (`SOURCE_OF`); ``grasp_held``
+    is split authority: the human drives the arm while the hand holds the policy's grasp."""
+
+    HOLD = "hold"
+    HUMAN = "human"
+    POLICY_GRASP = "policy:grasp"
+    GRASP_HELD = "human+grasp_held"
+    GRASP_HELD_HOLD = "hold+grasp_held"  # input stopped while the grasp is held
+    POLICY_TASK = "policy:task"
+    HUMAN_CORRECTION = "human:correction"
+
+
+SOURCE_OF: Mapping[ControlState, ControlSource] = {
+    ControlState.HOLD: ControlSource.HOLD,
+    ControlState.HUMAN: ControlSource.HUMAN,
+    ControlState.POLICY_GRASP: ControlSource.POLICY_GRASP,
+    # The human moves the arm, so the step is the human's; the held hand is recorded as the
+    # action's hand part and as the hand_held flag of the control events.
+    ControlState.GRASP_HELD: ControlSource.HUMAN,
+    ControlState.GRASP_HELD_HOLD: ControlSource.HOLD,
+    ControlState.POLICY_TASK: ControlSource.POLICY_TASK,
+    ControlState.HUMAN_CORRECTION: ControlSource.HUMAN_CORRECTION,
+}
+LIVENESS_SIGNALS = frozenset({Signal.INPUT_FRESH, Signal.INPUT_STALE, Signal.NO_INPUT,
+                              Signal.TRACKING_LOST, Signal.OPERATOR_LEFT})
+"""How the worker judged the operator's input at a control step (one of these every step)."""
