@@ -19,11 +19,10 @@ test-fast: setup
 	$(PY) -m pytest -m "not slow" -q
 
 lint: setup
-	$(VENV)/bin/lint-imports
-	$(VENV)/bin/ruff check .
+	./scripts/check.sh
 
 bench: setup
 	$(VENV)/bin/tandem bench modules
 
 clean:
-	rm -rf $(VENV) .tandem .pytest_cache
+	rm -rf $(VENV) .tandem .pytest_cache .mypy_cache .ruff_cache
