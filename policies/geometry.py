@@ -11,9 +11,11 @@ from __future__ import annotations
 import numpy as np
 
 from policies.errors import PolicyInputError
+from sim.teleop.transforms import matrix_to_quaternion
 
-# (3, 3) -> (4,) wxyz with w >= 0: the teleop kinematics' conversion, under the name policies use.
-from sim.teleop.transforms import matrix_to_quaternion as matrix_to_quat_wxyz
+# (3, 3) -> (4,) wxyz with w >= 0: the teleop kinematics' conversion, under the name policies use
+# (an assignment, so that it is this module's export for the strict checks as well).
+matrix_to_quat_wxyz = matrix_to_quaternion
 
 
 def quat_wxyz_to_matrix(q: np.ndarray) -> np.ndarray:

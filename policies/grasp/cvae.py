@@ -24,6 +24,11 @@ from policies.pointnet import PointNetEncoder
 class GraspCVAE(nn.Module):
     """CVAE over (B, pose_dim) hand poses conditioned on (B, N, 3) centred clouds."""
 
+    # Buffers (`register_buffer`): saved with the weights, set from the data, not trained.
+    pose_mean: torch.Tensor
+    pose_std: torch.Tensor
+    point_scale: torch.Tensor
+
     def __init__(
         self,
         pose_dim: int,

@@ -116,5 +116,5 @@ def concatenate(datasets: list[GraspDataset]) -> GraspDataset:
         np.concatenate([d.fingers for d in datasets]),
         np.concatenate([d.object_ids for d in datasets]),
         dict(datasets[0].metadata),
-        np.concatenate([d.lifted for d in datasets]),  # type: ignore[misc]
+        np.concatenate([d.lifted for d in datasets]),
     )

@@ -210,10 +210,10 @@ class GraspPolicy:
 
     def _arm_meets_table(self, arm_q: np.ndarray) -> bool:
         # `self.arm` exists exactly when `arm_table_clearance` is set.
-        if self.arm is None:
+        clearance = self.config.arm_table_clearance
+        if self.arm is None or clearance is None:
             return False
-        floor = self.config.reach.table_z + self.config.arm_table_clearance
-        return self.arm.lowest_point(arm_q) < floor
+        return self.arm.lowest_point(arm_q) < self.config.reach.table_z + clearance
 
     def _palm_collides(self, wrists: np.ndarray, cloud: np.ndarray) -> np.ndarray:
         return palm_block_share(cloud, wrists) > self.config.max_palm_points
@@ -331,9 +331,9 @@ class GraspPolicy:
             unlikely = by_distance[(probability[by_distance] < cfg.min_success_probability)
                                    | isolated[by_distance]]
             by_rating = np.argsort(-probability[unlikely], kind="stable")
-            best = unlikely[by_rating[: cfg.scorer_fallback]]
-            n_rejected_scorer -= len(best)
-            for index in sorted(best, key=lambda i: (cost(i), distance[i])):
+            fallback = unlikely[by_rating[: cfg.scorer_fallback]]
+            n_rejected_scorer -= len(fallback)
+            for index in sorted(fallback, key=lambda i: (cost(i), distance[i])):
                 if checked >= cfg.max_ik_checks:
                     break
                 checked += 1

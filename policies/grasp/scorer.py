@@ -36,6 +36,11 @@ def clouds_in_palm_frames(cloud: np.ndarray, wrists: np.ndarray) -> np.ndarray:
 class GraspScorer(nn.Module):
     """(B, N, 3) palm-frame clouds and (B, pose_dim) pose vectors -> (B,) success logits."""
 
+    # Buffers (`register_buffer`): saved with the weights, set from the data, not trained.
+    pose_mean: torch.Tensor
+    pose_std: torch.Tensor
+    point_scale: torch.Tensor
+
     def __init__(
         self, pose_dim: int, n_points: int = 64, point_widths: Sequence[int] = (32, 64, 128),
         hidden: Sequence[int] = (128, 64),

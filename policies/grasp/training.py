@@ -181,7 +181,7 @@ def train_grasp_scorer(
     First a scorer is fit without `validation_fraction` of the objects and measured on theirs
     (accuracy, AUC, lift rate of the tests it accepts); then the shipped one is fit on all.
     Returns (scorer, `GraspScorerReport`)."""
-    lifted = dataset.lifted  # type: ignore[union-attr]
+    lifted = dataset.lifted
     if len(dataset) < 2 or lifted.all() or not lifted.any():  # type: ignore[union-attr]
         raise DatasetError("the scorer needs lift tests that failed and ones that lifted")
     limit_torch_threads(config.threads)

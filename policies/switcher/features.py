@@ -75,7 +75,7 @@ def _check_variant(variant: str) -> SwitcherVariant:
     if variant not in VARIANTS:
         raise PolicyInputError(
             f"unknown switcher variant {variant!r}; known: {', '.join(VARIANTS)}")
-    return variant  # type: ignore[return-value]
+    return variant
 
 
 def ee_pose_vector(ee_pose: np.ndarray) -> np.ndarray:

@@ -26,6 +26,12 @@ from policies.switcher.features import VARIANTS, SwitcherVariant, uses_points
 class SwitcherNet(nn.Module):
     """Switch logit for a batch of frames: ``forward(points (B,N,3) | None, vector (B,D))``."""
 
+    # Buffers (`register_buffer`): saved with the weights, set from the data, not trained.
+    point_center: torch.Tensor
+    point_scale: torch.Tensor
+    vector_mean: torch.Tensor
+    vector_std: torch.Tensor
+
     def __init__(
         self,
         variant: SwitcherVariant,

@@ -49,7 +49,9 @@ def switcher_episode_from_recording(
     except ValueError as exc:
         raise DatasetError(f"{path}: recording lacks a joint of {spec.name}: {exc}") from exc
     rng = np.random.default_rng(0)
-    points, joints, poses = [], [], []
+    points: list[np.ndarray] = []
+    joints: list[np.ndarray] = []
+    poses: list[np.ndarray] = []
     switch: int | None = None
     for step in steps:
         if switch is None and step.control_source == GRASP_SOURCE and step.trigger == "manual":
