@@ -94,7 +94,11 @@ def jittered_camera(camera: CameraSpec, jitter: float, rng: np.random.Generator)
         return camera
     eye = np.asarray(camera.eye, float) + rng.uniform(-jitter, jitter, 3)
     target = np.asarray(camera.target, float) + rng.uniform(-jitter / 2, jitter / 2, 3)
-    return replace(camera, eye=tuple(float(v) for v in eye), target=tuple(float(v) for v in target))
+    return replace(camera, eye=_xyz(eye), target=_xyz(target))
+
+
+def _xyz(v: np.ndarray) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
 
 
 def sample_surface(

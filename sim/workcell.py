@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any, Self
+from typing import TYPE_CHECKING, Any, Self, cast
 
 import numpy as np
 
@@ -32,6 +32,9 @@ from sim.pointcloud import (
 )
 from sim.registry import env_id, register_all
 from sim.robots.specs import RobotSpec, get_robot_spec
+
+if TYPE_CHECKING:
+    from sim.tasks.base import TandemTaskEnv
 
 POINT_SOURCES = ("geometry", "camera")
 _STATE_FORMAT = 1
@@ -108,7 +111,8 @@ class Workcell:
             camera=camera_spec,
             object_split=object_split,
         )
-        self._env = self._gym_env.unwrapped
+        # A Tandem env id: what gym wraps is one of Tandem's tasks.
+        self._env = cast("TandemTaskEnv", self._gym_env.unwrapped)
         self._lower = self.spec.action_lower
         self._upper = self.spec.action_upper
         self._step = 0

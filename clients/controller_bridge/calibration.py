@@ -20,6 +20,7 @@ the next start, so nobody re-averages frames at every start or loses offsets on 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Self
 
@@ -71,11 +72,12 @@ class PoseCalibration:
         return bool(np.allclose(self.rotation, np.eye(3)) and self.scale == 1.0
                     and "pose_offset" not in self.offsets)
 
-    def apply(self, position: np.ndarray | list[float], quaternion: np.ndarray | list[float]
-              ) -> tuple[list[float], list[float]]:
+    def apply(
+        self, position: np.ndarray | Sequence[float], quaternion: np.ndarray | Sequence[float]
+    ) -> tuple[list[float], list[float]]:
         """The calibrated (position, wxyz quaternion) of a device pose in its tracking frame."""
         p = np.asarray(position, dtype=np.float64)
-        q = as_quaternion(quaternion)
+        q = as_quaternion(np.asarray(quaternion, dtype=np.float64))
         offset = self.offsets.get("pose_offset")
         if offset is not None:
             local_p, local_q = _offset_pose(offset)
@@ -98,7 +100,9 @@ class PoseCalibration:
             raise CalibrationError(f"unreadable calibration {data!r}: {exc}") from None
 
     def with_changes(self, **changes: Any) -> PoseCalibration:
-        values = {"rotation": self.rotation, "scale": self.scale, "offsets": dict(self.offsets)}
+        values: dict[str, Any] = {
+            "rotation": self.rotation, "scale": self.scale, "offsets": dict(self.offsets),
+        }
         values.update(changes)
         return PoseCalibration(**values)
 
@@ -113,7 +117,7 @@ def _offset_pose(offset: Any) -> tuple[np.ndarray, np.ndarray]:
     return p, q
 
 
-def forward_alignment(start: np.ndarray | list[float], end: np.ndarray | list[float],
+def forward_alignment(start: np.ndarray | Sequence[float], end: np.ndarray | Sequence[float],
                       frame: Frame = "y_up") -> np.ndarray:
     """The rotation about the frame's up axis that turns the operator's "forward" into the
     frame's forward (what the server's alignment assumes points at the robot).

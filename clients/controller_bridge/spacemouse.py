@@ -43,7 +43,7 @@ REL events only while the cap is deflected)."""
 
 @dataclass(frozen=True)
 class SpaceMouseState:
-    raw: tuple[float, float, float, float, float, float] = (0.0,) * 6  # type: ignore[assignment]
+    raw: tuple[float, float, float, float, float, float] = (0.0,) * 6
     buttons: frozenset[str] = frozenset()
 
 

@@ -25,7 +25,7 @@ import asyncio
 import contextlib
 import logging
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Self
 
@@ -66,7 +66,8 @@ from protocol import (
 log = logging.getLogger(__name__)
 
 AuthMode = Literal["header", "hello"]
-PoseLike = Pose | tuple[Sequence[float], Sequence[float]]
+# A wire pose, or (position[3], wxyz quaternion[4]) as any iterables of numbers (numpy included).
+PoseLike = Pose | tuple[Iterable[float], Iterable[float]]
 
 # Close codes after which reconnecting cannot help: the server meant it.
 TERMINAL_CLOSE_CODES: frozenset[int] = frozenset({
@@ -256,7 +257,7 @@ class SessionClient:
     async def send_hand(
         self,
         wrist: PoseLike,
-        keypoints: Sequence[Sequence[float]],
+        keypoints: Iterable[Iterable[float]],
         *,
         confidence: float = 1.0,
         handedness: Literal["left", "right"] = "right",

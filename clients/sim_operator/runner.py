@@ -12,7 +12,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -198,9 +198,9 @@ async def _running_episode(client: SessionClient, welcome_episode: int | None) -
     return not (state is None or state.control.trigger == EPISODE_OVER_TRIGGER)
 
 
-async def _guarded(stream: asyncio.Task[None], work: asyncio.Future | object) -> EpisodeResult:
+async def _guarded(stream: asyncio.Task[None], work: Awaitable[EpisodeResult]) -> EpisodeResult:
     """Run ``work`` but fail fast if the operator's stream dies (a lost connection)."""
-    episode = asyncio.ensure_future(work)  # type: ignore[arg-type]
+    episode = asyncio.ensure_future(work)
     await asyncio.wait({episode, stream}, return_when=asyncio.FIRST_COMPLETED)
     if not episode.done():
         await cancel_and_wait(episode)

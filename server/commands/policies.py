@@ -40,7 +40,7 @@ def policy_rows(kind: str | None = None, database_url: str | None = None) -> lis
     try:
         with database.read() as tx:
             versions = list_policy_versions(tx, kind=kind)
-            registered = [{
+            registered: list[dict[str, Any]] = [{
                 "kind": v.kind, "label": v.label, "version": v.version,
                 "checkpoint_key": v.checkpoint_key, "created_at": v.created_at.isoformat(),
                 "parent": None, "parent_id": str(v.parent_id) if v.parent_id else None,

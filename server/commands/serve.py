@@ -33,7 +33,8 @@ def uvicorn_config(settings: TandemSettings):  # -> uvicorn.Config
         ws_ping_interval=limits.ping_interval_s, ws_ping_timeout=3 * limits.ping_interval_s,
         # Operator frames are small and latency-bound: compression costs more than it saves.
         ws_per_message_deflate=False,
-        timeout_graceful_shutdown=settings.worker_stop_timeout_s + 5,
+        # uvicorn annotates this int but uses it as an asyncio timeout, where a float is fine.
+        timeout_graceful_shutdown=settings.worker_stop_timeout_s + 5,  # type: ignore[arg-type]
     )
 
 

@@ -20,7 +20,7 @@ import struct
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -118,7 +118,12 @@ def _mesh_blob(path: Path) -> tuple[bytes, tuple[float, float, float, float]]:
         raise RobotModelError(f"cannot load mesh {path.name}: {exc}") from None
     geometries = list(loaded.geometry.values()) if isinstance(loaded, trimesh.Scene) else [loaded]
     color = _mean_color(geometries)
-    mesh = loaded.to_mesh() if isinstance(loaded, trimesh.Scene) else loaded
+    # A robot's visual mesh file loads as a Trimesh or a Scene of them (trimesh's `load` is
+    # annotated with the general Geometry, which also covers paths and point clouds).
+    if isinstance(loaded, trimesh.Scene):
+        mesh = loaded.to_mesh()
+    else:
+        mesh = cast("trimesh.Trimesh", loaded)
     mesh.merge_vertices()
     vertices = np.ascontiguousarray(mesh.vertices, dtype="<f4")
     faces = np.ascontiguousarray(mesh.faces, dtype="<u4")

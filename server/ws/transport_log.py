@@ -35,8 +35,9 @@ def _drop_traceback(record: logging.LogRecord) -> None:
     """The exception's one-line summary instead of its traceback (the message formatted first, so
     that a ``%`` in the exception's text cannot break it)."""
     message = record.getMessage()
-    if record.exc_info is not None and record.exc_info[1] is not None:
-        exc = record.exc_info[1]
+    # `exc_info` is a (type, value, traceback) tuple, None, or False (``log(..., exc_info=False)``).
+    exc = record.exc_info[1] if record.exc_info else None
+    if exc is not None:
         message = f"{message} ({type(exc).__name__}: {exc})"
     record.msg, record.args = message.replace("\n", " "), ()
     record.exc_info = None

@@ -11,6 +11,7 @@ import functools
 import hashlib
 import os
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -123,7 +124,8 @@ def mesh_file(spec: ObjectSpec) -> Path:
 def object_mesh(spec: ObjectSpec) -> trimesh.Trimesh:
     """The mesh of `spec`, in its local frame (cached in memory and on disk)."""
     if spec.is_procedural:
-        mesh = trimesh.load(mesh_file(spec), force="mesh", process=False)
+        # force="mesh" returns a Trimesh; trimesh annotates `load` with the general Geometry.
+        mesh = cast(trimesh.Trimesh, trimesh.load(mesh_file(spec), force="mesh", process=False))
     else:
         mesh = generate_mesh(spec)
     return mesh

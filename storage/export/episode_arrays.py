@@ -68,10 +68,11 @@ def load_episode_arrays(path: str | os.PathLike[str]) -> EpisodeArrays:
         if len(step.action) != action_dim or list(step.object_poses) != object_names:
             raise ExportError(f"{path}: step {step.episode_step} changes the action size or "
                               "the set of objects mid-episode")
-    point_counts = {None if s.points is None else len(s.points) for s in steps}
+    # Points only when every step has a cloud, all of one size.
+    clouds = [s.points for s in steps if s.points is not None]
     points = None
-    if len(point_counts) == 1 and None not in point_counts:
-        points = np.stack([s.points for s in steps]).astype(np.float32)
+    if len(clouds) == len(steps) and len({len(c) for c in clouds}) == 1:
+        points = np.stack(clouds).astype(np.float32)
     proposals = np.full((len(steps), action_dim), np.nan, dtype=np.float32)
     for row, step in enumerate(steps):
         if step.policy_proposal is not None:

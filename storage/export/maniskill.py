@@ -60,10 +60,10 @@ def _env_states(episode: EpisodeArrays) -> list[dict[str, np.ndarray]] | None:
     states = [{key: _unbatched(np.asarray(value)) for key, value in state.items()}
               for state in [*episode.env_states, episode.final_env_state]
               if state is not None]
-    keys = set(states[0])  # type: ignore[arg-type]
-    if any(set(s) != keys for s in states):  # type: ignore[arg-type]
+    keys = set(states[0])
+    if any(set(s) != keys for s in states):
         return None
-    return states  # type: ignore[return-value]
+    return states
 
 
 def _write_nested(group: h5py.Group, nested: dict[str, Any]) -> None:

@@ -94,7 +94,7 @@ class S3ObjectStore(ObjectStore):
         name = self._name(key)
         response = self._call(key, lambda: self.client.get_object(Bucket=self.bucket, Key=name))
         reader = io.BufferedReader(_StreamingReader(response["Body"]), buffer_size=1 << 20)
-        return reader  # type: ignore[return-value]  # BufferedReader is a BinaryIO at runtime
+        return reader
 
     def stat(self, key: str) -> ObjectInfo:
         name = self._name(key)
