@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 from clients.session import ClientOptions, SessionClient, SessionsApi, session_credentials
 from clients.session.errors import ClientError
+from protocol import SessionStatus
 
 
 def add_session_arguments(parser: argparse.ArgumentParser, client_name: str) -> None:
@@ -47,7 +48,7 @@ async def joined_session(args: argparse.Namespace) -> AsyncIterator[JoinedSessio
             answer = await api.create_session(task=args.task, robot=args.robot,
                                               operator=args.operator)
             session_id, token = session_credentials(answer)
-            await api.wait_until(session_id, ("ready", "running"))
+            await api.wait_until(session_id, (SessionStatus.READY, SessionStatus.RUNNING))
             await api.start(session_id)
         else:
             session_id, token = args.session, args.token

@@ -14,6 +14,7 @@ import httpx
 
 from clients.session.errors import RestError
 from clients.session.urls import API_PREFIX, http_base
+from protocol.vocabulary import FINAL_SESSION_STATUSES, SessionStatus
 
 
 class SessionsApi:
@@ -73,7 +74,8 @@ class SessionsApi:
         return await self._call("POST", f"/sessions/{session_id}/end")
 
     async def wait_until(
-        self, session_id: str, statuses: tuple[str, ...] = ("ready", "running"),
+        self, session_id: str,
+        statuses: tuple[str, ...] = (SessionStatus.READY, SessionStatus.RUNNING),
         *, timeout_s: float = 120.0, poll_s: float = 0.2,
     ) -> dict[str, Any]:
         """Poll the session until its status is one of ``statuses`` (a worker takes seconds to
@@ -85,7 +87,7 @@ class SessionsApi:
             status = detail.get("status")
             if status in statuses:
                 return detail
-            if status in ("failed", "ended", "interrupted"):
+            if status in FINAL_SESSION_STATUSES:
                 raise RestError(f"session {session_id} is {status}: {detail.get('failure')}")
             if loop.time() > deadline:
                 raise RestError(f"session {session_id} still {status} after {timeout_s} s")

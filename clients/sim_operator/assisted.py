@@ -68,7 +68,12 @@ from clients.sim_operator.plans import (
     teleop_grasp,
 )
 from clients.sim_operator.runtime import OperatorRuntime
-from protocol import IntentKind
+from protocol import IntentKind, Trigger
+
+# What a hand-over that the server never explained, or never took, is filed under (in the
+# trigger vocabulary, like the failures the server reports).
+_UNKNOWN_FAILURE = str(Trigger.failure("unknown"))
+_REQUEST_IGNORED = str(Trigger.failure("request_ignored"))
 
 log = logging.getLogger(__name__)
 
@@ -378,7 +383,7 @@ async def _teleop_or_policy(runtime: OperatorRuntime, controls: ControlLog,
         report.grasped = True
         await _grip_along(runtime, strategy)
         return True
-    report.policy_failures.append(status.trigger or "failure:unknown")
+    report.policy_failures.append(status.trigger or _UNKNOWN_FAILURE)
     await runtime.resume_driving()
     return False
 
@@ -444,9 +449,9 @@ async def _after_policy_failure(runtime: OperatorRuntime, strategy: GraspStrateg
                                 report: PlanReport, status: HandOverStatus, attempt: int) -> None:
     if status.outcome == HandOver.NONE:
         report.notes.append(f"attempt {attempt}: the grasp request was not taken")
-        report.policy_failures.append("failure:request_ignored")
+        report.policy_failures.append(_REQUEST_IGNORED)
         return
-    report.policy_failures.append(status.trigger or "failure:unknown")
+    report.policy_failures.append(status.trigger or _UNKNOWN_FAILURE)
     report.notes.append(f"attempt {attempt}: the policy gave the robot back ({status.trigger})")
     await runtime.resume_driving()
     await runtime.set_hand(*hand_posture(runtime, strategy, "open"))

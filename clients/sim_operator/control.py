@@ -17,8 +17,11 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
-POLICY_SOURCE = "policy:grasp"
-HELD_STATE = "human+grasp_held"
+from protocol import ControlSource, TriggerKind
+from protocol.vocabulary import trigger_kind
+
+POLICY_SOURCE = ControlSource.POLICY_GRASP
+HELD_STATE = "human+grasp_held"  # the arbiter's state (server.arbiter.ControlState), not a source
 
 
 @dataclass(frozen=True)
@@ -101,9 +104,10 @@ def hand_over_outcome(changes: list[ControlChange]) -> HandOverStatus:
             continue  # e.g. a hold while the grasp is held: not the policy's answer
         if change.state == HELD_STATE:
             return HandOverStatus(HandOver.HELD, change.trigger, started)
-        if change.trigger.startswith("takeover:"):
+        kind = trigger_kind(change.trigger)
+        if kind is TriggerKind.TAKEOVER:
             return HandOverStatus(HandOver.TAKEN_OVER, change.trigger, started)
-        if change.trigger.startswith("failure:"):
+        if kind is TriggerKind.FAILURE:
             return HandOverStatus(HandOver.FAILED, change.trigger, started)
         # The policy stopped for another reason (a pause or disconnect holds the robot; the
         # episode ended): it is no longer running and did not lift.

@@ -23,14 +23,9 @@ from clients.sim_operator.errors import EpisodeRunError
 from clients.sim_operator.grasp import GraspStrategy
 from clients.sim_operator.plans import PlanReport, TaskLayout, pick_and_place
 from clients.sim_operator.runtime import OperatorRuntime
-from protocol import Event, IntentKind
+from protocol import EpisodeOutcome, Event, EventKind, IntentKind, TriggerKind
 
 log = logging.getLogger(__name__)
-
-EPISODE_START = "episode_start"
-EPISODE_END = "episode_end"
-SUCCEEDED = "succeeded"
-EPISODE_OVER_TRIGGER = "episode_over"
 
 
 @dataclass(frozen=True)
@@ -50,7 +45,8 @@ class EpisodeResult:
     episode: int | None
     seed: int | None
     outcome: str
-    """The server's outcome: ``succeeded``, ``failed`` or ``aborted``."""
+    """The server's outcome: an `EpisodeOutcome` (``succeeded``, ``failed``, ``aborted``), or
+    ``unknown`` if its ``episode_end`` said none."""
     reason: str | None
     wall_s: float
     """From the episode-start event to the episode-end event, on the operator's clock."""
@@ -69,7 +65,7 @@ class EpisodeResult:
 
     @property
     def success(self) -> bool:
-        return self.outcome == SUCCEEDED
+        return self.outcome == EpisodeOutcome.SUCCEEDED
 
 
 class EventWatch:
@@ -86,7 +82,7 @@ class EventWatch:
         while True:
             remaining = None if deadline is None else max(0.0, deadline - loop.time())
             event = await self.client.next_event(timeout=remaining)
-            if event.kind == "control":
+            if event.kind == EventKind.CONTROL:
                 self.controls.record(event.data, loop.time())
             if event.kind == kind:
                 return event
@@ -112,7 +108,7 @@ async def run_episode(
     start = already_started
     if start is None:
         try:
-            start = await watch.next_of(EPISODE_START, limits.start_timeout_s)
+            start = await watch.next_of(EventKind.EPISODE_START, limits.start_timeout_s)
         except ClientTimeout:
             raise EpisodeRunError(
                 f"the server started no episode within {limits.start_timeout_s} s") from None
@@ -128,7 +124,7 @@ async def run_episode(
     await runtime.wait(runtime.skill.reaction_delay_s)
     await runtime.engage()
 
-    end_task = asyncio.ensure_future(watch.next_of(EPISODE_END, None))
+    end_task = asyncio.ensure_future(watch.next_of(EventKind.EPISODE_END, None))
     report = PlanReport()
     plan: asyncio.Future[PlanReport] | None = None
     plan_runs = 0
@@ -171,7 +167,7 @@ async def run_episode(
     # Counted from the server's announcements, not from the hand-overs the operator followed.
     takeovers = watch.controls.policy_takeovers()
     report.policy_grasps = len(takeovers)
-    report.switcher_handovers = takeovers.count("switcher")
+    report.switcher_handovers = takeovers.count(TriggerKind.SWITCHER)
     last_overruns = _overruns(client)
     await runtime.release()
     sim_time = end.data.get("sim_time")

@@ -24,20 +24,14 @@ from clients.session.tasks import cancel_and_wait
 from clients.sim_operator.alignment import TrackingAlignment
 from clients.sim_operator.assisted import AssistHabits
 from clients.sim_operator.devices import make_device
-from clients.sim_operator.episode import (
-    EPISODE_OVER_TRIGGER,
-    EPISODE_START,
-    EpisodeLimits,
-    EpisodeResult,
-    run_episode,
-)
+from clients.sim_operator.episode import EpisodeLimits, EpisodeResult, run_episode
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.grasp import get_strategy
 from clients.sim_operator.plans import get_layout
 from clients.sim_operator.runtime import OperatorRuntime
 from clients.sim_operator.skill import get_skill
 from clients.sim_operator.summary import RunSummary
-from protocol import Event, IntentKind
+from protocol import Event, EventKind, IntentKind, SessionStatus, TriggerKind
 
 log = logging.getLogger(__name__)
 
@@ -121,7 +115,8 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
             else:
                 session_id, token = config.session_id, config.token or ""
             summary.session_id = session_id
-            detail = await api.wait_until(session_id, ("ready", "running", "paused"),
+            detail = await api.wait_until(session_id, (SessionStatus.READY, SessionStatus.RUNNING,
+                                                       SessionStatus.PAUSED),
                                           timeout_s=config.ready_timeout_s)
             await _play(config, api, session_id, token, detail, summary, progress, status,
                         connected)
@@ -164,14 +159,15 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
     pinger = asyncio.create_task(_ping_forever(client, config.ping_interval_s))
     try:
         await device.announce(client, config.rate_hz, config.operator)
-        if detail.get("status") in ("ready", "paused"):
+        if detail.get("status") in (SessionStatus.READY, SessionStatus.PAUSED):
             await api.start(session_id)  # starts a ready session, resumes a paused one
         running = await _running_episode(client, welcome.episode)
         for index in range(config.episodes):
             already: Event | None = None
             if index == 0 and running:
                 # Joined mid-episode: play the rest of it.
-                already = Event(seq=0, t=0.0, kind=EPISODE_START, episode=welcome.episode)
+                already = Event(seq=0, t=0.0, kind=EventKind.EPISODE_START,
+                                episode=welcome.episode)
             elif index > 0 or running is False:
                 await client.send_intent(IntentKind.RESET, source="ui")
             status(f"episode {index + 1}/{config.episodes}: playing")
@@ -195,7 +191,8 @@ async def _running_episode(client: SessionClient, welcome_episode: int | None) -
     with contextlib.suppress(ClientTimeout):
         await client.next_state(timeout=5.0)
     state = client.state
-    return not (state is None or state.control.trigger == EPISODE_OVER_TRIGGER)
+    # Between episodes the arbiter holds the robot under the trigger ``episode_end``.
+    return not (state is None or state.control.trigger == TriggerKind.EPISODE_END)
 
 
 async def _guarded(stream: asyncio.Task[None], work: Awaitable[EpisodeResult]) -> EpisodeResult:
