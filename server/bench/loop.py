@@ -26,7 +26,10 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # for the annotations only; the functions import what they run
+    from clients.session import SessionClient, SessionsApi
 
 REALTIME_RATE_FRACTION = 0.97
 LATENCY_SLACK_MS = 5.0
@@ -73,7 +76,7 @@ class LoopReport:
 class StreamingOperator:
     """One SessionClient streaming controller samples at a fixed rate until stopped."""
 
-    def __init__(self, client: Any, rate_hz: float, phase: float = 0.0,
+    def __init__(self, client: SessionClient, rate_hz: float, phase: float = 0.0,
                  worker_pid: int | None = None) -> None:
         self.client, self.rate_hz, self.phase = client, rate_hz, phase
         self.worker_pid = worker_pid
@@ -160,7 +163,7 @@ async def _measure(operators: list[StreamingOperator], seconds: float) -> list[W
     return windows
 
 
-async def _open_operator(api: Any, base_url: str, task: str, rate_hz: float, phase: float,
+async def _open_operator(api: SessionsApi, base_url: str, task: str, rate_hz: float, phase: float,
                          binary: bool) -> tuple[str, StreamingOperator]:
     from clients.session import ClientOptions, SessionClient
 
@@ -175,7 +178,7 @@ async def _open_operator(api: Any, base_url: str, task: str, rate_hz: float, pha
     return created["id"], operator
 
 
-async def _close(api: Any, opened: list[tuple[str, StreamingOperator]]) -> None:
+async def _close(api: SessionsApi, opened: list[tuple[str, StreamingOperator]]) -> None:
     for session_id, operator in opened:
         await operator.stop()
         await operator.client.close()

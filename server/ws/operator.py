@@ -23,13 +23,13 @@ import asyncio
 import json
 import logging
 import time
-from typing import Any
 
 from fastapi import APIRouter, WebSocket
 
 from protocol import (
     PROTOCOL_VERSION,
     SUPPORTED_VERSIONS,
+    ClientMessage,
     CloseCode,
     ControllerInput,
     DeviceInfo,
@@ -45,6 +45,7 @@ from protocol import (
 )
 from protocol.limits import MAX_SEQ
 from server.api.deps import ManagerDep, SettingsDep
+from server.sessions.manager import SessionManager
 from server.sessions.session import LiveSession
 from server.worker.alignment import alignment_message
 from server.ws.connection import OperatorConnection
@@ -93,8 +94,8 @@ def _limits_dict(limits: Limits) -> dict[str, float]:
 
 
 class OperatorEndpoint:
-    def __init__(self, websocket: WebSocket, session_id: str, manager: Any, limits: Limits
-                 ) -> None:
+    def __init__(self, websocket: WebSocket, session_id: str, manager: SessionManager,
+                 limits: Limits) -> None:
         self.websocket = websocket
         self.session_id = session_id
         self.manager = manager
@@ -254,7 +255,7 @@ class OperatorEndpoint:
             self._last_seq = message.seq
             self._dispatch(session, message, received_at)
 
-    def _dispatch(self, session: LiveSession, message: Any, received_at: float) -> None:
+    def _dispatch(self, session: LiveSession, message: ClientMessage, received_at: float) -> None:
         if isinstance(message, (ControllerInput, HandInput)):
             session.forward_sample(message, received_at)
         elif isinstance(message, Intent):
