@@ -17,41 +17,41 @@ from __future__ import annotations
 import uuid
 
 from sqlalchemy import delete
-from sqlalchemy.orm import Session
 
-from storage.db.models import ControlSegment, Episode
+from storage.db.database import Transaction
+from storage.db.models import ControlSegment, EpisodeRow
 from storage.db.rows import fetch
 from storage.db.types import utc_from_ns, utc_now
 from storage.db.vocabulary import ControlSource, EpisodeStatus, parse_enum
 from storage.recording.provenance import RecordedProvenance
 
-#: ``Episode.extra`` key saying the row was last rebuilt from its recording (and from which).
+#: ``EpisodeRow.extra`` key saying the row was last rebuilt from its recording (and from which).
 RECONCILED_KEY = "reconciled_from"
 
 
 def reconcile_episode(
-    db: Session,
+    tx: Transaction,
     episode_id: uuid.UUID | str,
     recorded: RecordedProvenance,
     *,
     failure_reason: str | None = None,
     recording_key: str | None = None,
-) -> Episode:
+) -> EpisodeRow:
     """Make the episode's row and control segments say what ``recorded`` says.
 
     ``failure_reason`` replaces the file's reason when the caller knows more (the server knows
     the worker's exit code; the file only that its recorder died). A file without an outcome
     record is ``interrupted``. Idempotent: reconciling twice writes the same rows.
     """
-    episode = fetch(db, Episode, episode_id, for_update=True)
+    episode = fetch(tx, EpisodeRow, episode_id, for_update=True)
     status = parse_enum(EpisodeStatus, recorded.outcome or EpisodeStatus.INTERRUPTED.value,
                         "recorded outcome")
     if status == EpisodeStatus.RUNNING:  # a file never says that; refuse rather than reopen
         status = EpisodeStatus.INTERRUPTED
-    db.execute(delete(ControlSegment).where(ControlSegment.episode_id == episode.id))
-    db.flush()
+    tx.execute(delete(ControlSegment).where(ControlSegment.episode_id == episode.id))
+    tx.flush()
     for ordinal, run in enumerate(recorded.runs):
-        db.add(ControlSegment(
+        tx.add(ControlSegment(
             episode_id=episode.id, ordinal=ordinal,
             source=parse_enum(ControlSource, run.source, "control source"), trigger=run.trigger,
             start_step=run.start_step, end_step=run.end_step,
@@ -74,7 +74,7 @@ def reconcile_episode(
         episode.recording_key = recording_key
     # A new dict: the JSON column only notices assignment, not mutation.
     episode.extra = {**(episode.extra or {}), RECONCILED_KEY: recorded.path.name}
-    db.flush()
+    tx.flush()
     return episode
 
 

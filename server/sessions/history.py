@@ -23,7 +23,7 @@ from server.catalog import ROBOTS, control_hz
 from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
 from storage.db import Database, EpisodeFilter, list_episodes
-from storage.db.models import CollectionSession, Episode, Operator
+from storage.db.models import CollectionSession, EpisodeRow, Operator
 
 
 @dataclass(frozen=True)
@@ -166,8 +166,9 @@ def _where(statement: Select[Any], query: SessionQuery, exclude: Collection[str]
 def _episode_counts(tx: Any, keys: list[uuid.UUID]) -> dict[uuid.UUID, tuple[int, int | None]]:
     if not keys:
         return {}
-    rows = tx.execute(select(Episode.session_id, func.count(), func.max(Episode.index_in_session))
-                      .where(Episode.session_id.in_(keys)).group_by(Episode.session_id))
+    rows = tx.execute(select(EpisodeRow.session_id, func.count(),
+                             func.max(EpisodeRow.index_in_session))
+                      .where(EpisodeRow.session_id.in_(keys)).group_by(EpisodeRow.session_id))
     return {key: (int(count), last) for key, count, last in rows}
 
 

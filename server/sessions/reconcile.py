@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 
 from protocol.vocabulary import EpisodeOutcome
 from storage.db import create_episode
-from storage.db.models import Episode
+from storage.db.models import EpisodeRow
 from storage.db.rows import as_uuid
 from storage.db.types import utc_from_ns
 from storage.errors import StorageError
@@ -74,8 +74,8 @@ def reconcile_session(tx: Session, session_id: str, recordings_dir: Path, *,
     worker opening an episode's file and the journal writing the episode's row.
     """
     episodes = list(tx.scalars(
-        select(Episode).where(Episode.session_id == as_uuid(session_id, "session_id"))
-        .order_by(Episode.index_in_session)))
+        select(EpisodeRow).where(EpisodeRow.session_id == as_uuid(session_id, "session_id"))
+        .order_by(EpisodeRow.index_in_session)))
     rows = [(episode.id, episode.recording_key) for episode in episodes
             if episode.recording_key is not None and RECONCILED_KEY not in (episode.extra or {})]
     if adopt_orphans:

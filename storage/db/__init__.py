@@ -25,7 +25,7 @@ from storage.db.control import (
     list_control_segments,
     list_events,
 )
-from storage.db.database import Database
+from storage.db.database import Database, Transaction
 from storage.db.datasets import (
     add_episodes,
     create_dataset,
@@ -65,8 +65,8 @@ from storage.db.models import (
     Dataset,
     DatasetEpisode,
     Device,
-    Episode,
-    Event,
+    EpisodeRow,
+    EventRow,
     Operator,
     PolicyVersion,
     TrainingRun,
@@ -122,11 +122,11 @@ __all__ = [
     "Dataset",
     "DatasetEpisode",
     "Device",
-    "Episode",
+    "EpisodeRow",
     "EpisodeFilter",
     "EpisodeOutcome",
     "EpisodeStatus",
-    "Event",
+    "EventRow",
     "EventKind",
     "InterruptedRows",
     "Operator",
@@ -135,6 +135,7 @@ __all__ = [
     "SessionStatus",
     "TrainingRun",
     "TrainingRunStatus",
+    "Transaction",
     "add_episodes",
     "append_control_segment",
     "append_event",

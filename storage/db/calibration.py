@@ -21,9 +21,10 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import Float, ForeignKey, String, UniqueConstraint, select
-from sqlalchemy.orm import Mapped, Session, mapped_column
+from sqlalchemy.orm import Mapped, mapped_column
 
 from storage.db.base import Base
+from storage.db.database import Transaction
 from storage.db.ids import new_id
 from storage.db.operators import ensure_operator, get_operator_by_name
 from storage.db.rows import insert, json_object
@@ -106,23 +107,23 @@ def _record(row: Calibration, operator: str) -> CalibrationRecord:
     )
 
 
-def _row(db: Session, operator_id: uuid.UUID, device_kind: str, device_model: str,
+def _row(tx: Transaction, operator_id: uuid.UUID, device_kind: str, device_model: str,
          *, for_update: bool = False) -> Calibration | None:
     query = select(Calibration).where(
         Calibration.operator_id == operator_id, Calibration.device_kind == device_kind,
         Calibration.device_model == device_model)
     if for_update:
         query = query.with_for_update()
-    return db.scalars(query).one_or_none()
+    return tx.scalars(query).one_or_none()
 
 
 def get_calibration(
-    db: Session, *, operator: str, device_kind: str, device_model: str = ""
+    tx: Transaction, *, operator: str, device_kind: str, device_model: str = ""
 ) -> CalibrationRecord:
     """The saved calibration of this operator's device; :class:`NotFoundError` if none."""
     validate_identifier(device_kind, "device kind")
-    owner = get_operator_by_name(db, validate_name(operator, "operator name"))
-    row = _row(db, owner.id, device_kind, device_model)
+    owner = get_operator_by_name(tx, validate_name(operator, "operator name"))
+    row = _row(tx, owner.id, device_kind, device_model)
     if row is None:
         raise NotFoundError(
             f"no calibration for operator {operator!r}, device {device_kind}/{device_model!r}")
@@ -130,7 +131,7 @@ def get_calibration(
 
 
 def save_calibration(
-    db: Session,
+    tx: Transaction,
     *,
     operator: str,
     device_kind: str,
@@ -147,10 +148,10 @@ def save_calibration(
     matrix = validate_rotation(rotation)
     factor = validate_scale(scale)
     extra = json_object(offsets, "offsets")
-    owner = ensure_operator(db, validate_name(operator, "operator name"))
-    row = _row(db, owner.id, device_kind, device_model, for_update=True)
+    owner = ensure_operator(tx, validate_name(operator, "operator name"))
+    row = _row(tx, owner.id, device_kind, device_model, for_update=True)
     if row is None:
-        row = insert(db, Calibration(operator_id=owner.id, device_kind=device_kind,
+        row = insert(tx, Calibration(operator_id=owner.id, device_kind=device_kind,
                                      device_model=device_model, rotation={"matrix": list(matrix)},
                                      scale=factor, offsets=extra),
                      f"calibration {operator}/{device_kind}/{device_model} was just created")
@@ -158,5 +159,5 @@ def save_calibration(
     row.scale = factor
     row.offsets = extra
     row.updated_at = utc_now()
-    db.flush()
+    tx.flush()
     return _record(row, owner.name)

@@ -11,9 +11,9 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
-from storage.db.models import CollectionSession, ControlSegment, Episode, Event, PolicyVersion
+from storage.db.database import Transaction
+from storage.db.models import CollectionSession, ControlSegment, EpisodeRow, EventRow, PolicyVersion
 from storage.db.rows import as_uuid, fetch, insert, json_object, non_negative_int, optional_float
 from storage.db.types import require_utc, utc_now
 from storage.db.vocabulary import (
@@ -35,7 +35,7 @@ FAILURE_EVENT = EventKind.FAILURE
 
 
 def append_control_segment(
-    db: Session,
+    tx: Transaction,
     episode_id: uuid.UUID | str,
     *,
     source: ControlSource | str,
@@ -63,13 +63,13 @@ def append_control_segment(
     sim_time = optional_float(start_sim_time, "start_sim_time")
     moment = utc_now() if started_at is None else require_utc(started_at, "started_at")
     extra = json_object(details, "details")  # checked before anything is written
-    episode = fetch(db, Episode, episode_id, for_update=True)
+    episode = fetch(tx, EpisodeRow, episode_id, for_update=True)
     if episode.status != EpisodeStatus.RUNNING:
         raise InvalidStateError(f"episode {episode.id} is {episode.status}, not running")
     version_id = None
     if policy_version_id is not None:
-        version_id = fetch(db, PolicyVersion, policy_version_id).id
-    previous = current_control_segment(db, episode.id)
+        version_id = fetch(tx, PolicyVersion, policy_version_id).id
+    previous = current_control_segment(tx, episode.id)
     previous_source = None if previous is None else previous.source
     if previous is not None and step < previous.start_step:
         raise InvalidValueError(
@@ -82,7 +82,7 @@ def append_control_segment(
         segment.source, segment.trigger, segment.policy_version_id = control, trigger, version_id
         if sim_time is not None:
             segment.start_sim_time = sim_time
-        db.flush()
+        tx.flush()
     else:
         if previous is not None:
             _close(previous, step, sim_time, moment)
@@ -96,10 +96,10 @@ def append_control_segment(
             started_at=moment,
             policy_version_id=version_id,
         )
-        insert(db, segment, f"control segment {segment.ordinal} of episode {episode.id} exists")
+        insert(tx, segment, f"control segment {segment.ordinal} of episode {episode.id} exists")
     if record_event:
         append_event(
-            db,
+            tx,
             kind=EventKind.CONTROL,
             episode_id=episode.id,
             step=step,
@@ -116,7 +116,7 @@ def append_control_segment(
     return segment
 
 
-def current_control_segment(db: Session, episode_id: uuid.UUID | str) -> ControlSegment | None:
+def current_control_segment(tx: Transaction, episode_id: uuid.UUID | str) -> ControlSegment | None:
     """The open (last) segment of the episode, or ``None`` before the first."""
     query = (
         select(ControlSegment)
@@ -125,41 +125,41 @@ def current_control_segment(db: Session, episode_id: uuid.UUID | str) -> Control
         .order_by(ControlSegment.ordinal.desc())
         .limit(1)
     )
-    return db.scalars(query).one_or_none()
+    return tx.scalars(query).one_or_none()
 
 
-def list_control_segments(db: Session, episode_id: uuid.UUID | str) -> list[ControlSegment]:
+def list_control_segments(tx: Transaction, episode_id: uuid.UUID | str) -> list[ControlSegment]:
     """The episode's segments in order."""
     query = (
         select(ControlSegment)
         .where(ControlSegment.episode_id == as_uuid(episode_id, "episode_id"))
         .order_by(ControlSegment.ordinal)
     )
-    return list(db.scalars(query))
+    return list(tx.scalars(query))
 
 
 def close_open_segment(
-    db: Session,
+    tx: Transaction,
     episode_id: uuid.UUID,
     end_step: int,
     end_sim_time: float | None,
     ended_at: datetime,
 ) -> None:
     """End the open segment at ``end_step`` (the episode ended); used by ``storage.db.episodes``."""
-    segment = current_control_segment(db, episode_id)
+    segment = current_control_segment(tx, episode_id)
     if segment is None:
         return
     if end_step <= segment.start_step:
         # It drove no step (control changed on the episode's last tick, or the index lags a
         # crashed recording, which reconciliation rebuilds): no segment is ever empty.
-        db.delete(segment)
-        db.flush()
+        tx.delete(segment)
+        tx.flush()
         return
     _close(segment, end_step, end_sim_time, ended_at)
 
 
 def append_event(
-    db: Session,
+    tx: Transaction,
     *,
     kind: str,
     session_id: uuid.UUID | str | None = None,
@@ -168,7 +168,7 @@ def append_event(
     sim_time: float | None = None,
     payload: dict[str, Any] | None = None,
     occurred_at: datetime | None = None,
-) -> Event:
+) -> EventRow:
     """Record an event. Give ``episode_id`` (its session is implied) or just ``session_id``.
 
     ``kind`` is a short identifier (an `EventKind` such as ``control``, ``failure`` or
@@ -182,14 +182,14 @@ def append_event(
         raise InvalidValueError("a failure event's payload must carry a non-empty 'reason'")
     if episode_id is None and session_id is None:
         raise InvalidValueError("an event needs an episode_id or a session_id")
-    episode = None if episode_id is None else fetch(db, Episode, episode_id)
+    episode = None if episode_id is None else fetch(tx, EpisodeRow, episode_id)
     if episode is not None:
         if session_id is not None and as_uuid(session_id, "session_id") != episode.session_id:
             raise InvalidValueError(f"episode {episode.id} is not in session {session_id}")
         owner = episode.session_id
     else:
-        owner = fetch(db, CollectionSession, session_id).id  # type: ignore[arg-type]
-    event = Event(
+        owner = fetch(tx, CollectionSession, session_id).id  # type: ignore[arg-type]
+    event = EventRow(
         session_id=owner,
         episode_id=None if episode is None else episode.id,
         kind=kind,
@@ -198,32 +198,32 @@ def append_event(
         occurred_at=utc_now() if occurred_at is None else require_utc(occurred_at, "occurred_at"),
         payload=body,
     )
-    return insert(db, event, "event id collision")
+    return insert(tx, event, "event id collision")
 
 
 def list_events(
-    db: Session,
+    tx: Transaction,
     *,
     session_id: uuid.UUID | str | None = None,
     episode_id: uuid.UUID | str | None = None,
     kind: str | None = None,
     limit: int | None = None,
-) -> list[Event]:
+) -> list[EventRow]:
     """Events of a session or an episode (or of a kind), in the order they happened.
 
     ``kind`` may be a legacy name (``control_change``): it finds the events of its kind
     under any name they were stored with."""
-    query = select(Event)
+    query = select(EventRow)
     if session_id is not None:
-        query = query.where(Event.session_id == as_uuid(session_id, "session_id"))
+        query = query.where(EventRow.session_id == as_uuid(session_id, "session_id"))
     if episode_id is not None:
-        query = query.where(Event.episode_id == as_uuid(episode_id, "episode_id"))
+        query = query.where(EventRow.episode_id == as_uuid(episode_id, "episode_id"))
     if kind is not None:
-        query = query.where(Event.kind.in_(sorted(event_kind_spellings(kind))))
-    query = query.order_by(Event.occurred_at, Event.id)
+        query = query.where(EventRow.kind.in_(sorted(event_kind_spellings(kind))))
+    query = query.order_by(EventRow.occurred_at, EventRow.id)
     if limit is not None:
         query = query.limit(non_negative_int(limit, "limit"))
-    return list(db.scalars(query))
+    return list(tx.scalars(query))
 
 
 def _close(

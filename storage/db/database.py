@@ -1,8 +1,8 @@
 """``Database``: an engine plus the two kinds of transaction repositories run in.
 
 Repositories (``storage.db.sessions``, ``storage.db.episodes``...) are plain functions that take
-a SQLAlchemy ``Session``; they flush but never commit, so the caller decides what one atomic
-unit of work is::
+a `Transaction` first, as ``tx``; they flush but never commit, so the caller decides what one
+atomic unit of work is::
 
     db = Database.open(url)
     with db.transaction() as tx:
@@ -20,12 +20,18 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import TracebackType
-from typing import Any, Self
+from typing import Any, Self, TypeAlias
 
 from sqlalchemy import Engine, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 from storage.db.engine import SQLITE_BEGIN_OPTION, create_database_engine
+
+#: A unit of work on the index: what `Database.transaction` and `Database.read` yield, and what
+#: every repository function takes first. SQLAlchemy calls it a ``Session``; Tandem does not,
+#: because its sessions are collection sessions (`CollectionSession`), and ``db`` names a
+#: `Database`.
+Transaction: TypeAlias = Session
 
 
 class Database:
@@ -33,11 +39,11 @@ class Database:
 
     def __init__(self, engine: Engine) -> None:
         self.engine = engine
-        self._read_sessions = sessionmaker(bind=engine, expire_on_commit=False)
+        self._new_reader = sessionmaker(bind=engine, expire_on_commit=False)
         # On SQLite a writer takes the write lock at BEGIN, so two writers queue on the busy
         # timeout; a deferred transaction that upgrades to writing would fail with SQLITE_BUSY.
         writer = engine.execution_options(**{SQLITE_BEGIN_OPTION: "IMMEDIATE"})
-        self._write_sessions = sessionmaker(bind=writer, expire_on_commit=False)
+        self._new_writer = sessionmaker(bind=writer, expire_on_commit=False)
 
     @classmethod
     def open(cls, database_url: str, **engine_options: Any) -> Database:
@@ -54,19 +60,19 @@ class Database:
         return self.engine.dialect.name
 
     @contextmanager
-    def transaction(self) -> Iterator[Session]:
+    def transaction(self) -> Iterator[Transaction]:
         """A read-write transaction: committed when the block ends, rolled back if it raises."""
-        with self._write_sessions() as session, session.begin():
-            yield session
+        with self._new_writer() as tx, tx.begin():
+            yield tx
 
     @contextmanager
-    def read(self) -> Iterator[Session]:
+    def read(self) -> Iterator[Transaction]:
         """A read-only unit of work: its transaction is rolled back at the end.
 
         Closing (not ``rollback()``) ends it, so the rows read stay loaded and usable.
         """
-        with self._read_sessions() as session:
-            yield session
+        with self._new_reader() as tx:
+            yield tx
 
     def close(self) -> None:
         """Close every pooled connection."""

@@ -8,15 +8,21 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import Select, exists, func, select
-from sqlalchemy.orm import Session
 
 from storage.db.control import close_open_segment
+from storage.db.database import Transaction
 from storage.db.filters import EpisodeFilter, sort_key
-from storage.db.models import CollectionSession, ControlSegment, DatasetEpisode, Episode, Operator
+from storage.db.models import (
+    CollectionSession,
+    ControlSegment,
+    DatasetEpisode,
+    EpisodeRow,
+    Operator,
+)
 from storage.db.rows import fetch, insert, json_object, non_negative_int, optional_float
-from storage.db.sessions import FINAL_SESSION_STATUSES
 from storage.db.types import require_utc, utc_now
 from storage.db.vocabulary import (
+    FINAL_SESSION_STATUSES,
     FINISHED_EPISODE_STATUSES,
     EpisodeStatus,
     SessionStatus,
@@ -28,7 +34,7 @@ _CREATE_ATTEMPTS = 3  # two writers racing for the same index_in_session: retry 
 
 
 def create_episode(
-    db: Session,
+    tx: Transaction,
     session_id: uuid.UUID | str,
     *,
     seed: int | None = None,
@@ -37,9 +43,9 @@ def create_episode(
     recording_key: str | None = None,
     started_at: datetime | None = None,
     extra: dict[str, Any] | None = None,
-) -> Episode:
+) -> EpisodeRow:
     """A new ``running`` episode, next in its session; task/robot/mode come from the session."""
-    session = fetch(db, CollectionSession, session_id)
+    session = fetch(tx, CollectionSession, session_id)
     if session.status in FINAL_SESSION_STATUSES:
         raise InvalidStateError(f"session {session.id} is {session.status}; no new episodes")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
@@ -48,12 +54,12 @@ def create_episode(
     if hz is not None and hz <= 0:
         raise InvalidValueError(f"control_hz must be positive, got {control_hz}")
     for attempt in range(_CREATE_ATTEMPTS):
-        next_index = db.scalar(
-            select(func.coalesce(func.max(Episode.index_in_session) + 1, 0)).where(
-                Episode.session_id == session.id
+        next_index = tx.scalar(
+            select(func.coalesce(func.max(EpisodeRow.index_in_session) + 1, 0)).where(
+                EpisodeRow.session_id == session.id
             )
         )
-        row = Episode(
+        row = EpisodeRow(
             session_id=session.id,
             index_in_session=int(next_index or 0),
             task=session.task,
@@ -69,31 +75,31 @@ def create_episode(
             extra=json_object(extra, "extra"),
         )
         try:
-            return insert(db, row, f"episode {next_index} of session {session.id} exists")
+            return insert(tx, row, f"episode {next_index} of session {session.id} exists")
         except ConflictError:
             if attempt == _CREATE_ATTEMPTS - 1:
                 raise
     raise AssertionError("unreachable")
 
 
-def get_episode(db: Session, episode_id: uuid.UUID | str) -> Episode:
-    return fetch(db, Episode, episode_id)
+def get_episode(tx: Transaction, episode_id: uuid.UUID | str) -> EpisodeRow:
+    return fetch(tx, EpisodeRow, episode_id)
 
 
-def list_episodes(db: Session, criteria: EpisodeFilter | None = None) -> list[Episode]:
+def list_episodes(tx: Transaction, criteria: EpisodeFilter | None = None) -> list[EpisodeRow]:
     """Episodes matching ``criteria``, sorted and paged as it says."""
     criteria = criteria or EpisodeFilter()
-    return list(db.scalars(_order_and_page(_where(select(Episode), criteria), criteria)))
+    return list(tx.scalars(_order_and_page(_where(select(EpisodeRow), criteria), criteria)))
 
 
-def count_episodes(db: Session, criteria: EpisodeFilter | None = None) -> int:
+def count_episodes(tx: Transaction, criteria: EpisodeFilter | None = None) -> int:
     """How many episodes match ``criteria`` (limit and offset ignored)."""
     criteria = criteria or EpisodeFilter()
-    return int(db.scalar(_where(select(func.count()).select_from(Episode), criteria)) or 0)
+    return int(tx.scalar(_where(select(func.count()).select_from(EpisodeRow), criteria)) or 0)
 
 
 def finish_episode(
-    db: Session,
+    tx: Transaction,
     episode_id: uuid.UUID | str,
     *,
     status: EpisodeStatus | str,
@@ -102,7 +108,7 @@ def finish_episode(
     sim_duration_s: float | None = None,
     failure_reason: str | None = None,
     recording_key: str | None = None,
-) -> Episode:
+) -> EpisodeRow:
     """End a running episode as succeeded, failed or aborted; its open segment is closed."""
     outcome = parse_enum(EpisodeStatus, status, "episode status")
     if outcome not in FINISHED_EPISODE_STATUSES:
@@ -110,33 +116,33 @@ def finish_episode(
             f"finish_episode takes succeeded, failed or aborted, not {outcome} "
             "(use mark_episode_interrupted after a crash)"
         )
-    episode = fetch(db, Episode, episode_id, for_update=True)
+    episode = fetch(tx, EpisodeRow, episode_id, for_update=True)
     if episode.status != EpisodeStatus.RUNNING:
         raise InvalidStateError(f"episode {episode.id} is already {episode.status}")
     moment = _end(
         episode, outcome, step_count, ended_at, sim_duration_s, failure_reason, recording_key
     )
-    close_open_segment(db, episode.id, episode.step_count, episode.sim_duration_s, moment)
-    db.flush()
+    close_open_segment(tx, episode.id, episode.step_count, episode.sim_duration_s, moment)
+    tx.flush()
     return episode
 
 
 def mark_episode_interrupted(
-    db: Session,
+    tx: Transaction,
     episode_id: uuid.UUID | str,
     *,
     step_count: int | None = None,
     reason: str | None = None,
     recording_key: str | None = None,
     ended_at: datetime | None = None,
-) -> Episode:
+) -> EpisodeRow:
     """Mark an episode a crash cut short, with what its recovered recording holds.
 
     Idempotent: recovery that runs twice (the server died during recovery) updates the
     interrupted episode again instead of failing. A finished episode is left alone
     (:class:`InvalidStateError`): its outcome is known.
     """
-    episode = fetch(db, Episode, episode_id, for_update=True)
+    episode = fetch(tx, EpisodeRow, episode_id, for_update=True)
     if episode.status in FINISHED_EPISODE_STATUSES:
         raise InvalidStateError(f"episode {episode.id} already finished as {episode.status}")
     steps = episode.step_count if step_count is None else step_count
@@ -153,8 +159,8 @@ def mark_episode_interrupted(
         reason or episode.failure_reason,
         recording_key or episode.recording_key,
     )
-    close_open_segment(db, episode.id, episode.step_count, None, moment)
-    db.flush()
+    close_open_segment(tx, episode.id, episode.step_count, None, moment)
+    tx.flush()
     return episode
 
 
@@ -162,12 +168,12 @@ def mark_episode_interrupted(
 class InterruptedRows:
     """What :func:`mark_unfinished_interrupted` changed."""
 
-    episodes: list[Episode]
+    episodes: list[EpisodeRow]
     sessions: list[CollectionSession]
 
 
 def mark_unfinished_interrupted(
-    db: Session, *, reason: str, at: datetime | None = None
+    tx: Transaction, *, reason: str, at: datetime | None = None
 ) -> InterruptedRows:
     """On server start: every still-running episode and live session becomes ``interrupted``.
 
@@ -177,12 +183,16 @@ def mark_unfinished_interrupted(
     """
     moment = utc_now() if at is None else require_utc(at, "at")
     running = list(
-        db.scalars(select(Episode).where(Episode.status == EpisodeStatus.RUNNING).with_for_update())
+        tx.scalars(
+            select(EpisodeRow)
+            .where(EpisodeRow.status == EpisodeStatus.RUNNING)
+            .with_for_update()
+        )
     )
     for episode in running:
-        mark_episode_interrupted(db, episode.id, reason=reason, ended_at=moment)
+        mark_episode_interrupted(tx, episode.id, reason=reason, ended_at=moment)
     live = list(
-        db.scalars(
+        tx.scalars(
             select(CollectionSession)
             .where(CollectionSession.status.not_in(FINAL_SESSION_STATUSES))
             .with_for_update()
@@ -192,12 +202,12 @@ def mark_unfinished_interrupted(
         session.status = SessionStatus.INTERRUPTED
         session.ended_at = moment
         session.end_reason = reason
-    db.flush()
+    tx.flush()
     return InterruptedRows(episodes=running, sessions=live)
 
 
 def _end(
-    episode: Episode,
+    episode: EpisodeRow,
     status: EpisodeStatus,
     step_count: int,
     ended_at: datetime | None,
@@ -234,13 +244,13 @@ def _key(recording_key: str | None) -> str | None:
 
 def _where(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
     if criteria.task is not None:
-        query = query.where(Episode.task == criteria.task)
+        query = query.where(EpisodeRow.task == criteria.task)
     if criteria.robot is not None:
-        query = query.where(Episode.robot == criteria.robot)
+        query = query.where(EpisodeRow.robot == criteria.robot)
     if criteria.mode is not None:
-        query = query.where(Episode.mode == criteria.mode)
+        query = query.where(EpisodeRow.mode == criteria.mode)
     if criteria.session_id is not None:
-        query = query.where(Episode.session_id == criteria.session_id)
+        query = query.where(EpisodeRow.session_id == criteria.session_id)
     if criteria.operator_id is not None or criteria.operator is not None:
         sessions = select(CollectionSession.id)
         if criteria.operator_id is not None:
@@ -249,33 +259,33 @@ def _where(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
             sessions = sessions.join(Operator, Operator.id == CollectionSession.operator_id).where(
                 Operator.name == criteria.operator
             )
-        query = query.where(Episode.session_id.in_(sessions))
+        query = query.where(EpisodeRow.session_id.in_(sessions))
     if criteria.dataset_id is not None:
         members = select(DatasetEpisode.episode_id).where(
             DatasetEpisode.dataset_id == criteria.dataset_id
         )
-        query = query.where(Episode.id.in_(members))
+        query = query.where(EpisodeRow.id.in_(members))
     if criteria.status:
-        query = query.where(Episode.status.in_(criteria.status))
+        query = query.where(EpisodeRow.status.in_(criteria.status))
     if criteria.control_source is not None:
         query = query.where(
             exists().where(
-                ControlSegment.episode_id == Episode.id,
+                ControlSegment.episode_id == EpisodeRow.id,
                 ControlSegment.source == criteria.control_source,
             )
         )
     if criteria.started_after is not None:
-        query = query.where(Episode.started_at >= criteria.started_after)
+        query = query.where(EpisodeRow.started_at >= criteria.started_after)
     if criteria.started_before is not None:
-        query = query.where(Episode.started_at < criteria.started_before)
+        query = query.where(EpisodeRow.started_at < criteria.started_before)
     return query
 
 
 def _order_and_page(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
     name, descending = sort_key(criteria.sort)
-    column = getattr(Episode, name)
+    column = getattr(EpisodeRow, name)
     ordered = column.desc() if descending else column.asc()
-    tiebreak = Episode.id.desc() if descending else Episode.id.asc()
+    tiebreak = EpisodeRow.id.desc() if descending else EpisodeRow.id.asc()
     query = query.order_by(ordered.nulls_last(), tiebreak)  # same NULL order on both backends
     if criteria.offset:
         query = query.offset(criteria.offset)

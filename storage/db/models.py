@@ -1,10 +1,15 @@
 """The database index of everything Tandem collects.
 
 The index says what exists and who controlled it; the per-step data lives in MCAP recordings in
-the object store (``Episode.recording_key``). Ids are UUIDv7 (:mod:`storage.db.ids`),
+the object store (``EpisodeRow.recording_key``). Ids are UUIDv7 (:mod:`storage.db.ids`),
 timestamps are aware UTC (:mod:`storage.db.types`). Models have no ORM relationships on
 purpose: repositories run explicit queries, so a detached row never lazy-loads behind the
 caller's back.
+
+Three models are named for what they are not: ``CollectionSession`` is no database session,
+``EpisodeRow`` is the index's row of an episode (not the worker's bookkeeping of the episode it
+runs, nor an API body), and ``EventRow`` the index's row of an event (not the wire's
+``protocol.Event`` nor a recording's ``EpisodeEvent``).
 """
 
 from __future__ import annotations
@@ -107,7 +112,7 @@ class CollectionSession(Base):
     end_reason: Mapped[str | None] = mapped_column(Text)
 
 
-class Episode(Base):
+class EpisodeRow(Base):
     """One reset-to-end attempt at the task, recorded in one MCAP object.
 
     task / robot / mode are copied from the session so that filters and exports need no join
@@ -176,11 +181,12 @@ class ControlSegment(Base):
     )
 
 
-class Event(Base):
+class EventRow(Base):
     """Something that happened at a point in time: a control change, a takeover, a failure...
 
-    ``kind`` is an open vocabulary of short identifiers; a ``failure`` event's payload carries
-    its ``reason``. Session-level events (operator disconnected) have no episode.
+    ``kind`` is an `EventKind` or another short identifier (the set is open); a ``failure``
+    event's payload carries its ``reason``. Session-level events (operator disconnected) have
+    no episode.
     """
 
     __tablename__ = "events"

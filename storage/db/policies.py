@@ -8,8 +8,8 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
 
+from storage.db.database import Transaction
 from storage.db.models import PolicyVersion
 from storage.db.rows import fetch, insert, json_object
 from storage.db.types import require_utc, utc_now
@@ -20,7 +20,7 @@ _REGISTER_ATTEMPTS = 3  # the lock below makes a lost race rare; retry covers th
 
 
 def register_policy_version(
-    db: Session,
+    tx: Transaction,
     *,
     kind: str,
     checkpoint_key: str,
@@ -37,13 +37,13 @@ def register_policy_version(
     if not isinstance(checkpoint_key, str) or not checkpoint_key:
         raise InvalidValueError("checkpoint_key must be a non-empty object key")
     body = json_object(metrics, "metrics")
-    parent = None if parent_id is None else fetch(db, PolicyVersion, parent_id)
+    parent = None if parent_id is None else fetch(tx, PolicyVersion, parent_id)
     if parent is not None and parent.kind != kind:
         raise InvalidValueError(f"parent {parent.label} is not a {kind} policy")
     moment = utc_now() if created_at is None else require_utc(created_at, "created_at")
-    _serialise_numbering(db, kind)
+    _serialise_numbering(tx, kind)
     for attempt in range(_REGISTER_ATTEMPTS):
-        latest = db.scalar(
+        latest = tx.scalar(
             select(func.max(PolicyVersion.version)).where(PolicyVersion.kind == kind)
         )
         row = PolicyVersion(
@@ -55,20 +55,20 @@ def register_policy_version(
             created_at=moment,
         )
         try:
-            return insert(db, row, f"{row.label} already exists")
+            return insert(tx, row, f"{row.label} already exists")
         except ConflictError:
             if attempt == _REGISTER_ATTEMPTS - 1:
                 raise
     raise AssertionError("unreachable")
 
 
-def get_policy_version(db: Session, version_id: uuid.UUID | str) -> PolicyVersion:
-    return fetch(db, PolicyVersion, version_id)
+def get_policy_version(tx: Transaction, version_id: uuid.UUID | str) -> PolicyVersion:
+    return fetch(tx, PolicyVersion, version_id)
 
 
-def find_policy_version(db: Session, kind: str, version: int) -> PolicyVersion:
+def find_policy_version(tx: Transaction, kind: str, version: int) -> PolicyVersion:
     """The version numbered ``version`` of ``kind`` (what a ``kind@version`` label names)."""
-    row = db.scalars(
+    row = tx.scalars(
         select(PolicyVersion).where(PolicyVersion.kind == kind, PolicyVersion.version == version)
     ).one_or_none()
     if row is None:
@@ -76,7 +76,7 @@ def find_policy_version(db: Session, kind: str, version: int) -> PolicyVersion:
     return row
 
 
-def get_latest_policy_version(db: Session, kind: str) -> PolicyVersion | None:
+def get_latest_policy_version(tx: Transaction, kind: str) -> PolicyVersion | None:
     """The highest-numbered version of ``kind``, or ``None`` if none was trained yet."""
     query = (
         select(PolicyVersion)
@@ -84,23 +84,23 @@ def get_latest_policy_version(db: Session, kind: str) -> PolicyVersion | None:
         .order_by(PolicyVersion.version.desc())
         .limit(1)
     )
-    return db.scalars(query).one_or_none()
+    return tx.scalars(query).one_or_none()
 
 
-def list_policy_versions(db: Session, *, kind: str | None = None) -> list[PolicyVersion]:
+def list_policy_versions(tx: Transaction, *, kind: str | None = None) -> list[PolicyVersion]:
     """All versions (of ``kind``), oldest first."""
     query = select(PolicyVersion).order_by(PolicyVersion.kind, PolicyVersion.version)
     if kind is not None:
         query = query.where(PolicyVersion.kind == kind)
-    return list(db.scalars(query))
+    return list(tx.scalars(query))
 
 
-def _serialise_numbering(db: Session, kind: str) -> None:
+def _serialise_numbering(tx: Transaction, kind: str) -> None:
     # Reading max(version) and inserting max+1 races between concurrent trainers. PostgreSQL:
     # a transaction-scoped advisory lock per kind makes them take turns (retrying on the unique
     # violation alone can lose repeatedly under contention). SQLite: Database.transaction
     # already holds the database write lock from BEGIN IMMEDIATE.
-    bind = db.get_bind()
+    bind = tx.get_bind()
     if bind.dialect.name == "postgresql":
         digest = hashlib.blake2b(f"policy_versions:{kind}".encode(), digest_size=8).digest()
-        db.execute(select(func.pg_advisory_xact_lock(int.from_bytes(digest, "big", signed=True))))
+        tx.execute(select(func.pg_advisory_xact_lock(int.from_bytes(digest, "big", signed=True))))

@@ -7,9 +7,9 @@ import uuid
 from typing import Any, TypeVar
 
 from sqlalchemy.exc import IntegrityError
-from sqlalchemy.orm import Session
 
 from storage.db.base import Base
+from storage.db.database import Transaction
 from storage.errors import ConflictError, InvalidValueError, NotFoundError
 
 M = TypeVar("M", bound=Base)
@@ -25,28 +25,30 @@ def as_uuid(value: uuid.UUID | str, field: str) -> uuid.UUID:
         raise InvalidValueError(f"{field} must be a UUID, got {value!r}") from None
 
 
-def fetch(db: Session, model: type[M], row_id: uuid.UUID | str, *, for_update: bool = False) -> M:
+def fetch(
+    tx: Transaction, model: type[M], row_id: uuid.UUID | str, *, for_update: bool = False
+) -> M:
     """The row of ``model`` with this id, or :class:`NotFoundError`.
 
     ``for_update`` locks the row on PostgreSQL for a read-check-write transition (SQLite
     transactions opened by ``Database.transaction`` already hold the write lock).
     """
     key = as_uuid(row_id, f"{model.__tablename__} id")
-    row = db.get(model, key, with_for_update=for_update)
+    row = tx.get(model, key, with_for_update=for_update)
     if row is None:
         raise NotFoundError(f"no {model.__tablename__[:-1].replace('_', ' ')} with id {key}")
     return row
 
 
-def insert(db: Session, row: M, conflict: str) -> M:
+def insert(tx: Transaction, row: M, conflict: str) -> M:
     """Add and flush ``row`` inside a savepoint; a uniqueness violation becomes ConflictError.
 
     The savepoint keeps the caller's transaction usable after the failed insert (PostgreSQL
     aborts the whole transaction on an error otherwise).
     """
     try:
-        with db.begin_nested():
-            db.add(row)
+        with tx.begin_nested():
+            tx.add(row)
     except IntegrityError as exc:
         raise ConflictError(f"{conflict} ({_first_line(exc)})") from exc
     return row

@@ -7,8 +7,8 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import Select, func, select
-from sqlalchemy.orm import Session
 
+from storage.db.database import Transaction
 from storage.db.filters import SessionFilter, sort_key
 from storage.db.models import CollectionSession, Device, Operator
 from storage.db.rows import fetch, insert, json_object
@@ -28,7 +28,7 @@ _ALLOWED_TRANSITIONS: dict[SessionStatus, frozenset[SessionStatus]] = {
 
 
 def create_session(
-    db: Session,
+    tx: Transaction,
     *,
     task: str,
     robot: str,
@@ -50,32 +50,34 @@ def create_session(
         created_at=utc_now() if created_at is None else require_utc(created_at, "created_at"),
     )
     if operator_id is not None:
-        row.operator_id = fetch(db, Operator, operator_id).id
+        row.operator_id = fetch(tx, Operator, operator_id).id
     if device_id is not None:
-        row.device_id = fetch(db, Device, device_id).id
-    return insert(db, row, "session id collision")
+        row.device_id = fetch(tx, Device, device_id).id
+    return insert(tx, row, "session id collision")
 
 
-def get_session(db: Session, session_id: uuid.UUID | str) -> CollectionSession:
-    return fetch(db, CollectionSession, session_id)
+def get_session(tx: Transaction, session_id: uuid.UUID | str) -> CollectionSession:
+    return fetch(tx, CollectionSession, session_id)
 
 
-def list_sessions(db: Session, criteria: SessionFilter | None = None) -> list[CollectionSession]:
+def list_sessions(
+    tx: Transaction, criteria: SessionFilter | None = None
+) -> list[CollectionSession]:
     """Sessions matching ``criteria``, sorted and paged as it says."""
     criteria = criteria or SessionFilter()
     query = _apply_order_and_page(_where(select(CollectionSession), criteria), criteria)
-    return list(db.scalars(query))
+    return list(tx.scalars(query))
 
 
-def count_sessions(db: Session, criteria: SessionFilter | None = None) -> int:
+def count_sessions(tx: Transaction, criteria: SessionFilter | None = None) -> int:
     """How many sessions match ``criteria`` (limit and offset ignored)."""
     criteria = criteria or SessionFilter()
     query = _where(select(func.count()).select_from(CollectionSession), criteria)
-    return int(db.scalar(query) or 0)
+    return int(tx.scalar(query) or 0)
 
 
 def set_session_status(
-    db: Session,
+    tx: Transaction,
     session_id: uuid.UUID | str,
     status: SessionStatus | str,
     *,
@@ -90,7 +92,7 @@ def set_session_status(
     """
     target = parse_enum(SessionStatus, status, "session status")
     moment = utc_now() if at is None else require_utc(at, "at")
-    row = fetch(db, CollectionSession, session_id, for_update=True)
+    row = fetch(tx, CollectionSession, session_id, for_update=True)
     if row.status == target:
         return row
     if target not in _ALLOWED_TRANSITIONS.get(row.status, frozenset()):
@@ -101,7 +103,7 @@ def set_session_status(
     if target in FINAL_SESSION_STATUSES:
         row.ended_at = moment
         row.end_reason = reason
-    db.flush()
+    tx.flush()
     return row
 
 

@@ -7,8 +7,8 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
 
+from storage.db.database import Transaction
 from storage.db.models import Dataset, PolicyVersion, TrainingRun
 from storage.db.rows import fetch, insert, json_object
 from storage.db.types import require_utc, utc_now
@@ -22,7 +22,7 @@ from storage.errors import InvalidStateError, InvalidValueError
 
 
 def create_training_run(
-    db: Session,
+    tx: Transaction,
     *,
     policy_kind: str,
     dataset_id: uuid.UUID | str,
@@ -31,8 +31,8 @@ def create_training_run(
 ) -> TrainingRun:
     """A ``queued`` run that will train ``policy_kind`` on the dataset, from ``base_version_id``."""
     validate_identifier(policy_kind, "policy kind")
-    dataset = fetch(db, Dataset, dataset_id)
-    base = None if base_version_id is None else fetch(db, PolicyVersion, base_version_id)
+    dataset = fetch(tx, Dataset, dataset_id)
+    base = None if base_version_id is None else fetch(tx, PolicyVersion, base_version_id)
     if base is not None and base.kind != policy_kind:
         raise InvalidValueError(f"base version {base.label} is not a {policy_kind} policy")
     row = TrainingRun(
@@ -43,24 +43,24 @@ def create_training_run(
         config=json_object(config, "config"),
         metrics={},
     )
-    return insert(db, row, "training run id collision")
+    return insert(tx, row, "training run id collision")
 
 
 def start_training_run(
-    db: Session, run_id: uuid.UUID | str, *, at: datetime | None = None
+    tx: Transaction, run_id: uuid.UUID | str, *, at: datetime | None = None
 ) -> TrainingRun:
     """queued -> running."""
-    run = fetch(db, TrainingRun, run_id, for_update=True)
+    run = fetch(tx, TrainingRun, run_id, for_update=True)
     if run.status != TrainingRunStatus.QUEUED:
         raise InvalidStateError(f"training run {run.id} is {run.status}, not queued")
     run.status = TrainingRunStatus.RUNNING
     run.started_at = utc_now() if at is None else require_utc(at, "at")
-    db.flush()
+    tx.flush()
     return run
 
 
 def finish_training_run(
-    db: Session,
+    tx: Transaction,
     run_id: uuid.UUID | str,
     *,
     status: TrainingRunStatus | str,
@@ -76,13 +76,13 @@ def finish_training_run(
     outcome = parse_enum(TrainingRunStatus, status, "training run status")
     if outcome not in FINISHED_TRAINING_STATUSES:
         raise InvalidValueError(f"a run finishes as succeeded, failed or cancelled, not {outcome}")
-    run = fetch(db, TrainingRun, run_id, for_update=True)
+    run = fetch(tx, TrainingRun, run_id, for_update=True)
     if run.status in FINISHED_TRAINING_STATUSES:
         raise InvalidStateError(f"training run {run.id} already finished as {run.status}")
     if produced_version_id is not None:
         if outcome != TrainingRunStatus.SUCCEEDED:
             raise InvalidValueError("only a succeeded run produces a policy version")
-        version = fetch(db, PolicyVersion, produced_version_id)
+        version = fetch(tx, PolicyVersion, produced_version_id)
         if version.kind != run.policy_kind:
             raise InvalidValueError(f"{version.label} is not a {run.policy_kind} policy")
         run.produced_version_id = version.id
@@ -90,16 +90,16 @@ def finish_training_run(
     run.metrics = json_object(metrics, "metrics") or run.metrics
     run.error = error
     run.ended_at = utc_now() if at is None else require_utc(at, "at")
-    db.flush()
+    tx.flush()
     return run
 
 
-def get_training_run(db: Session, run_id: uuid.UUID | str) -> TrainingRun:
-    return fetch(db, TrainingRun, run_id)
+def get_training_run(tx: Transaction, run_id: uuid.UUID | str) -> TrainingRun:
+    return fetch(tx, TrainingRun, run_id)
 
 
 def list_training_runs(
-    db: Session,
+    tx: Transaction,
     *,
     policy_kind: str | None = None,
     status: TrainingRunStatus | str | None = None,
@@ -113,4 +113,4 @@ def list_training_runs(
         query = query.where(TrainingRun.status == parse_enum(TrainingRunStatus, status, "status"))
     if limit is not None:
         query = query.limit(limit)
-    return list(db.scalars(query))
+    return list(tx.scalars(query))

@@ -1,7 +1,7 @@
 """Choosing the recordings of an export from the index, with the REST API's episode filters.
 
 The index (``storage.db``) says which episodes match an :class:`EpisodeFilter`; the object store
-holds their recordings under ``Episode.recording_key``. Recordings are copied into a working
+holds their recordings under ``EpisodeRow.recording_key``. Recordings are copied into a working
 directory so that every exporter reads local files, whichever store they live in.
 """
 
@@ -13,7 +13,7 @@ from pathlib import Path
 
 from protocol.vocabulary import EpisodeStatus
 from storage.db import Database, EpisodeFilter, get_episode, list_episodes
-from storage.db.models import Episode
+from storage.db.models import EpisodeRow
 from storage.export.errors import ExportError
 from storage.objectstore import ObjectStore
 
@@ -40,7 +40,7 @@ class Selection:
         return [episode.path for episode in self.episodes]
 
 
-def _fetch(store: ObjectStore, row: Episode, workdir: Path) -> SelectedEpisode:
+def _fetch(store: ObjectStore, row: EpisodeRow, workdir: Path) -> SelectedEpisode:
     assert row.recording_key is not None
     if not store.exists(row.recording_key):
         raise ExportError(f"episode {row.id}: recording {row.recording_key} is not in the store")

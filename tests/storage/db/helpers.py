@@ -6,7 +6,7 @@ from datetime import UTC, datetime, timedelta
 
 from sqlalchemy.orm import Session
 
-from storage.db import CollectionSession, Episode, create_episode, create_session
+from storage.db import CollectionSession, EpisodeRow, create_episode, create_session
 
 T0 = datetime(2025, 3, 1, 12, 0, tzinfo=UTC)
 
@@ -22,5 +22,5 @@ def new_session(tx: Session, **overrides: object) -> CollectionSession:
     return create_session(tx, **fields)  # type: ignore[arg-type]
 
 
-def new_episode(tx: Session, session: CollectionSession, **overrides: object) -> Episode:
+def new_episode(tx: Session, session: CollectionSession, **overrides: object) -> EpisodeRow:
     return create_episode(tx, session.id, **overrides)  # type: ignore[arg-type]

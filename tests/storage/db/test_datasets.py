@@ -7,8 +7,8 @@ from storage.db import (
     CollectionSession,
     ControlSource,
     Database,
-    Episode,
     EpisodeFilter,
+    EpisodeRow,
     add_episodes,
     append_control_segment,
     create_dataset,
@@ -25,7 +25,7 @@ from tests.storage.db.helpers import at, new_episode, new_session
 
 def _episode(
     tx: Session, session: CollectionSession, start: float, source: str, status: str = "succeeded"
-) -> Episode:
+) -> EpisodeRow:
     episode = new_episode(tx, session, started_at=at(start))
     append_control_segment(tx, episode.id, source=source, trigger="manual", start_step=0)
     finish_episode(tx, episode.id, status=status, step_count=10, ended_at=at(start + 1))
