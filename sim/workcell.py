@@ -292,7 +292,7 @@ class Workcell:
         return _pose7(self._env.base_pose_world)
 
     @property
-    def env(self) -> Any:
+    def env(self) -> TandemTaskEnv:
         """The underlying ManiSkill env (privileged access for scripted controllers and tests)."""
         self._check_open()
         return self._env

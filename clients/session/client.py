@@ -47,6 +47,7 @@ from clients.session.stats import ClientStats
 from clients.session.tasks import cancel_and_wait
 from clients.session.urls import operator_ws_url
 from protocol import (
+    ClientMessage,
     CloseCode,
     ControllerInput,
     DeviceInfo,
@@ -59,6 +60,7 @@ from protocol import (
     Limits,
     Ping,
     Pose,
+    ServerMessage,
     State,
     Welcome,
 )
@@ -432,13 +434,13 @@ class SessionClient:
                 return
             ws = replacement
 
-    def _decode(self, raw: str | bytes) -> Any:
+    def _decode(self, raw: str | bytes) -> ServerMessage:
         try:
             return protocol.decode(raw, expect="server", max_bytes=self.options.max_message_bytes)
         except protocol.ProtocolError as exc:
             raise ClientProtocolError(f"unreadable server message: {exc}") from None
 
-    def _decode_or_keep(self, raw: str | bytes) -> Any:
+    def _decode_or_keep(self, raw: str | bytes) -> ServerMessage | None:
         try:
             return self._decode(raw)
         except ClientProtocolError as exc:
@@ -514,14 +516,15 @@ class SessionClient:
         self._seq += 1
         return seq
 
-    def _build(self, build: Callable[[int, float], Any]) -> Any:
+    def _build(self, build: Callable[[int, float], ClientMessage]) -> ClientMessage:
         seq = self._next_seq()
         try:
             return build(seq, self._clock())
         except ValidationError as exc:
             raise InvalidInput(f"cannot send: {_summarise(exc)}") from None
 
-    async def _stamp_and_write(self, build: Callable[[int, float], Any]) -> Any:
+    async def _stamp_and_write(self, build: Callable[[int, float], ClientMessage]
+                               ) -> ClientMessage:
         """Number, stamp and send one message. Under a lock: two coroutines sending at once
         (the stream and a pinger) must not put seq N+1 on the wire before seq N, which the
         server rightly rejects as out of order."""
@@ -530,7 +533,7 @@ class SessionClient:
             await self._write(message)
             return message
 
-    async def _write(self, message: Any) -> None:
+    async def _write(self, message: ClientMessage) -> None:
         ws = self._ws
         if ws is None or not self._connected.is_set():
             self._raise_if_gone()
@@ -542,7 +545,7 @@ class SessionClient:
                                  exc.rcvd.code if exc.rcvd else None) from None
         self.stats.sent += 1
 
-    async def _send_stream(self, build: Callable[[int, float], Any]) -> int | None:
+    async def _send_stream(self, build: Callable[[int, float], ClientMessage]) -> int | None:
         self._raise_if_gone()
         if not self._connected.is_set():
             self.stats.dropped_while_disconnected += 1
@@ -556,7 +559,7 @@ class SessionClient:
             return None
         return int(message.seq)
 
-    async def _send_reliable(self, build: Callable[[int, float], Any]) -> int:
+    async def _send_reliable(self, build: Callable[[int, float], ClientMessage]) -> int:
         while True:
             await self.wait_connected()
             try:

@@ -16,11 +16,10 @@ from __future__ import annotations
 import asyncio
 from collections import deque
 from collections.abc import Callable
-from typing import Any
 
 from clients.session.errors import ClientTimeout, ServerReportedError
 from clients.session.stats import ClientStats
-from protocol import ErrorMessage, Event, Pong, State, Welcome
+from protocol import ErrorMessage, Event, Pong, ServerMessage, State, Welcome
 
 
 class Inbox:
@@ -46,7 +45,7 @@ class Inbox:
 
     # ------------------------------------------------------------------ arrivals
 
-    def dispatch(self, message: Any) -> None:
+    def dispatch(self, message: ServerMessage | None) -> None:
         """File one decoded server message (``None``: an unreadable frame, already logged)."""
         self.stats.received += 1
         if isinstance(message, State):

@@ -315,8 +315,8 @@ async def _shaping_while_reaching(runtime: OperatorRuntime, habits: AssistHabits
         await cancel_and_wait(task)
 
 
-async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above: Any,
-                          pregrasp: Any, rotation: Any) -> None:
+async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above: np.ndarray,
+                          pregrasp: np.ndarray, rotation: np.ndarray) -> None:
     """To the hover point, and on down to the pre-grasp if the press is there; the press lead
     counts from the end of the last reach."""
     tolerance = habits.approach_tolerance_m
@@ -329,8 +329,8 @@ async def _gross_approach(runtime: OperatorRuntime, habits: AssistHabits, above:
 
 
 async def _approach_for_switcher(runtime: OperatorRuntime, strategy: GraspStrategy,
-                                 habits: AssistHabits, above: Any, pregrasp: Any,
-                                 rotation: Any, *, formed: bool) -> None:
+                                 habits: AssistHabits, above: np.ndarray, pregrasp: np.ndarray,
+                                 rotation: np.ndarray, *, formed: bool) -> None:
     """``formed``: the hand is being formed during the reach (``preshape_on_reach``), so it
     is not re-shaped over the object. Ends where the operator holds for the switcher
     (``habits.neural_hold_at``)."""

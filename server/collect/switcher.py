@@ -21,7 +21,7 @@ from typing import Any
 
 from clients.sim_operator import OperatorConfig, run_operator
 from clients.sim_operator.assisted import AssistHabits
-from clients.sim_operator.episode import EpisodeLimits
+from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
 from clients.sim_operator.summary import RunSummary
 from server.launcher import ServerProcess
 from sim.pointcloud import MAX_CAMERA_JITTER
@@ -103,7 +103,7 @@ async def _play(url: str, config: CollectConfig, progress: Progress) -> list[Run
     async def one(index: int, episodes: int) -> RunSummary:
         done = 0
 
-        def tick(_: int, result: Any) -> None:
+        def tick(_: int, result: EpisodeResult) -> None:
             nonlocal done
             done += 1
             progress(f"[collect] operator {index}: episode {done}/{episodes} {result.outcome}"

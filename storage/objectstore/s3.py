@@ -11,10 +11,15 @@ import io
 from collections.abc import Callable, Iterator
 from datetime import UTC
 from pathlib import Path
-from typing import Any, BinaryIO, TypeVar
+from typing import TYPE_CHECKING, Any, BinaryIO, TypeVar
 
 from storage.errors import ObjectNotFoundError, ObjectStoreError
 from storage.objectstore.base import ObjectInfo, ObjectStore, validate_key, validate_prefix
+
+if TYPE_CHECKING:  # the stubs (boto3-stubs[s3], a dev dependency) are read by mypy only
+    from botocore.exceptions import ClientError
+    from botocore.response import StreamingBody
+    from mypy_boto3_s3 import S3Client
 
 T = TypeVar("T")
 _MISSING_CODES = frozenset({"404", "NoSuchKey", "NotFound"})
@@ -38,7 +43,7 @@ class S3ObjectStore(ObjectStore):
         aws_access_key_id: str | None = None,
         aws_secret_access_key: str | None = None,
         create_bucket: bool = False,
-        client: Any | None = None,
+        client: S3Client | None = None,
     ) -> None:
         if not bucket or "/" in bucket:
             raise ObjectStoreError(f"not an S3 bucket name: {bucket!r}")
@@ -174,7 +179,7 @@ class S3ObjectStore(ObjectStore):
 class _StreamingReader(io.RawIOBase):
     """botocore's StreamingBody as a raw stream, so it can be buffered and used with ``with``."""
 
-    def __init__(self, body: Any) -> None:
+    def __init__(self, body: StreamingBody) -> None:
         self._body = body
 
     def readable(self) -> bool:
@@ -196,5 +201,5 @@ class _StreamingReader(io.RawIOBase):
         super().close()
 
 
-def _code(exc: Any) -> str:
+def _code(exc: ClientError) -> str:
     return str(exc.response.get("Error", {}).get("Code", ""))
