@@ -107,6 +107,9 @@ class ResetRequest(BaseModel):
 
 
 class EpisodeOut(BaseModel):
+    """An episode of a session's detail: this server's live record of it, or for a session of
+    an earlier run what the index holds; `GET /api/v1/episodes` lists `IndexedEpisode`s."""
+
     index: int
     seed: int | None = Field(description="None only in an index row written without one.")
     status: EpisodeStatus

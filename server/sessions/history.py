@@ -28,6 +28,9 @@ from storage.db.models import CollectionSession, EpisodeRow, Operator
 
 @dataclass(frozen=True)
 class PastEpisode:
+    """An episode of a session this process does not run, read from the index (`EpisodeRow`)
+    for a session's detail (`server.api.schemas.EpisodeOut`)."""
+
     index: int
     seed: int | None
     status: EpisodeStatus

@@ -33,7 +33,11 @@ from server.api.params import (
     matching,
 )
 from storage.db import (
+    ControlSegment,
     EpisodeFilter,
+    EpisodeRow,
+    EventRow,
+    Transaction,
     count_episodes,
     get_episode,
     list_control_segments,
@@ -46,6 +50,9 @@ router = APIRouter(prefix="/episodes", tags=["episodes"])
 
 
 class IndexedEpisode(BaseModel):
+    """An episode as the database index holds it (`storage.db.EpisodeRow`), across sessions and
+    server runs; a session's detail lists its episodes as `EpisodeOut` instead."""
+
     id: str = Field(json_schema_extra={"format": "uuid"})
     session_id: str = Field(json_schema_extra={"format": "uuid"})
     index: int
@@ -103,10 +110,10 @@ class EpisodePage(BaseModel):
     offset: int
 
 
-def _out(row: Any) -> IndexedEpisode:
+def _out(row: EpisodeRow) -> IndexedEpisode:
     return IndexedEpisode(
         id=str(row.id), session_id=str(row.session_id), index=row.index_in_session,
-        task=row.task, robot=row.robot, mode=row.mode, seed=row.seed, status=str(row.status),
+        task=row.task, robot=row.robot, mode=row.mode, seed=row.seed, status=row.status,
         failure_reason=row.failure_reason, steps=row.step_count,
         sim_duration_s=row.sim_duration_s, recording_key=row.recording_key,
         started_at=row.started_at, ended_at=row.ended_at,
@@ -162,7 +169,7 @@ async def list_indexed_episodes(
     except InvalidValueError as exc:
         raise invalid(["query"], str(exc)) from None
 
-    def query() -> tuple[list[Any], int]:
+    def query() -> tuple[list[EpisodeRow], int]:
         with database.read() as tx:
             return list_episodes(tx, criteria), count_episodes(tx, criteria)
 
@@ -170,7 +177,7 @@ async def list_indexed_episodes(
     return EpisodePage(items=[_out(r) for r in rows], total=total, limit=limit, offset=offset)
 
 
-def _load_episode(tx: Any, episode_id: str) -> Any:
+def _load_episode(tx: Transaction, episode_id: str) -> EpisodeRow:
     """The episode row, or the HTTP error an unknown id deserves."""
     try:
         return get_episode(tx, episode_id)
@@ -186,7 +193,7 @@ def _load_episode(tx: Any, episode_id: str) -> Any:
 async def get_indexed_episode(episode_id: EpisodeId, database: DatabaseDep) -> EpisodeDetail:
     """One episode with its control segments, in order."""
 
-    def query() -> tuple[Any, list[Any]]:
+    def query() -> tuple[EpisodeRow, list[ControlSegment]]:
         with database.read() as tx:
             row = _load_episode(tx, episode_id)
             return row, list_control_segments(tx, row.id)
@@ -220,7 +227,7 @@ async def list_episode_events(
 ) -> EventPage:
     """The episode's events in the order they happened (``kind``: only those of that kind)."""
 
-    def query() -> list[Any]:
+    def query() -> list[EventRow]:
         with database.read() as tx:
             row = _load_episode(tx, episode_id)
             return list_events(tx, episode_id=row.id, kind=kind)
