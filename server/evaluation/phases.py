@@ -20,6 +20,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from protocol.vocabulary import ControlSource
 from server.evaluation.errors import EvaluationError
 from server.evaluation.records import EpisodeRecord
 from storage.recording import RecordingError, read_meta
@@ -48,7 +49,7 @@ def split_phases(runs: Sequence[ControlRun], control_hz: float) -> dict[str, flo
     for i, run in enumerate(runs):
         if run.source.startswith("policy:"):
             phase = "policy"
-        elif run.source == "hold":
+        elif run.source == ControlSource.HOLD:
             phase = "hold"
         elif i < first:
             phase = "approach"

@@ -18,17 +18,19 @@ from typing import Any
 
 import numpy as np
 
+from protocol.vocabulary import ControlSource
 from storage.export.errors import ExportError, MissingDependencyError
 from storage.recording.reader import iter_steps, read_events, read_recording_info
+from storage.recording.step import is_intervention
 
 APPLICATION_ID = "tandem_episode"
 #: Point colours per control source (RGB), so a glance shows who drove.
 SOURCE_COLOURS: dict[str, tuple[int, int, int]] = {
-    "human": (66, 135, 245),
-    "human:correction": (245, 166, 35),
-    "policy:grasp": (46, 204, 113),
-    "policy:task": (155, 89, 182),
-    "hold": (149, 165, 166),
+    ControlSource.HUMAN: (66, 135, 245),
+    ControlSource.HUMAN_CORRECTION: (245, 166, 35),
+    ControlSource.POLICY_GRASP: (46, 204, 113),
+    ControlSource.POLICY_TASK: (155, 89, 182),
+    ControlSource.HOLD: (149, 165, 166),
 }
 
 
@@ -82,7 +84,7 @@ def _log_episode(rec: Any, path: Path) -> int:
             rec.log("provenance/switch_prob", rr.Scalars(float(step.switch_prob)))
         if step.latency_ms is not None:
             rec.log("provenance/latency_ms", rr.Scalars(float(step.latency_ms)))
-        human = step.control_source.startswith("human")
+        human = is_intervention(step.control_source)
         rec.log("provenance/intervention", rr.Scalars(1.0 if human else 0.0))
         if previous != (step.control_source, step.trigger):
             rec.log("provenance/control", rr.TextLog(

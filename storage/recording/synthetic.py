@@ -11,6 +11,7 @@ import time
 
 import numpy as np
 
+from protocol.vocabulary import ControlSource, TriggerKind
 from storage.recording.step import EpisodeMeta, StepRecord
 
 SYNTHETIC_JOINTS = 13
@@ -35,12 +36,13 @@ def synthetic_step(index: int, rng: np.random.Generator, *, joints: int = SYNTHE
     qpos = rng.standard_normal(joints).astype(np.float32)
     quat = rng.standard_normal(4)
     quat /= np.linalg.norm(quat)
+    human = index % 50 < 40  # four fifths teleoperated, a fifth under the grasp policy
     return StepRecord(
         episode_step=index,
         sim_time=index / 30.0,
         wall_time_ns=time.time_ns(),
-        control_source="human" if index % 50 < 40 else "policy:grasp",
-        trigger="manual" if index % 50 < 40 else "switcher",
+        control_source=ControlSource.HUMAN if human else ControlSource.POLICY_GRASP,
+        trigger=TriggerKind.MANUAL if human else TriggerKind.SWITCHER,
         operator_seq=index,
         operator_client_time=time.time(),
         operator_input={"type": "hand", "seq": index,
