@@ -26,7 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
+from server.arbiter import Signal
 from server.sessions.reconcile import reconcile_file, reconcile_session, recording_key
+from server.worker.events import ControlChanged, EpisodeStarted, RecordingClosed, SessionEvent
 from storage.db import (
     Database,
     append_control_segment,
@@ -47,7 +49,6 @@ if TYPE_CHECKING:
 
     from server.api.schemas import SessionCreate
     from server.sessions.session import EpisodeInfo, LiveSession
-    from server.worker.messages import WorkerEvent
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -196,37 +197,36 @@ class DatabaseJournal:
 
         self._submit(end)
 
-    def event(self, session: LiveSession, event: WorkerEvent) -> None:
+    def event(self, session: LiveSession, event: SessionEvent) -> None:
         rows = self._rows.get(session.id)
         if rows is None:
             return
-        data = dict(event.data)
+        payload = event.payload()  # now: the writer thread runs it later
 
         def record(tx: Session) -> None:
             row = rows.episodes.get(event.episode) if event.episode is not None else None
-            if event.kind == "episode_start" and row is not None:
-                control = data.get("control") or {}
-                if control:
-                    append_control_segment(tx, row.id, source=control["source"],
-                                           trigger=control["trigger"], start_step=0,
-                                           start_sim_time=control.get("sim_time"))
-            if event.kind == "control":
-                if row is not None and row.running and data.get("signal") != "episode_over":
+            if isinstance(event, EpisodeStarted) and row is not None:
+                control = event.control
+                append_control_segment(tx, row.id, source=control.source.value,
+                                       trigger=control.trigger, start_step=0,
+                                       start_sim_time=control.sim_time)
+            if isinstance(event, ControlChanged):
+                if row is not None and row.running and event.signal != Signal.EPISODE_OVER:
                     # The rest of the change (arbiter state, versions, switch threshold) goes
                     # in the event's payload, so the index holds what the recording holds.
-                    details = {k: v for k, v in data.items() if k not in CONTROL_CORE_FIELDS}
-                    append_control_segment(tx, row.id, source=data["source"],
-                                           trigger=data["trigger"], start_step=event.step or 0,
-                                           start_sim_time=data.get("sim_time"), details=details)
+                    details = {k: v for k, v in payload.items() if k not in CONTROL_CORE_FIELDS}
+                    append_control_segment(tx, row.id, source=event.source.value,
+                                           trigger=event.trigger, start_step=event.step or 0,
+                                           start_sim_time=event.sim_time, details=details)
                 return
-            if event.kind == "recording_closed" and data.get("path"):
-                path = Path(data["path"])
+            if isinstance(event, RecordingClosed) and event.totals is not None:
+                path = Path(event.totals.path)
                 if row is not None:  # the file is the truth: the index follows it
                     reconcile_file(tx, row.id, path)
                 self.publish(session.id, path)
             append_event(tx, kind=event.kind, session_id=session.id,
                          episode_id=row.id if row is not None else None, step=event.step,
-                         payload=data)
+                         payload=payload)
 
         self._submit(record)
 

@@ -20,6 +20,13 @@ from server.policies.resolver import SessionPolicies
 from server.sessions.journal import Journal
 from server.sessions.seat import OperatorSeat
 from server.settings import TandemSettings
+from server.worker.events import (
+    EpisodeEnded,
+    EpisodeStarted,
+    OperatorConnected,
+    OperatorDisconnected,
+    WorkerEvent,
+)
 from server.worker.handle import WorkerHandle
 from server.worker.messages import (
     SAMPLE_SLOT,
@@ -33,7 +40,6 @@ from server.worker.messages import (
     OperatorSample,
     StateUpdate,
     WorkerConfig,
-    WorkerEvent,
     WorkerFatal,
     WorkerReady,
 )
@@ -221,18 +227,17 @@ class LiveSession:
 
     def operator_connected(self, connection_id: int, resumed: bool) -> None:
         self.worker.send(OperatorPresence(True, connection_id=connection_id))
-        self._journal_operator("operator_connected", {"connection": connection_id,
-                                                      "resumed": resumed})
+        self.journal.event(self, OperatorConnected(self._running_index(), connection_id,
+                                                   resumed, time.time()))
 
     def operator_disconnected(self, connection_id: int) -> None:
         self.worker.send(OperatorPresence(False, connection_id=connection_id))
-        self._journal_operator("operator_disconnected", {"connection": connection_id})
+        self.journal.event(self, OperatorDisconnected(self._running_index(), connection_id,
+                                                      time.time()))
 
-    def _journal_operator(self, kind: str, data: dict[str, Any]) -> None:
+    def _running_index(self) -> int | None:
         current = self.current_episode
-        running = current is not None and current.status == "running"
-        self.journal.event(self, WorkerEvent(kind, None, current.index if running else None,
-                                             data, time.time()))
+        return current.index if current is not None and current.status == "running" else None
 
     def forward_device(self, message: Any, connection_id: int) -> None:
         self.worker.send(OperatorPresence(True, device=message, connection_id=connection_id))
@@ -272,7 +277,7 @@ class LiveSession:
             self.journal.event(self, message)
             if connection is not None:
                 connection.event(message.kind, step=message.step, episode=message.episode,
-                                 data=message.data)
+                                 data=message.payload())
         elif isinstance(message, OperatorNotice):
             if connection is not None:
                 connection.send(ErrorMessage(seq=0, t=0.0, code=message.code,
@@ -300,20 +305,18 @@ class LiveSession:
                       message.traceback)
 
     def _track_episode(self, event: WorkerEvent) -> None:
-        if event.kind == "episode_start" and event.episode is not None:
-            info = EpisodeInfo(event.episode, int(event.data.get("seed", 0)), started_at=_now(),
-                               reset_options=dict(event.data.get("reset_options") or {}))
+        if isinstance(event, EpisodeStarted):
+            info = EpisodeInfo(event.episode, event.seed, started_at=_now(),
+                               reset_options=dict(event.reset_options))
             self.episodes.append(info)
             self.journal.episode_started(self, info)
-        elif event.kind == "episode_end":
-            info = self.current_episode
-            if info is not None and info.index == event.episode:
-                info.status = str(event.data.get("outcome", "aborted"))
-                info.reason = event.data.get("reason")
-                info.steps = int(event.data.get("steps", 0))
-                info.sim_time = event.data.get("sim_time")
-                info.ended_at = _now()
-                self.journal.episode_ended(self, info)
+        elif isinstance(event, EpisodeEnded):
+            current = self.current_episode
+            if current is not None and current.index == event.episode:
+                current.status, current.reason = event.outcome, event.reason
+                current.steps, current.sim_time = event.steps, event.sim_time
+                current.ended_at = _now()
+                self.journal.episode_ended(self, current)
 
     def _on_worker_exit(self, exit_code: int | None) -> None:
         if self.status == SessionStatus.ENDED:

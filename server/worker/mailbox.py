@@ -36,7 +36,8 @@ class InputMailbox:
         self._server_gone = False
         self._wakeup = threading.Event()
         self.replaced_samples = 0
-        """Samples overwritten before the loop saw them (operator streams above the control rate)."""
+        """Samples overwritten before the loop saw them (an operator streaming above the
+        control rate)."""
 
     def deliver(self, message: Any) -> None:
         """Called from the reader thread for every message from the server."""

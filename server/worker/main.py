@@ -55,7 +55,7 @@ def worker_main(config: WorkerConfig, inbox: Connection, outbox: Connection) -> 
     try:
         import torch
 
-        from server.worker.runtime import SessionRuntime
+        from server.worker.build import build_runtime
         from server.worker.teleop import TeleopMapper
         from sim.workcell import Workcell
 
@@ -63,7 +63,7 @@ def worker_main(config: WorkerConfig, inbox: Connection, outbox: Connection) -> 
         workcell = Workcell(config.task, config.robot)
         mapper = TeleopMapper(workcell.spec, 1.0 / workcell.control_hz)
         mapper.warm_up()
-        runtime = SessionRuntime(config, workcell, mapper, writer)
+        runtime = build_runtime(config, workcell, mapper, writer)  # policies, first scene
         writer.send(WorkerReady(
             pid=os.getpid(), joint_names=list(workcell.spec.action_joint_names),
             control_hz=workcell.control_hz, alignments=mapper.alignments(),

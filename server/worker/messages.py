@@ -2,16 +2,19 @@
 
 Operator messages are forwarded already decoded and validated (`protocol` models), stamped with
 the server's receive time on `time.monotonic()` — CLOCK_MONOTONIC is one clock for every process
-on the machine, so the worker can difference it against its own actuation time.
+on the machine, so the worker can difference it against its own actuation time. The session's
+events (episode start and end, control changes, closed recordings) are typed one per kind in
+`server.worker.events`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Literal
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol
 
 from protocol import Alignment, ControllerInput, DeviceInfo, HandInput, Intent, State
 from protocol.limits import Limits
+from server.worker.events import WorkerEvent
 
 SAMPLE_SLOT = "operator-sample"
 STATE_SLOT = "state"
@@ -116,17 +119,6 @@ class StateUpdate:
 
 
 @dataclass(frozen=True)
-class WorkerEvent:
-    """A session event (episode start/end, control change, ...), for the operator and the index."""
-
-    kind: str
-    step: int | None
-    episode: int | None
-    data: dict[str, Any] = field(default_factory=dict)
-    wall_time: float = 0.0  # time.time() when it happened
-
-
-@dataclass(frozen=True)
 class OperatorNotice:
     """A non-fatal error for the operator (e.g. an intent the current mode does not support)."""
 
@@ -173,3 +165,35 @@ class WorkerFatal:
 
     message: str
     traceback: str
+
+
+WorkerMessage = (WorkerReady | StateUpdate | WorkerEvent | OperatorNotice | CommandResult
+                 | LoopReport | WorkerFatal)
+"""Everything a worker sends the server."""
+
+
+class Outlet(Protocol):
+    """Where the worker's messages go (the pipe to the server, or a list in tests)."""
+
+    def send(self, message: WorkerMessage, coalesce: str | None = None) -> None: ...
+
+
+__all__ = [
+    "SAMPLE_SLOT",
+    "STATE_SLOT",
+    "Command",
+    "CommandKind",
+    "CommandResult",
+    "LoopReport",
+    "OperatorIntent",
+    "OperatorNotice",
+    "OperatorPresence",
+    "OperatorSample",
+    "Outlet",
+    "StateUpdate",
+    "WorkerConfig",
+    "WorkerEvent",
+    "WorkerFatal",
+    "WorkerMessage",
+    "WorkerReady",
+]

@@ -2,19 +2,30 @@
 
 `EpisodeRecorder.write` is already non-blocking and bounded; its `close` drains and fsyncs, which
 can take a while, so recordings are closed on a thread of their own and the loop goes on.
+`episode_meta` and `step_record` say what a recording holds of an episode and of each step.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
+import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from protocol import ControlSource
+from server.worker.episode import Episode
+from server.worker.events import Outcome, ResetOptions
+from server.worker.messages import OperatorSample, WorkerConfig
+from server.worker.scene import Capture
+from sim.registry import env_id
+from sim.workcell import Observation
 from storage.recording import EpisodeMeta, EpisodeRecorder, RecordingSummary, StepRecord
+from storage.recording.ids import episode_recording_id
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +52,7 @@ class EpisodeRecording:
     def write(self, step: StepRecord) -> bool:
         return self._recorder.write(step)
 
-    def event(self, kind: str, step: int, payload: dict[str, Any] | None = None) -> None:
+    def event(self, kind: str, step: int, payload: dict[str, object] | None = None) -> None:
         self._recorder.event(kind, step, payload)
 
     @property
@@ -50,7 +61,7 @@ class EpisodeRecording:
 
     def close_in_background(
         self,
-        outcome: str,
+        outcome: Outcome,
         reason: str | None,
         final_env_state: dict[str, np.ndarray] | None,
         on_done: Callable[[RecordingSummary | None, str | None], None],
@@ -68,3 +79,53 @@ class EpisodeRecording:
         thread = threading.Thread(target=close, name=f"close-{self.episode_id}", daemon=True)
         thread.start()
         return thread
+
+
+@dataclass(frozen=True)
+class StepAnnotation:
+    """What the control mode adds to a step's record (nothing, in teleop)."""
+
+    policy_proposal: np.ndarray | None = None
+    """The policy's proposal, also while the human drives (the DAgger label)."""
+    switch_prob: float | None = None
+    policy_version: str | None = None
+    switcher_version: str | None = None
+
+
+def episode_meta(config: WorkerConfig, episode: Episode, obs: Observation, *,
+                 reset_options: ResetOptions, device: str | None, action_joint_names: list[str],
+                 agent_uid: str, control_hz: float, camera: dict[str, list[float]]
+                 ) -> EpisodeMeta:
+    """The recording's header: seed and reset options with the env id reproduce the scene."""
+    return EpisodeMeta(
+        episode_id=episode_recording_id(config.session_id, episode.index),
+        session_id=config.session_id, task=config.task, env_id=env_id(config.task),
+        robot=config.robot, mode=config.mode, control_mode="pd_joint_pos", control_hz=control_hz,
+        joint_names=list(obs.joint_names), seed=episode.seed, reset_options=dict(reset_options),
+        env_kwargs={"robot_uids": agent_uid, "object_split": "train"},
+        operator_id=config.operator, device=device,
+        max_episode_steps=int(config.episode_time_limit_s * control_hz),
+        extra={"action_joint_names": list(action_joint_names), "episode_index": episode.index,
+               "target_object": obs.target_object, "camera": camera},
+    )
+
+
+def step_record(*, episode_step: int, before: Observation, action: np.ndarray,
+                source: ControlSource, trigger: str, applied: OperatorSample | None,
+                annotation: StepAnnotation, latency_ms: float | None, captured: Capture
+                ) -> StepRecord:
+    """One step as recorded: the observation it acted on (`before`), with what it captured of
+    it, who drove and why, the operator input it applied and the action."""
+    message = applied.message if applied is not None else None
+    return StepRecord(
+        episode_step=episode_step, sim_time=before.sim_time, wall_time_ns=time.time_ns(),
+        control_source=source.value, trigger=trigger,
+        operator_seq=message.seq if message is not None else None,
+        operator_client_time=message.t if message is not None else None,
+        operator_input=message.model_dump(mode="json") if message is not None else None,
+        action=np.asarray(action, dtype=np.float64).copy(),
+        policy_proposal=annotation.policy_proposal, switch_prob=annotation.switch_prob,
+        policy_version=annotation.policy_version, switcher_version=annotation.switcher_version,
+        latency_ms=latency_ms, qpos=before.qpos, qvel=before.qvel, ee_pose=before.ee_pose,
+        object_poses=before.objects, points=captured.points, env_state=captured.env_state,
+    )

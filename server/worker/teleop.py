@@ -21,6 +21,8 @@ thumb-index pinch (device ``pinch`` if sent, else fingertip distance) closes the
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from protocol import Alignment, ControllerInput, HandInput
@@ -32,6 +34,9 @@ from sim.teleop.clutch import ClutchConfig, ClutchMapping, WorkspaceBox
 from sim.teleop.ik import ArmIK
 from sim.teleop.transforms import pose_from_position_quaternion
 from sim.teleop.trigger import TriggerMapping
+
+if TYPE_CHECKING:
+    from sim.teleop.retarget import HandRetargeter
 
 GRIP_ENGAGE_THRESHOLD = 0.5
 # Robot base frame box the EE target is clamped into: covers every task's objects and goals
@@ -55,7 +60,8 @@ class TeleopMapper:
         self.workspace = workspace
         self.ik = ArmIK.for_robot(spec.name)
         self.trigger = TriggerMapping.for_robot(spec.name)
-        self._retargeter = None  # built on the first tracked-hand sample (~1 s of set-up)
+        # Built on the first tracked-hand sample (~1 s of set-up), or by `warm_up`.
+        self._retargeter: HandRetargeter | None = None
         self.frame = "y_up"
         self.clutch = self._new_clutch()
         self._latched = False
@@ -99,7 +105,7 @@ class TeleopMapper:
     def set_clutch_latch(self, engaged: bool) -> None:
         self._latched = engaged
 
-    def release(self) -> None:
+    def open_clutch(self) -> None:
         """Open the clutch (a hold); the latch stays, so it re-engages when input returns."""
         self.clutch.release()
 
@@ -115,11 +121,14 @@ class TeleopMapper:
         self._command = np.asarray(command, dtype=np.float64).copy()
         self.clutch.release()
 
-    def hold_hand(self, hand_q: np.ndarray | None) -> None:
-        """Keep the hand at `hand_q` whatever the operator does (a held grasp); None frees it."""
-        self._held_hand = None if hand_q is None else np.asarray(hand_q, dtype=np.float64).copy()
-        if self._held_hand is not None:
-            self._command[self._n_arm:] = self._held_hand
+    def hold_hand(self) -> None:
+        """Keep the hand at its commanded posture whatever the operator does (a held grasp,
+        after `adopt` took the policy's hand)."""
+        self._held_hand = self._command[self._n_arm:].copy()
+
+    def free_hand(self) -> None:
+        """The operator's hand drives the hand again."""
+        self._held_hand = None
 
     @property
     def hand_held(self) -> bool:

@@ -51,10 +51,11 @@ class SteppedGrasp:
                  target_object: str, *, control_dt: float,
                  timeout_s: float = DEFAULT_TIMEOUT_S) -> None:
         if not math.isclose(control_dt, shaper.dt, rel_tol=1e-9):
-            raise GraspSetupError(f"control_dt {control_dt} s is not the grasp plan's control period "
-                             f"{shaper.dt} s")
+            raise GraspSetupError(f"control_dt {control_dt} s is not the grasp plan's control "
+                                  f"period {shaper.dt} s")
         if not (math.isfinite(timeout_s) and timeout_s > 0.0):
-            raise GraspSetupError(f"timeout_s must be a positive number of seconds, got {timeout_s}")
+            raise GraspSetupError(
+                f"timeout_s must be a positive number of seconds, got {timeout_s}")
         self._run = GraspRun(shaper, grasp, start, target_object, ik=ik)
         self.hand_cmd = np.asarray(start.hand_q, dtype=np.float64).copy()
         self._max_steps = int(timeout_s / control_dt)

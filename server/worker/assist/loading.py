@@ -5,9 +5,10 @@ The grasp policy is required in both assisted modes, the switcher in ``assist-ne
 every step as a label (DAgger) without deciding anything. Paths default to the shipped
 checkpoints (`policies.checkpoints.default_checkpoint_path`); a `WorkerConfig` names others
 when the server resolved the latest registered version from the policy index
-(`server.policies.PolicyResolver`), together with the ``kind@version`` label every step records.
-Without a label a shipped checkpoint records ``kind@shipped+<sha256[:8]>`` and any other file its content
-hash (``kind-<sha256[:12]>``), so a recording always names the exact model.
+(`server.policies.PolicyResolver`), together with the ``kind@version`` label every step
+records. Without a label a shipped checkpoint records ``kind@shipped+<sha256[:8]>`` and any
+other file its content hash (``kind-<sha256[:12]>``), so a recording always names the exact
+model.
 
 `missing_checkpoints` names missing files and the command that makes them; the REST API refuses
 a session whose policies cannot load before it spawns a worker (through the resolver, which

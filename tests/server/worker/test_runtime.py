@@ -5,12 +5,20 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import pytest
 
 from protocol import ControllerInput, Intent, Limits, Pose
+from server.worker.build import build_runtime
+from server.worker.events import (
+    ControlChanged,
+    EpisodeEnded,
+    EpisodeStarted,
+    RecordingClosed,
+    WorkerEvent,
+)
 from server.worker.mailbox import MailboxBatch
 from server.worker.messages import (
     Command,
@@ -21,11 +29,12 @@ from server.worker.messages import (
     OperatorSample,
     StateUpdate,
     WorkerConfig,
-    WorkerEvent,
 )
 from server.worker.runtime import SessionRuntime
 from server.worker.teleop import TeleopMapper
 from sim.workcell import Workcell
+
+E = TypeVar("E", bound=WorkerEvent)
 
 
 class Collector:
@@ -37,8 +46,11 @@ class Collector:
     def send(self, message: Any, coalesce: str | None = None) -> None:
         self.messages.append(message)
 
-    def events(self, kind: str) -> list[WorkerEvent]:
-        return [m for m in self.messages if isinstance(m, WorkerEvent) and m.kind == kind]
+    def events(self, kind: type[E]) -> list[E]:
+        return [m for m in self.messages if isinstance(m, kind)]
+
+    def controls(self) -> list[ControlChanged]:
+        return self.events(ControlChanged)
 
     def last_state(self) -> Any:
         return next(m.state for m in reversed(self.messages) if isinstance(m, StateUpdate))
@@ -63,7 +75,7 @@ def make_runtime(workcell: Workcell, mapper: TeleopMapper, tmp_path: Path | None
                 "mode": "teleop", "seed": 3, "limits": Limits(), "episode_time_limit_s": 60.0,
                 "recordings_dir": str(tmp_path) if tmp_path is not None else None,
                 "record_points": 32, **config}
-    runtime = SessionRuntime(WorkerConfig(**settings), workcell, mapper, outlet)
+    runtime = build_runtime(WorkerConfig(**settings), workcell, mapper, outlet)
     runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],
                               commands=[Command("start", 1)]))
     return runtime, outlet
@@ -88,15 +100,15 @@ class Operator:
 
 
 def ee(runtime: SessionRuntime) -> np.ndarray:
-    return runtime.obs.ee_pose[:3].copy()
+    return runtime.scene.obs.ee_pose[:3].copy()
 
 
 def test_start_begins_episode_zero_with_the_session_seed(workcell, mapper) -> None:
     _, outlet = make_runtime(workcell, mapper, None)
-    start = outlet.events("episode_start")
-    assert [(e.episode, e.data["seed"]) for e in start] == [(0, 3)]
-    assert start[0].data["control"] == {"source": "hold", "trigger": "failure:no_input",
-                                        "sim_time": 0.0}
+    start = outlet.events(EpisodeStarted)
+    assert [(e.episode, e.seed, e.episode_id) for e in start] == [(0, 3, "test-0000")]
+    assert start[0].control.payload() == {"source": "hold", "trigger": "failure:no_input",
+                                          "sim_time": 0.0}
     assert any(isinstance(m, CommandResult) and m.ok for m in outlet.messages)
 
 
@@ -127,17 +139,17 @@ def test_stale_input_and_disconnect_hold_the_robot(workcell, mapper) -> None:
     operator = Operator()
     for i in range(10):
         runtime.tick(MailboxBatch(operator.controller([0.0, 0.003 * i, 0.0])))
-    assert runtime.arbiter.source == "human"
+    assert runtime.control.source == "human"
     old = operator.controller([0.0, 0.3, 0.0], age_s=0.25)  # older than stale_input_ms
     before = runtime.mapper.hold()
     runtime.tick(MailboxBatch(old))
-    assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("hold", "failure:stale_input")
+    assert (runtime.control.source, runtime.control.trigger) == ("hold", "failure:stale_input")
     np.testing.assert_array_equal(runtime.mapper.hold(), before)  # the command did not change
     assert outlet.last_state().echo_seq is None and not runtime.mapper.clutch_engaged
     runtime.tick(MailboxBatch(operator.controller([0.0, 0.3, 0.0]),
                               presence=[OperatorPresence(False, connection_id=1)]))
-    assert runtime.arbiter.trigger == "failure:operator_disconnected"
-    controls = [e.data["trigger"] for e in outlet.events("control")]
+    assert runtime.control.trigger == "failure:operator_disconnected"
+    controls = [e.trigger for e in outlet.controls()]
     assert controls == ["manual", "failure:stale_input", "failure:operator_disconnected"]
 
 
@@ -153,7 +165,7 @@ def test_input_comes_back_without_a_jump(workcell, mapper) -> None:
     # The operator's hand is 20 cm elsewhere when input returns: the clutch re-anchors there.
     for _ in range(5):
         runtime.tick(MailboxBatch(operator.controller([0.2, 0.2, 0.2])))
-    assert runtime.arbiter.source == "human"
+    assert runtime.control.source == "human"
     assert np.abs(ee(runtime) - held).max() < 5e-3
 
 
@@ -180,10 +192,10 @@ def test_intents_end_and_start_episodes(workcell, mapper) -> None:
     runtime.tick(MailboxBatch(None, intents=[operator.intent("reset")]))
     runtime.tick(MailboxBatch(None, intents=[operator.intent("mark_success"),
                                              operator.intent("take_over")]))
-    ends = [(e.episode, e.data["outcome"], e.data["reason"]) for e in outlet.events("episode_end")]
+    ends = [(e.episode, e.outcome, e.reason) for e in outlet.events(EpisodeEnded)]
     assert ends == [(0, "aborted", "reset"), (1, "aborted", "operator_end"),
                     (2, "succeeded", "operator_mark")]
-    starts = [(e.episode, e.data["seed"]) for e in outlet.events("episode_start")]
+    starts = [(e.episode, e.seed) for e in outlet.events(EpisodeStarted)]
     assert starts == [(0, 3), (1, 4), (2, 5)]
     notices = [m.code for m in outlet.messages if isinstance(m, OperatorNotice)]
     assert notices == ["no_episode", "not_available"]
@@ -193,23 +205,22 @@ def test_pause_freezes_the_simulation(workcell, mapper) -> None:
     runtime, _ = make_runtime(workcell, mapper, None)
     runtime.tick(MailboxBatch(None))
     runtime.tick(MailboxBatch(None, commands=[Command("pause", 2)]))
-    paused_at = runtime.obs.step
+    paused_at = runtime.scene.obs.step
     for _ in range(3):
         runtime.tick(MailboxBatch(None))
-    assert runtime.obs.step == paused_at
-    assert runtime.arbiter.trigger == "manual"
+    assert runtime.scene.obs.step == paused_at
+    assert runtime.control.trigger == "manual"
     runtime.tick(MailboxBatch(None, commands=[Command("resume", 3)]))
-    assert runtime.obs.step == paused_at + 1
+    assert runtime.scene.obs.step == paused_at + 1
 
 
 def test_the_time_limit_fails_the_episode(workcell, mapper) -> None:
     runtime, outlet = make_runtime(workcell, mapper, None, episode_time_limit_s=0.25)
     for _ in range(8):
         runtime.tick(MailboxBatch(None))
-    ends = outlet.events("episode_end")
-    assert [(e.data["outcome"], e.data["reason"], e.data["steps"]) for e in ends] == [
-        ("failed", "timeout", 5)]
-    assert runtime.obs.step == 5  # nothing steps between episodes
+    ends = outlet.events(EpisodeEnded)
+    assert [(e.outcome, e.reason, e.steps) for e in ends] == [("failed", "timeout", 5)]
+    assert runtime.scene.obs.step == 5  # nothing steps between episodes
 
 
 def test_every_step_is_recorded_with_its_provenance(workcell, mapper, tmp_path) -> None:
@@ -221,9 +232,10 @@ def test_every_step_is_recorded_with_its_provenance(workcell, mapper, tmp_path) 
         runtime.tick(MailboxBatch(operator.controller([0.0, 0.002 * i, 0.0], trigger=0.5)))
     runtime.tick(MailboxBatch(None, commands=[Command("end", 9)]))
     runtime.join_recordings()
-    closed = outlet.events("recording_closed")
-    assert closed and closed[0].data["error"] is None and closed[0].data["steps_written"] == 7
-    meta, steps, events = read_episode(closed[0].data["path"])
+    closed = outlet.events(RecordingClosed)
+    totals = closed[0].totals if closed else None
+    assert closed[0].error is None and totals is not None and totals.steps_written == 7
+    meta, steps, events = read_episode(totals.path)
     steps = list(steps)
     assert meta.seed == 3 and meta.task == "pick_place" and meta.episode_id == "test-0000"
     assert [s.control_source for s in steps] == ["hold"] + ["human"] * 6
@@ -243,7 +255,7 @@ def test_a_hand_tracked_with_low_confidence_holds_the_robot(workcell, mapper) ->
     keypoints = [[0.0, 0.0, 0.0]] * 21  # never retargeted: the confidence check comes first
     lost = HandInput(seq=1, t=0.0, wrist=Pose(p=[0, 0, 0]), keypoints=keypoints, confidence=0.1)
     runtime.tick(MailboxBatch(OperatorSample(lost, time.monotonic())))
-    assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("hold", "failure:tracking_lost")
+    assert (runtime.control.source, runtime.control.trigger) == ("hold", "failure:tracking_lost")
 
 
 def test_an_object_the_camera_cannot_see_is_recorded_without_points(tmp_path) -> None:
@@ -252,7 +264,8 @@ def test_an_object_the_camera_cannot_see_is_recorded_without_points(tmp_path) ->
     from storage.recording import read_episode
 
     # A camera looking at the sky sees no point of the object, through the real point-cloud code.
-    blind = Workcell("pick_place", camera_spec=CameraSpec(eye=(0.0, 0.0, 1.0), target=(0.0, 0.0, 2.0)))
+    sky = CameraSpec(eye=(0.0, 0.0, 1.0), target=(0.0, 0.0, 2.0))
+    blind = Workcell("pick_place", camera_spec=sky)
     try:
         blind.reset(seed=3)
         with pytest.raises(PointCloudError):
@@ -264,9 +277,10 @@ def test_an_object_the_camera_cannot_see_is_recorded_without_points(tmp_path) ->
             runtime.tick(MailboxBatch(operator.controller([0.0, 0.002 * i, 0.0])))
         runtime.tick(MailboxBatch(None, commands=[Command("end", 9)]))
         runtime.join_recordings()
-        closed = outlet.events("recording_closed")
-        assert closed and closed[0].data["error"] is None
-        _, steps, _ = read_episode(closed[0].data["path"])
+        closed = outlet.events(RecordingClosed)
+        totals = closed[0].totals if closed else None
+        assert closed[0].error is None and totals is not None
+        _, steps, _ = read_episode(totals.path)
         steps = list(steps)
         assert len(steps) == 4 and all(s.points is None for s in steps)
         assert [s.control_source for s in steps] == ["hold", "human", "human", "human"]
@@ -282,16 +296,18 @@ def test_a_held_out_session_draws_every_episode_from_the_held_out_split(workcell
     for _ in range(2):
         runtime.tick(MailboxBatch(None, intents=[operator.intent("reset")]))
     # A reset that names its own object replaces the session's split instead of mixing with it.
-    runtime.tick(MailboxBatch(None, commands=[Command("reset", 7, options={"object_id": "cylinder_00"})]))
-    starts = outlet.events("episode_start")
-    assert [e.data["reset_options"] for e in starts] == [{"object_split": "held_out"}] * 3 + [
+    runtime.tick(MailboxBatch(None, commands=[
+        Command("reset", 7, options={"object_id": "cylinder_00"})]))
+    starts = outlet.events(EpisodeStarted)
+    assert [e.reset_options for e in starts] == [{"object_split": "held_out"}] * 3 + [
         {"object_id": "cylinder_00"}]
-    held_out = [get_object(e.data["target_object"]).split for e in starts[:3]]
+    held_out = [get_object(e.target_object).split for e in starts[:3]]
     assert held_out == ["held_out"] * 3
-    assert starts[3].data["target_object"] == "cylinder_00"
+    assert starts[3].target_object == "cylinder_00"
 
 
-def test_a_jittered_session_records_where_its_camera_was_each_episode(workcell, mapper, tmp_path) -> None:
+def test_a_jittered_session_records_where_its_camera_was_each_episode(workcell, mapper,
+                                                                     tmp_path) -> None:
     from storage.recording import read_episode
 
     runtime, outlet = make_runtime(workcell, mapper, tmp_path, camera_jitter=0.1)
@@ -299,13 +315,15 @@ def test_a_jittered_session_records_where_its_camera_was_each_episode(workcell, 
     runtime.tick(MailboxBatch(operator.controller([0.0, 0.0, 0.0])))
     runtime.tick(MailboxBatch(None, intents=[operator.intent("reset")]))
     # A reset naming an object replaces the split, not the camera jitter.
-    runtime.tick(MailboxBatch(None, commands=[Command("reset", 7, options={"object_id": "cylinder_00"})]))
+    runtime.tick(MailboxBatch(None, commands=[
+        Command("reset", 7, options={"object_id": "cylinder_00"})]))
     runtime.tick(MailboxBatch(None, commands=[Command("end", 9)]))
     runtime.join_recordings()
-    starts = outlet.events("episode_start")
-    assert [e.data["reset_options"] for e in starts] == [
-        {"camera_jitter": 0.1}, {"camera_jitter": 0.1}, {"object_id": "cylinder_00", "camera_jitter": 0.1}]
-    paths = [e.data["path"] for e in outlet.events("recording_closed")]
+    starts = outlet.events(EpisodeStarted)
+    assert [e.reset_options for e in starts] == [
+        {"camera_jitter": 0.1}, {"camera_jitter": 0.1},
+        {"object_id": "cylinder_00", "camera_jitter": 0.1}]
+    paths = [e.totals.path for e in outlet.events(RecordingClosed) if e.totals is not None]
     cameras = [read_episode(p)[0].extra["camera"] for p in paths]
     assert len(cameras) == 3 and len({tuple(c["eye"]) for c in cameras}) == 3
     mount = np.array([0.965, 0.0, 0.55])  # the camera's mount in the base frame

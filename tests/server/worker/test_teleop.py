@@ -92,7 +92,7 @@ def test_a_clutch_intent_latches_for_a_tracked_hand_until_released(xarm) -> None
 def test_re_engaging_elsewhere_does_not_jump(xarm) -> None:
     mapper = fresh(xarm)
     drive(mapper, lambda s: controller([0.0, 0.03 * s, 0.0]))
-    mapper.release()  # a hold
+    mapper.open_clutch()  # a hold
     before = ee_position(mapper, mapper.hold())
     action = mapper.apply(controller([0.3, -0.2, 0.5]))  # the hand is somewhere else now
     np.testing.assert_allclose(ee_position(mapper, action), before, atol=1e-3)

@@ -14,8 +14,11 @@ from policies.grasp.hand_pose import HandPose
 from protocol import Limits
 from server.worker.assist.controller import AssistController
 from server.worker.assist.planner import GraspPlanner, HeuristicGraspPlanner, PlannedGrasp
+from server.worker.build import build_runtime
+from server.worker.events import RecordingClosed
 from server.worker.mailbox import MailboxBatch
 from server.worker.messages import Command, OperatorPresence, WorkerConfig
+from server.worker.modes import AssistedMode
 from server.worker.runtime import SessionRuntime
 from server.worker.teleop import TeleopMapper
 from sim.workcell import Workcell
@@ -57,9 +60,9 @@ def make_runtime(workcell: Workcell, tmp_path: Path | None, seed: int = 2,
                           recordings_dir=str(tmp_path) if tmp_path is not None else None,
                           record_points=64)
     mapper = TeleopMapper(workcell.spec, 1.0 / workcell.control_hz)
-    runtime = SessionRuntime(config, workcell, mapper, outlet,
-                             assist=AssistController(workcell.spec,
-                                                     planner or HeuristicGraspPlanner()))
+    runtime = build_runtime(config, workcell, mapper, outlet,
+                            assist=AssistController(workcell.spec,
+                                                    planner or HeuristicGraspPlanner()))
     runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],
                               commands=[Command("start", 1)]))
     operator = Operator()
@@ -74,7 +77,7 @@ def request_grasp(runtime: SessionRuntime, operator: Operator, **sample: Any) ->
 
 
 def controls(outlet: Collector) -> list[tuple[str, str]]:
-    return [(e.data["source"], e.data["trigger"]) for e in outlet.events("control")]
+    return [(e.source.value, e.trigger) for e in outlet.controls()]
 
 
 def test_a_failed_grasp_is_recorded_human_policy_human(workcell, tmp_path) -> None:
@@ -82,23 +85,25 @@ def test_a_failed_grasp_is_recorded_human_policy_human(workcell, tmp_path) -> No
 
     runtime, outlet, operator = make_runtime(workcell, tmp_path, planner=GraspAboveTheObject())
     request_grasp(runtime, operator)
-    assert runtime.arbiter.source == "policy:grasp"
-    start_arm = runtime.obs.arm_q.copy()
+    assert runtime.control.source == "policy:grasp"
+    start_arm = runtime.scene.obs.arm_q.copy()
     for _ in range(150):
         runtime.tick(MailboxBatch(operator.controller(STILL)))
-        if runtime.arbiter.source != "policy:grasp":
+        if runtime.control.source != "policy:grasp":
             break
     # The hand closed on air: a failure with its reason.
-    assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("human", "failure:not_lifted")
-    assert np.abs(runtime.obs.arm_q - start_arm).max() > 0.1  # the policy moved the arm
+    assert (runtime.control.source, runtime.control.trigger) == ("human", "failure:not_lifted")
+    assert np.abs(runtime.scene.obs.arm_q - start_arm).max() > 0.1  # the policy moved the arm
     # Control went back without a jump: the arm stays where the policy left it.
-    left = runtime.obs.ee_pose[:3].copy()
+    left = runtime.scene.obs.ee_pose[:3].copy()
     for _ in range(5):
         runtime.tick(MailboxBatch(operator.controller(STILL, grip=0.0)))
-    assert np.abs(runtime.obs.ee_pose[:3] - left).max() < 0.01
+    assert np.abs(runtime.scene.obs.ee_pose[:3] - left).max() < 0.01
     runtime.tick(MailboxBatch(None, commands=[Command("end", 9)]))
     runtime.join_recordings()
-    _, steps, events = read_episode(outlet.events("recording_closed")[0].data["path"])
+    totals = outlet.events(RecordingClosed)[0].totals
+    assert totals is not None
+    _, steps, events = read_episode(totals.path)
     steps = list(steps)
     sources = [s.control_source for s in steps]
     first_policy = sources.index("policy:grasp")
@@ -114,9 +119,11 @@ def test_a_failed_grasp_is_recorded_human_policy_human(workcell, tmp_path) -> No
     assert all(s.policy_proposal is None for s in steps[back:])
     kinds = [e.kind for e in events]
     assert kinds.count("control_change") >= 3
-    handover = outlet.events("control")[1].data
-    assert handover["source"] == "policy:grasp" and len(handover["grasp"]) == 13
-    assert handover["plan_ms"] < 50.0  # well inside one 20 Hz control period
+    handover = outlet.controls()[1]
+    assert handover.source == "policy:grasp" and handover.hand_over is not None
+    assert handover.hand_over.grasp is not None and len(handover.hand_over.grasp) == 13
+    assert handover.hand_over.plan_ms < 50.0  # well inside one 20 Hz control period
+    assert len(handover.payload()["grasp"]) == 13  # as the wire and the index see it
 
 
 def test_take_over_button_returns_control_at_once(workcell) -> None:
@@ -124,12 +131,12 @@ def test_take_over_button_returns_control_at_once(workcell) -> None:
     request_grasp(runtime, operator)
     for _ in range(10):
         runtime.tick(MailboxBatch(operator.controller(STILL)))
-    assert runtime.arbiter.source == "policy:grasp"
+    assert runtime.control.source == "policy:grasp"
     runtime.tick(MailboxBatch(operator.controller(STILL, grip=0.0),
                               intents=[operator.intent("take_over")]))
-    assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("human", "takeover:button")
-    assert runtime.assist is not None and runtime.assist.grasp is None
-    np.testing.assert_allclose(runtime.mapper.hold()[:7], runtime.obs.arm_q, atol=0.05)
+    assert (runtime.control.source, runtime.control.trigger) == ("human", "takeover:button")
+    assert isinstance(runtime.mode, AssistedMode) and runtime.mode.assist.grasp is None
+    np.testing.assert_allclose(runtime.mapper.hold()[:7], runtime.scene.obs.arm_q, atol=0.05)
     assert controls(outlet)[-1] == ("human", "takeover:button")
 
 
@@ -138,15 +145,15 @@ def test_moving_the_clutched_controller_takes_over(workcell) -> None:
     request_grasp(runtime, operator, grip=1.0)
     for i in range(5):  # small tremor: below the threshold
         runtime.tick(MailboxBatch(operator.controller([0.0, 0.002 * i, 0.0])))
-    assert runtime.arbiter.source == "policy:grasp"
+    assert runtime.control.source == "policy:grasp"
     for i in range(10):
         runtime.tick(MailboxBatch(operator.controller([0.0, 0.01 * i, 0.0])))
-    assert (runtime.arbiter.source, runtime.arbiter.trigger) == ("human", "takeover:motion")
+    assert (runtime.control.source, runtime.control.trigger) == ("human", "takeover:motion")
     # Moving the device without the clutch during a grasp does not take over.
     request_grasp(runtime, operator, grip=0.0)
     for i in range(10):
         runtime.tick(MailboxBatch(operator.controller([0.0, 0.02 * i, 0.0], grip=0.0)))
-    assert runtime.arbiter.source == "policy:grasp"
+    assert runtime.control.source == "policy:grasp"
 
 
 def test_intents_that_mean_nothing_now_are_answered(workcell) -> None:
@@ -156,4 +163,4 @@ def test_intents_that_mean_nothing_now_are_answered(workcell) -> None:
     runtime.tick(MailboxBatch(operator.controller(STILL), intents=[operator.intent("take_over")]))
     notices = [m for m in outlet.messages if isinstance(m, OperatorNotice)]
     assert notices and notices[-1].code == "not_now"
-    assert runtime.arbiter.source == "human"
+    assert runtime.control.source == "human"

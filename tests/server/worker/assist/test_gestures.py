@@ -35,10 +35,10 @@ def test_a_held_hand_ignores_the_trigger_until_freed() -> None:
     n_arm = len(spec.arm_joint_names)
     grasp = np.linspace(0.2, 1.0, len(spec.hand_joint_names))
     mapper.adopt(np.concatenate([np.asarray(spec.rest_arm_q), grasp]))
-    mapper.hold_hand(grasp)
+    mapper.hold_hand()  # the adopted (policy's) hand
     sample = OperatorSample(ControllerInput(seq=1, t=0.0, pose=Pose(p=[0, 0, 0]), grip=1.0,
                                             trigger=0.0), time.monotonic())
     np.testing.assert_allclose(mapper.apply(sample)[n_arm:], grasp)
     np.testing.assert_allclose(mapper.hold()[n_arm:], grasp)
-    mapper.hold_hand(None)
+    mapper.free_hand()
     assert not np.allclose(mapper.apply(sample)[n_arm:], grasp)  # the open trigger rules again

@@ -49,7 +49,8 @@ def test_steps_record_the_label_the_server_resolved(tmp_path: Path) -> None:
     # No label: the shipped file is version 0, any other file names its content hash.
     shipped = load_assist_controller("assist-manual", spec)
     assert shipped.policy_version == shipped_label("grasp", default_checkpoint_path("grasp"))
-    assert shipped.switcher_version == shipped_label("switcher", default_checkpoint_path("switcher"))
+    assert shipped.switcher_version == shipped_label("switcher",
+                                                     default_checkpoint_path("switcher"))
     unlabelled = load_assist_controller("assist-manual", spec, str(copy))
     assert unlabelled.policy_version.startswith("grasp-")
 
