@@ -18,7 +18,6 @@ from protocol.messages import (
     Alignment,
     ClientMessage,
     ControllerInput,
-    ControlSource,
     DeviceInfo,
     ErrorMessage,
     Event,
@@ -35,6 +34,7 @@ from protocol.messages import (
 )
 from protocol.version import PROTOCOL_VERSION, SUPPORTED_VERSIONS
 from protocol.vocabulary import (
+    ControlSource,
     EpisodeOutcome,
     EpisodeStatus,
     EventKind,

@@ -140,13 +140,17 @@ def _newest_first(session: AnySession) -> tuple[datetime, str]:
     return session.created_at, session.id
 
 
-def _with_operator_name() -> Select[Any]:
+# A session row and its operator's name (None without one).
+_SessionAndOperator = Select[CollectionSession, str | None]
+
+
+def _with_operator_name() -> _SessionAndOperator:
     return (select(CollectionSession, Operator.name)
             .outerjoin(Operator, Operator.id == CollectionSession.operator_id))
 
 
-def _where(statement: Select[Any], query: SessionQuery, exclude: Collection[str]
-           ) -> Select[Any]:
+def _where(statement: _SessionAndOperator, query: SessionQuery, exclude: Collection[str]
+           ) -> _SessionAndOperator:
     """`statement` narrowed to `query`."""
     table = CollectionSession
     if query.status is not None:

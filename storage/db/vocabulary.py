@@ -52,6 +52,8 @@ def parse_enum(enum_type: type[E], value: object, field: str) -> E:
     if isinstance(value, enum_type):
         return value
     try:
+        if not isinstance(value, str):
+            raise ValueError(value)
         return enum_type(value)
     except ValueError:
         allowed = ", ".join(member.value for member in enum_type)
