@@ -27,9 +27,10 @@ class SessionStatus(StrEnum):
     """A collection session's lifecycle: ``starting → ready → running ⇄ paused → ended``, or
     ``failed``/``interrupted``. The REST API shows it; the index stores the same words.
 
-    The index writes ``starting`` with the row and then only what a later server run must
-    know: readiness is a fact of the process that spawned the worker, so ``ready`` appears in
-    the index only if a writer chooses to store it (the journal does not).
+    One enum for both, so a row reads as the API shows it: the index's row says ``starting``
+    from the session's creation (it said ``created`` before migration 0004). The journal does
+    not store ``ready``: readiness matters only to the process that spawned the worker, and a
+    later server run marks whatever was left live ``interrupted``.
     """
 
     STARTING = "starting"  # worker process spawning, scene being built

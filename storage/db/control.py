@@ -28,10 +28,8 @@ from storage.db.vocabulary import (
 )
 from storage.errors import InvalidStateError, InvalidValueError
 
-# Kept for callers of the old names; the kinds are protocol.vocabulary's (``control`` was
-# ``control_change`` in the index before migration 0004, and still is in older recordings).
-CONTROL_CHANGE_EVENT = EventKind.CONTROL
-FAILURE_EVENT = EventKind.FAILURE
+# Event kinds are protocol.vocabulary.EventKind (the index's control events were called
+# control_change before migration 0004; append_event and list_events accept that name still).
 
 
 def append_control_segment(
