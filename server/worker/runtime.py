@@ -23,8 +23,6 @@ import logging
 import time
 from collections.abc import Callable
 
-import numpy as np
-
 from protocol import IntentKind
 from server.arbiter import Signal, Transition
 from server.worker.clock import FixedRateClock
@@ -289,18 +287,11 @@ class SessionRuntime:
     def _publish(self, applied: OperatorSample | None) -> None:
         if not self.link.connected:
             return  # nobody to show it to; saves the CPU that concurrent sessions need
-        obs, episode = self.scene.obs, self.lifecycle.episode
-        message = applied.message if applied is not None else None
+        episode = self.lifecycle.episode
         state = build_state(
-            step=obs.step, episode=episode.index if episode is not None else None,
-            sim_time=obs.sim_time, qpos=np.concatenate([obs.arm_q, obs.hand_q]),
-            ee_pose=obs.ee_pose,
-            objects=obs.objects, source=self.control.source, trigger=self.control.trigger,
+            self.scene.obs, episode=episode.index if episode is not None else None,
+            source=self.control.source, trigger=self.control.trigger,
             clutch=self.mapper.clutch_engaged, loop_overruns=self.clock.overruns,
             input_age_ms=self.metrics.input_age_ms, latency_ms=self.metrics.latency_ms,
-            echo_seq=message.seq if message is not None else None,
-            echo_t=message.t if message is not None else None,
-        )
-        if (switch_prob := self.mode.switch_prob) is not None:
-            state = state.model_copy(update={"switch_prob": switch_prob})
+            applied=applied, switch_prob=self.mode.switch_prob)
         self.outlet.send(StateUpdate(state), coalesce=STATE_SLOT)

@@ -1,4 +1,5 @@
-"""The control-source state machine: every teleop transition, and the no-ops."""
+"""The control-source state machine: every teleop transition, the no-ops, the assisted modes'
+rows and the hand-over actions each transition performs."""
 
 from __future__ import annotations
 
@@ -6,11 +7,18 @@ import pytest
 
 from protocol import ControlSource
 from server.arbiter import (
+    ACTION_ANSWERS,
     AVAILABLE_MODES,
+    LIVENESS_SIGNALS,
     MODE_RULES,
+    SOURCE_OF,
+    STATE_ACTIONS,
+    SUPERSTATE_OF,
+    Action,
     ControlArbiter,
     ControlState,
     Signal,
+    StateActions,
     UnknownModeError,
     corrective_rules,
 )
@@ -200,3 +208,88 @@ def test_corrective_takeover_rows() -> None:
         ("policy:task", "human:correction", "failure:stuck")]
     assert _run(arbiter, (Signal.INPUT_STALE, None)) == [
         ("human:correction", "hold", "failure:stale_input")]
+
+
+# --------------------------------------------------------------------------- hand-over actions
+
+A = Action
+
+
+def _actions_along(mode: str, *steps: Signal) -> list[tuple[str, tuple[Action, ...]]]:
+    arbiter = ControlArbiter(mode, initial_trigger="failure:no_input")
+    out = []
+    for signal in steps:
+        transition = arbiter.apply(signal, "not_lifted")
+        assert transition is not None, (arbiter.state, signal)
+        out.append((f"{transition.previous_state.value}->{transition.state.value}",
+                    transition.actions))
+    return out
+
+
+def test_a_grasp_hand_over_performs_what_its_states_declare() -> None:
+    assert _actions_along(
+        "assist-manual", Signal.INPUT_FRESH, Signal.GRASP_REQUESTED, Signal.GRASP_SUCCEEDED,
+        Signal.INPUT_STALE, Signal.INPUT_FRESH, Signal.HAND_RELEASED) == [
+        ("hold->human", (A.JUDGE_INPUT,)),
+        ("human->policy:grasp", (A.OPEN_CLUTCH, A.START_GRASP)),
+        # Exit the policy (adopt where it left the robot, stop it), enter the held hand.
+        ("policy:grasp->human+grasp_held",
+         (A.ADOPT_POLICY_TARGETS, A.STOP_GRASP, A.HOLD_HAND, A.JUDGE_INPUT)),
+        # Inside the hand-held superstate the hand is neither freed nor held again.
+        ("human+grasp_held->hold+grasp_held", (A.OPEN_CLUTCH,)),
+        ("hold+grasp_held->human+grasp_held", (A.JUDGE_INPUT,)),
+        # The rule's own effect sits between the exit and the entry actions.
+        ("human+grasp_held->human", (A.FREE_HAND, A.REARM_SWITCHER, A.JUDGE_INPUT)),
+    ]
+
+
+def test_only_a_release_rearms_the_switcher() -> None:
+    took_over = _actions_along("assist-manual", Signal.INPUT_FRESH, Signal.GRASP_REQUESTED,
+                               Signal.GRASP_SUCCEEDED, Signal.TAKE_OVER_BUTTON)
+    assert took_over[-1] == ("human+grasp_held->human", (A.FREE_HAND, A.JUDGE_INPUT))
+    ended = _actions_along("assist-manual", Signal.INPUT_FRESH, Signal.GRASP_REQUESTED,
+                           Signal.GRASP_SUCCEEDED, Signal.INPUT_STALE, Signal.EPISODE_OVER)
+    assert ended[-1] == ("hold+grasp_held->hold", (A.FREE_HAND, A.OPEN_CLUTCH))
+
+
+@pytest.mark.parametrize(("signal", "entry"), [
+    (Signal.GRASP_FAILED, (A.JUDGE_INPUT,)),
+    (Signal.TAKE_OVER_MOTION, (A.JUDGE_INPUT,)),
+    (Signal.OPERATOR_LEFT, (A.OPEN_CLUTCH,)),
+    (Signal.EPISODE_OVER, (A.OPEN_CLUTCH,)),
+])
+def test_leaving_the_policy_always_adopts_its_targets_and_stops_it(signal: Signal,
+                                                                   entry: tuple[Action, ...]
+                                                                   ) -> None:
+    left = _actions_along("assist-neural", Signal.INPUT_FRESH, Signal.SWITCH_FIRED, signal)[-1]
+    assert left[1] == (A.ADOPT_POLICY_TARGETS, A.STOP_GRASP, *entry)
+
+
+def test_a_change_of_trigger_alone_performs_nothing() -> None:
+    assert _actions_along("teleop", Signal.INPUT_STALE, Signal.OPERATOR_LEFT) == [
+        ("hold->hold", ()), ("hold->hold", ())]
+
+
+def test_who_drives_decides_the_clutch_and_the_input_judgement() -> None:
+    """Every state the human stops driving in opens the clutch on entry (no jump when input
+    returns); every state the human drives in judges their input on entry (the state before
+    may have ignored it)."""
+    for state in ControlState:
+        entry = STATE_ACTIONS[state].entry
+        human = SOURCE_OF[state] in (ControlSource.HUMAN, ControlSource.HUMAN_CORRECTION)
+        assert (A.JUDGE_INPUT in entry) == human, state
+        assert (A.OPEN_CLUTCH in entry) == (not human), state
+
+
+def test_every_answer_an_action_may_give_is_a_row_of_the_table() -> None:
+    """A chained transition goes through the table: where an action that may answer runs on
+    entry, the state has a row for each answer that is not an input judgement (a state may
+    ignore the input, e.g. the policy's)."""
+    for rules in [*MODE_RULES.values(), corrective_rules()]:
+        for rule in rules.values():
+            group = SUPERSTATE_OF.get(rule.target)
+            held = STATE_ACTIONS[group] if group is not None else StateActions()
+            entry = (*held.entry, *STATE_ACTIONS[rule.target].entry)
+            for action in entry:
+                for answer in ACTION_ANSWERS.get(action, frozenset()) - LIVENESS_SIGNALS:
+                    assert (rule.target, answer) in rules, (rule.target, action, answer)

@@ -5,55 +5,31 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 import pytest
 
-from protocol import ControllerInput, Intent, Limits, Pose
+from protocol import Limits, Pose
 from server.worker.build import build_runtime
 from server.worker.events import (
-    ControlChanged,
     EpisodeEnded,
     EpisodeStarted,
     RecordingClosed,
-    WorkerEvent,
 )
 from server.worker.mailbox import MailboxBatch
 from server.worker.messages import (
     Command,
     CommandResult,
-    OperatorIntent,
     OperatorNotice,
     OperatorPresence,
     OperatorSample,
-    StateUpdate,
     WorkerConfig,
 )
 from server.worker.runtime import SessionRuntime
 from server.worker.teleop import TeleopMapper
 from sim.workcell import Workcell
-
-E = TypeVar("E", bound=WorkerEvent)
-
-
-class Collector:
-    """The outlet: keeps what the worker would send to the server."""
-
-    def __init__(self) -> None:
-        self.messages: list[Any] = []
-
-    def send(self, message: Any, coalesce: str | None = None) -> None:
-        self.messages.append(message)
-
-    def events(self, kind: type[E]) -> list[E]:
-        return [m for m in self.messages if isinstance(m, kind)]
-
-    def controls(self) -> list[ControlChanged]:
-        return self.events(ControlChanged)
-
-    def last_state(self) -> Any:
-        return next(m.state for m in reversed(self.messages) if isinstance(m, StateUpdate))
+from tests.server.worker.session_io import Collector, Operator
 
 
 @pytest.fixture(scope="module")
@@ -79,24 +55,6 @@ def make_runtime(workcell: Workcell, mapper: TeleopMapper, tmp_path: Path | None
     runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],
                               commands=[Command("start", 1)]))
     return runtime, outlet
-
-
-class Operator:
-    """Builds samples the way the server forwards them (stamped at receive)."""
-
-    def __init__(self) -> None:
-        self.seq = 0
-
-    def controller(self, p: list[float], grip: float = 1.0, trigger: float = 0.0,
-                   age_s: float = 0.0) -> OperatorSample:
-        self.seq += 1
-        message = ControllerInput(seq=self.seq, t=float(self.seq), pose=Pose(p=p), grip=grip,
-                                  trigger=trigger)
-        return OperatorSample(message, time.monotonic() - age_s)
-
-    def intent(self, kind: str) -> OperatorIntent:
-        self.seq += 1
-        return OperatorIntent(Intent(seq=self.seq, t=0.0, intent=kind), time.monotonic())
 
 
 def ee(runtime: SessionRuntime) -> np.ndarray:

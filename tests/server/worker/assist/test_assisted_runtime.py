@@ -22,7 +22,7 @@ from server.worker.modes import AssistedMode
 from server.worker.runtime import SessionRuntime
 from server.worker.teleop import TeleopMapper
 from sim.workcell import Workcell
-from tests.server.worker.test_runtime import Collector, Operator
+from tests.server.worker.session_io import Collector, Operator
 
 STILL = [0.0, 0.0, 0.0]
 
