@@ -243,9 +243,9 @@ def cpu_breakdown(task: str, steps: int = 200) -> list[dict[str, Any]]:
     import torch
 
     from protocol import Limits
+    from server.worker.build import build_runtime
     from server.worker.mailbox import MailboxBatch
     from server.worker.messages import Command, OperatorPresence, WorkerConfig
-    from server.worker.runtime import SessionRuntime
     from server.worker.teleop import TeleopMapper
     from sim.workcell import Workcell
 
@@ -265,7 +265,7 @@ def cpu_breakdown(task: str, steps: int = 200) -> list[dict[str, Any]]:
                                   episode_time_limit_s=1e6,
                                   recordings_dir=directory if record else None,
                                   record_points=points)
-            runtime = SessionRuntime(config, workcell, mapper, Discard())
+            runtime = build_runtime(config, workcell, mapper, Discard())
             runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],
                                       commands=[Command("start", 1)]))
             _drive(runtime, 0, 20)  # warm-up
