@@ -33,6 +33,7 @@ from protocol import (
     CloseCode,
     ControllerInput,
     DeviceInfo,
+    EventKind,
     HandInput,
     Hello,
     Intent,
@@ -264,7 +265,7 @@ class OperatorEndpoint:
             self.conn.send(Pong(seq=0, t=0.0, echo_seq=message.seq, echo_t=message.t))
         elif isinstance(message, DeviceInfo):
             session.forward_device(message, self.conn.id)
-            self.conn.event("device", data={
+            self.conn.event(EventKind.DEVICE, data={
                 "kind": message.kind, "frame": message.frame,
                 "alignment": alignment_message(message.frame).model_dump()})
         elif isinstance(message, Hello):
