@@ -21,10 +21,11 @@ import concurrent.futures
 import logging
 import queue
 import threading
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 from server.arbiter import Signal
 from server.sessions.reconcile import reconcile_file, reconcile_session, recording_key
@@ -63,7 +64,7 @@ CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous", "sim_time"})
 
 @dataclass
 class _EpisodeRow:
-    id: Any
+    id: uuid.UUID
     running: bool = True
 
 

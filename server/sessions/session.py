@@ -10,9 +10,16 @@ import secrets
 import time
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from typing import Any
 
-from protocol import Alignment, CloseCode, ErrorMessage
+from protocol import (
+    Alignment,
+    CloseCode,
+    ControllerInput,
+    DeviceInfo,
+    ErrorMessage,
+    HandInput,
+    Intent,
+)
 from server.api.schemas import LIVE_STATUSES, SessionCreate, SessionStatus
 from server.catalog import action_joint_names, control_hz
 from server.errors import InvalidSessionState, ServerError, WorkerFailed, WorkerStartTimeout
@@ -25,6 +32,7 @@ from server.worker.events import (
     EpisodeStarted,
     OperatorConnected,
     OperatorDisconnected,
+    ResetOptions,
     WorkerEvent,
 )
 from server.worker.handle import WorkerHandle
@@ -57,7 +65,7 @@ class EpisodeInfo:
     started_at: datetime = datetime.min
     ended_at: datetime | None = None
     sim_time: float | None = None
-    reset_options: dict[str, Any] = field(default_factory=dict)  # e.g. the chosen object
+    reset_options: ResetOptions = field(default_factory=dict)  # e.g. the chosen object
 
 
 def new_operator_token() -> str:
@@ -160,7 +168,7 @@ class LiveSession:
             raise WorkerFailed(f"session {self.id} failed: {self.failure}")
 
     async def command(self, kind: CommandKind, *, seed: int | None = None,
-                      options: dict[str, Any] | None = None, timeout: float = 30.0
+                      options: ResetOptions | None = None, timeout: float = 30.0
                       ) -> CommandResult:
         request_id = next(self._request_ids)
         future: asyncio.Future[CommandResult] = asyncio.get_running_loop().create_future()
@@ -239,13 +247,14 @@ class LiveSession:
         current = self.current_episode
         return current.index if current is not None and current.status == "running" else None
 
-    def forward_device(self, message: Any, connection_id: int) -> None:
+    def forward_device(self, message: DeviceInfo, connection_id: int) -> None:
         self.worker.send(OperatorPresence(True, device=message, connection_id=connection_id))
 
-    def forward_sample(self, message: Any, received_at: float) -> None:
+    def forward_sample(self, message: ControllerInput | HandInput, received_at: float
+                       ) -> None:
         self.worker.send(OperatorSample(message, received_at), coalesce=SAMPLE_SLOT)
 
-    def forward_intent(self, message: Any, received_at: float) -> None:
+    def forward_intent(self, message: Intent, received_at: float) -> None:
         self.worker.send(OperatorIntent(message, received_at))
 
     def _operator_lost(self) -> None:
@@ -266,7 +275,7 @@ class LiveSession:
             return True
         return False
 
-    def _on_worker_message(self, message: Any) -> None:
+    def _on_worker_message(self, message: object) -> None:
         self.last_heard = time.monotonic()
         connection = self.seat.connection
         if isinstance(message, StateUpdate):

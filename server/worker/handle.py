@@ -11,10 +11,9 @@ import multiprocessing
 import os
 import signal
 from collections.abc import Callable
-from typing import Any
 
 from server.worker.ipc import AsyncPipeReader, AsyncPipeWriter, IpcError
-from server.worker.messages import WorkerConfig
+from server.worker.messages import ServerMessage, WorkerConfig
 
 # spawn, not fork: the server process runs an event loop and threads, and each worker must build
 # its own SAPIEN/Vulkan and torch state from scratch.
@@ -25,7 +24,7 @@ class WorkerHandle:
     def __init__(
         self,
         config: WorkerConfig,
-        on_message: Callable[[Any], None],
+        on_message: Callable[[object], None],
         on_exit: Callable[[int | None], None],
     ) -> None:
         self.config = config
@@ -72,7 +71,7 @@ class WorkerHandle:
     def coalesced_inputs(self) -> int:
         return self._writer.coalesced if self._writer is not None else 0
 
-    def send(self, message: Any, coalesce: str | None = None) -> bool:
+    def send(self, message: ServerMessage, coalesce: str | None = None) -> bool:
         """Queue `message` for the worker; False if the worker is gone (its exit is reported)."""
         if self._writer is None or not self.alive:
             return False

@@ -21,7 +21,6 @@ import struct
 import threading
 from collections import deque
 from collections.abc import Callable
-from typing import Any
 
 from server.errors import ServerError
 
@@ -34,7 +33,7 @@ class IpcError(ServerError):
     """A corrupt frame or a pipe used after it was closed."""
 
 
-def encode_frame(message: Any) -> bytes:
+def encode_frame(message: object) -> bytes:
     payload = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
     if len(payload) > MAX_FRAME_BYTES:
         raise IpcError(f"IPC message of {len(payload)} bytes exceeds {MAX_FRAME_BYTES}")
@@ -47,9 +46,9 @@ class FrameDecoder:
     def __init__(self) -> None:
         self._buffer = bytearray()
 
-    def feed(self, data: bytes) -> list[Any]:
+    def feed(self, data: bytes) -> list[object]:
         self._buffer += data
-        messages: list[Any] = []
+        messages: list[object] = []
         while len(self._buffer) >= _HEADER.size:
             (size,) = _HEADER.unpack_from(self._buffer)
             if size > MAX_FRAME_BYTES:
@@ -71,7 +70,7 @@ class AsyncPipeReader:
     def __init__(
         self,
         fd: int,
-        on_message: Callable[[Any], None],
+        on_message: Callable[[object], None],
         on_eof: Callable[[], None],
         loop: asyncio.AbstractEventLoop,
     ) -> None:
@@ -122,14 +121,14 @@ class AsyncPipeWriter:
     def __init__(self, fd: int, loop: asyncio.AbstractEventLoop, max_buffer: int = 4 << 20) -> None:
         self._fd, self._loop, self._max_buffer = fd, loop, max_buffer
         self._buffer = bytearray()
-        self._slots: dict[str, Any] = {}
+        self._slots: dict[str, object] = {}
         self._watching = False
         self._open = True
         self.coalesced = 0
         """Messages replaced by a newer one before they could be written (a congestion measure)."""
         os.set_blocking(fd, False)
 
-    def send(self, message: Any, coalesce: str | None = None) -> None:
+    def send(self, message: object, coalesce: str | None = None) -> None:
         if not self._open:
             raise IpcError("pipe to the worker is closed")
         if coalesce is not None and (self._buffer or self._slots):
@@ -184,15 +183,15 @@ class ThreadedPipeWriter:
     def __init__(self, fd: int, name: str = "tandem-ipc-writer") -> None:
         self._fd = fd
         self._cond = threading.Condition()
-        self._queue: deque[Any] = deque()
-        self._slots: dict[str, Any] = {}
+        self._queue: deque[object] = deque()
+        self._slots: dict[str, object] = {}
         self._closing = False
         self.coalesced = 0
         self.broken = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
-    def send(self, message: Any, coalesce: str | None = None) -> None:
+    def send(self, message: object, coalesce: str | None = None) -> None:
         with self._cond:
             if coalesce is None:
                 self._queue.append(message)
@@ -232,7 +231,7 @@ class ThreadedPipeWriter:
         self._thread.join(timeout)
 
 
-def read_frames_forever(fd: int, on_message: Callable[[Any], None]) -> None:
+def read_frames_forever(fd: int, on_message: Callable[[object], None]) -> None:
     """Blocking read loop for a worker thread; returns at EOF (the server closed the pipe)."""
     decoder = FrameDecoder()
     while True:

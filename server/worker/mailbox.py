@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
-from typing import Any
 
 from server.worker.messages import Command, OperatorIntent, OperatorPresence, OperatorSample
 
@@ -39,7 +38,7 @@ class InputMailbox:
         """Samples overwritten before the loop saw them (an operator streaming above the
         control rate)."""
 
-    def deliver(self, message: Any) -> None:
+    def deliver(self, message: object) -> None:
         """Called from the reader thread for every message from the server."""
         with self._lock:
             if isinstance(message, OperatorSample):

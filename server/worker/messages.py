@@ -10,11 +10,11 @@ events (episode start and end, control changes, closed recordings) are typed one
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal, Protocol
+from typing import Literal, Protocol
 
 from protocol import Alignment, ControllerInput, DeviceInfo, HandInput, Intent, State
 from protocol.limits import Limits
-from server.worker.events import WorkerEvent
+from server.worker.events import ResetOptions, WorkerEvent
 
 SAMPLE_SLOT = "operator-sample"
 STATE_SLOT = "state"
@@ -93,7 +93,7 @@ class Command:
     kind: CommandKind
     request_id: int
     seed: int | None = None
-    options: dict[str, Any] | None = None
+    options: ResetOptions | None = None
     """``reset``: the env reset options (``object_id``, ``object_split``); the REST API has
     checked them against the task's object set (`server.task_objects`)."""
 
@@ -167,6 +167,8 @@ class WorkerFatal:
     traceback: str
 
 
+ServerMessage = OperatorSample | OperatorIntent | OperatorPresence | Command
+"""Everything the server sends a worker."""
 WorkerMessage = (WorkerReady | StateUpdate | WorkerEvent | OperatorNotice | CommandResult
                  | LoopReport | WorkerFatal)
 """Everything a worker sends the server."""
@@ -190,6 +192,7 @@ __all__ = [
     "OperatorPresence",
     "OperatorSample",
     "Outlet",
+    "ServerMessage",
     "StateUpdate",
     "WorkerConfig",
     "WorkerEvent",

@@ -10,10 +10,9 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -30,7 +29,8 @@ from storage.recording.ids import episode_recording_id
 log = logging.getLogger(__name__)
 
 
-def flatten_env_state(state: dict[str, Any], prefix: str = "") -> dict[str, np.ndarray]:
+def flatten_env_state(state: Mapping[str, object], prefix: str = ""
+                      ) -> dict[str, np.ndarray]:
     """`Workcell.save_state()["sim"]` (nested dicts of arrays) as ``{"actors/box": array}``."""
     flat: dict[str, np.ndarray] = {}
     for key, value in state.items():

@@ -130,10 +130,6 @@ class TeleopMapper:
         """The operator's hand drives the hand again."""
         self._held_hand = None
 
-    @property
-    def hand_held(self) -> bool:
-        return self._held_hand is not None
-
     def clutch_wanted(self, sample: OperatorSample) -> bool:
         """Whether the operator holds the clutch with this sample (grip or latch)."""
         message = sample.message
