@@ -33,6 +33,7 @@ from clients.sim_operator import OperatorConfig, run_operator
 from clients.sim_operator.assisted import AssistHabits
 from clients.sim_operator.episode import EpisodeLimits
 from protocol.rotations import angle_between, quaternion_to_matrix
+from protocol.vocabulary import EventKind, canonical_event_kind
 from server.launcher import ServerProcess
 from storage.db import Database, EpisodeFilter, list_control_segments, list_episodes, list_events
 from storage.recording import read_episode
@@ -131,7 +132,8 @@ def _check_hand_over_hold_release(server: ServerProcess, session_id: str, index:
     policy_steps = steps[runs[last_policy][2]:runs[last_policy][3]]
     assert all(s.policy_proposal is not None and s.operator_input is None for s in policy_steps)
 
-    changes = [e for e in events if e.kind == "control_change"]
+    # The worker's recordings may still call the control event control_change.
+    changes = [e for e in events if canonical_event_kind(e.kind) == EventKind.CONTROL]
     held = next(e for e in changes if e.payload.get("state") == "human+grasp_held")
     released = next(e for e in changes if e.payload.get("previous_state") == "human+grasp_held"
                     and e.payload.get("signal") == "hand_released")
@@ -154,7 +156,7 @@ def _check_hand_over_hold_release(server: ServerProcess, session_id: str, index:
     policy_at = db_sources.index(("policy:grasp", "manual"))
     assert ("human", "manual") in db_sources[policy_at + 1:]
     kinds = [e.kind for e in db_events]
-    assert "control_change" in kinds and "episode_end" in kinds
+    assert EventKind.CONTROL in kinds and EventKind.EPISODE_END in kinds
 
 
 @pytest.mark.slow
@@ -332,7 +334,7 @@ def test_assist_neural_records_the_switcher_and_what_the_operator_did(
         assert steps and all(s.switch_prob is not None and 0.0 <= s.switch_prob <= 1.0
                              for s in steps), record.seed
         switched = [r for r in _segments(steps) if r[:2] == ("policy:grasp", "switcher")]
-        announced = [e for e in events if e.kind == "control_change"
+        announced = [e for e in events if canonical_event_kind(e.kind) == EventKind.CONTROL
                      and e.payload.get("source") == "policy:grasp"
                      and e.payload.get("trigger") == "switcher"]
         # The operator counts the take-overs the server announced, so it agrees with the
