@@ -261,7 +261,7 @@ def _phases(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `tandem eval switcher`, `grasp`, `modes` and `phases`."""
+    """Add `tandem eval switcher`, `grasp`, `modes`, `phases` and `hand-tactile`."""
     ev = subparsers.add_parser(
         "eval", help="reproduce the seed tables: switcher (III), grasp policy (II), modes (I)")
     which = ev.add_subparsers(dest="policy", metavar="POLICY", required=True)
@@ -362,3 +362,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ph.add_argument("--data-dir", required=True, help="the modes run's --data-dir")
     ph.add_argument("--json", action="store_true")
     ph.set_defaults(func=_phases)
+
+    from server.commands.hand import add_tactile_parser
+
+    add_tactile_parser(which, _progress)  # `tandem eval hand-tactile`

@@ -216,7 +216,7 @@ def _grasp(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `tandem train switcher` and `tandem train grasp`."""
+    """Add `tandem train switcher`, `tandem train grasp` and `tandem train hand`."""
     train = subparsers.add_parser(
         "train", help="train the switcher or the grasp policy and register the new version")
     which = train.add_subparsers(dest="policy", metavar="POLICY", required=True)
@@ -275,3 +275,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         parser.add_argument("--object-store-url", help="default: the server's object store")
         parser.add_argument("--no-register", action="store_true",
                             help="write the checkpoint file only; do not register a version")
+
+    from server.commands.hand import add_hand_parser
+
+    add_hand_parser(which, _register, _progress)  # `tandem train hand`
