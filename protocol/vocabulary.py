@@ -261,6 +261,21 @@ class TrainingRunStatus(StrEnum):
     CANCELLED = "cancelled"
 
 
+# --------------------------------------------------------------------------- access
+
+
+class Role(StrEnum):
+    """What an API key may do (docs/security.md has the table of every route): ``operator``
+    creates and drives the sessions it is the operator of and reads their episodes and its own
+    calibration; ``trainer`` reads everything (sessions, episodes, calibrations) but drives
+    nothing; ``admin`` does everything, keys included. The index stores the word
+    (``api_keys.role``); the clients name a role when an admin creates a key."""
+
+    OPERATOR = "operator"
+    TRAINER = "trainer"
+    ADMIN = "admin"
+
+
 __all__ = [
     "EVENT_KIND_PATTERN",
     "FAILURE_REASON_PATTERN",
@@ -272,6 +287,7 @@ __all__ = [
     "EpisodeOutcome",
     "EpisodeStatus",
     "EventKind",
+    "Role",
     "SessionStatus",
     "TakeoverMethod",
     "TrainingRunStatus",

@@ -52,6 +52,19 @@ from storage.db.episodes import (
 )
 from storage.db.filters import EpisodeFilter, SessionFilter
 from storage.db.ids import new_id
+from storage.db.keys import (
+    ApiKey,
+    SessionCreator,
+    count_api_keys,
+    create_api_key,
+    find_api_key,
+    get_api_key,
+    list_api_keys,
+    revoke_api_key,
+    session_creator,
+    set_session_creator,
+    touch_api_key,
+)
 from storage.db.migrate import (
     current_revision,
     downgrade_database,
@@ -93,6 +106,7 @@ from storage.db.sessions import (
     create_session,
     get_session,
     list_sessions,
+    session_operator_name,
     set_session_status,
 )
 from storage.db.training import (
@@ -113,6 +127,8 @@ from storage.db.vocabulary import (
 )
 
 __all__ = [
+    "ApiKey",
+    "SessionCreator",
     "Calibration",
     "CalibrationRecord",
     "CollectionSession",
@@ -139,9 +155,11 @@ __all__ = [
     "add_episodes",
     "append_control_segment",
     "append_event",
+    "count_api_keys",
     "count_episodes",
     "count_sessions",
     "create_database_engine",
+    "create_api_key",
     "create_dataset",
     "create_episode",
     "create_operator",
@@ -152,9 +170,11 @@ __all__ = [
     "dataset_episode_ids",
     "downgrade_database",
     "ensure_operator",
+    "find_api_key",
     "find_policy_version",
     "finish_episode",
     "finish_training_run",
+    "get_api_key",
     "get_calibration",
     "get_dataset",
     "get_dataset_by_name",
@@ -167,6 +187,7 @@ __all__ = [
     "get_session",
     "get_training_run",
     "head_revision",
+    "list_api_keys",
     "list_control_segments",
     "list_datasets",
     "list_devices",
@@ -184,10 +205,15 @@ __all__ = [
     "register_policy_version",
     "require_current_schema",
     "resolve_database_url",
+    "revoke_api_key",
     "save_calibration",
+    "session_creator",
+    "session_operator_name",
+    "set_session_creator",
     "set_session_status",
     "sqlite_url_for",
     "start_training_run",
+    "touch_api_key",
     "upgrade_database",
     "validate_trigger",
 ]

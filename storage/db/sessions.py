@@ -107,6 +107,15 @@ def set_session_status(
     return row
 
 
+def session_operator_name(tx: Transaction, session_id: uuid.UUID | str) -> str | None:
+    """The name of the session's operator (None when it has none); `NotFoundError` for an
+    unknown session."""
+    row = fetch(tx, CollectionSession, session_id)
+    if row.operator_id is None:
+        return None
+    return tx.scalar(select(Operator.name).where(Operator.id == row.operator_id))
+
+
 def _seed(seed: int | None) -> int | None:
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
         raise InvalidValueError(f"seed must be an integer, got {seed!r}")

@@ -19,6 +19,7 @@ from storage.db import (
     EpisodeFilter,
     append_control_segment,
     append_event,
+    create_api_key,
     create_dataset,
     create_episode,
     create_operator,
@@ -31,6 +32,7 @@ from storage.db import (
     list_episodes,
     register_device,
     register_policy_version,
+    set_session_creator,
     upgrade_database,
 )
 from storage.db.engine import create_database_engine
@@ -49,6 +51,8 @@ TABLES = {
     "dataset_episodes",
     "training_runs",
     "calibrations",
+    "api_keys",
+    "session_creators",
 }
 
 
@@ -86,6 +90,8 @@ def _seed(url: str) -> uuid.UUID:
             device_id=device.id,
             seed=3,
         )
+        key = create_api_key(tx, name="alice", role="operator", digest="0" * 64)
+        set_session_creator(tx, session.id, key.id)
         policy = register_policy_version(tx, kind="task:stack", checkpoint_key="ckpt/1.pt")
         episode = create_episode(tx, session.id, seed=3, reset_options={"cube": [0.1, 0.2]})
         append_control_segment(

@@ -11,7 +11,13 @@ from enum import StrEnum
 import pytest
 from sqlalchemy import inspect, text
 
-from protocol.vocabulary import ControlSource, EpisodeStatus, SessionStatus, TrainingRunStatus
+from protocol.vocabulary import (
+    ControlSource,
+    EpisodeStatus,
+    Role,
+    SessionStatus,
+    TrainingRunStatus,
+)
 from storage.db import (
     Database,
     EventKind,
@@ -28,6 +34,7 @@ STORED_ENUMS: dict[tuple[str, str], type[StrEnum]] = {
     ("episodes", "status"): EpisodeStatus,
     ("control_segments", "source"): ControlSource,
     ("training_runs", "status"): TrainingRunStatus,
+    ("api_keys", "role"): Role,
 }
 
 
