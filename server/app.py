@@ -10,7 +10,13 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 
 from server.api.errors import error_responses, install_error_handlers
-from server.api.routes import episodes, health, sessions
+from server.api.routes import episodes, health, keys, sessions
+from server.auth.access_log import install_redacting_filter
+from server.auth.dependencies import auth_responses
+from server.auth.errors import StartupRefused
+from server.auth.middleware import ApiKeyMiddleware
+from server.auth.secret import server_secret
+from server.auth.startup import prepare_auth
 from server.policies.resolver import PolicyResolver
 from server.sessions.manager import SessionManager
 from server.settings import TandemSettings
@@ -28,7 +34,18 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        journal = await prepare_storage(settings)
+        try:
+            secret = await asyncio.to_thread(server_secret, settings)  # refused before storage
+            journal = await prepare_storage(settings)
+            try:
+                app.state.auth = await asyncio.to_thread(prepare_auth, settings, journal.db,
+                                                         secret)
+            except BaseException:
+                journal.close()
+                raise
+        except StartupRefused as exc:
+            log.error("refusing to start: %s", exc)
+            raise
         app.state.database = journal.db
         assert settings.object_store_url is not None  # filled in by the settings validator
         app.state.policies = PolicyResolver(journal.db,
@@ -51,10 +68,14 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     install_error_handlers(app)
+    install_redacting_filter()
+    # Every HTTP request under /api/ is authenticated here first; each route checks its role.
+    app.add_middleware(ApiKeyMiddleware)
     app.include_router(health.router)
-    app.include_router(sessions.router, prefix=API_PREFIX)
-    app.include_router(episodes.router, prefix=API_PREFIX)
-    app.include_router(operator.router, prefix=API_PREFIX)
+    app.include_router(sessions.router, prefix=API_PREFIX, responses=auth_responses())
+    app.include_router(episodes.router, prefix=API_PREFIX, responses=auth_responses())
+    app.include_router(keys.router, prefix=API_PREFIX, responses=auth_responses())
+    app.include_router(operator.router, prefix=API_PREFIX)  # its own per-session token
     # Operator page, robot models, /api/v1/calibrations: their errors are `ErrorBody`s too.
     app.include_router(web_routes.router, responses=error_responses(400, 404, 422))
     return app

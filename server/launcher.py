@@ -1,7 +1,9 @@
 """`ServerProcess`: a `tandem serve` in a child process on a free loopback port.
 
 For what must go through real sockets without an already running server: the loop benchmark
-and the integration tests. The child is the real server (`python -m server.cli serve`).
+and the integration tests. The child is the real server (`python -m server.cli serve`). Its
+first start creates the admin key (`server.auth.startup`) in the data directory: `api_key`
+reads it, so whoever started the server can call it (the tests' fixture key is this one).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 
+from server.auth.startup import admin_key_path
 from server.errors import ServerError
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -33,7 +36,7 @@ class ServerProcess:
     """`tandem serve` with its own data directory; `env` adds ``TANDEM_*`` settings."""
 
     def __init__(self, data_dir: Path, env: dict[str, str] | None = None,
-                 startup_timeout_s: float = 90.0) -> None:
+                 startup_timeout_s: float = 90.0, log_level: str = "warning") -> None:
         # Absolute: the server runs in the repository root, and a relative path would put its
         # database and recordings there rather than where the caller meant.
         self.data_dir = Path(data_dir).absolute()
@@ -42,6 +45,7 @@ class ServerProcess:
         self.ws_url = f"ws://127.0.0.1:{self.port}"
         self.log_path = self.data_dir / "server.log"
         self.startup_timeout_s = startup_timeout_s
+        self.log_level = log_level
         self._env = {
             **os.environ,
             "TANDEM_DATA_DIR": str(self.data_dir),
@@ -56,7 +60,7 @@ class ServerProcess:
         with open(self.log_path, "ab") as log:
             self.process = subprocess.Popen(
                 [sys.executable, "-m", "server.cli", "serve", "--port", str(self.port),
-                 "--log-level", "warning"],
+                 "--log-level", self.log_level],
                 cwd=REPO_ROOT, env=self._env, stdout=log, stderr=subprocess.STDOUT,
             )
         deadline = time.monotonic() + self.startup_timeout_s
@@ -76,6 +80,16 @@ class ServerProcess:
                 return bool(response.status == 200)
         except (urllib.error.URLError, OSError):
             return False
+
+    @property
+    def api_key(self) -> str:
+        """The admin key its first start wrote (`OSError` if it never started here)."""
+        return admin_key_path(self.data_dir).read_text().strip()
+
+    @property
+    def auth_headers(self) -> dict[str, str]:
+        """``Authorization: Bearer <admin key>`` for REST calls."""
+        return {"Authorization": f"Bearer {self.api_key}"}
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""

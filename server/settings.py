@@ -7,9 +7,10 @@ the same thing the same way. Nested limits use ``__``: ``TANDEM_LIMITS__STALE_IN
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, model_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from protocol import Limits
 
@@ -75,6 +76,27 @@ class TandemSettings(BaseSettings):
     whose switcher peaks lower on its own recordings can calibrate it on their held-out part
     (`tandem eval switcher --thresholds`). Every episode's ``episode_start`` event records it."""
     log_level: str = "info"
+
+    secret: SecretStr | None = None
+    """The server secret the API keys' digests are keyed with (HMAC-SHA256), 32 characters at
+    least. Unset: a random one is generated on first start into ``<data_dir>/secret`` (readable
+    by its owner only) and reused. Servers that share one database must share it."""
+    dev: bool = False
+    """Development mode: start even with a short or placeholder secret, or on a non-loopback
+    address with no API key. Never on a shared network."""
+    allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    """Web origins (``https://host:port``, comma-separated) whose pages may open the operator
+    WebSocket besides the server's own; a client that sends no Origin (not a browser) may."""
+    auth_failures_per_minute: int = Field(20, gt=0)
+    """Bad API keys one client address may send in a minute; beyond that it gets 429 until the
+    minute has passed."""
+
+    @field_validator("allowed_origins", mode="before")
+    @classmethod
+    def _split_origins(cls, value: object) -> object:
+        if isinstance(value, str):
+            return [origin.strip().rstrip("/") for origin in value.split(",") if origin.strip()]
+        return value
 
     @model_validator(mode="after")
     def _fill_defaults(self) -> TandemSettings:

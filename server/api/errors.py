@@ -78,12 +78,24 @@ STATUS_CODES: dict[type[ServerError], int] = {
 
 DESCRIPTIONS: dict[int, str] = {
     400: "The body could not be read (not UTF-8, or a malformed form).",
+    401: "No API key, a malformed one, an unknown one or a revoked one "
+         "(`Authorization: Bearer <key>`).",
+    403: "The key's role may not do this (docs/security.md).",
     404: "No such resource.",
     409: "The resource is not in a state that allows this.",
     422: "Invalid input: `errors` names each invalid parameter or field.",
+    429: "Too many bad API keys from this address: wait `Retry-After` seconds.",
     503: "Temporarily unavailable.",
     504: "Timed out.",
 }
+
+
+HEADERS: dict[int, dict[str, Any]] = {
+    401: {"WWW-Authenticate": {"description": "`Bearer realm=\"tandem\"` (RFC 6750)",
+                               "schema": {"type": "string"}}},
+    429: {"Retry-After": {"description": "Seconds to wait.", "schema": {"type": "string"}}},
+}
+"""The headers an error status always carries."""
 
 
 def error_responses(*codes: int | tuple[int, str]) -> dict[int | str, dict[str, Any]]:
@@ -93,6 +105,8 @@ def error_responses(*codes: int | tuple[int, str]) -> dict[int | str, dict[str, 
     for entry in codes:
         code, text = entry if isinstance(entry, tuple) else (entry, DESCRIPTIONS[entry])
         out[code] = {"model": ErrorBody, "description": text}
+        if code in HEADERS:
+            out[code]["headers"] = HEADERS[code]
     return out
 
 

@@ -38,8 +38,8 @@ MAX_OFFSET = 2**31 - 1
 TaskName = Literal[TASKS]  # type: ignore[valid-type]
 RobotName = Literal[ROBOTS]  # type: ignore[valid-type]
 ModeName = Literal[AVAILABLE_MODES]  # type: ignore[valid-type]
-EpisodeSort = Literal[tuple(f"{sign}{key}" for key in sorted(EPISODE_SORT_KEYS)  # type: ignore[misc]
-                            for sign in ("-", ""))]
+_EPISODE_SORTS = tuple(f"{sign}{key}" for key in sorted(EPISODE_SORT_KEYS) for sign in ("-", ""))
+EpisodeSort = Literal[_EPISODE_SORTS]  # type: ignore[valid-type]
 
 _UUID = re.compile(UUID_PATTERN)
 
@@ -84,6 +84,8 @@ SessionId = Annotated[str, Path(**_uuid_rules("Session id, as `POST /api/v1/sess
                                               "it")), AfterValidator(_uuid)]
 EpisodeId = Annotated[str, Path(**_uuid_rules("Episode id, as `GET /api/v1/episodes` lists "
                                               "it")), AfterValidator(_uuid)]
+KeyId = Annotated[str, Path(**_uuid_rules("API key id, as `GET /api/v1/keys` lists it")),
+                  AfterValidator(_uuid)]
 SessionIdFilter = Annotated[str | None, Query(**_uuid_rules("Only the episodes of this "
                                                             "session")), AfterValidator(_uuid)]
 

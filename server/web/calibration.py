@@ -18,11 +18,21 @@ from starlette.requests import HTTPConnection
 
 from server.api.errors import error_responses
 from server.api.params import KIND_PATTERN, NAME_PATTERN
+from server.auth.dependencies import AnyRole, Driver, auth_responses
+from server.auth.principal import Principal
 from storage.db import Database, get_calibration, save_calibration
 from storage.db.calibration import SCALE_RANGE, CalibrationRecord
 from storage.errors import InvalidValueError, NotFoundError
 
-router = APIRouter(prefix="/calibrations", tags=["calibrations"])
+router = APIRouter(prefix="/calibrations", tags=["calibrations"], responses=auth_responses())
+
+
+def _own(principal: Principal, operator: str) -> None:
+    """An operator key reads and writes its own operator's calibrations only (403: the name is
+    the caller's own input, so refusing it tells nothing about what exists)."""
+    if not principal.owns(operator):
+        raise HTTPException(403, f"key {principal.name!r} may use its own calibrations only, "
+                                 f"not those of {operator!r}")
 
 
 class CalibrationIn(BaseModel):
@@ -69,11 +79,13 @@ def calibration_database(connection: HTTPConnection) -> Database:
             responses=error_responses((404, "No calibration saved for this operator and device."),
                                       422))
 async def read_calibration(
+    principal: AnyRole,
     connection: HTTPConnection,
     operator: Annotated[str, Query(min_length=1, max_length=128, pattern=NAME_PATTERN)],
     device_kind: Annotated[str, Query(min_length=1, max_length=64, pattern=KIND_PATTERN)],
     device_model: Annotated[str, Query(max_length=128)] = "",
 ) -> CalibrationOut:
+    _own(principal, operator)
     database = calibration_database(connection)
 
     def read() -> CalibrationRecord:
@@ -90,7 +102,9 @@ async def read_calibration(
 
 
 @router.put("", response_model=CalibrationOut, responses=error_responses(400, 422))
-async def write_calibration(connection: HTTPConnection, body: CalibrationIn) -> CalibrationOut:
+async def write_calibration(principal: Driver, connection: HTTPConnection, body: CalibrationIn
+                            ) -> CalibrationOut:
+    _own(principal, body.operator)
     database = calibration_database(connection)
 
     def write() -> CalibrationRecord:

@@ -1,5 +1,9 @@
 """``/api/v1/sessions/{id}/operator``: the operator WebSocket.
 
+Before the handshake, a browser's ``Origin`` must be the server's own or one of
+``TANDEM_ALLOWED_ORIGINS`` (`server.auth.origin`; no Origin at all is a native client and may):
+otherwise the WebSocket handshake is refused with HTTP 403.
+
 Handshake: the first message must be ``hello`` (within ``hello_timeout_s``). Credentials: the
 session's operator token in ``hello.token`` (browsers cannot set headers on a WebSocket) or in an
 ``Authorization: Bearer`` header (native clients), or a valid ``resume_token``. ``hello`` always
@@ -46,6 +50,7 @@ from protocol import (
 )
 from protocol.limits import MAX_SEQ
 from server.api.deps import ManagerDep, SettingsDep
+from server.auth.origin import origin_allowed
 from server.sessions.manager import SessionManager
 from server.sessions.session import LiveSession
 from server.worker.alignment import alignment_message
@@ -276,4 +281,11 @@ class OperatorEndpoint:
 @router.websocket("/sessions/{session_id}/operator")
 async def operator_socket(websocket: WebSocket, session_id: str, manager: ManagerDep,
                           settings: SettingsDep) -> None:
+    origin = websocket.headers.get("origin")
+    if not origin_allowed(origin, websocket.headers.get("host"), settings.allowed_origins):
+        # Before accept: the handshake is answered 403 and no session is looked up.
+        log.warning("operator socket of session %s refused: Origin %r is not allowed "
+                    "(TANDEM_ALLOWED_ORIGINS)", session_id, origin)
+        await websocket.close(code=CloseCode.POLICY_VIOLATION)
+        return
     await OperatorEndpoint(websocket, session_id, manager, settings.protocol_limits).run()

@@ -32,6 +32,8 @@ from server.api.params import (
     TaskName,
     matching,
 )
+from server.auth.dependencies import AnyRole
+from server.auth.principal import Principal
 from storage.db import (
     ControlSegment,
     EpisodeFilter,
@@ -43,6 +45,7 @@ from storage.db import (
     list_control_segments,
     list_episodes,
     list_events,
+    session_operator_name,
 )
 from storage.errors import InvalidValueError, NotFoundError
 
@@ -133,6 +136,7 @@ STATUS_LIST = f"^{_ONE_STATUS}(?:,{_ONE_STATUS})*$"
 
 @router.get("", response_model=EpisodePage, responses=error_responses(422))
 async def list_indexed_episodes(
+    principal: AnyRole,
     database: DatabaseDep,
     task: TaskName | None = None,
     robot: RobotName | None = None,
@@ -154,12 +158,16 @@ async def list_indexed_episodes(
     limit: Annotated[int, Query(ge=1, le=1000, description="At most this many.")] = 100,
     offset: Offset = 0,
 ) -> EpisodePage:
-    """Episodes newest first (``sort``), filtered (AND) and paginated."""
+    """Episodes newest first (``sort``), filtered (AND) and paginated. An operator key lists
+    the episodes of its own operator's sessions only."""
     if started_after is not None and started_before is not None \
             and started_after >= started_before:
         raise invalid(["query", "started_before"],
                       f"started_before ({started_before.isoformat()}) must be after "
                       f"started_after ({started_after.isoformat()})")
+    if not principal.may_list(operator):
+        return EpisodePage(items=[], total=0, limit=limit, offset=offset)
+    operator = principal.listing_operator(operator)
     given = {"task": task, "robot": robot, "mode": mode, "operator": operator,
              "session_id": session_id, "status": status, "control_source": control_source,
              "started_after": started_after, "started_before": started_before,
@@ -177,25 +185,31 @@ async def list_indexed_episodes(
     return EpisodePage(items=[_out(r) for r in rows], total=total, limit=limit, offset=offset)
 
 
-def _load_episode(tx: Transaction, episode_id: str) -> EpisodeRow:
-    """The episode row, or the HTTP error an unknown id deserves."""
+def _load_episode(tx: Transaction, episode_id: str, principal: Principal) -> EpisodeRow:
+    """The episode row, or the HTTP error an unknown id deserves; someone else's episode (as an
+    operator key sees it) is unknown too."""
     try:
-        return get_episode(tx, episode_id)
+        row = get_episode(tx, episode_id)
     except InvalidValueError:  # the path's pattern already refused it
         raise invalid(["path", "episode_id"], f"episode id must be a UUID, got {episode_id!r}"
                       ) from None
     except NotFoundError:
         raise NotFoundError(f"no episode {episode_id!r}") from None
+    if not principal.sees_everything \
+            and not principal.owns(session_operator_name(tx, row.session_id)):
+        raise NotFoundError(f"no episode {episode_id!r}")
+    return row
 
 
 @router.get("/{episode_id}", response_model=EpisodeDetail,
             responses=error_responses((404, "No episode with this id."), 422))
-async def get_indexed_episode(episode_id: EpisodeId, database: DatabaseDep) -> EpisodeDetail:
+async def get_indexed_episode(principal: AnyRole, episode_id: EpisodeId, database: DatabaseDep
+                              ) -> EpisodeDetail:
     """One episode with its control segments, in order."""
 
     def query() -> tuple[EpisodeRow, list[ControlSegment]]:
         with database.read() as tx:
-            row = _load_episode(tx, episode_id)
+            row = _load_episode(tx, episode_id, principal)
             return row, list_control_segments(tx, row.id)
 
     row, segments = await asyncio.to_thread(query)
@@ -214,6 +228,7 @@ async def get_indexed_episode(episode_id: EpisodeId, database: DatabaseDep) -> E
 @router.get("/{episode_id}/events", response_model=EventPage,
             responses=error_responses((404, "No episode with this id."), 422))
 async def list_episode_events(
+    principal: AnyRole,
     episode_id: EpisodeId,
     database: DatabaseDep,
     kind: Annotated[str | None, Query(
@@ -229,7 +244,7 @@ async def list_episode_events(
 
     def query() -> list[EventRow]:
         with database.read() as tx:
-            row = _load_episode(tx, episode_id)
+            row = _load_episode(tx, episode_id, principal)
             return list_events(tx, episode_id=row.id, kind=kind)
 
     events = await asyncio.to_thread(query)

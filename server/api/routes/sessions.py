@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import asyncio
+import logging
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Depends, Query, status
+from fastapi import APIRouter, Body, Depends, HTTPException, Query, status
 
 from protocol.vocabulary import SessionStatus
 from server.api.deps import DatabaseDep, ManagerDep, PoliciesDep
@@ -29,16 +30,22 @@ from server.api.schemas import (
     WorkerOut,
 )
 from server.arbiter import ASSISTED_MODES
+from server.auth.dependencies import AnyRole, Driver
+from server.auth.principal import Principal
 from server.errors import InvalidSessionState, SessionNotFound
 from server.policies.resolver import SessionPolicies
 from server.sessions.history import AnySession, PastEpisode, PastSession, SessionHistory, browse
 from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
 from server.task_objects import InvalidObjectChoice, object_reset_options
+from storage.db import Database, set_session_creator
+from storage.errors import StorageError
 
+log = logging.getLogger(__name__)
 router = APIRouter(prefix="/sessions", tags=["sessions"])
 
-NOT_FOUND = (404, "No session with this id.")
+NOT_FOUND = (404, "No session with this id (that this key may see: an operator key sees the "
+                  "sessions of the operator of its name only).")
 NOT_LIVE = (409, ("The session is not live in this server (an earlier run's), or its state "
                   "does not allow this (e.g. pause before start, anything after end), or its "
                   "worker failed."))
@@ -83,15 +90,22 @@ def past_session_detail(session: PastSession, episodes: list[PastEpisode]) -> Se
                          episodes=[EpisodeOut(**vars(e)) for e in episodes], worker=None)
 
 
-async def live_session(session_id: SessionId, manager: ManagerDep, database: DatabaseDep
-                       ) -> LiveSession:
-    """The session this server runs; 409 for one of an earlier run, 404 for an unknown id."""
+def _not_found(session_id: str) -> SessionNotFound:
+    return SessionNotFound(f"no session {session_id!r}")
+
+
+async def live_session(principal: Driver, session_id: SessionId, manager: ManagerDep,
+                       database: DatabaseDep) -> LiveSession:
+    """The session this server runs, if the key may drive it; 409 for one of an earlier run,
+    404 for an unknown id or someone else's (as an operator key sees it)."""
     session = manager.find(session_id)
     if session is not None:
+        if not principal.owns(session.operator):
+            raise _not_found(session_id)
         return session
     past = await asyncio.to_thread(SessionHistory(database).find, session_id)
-    if past is None:
-        raise SessionNotFound(f"no session {session_id!r}")
+    if past is None or not principal.owns(past.operator):
+        raise _not_found(session_id)
     raise InvalidSessionState(f"session {session_id} is not live in this server: it is "
                               f"{past.status.value}, from an earlier server run")
 
@@ -112,19 +126,36 @@ def session_detail(session: LiveSession) -> SessionDetail:
     )
 
 
+def _record_creator(database: Database, session_id: str, principal: Principal) -> None:
+    try:
+        with database.transaction() as tx:
+            set_session_creator(tx, session_id, principal.key_id)
+    except StorageError as exc:  # the session runs anyway; only the record is missing
+        log.warning("session %s: its creator (key %s) was not recorded: %s", session_id,
+                    principal.key_id, exc)
+
+
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionCreated,
              responses=error_responses(400, 422, NO_CAPACITY))
-async def create_session(body: SessionCreate, manager: ManagerDep, resolver: PoliciesDep
-                         ) -> SessionCreated:
+async def create_session(principal: Driver, body: SessionCreate, manager: ManagerDep,
+                         resolver: PoliciesDep, database: DatabaseDep) -> SessionCreated:
     """Create a session and spawn its worker; returns the operator join token (once).
 
-    An assisted mode runs the latest registered version of each policy it needs (the shipped
-    checkpoint when none is registered); if that version's checkpoint is missing or unreadable
-    the session is refused (503, naming the version) before a worker starts."""
+    An operator key creates sessions of its own operator (``operator`` defaults to its name and
+    may be no other: 403); an admin key names any operator, or none. An assisted mode runs the
+    latest registered version of each policy it needs (the shipped checkpoint when none is
+    registered); if that version's checkpoint is missing or unreadable the session is refused
+    (503, naming the version) before a worker starts."""
+    if not principal.sees_everything:
+        if body.operator not in (None, principal.name):
+            raise HTTPException(403, f"an operator key creates sessions of its own operator "
+                                     f"({principal.name!r}), not of {body.operator!r}")
+        body = body.model_copy(update={"operator": principal.name})
     policies = SessionPolicies()
     if body.mode in ASSISTED_MODES:
         policies = await asyncio.to_thread(resolver.for_mode, body.mode)  # DB + store + disk
     session = await manager.create(body, policies)
+    await asyncio.to_thread(_record_creator, database, session.id, principal)
     return SessionCreated(**session_out(session).model_dump(),
                           operator_token=session.operator_token,
                           operator_url=operator_path(session.id))
@@ -132,6 +163,7 @@ async def create_session(body: SessionCreate, manager: ManagerDep, resolver: Pol
 
 @router.get("", response_model=SessionPage, responses=error_responses(422))
 async def list_sessions(
+    principal: AnyRole,
     manager: ManagerDep,
     database: DatabaseDep,
     status_: Annotated[SessionStatus | None, Query(alias="status")] = None,
@@ -145,9 +177,13 @@ async def list_sessions(
     """Every indexed session, this run's and earlier runs', newest first, filtered (AND) and
     paginated. This run's sessions show their live state (operator seat, current episode,
     ``starting``/``ready``); earlier runs' show what the index holds (``ended``, ``failed``,
-    ``interrupted`` for those a server stopped while they were live)."""
-    query = SessionQuery(status=status_, task=task, robot=robot, mode=mode, operator=operator,
-                         limit=limit, offset=offset)
+    ``interrupted`` for those a server stopped while they were live). An operator key lists
+    the sessions of its own operator only."""
+    if not principal.may_list(operator):
+        return SessionPage(items=[], total=0, limit=limit, offset=offset)
+    query = SessionQuery(status=status_, task=task, robot=robot, mode=mode,
+                         operator=principal.listing_operator(operator), limit=limit,
+                         offset=offset)
     live, known = manager.matching(query), manager.known_ids  # read together, on the loop
     items, total = await asyncio.to_thread(browse, live, SessionHistory(database), query, known)
     return SessionPage(items=[any_session_out(s) for s in items], total=total, limit=limit,
@@ -156,12 +192,14 @@ async def list_sessions(
 
 @router.get("/{session_id}", response_model=SessionDetail,
             responses=error_responses(NOT_FOUND, 422))
-async def get_session(session_id: SessionId, manager: ManagerDep, database: DatabaseDep
-                      ) -> SessionDetail:
+async def get_session(principal: AnyRole, session_id: SessionId, manager: ManagerDep,
+                      database: DatabaseDep) -> SessionDetail:
     """Detail of a session of this run (with its worker), or of an earlier run (from the
     index, ``worker: null``)."""
     session = manager.find(session_id)
     if session is not None:
+        if not principal.owns(session.operator):
+            raise _not_found(session_id)
         return session_detail(session)
     history = SessionHistory(database)
 
@@ -170,8 +208,8 @@ async def get_session(session_id: SessionId, manager: ManagerDep, database: Data
         return past, history.episodes(session_id) if past is not None else []
 
     past, episodes = await asyncio.to_thread(load)
-    if past is None:
-        raise SessionNotFound(f"no session {session_id!r}")
+    if past is None or not principal.owns(past.operator):
+        raise _not_found(session_id)
     return past_session_detail(past, episodes)
 
 
