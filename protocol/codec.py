@@ -270,9 +270,10 @@ def _parse_binary(raw: bytes) -> dict[str, Any]:
     if kind == _KIND_HAND:
         values = reader.take(_HAND)
         reader.finish()
-        seq, t, pose, flat = values[0], values[1], values[2:9], values[9:9 + 3 * NUM_HAND_KEYPOINTS]
+        seq, t, wrist = values[0], values[1], values[2:9]
+        flat = values[9:9 + 3 * NUM_HAND_KEYPOINTS]
         confidence, pinch, right = values[-3], values[-2], values[-1]
-        return {"type": "hand", "seq": seq, "t": t, "wrist": _pose(pose),
+        return {"type": "hand", "seq": seq, "t": t, "wrist": _pose(wrist),
                 "keypoints": [list(flat[i:i + 3]) for i in range(0, len(flat), 3)],
                 "confidence": confidence, "pinch": _none_if_nan(pinch),
                 "handedness": "right" if _flag(right, "handedness") else "left"}

@@ -2,7 +2,8 @@
 
 
 class ProtocolError(Exception):
-    """Root of every protocol error. ``code`` is the machine-readable name sent in error messages."""
+    """Root of every protocol error. ``code`` is the machine-readable name sent in error
+    messages."""
 
     code: str = "protocol_error"
 

@@ -83,7 +83,8 @@ class Limits:
     closing with POLICY_VIOLATION, counted from the first drop (see server/ws/ratelimit.py)."""
 
     malformed_before_close: int = 50
-    """Consecutive malformed messages before closing with PROTOCOL_ERROR (each one gets an error)."""
+    """Consecutive malformed messages before closing with PROTOCOL_ERROR (each one gets an
+    error)."""
 
     stale_input_ms: float = 200.0
     """Operator input older than this (by server receive time) holds the robot still."""

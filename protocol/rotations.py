@@ -51,7 +51,8 @@ def quaternion_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
     angle = float(np.linalg.norm(vector))
     if angle < _TINY:
         # First-order expansion: exact enough below 1e-12 rad and free of 0/0.
-        return np.array([1.0, *(0.5 * vector)]) / np.sqrt(1.0 + 0.25 * angle * angle)
+        return np.asarray(np.array([1.0, *(0.5 * vector)]) / np.sqrt(1.0 + 0.25 * angle * angle),
+                          dtype=np.float64)
     axis = vector / angle
     return np.array([np.cos(angle / 2), *(np.sin(angle / 2) * axis)])
 
@@ -89,7 +90,8 @@ def matrix_to_quaternion(matrix: np.ndarray, *, check: bool = True) -> np.ndarra
     trace = float(np.trace(m))
     if trace > 0:
         s = 2.0 * np.sqrt(trace + 1.0)
-        q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
+        q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s,
+                      (m[1, 0] - m[0, 1]) / s])
     else:
         i = int(np.argmax(np.diag(m)))
         j, k = (i + 1) % 3, (i + 2) % 3
@@ -111,7 +113,8 @@ def axis_angle_to_matrix(axis: np.ndarray | list[float], angle: float) -> np.nda
         return np.eye(3)
     k = a / norm
     cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross
+    return np.asarray(np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross,
+                      dtype=np.float64)
 
 
 def rotation_vector(matrix: np.ndarray) -> np.ndarray:
@@ -120,7 +123,7 @@ def rotation_vector(matrix: np.ndarray) -> np.ndarray:
     sin_half = float(np.linalg.norm(quat[1:]))
     if sin_half < _TINY:
         return np.zeros(3)
-    return quat[1:] / sin_half * (2.0 * np.arctan2(sin_half, quat[0]))
+    return np.asarray(quat[1:] / sin_half * (2.0 * np.arctan2(sin_half, quat[0])), dtype=np.float64)
 
 
 def angle_of(matrix: np.ndarray) -> float:
@@ -143,4 +146,4 @@ def slerp(a: np.ndarray, b: np.ndarray, fraction: float) -> np.ndarray:
     angle = float(np.linalg.norm(rotvec))
     if angle < _TINY:
         return np.asarray(a, dtype=np.float64).copy()
-    return a @ axis_angle_to_matrix(rotvec / angle, angle * fraction)
+    return np.asarray(a @ axis_angle_to_matrix(rotvec / angle, angle * fraction), dtype=np.float64)

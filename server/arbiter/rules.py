@@ -17,6 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 
+from protocol.vocabulary import TakeoverMethod, Trigger, TriggerKind
 from server.arbiter.states import LIVENESS_SIGNALS, ControlState, Signal
 from server.errors import ServerError
 
@@ -100,24 +101,37 @@ class Rule:
 
 Table = Mapping[tuple[ControlState, Signal], Rule]
 _C = ControlState
-# Triggers use the provenance vocabulary of the recordings and the index (manual | switcher |
-# failure:<reason> | takeover:<how>): a hold because input stopped is a failure of the human
-# source; a pause is someone's manual decision. "episode_end" only ever appears between
-# episodes, where nothing is recorded.
+# Triggers are the provenance vocabulary of the recordings and the index (`protocol.vocabulary`:
+# manual | switcher | failure:<reason> | takeover:<how>): a hold because input stopped is a
+# failure of the human source; a pause is someone's manual decision. EPISODE_END only ever
+# appears between episodes, where nothing is recorded. A rule's trigger is a template: the
+# failure that the signal reports fills in FAILURE's reason.
+MANUAL = TriggerKind.MANUAL.value
+SWITCHER = TriggerKind.SWITCHER.value
+EPISODE_END = TriggerKind.EPISODE_END.value
+TAKEOVER_BUTTON = str(Trigger.takeover(TakeoverMethod.BUTTON))
+TAKEOVER_MOTION = str(Trigger.takeover(TakeoverMethod.MOTION))
+FAILURE = f"{TriggerKind.FAILURE.value}:{{reason}}"
+
+
+def _failure(reason: str) -> str:
+    return str(Trigger.failure(reason))
+
+
 _HOLD_REASONS: Mapping[Signal, str] = {
-    Signal.INPUT_STALE: "failure:stale_input",
-    Signal.NO_INPUT: "failure:no_input",
-    Signal.TRACKING_LOST: "failure:tracking_lost",
-    Signal.OPERATOR_LEFT: "failure:operator_disconnected",
-    Signal.PAUSED: "manual",
-    Signal.EPISODE_OVER: "episode_end",
+    Signal.INPUT_STALE: _failure("stale_input"),
+    Signal.NO_INPUT: _failure("no_input"),
+    Signal.TRACKING_LOST: _failure("tracking_lost"),
+    Signal.OPERATOR_LEFT: _failure("operator_disconnected"),
+    Signal.PAUSED: MANUAL,
+    Signal.EPISODE_OVER: EPISODE_END,
 }
 _INPUT_LOSS = (Signal.INPUT_STALE, Signal.NO_INPUT, Signal.TRACKING_LOST)
 
 
 def _teleop_rules() -> dict[tuple[ControlState, Signal], Rule]:
     rules: dict[tuple[ControlState, Signal], Rule] = {
-        (_C.HOLD, Signal.INPUT_FRESH): Rule(_C.HUMAN, "manual"),
+        (_C.HOLD, Signal.INPUT_FRESH): Rule(_C.HUMAN, MANUAL),
     }
     for signal, reason in _HOLD_REASONS.items():
         # From HUMAN and from HOLD: a hold whose cause changes is a transition too, so the
@@ -132,27 +146,27 @@ def _grasp_rules(*, switcher: bool) -> dict[tuple[ControlState, Signal], Rule]:
     (success) human with the hand held -> (release) human; failure and takeover go straight
     back to the human."""
     rules = _teleop_rules()
-    rules[(_C.HUMAN, Signal.GRASP_REQUESTED)] = Rule(_C.POLICY_GRASP, "manual")
+    rules[(_C.HUMAN, Signal.GRASP_REQUESTED)] = Rule(_C.POLICY_GRASP, MANUAL)
     if switcher:
-        rules[(_C.HUMAN, Signal.SWITCH_FIRED)] = Rule(_C.POLICY_GRASP, "switcher")
+        rules[(_C.HUMAN, Signal.SWITCH_FIRED)] = Rule(_C.POLICY_GRASP, SWITCHER)
     rules.update({
-        (_C.POLICY_GRASP, Signal.GRASP_SUCCEEDED): Rule(_C.GRASP_HELD, "manual"),
-        (_C.POLICY_GRASP, Signal.GRASP_FAILED): Rule(_C.HUMAN, "failure:{reason}"),
-        (_C.POLICY_GRASP, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN, "takeover:button"),
-        (_C.POLICY_GRASP, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN, "takeover:motion"),
+        (_C.POLICY_GRASP, Signal.GRASP_SUCCEEDED): Rule(_C.GRASP_HELD, MANUAL),
+        (_C.POLICY_GRASP, Signal.GRASP_FAILED): Rule(_C.HUMAN, FAILURE),
+        (_C.POLICY_GRASP, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN, TAKEOVER_BUTTON),
+        (_C.POLICY_GRASP, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN, TAKEOVER_MOTION),
         # The policy needs no operator input (stale input or lost tracking do not stop it),
         # but nobody supervising it, or a pause, does.
-        (_C.POLICY_GRASP, Signal.OPERATOR_LEFT): Rule(_C.HOLD, "failure:operator_disconnected"),
-        (_C.POLICY_GRASP, Signal.PAUSED): Rule(_C.HOLD, "manual"),
-        (_C.POLICY_GRASP, Signal.EPISODE_OVER): Rule(_C.HOLD, "episode_end"),
-        (_C.GRASP_HELD, Signal.HAND_RELEASED): Rule(_C.HUMAN, "manual",
+        (_C.POLICY_GRASP, Signal.OPERATOR_LEFT): Rule(_C.HOLD, _failure("operator_disconnected")),
+        (_C.POLICY_GRASP, Signal.PAUSED): Rule(_C.HOLD, MANUAL),
+        (_C.POLICY_GRASP, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.GRASP_HELD, Signal.HAND_RELEASED): Rule(_C.HUMAN, MANUAL,
                                                     effects=(Action.REARM_SWITCHER,)),
-        (_C.GRASP_HELD, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN, "takeover:button"),
-        (_C.GRASP_HELD_HOLD, Signal.INPUT_FRESH): Rule(_C.GRASP_HELD, "manual"),
-        (_C.GRASP_HELD_HOLD, Signal.EPISODE_OVER): Rule(_C.HOLD, "episode_end"),
-        (_C.GRASP_HELD, Signal.EPISODE_OVER): Rule(_C.HOLD, "episode_end"),
-        (_C.GRASP_HELD, Signal.PAUSED): Rule(_C.GRASP_HELD_HOLD, "manual"),
-        (_C.GRASP_HELD_HOLD, Signal.PAUSED): Rule(_C.GRASP_HELD_HOLD, "manual"),
+        (_C.GRASP_HELD, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN, TAKEOVER_BUTTON),
+        (_C.GRASP_HELD_HOLD, Signal.INPUT_FRESH): Rule(_C.GRASP_HELD, MANUAL),
+        (_C.GRASP_HELD_HOLD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.GRASP_HELD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.GRASP_HELD, Signal.PAUSED): Rule(_C.GRASP_HELD_HOLD, MANUAL),
+        (_C.GRASP_HELD_HOLD, Signal.PAUSED): Rule(_C.GRASP_HELD_HOLD, MANUAL),
     })
     for signal in (*_INPUT_LOSS, Signal.OPERATOR_LEFT):
         # The arm stops but the hand keeps its grasp: the object must not drop because a
@@ -168,14 +182,14 @@ def corrective_rules() -> dict[tuple[ControlState, Signal], Rule]:
     exists; the rows are here so that mode is a table, not a second machine."""
     rules = _grasp_rules(switcher=False)
     rules.update({
-        (_C.POLICY_TASK, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN_CORRECTION, "takeover:button"),
-        (_C.POLICY_TASK, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN_CORRECTION, "takeover:motion"),
+        (_C.POLICY_TASK, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN_CORRECTION, TAKEOVER_BUTTON),
+        (_C.POLICY_TASK, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN_CORRECTION, TAKEOVER_MOTION),
         (_C.POLICY_TASK, Signal.TASK_POLICY_FAILED): Rule(_C.HUMAN_CORRECTION,
-                                                          "failure:{reason}"),
-        (_C.HUMAN_CORRECTION, Signal.HAND_BACK): Rule(_C.POLICY_TASK, "manual"),
-        (_C.POLICY_TASK, Signal.OPERATOR_LEFT): Rule(_C.HOLD, "failure:operator_disconnected"),
-        (_C.POLICY_TASK, Signal.PAUSED): Rule(_C.HOLD, "manual"),
-        (_C.POLICY_TASK, Signal.EPISODE_OVER): Rule(_C.HOLD, "episode_end"),
+                                                          FAILURE),
+        (_C.HUMAN_CORRECTION, Signal.HAND_BACK): Rule(_C.POLICY_TASK, MANUAL),
+        (_C.POLICY_TASK, Signal.OPERATOR_LEFT): Rule(_C.HOLD, _failure("operator_disconnected")),
+        (_C.POLICY_TASK, Signal.PAUSED): Rule(_C.HOLD, MANUAL),
+        (_C.POLICY_TASK, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
     })
     for signal, reason in _HOLD_REASONS.items():
         rules[(_C.HUMAN_CORRECTION, signal)] = Rule(_C.HOLD, reason)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Protocol
 if TYPE_CHECKING:
     from server.api.schemas import SessionCreate
     from server.sessions.session import EpisodeInfo, LiveSession
-    from server.worker.messages import WorkerEvent
+    from server.worker.events import SessionEvent
 
 
 class Journal(Protocol):
@@ -27,7 +27,7 @@ class Journal(Protocol):
     def session_failed(self, session: LiveSession, reason: str) -> None: ...
     def episode_started(self, session: LiveSession, episode: EpisodeInfo) -> None: ...
     def episode_ended(self, session: LiveSession, episode: EpisodeInfo) -> None: ...
-    def event(self, session: LiveSession, event: WorkerEvent) -> None: ...
+    def event(self, session: LiveSession, event: SessionEvent) -> None: ...
     def close(self) -> None: ...
 
 
@@ -52,7 +52,7 @@ class MemoryJournal:
     def episode_ended(self, session: LiveSession, episode: EpisodeInfo) -> None:
         pass
 
-    def event(self, session: LiveSession, event: WorkerEvent) -> None:
+    def event(self, session: LiveSession, event: SessionEvent) -> None:
         pass
 
     def close(self) -> None:

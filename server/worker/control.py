@@ -2,8 +2,8 @@
 
 `SessionControl` feeds each signal to the arbiter and, for each transition it answers, performs
 the actions the transition lists (`server.arbiter.rules.STATE_ACTIONS`) through the session's
-mode, then announces it (the loop turns that into a ``control`` event and a recorded
-``control_change``). An action may answer with a signal (`server.arbiter.ACTION_ANSWERS`): a
+mode, then announces it (the loop turns that into a ``control`` event, on the wire and in the
+recording). An action may answer with a signal (`server.arbiter.ACTION_ANSWERS`): a
 grasp that cannot be planned answers ``grasp_failed``, a state the human drives again answers
 with how the operator's input was judged at this step. Those go to the arbiter next, through
 its table, after the transition that caused them was announced, so the events come in the
@@ -16,6 +16,7 @@ from collections import deque
 from collections.abc import Callable
 
 from protocol import ControlSource
+from protocol.vocabulary import Trigger
 from server.arbiter import ACTION_ANSWERS, Action, ControlArbiter, ControlState, Signal, Transition
 from server.errors import ServerError
 from server.worker.events import GraspHandOver
@@ -23,7 +24,7 @@ from server.worker.modes.base import ActionResult, ControlMode
 
 MAX_CHAIN = 8
 """Transitions one signal may cause, answers included; more is a table that loops."""
-INITIAL_TRIGGER = "failure:no_input"
+INITIAL_TRIGGER = str(Trigger.failure("no_input"))
 """Every episode starts in a hold: nobody has driven yet."""
 
 Announce = Callable[[Transition, GraspHandOver | None], None]

@@ -6,16 +6,13 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+from protocol.vocabulary import EpisodeOutcome
 from server.worker.events import Outcome, ResetOptions
 from server.worker.messages import WorkerConfig
 
-# Outcomes use the storage vocabulary (storage.db.vocabulary.EpisodeStatus). INTERRUPTED: a
-# crash cut the episode short and nobody decided how it ended (here: the server vanished); the
-# recording and the index say the same word (docs/architecture.md, "After a crash").
-SUCCEEDED: Outcome = "succeeded"
-FAILED: Outcome = "failed"
-ABORTED: Outcome = "aborted"
-INTERRUPTED: Outcome = "interrupted"
+# INTERRUPTED: a crash cut the episode short and nobody decided how it ended (here: the server
+# vanished); the recording and the index say the same word (docs/architecture.md, "After a
+# crash").
 
 
 @dataclass
@@ -65,9 +62,9 @@ def task_outcome(success: bool, failure: str | None, sim_time: float, time_limit
                  ) -> tuple[Outcome, str] | None:
     """The outcome the task itself decides after a step, or None while the episode goes on."""
     if success:
-        return SUCCEEDED, "task_success"
+        return EpisodeOutcome.SUCCEEDED, "task_success"
     if failure is not None:
-        return FAILED, failure
+        return EpisodeOutcome.FAILED, failure
     if sim_time >= time_limit_s:
-        return FAILED, "timeout"
+        return EpisodeOutcome.FAILED, "timeout"
     return None

@@ -13,13 +13,14 @@ assisted modes' policies are left out without them, as before.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import ClassVar
 
 from protocol import ControlSource
+from protocol.vocabulary import EpisodeOutcome, EventKind
 from server.arbiter import HAND_HELD_STATES, ControlState, Signal
 
-Outcome = Literal["succeeded", "failed", "aborted", "interrupted"]
-"""How an episode ended (storage.db.vocabulary.EpisodeStatus without ``running``)."""
+Outcome = EpisodeOutcome
+"""How an episode ended (`protocol.vocabulary.EpisodeOutcome`)."""
 ResetOptions = dict[str, str | float | int]
 """An episode's env reset options: ``object_id``, ``object_split``, ``camera_jitter``."""
 Payload = dict[str, object]
@@ -77,7 +78,7 @@ class ControlStamp:
 
 @dataclass(frozen=True)
 class EpisodeStarted:
-    kind: ClassVar[str] = "episode_start"
+    kind: ClassVar[EventKind] = EventKind.EPISODE_START
     episode: int
     episode_id: str
     """The recording's id (`storage.recording.ids.episode_recording_id`)."""
@@ -103,7 +104,7 @@ class EpisodeStarted:
 
 @dataclass(frozen=True)
 class EpisodeEnded:
-    kind: ClassVar[str] = "episode_end"
+    kind: ClassVar[EventKind] = EventKind.EPISODE_END
     episode: int
     step: int
     outcome: Outcome
@@ -125,7 +126,7 @@ class EpisodeEnded:
 class ControlChanged:
     """One arbiter transition, stamped with the episode step it applies from."""
 
-    kind: ClassVar[str] = "control"
+    kind: ClassVar[EventKind] = EventKind.CONTROL
     episode: int | None
     step: int | None
     source: ControlSource
@@ -169,7 +170,7 @@ class RecordingClosed:
     """An episode's recording is finished (or failed to close: its ``.partial`` stays for
     recovery); sent from the thread that closed it, after the episode's end."""
 
-    kind: ClassVar[str] = "recording_closed"
+    kind: ClassVar[EventKind] = EventKind.RECORDING_CLOSED
     episode: int
     totals: RecordingTotals | None
     error: str | None
@@ -192,7 +193,7 @@ WorkerEvent = EpisodeStarted | EpisodeEnded | ControlChanged | RecordingClosed
 
 @dataclass(frozen=True)
 class OperatorConnected:
-    kind: ClassVar[str] = "operator_connected"
+    kind: ClassVar[EventKind] = EventKind.OPERATOR_CONNECTED
     episode: int | None
     """The episode running when it happened, if one was."""
     connection: int
@@ -206,7 +207,7 @@ class OperatorConnected:
 
 @dataclass(frozen=True)
 class OperatorDisconnected:
-    kind: ClassVar[str] = "operator_disconnected"
+    kind: ClassVar[EventKind] = EventKind.OPERATOR_DISCONNECTED
     episode: int | None
     connection: int
     wall_time: float

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from protocol import ControlSource
+from protocol.vocabulary import EventKind
 from server.worker.episode import Episode, EpisodeResets
 from server.worker.events import (
     ControlStamp,
@@ -156,7 +157,7 @@ class EpisodeLifecycle:
             trigger=trigger, applied=applied, annotation=annotation, latency_ms=latency_ms,
             captured=self.scene.captured))
 
-    def record_event(self, kind: str, payload: dict[str, object]) -> None:
+    def record_event(self, kind: EventKind, payload: dict[str, object]) -> None:
         """An event in the recording at the current step (a no-op when not recording)."""
         if self.recording is not None:
             self.recording.event(kind, self._current().steps, payload)

@@ -24,10 +24,11 @@ import time
 from collections.abc import Callable
 
 from protocol import IntentKind
+from protocol.vocabulary import EpisodeOutcome, EventKind
 from server.arbiter import Signal, Transition
 from server.worker.clock import FixedRateClock
 from server.worker.control import SessionControl
-from server.worker.episode import ABORTED, FAILED, INTERRUPTED, SUCCEEDED, task_outcome
+from server.worker.episode import task_outcome
 from server.worker.events import (
     ControlChanged,
     ControlStamp,
@@ -61,8 +62,8 @@ log = logging.getLogger(__name__)
 
 MODE_INTENTS = frozenset({IntentKind.REQUEST_GRASP, IntentKind.TAKE_OVER, IntentKind.HAND_BACK})
 """Intents whose meaning is the mode's (`ControlMode.intent_signal`)."""
-_MARKS = {IntentKind.MARK_SUCCESS: (SUCCEEDED, "operator_mark"),
-          IntentKind.MARK_FAILURE: (FAILED, "operator_mark")}
+_MARKS = {IntentKind.MARK_SUCCESS: (EpisodeOutcome.SUCCEEDED, "operator_mark"),
+          IntentKind.MARK_FAILURE: (EpisodeOutcome.FAILED, "operator_mark")}
 
 
 class SessionRuntime:
@@ -95,7 +96,7 @@ class SessionRuntime:
             batch = mailbox.take()
             if batch.server_gone:
                 log.warning("server went away; ending session %s", self.config.session_id)
-                self.end_session("server_gone", outcome=INTERRUPTED)
+                self.end_session("server_gone", outcome=EpisodeOutcome.INTERRUPTED)
                 break
             self.tick(batch)
             self.clock.wait_next()
@@ -121,7 +122,7 @@ class SessionRuntime:
     def report(self) -> LoopReport:
         return self.metrics.report(self.clock, self.mode.timings(), self.lifecycle.running)
 
-    def end_session(self, reason: str, *, outcome: Outcome = ABORTED) -> None:
+    def end_session(self, reason: str, *, outcome: Outcome = EpisodeOutcome.ABORTED) -> None:
         self._end_episode(outcome, reason)
         self.finished = True
 
@@ -150,7 +151,7 @@ class SessionRuntime:
                 except SimError as exc:  # e.g. an object the task cannot take: refuse, live on
                     ok, error = False, f"reset refused: {exc}"
         elif command.kind == "abandon":
-            self._end_episode(ABORTED, "operator_lost")
+            self._end_episode(EpisodeOutcome.ABORTED, "operator_lost")
         elif command.kind == "end":
             self.end_session("session_end")
         else:
@@ -162,7 +163,7 @@ class SessionRuntime:
     def _intent(self, item: OperatorIntent) -> None:
         intent, seq = item.message.intent, item.message.seq
         running = self.lifecycle.running
-        self.lifecycle.record_event("intent", {"intent": intent.value, "seq": seq,
+        self.lifecycle.record_event(EventKind.INTENT, {"intent": intent.value, "seq": seq,
                                                "source": item.message.source})
         if intent == IntentKind.CLUTCH_ENGAGE:
             self.mapper.set_clutch_latch(True)
@@ -179,8 +180,9 @@ class SessionRuntime:
             elif intent in _MARKS:
                 self._end_episode(*_MARKS[intent])
             else:
-                self._end_episode(SUCCEEDED if self.scene.obs.success else ABORTED,
-                                  "operator_end")
+                ended = (EpisodeOutcome.SUCCEEDED if self.scene.obs.success
+                         else EpisodeOutcome.ABORTED)
+                self._end_episode(ended, "operator_end")
         elif intent in MODE_INTENTS:
             self._mode_intent(intent, seq)
 
@@ -203,7 +205,7 @@ class SessionRuntime:
     # ------------------------------------------------------------------ episodes
 
     def _next_episode(self, seed: int | None, options: ResetOptions | None = None) -> None:
-        self._end_episode(ABORTED, "reset")
+        self._end_episode(EpisodeOutcome.ABORTED, "reset")
         self._begin_episode(reset=True, seed=seed, options=self.lifecycle.resets.options(options))
 
     def _begin_episode(self, *, reset: bool, options: ResetOptions,
@@ -234,7 +236,7 @@ class SessionRuntime:
             sim_time=self.scene.obs.sim_time, state=transition.state,
             previous_state=transition.previous_state, policies=self.mode.versions(),
             hand_over=hand_over, wall_time=time.time())
-        self.lifecycle.record_event("control_change", event.payload())
+        self.lifecycle.record_event(EventKind.CONTROL, event.payload())
         self.outlet.send(event)
 
     # ------------------------------------------------------------------ control step
@@ -256,7 +258,7 @@ class SessionRuntime:
             obs = self.scene.step(proposal.action)
         except NonFiniteStateError as exc:
             self._notice("sim_error", f"the simulation became unstable: {exc}")
-            self._end_episode(FAILED, "non_finite_state")
+            self._end_episode(EpisodeOutcome.FAILED, "non_finite_state")
             self._publish(None)
             return
         self.metrics.steps += 1

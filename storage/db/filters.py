@@ -153,6 +153,8 @@ def _check_uuids(instance: AnyFilter, names: tuple[str, ...]) -> None:
 
 def _enum(enum_type: type[E], value: object, name: str) -> E:
     try:
+        if not isinstance(value, str):  # a StrEnum has only string values
+            raise ValueError(value)
         return enum_type(value)
     except ValueError:
         allowed = ", ".join(member.value for member in enum_type)

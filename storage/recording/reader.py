@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -162,7 +162,7 @@ def read_events(path: str | os.PathLike[str], kind: str | None = None) -> list[E
     return events if wanted is None else [event for event in events if event.kind in wanted]
 
 
-def iter_steps(path: str | os.PathLike[str]) -> Iterator[StepRecord]:
+def iter_steps(path: str | os.PathLike[str]) -> Generator[StepRecord, None, None]:
     """The steps of a finished recording in order, with their points and env states."""
     path = Path(path)
     _check_finished(path)

@@ -121,14 +121,22 @@ class StepRecord:
 def _require_vector(name: str, value: object) -> None:
     if not isinstance(value, np.ndarray) or value.ndim != 1:
         raise InvalidRecordError(f"{name} must be a 1-D numpy array, got {type(value).__name__} "
-                                 f"of shape {np.shape(value)}")
+                                 f"of shape {_shape(value)}")
 
 
 def _require_pose(name: str, value: object) -> None:
     if not isinstance(value, np.ndarray) or value.shape != (7,):
         raise InvalidRecordError(
-            f"{name} must be a (7,) array xyz + quaternion wxyz, got shape {np.shape(value)}"
+            f"{name} must be a (7,) array xyz + quaternion wxyz, got shape {_shape(value)}"
         )
+
+
+def _shape(value: object) -> tuple[int, ...] | None:
+    """The shape of what was passed, for the error message (None: not array-like at all)."""
+    try:
+        return tuple(np.shape(value))  # type: ignore[call-overload]
+    except (TypeError, ValueError):
+        return None
 
 
 @dataclass

@@ -56,7 +56,7 @@ def _close(a: object, b: object) -> None:
             _close(a[key], b[key])
     elif isinstance(a, list) and isinstance(b, list):
         assert len(a) == len(b)
-        for x, y in zip(a, b):
+        for x, y in zip(a, b, strict=True):
             _close(x, y)
     else:
         assert a == b

@@ -16,7 +16,8 @@ from protocol.messages import MESSAGE_TYPES
 
 _json_values = st.recursive(
     st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=20),
-    lambda children: st.lists(children, max_size=5) | st.dictionaries(st.text(max_size=8), children, max_size=5),
+    lambda children: (st.lists(children, max_size=5)
+                      | st.dictionaries(st.text(max_size=8), children, max_size=5)),
     max_leaves=30,
 )
 
@@ -38,7 +39,8 @@ def test_random_bytes(data: bytes) -> None:
 
 
 @settings(max_examples=400, deadline=None, derandomize=True, database=None)
-@given(st.sampled_from(sorted(MESSAGE_TYPES)), st.dictionaries(st.text(max_size=10), _json_values, max_size=8))
+@given(st.sampled_from(sorted(MESSAGE_TYPES)),
+       st.dictionaries(st.text(max_size=10), _json_values, max_size=8))
 def test_random_json_objects_of_every_type(kind: str, fields: dict) -> None:
     fields["type"] = kind
     _decode_or_protocol_error(json.dumps(fields))
@@ -48,7 +50,8 @@ def test_random_json_objects_of_every_type(kind: str, fields: dict) -> None:
 @settings(max_examples=300, deadline=None, derandomize=True, database=None)
 @given(st.integers(min_value=0, max_value=200), st.integers(min_value=0, max_value=255))
 def test_single_byte_corruption_of_valid_frames(position: int, value: int) -> None:
-    message = ControllerInput(seq=5, t=1.0, pose=Pose(p=[0.1, 0.2, 0.3]), trigger=0.5, buttons=["a"])
+    message = ControllerInput(seq=5, t=1.0, pose=Pose(p=[0.1, 0.2, 0.3]), trigger=0.5,
+                              buttons=["a"])
     for frame in (encode_binary(message), encode_json(message).encode()):
         corrupted = bytearray(frame)
         corrupted[position % len(corrupted)] = value

@@ -233,7 +233,7 @@ def _close(a: Any, b: Any, rel: float, path: str = "") -> None:
             _close(a[key], b[key], rel, f"{path}.{key}")
     elif isinstance(a, list) and isinstance(b, list):
         assert len(a) == len(b), path
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _close(x, y, rel, f"{path}[{i}]")
     else:
         assert a == b and type(a) is type(b), (path, a, b)

@@ -33,7 +33,8 @@ def test_round_trip_and_angles_match_pinocchio(seed: int) -> None:
     q = matrix_to_quaternion(matrix)
     assert q[0] >= 0
     np.testing.assert_allclose(quaternion_to_matrix(q), matrix, atol=1e-9)
-    np.testing.assert_allclose(quaternion_to_matrix(quaternion_from_rotvec(axis * angle)), matrix, atol=1e-9)
+    np.testing.assert_allclose(quaternion_to_matrix(quaternion_from_rotvec(axis * angle)), matrix,
+                               atol=1e-9)
     assert angle_of(matrix) == pytest.approx(angle, abs=1e-9)
     assert angle_between(np.eye(3), matrix) == pytest.approx(angle, abs=1e-9)
     assert np.linalg.norm(rotation_vector(matrix)) == pytest.approx(angle, abs=1e-6)
@@ -43,12 +44,14 @@ def test_closed_forms() -> None:
     quarter_z = quaternion_to_matrix([np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])
     np.testing.assert_allclose(quarter_z @ [1, 0, 0], [0, 1, 0], atol=1e-12)
     np.testing.assert_allclose(rotation_vector(quarter_z), [0, 0, np.pi / 2], atol=1e-12)
-    np.testing.assert_allclose(rotation_vector(slerp(np.eye(3), quarter_z, 0.5)), [0, 0, np.pi / 4], atol=1e-12)
+    np.testing.assert_allclose(rotation_vector(slerp(np.eye(3), quarter_z, 0.5)), [0, 0, np.pi / 4],
+                               atol=1e-12)
     np.testing.assert_allclose(slerp(np.eye(3), quarter_z, 1.0), quarter_z, atol=1e-12)
     # Hamilton product: applying b then a is the matrix product a @ b.
     a, b = quaternion_from_rotvec([0.3, -0.2, 0.5]), quaternion_from_rotvec([-0.1, 0.7, 0.2])
     np.testing.assert_allclose(
-        quaternion_to_matrix(quaternion_multiply(a, b)), quaternion_to_matrix(a) @ quaternion_to_matrix(b), atol=1e-12
+        quaternion_to_matrix(quaternion_multiply(a, b)),
+        quaternion_to_matrix(a) @ quaternion_to_matrix(b), atol=1e-12
     )
 
 

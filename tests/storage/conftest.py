@@ -1,4 +1,5 @@
-"""Storage database tests run on SQLite and on PostgreSQL (see tests/fixtures/databases.py)."""
+"""Storage tests that use the index run on SQLite and on PostgreSQL (see
+tests/fixtures/databases.py)."""
 
 from tests.fixtures.databases import (  # noqa: F401  (fixtures)
     database,

@@ -21,13 +21,6 @@ from storage.recording import EpisodeRecorder
 from storage.recording.provenance import read_provenance
 from storage.recording.recovery import recover_file
 from storage.recording.synthetic import synthetic_meta, synthetic_step
-from tests.fixtures.databases import (  # noqa: F401  (fixtures)
-    database,
-    migrated_database_url,
-    postgres_template,
-    sqlite_template,
-)
-from tests.fixtures.postgres import postgres_server  # noqa: F401  (fixture)
 from tests.storage.db.helpers import new_episode, new_session
 
 

@@ -132,8 +132,7 @@ def _check_hand_over_hold_release(server: ServerProcess, session_id: str, index:
     policy_steps = steps[runs[last_policy][2]:runs[last_policy][3]]
     assert all(s.policy_proposal is not None and s.operator_input is None for s in policy_steps)
 
-    # The worker's recordings may still call the control event control_change.
-    changes = [e for e in events if canonical_event_kind(e.kind) == EventKind.CONTROL]
+    changes = [e for e in events if e.kind == EventKind.CONTROL]
     held = next(e for e in changes if e.payload.get("state") == "human+grasp_held")
     released = next(e for e in changes if e.payload.get("previous_state") == "human+grasp_held"
                     and e.payload.get("signal") == "hand_released")

@@ -86,7 +86,7 @@ def test_the_vocabularies_are_enums_from_their_one_definition() -> None:
 
 
 def test_ids_and_pages_have_their_rules_in_the_schema() -> None:
-    for path, method, operation in API_OPERATIONS:
+    for path, _method, operation in API_OPERATIONS:
         for parameter in operation.get("parameters", []):
             schema = parameter["schema"]
             if parameter["name"] in ("session_id", "episode_id"):

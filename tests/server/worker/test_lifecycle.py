@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from protocol import ControlSource, Limits
+from protocol.vocabulary import EventKind
 from server.worker.episode import EpisodeResets
 from server.worker.events import (
     ControlStamp,
@@ -63,7 +64,7 @@ def test_episodes_are_numbered_seeded_recorded_and_reported(pick_place: Workcell
                      applied=None, annotation=StepAnnotation(switch_prob=0.25),
                      latency_ms=None)
     first.steps += 1
-    life.record_event("intent", {"intent": "reset", "seq": 3, "source": None})
+    life.record_event(EventKind.INTENT, {"intent": "reset", "seq": 3, "source": None})
     assert life.end("aborted", "reset") and not life.end("aborted", "reset")  # once only
     assert life.running is None and life.episode is first and life.recording is None
     second = life.begin(reset=True, seed=None, options=life.resets.options(), device="sim")
@@ -100,7 +101,7 @@ def test_without_a_recording_nothing_is_written_and_nothing_captured(pick_place:
     life.begin(reset=False, seed=None, options={}, device=None)
     life.capture()
     assert life.scene.captured.points is None and life.scene.captured.env_state is None
-    life.record_event("intent", {})
+    life.record_event(EventKind.INTENT, {})
     assert life.started(HOLD, None).recording is None
     life.end("succeeded", "task_success")
     life.join()

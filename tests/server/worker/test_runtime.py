@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from protocol import Limits, Pose
+from protocol.vocabulary import EventKind
 from server.worker.build import build_runtime
 from server.worker.events import (
     EpisodeEnded,
@@ -203,7 +204,7 @@ def test_every_step_is_recorded_with_its_provenance(workcell, mapper, tmp_path) 
     assert steps[3].operator_input["trigger"] == 0.5 and steps[3].points.shape == (32, 3)
     assert steps[2].env_state
     kinds = [e.kind for e in (events if isinstance(events, list) else list(events))]
-    assert "control_change" in kinds
+    assert EventKind.CONTROL in kinds
 
 
 def test_a_hand_tracked_with_low_confidence_holds_the_robot(workcell, mapper) -> None:

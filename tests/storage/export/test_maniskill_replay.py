@@ -96,7 +96,7 @@ def _replay(export: Export, workdir: Path, *args: str) -> tuple[str, list[dict],
 def _outcomes(export: Export, replayed: list[dict]) -> list[tuple[str, bool, bool]]:
     assert len(replayed) == len(export.episodes)
     return [(e["info"]["tandem_episode_id"], e["success"], bool(r.get("success", False)))
-            for e, r in zip(export.episodes, replayed)]
+            for e, r in zip(export.episodes, replayed, strict=True)]
 
 
 def test_the_export_holds_every_robot_and_mode_and_both_outcomes(exports: list[Export]) -> None:

@@ -12,6 +12,7 @@ import pytest
 
 from policies.grasp.hand_pose import HandPose
 from protocol import Limits
+from protocol.vocabulary import EventKind
 from server.worker.assist.controller import AssistController
 from server.worker.assist.planner import GraspPlanner, HeuristicGraspPlanner, PlannedGrasp
 from server.worker.build import build_runtime
@@ -118,7 +119,7 @@ def test_a_failed_grasp_is_recorded_human_policy_human(workcell, tmp_path) -> No
     assert all(s.policy_version == "test:above_the_object" for s in steps)
     assert all(s.policy_proposal is None for s in steps[back:])
     kinds = [e.kind for e in events]
-    assert kinds.count("control_change") >= 3
+    assert kinds.count(EventKind.CONTROL) >= 3
     handover = outlet.controls()[1]
     assert handover.source == "policy:grasp" and handover.hand_over is not None
     assert handover.hand_over.grasp is not None and len(handover.hand_over.grasp) == 13
