@@ -18,8 +18,14 @@ before the object reaches it (measured: the object then hangs on one fingertip a
 the lift).
 
 The defaults were chosen by measurement on train objects and seeds only (docs/benchmarks.md,
-"Hand policy: the tactile test"): a sweep over c and k with the tactile trial, taking the pair
-that held the most objects through the shake, ties to the faster close.
+"Hand policy: the tactile test", which lists every setting tried): the tactile trial over
+the 21 train objects x 2 seeds (1000-1041) for settings of c from 0.05 to 0.2 rad, k from 0 to
+0.1 /N and the thumb's share from 0.3 to 1, taking the one that kept the most objects through
+the shake (28/42), ties to the one that held more after the still hold. With the hand's stiff
+drives (1000 N·m/rad, 6 N·m limit) the push saturates whenever the increment exceeds 6 mrad,
+so k sets the force at which a finger eases off: about 140 N of tip force at k = 0.02. Without
+the force term (k = 0) the fingers that touch first shove light objects out of the hand
+(12/42); a larger k lets them go slack (17/42 at k = 0.1).
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ class ForceControllerConfig:
     """Eq. 1's constants and the phase settings."""
 
     c: float = 0.1  # rad: the increment in free air (position scale)
-    k: float = 1.0  # 1/N: how fast the increment decays with fingertip force (force gain)
+    k: float = 0.02  # 1/N: how fast the increment decays with fingertip force (force gain)
     thumb_scale: float = 0.3  # the thumb's c as a share of the fingers'
     phases: PhaseConfig = field(default_factory=PhaseConfig)
 

@@ -50,8 +50,11 @@ class TrialTiming:
 @dataclass(frozen=True)
 class Shake:
     """The scripted perturbation: per axis, a sinusoid of random phase; amplitudes ramp in over
-    `ramp_s` so the shake starts without a jolt. Defaults measured on train objects (see
-    docs/benchmarks.md, the tactile test)."""
+    `ramp_s` so the shake starts without a jolt. The defaults were set once, before any hand
+    policy was tried, and not tuned: 3 cm and 0.25 rad per axis at 1.05-1.95 Hz. Measured at
+    the palm (seed 5): 7-12 cm of travel per axis, up to 0.6 m/s and 10 m/s^2, an intense
+    shake a loose grip does not survive: on train objects it dropped 7-37 % of the grasps
+    that had held still, depending on the hand policy."""
 
     amplitude_m: float = 0.03  # per axis, position
     amplitude_rad: float = 0.25  # per axis, orientation (rotation vector)
