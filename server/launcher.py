@@ -82,14 +82,19 @@ class ServerProcess:
             return False
 
     @property
-    def api_key(self) -> str:
-        """The admin key its first start wrote (`OSError` if it never started here)."""
-        return admin_key_path(self.data_dir).read_text().strip()
+    def api_key(self) -> str | None:
+        """The admin key the database's first start wrote here; None when there is none (the
+        database had keys before: callers then use ``TANDEM_API_KEY``)."""
+        path = admin_key_path(self.data_dir)
+        return path.read_text().strip() if path.is_file() else None
 
     @property
     def auth_headers(self) -> dict[str, str]:
         """``Authorization: Bearer <admin key>`` for REST calls."""
-        return {"Authorization": f"Bearer {self.api_key}"}
+        key = self.api_key
+        if key is None:
+            raise ServerError(f"no admin key in {self.data_dir}: its database had keys before")
+        return {"Authorization": f"Bearer {key}"}
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""

@@ -28,6 +28,7 @@ import httpx
 import numpy as np
 
 from clients.controller_bridge.errors import CalibrationError
+from clients.session.credentials import auth_headers
 from clients.session.urls import API_PREFIX, http_base
 from protocol.rotations import (
     InvalidRotation,
@@ -148,11 +149,14 @@ class DeviceKey:
 
 
 class CalibrationStore:
-    """``/api/v1/calibrations`` on the server at ``base_url`` (async)."""
+    """``/api/v1/calibrations`` on the server at ``base_url`` (async); ``api_key`` as
+    `clients.session.credentials` resolves it (default: ``TANDEM_API_KEY``)."""
 
-    def __init__(self, base_url: str, *, timeout_s: float = 10.0) -> None:
+    def __init__(self, base_url: str, *, timeout_s: float = 10.0, api_key: str | None = None
+                 ) -> None:
         self._http = httpx.AsyncClient(base_url=http_base(base_url) + API_PREFIX,
-                                       timeout=timeout_s, trust_env=False)
+                                       timeout=timeout_s, trust_env=False,
+                                       headers=auth_headers(api_key))
 
     async def __aenter__(self) -> Self:
         return self

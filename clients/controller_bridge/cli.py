@@ -96,7 +96,7 @@ async def calibrated(args: argparse.Namespace, device: InputDevice) -> PoseCalib
             calibration = calibration.with_changes(scale=args.scale)
         return calibration
     key = DeviceKey(args.operator, device.kind, device.model)
-    async with CalibrationStore(args.server) as store:
+    async with CalibrationStore(args.server, api_key=args.api_key) as store:
         saved = await store.load(key)
         changed = saved is None and (args.scale is not None or args.calibrate)
         calibration = saved or calibration

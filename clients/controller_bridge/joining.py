@@ -16,6 +16,8 @@ from protocol import SessionStatus
 def add_session_arguments(parser: argparse.ArgumentParser, client_name: str) -> None:
     group = parser.add_argument_group("session")
     group.add_argument("--server", default="http://127.0.0.1:8000", help="server base URL")
+    group.add_argument("--api-key", default=None,
+                       help="API key for the server's REST calls (default: TANDEM_API_KEY)")
     group.add_argument("--session", default=None, help="join this session (needs --token)")
     group.add_argument("--token", default=None, help="operator token of --session")
     group.add_argument("--task", default="pick_place",
@@ -42,7 +44,7 @@ async def joined_session(args: argparse.Namespace) -> AsyncIterator[JoinedSessio
     a created session is ended on exit unless ``--keep-session``."""
     if (args.session is None) != (args.token is None):
         raise ClientError("--session and --token go together")
-    async with SessionsApi(args.server) as api:
+    async with SessionsApi(args.server, api_key=args.api_key) as api:
         created = args.session is None
         if created:
             answer = await api.create_session(task=args.task, robot=args.robot,

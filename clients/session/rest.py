@@ -12,22 +12,24 @@ from typing import Any, Self
 
 import httpx
 
+from clients.session.credentials import auth_headers
 from clients.session.errors import RestError
 from clients.session.urls import API_PREFIX, http_base
 from protocol.vocabulary import FINAL_SESSION_STATUSES, SessionStatus
 
 
 class SessionsApi:
-    """REST calls against the server at ``base_url``. Use ``async with SessionsApi(url) as api``."""
+    """REST calls against the server at ``base_url``. Use ``async with SessionsApi(url) as api``.
+
+    ``api_key``: the API key sent as ``Authorization: Bearer`` (default: ``TANDEM_API_KEY``)."""
 
     def __init__(
         self, base_url: str, *, timeout_s: float = 30.0, api_key: str | None = None
     ) -> None:
-        headers = {"Authorization": f"Bearer {api_key}"} if api_key else {}
         self._http = httpx.AsyncClient(
             base_url=http_base(base_url) + API_PREFIX,
             timeout=timeout_s,
-            headers=headers,
+            headers=auth_headers(api_key),
             trust_env=False,  # a local server must not be reached through an env proxy
         )
 

@@ -46,6 +46,9 @@ def _quiet(message: str) -> None:
 @dataclass(frozen=True)
 class OperatorConfig:
     server: str = "http://127.0.0.1:8000"
+    api_key: str | None = field(default=None, repr=False)
+    """The API key of the REST calls (None: ``TANDEM_API_KEY``); an operator key creates
+    sessions of its own name, so ``operator`` must be that name."""
     task: str = "pick_place"
     robot: str | None = None
     """None: the server's default robot (the welcome says which one it is)."""
@@ -98,7 +101,7 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
         mode=config.mode, device=config.device, skill=config.skill,
         codec="binary" if config.binary else "json", episodes_requested=config.episodes,
     )
-    async with SessionsApi(config.server) as api:
+    async with SessionsApi(config.server, api_key=config.api_key) as api:
         created = False
         try:
             if config.session_id is None:

@@ -75,7 +75,7 @@ async def run_avp(args: argparse.Namespace) -> int:
     source.open()
     calibration = PoseCalibration()
     key = DeviceKey(args.operator, "vr_hand", source.model) if args.operator else None
-    async with CalibrationStore(args.server) as store:
+    async with CalibrationStore(args.server, api_key=args.api_key) as store:
         saved = await store.load(key) if key else None
         calibration = saved or calibration
         changed = False

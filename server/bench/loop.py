@@ -186,7 +186,8 @@ async def _close(api: SessionsApi, opened: list[tuple[str, StreamingOperator]]) 
 
 
 async def run_benchmark(base_url: str, *, task: str, rates: list[float], seconds: float,
-                        max_sessions: int, binary: bool) -> LoopReport:
+                        max_sessions: int, binary: bool, api_key: str | None = None
+                        ) -> LoopReport:
     from clients.session import SessionsApi
 
     report = LoopReport(settings={"task": task, "rates_hz": rates, "window_s": seconds,
@@ -194,7 +195,7 @@ async def run_benchmark(base_url: str, *, task: str, rates: list[float], seconds
                                   "cpu_count": os.cpu_count(),
                                   # The machine may be shared: say how busy it was.
                                   "loadavg_1m_start": round(os.getloadavg()[0], 2)})
-    async with SessionsApi(base_url, timeout_s=300) as api:
+    async with SessionsApi(base_url, timeout_s=300, api_key=api_key) as api:
         for rate in rates:
             opened = [await _open_operator(api, base_url, task, rate, 0.0, binary)]
             await asyncio.sleep(WARMUP_S)
@@ -299,7 +300,8 @@ def run(args: argparse.Namespace) -> int:
     if args.server:
         report = asyncio.run(run_benchmark(args.server, task=args.task, rates=rates,
                                            seconds=args.seconds,
-                                           max_sessions=args.max_sessions, binary=args.binary))
+                                           max_sessions=args.max_sessions, binary=args.binary,
+                                           api_key=args.api_key))
     else:
         from server.launcher import ServerProcess
 
@@ -309,7 +311,8 @@ def run(args: argparse.Namespace) -> int:
             with ServerProcess(Path(data), env).running() as server:
                 report = asyncio.run(run_benchmark(
                     server.base_url, task=args.task, rates=rates, seconds=args.seconds,
-                    max_sessions=args.max_sessions, binary=args.binary))
+                    max_sessions=args.max_sessions, binary=args.binary,
+                    api_key=server.api_key))
     print(f"max concurrent real-time sessions: {report.max_realtime_sessions} (1-min load "
           f"average {report.settings['loadavg_1m_start']} -> {report.settings['loadavg_1m_end']} "
           f"on {report.settings['cpu_count']} cores)")
@@ -324,6 +327,8 @@ def register_subcommand(subparsers: Any) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--server", default=None,
                         help="base URL of a running server (default: start a private one)")
+    parser.add_argument("--api-key", default=None,
+                        help="API key for --server (default: TANDEM_API_KEY)")
     parser.add_argument("--task", default="pick_place")
     parser.add_argument("--rates", default="30,90", help="operator stream rates, Hz")
     parser.add_argument("--seconds", type=float, default=10.0, help="measurement window")

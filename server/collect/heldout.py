@@ -213,7 +213,8 @@ def _recorded(data_dir: Path, plan: Sequence[HeldOutEpisode], n_points: int):
         database.close()
 
 
-async def _play(url: str, todo: Sequence[Replay], concurrency: int, progress: Progress):
+async def _play(url: str, api_key: str | None, todo: Sequence[Replay], concurrency: int,
+                progress: Progress):
     queue: asyncio.Queue[Replay] = asyncio.Queue()
     for replay in todo:
         queue.put_nowait(replay)
@@ -226,7 +227,8 @@ async def _play(url: str, todo: Sequence[Replay], concurrency: int, progress: Pr
             replay = queue.get_nowait()
             c = replay.command
             summary = await run_operator(OperatorConfig(
-                server=url, task=c.task, mode=MODE, device=c.device, episodes=replay.episodes,
+                server=url, api_key=api_key, task=c.task, mode=MODE, device=c.device,
+                episodes=replay.episodes,
                 seed=replay.seed, skill=c.skill, operator=OPERATOR_NAME,
                 camera_jitter=c.camera_jitter, limits=EpisodeLimits(patience_s=c.patience_s),
                 habits=AssistHabits(press_at=c.press_at, press_lead_s=c.press_lead_s)))
@@ -265,7 +267,8 @@ def collect_heldout(plan: Sequence[HeldOutEpisode], data_dir: Path, concurrency:
         server = ServerProcess(data_dir, env).start()
         progress(f"[heldout] server {server.base_url} on {server.data_dir}")
         try:
-            summaries = asyncio.run(_play(server.base_url, todo, concurrency, progress))
+            summaries = asyncio.run(_play(server.base_url, server.api_key, todo, concurrency,
+                                          progress))
         finally:
             server.stop()  # ends the sessions: recordings are closed and published
         sessions += len(summaries)

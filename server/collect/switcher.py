@@ -62,6 +62,8 @@ class CollectConfig:
     """The server's data directory (default: ``TANDEM_DATA_DIR``, what `train --from-db` reads)."""
     server_url: str | None = None
     """Use this running server instead of starting one (its own data directory then)."""
+    api_key: str | None = field(default=None, repr=False)
+    """The key for ``server_url`` (None: ``TANDEM_API_KEY``)."""
     server_env: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -99,7 +101,8 @@ class CollectReport:
         return {**vars(self), "episodes_per_hour": round(self.episodes_per_hour, 1)}
 
 
-async def _play(url: str, config: CollectConfig, progress: Progress) -> list[RunSummary]:
+async def _play(url: str, api_key: str | None, config: CollectConfig, progress: Progress
+                ) -> list[RunSummary]:
     async def one(index: int, episodes: int) -> RunSummary:
         done = 0
 
@@ -110,7 +113,8 @@ async def _play(url: str, config: CollectConfig, progress: Progress) -> list[Run
                      f" ({result.wall_s:.0f} s)")
 
         return await run_operator(OperatorConfig(
-            server=url, task=config.task, mode=MODE, device=config.device, episodes=episodes,
+            server=url, api_key=api_key, task=config.task, mode=MODE, device=config.device,
+            episodes=episodes,
             seed=config.seed + 10000 * index, skill=config.skill, operator=OPERATOR_NAME,
             camera_jitter=config.camera_jitter,
             limits=EpisodeLimits(patience_s=config.patience_s),
@@ -152,8 +156,9 @@ def collect_switcher_episodes(config: CollectConfig, progress: Progress = print
         data_dir = server.data_dir  # absolute: where the server keeps it
         progress(f"[collect] server {server.base_url} on {data_dir}")
     url = config.server_url or (server.base_url if server is not None else "")
+    api_key = server.api_key if server is not None else config.api_key
     try:
-        summaries = asyncio.run(_play(url, config, progress))
+        summaries = asyncio.run(_play(url, api_key, config, progress))
     finally:
         if server is not None:
             server.stop()  # ends the sessions: recordings are closed and published

@@ -44,7 +44,7 @@ def _switcher(args: argparse.Namespace) -> int:
             habits=AssistHabits(press_at=args.press_at, preshape_on_reach=args.preshape_on_reach,
                                 press_lead_s=args.press_lead),
             data_dir=Path(args.data_dir) if args.data_dir else None,
-            server_url=args.server,
+            server_url=args.server, api_key=args.api_key,
         )
         report = collect_switcher_episodes(config, progress)
     except (ValueError, SimOperatorError, ServerError) as exc:
@@ -145,6 +145,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                          "episode (default 0: fixed camera)")
     sw.add_argument("--data-dir", help="server data directory (default: TANDEM_DATA_DIR)")
     sw.add_argument("--server", help="use this running server (base URL) instead of starting one")
+    sw.add_argument("--api-key", default=None,
+                    help="API key for --server (default: TANDEM_API_KEY)")
     sw.add_argument("--json", action="store_true", help="print the report as JSON")
     sw.set_defaults(func=_switcher)
 

@@ -211,7 +211,7 @@ def _modes(args: argparse.Namespace) -> int:
                                 neural_hold_at=args.neural_hold_at, press_lead_s=args.press_lead),
             patience_s=args.patience,
             results_path=Path(args.results), resume=args.resume, server=args.server,
-            data_dir=Path(args.data_dir) if args.data_dir else None,
+            api_key=args.api_key, data_dir=Path(args.data_dir) if args.data_dir else None,
         )
         run = run_modes_eval(config, progress)
     except (EvaluationError, SimOperatorError) as exc:
@@ -349,6 +349,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     mo.add_argument("--resume", action="store_true", help="continue an interrupted --results file")
     mo.add_argument("--server", default=None,
                     help="use this running server instead of starting one")
+    mo.add_argument("--api-key", default=None,
+                    help="API key for --server (default: TANDEM_API_KEY)")
     mo.add_argument("--data-dir", default=None, help="data directory of the server started here")
     mo.add_argument("--json", action="store_true", help="print the report as JSON")
     mo.set_defaults(func=_modes)

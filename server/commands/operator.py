@@ -34,6 +34,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--sim", action="store_true", required=True,
                         help="use a simulated operator (the only kind this command runs)")
     parser.add_argument("--server", default="http://127.0.0.1:8000", help="server base URL")
+    parser.add_argument("--api-key", default=None,
+                        help="API key for the REST calls (default: TANDEM_API_KEY)")
+    parser.add_argument("--operator", default=OperatorConfig.operator,
+                        help="operator name of a created session (an operator key's own name)")
     parser.add_argument("--task", default="pick_place", choices=sorted(LAYOUTS))
     parser.add_argument("--robot", default=None, help="robot name (default: the server's)")
     parser.add_argument("--mode", default="teleop", help="session mode (default: teleop)")
@@ -63,7 +67,8 @@ def run_command(args: argparse.Namespace) -> int:
     logging.getLogger("httpx").setLevel(logging.WARNING)  # one line per status poll is noise
     try:
         config = OperatorConfig(
-            server=args.server, task=args.task, robot=args.robot, mode=args.mode,
+            server=args.server, api_key=args.api_key, operator=args.operator, task=args.task,
+            robot=args.robot, mode=args.mode,
             device=args.device, episodes=args.episodes, seed=args.seed, skill=args.skill,
             binary=args.binary, auth=args.auth, rate_hz=args.rate, session_id=args.session,
             token=args.token, end_session=not args.keep_session,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import tempfile
 import time
 from collections.abc import Callable, Iterator
@@ -66,6 +67,9 @@ class ModesEvalConfig:
     """Skip the (task, cell, seed) triples ``results_path`` already holds."""
     server: str | None = None
     """Use this running server instead of starting one."""
+    api_key: str | None = field(default=None, repr=False)
+    """The key for ``server`` (None: ``TANDEM_API_KEY``); a server started here is called with
+    the admin key its first start wrote."""
     data_dir: Path | None = None
     """Data directory of the server started here (None: a temporary one)."""
     server_env: dict[str, str] = field(default_factory=dict)
@@ -123,7 +127,8 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
                     collected: list[EpisodeRecord], errors: list[dict], progress: Progress,
                     counter: Iterator[int], total: int) -> None:
     operator = OperatorConfig(
-        server=server, task=job.task, robot=config.robot, mode=job.cell.mode,
+        server=server, api_key=config.api_key, task=job.task, robot=config.robot,
+        mode=job.cell.mode,
         device=job.cell.device, episodes=len(job.seeds), seed=job.seeds[0], skill=config.skill,
         object_split=config.object_split,
         binary=True, operator=f"sim-{job.cell.name}",
@@ -208,7 +213,8 @@ def run_modes_eval(config: ModesEvalConfig, progress: Progress = print) -> EvalR
     started = time.perf_counter()
     server = config.server or "(none started: nothing to play)"
     if jobs:
-        with _server(config, progress) as server:
+        with _server(config, progress) as (server, api_key):
+            config = dataclasses.replace(config, api_key=api_key)
             asyncio.run(_play_all(jobs, config, server, results, collected, errors, progress))
     robots = {r.robot for r in collected if r.robot is not None}
     return EvalRun(records=collected, run_errors=errors, server=server,
@@ -217,9 +223,10 @@ def run_modes_eval(config: ModesEvalConfig, progress: Progress = print) -> EvalR
 
 
 @contextlib.contextmanager
-def _server(config: ModesEvalConfig, progress: Progress) -> Iterator[str]:
+def _server(config: ModesEvalConfig, progress: Progress) -> Iterator[tuple[str, str | None]]:
+    """The server's URL and the key to call it with."""
     if config.server is not None:
-        yield config.server
+        yield config.server, config.api_key
         return
     from server.launcher import ServerProcess
 
@@ -233,4 +240,4 @@ def _server(config: ModesEvalConfig, progress: Progress) -> Iterator[str]:
         progress(f"starting tandem serve (data in {process.data_dir})")
         stack.enter_context(process.running())
         progress(f"server up at {process.base_url}")
-        yield process.base_url
+        yield process.base_url, process.api_key
