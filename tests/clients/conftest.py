@@ -1,4 +1,9 @@
-"""A real `tandem serve` on 127.0.0.1 for the client tests: a subprocess, its own data dir."""
+"""A real `tandem serve` on 127.0.0.1 for the client tests: a subprocess, its own data dir.
+
+The clients take their API key from ``TANDEM_API_KEY`` (`clients.session.credentials`): the
+fixture sets it to the admin key the server's first start wrote, for the whole test session, so
+the client library, the bridges and the `tandem operator` subprocesses all use it unchanged.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +18,9 @@ from pathlib import Path
 
 import httpx
 import pytest
+
+from clients.session.credentials import API_KEY_ENV
+from server.auth.startup import admin_key_path
 
 REPO = Path(__file__).resolve().parents[2]
 STARTUP_TIMEOUT_S = 90.0
@@ -55,7 +63,12 @@ def tandem_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
             if time.monotonic() > deadline:
                 raise RuntimeError(f"tandem serve did not come up in {STARTUP_TIMEOUT_S} s")
             time.sleep(0.2)
-        yield url
+        key = pytest.MonkeyPatch()
+        key.setenv(API_KEY_ENV, admin_key_path(data_dir).read_text().strip())
+        try:
+            yield url
+        finally:
+            key.undo()
     finally:
         process.send_signal(signal.SIGINT)
         try:

@@ -17,6 +17,9 @@ TEST_SERVER_ENV = {
     "TANDEM_LIMITS__MALFORMED_BEFORE_CLOSE": "5",
     "TANDEM_RECORD_POINTS": "64",
     "TANDEM_WORKER_STALL_TIMEOUT_S": "5",
+    # The authorization matrix and schemathesis send hundreds of bad keys from 127.0.0.1 on
+    # purpose; the limit itself is tested on a server of its own (tests/server/auth).
+    "TANDEM_AUTH_FAILURES_PER_MINUTE": "1000000",
 }
 
 

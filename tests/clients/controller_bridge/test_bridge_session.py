@@ -13,6 +13,7 @@ from clients.controller_bridge.calibration import CalibrationStore, DeviceKey, P
 from clients.controller_bridge.keyboard import KeyboardDevice
 from clients.controller_bridge.runtime import BridgeOptions, run_controller_bridge
 from clients.session import SessionClient
+from clients.session.credentials import auth_headers
 from protocol.rotations import axis_angle_to_matrix as rotation_about
 
 
@@ -47,7 +48,8 @@ async def _drive(url: str, session_id: str, token: str) -> tuple[list[float], li
 
 @pytest.fixture
 def panda_session(tandem_server: str):
-    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=180.0, trust_env=False)
+    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=180.0, trust_env=False,
+                       headers=auth_headers(None))
     created = api.post("/sessions", json={"task": "pick_place", "robot": "panda"}).json()
     api.post(f"/sessions/{created['id']}/start").raise_for_status()
     yield created["id"], created["operator_token"]

@@ -16,6 +16,7 @@ from clients.session import (
     InvalidInput,
     SessionClient,
 )
+from clients.session.credentials import auth_headers
 from protocol import CloseCode, IntentKind, State
 from tests.clients.tcp_proxy import CuttableProxy
 
@@ -25,7 +26,8 @@ POSE = ((0.1, 1.0, -0.3), (1.0, 0.0, 0.0, 0.0))
 @pytest.fixture(scope="module")
 def live_session(tandem_server: str) -> Iterator[tuple[str, str, str]]:
     """(server URL, session id, operator token) of a started teleop session."""
-    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=120.0, trust_env=False)
+    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=120.0, trust_env=False,
+                       headers=auth_headers(None))
     created = api.post("/sessions", json={"task": "pick_place", "seed": 3,
                                           "operator": "client-tests"})
     assert created.status_code == 201, created.text

@@ -76,7 +76,7 @@ def table_i_run(assisted_server: ServerProcess,
         episodes=TABLE_I_EPISODES, first_seed=TABLE_I_FIRST_SEED, concurrency=2,
         block=TABLE_I_EPISODES,
         results_path=tmp_path_factory.mktemp("table-i") / "modes.jsonl",
-        server=assisted_server.base_url,
+        server=assisted_server.base_url, api_key=assisted_server.api_key,
     )
     run = run_modes_eval(config, progress=print)  # per-episode lines, shown if a test fails
     return TableIRun(records=list(run.records), report=modes_report(config, run),

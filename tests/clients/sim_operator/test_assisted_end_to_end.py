@@ -54,7 +54,8 @@ SWITCH_THRESHOLD = 0.9  # the server's default (TANDEM_SWITCH_THRESHOLD unset)
 def _play(server: ServerProcess, mode: str, habits: AssistHabits | None = None, *,
           episodes: int = 1, patience_s: float | None = None) -> dict:
     limits = EpisodeLimits() if patience_s is None else EpisodeLimits(patience_s=patience_s)
-    config = OperatorConfig(server=server.base_url, task="pick_place", mode=mode, device="vr",
+    config = OperatorConfig(server=server.base_url, api_key=server.api_key, task="pick_place",
+                            mode=mode, device="vr",
                             episodes=episodes, seed=SEED, binary=True,
                             habits=habits or AssistHabits(), limits=limits)
     summary = asyncio.run(asyncio.wait_for(run_operator(config), timeout=120 + 120 * episodes))

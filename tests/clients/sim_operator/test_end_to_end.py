@@ -18,6 +18,7 @@ import time
 import httpx
 import pytest
 
+from clients.session.credentials import auth_headers
 from clients.sim_operator import OperatorConfig, run_operator
 from tests.clients.conftest import REPO, free_port
 
@@ -48,14 +49,15 @@ def test_vr_operator_completes_pick_and_place(tandem_server: str) -> None:
     assert summary.stats is not None and summary.stats.binary_frames > 0
     # The session it created was ended afterwards.
     detail = httpx.get(f"{tandem_server}/api/v1/sessions/{summary.session_id}",
-                       trust_env=False).json()
+                       trust_env=False, headers=auth_headers(None)).json()
     assert detail["status"] == "ended"
     assert detail["episodes"][0]["status"] == "succeeded"
 
 
 @pytest.mark.slow
 def test_controller_operator_cli_joins_a_session_and_completes_it(tandem_server: str) -> None:
-    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=120.0, trust_env=False)
+    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=120.0, trust_env=False,
+                       headers=auth_headers(None))
     created = api.post("/sessions", json={"task": "pick_place", "robot": ROBOT, "seed": SEED})
     assert created.status_code == 201, created.text
     session = created.json()
@@ -102,7 +104,8 @@ def test_cli_rejects_bad_arguments() -> None:
 
 @pytest.mark.slow
 def test_cli_exits_non_zero_when_the_session_worker_dies(tandem_server: str) -> None:
-    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=120.0, trust_env=False)
+    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=120.0, trust_env=False,
+                       headers=auth_headers(None))
     created = api.post("/sessions", json={"task": "pick_place", "robot": ROBOT, "seed": SEED})
     session = created.json()
     try:

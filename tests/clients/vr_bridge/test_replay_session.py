@@ -10,6 +10,7 @@ import httpx
 import pytest
 
 from clients.session import SessionClient
+from clients.session.credentials import auth_headers
 from clients.vr_bridge.cli import main as vr_bridge_main
 from clients.vr_bridge.recording import RecordingHeader, RecordingWriter, read_recording
 from protocol import HandInput, Intent, IntentKind, Pose
@@ -45,7 +46,8 @@ def test_replayed_recording_moves_the_robot_at_its_timing(tandem_server: str,
                                                           tmp_path: Path) -> None:
     recording_path = tmp_path / "reach.jsonl"
     _write_forward_reach(recording_path)
-    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=180.0, trust_env=False)
+    api = httpx.Client(base_url=f"{tandem_server}/api/v1", timeout=180.0, trust_env=False,
+                       headers=auth_headers(None))
     created = api.post("/sessions", json={"task": "pick_place", "robot": "panda"}).json()
     session_id, token = created["id"], created["operator_token"]
     try:

@@ -19,7 +19,7 @@ from server.app import create_app
 from server.arbiter import AVAILABLE_MODES
 from server.catalog import ROBOTS, TASKS
 from storage.db.vocabulary import ControlSource, EpisodeStatus
-from tests.server.live_server import LiveServer
+from tests.server.live_server import LiveServer, api_client
 
 OPENAPI: dict[str, Any] = create_app().openapi()
 COMPONENTS = OPENAPI["components"]["schemas"]
@@ -101,7 +101,7 @@ def test_ids_and_pages_have_their_rules_in_the_schema() -> None:
 
 @pytest.fixture()
 def api(live_server: LiveServer) -> Iterator[httpx.Client]:
-    with httpx.Client(base_url=live_server.base_url, timeout=60) as client:
+    with api_client(live_server, timeout=60) as client:
         yield client
 
 

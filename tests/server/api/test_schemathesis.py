@@ -11,9 +11,18 @@ data) phases, with every built-in check (`test_every_check_is_on`): ``not_a_serv
 stateful ones, ``use_after_free`` and ``ensure_resource_availability``, need links between
 operations, which this schema does not declare: they pass vacuously).
 
-What is fuzzed: every GET route and the POST routes that spawn nothing: ``/healthz``,
+Authenticated: every case carries the admin key of the server's first start (the test
+fixture key), and schemathesis' ``ignored_auth`` check sends each operation that answered 2xx
+once more without it and once with a made-up one, expecting 401 (the schema declares the
+``ApiKey`` bearer scheme on every ``/api/`` operation). `test_every_role_gets_answers_of_the_schema`
+runs every operation again, fewer examples each, with an operator key, a trainer key and no key:
+their 401s, 403s and 404s must be documented answers in the one error shape too (what each role
+gets, route by route, is `tests/server/auth/test_matrix.py`'s business).
+
+What is fuzzed: every GET route and the POST and DELETE routes that spawn nothing: ``/healthz``,
 ``/api/v1/sessions`` (list, detail, start/pause/reset/end), ``/api/v1/episodes`` (list, detail,
-events). `test_the_api_conforms_to_its_schema` sends the generated ids, which name nothing (404,
+events), ``/api/v1/keys`` (create, list, revoke), ``/api/v1/me``.
+`test_the_api_conforms_to_its_schema` sends the generated ids, which name nothing (404,
 or 422 for a malformed one); `test_real_resources_conform_to_the_schema` sends the routes with
 an id one more time with the well-formed ids replaced by those of one real session of the
 server and its first episode, so their 200s and 409s are checked too (``end`` comes after
@@ -50,7 +59,7 @@ from schemathesis.checks import CHECKS, load_all_checks
 
 from server.api.params import UUID_PATTERN
 from server.app import create_app
-from tests.server.live_server import LiveServer, create_session, end_session
+from tests.server.live_server import LiveServer, api_client, create_session, end_session
 
 MAX_EXAMPLES = 100
 REAL_MAX_EXAMPLES = 15  # each reset ends an episode and starts the next in the worker
@@ -61,6 +70,10 @@ schema = (schemathesis.openapi.from_dict(OPENAPI)
           .exclude(method="POST", path="/api/v1/sessions")
           .exclude(method="PUT", path="/api/v1/calibrations")
           .exclude(path_regex="^/web/"))
+# The key is real and sent with every case (the admin's); schemathesis does not make up
+# Authorization headers of its own, and its ``ignored_auth`` check still sends each operation
+# once without the key and once with a wrong one, expecting 401.
+schema.config.generation.update(with_security_parameters=False)
 with_ids = schema.include(path_regex=r"\{(session|episode)_id\}")
 UUID = re.compile(UUID_PATTERN)
 FUZZ = settings(max_examples=MAX_EXAMPLES, derandomize=True, database=None, deadline=None,
@@ -115,7 +128,37 @@ def keep_the_time_window(case: schemathesis.Case) -> None:
 def test_the_api_conforms_to_its_schema(case: schemathesis.Case, live_server: LiveServer
                                         ) -> None:
     keep_the_time_window(case)
-    case.call_and_validate(base_url=live_server.base_url)
+    case.call_and_validate(base_url=live_server.base_url, headers=live_server.auth_headers)
+
+
+ROLE_MAX_EXAMPLES = 10
+ROLES = ("operator", "trainer", None)  # None: no key at all
+
+
+@pytest.fixture(scope="module")
+def role_headers(live_server: LiveServer) -> dict[str | None, dict[str, str]]:
+    """The Authorization header of a fresh key per role (none for None)."""
+    headers: dict[str | None, dict[str, str]] = {None: {}}
+    with api_client(live_server) as client:
+        for role in ROLES:
+            if role is not None:
+                created = client.post("/api/v1/keys", json={"name": f"fuzz-{role}",
+                                                             "role": role})
+                assert created.status_code == 201, created.text
+                headers[role] = {"Authorization": f"Bearer {created.json()['key']}"}
+    return headers
+
+
+@pytest.mark.parametrize("role", ROLES, ids=lambda r: r or "no-key")
+@schema.parametrize()
+@settings(FUZZ, max_examples=ROLE_MAX_EXAMPLES)
+def test_every_role_gets_answers_of_the_schema(case: schemathesis.Case, live_server: LiveServer,
+                                               role_headers: dict[str | None, dict[str, str]],
+                                               role: str | None) -> None:
+    """The same checks with the other roles' keys and with none: their 403s, 404s (another
+    operator's resources) and 401s are documented answers in the one error shape too."""
+    keep_the_time_window(case)
+    case.call_and_validate(base_url=live_server.base_url, headers=role_headers[role])
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +166,7 @@ def real_ids(live_server: LiveServer) -> Iterator[dict[str, str]]:
     """One running session of the live server and the id of its first episode."""
     session = create_session(live_server, operator="schemathesis", seed=11)
     try:
-        with httpx.Client(base_url=live_server.base_url, timeout=30) as client:
+        with api_client(live_server, timeout=30) as client:
             deadline = time.monotonic() + 30
             while True:  # the journal indexes the episode off the event loop
                 page = client.get("/api/v1/episodes", params={"session_id": session["id"]}).json()
@@ -149,4 +192,4 @@ def test_real_resources_conform_to_the_schema(case: schemathesis.Case, live_serv
             case.path_parameters[name] = real
     if _positive(case) and isinstance(case.body, dict) and "object" in case.body:
         del case.body["object"]
-    case.call_and_validate(base_url=live_server.base_url)
+    case.call_and_validate(base_url=live_server.base_url, headers=live_server.auth_headers)

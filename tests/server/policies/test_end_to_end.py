@@ -12,7 +12,6 @@ import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
-import httpx
 import pytest
 from sqlalchemy.orm import Session
 
@@ -31,7 +30,7 @@ from storage.db import (
 )
 from storage.objectstore import ObjectStore
 from storage.recording import read_episode, read_events
-from tests.server.live_server import LiveServer, create_session, end_session
+from tests.server.live_server import LiveServer, api_client, create_session, end_session
 from tests.server.operator_socket import OperatorSocket
 from tests.server.policies.handover_operator import hand_over_episode
 
@@ -207,7 +206,7 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
         # A latest version whose file is gone refuses new sessions, naming it.
         with database.transaction() as tx:
             register_policy_version(tx, kind="grasp", checkpoint_key="policies/grasp/missing.pt")
-        with httpx.Client(base_url=server.base_url, timeout=60) as client:
+        with api_client(server, timeout=60) as client:
             refused = client.post("/api/v1/sessions", json={"task": "pick_place",
                                                             "mode": "assist-manual"})
         assert refused.status_code == 503

@@ -31,7 +31,7 @@ from server.launcher import ServerProcess
 from storage.recording.provenance import read_provenance
 from tests.fixtures.postgres import PostgresServer, postgres_server  # noqa: F401  (fixture)
 from tests.server.conftest import TEST_SERVER_ENV
-from tests.server.live_server import create_session
+from tests.server.live_server import api_client, create_session
 from tests.server.operator_socket import OperatorSocket
 from tests.server.policies.handover_operator import NEAR_M, STEP_M, drain_state
 
@@ -56,7 +56,7 @@ class Rig:
             self.server.start()
 
     def api(self) -> httpx.Client:
-        return httpx.Client(base_url=self.server.base_url, timeout=120)
+        return api_client(self.server, timeout=120)
 
 
 @pytest.fixture(scope="module", params=["sqlite", "postgresql"])

@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import asyncio
 
-import httpx
-
-from tests.server.live_server import LiveServer, create_session, end_session
+from tests.server.live_server import LiveServer, api_client, create_session, end_session
 from tests.server.operator_socket import OperatorSocket
 
 
@@ -26,7 +24,7 @@ def test_the_running_episode_shows_its_steps(live_server: LiveServer) -> None:
             await asyncio.sleep(0.03)
         assert state is not None and state.step >= 60
         await asyncio.sleep(1.5)  # the worker reports its loop once a second
-        with httpx.Client(base_url=live_server.base_url, timeout=60) as api:
+        with api_client(live_server, timeout=60) as api:
             detail = api.get(f"/api/v1/sessions/{session_id}").json()
         await operator.close()
         episode = detail["episodes"][-1]

@@ -7,17 +7,15 @@ import asyncio
 import os
 import signal
 
-import httpx
-
 from protocol import CloseCode
-from tests.server.live_server import LiveServer, create_session
+from tests.server.live_server import LiveServer, api_client, create_session
 from tests.server.operator_socket import OperatorSocket
 
 
 def test_killed_worker_fails_its_session_and_nothing_else(live_server: LiveServer) -> None:
     created = create_session(live_server)
     session_id = created["id"]
-    api = httpx.Client(base_url=live_server.base_url, timeout=60)
+    api = api_client(live_server, timeout=60)
 
     async def scenario() -> tuple[int | None, list, int]:
         operator = await OperatorSocket.join(live_server.ws_url, session_id,
@@ -73,7 +71,7 @@ async def _wait_for(probe, timeout: float):
 def test_a_hung_worker_is_killed_and_its_session_failed(live_server: LiveServer) -> None:
     created = create_session(live_server)
     session_id = created["id"]
-    with httpx.Client(base_url=live_server.base_url, timeout=60) as api:
+    with api_client(live_server, timeout=60) as api:
         pid = api.get(f"/api/v1/sessions/{session_id}").json()["worker"]["pid"]
 
         async def scenario() -> int | None:

@@ -41,14 +41,16 @@ def session(live_server: LiveServer) -> Iterator[dict]:
 def _open(browser, live_server: LiveServer, session: dict, *, fake_xr: bool = False):  # noqa: F811
     # Each test starts from a fresh episode: the robot back at its rest pose.
     httpx.post(f"{live_server.base_url}/api/v1/sessions/{session['id']}/reset", json={},
-               timeout=120, trust_env=False).raise_for_status()
+               headers=live_server.auth_headers, timeout=120, trust_env=False
+               ).raise_for_status()
     page = browser.new_page(viewport={"width": 960, "height": 640})
     errors: list[str] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
     if fake_xr:
         page.add_init_script(path=str(FAKE_XR))
-    page.goto(f"{live_server.base_url}/web/?session={session['id']}"
-              f"&token={session['operator_token']}&operator=webtest")
+    # The token and the key in the fragment: never sent to the server (docs/security.md).
+    page.goto(f"{live_server.base_url}/web/?session={session['id']}&operator=webtest"
+              f"#token={session['operator_token']}&key={live_server.api_key}")
     page.wait_for_function("window.tandem && (window.tandem.error || (window.tandem.ready "
                            "&& window.tandem.session.state !== null))", timeout=READY_TIMEOUT_MS)
     assert page.evaluate("window.tandem.error") is None, page.evaluate("window.tandem.error")
@@ -70,7 +72,8 @@ def _ee(page) -> list[float]:
 def test_page_connects_renders_the_robot_and_keys_move_it(browser, live_server, session  # noqa: F811
                                                           ) -> None:
     # A calibration saved earlier for this operator's browser keyboard is found and used.
-    saved = httpx.put(f"{live_server.base_url}/api/v1/calibrations", trust_env=False, json={
+    saved = httpx.put(f"{live_server.base_url}/api/v1/calibrations", trust_env=False,
+                      headers=live_server.auth_headers, json={
         "operator": "webtest", "device_kind": "keyboard", "device_model": "browser",
         "rotation": [1, 0, 0, 0, 1, 0, 0, 0, 1], "scale": 1.5, "offsets": {}})
     assert saved.status_code == 200, saved.text

@@ -8,14 +8,13 @@ import itertools
 import json
 import time
 
-import httpx
 import numpy as np
 import pytest
 import websockets
 
 from protocol import PROTOCOL_VERSION, CloseCode, HandInput, Hello, Pose, encode
 from sim.teleop.synthetic_hand import synthetic_hand
-from tests.server.live_server import LiveServer
+from tests.server.live_server import LiveServer, api_client
 from tests.server.operator_socket import OperatorSocket
 
 
@@ -349,7 +348,7 @@ def test_intents_end_episodes_and_unavailable_ones_are_refused(live_server, sess
         error = await operator.wait_for(lambda m: m.type == "error")
         assert error.code == "no_episode"
         await operator.close()
-        with httpx.Client(base_url=live_server.base_url) as client:
+        with api_client(live_server) as client:
             detail = client.get(f"/api/v1/sessions/{session['id']}").json()
         marked = next(e for e in detail["episodes"] if e["index"] == start.episode)
         assert (marked["status"], marked["reason"]) == ("failed", "operator_mark")

@@ -59,7 +59,8 @@ def exports(tmp_path_factory: pytest.TempPathFactory) -> list[Export]:
     server = ServerProcess(root / "data")
     with server.running():
         for robot, mode, device, patience in PLAYS:
-            config = OperatorConfig(server=server.base_url, task="pick_place", robot=robot,
+            config = OperatorConfig(server=server.base_url, api_key=server.api_key,
+                                    task="pick_place", robot=robot,
                                     mode=mode, device=device, episodes=1, seed=SEED,
                                     binary=True, limits=EpisodeLimits(patience_s=patience))
             summary = asyncio.run(asyncio.wait_for(run_operator(config), timeout=240)).as_dict()

@@ -1,6 +1,9 @@
 // The operator page: join or create a session, stream desktop or WebXR input, draw the robot,
 // show who has control and the latency. Test hooks live on `window.tandem`.
 import { Calibration, forwardAlignment, loadCalibration, saveCalibration } from './calibration.js';
+import {
+  apiFetch, apiKey, cleanAddress, readAddress, rememberToken, setApiKey,
+} from './credentials.js';
 import { DesktopInput, HELP } from './desktop_input.js';
 import { loadHandLayouts } from './hand_mapping.js';
 import {
@@ -197,7 +200,8 @@ async function connect(sessionId, token) {
   logEvent(`joined ${welcome.task} on ${welcome.robot} (${welcome.mode})`);
   await tandem.view.loadRobot(welcome.robot);
   tandem.ready = true;
-  history.replaceState(null, '', `/web/?session=${encodeURIComponent(sessionId)}&token=${encodeURIComponent(token)}`);
+  rememberToken(sessionId, token);  // for a reload of this tab; never in the address
+  cleanAddress(sessionId, operatorName());
 }
 
 async function createSession() {
@@ -206,11 +210,11 @@ async function createSession() {
   if (robot) body.robot = robot;
   const operator = operatorName();
   if (operator) body.operator = operator;
-  const created = await (await fetch('/api/v1/sessions', {
+  const created = await (await apiFetch('/api/v1/sessions', {
     method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body),
   })).json();
   if (!created.id) throw new Error(JSON.stringify(created.detail ?? created));
-  const start = await fetch(`/api/v1/sessions/${created.id}/start`, { method: 'POST' });
+  const start = await apiFetch(`/api/v1/sessions/${created.id}/start`, { method: 'POST' });
   if (!start.ok) throw new Error(`start: HTTP ${start.status}`);
   return created;
 }
@@ -254,22 +258,41 @@ async function main() {
                                            scale: Number($('scale').value) || 1 });
     persistCalibration().catch((e) => { $('calibration-status').textContent = String(e); });
   });
-  const params = new URLSearchParams(location.search);
-  if (params.get('operator')) $('operator').value = params.get('operator');
+  const address = readAddress();
+  if (address.operator) $('operator').value = address.operator;
+  $('api-key').value = apiKey();
+  const keepKey = () => setApiKey($('api-key').value.trim());
+  $('api-key').addEventListener('change', () => { keepKey(); fillOperator(); });
   const run = (promise) => promise.catch((error) => {
     tandem.error = String(error);
     logEvent(String(error));
   });
   $('join-form').addEventListener('submit', (e) => {
     e.preventDefault();
+    keepKey();
     run(connect($('session-id').value.trim(), $('session-token').value.trim()));
   });
-  $('create').addEventListener('click', () => run(createSession().then(
-    (created) => connect(created.id, created.operator_token))));
-  if (params.get('session') && params.get('token')) {
-    $('session-id').value = params.get('session');
-    $('session-token').value = params.get('token');
-    await run(connect(params.get('session'), params.get('token')));
+  $('create').addEventListener('click', () => {
+    keepKey();
+    run(createSession().then((created) => connect(created.id, created.operator_token)));
+  });
+  await fillOperator();
+  if (address.session && address.token) {
+    $('session-id').value = address.session;
+    $('session-token').value = address.token;
+    await run(connect(address.session, address.token));
+  }
+}
+
+// An operator key acts as the operator of its name: with one, that is the page's operator.
+async function fillOperator() {
+  if (operatorName() || !apiKey()) return;
+  try {
+    const response = await apiFetch('/api/v1/me');
+    const me = response.ok ? await response.json() : null;
+    if (me?.role === 'operator' && !operatorName()) $('operator').value = me.name;
+  } catch (error) {
+    logEvent(`API key: ${error}`);
   }
 }
 

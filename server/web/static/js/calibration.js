@@ -1,6 +1,8 @@
 // Operator-side calibration, the same rule as clients/controller_bridge/calibration.py:
 //   p_sent = scale * R @ p_device;  q_sent = q(R) * q_device * q(pose_offset)
-// loaded from and saved to /api/v1/calibrations per (operator, device kind, device model).
+// loaded from and saved to /api/v1/calibrations per (operator, device kind, device model),
+// with the page's API key.
+import { apiFetch } from './credentials.js';
 import {
   matrixToQuat, matVec, quatMultiply, quatNormalize, quatToMatrix, rotationAbout,
 } from './rotations.js';
@@ -60,14 +62,14 @@ export function forwardAlignment(start, end, frame = 'y_up') {
 
 export async function loadCalibration(operator, kind, model) {
   const query = new URLSearchParams({ operator, device_kind: kind, device_model: model });
-  const response = await fetch(`/api/v1/calibrations?${query}`);
+  const response = await apiFetch(`/api/v1/calibrations?${query}`);
   if (response.status === 404) return null;
   if (!response.ok) throw new Error(`calibration: HTTP ${response.status}`);
   return new Calibration(await response.json());
 }
 
 export async function saveCalibration(operator, kind, model, calibration) {
-  const response = await fetch('/api/v1/calibrations', {
+  const response = await apiFetch('/api/v1/calibrations', {
     method: 'PUT', headers: { 'Content-Type': 'application/json' },
     body: JSON.stringify({ operator, device_kind: kind, device_model: model,
                            ...calibration.toJSON() }),

@@ -30,6 +30,7 @@ from storage.db.migrate import upgrade_database
 from storage.db.sessions import set_session_status
 from storage.recording import read_meta
 from tests.server.conftest import TEST_SERVER_ENV
+from tests.server.live_server import api_client
 
 T0 = datetime(2026, 1, 5, 9, 0, tzinfo=UTC)
 # (task, robot, operator, final session status, episode outcomes); created a minute apart.
@@ -89,7 +90,7 @@ def earlier(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[ServerPr
 
 @pytest.fixture()
 def api(earlier: tuple[ServerProcess, list[str]]) -> Iterator[httpx.Client]:
-    with httpx.Client(base_url=earlier[0].base_url, timeout=180) as client:
+    with api_client(earlier[0], timeout=180) as client:
         yield client
 
 

@@ -11,13 +11,13 @@ import httpx
 import pytest
 
 from protocol import CloseCode
-from tests.server.live_server import LiveServer
+from tests.server.live_server import LiveServer, api_client
 from tests.server.operator_socket import OperatorSocket
 
 
 @pytest.fixture()
 def api(live_server: LiveServer) -> Iterator[httpx.Client]:
-    with httpx.Client(base_url=live_server.base_url, timeout=180) as client:
+    with api_client(live_server, timeout=180) as client:
         yield client
 
 
