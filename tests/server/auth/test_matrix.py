@@ -289,8 +289,8 @@ def test_every_caller_gets_what_the_table_says(world: World) -> None:
              for (method, path), row in expected.items()
              for column, want, got in zip(COLUMNS, row, actual[(method, path)], strict=True)
              if want != got]
-    cells = len(expected) * len(COLUMNS)
-    assert wrong == [], f"{len(wrong)} of {cells} cells differ:\n" + "\n".join(wrong)
+    total = len(expected) * len(COLUMNS)
+    assert wrong == [], f"{len(wrong)} of {total} cells differ:\n" + "\n".join(wrong)
 
 
 def test_an_operator_sees_only_its_own(world: World) -> None:
