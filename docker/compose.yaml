@@ -28,6 +28,8 @@ services:
       objects: {condition: service_started}
     environment:
       TANDEM_DATABASE_URL: postgresql+psycopg://tandem:${TANDEM_DB_PASSWORD}@db:5432/tandem
+      # Keys the API keys' digests; every replica sharing the database needs the same one.
+      TANDEM_SECRET: ${TANDEM_SECRET:?set TANDEM_SECRET to 32+ random characters}
       TANDEM_OBJECT_STORE_URL: s3://tandem-recordings
       AWS_ENDPOINT_URL: http://objects:9000
       AWS_ACCESS_KEY_ID: tandem

@@ -1,8 +1,8 @@
 """The browser operator page: static files, the robot/object models it draws, hand layouts, and
 the calibration API. `router` is included once by the app factory.
 
-- ``GET /web/`` — the page (``?session=ID&token=T`` joins a session; without them it offers to
-  create one). Everything it loads is served from here: three.js is vendored in
+- ``GET /web/`` — the page (``?session=ID#token=T`` joins a session, the token in the fragment
+  that no browser sends; without them it offers to create one). Everything it loads is served from here: three.js is vendored in
   ``static/vendor`` so nothing is fetched from elsewhere at run time.
 - ``GET /web/api/robots/{robot}/model.json`` and ``.../meshes/{id}.bin`` — see `robot_model`.
 - ``GET /web/api/objects/{object_id}.json`` and ``.../mesh.bin`` — objects of the object set.
