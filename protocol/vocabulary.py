@@ -96,7 +96,9 @@ class EpisodeStatus(StrEnum):
 
 
 class ControlSource(StrEnum):
-    """Who produced the applied action (docs/architecture.md, "Per-step provenance").
+    """Who produced the applied action (docs/architecture.md, "Per-step provenance"): a step's
+    overall source (who holds the robot's authority), and each `BodyPart`'s source (who
+    produced that part's command), in the same words.
 
     The order is part of the wire: the binary state layout sends a source as its position here
     (`protocol.codec`, docs/protocol.md "Binary encoding"). Append, never reorder.
@@ -107,6 +109,27 @@ class ControlSource(StrEnum):
     POLICY_TASK = "policy:task"
     HUMAN_CORRECTION = "human:correction"
     HOLD = "hold"
+    POLICY_HAND = "policy:hand"  # the copilot's hand policy: it drives the hand, not the arm
+
+
+class BodyPart(StrEnum):
+    """The parts of the robot whose commands may come from different sources on one step (the
+    copilot: the human's arm, the hand policy's hand). A recorded step names each part's
+    `ControlSource` beside its overall one; ``steps_by_part`` counts steps per part."""
+
+    ARM = "arm"
+    HAND = "hand"
+
+
+def part_source_fields(source: ControlSource, arm: ControlSource, hand: ControlSource
+                       ) -> dict[str, str]:
+    """What a ``control`` event (on the wire, in the index, in a recording) says of the parts:
+    ``arm_source`` and ``hand_source`` when either differs from the overall ``source``, nothing
+    when one source drives the whole robot, which is what an event without them has always
+    meant. One rule, so the three spell it alike."""
+    if arm == source and hand == source:
+        return {}
+    return {"arm_source": ControlSource(arm).value, "hand_source": ControlSource(hand).value}
 
 
 class TriggerKind(StrEnum):
@@ -283,6 +306,7 @@ __all__ = [
     "LEGACY_EVENT_KINDS",
     "LIVE_SESSION_STATUSES",
     "TRIGGER_PATTERN",
+    "BodyPart",
     "ControlSource",
     "EpisodeOutcome",
     "EpisodeStatus",
@@ -296,5 +320,6 @@ __all__ = [
     "canonical_event_kind",
     "event_kind_spellings",
     "is_recorded_trigger",
+    "part_source_fields",
     "trigger_kind",
 ]

@@ -5,8 +5,9 @@ summarises it (step count, control segments, outcome) so that queries need no fi
 server writes the index live from the worker's events, and those can be lost or cut short by a
 crash of the server or the worker. So whenever a recording is finished — closed normally, or
 recovered after a crash — :func:`reconcile_episode` rewrites the episode's row and its control
-segments from the file: afterwards ``steps``, the segments and ``steps_by_source`` equal what
-the file holds, and the outcome in the index is the outcome word in the file.
+segments from the file: afterwards ``steps``, the segments (their overall, arm and hand
+sources, trigger and steps) and so ``steps_by_source`` and ``steps_by_part`` equal what the file
+holds, and the outcome in the index is the outcome word in the file.
 
 Control-change *events* are history (what the arbiter said, with its details) and are kept as
 they were written.
@@ -54,6 +55,8 @@ def reconcile_episode(
         tx.add(ControlSegment(
             episode_id=episode.id, ordinal=ordinal,
             source=parse_enum(ControlSource, run.source, "control source"), trigger=run.trigger,
+            arm_source=parse_enum(ControlSource, run.arm_source, "arm source"),
+            hand_source=parse_enum(ControlSource, run.hand_source, "hand source"),
             start_step=run.start_step, end_step=run.end_step,
             start_sim_time=run.start_sim_time, end_sim_time=run.end_sim_time,
             started_at=max(utc_from_ns(run.start_wall_ns), episode.started_at),

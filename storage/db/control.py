@@ -1,7 +1,9 @@
 """Provenance in the index: control segments (who drove which steps) and events.
 
-The recording holds the per-step source; the segments summarise it as intervals so that
-"episodes with corrections" or "steps under the grasp policy" are SQL queries, not file scans.
+The recording holds the per-step sources (overall, arm, hand); the segments summarise them as
+intervals so that "episodes with corrections" or "steps under the grasp policy" are SQL
+queries, not file scans. A segment is a run of steps that agree on the overall source, the
+trigger and both part sources, as the recording's runs are (`storage.recording.provenance`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from storage.db.vocabulary import (
     canonical_event_kind,
     event_kind_spellings,
     parse_enum,
+    part_source_fields,
     validate_identifier,
     validate_trigger,
 )
@@ -44,18 +47,26 @@ def append_control_segment(
     policy_version_id: uuid.UUID | str | None = None,
     record_event: bool = True,
     details: dict[str, Any] | None = None,
+    arm_source: ControlSource | str | None = None,
+    hand_source: ControlSource | str | None = None,
 ) -> ControlSegment:
     """Hand control to ``source`` from ``start_step`` on; the open segment ends there.
 
-    Segments tile the episode: the previous segment becomes ``[its start, start_step)``; an open
-    segment that has no step yet (``start_step`` equals its start) is replaced instead, so that
-    no segment is empty. ``start_step`` may not go back before the open segment's start. With
-    ``record_event`` a ``control`` event (previous source, new source, trigger) is appended
-    too; ``details``
-    (the arbiter's state, the policy versions, the switch threshold...) go into its payload
-    beside those, which they cannot overwrite.
+    ``arm_source`` and ``hand_source`` say who produces each part's command (None: ``source``,
+    one source for the whole robot). Segments tile the episode: the previous segment becomes
+    ``[its start, start_step)``; an open segment that has no step yet (``start_step`` equals
+    its start) is replaced instead, so that no segment is empty; a change that repeats the open
+    segment's four words (and policy) continues it, so that segments are the recording's runs.
+    ``start_step`` may not go back before the open segment's start. With ``record_event`` a
+    ``control`` event (previous source, new source, trigger, and the part sources where one
+    differs from ``source``) is appended too; ``details`` (the arbiter's state, the policy
+    versions, the switch threshold...) go into its payload beside those, which they cannot
+    overwrite.
     """
     control = parse_enum(ControlSource, source, "control source")
+    arm = control if arm_source is None else parse_enum(ControlSource, arm_source, "arm source")
+    hand = control if hand_source is None else parse_enum(ControlSource, hand_source,
+                                                          "hand source")
     validate_trigger(trigger)
     step = non_negative_int(start_step, "start_step")
     sim_time = optional_float(start_sim_time, "start_sim_time")
@@ -73,11 +84,19 @@ def append_control_segment(
         raise InvalidValueError(
             f"start_step {step} is before the open segment's start {previous.start_step}"
         )
-    if previous is not None and step == previous.start_step:
+    if previous is not None and (previous.source, previous.trigger, previous.arm_source,
+                                 previous.hand_source, previous.policy_version_id) == (
+                                     control, trigger, arm, hand, version_id):
+        # The arbiter changed state but not who drives what, nor why (the human keeps the
+        # arm when the hand lets go of a held grasp): the recording's run goes on, and so does
+        # the segment.
+        segment = previous
+    elif previous is not None and step == previous.start_step:
         # The open segment drove no step (e.g. the hold an episode starts in, left at once when
         # the operator's first input arrives): it is replaced, so no segment is ever empty.
         segment = previous
         segment.source, segment.trigger, segment.policy_version_id = control, trigger, version_id
+        segment.arm_source, segment.hand_source = arm, hand
         if sim_time is not None:
             segment.start_sim_time = sim_time
         tx.flush()
@@ -88,6 +107,8 @@ def append_control_segment(
             episode_id=episode.id,
             ordinal=0 if previous is None else previous.ordinal + 1,
             source=control,
+            arm_source=arm,
+            hand_source=hand,
             trigger=trigger,
             start_step=step,
             start_sim_time=sim_time,
@@ -109,9 +130,11 @@ def append_control_segment(
                 "previous_source": None if previous_source is None else previous_source.value,
                 "trigger": trigger,
                 "segment": segment.ordinal,
+                **part_source_fields(control, arm, hand),
             },
         )
     return segment
+
 
 
 def current_control_segment(tx: Transaction, episode_id: uuid.UUID | str) -> ControlSegment | None:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Select, exists, func, select
+from sqlalchemy import Select, exists, func, or_, select
 
 from storage.db.control import close_open_segment
 from storage.db.database import Transaction
@@ -268,10 +268,17 @@ def _where(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
     if criteria.status:
         query = query.where(EpisodeRow.status.in_(criteria.status))
     if criteria.control_source is not None:
+        # The overall source or either part's: the copilot's hand policy drives no step on its
+        # own, yet `policy:hand` finds the episodes where it drove the hand.
+        source = criteria.control_source
         query = query.where(
             exists().where(
                 ControlSegment.episode_id == EpisodeRow.id,
-                ControlSegment.source == criteria.control_source,
+                or_(
+                    ControlSegment.source == source,
+                    ControlSegment.arm_source == source,
+                    ControlSegment.hand_source == source,
+                ),
             )
         )
     if criteria.started_after is not None:

@@ -32,8 +32,9 @@ class EpisodeFilter:
     """Which episodes, in what order, which page. Every criterion given must hold (AND).
 
     - ``status``: any of these statuses (empty: all).
-    - ``control_source``: episodes with at least one control segment from this source, e.g.
-      ``human:correction`` for the DAgger corrections.
+    - ``control_source``: episodes with at least one control segment from this source, as
+      the overall source or as the arm's or the hand's, e.g. ``human:correction`` for the
+      DAgger corrections, ``policy:hand`` for the steps the copilot's hand policy drove.
     - ``started_after`` (inclusive) / ``started_before`` (exclusive): aware datetimes.
     - ``operator`` is the operator's name; ``operator_id`` their id.
     - ``sort``: a key from ``EPISODE_SORT_KEYS``, ``-`` in front for descending; ties are

@@ -149,7 +149,12 @@ class EpisodeRow(Base):
 
 
 class ControlSegment(Base):
-    """A run of consecutive steps ``[start_step, end_step)`` under one control source.
+    """A run of consecutive steps ``[start_step, end_step)`` under one control source, trigger,
+    arm source and hand source (a boundary wherever any of them changes).
+
+    ``source`` is who held the robot's authority; ``arm_source`` and ``hand_source`` who
+    produced each part's command (the copilot: ``human``, ``human``, ``policy:hand``). Rows from
+    before migration 0006 have both parts under ``source``.
 
     Segments of an episode tile it without gaps: opening a segment closes the previous one, and
     finishing the episode closes the last. ``end_step`` is NULL while the segment is open.
@@ -168,6 +173,10 @@ class ControlSegment(Base):
     )
     ordinal: Mapped[int] = mapped_column(Integer)  # 0-based position in its episode
     source: Mapped[ControlSource] = mapped_column(string_enum(ControlSource, "control_source"))
+    arm_source: Mapped[ControlSource] = mapped_column(
+        string_enum(ControlSource, "arm_control_source"))
+    hand_source: Mapped[ControlSource] = mapped_column(
+        string_enum(ControlSource, "hand_control_source"))
     trigger: Mapped[str] = mapped_column(String(128))
     start_step: Mapped[int] = mapped_column(Integer)
     end_step: Mapped[int | None] = mapped_column(Integer)

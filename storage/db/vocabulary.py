@@ -17,6 +17,7 @@ from protocol.vocabulary import (
     FINAL_SESSION_STATUSES,
     LIVE_SESSION_STATUSES,
     TRIGGER_PATTERN,
+    BodyPart,
     ControlSource,
     EpisodeOutcome,
     EpisodeStatus,
@@ -27,6 +28,7 @@ from protocol.vocabulary import (
     canonical_event_kind,
     event_kind_spellings,
     is_recorded_trigger,
+    part_source_fields,
 )
 from storage.errors import InvalidValueError
 
@@ -97,6 +99,7 @@ __all__ = [
     "IDENTIFIER_PATTERN",
     "LIVE_SESSION_STATUSES",
     "TRIGGER_PATTERN",
+    "BodyPart",
     "ControlSource",
     "EpisodeOutcome",
     "EpisodeStatus",
@@ -107,6 +110,7 @@ __all__ = [
     "canonical_event_kind",
     "event_kind_spellings",
     "parse_enum",
+    "part_source_fields",
     "validate_identifier",
     "validate_name",
     "validate_trigger",

@@ -116,6 +116,8 @@ def encode_step(step: StepRecord) -> list[tuple[str, bytes]]:
         "sim_time": float(step.sim_time),
         "wall_time_ns": step.wall_time_ns,
         "control_source": step.control_source,
+        "arm_source": step.part_sources[0],
+        "hand_source": step.part_sources[1],
         "trigger": step.trigger,
         "intervention": is_intervention(step.control_source),
         "operator_seq": step.operator_seq,
@@ -194,6 +196,9 @@ def decode_step(data: bytes, points: np.ndarray | None,
                           for name, pose in obj["object_poses"].items()},
             points=points,
             env_state=env_state,
+            # Absent in files written before per-part provenance: the overall source then.
+            arm_source=obj.get("arm_source"),
+            hand_source=obj.get("hand_source"),
         )
     except (KeyError, TypeError, AttributeError) as exc:
         raise RecordingFormatError(f"malformed step message: {exc}") from exc

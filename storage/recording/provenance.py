@@ -1,23 +1,33 @@
 """Who drove which steps, read back from a recording: the runs the index's segments mirror.
 
-A recording's steps each carry their control source and trigger. Consecutive steps with the
-same pair form one *run*; the database index summarises an episode as exactly these runs
-(``storage.db`` control segments), so after a crash the index is rebuilt from this and nothing
-else. Only the small step messages are decoded: point clouds and env states are skipped.
+A recording's steps each carry their control source, trigger, and the sources of the arm's and
+the hand's commands. Consecutive steps that agree on all four form one *run*: a run ends
+wherever any of them changes (the copilot's hand policy taking the hand while the human keeps
+the arm is a new run, though the overall source stays ``human``). The database index
+summarises an episode as exactly these runs (``storage.db`` control segments), so after a crash
+the index is rebuilt from this and nothing else. Only the small step messages are decoded:
+point clouds and env states are skipped.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from storage.recording.reader import iter_step_provenance, read_recording_info
+from protocol.vocabulary import BodyPart
+from storage.recording.reader import StepProvenance, iter_step_provenance, read_recording_info
+
+#: A step's provenance as `control_runs` takes it: a `StepProvenance`, or its first five fields
+#: (``step, sim_time, wall_ns, source, trigger``), whose parts are then the overall source.
+ProvenanceRow = StepProvenance | tuple[int, float, int, str, str]
 
 
 @dataclass(frozen=True)
 class ControlRun:
-    """Steps ``[start_step, end_step)`` under one control source and trigger.
+    """Steps ``[start_step, end_step)`` under one control source, trigger, arm source and hand
+    source.
 
     ``end_step`` is one past the run's last recorded step; the next run starts there unless the
     recorder dropped steps in between (it says so in its events). Times are those of the run's
@@ -33,10 +43,15 @@ class ControlRun:
     end_sim_time: float
     start_wall_ns: int
     end_wall_ns: int
+    arm_source: str
+    hand_source: str
 
     @property
     def steps(self) -> int:
         return self.end_step - self.start_step
+
+    def part_source(self, part: BodyPart) -> str:
+        return self.arm_source if part is BodyPart.ARM else self.hand_source
 
 
 @dataclass(frozen=True)
@@ -57,6 +72,21 @@ class RecordedProvenance:
             totals[run.source] = totals.get(run.source, 0) + run.steps
         return totals
 
+    def steps_by_part(self) -> dict[str, dict[str, int]]:
+        """Steps each source drove, per body part: ``{"arm": {"human": n}, "hand": {...}}``."""
+        return steps_by_part(self.runs)
+
+
+def steps_by_part(runs: Sequence[ControlRun]) -> dict[str, dict[str, int]]:
+    """Steps per body part and source over ``runs`` (every part is listed, even with none)."""
+    totals: dict[str, dict[str, int]] = {part.value: {} for part in BodyPart}
+    for run in runs:
+        for part in BodyPart:
+            counts = totals[part.value]
+            source = run.part_source(part)
+            counts[source] = counts.get(source, 0) + run.steps
+    return totals
+
 
 def read_provenance(path: str | os.PathLike[str]) -> RecordedProvenance:
     """The control runs, step count and outcome of a finished (or recovered) recording."""
@@ -70,9 +100,10 @@ def read_provenance(path: str | os.PathLike[str]) -> RecordedProvenance:
                               recovered=info.recovery is not None)
 
 
-def control_runs(steps: list[tuple[int, float, int, str, str]], period_s: float
-                 ) -> list[ControlRun]:
-    """Group ``(step, sim_time, wall_ns, source, trigger)`` rows, in order, into runs."""
+def control_runs(rows: Sequence[ProvenanceRow], period_s: float) -> list[ControlRun]:
+    """Group the steps' provenance rows, in order, into runs: a run ends wherever the source,
+    the trigger, the arm's source or the hand's source changes."""
+    steps = [_full(row) for row in rows]
     runs: list[ControlRun] = []
     first = 0
     for i in range(1, len(steps) + 1):
@@ -80,22 +111,32 @@ def control_runs(steps: list[tuple[int, float, int, str, str]], period_s: float
             continue
         last = steps[i - 1]
         if i < len(steps):  # the run ends where the next one starts
-            end_sim, end_wall = steps[i][1], steps[i][2]
+            end_sim, end_wall = steps[i].sim_time, steps[i].wall_time_ns
         else:
-            end_sim, end_wall = last[1] + period_s, last[2] + int(period_s * 1e9)
+            end_sim = last.sim_time + period_s
+            end_wall = last.wall_time_ns + int(period_s * 1e9)
         start = steps[first]
-        runs.append(ControlRun(source=start[3], trigger=start[4], start_step=start[0],
-                               end_step=last[0] + 1, start_sim_time=start[1],
-                               end_sim_time=end_sim, start_wall_ns=start[2],
-                               end_wall_ns=end_wall))
+        runs.append(ControlRun(source=start.control_source, trigger=start.trigger,
+                               start_step=start.episode_step, end_step=last.episode_step + 1,
+                               start_sim_time=start.sim_time, end_sim_time=end_sim,
+                               start_wall_ns=start.wall_time_ns, end_wall_ns=end_wall,
+                               arm_source=start.arm_source, hand_source=start.hand_source))
         first = i
     return runs
 
 
-def _duration(steps: list[tuple[int, float, int, str, str]], period_s: float) -> float | None:
+def _full(row: ProvenanceRow) -> StepProvenance:
+    if isinstance(row, StepProvenance):
+        return row
+    step, sim_time, wall_ns, source, trigger = row
+    return StepProvenance(step, sim_time, wall_ns, source, trigger, source, source)
+
+
+def _duration(steps: Sequence[StepProvenance], period_s: float) -> float | None:
     if not steps:
         return None
     return steps[-1][1] + period_s - steps[0][1]
 
 
-__all__ = ["ControlRun", "RecordedProvenance", "control_runs", "read_provenance"]
+__all__ = ["ControlRun", "ProvenanceRow", "RecordedProvenance", "control_runs",
+           "read_provenance", "steps_by_part"]

@@ -12,7 +12,7 @@ from collections.abc import Generator, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO
+from typing import IO, NamedTuple
 
 import numpy as np
 from mcap.exceptions import McapError
@@ -188,20 +188,34 @@ def iter_steps(path: str | os.PathLike[str]) -> Generator[StepRecord, None, None
             raise RecordingFormatError(f"cannot read steps of {path}: {exc}") from exc
 
 
-def iter_step_provenance(path: str | os.PathLike[str]
-                         ) -> Iterator[tuple[int, float, int, str, str]]:
-    """``(episode_step, sim_time, wall_time_ns, control_source, trigger)`` of every step, in
-    order; only the step messages are decoded (no points, env states or arrays)."""
+class StepProvenance(NamedTuple):
+    """Who drove one step, and when: what the index's control segments are made of."""
+
+    episode_step: int
+    sim_time: float
+    wall_time_ns: int
+    control_source: str
+    trigger: str
+    arm_source: str
+    hand_source: str
+
+
+def iter_step_provenance(path: str | os.PathLike[str]) -> Iterator[StepProvenance]:
+    """The `StepProvenance` of every step, in order; only the step messages are decoded (no
+    points, env states or arrays). A file from before per-part provenance has no part sources:
+    both are the step's overall source, as `StepRecord` reads them."""
     path = Path(path)
     _check_finished(path)
     with _open_reader(path) as reader:
         try:
             for _, _, message in reader.iter_messages(topics=[TOPIC_STEP], log_time_order=False):
                 step = json.loads(message.data)
-                yield (int(step["episode_step"]), float(step["sim_time"]),
-                       int(step["wall_time_ns"]), str(step["control_source"]),
-                       str(step["trigger"]))
-        except (*_READ_ERRORS, TypeError) as exc:
+                source = str(step["control_source"])
+                yield StepProvenance(int(step["episode_step"]), float(step["sim_time"]),
+                                     int(step["wall_time_ns"]), source, str(step["trigger"]),
+                                     str(step.get("arm_source") or source),
+                                     str(step.get("hand_source") or source))
+        except (*_READ_ERRORS, TypeError, AttributeError) as exc:
             raise RecordingFormatError(f"cannot read the steps of {path}: {exc}") from exc
 
 

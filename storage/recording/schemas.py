@@ -111,12 +111,16 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "type": "object",
         "title": "tandem.Step",
         "description": "One control step with provenance; observation taken before the action. "
-                       "Poses are [x, y, z, qw, qx, qy, qz] in the robot base frame.",
+                       "Poses are [x, y, z, qw, qx, qy, qz] in the robot base frame. "
+                       "control_source: who held the robot's authority; arm_source, "
+                       "hand_source: who produced each part's command (absent: control_source).",
         "properties": {
             "episode_step": {"type": "integer"},
             "sim_time": {"type": "number"},
             "wall_time_ns": {"type": "integer"},
             "control_source": {"type": "string"},
+            "arm_source": {"type": "string"},
+            "hand_source": {"type": "string"},
             "trigger": {"type": "string"},
             "intervention": {"type": "boolean"},
             "operator_seq": {"type": ["integer", "null"]},

@@ -55,7 +55,14 @@ def is_intervention(control_source: str) -> bool:
 
 @dataclass
 class StepRecord:
-    """One control step, with full provenance. Arrays are in the robot base frame."""
+    """One control step, with full provenance. Arrays are in the robot base frame.
+
+    ``control_source`` is who held the robot's authority at the step (the arbiter's source,
+    what the wire's ``state.control`` says); ``arm_source`` and ``hand_source`` are who produced
+    each part's command (the copilot: ``human`` arm, ``policy:hand`` hand, overall ``human``).
+    Left out (None) they are the overall source, which is what every recording written before
+    they existed means: the constructor fills them in, so a record always names all three.
+    """
 
     episode_step: int
     sim_time: float
@@ -77,6 +84,13 @@ class StepRecord:
     object_poses: dict[str, np.ndarray]
     points: np.ndarray | None
     env_state: dict[str, np.ndarray] | None = None
+    arm_source: str | None = None
+    hand_source: str | None = None
+
+    @property
+    def part_sources(self) -> tuple[str, str]:
+        """``(arm_source, hand_source)``, never None (see the class's docstring)."""
+        return (self.arm_source or self.control_source, self.hand_source or self.control_source)
 
     def __post_init__(self) -> None:
         # Cheap shape/domain checks only: this runs on the control loop's thread.
@@ -88,6 +102,13 @@ class StepRecord:
             raise InvalidRecordError("wall_time_ns must be a non-negative int ns timestamp")
         if not is_valid_control_source(self.control_source):
             raise InvalidRecordError(f"unknown control_source {self.control_source!r}")
+        if self.arm_source is None:
+            self.arm_source = self.control_source
+        if self.hand_source is None:
+            self.hand_source = self.control_source
+        for part, source in (("arm_source", self.arm_source), ("hand_source", self.hand_source)):
+            if not is_valid_control_source(source):
+                raise InvalidRecordError(f"unknown {part} {source!r}")
         if not is_valid_trigger(self.trigger):
             raise InvalidRecordError(f"malformed trigger {self.trigger!r}")
         _require_vector("action", self.action)

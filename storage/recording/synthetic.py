@@ -8,14 +8,44 @@ per articulation). The values are random: the point is realistic bytes per step,
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
-from protocol.vocabulary import ControlSource, TriggerKind
+from protocol.vocabulary import ControlSource, Trigger, TriggerKind
 from storage.recording.step import EpisodeMeta, StepRecord
 
 SYNTHETIC_JOINTS = 13
 SYNTHETIC_POINTS = 512
+
+
+class SyntheticControl(NamedTuple):
+    """Who drives a synthetic step: overall source, trigger, and each part's source."""
+
+    source: str
+    trigger: str
+    arm_source: str
+    hand_source: str
+
+
+_H, _P, _HOLD = ControlSource.HUMAN, ControlSource.POLICY_HAND, ControlSource.HOLD
+#: A copilot-like episode as ``(steps, control)`` phases: the hand changes hands while the overall
+#: source and trigger stay (a run boundary all the same), and the hand keeps the policy's grip
+#: through a hold of the arm.
+COPILOT_PHASES: tuple[tuple[int, SyntheticControl], ...] = (
+    (5, SyntheticControl(_HOLD, str(Trigger.failure("no_input")), _HOLD, _HOLD)),
+    (20, SyntheticControl(_H, TriggerKind.MANUAL, _H, _H)),  # reach: the human drives both
+    (30, SyntheticControl(_H, TriggerKind.MANUAL, _H, _P)),  # the hand policy grasps, holds
+    (10, SyntheticControl(_HOLD, str(Trigger.failure("stale_input")), _HOLD, _P)),  # arm holds
+    (15, SyntheticControl(_H, TriggerKind.MANUAL, _H, _H)),  # released: the human's again
+)
+
+
+def synthetic_controls(phases: Sequence[tuple[int, SyntheticControl]] = COPILOT_PHASES
+                       ) -> list[SyntheticControl]:
+    """One `SyntheticControl` per step of ``phases``, in order."""
+    return [control for steps, control in phases for _ in range(steps)]
 
 
 def synthetic_meta(episode_id: str = "synthetic-episode", *, control_hz: float = 30.0,
@@ -31,18 +61,26 @@ def synthetic_meta(episode_id: str = "synthetic-episode", *, control_hz: float =
 
 
 def synthetic_step(index: int, rng: np.random.Generator, *, joints: int = SYNTHETIC_JOINTS,
-                   points: int | None = SYNTHETIC_POINTS, env_state: bool = True) -> StepRecord:
-    """Step ``index`` of a synthetic episode: a human drives, the policy proposes."""
+                   points: int | None = SYNTHETIC_POINTS, env_state: bool = True,
+                   control: SyntheticControl | None = None) -> StepRecord:
+    """Step ``index`` of a synthetic episode: a human drives, the policy proposes; ``control``
+    says who drives instead (`synthetic_controls`)."""
     qpos = rng.standard_normal(joints).astype(np.float32)
     quat = rng.standard_normal(4)
     quat /= np.linalg.norm(quat)
-    human = index % 50 < 40  # four fifths teleoperated, a fifth under the grasp policy
+    if control is None:
+        human = index % 50 < 40  # four fifths teleoperated, a fifth under the grasp policy
+        source = ControlSource.HUMAN if human else ControlSource.POLICY_GRASP
+        trigger = TriggerKind.MANUAL if human else TriggerKind.SWITCHER
+        control = SyntheticControl(source, trigger, source, source)
     return StepRecord(
         episode_step=index,
         sim_time=index / 30.0,
         wall_time_ns=time.time_ns(),
-        control_source=ControlSource.HUMAN if human else ControlSource.POLICY_GRASP,
-        trigger=TriggerKind.MANUAL if human else TriggerKind.SWITCHER,
+        control_source=control.source,
+        arm_source=control.arm_source,
+        hand_source=control.hand_source,
+        trigger=control.trigger,
         operator_seq=index,
         operator_client_time=time.time(),
         operator_input={"type": "hand", "seq": index,

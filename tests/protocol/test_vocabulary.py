@@ -58,7 +58,7 @@ def test_an_episode_status_is_running_or_an_outcome_of_the_same_word() -> None:
 def test_control_sources_keep_their_binary_positions() -> None:
     # The binary state layout sends a source as its index: reordering breaks every client.
     assert [s.value for s in ControlSource] == [
-        "human", "policy:grasp", "policy:task", "human:correction", "hold"]
+        "human", "policy:grasp", "policy:task", "human:correction", "hold", "policy:hand"]
     documented = re.search(r"control\.source u8 \(([^)]*)\)", PROTOCOL_DOC)
     assert documented is not None
     assert documented.group(1) == ", ".join(f"{i} {s}" for i, s in enumerate(ControlSource))

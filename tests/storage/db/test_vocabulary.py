@@ -42,6 +42,7 @@ def test_control_sources_match_the_provenance_vocabulary() -> None:
         "policy:task",
         "human:correction",
         "hold",
+        "policy:hand",
     }
 
 
