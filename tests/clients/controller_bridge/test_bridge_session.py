@@ -82,6 +82,7 @@ def test_calibration_is_saved_and_reused_through_the_server(tandem_server: str) 
     assert missing is None and loaded is not None
     np.testing.assert_allclose(loaded.rotation, calibration.rotation, atol=1e-12)
     assert loaded.scale == 1.7 and loaded.offsets == {"bias": [3, -2, 1, 0, 0, 0]}
-    bad = httpx.put(f"{tandem_server}/api/v1/calibrations", trust_env=False, json={
+    bad = httpx.put(f"{tandem_server}/api/v1/calibrations", trust_env=False,
+                    headers=auth_headers(None), json={
         "operator": "grace", "device_kind": "gamepad", "rotation": [1.0] * 9, "scale": 1.0})
     assert bad.status_code == 422 and "orthonormal" in bad.text
