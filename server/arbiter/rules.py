@@ -46,12 +46,18 @@ class Action(StrEnum):
     FREE_HAND = "free_hand"
     # The object was let go: the switcher may fire on the next approach.
     REARM_SWITCHER = "rearm_switcher"
+    # Copilot: the hand policy closes on the object and grips (adapting to fingertip forces)
+    # while the operator's arm carries; the operator's finger input only ever releases.
+    START_HAND_GRASP = "start_hand_grasp"
+    # ... and opens the hand again, back to its open posture: the next approach starts open.
+    RELEASE_HAND = "release_hand"
 
 
 class Superstate(StrEnum):
     """States that share entry and exit actions: moving between two of them performs none."""
 
     HAND_HELD = "hand_held"  # the hand holds the policy's grasp (split authority)
+    HAND_POLICY = "hand_policy"  # copilot: the hand policy grips (split authority)
 
 
 @dataclass(frozen=True)
@@ -64,6 +70,8 @@ _A = Action
 SUPERSTATE_OF: Mapping[ControlState, Superstate] = {
     ControlState.GRASP_HELD: Superstate.HAND_HELD,
     ControlState.GRASP_HELD_HOLD: Superstate.HAND_HELD,
+    ControlState.HAND_POLICY: Superstate.HAND_POLICY,
+    ControlState.HAND_POLICY_HOLD: Superstate.HAND_POLICY,
 }
 STATE_ACTIONS: Mapping[ControlState | Superstate, StateActions] = {
     ControlState.HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
@@ -77,6 +85,13 @@ STATE_ACTIONS: Mapping[ControlState | Superstate, StateActions] = {
     ControlState.GRASP_HELD_HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
     ControlState.POLICY_TASK: StateActions(entry=(_A.OPEN_CLUTCH,)),
     ControlState.HUMAN_CORRECTION: StateActions(entry=(_A.JUDGE_INPUT,)),
+    # Entering the grip (hand at the object, or request_grasp) closes the hand; leaving it for
+    # whatever reason (the operator's release, the episode's end) opens it. An input loss or a
+    # pause stays inside it: the arm stops, the grip goes on, the object does not drop.
+    Superstate.HAND_POLICY: StateActions(entry=(_A.START_HAND_GRASP,),
+                                         exit=(_A.RELEASE_HAND,)),
+    ControlState.HAND_POLICY: StateActions(entry=(_A.JUDGE_INPUT,)),
+    ControlState.HAND_POLICY_HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
 }
 ACTION_ANSWERS: Mapping[Action, frozenset[Signal]] = {
     Action.JUDGE_INPUT: LIVENESS_SIGNALS,
@@ -176,6 +191,30 @@ def _grasp_rules(*, switcher: bool) -> dict[tuple[ControlState, Signal], Rule]:
     return rules
 
 
+def _copilot_rules() -> dict[tuple[ControlState, Signal], Rule]:
+    """Teleop's arm plus the hand policy's grip (DexGrasp Copilot): human -> (the open hand at
+    the object, or request_grasp) the human's arm with the hand policy gripping -> (the
+    operator's release: open-hand gesture, trigger release, hand_back) human. The trigger is
+    ``manual`` either way: the operator brought the hand there or asked (the control event's
+    ``signal`` says which)."""
+    rules = _teleop_rules()
+    rules.update({
+        (_C.HUMAN, Signal.HAND_AT_OBJECT): Rule(_C.HAND_POLICY, MANUAL),
+        (_C.HUMAN, Signal.GRASP_REQUESTED): Rule(_C.HAND_POLICY, MANUAL),
+        (_C.HAND_POLICY, Signal.HAND_RELEASED): Rule(_C.HUMAN, MANUAL),
+        (_C.HAND_POLICY_HOLD, Signal.INPUT_FRESH): Rule(_C.HAND_POLICY, MANUAL),
+        (_C.HAND_POLICY, Signal.PAUSED): Rule(_C.HAND_POLICY_HOLD, MANUAL),
+        (_C.HAND_POLICY_HOLD, Signal.PAUSED): Rule(_C.HAND_POLICY_HOLD, MANUAL),
+        (_C.HAND_POLICY, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.HAND_POLICY_HOLD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+    })
+    for signal in (*_INPUT_LOSS, Signal.OPERATOR_LEFT):
+        # As for a held grasp: the arm stops, the hand keeps gripping.
+        rules[(_C.HAND_POLICY, signal)] = Rule(_C.HAND_POLICY_HOLD, _HOLD_REASONS[signal])
+        rules[(_C.HAND_POLICY_HOLD, signal)] = Rule(_C.HAND_POLICY_HOLD, _HOLD_REASONS[signal])
+    return rules
+
+
 def corrective_rules() -> dict[tuple[ControlState, Signal], Rule]:
     """Autonomy with corrective takeover (DexGrasp Copilot): the task policy drives, a human
     takes over on failure or at will and hands back. No mode uses it until a task policy
@@ -200,9 +239,13 @@ MODE_RULES: Mapping[str, Table] = {
     "teleop": _teleop_rules(),
     "assist-manual": _grasp_rules(switcher=False),
     "assist-neural": _grasp_rules(switcher=True),
+    "copilot": _copilot_rules(),
 }
 AVAILABLE_MODES: tuple[str, ...] = tuple(MODE_RULES)
 ASSISTED_MODES: tuple[str, ...] = ("assist-manual", "assist-neural")
+"""Modes that run the grasp policy (and the switcher): a robot the grasp policy exists for."""
+HAND_POLICY_MODES: tuple[str, ...] = ("copilot",)
+"""Modes that run a hand policy: a robot with a dexterous hand (fingertips to sense)."""
 PLANNED_MODES: tuple[str, ...] = ()
 """Modes the API knows by name but rejects until their policy lands (none at present; the
 corrective-takeover table `corrective_rules` waits for a task policy)."""

@@ -26,6 +26,8 @@ class Signal(StrEnum):
     TAKE_OVER_BUTTON = "take_over_button"  # the operator's take_over intent
     TAKE_OVER_MOTION = "take_over_motion"  # the clutched device moved beyond the threshold
     HAND_RELEASED = "hand_released"  # the operator opened the hand / sent hand_back
+    # Copilot (issue 25): the human's arm, the hand policy's hand.
+    HAND_AT_OBJECT = "hand_at_object"  # the open hand's grasp site came within reach of the object
     # Autonomy with corrective takeover (planned; rows below, no mode uses them yet).
     TASK_POLICY_FAILED = "task_policy_failed"
     HAND_BACK = "hand_back"  # the correcting human returns control to the task policy
@@ -33,13 +35,17 @@ class Signal(StrEnum):
 
 class ControlState(StrEnum):
     """The arbiter's states. Each records as one `ControlSource` (`SOURCE_OF`); ``grasp_held``
-    is split authority: the human drives the arm while the hand holds the policy's grasp."""
+    is split authority: the human drives the arm while the hand holds the policy's grasp;
+    ``human+policy:hand`` too, with the copilot's hand policy gripping (closing, adapting its
+    grip to the fingertip forces) instead of a posture held still."""
 
     HOLD = "hold"
     HUMAN = "human"
     POLICY_GRASP = "policy:grasp"
     GRASP_HELD = "human+grasp_held"
     GRASP_HELD_HOLD = "hold+grasp_held"  # input stopped while the grasp is held
+    HAND_POLICY = "human+policy:hand"  # copilot: the human's arm, the hand policy grips
+    HAND_POLICY_HOLD = "hold+policy:hand"  # input stopped while the hand policy grips
     POLICY_TASK = "policy:task"
     HUMAN_CORRECTION = "human:correction"
 
@@ -52,6 +58,10 @@ SOURCE_OF: Mapping[ControlState, ControlSource] = {
     # action's hand part and as the hand_held flag of the control events.
     ControlState.GRASP_HELD: ControlSource.HUMAN,
     ControlState.GRASP_HELD_HOLD: ControlSource.HOLD,
+    # The same for the copilot's grip: the arm says whose step it is; the hand's own source
+    # (the hand policy) is the step's hand part.
+    ControlState.HAND_POLICY: ControlSource.HUMAN,
+    ControlState.HAND_POLICY_HOLD: ControlSource.HOLD,
     ControlState.POLICY_TASK: ControlSource.POLICY_TASK,
     ControlState.HUMAN_CORRECTION: ControlSource.HUMAN_CORRECTION,
 }

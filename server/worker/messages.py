@@ -52,6 +52,13 @@ class WorkerConfig:
     seed (0: it stays where it is mounted)."""
     switch_threshold: float | None = None
     """``assist-neural``: the switcher's hand-over threshold (None: the detector's, 0.9)."""
+    hand_policy: str = "learned"
+    """``copilot``: the hand policy, ``learned`` or ``force-controller``
+    (`server.worker.copilot.loading`)."""
+    hand_checkpoint: str | None = None
+    """``copilot`` with the learned hand policy: its file (None: the shipped one)."""
+    hand_label: str | None = None
+    """``kind@version`` of `hand_checkpoint` that the steps record."""
 
 
 # --------------------------------------------------------------------------- server -> worker

@@ -70,7 +70,7 @@ def test_fresh_input_while_driving_is_no_transition() -> None:
 
 
 def test_unknown_modes_are_refused() -> None:
-    assert AVAILABLE_MODES == ("teleop", "assist-manual", "assist-neural")
+    assert AVAILABLE_MODES == ("teleop", "assist-manual", "assist-neural", "copilot")
     with pytest.raises(UnknownModeError, match="available: teleop, assist-manual"):
         ControlArbiter("autonomy")
 
@@ -293,3 +293,66 @@ def test_every_answer_an_action_may_give_is_a_row_of_the_table() -> None:
             for action in entry:
                 for answer in ACTION_ANSWERS.get(action, frozenset()) - LIVENESS_SIGNALS:
                     assert (rule.target, answer) in rules, (rule.target, action, answer)
+
+
+# --------------------------------------------------------------------------- copilot
+
+HAND_POLICY, HAND_POLICY_HOLD = S.HAND_POLICY, S.HAND_POLICY_HOLD
+
+
+@pytest.mark.parametrize("start", [Signal.HAND_AT_OBJECT, Signal.GRASP_REQUESTED])
+def test_copilot_grips_on_the_hand_at_the_object_or_a_request_and_releases(start: Signal
+                                                                           ) -> None:
+    arbiter = _driving("copilot")
+    # The step stays the human's: the human drives the arm, the hand policy grips.
+    assert _run(arbiter, (start, None)) == [("human", "human", "manual")]
+    assert arbiter.state == HAND_POLICY and arbiter.human_drives and not arbiter.policy_drives
+    assert not arbiter.hand_held  # no posture held still: the policy keeps gripping
+    assert _run(arbiter, (Signal.HAND_RELEASED, None)) == [("human", "human", "manual")]
+    assert arbiter.state == S.HUMAN
+
+
+def test_copilot_only_grips_from_the_human_and_only_releases_a_grip() -> None:
+    arbiter = ControlArbiter("copilot")
+    assert not arbiter.accepts(Signal.HAND_AT_OBJECT)  # a hold: nobody brought the hand
+    assert not arbiter.accepts(Signal.GRASP_REQUESTED)
+    arbiter = _driving("copilot")
+    assert not arbiter.accepts(Signal.HAND_RELEASED)  # nothing to release
+    for signal in (Signal.SWITCH_FIRED, Signal.TAKE_OVER_BUTTON, Signal.GRASP_SUCCEEDED):
+        assert not arbiter.accepts(signal), signal
+    for mode in ("teleop", "assist-manual", "assist-neural"):
+        assert not _driving(mode).accepts(Signal.HAND_AT_OBJECT), mode
+
+
+@pytest.mark.parametrize(("signal", "trigger"), [
+    (Signal.INPUT_STALE, "failure:stale_input"),
+    (Signal.NO_INPUT, "failure:no_input"),
+    (Signal.TRACKING_LOST, "failure:tracking_lost"),
+    (Signal.OPERATOR_LEFT, "failure:operator_disconnected"),
+    (Signal.PAUSED, "manual"),
+])
+def test_copilot_input_loss_stops_the_arm_and_keeps_the_grip(signal: Signal, trigger: str
+                                                             ) -> None:
+    arbiter = _driving("copilot")
+    arbiter.apply(Signal.HAND_AT_OBJECT)
+    assert _run(arbiter, (signal, None)) == [("human", "hold", trigger)]
+    assert arbiter.state == HAND_POLICY_HOLD
+    assert arbiter.apply(Signal.HAND_RELEASED) is None  # a held robot ignores the hand
+    assert _run(arbiter, (Signal.INPUT_FRESH, None)) == [("hold", "human", "manual")]
+    assert arbiter.state == HAND_POLICY
+
+
+def test_copilot_hand_overs_close_and_open_the_hand_once() -> None:
+    assert _actions_along(
+        "copilot", Signal.INPUT_FRESH, Signal.HAND_AT_OBJECT, Signal.INPUT_STALE,
+        Signal.INPUT_FRESH, Signal.HAND_RELEASED) == [
+        ("hold->human", (A.JUDGE_INPUT,)),
+        ("human->human+policy:hand", (A.START_HAND_GRASP, A.JUDGE_INPUT)),
+        # Inside the grip the hand is neither closed nor opened again.
+        ("human+policy:hand->hold+policy:hand", (A.OPEN_CLUTCH,)),
+        ("hold+policy:hand->human+policy:hand", (A.JUDGE_INPUT,)),
+        ("human+policy:hand->human", (A.RELEASE_HAND, A.JUDGE_INPUT)),
+    ]
+    ended = _actions_along("copilot", Signal.INPUT_FRESH, Signal.GRASP_REQUESTED,
+                           Signal.PAUSED, Signal.EPISODE_OVER)
+    assert ended[-1] == ("hold+policy:hand->hold", (A.RELEASE_HAND, A.OPEN_CLUTCH))

@@ -14,10 +14,11 @@ from server.worker.modes.base import (
     Proposal,
     StepInput,
 )
+from server.worker.modes.copilot import CopilotMode
 from server.worker.modes.teleop import TeleopMode
 
 MODES: Mapping[str, type[ControlMode]] = {
-    mode.name: mode for mode in (TeleopMode, AssistManualMode, AssistNeuralMode)}
+    mode.name: mode for mode in (TeleopMode, AssistManualMode, AssistNeuralMode, CopilotMode)}
 
 
 def mode_class(name: str) -> type[ControlMode]:
@@ -37,6 +38,7 @@ __all__ = [
     "AssistedMode",
     "Control",
     "ControlMode",
+    "CopilotMode",
     "ModeError",
     "Proposal",
     "StepInput",

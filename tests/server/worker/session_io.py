@@ -39,9 +39,11 @@ class Operator:
         self.seq = 0
 
     def controller(self, p: list[float], grip: float = 1.0, trigger: float = 0.0,
-                   age_s: float = 0.0) -> OperatorSample:
+                   age_s: float = 0.0, q: list[float] | None = None) -> OperatorSample:
+        """A controller at `p` (tracking frame), turned by `q` (wxyz; None: not turned)."""
         self.seq += 1
-        message = ControllerInput(seq=self.seq, t=float(self.seq), pose=Pose(p=p), grip=grip,
+        pose = Pose(p=p) if q is None else Pose(p=p, q=q)
+        message = ControllerInput(seq=self.seq, t=float(self.seq), pose=pose, grip=grip,
                                   trigger=trigger)
         return OperatorSample(message, time.monotonic() - age_s)
 
