@@ -58,8 +58,10 @@ T = TypeVar("T")
 _DB_STATUS = {"starting": None, "ready": None, "running": "running", "paused": "paused",
               "ended": "ended", "failed": "failed"}
 # A worker's control event fields that the control segment itself stores ("previous" is the
-# segment before it); the rest are details of the change.
-CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous", "sim_time"})
+# segment before it; the part sources are the segment's own columns); the rest are details of
+# the change.
+CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous", "sim_time", "arm_source",
+                                 "hand_source"})
 
 
 @dataclass
@@ -208,17 +210,22 @@ class DatabaseJournal:
             row = rows.episodes.get(event.episode) if event.episode is not None else None
             if isinstance(event, EpisodeStarted) and row is not None:
                 control = event.control
+                parts = control.part_sources
                 append_control_segment(tx, row.id, source=control.source.value,
                                        trigger=control.trigger, start_step=0,
-                                       start_sim_time=control.sim_time)
+                                       start_sim_time=control.sim_time,
+                                       arm_source=parts.arm.value, hand_source=parts.hand.value)
             if isinstance(event, ControlChanged):
                 if row is not None and row.running and event.signal != Signal.EPISODE_OVER:
                     # The rest of the change (arbiter state, versions, switch threshold) goes
                     # in the event's payload, so the index holds what the recording holds.
                     details = {k: v for k, v in payload.items() if k not in CONTROL_CORE_FIELDS}
+                    parts = event.part_sources
                     append_control_segment(tx, row.id, source=event.source.value,
                                            trigger=event.trigger, start_step=event.step or 0,
-                                           start_sim_time=event.sim_time, details=details)
+                                           start_sim_time=event.sim_time, details=details,
+                                           arm_source=parts.arm.value,
+                                           hand_source=parts.hand.value)
                 return
             if isinstance(event, RecordingClosed) and event.totals is not None:
                 path = Path(event.totals.path)

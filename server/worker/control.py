@@ -8,6 +8,10 @@ grasp that cannot be planned answers ``grasp_failed``, a state the human drives 
 with how the operator's input was judged at this step. Those go to the arbiter next, through
 its table, after the transition that caused them was announced, so the events come in the
 order things happened.
+
+It also keeps who produces each part's command (`parts`: the mode's `part_sources` of the
+state), renewed at every transition before it is announced, so that the event of a change and
+the steps after it name the same parts.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from protocol import ControlSource
 from protocol.vocabulary import Trigger
 from server.arbiter import ACTION_ANSWERS, Action, ControlArbiter, ControlState, Signal, Transition
 from server.errors import ServerError
-from server.worker.events import GraspHandOver
+from server.worker.events import GraspHandOver, PartSources
 from server.worker.modes.base import ActionResult, ControlMode
 
 MAX_CHAIN = 8
@@ -40,10 +44,12 @@ class SessionControl:
         self._announce = announce
         self.arbiter = ControlArbiter(mode.name, initial_trigger=INITIAL_TRIGGER)
         self._judged: Signal | None = None
+        self._parts = mode.part_sources(self.arbiter.state)
 
     def restart(self) -> None:
         """A new episode: a fresh arbiter, in a hold (no actions: nothing was driving)."""
         self.arbiter = ControlArbiter(self._mode.name, initial_trigger=INITIAL_TRIGGER)
+        self._parts = self._mode.part_sources(self.arbiter.state)
 
     # ------------------------------------------------------------------ what modes see
 
@@ -58,6 +64,11 @@ class SessionControl:
     @property
     def trigger(self) -> str:
         return self.arbiter.trigger
+
+    @property
+    def parts(self) -> PartSources:
+        """Who produces the arm's and the hand's commands in the current state."""
+        return self._parts
 
     @property
     def human_drives(self) -> bool:
@@ -102,6 +113,7 @@ class SessionControl:
                     hand_over = result.hand_over
                 if result.answer is not None:
                     pending.append((result.answer, result.reason))
+            self._parts = self._mode.part_sources(transition.state)
             self._announce(transition, hand_over)
 
     def _perform(self, action: Action) -> ActionResult:

@@ -7,7 +7,8 @@ same session (`OperatorConnected`, `OperatorDisconnected`), which only the index
 
 ``payload()`` is the event's ``data`` as the wire, the index's ``events.payload`` and the
 recordings have always spelled it (docs/protocol.md "Events"): keys that appear only with the
-assisted modes' policies are left out without them, as before.
+assisted modes' policies are left out without them, as before, and so are ``arm_source`` and
+``hand_source`` while one source drives the whole robot.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from protocol import ControlSource
-from protocol.vocabulary import EpisodeOutcome, EventKind
+from protocol.vocabulary import EpisodeOutcome, EventKind, part_source_fields
 from server.arbiter import HAND_HELD_STATES, ControlState, Signal
 
 Outcome = EpisodeOutcome
@@ -62,15 +63,41 @@ class GraspHandOver:
 
 
 @dataclass(frozen=True)
+class PartSources:
+    """Who produces the arm's and the hand's commands, beside the step's overall source (who
+    holds the robot's authority; docs/architecture.md "Per-step provenance"). The copilot:
+    ``PartSources(arm=HUMAN, hand=POLICY_HAND)`` under the overall ``human``."""
+
+    arm: ControlSource
+    hand: ControlSource
+
+    @classmethod
+    def whole(cls, source: ControlSource) -> PartSources:
+        """One source for the whole robot (every mode but the copilot, every state)."""
+        return cls(source, source)
+
+    def payload(self, source: ControlSource) -> Payload:
+        """The event keys: ``arm_source``/``hand_source`` where a part is not ``source``'s."""
+        return dict(part_source_fields(source, self.arm, self.hand))
+
+
+@dataclass(frozen=True)
 class ControlStamp:
     """Who controls the robot at a moment, and since when in sim time."""
 
     source: ControlSource
     trigger: str
     sim_time: float
+    parts: PartSources | None = None
+    """Each part's source (None: both are ``source``)."""
+
+    @property
+    def part_sources(self) -> PartSources:
+        return self.parts if self.parts is not None else PartSources.whole(self.source)
 
     def payload(self) -> Payload:
-        return {"source": self.source.value, "trigger": self.trigger, "sim_time": self.sim_time}
+        return {"source": self.source.value, "trigger": self.trigger, "sim_time": self.sim_time,
+                **self.part_sources.payload(self.source)}
 
 
 # --------------------------------------------------------------------------- worker -> server
@@ -141,15 +168,21 @@ class ControlChanged:
     (teleop never splits authority, so its source says it all)."""
     hand_over: GraspHandOver | None
     wall_time: float
+    parts: PartSources | None = None
+    """Who produces each part's command from this step on (None: both are ``source``)."""
 
     @property
     def hand_held(self) -> bool:
         return self.state in HAND_HELD_STATES
 
+    @property
+    def part_sources(self) -> PartSources:
+        return self.parts if self.parts is not None else PartSources.whole(self.source)
+
     def payload(self) -> Payload:
         data: Payload = {"source": self.source.value, "trigger": self.trigger,
                          "previous": self.previous.value, "signal": self.signal.value,
-                         "sim_time": self.sim_time}
+                         "sim_time": self.sim_time, **self.part_sources.payload(self.source)}
         if self.policies is not None:
             data.update(state=self.state.value, previous_state=self.previous_state.value,
                         hand_held=self.hand_held, **self.policies.payload(),

@@ -27,6 +27,7 @@ from server.worker.events import (
     EpisodeEnded,
     EpisodeStarted,
     Outcome,
+    PartSources,
     PolicyVersions,
     RecordingClosed,
     RecordingTotals,
@@ -148,14 +149,15 @@ class EpisodeLifecycle:
 
     def record_step(self, before: Observation, action: np.ndarray, *, source: ControlSource,
                     trigger: str, applied: OperatorSample | None, annotation: StepAnnotation,
-                    latency_ms: float | None) -> None:
-        """Write the step just taken, which acted on `before` (a no-op when not recording)."""
+                    latency_ms: float | None, parts: PartSources | None = None) -> None:
+        """Write the step just taken, which acted on `before` (a no-op when not recording);
+        `parts`: who produced each part's command (None: `source` for both)."""
         if self.recording is None:
             return
         self.recording.write(step_record(
             episode_step=self._current().steps, before=before, action=action, source=source,
             trigger=trigger, applied=applied, annotation=annotation, latency_ms=latency_ms,
-            captured=self.scene.captured))
+            captured=self.scene.captured, parts=parts))
 
     def record_event(self, kind: EventKind, payload: dict[str, object]) -> None:
         """An event in the recording at the current step (a no-op when not recording)."""

@@ -18,7 +18,7 @@ import numpy as np
 
 from protocol import ControlSource
 from server.worker.episode import Episode
-from server.worker.events import Outcome, ResetOptions
+from server.worker.events import Outcome, PartSources, ResetOptions
 from server.worker.messages import OperatorSample, WorkerConfig
 from server.worker.scene import Capture
 from sim.registry import env_id
@@ -112,14 +112,18 @@ def episode_meta(config: WorkerConfig, episode: Episode, obs: Observation, *,
 
 def step_record(*, episode_step: int, before: Observation, action: np.ndarray,
                 source: ControlSource, trigger: str, applied: OperatorSample | None,
-                annotation: StepAnnotation, latency_ms: float | None, captured: Capture
-                ) -> StepRecord:
+                annotation: StepAnnotation, latency_ms: float | None, captured: Capture,
+                parts: PartSources | None = None) -> StepRecord:
     """One step as recorded: the observation it acted on (`before`), with what it captured of
-    it, who drove and why, the operator input it applied and the action."""
+    it, who drove and why (`source`: who held the robot's authority; `parts`: who produced the
+    arm's and the hand's commands, None: `source` for both), the operator input it applied and
+    the action."""
     message = applied.message if applied is not None else None
+    parts = parts if parts is not None else PartSources.whole(source)
     return StepRecord(
         episode_step=episode_step, sim_time=before.sim_time, wall_time_ns=time.time_ns(),
         control_source=source.value, trigger=trigger,
+        arm_source=parts.arm.value, hand_source=parts.hand.value,
         operator_seq=message.seq if message is not None else None,
         operator_client_time=message.t if message is not None else None,
         operator_input=message.model_dump(mode="json") if message is not None else None,

@@ -217,7 +217,8 @@ class SessionRuntime:
         self.metrics.forget_sample()
         self.lifecycle.capture()
         self.outlet.send(self.lifecycle.started(
-            ControlStamp(self.control.source, self.control.trigger, self.scene.obs.sim_time),
+            ControlStamp(self.control.source, self.control.trigger, self.scene.obs.sim_time,
+                         self.control.parts),
             self.mode.versions()))
         self.clock.rebase()  # a reset is not a control step: do not count it as an overrun
         self.metrics.skip_tick()
@@ -235,7 +236,7 @@ class SessionRuntime:
             trigger=transition.trigger, previous=transition.source, signal=transition.signal,
             sim_time=self.scene.obs.sim_time, state=transition.state,
             previous_state=transition.previous_state, policies=self.mode.versions(),
-            hand_over=hand_over, wall_time=time.time())
+            hand_over=hand_over, wall_time=time.time(), parts=self.control.parts)
         self.lifecycle.record_event(EventKind.CONTROL, event.payload())
         self.outlet.send(event)
 
@@ -266,8 +267,8 @@ class SessionRuntime:
         self.metrics.measure(self.link.connection_id, proposal.applied, actuated_at)
         self.lifecycle.record_step(
             before, proposal.action, source=self.control.source, trigger=self.control.trigger,
-            applied=proposal.applied, annotation=self.mode.annotate(self.control),
-            latency_ms=self.metrics.latency_ms)
+            parts=self.control.parts, applied=proposal.applied,
+            annotation=self.mode.annotate(self.control), latency_ms=self.metrics.latency_ms)
         episode.steps += 1
         ended = task_outcome(obs.success, obs.failure, obs.sim_time,
                              self.config.episode_time_limit_s)

@@ -10,6 +10,10 @@ session's mode, in this order:
 3. `annotate`: what the step's record adds (the policy's proposal, the switch probability, the
    policy versions).
 
+Who produced each part's command is `part_sources`, a function of the arbiter's state: the
+parts change only with a transition, which is announced, so the index's live segments split
+where the recording's runs do.
+
 Between steps the arbiter's transitions ask the mode to `perform` the hand-over actions its
 table declares (`server.arbiter.rules.STATE_ACTIONS`). The base class is the human's side
 every mode shares: the human's input through the teleop mapping, holding still, and the
@@ -26,9 +30,9 @@ from typing import ClassVar, Protocol, Self
 import numpy as np
 
 from protocol import IntentKind
-from server.arbiter import Action, ControlState, Signal
+from server.arbiter import SOURCE_OF, Action, ControlState, Signal
 from server.errors import ServerError
-from server.worker.events import GraspHandOver, PolicyVersions
+from server.worker.events import GraspHandOver, PartSources, PolicyVersions
 from server.worker.messages import OperatorSample, WorkerConfig
 from server.worker.metrics import PolicyTimings
 from server.worker.recording import StepAnnotation
@@ -143,6 +147,14 @@ class ControlMode:
 
     def annotate(self, control: Control) -> StepAnnotation:
         return StepAnnotation()
+
+    def part_sources(self, state: ControlState) -> PartSources:
+        """Who produces the arm's and the hand's commands while the arbiter is in ``state``
+        (recorded on every step, announced with every transition): here both are the state's
+        overall source (`SOURCE_OF`). A mode that splits the robot overrides it (the copilot:
+        the human's arm, ``policy:hand``'s hand). It must depend on ``state`` alone: the loop
+        asks it once per transition, and the steps until the next one record that answer."""
+        return PartSources.whole(SOURCE_OF[state])
 
     @property
     def switch_prob(self) -> float | None:
