@@ -12,9 +12,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any
+from collections.abc import Callable
+from datetime import datetime
+from typing import TYPE_CHECKING, Any
 
 from protocol.vocabulary import Role
+
+if TYPE_CHECKING:
+    from server.auth.keyring import KeyRing
+    from storage.db import ApiKey
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     revoke.set_defaults(func=_revoke)
 
 
-def _keyring() -> Any:  # -> server.auth.keyring.KeyRing
+def _keyring() -> KeyRing:
     # Imported here so that `tandem --help` needs neither the settings nor the database.
     from server.auth.keyring import KeyRing
     from server.auth.secret import server_secret
@@ -49,8 +55,8 @@ def _keyring() -> Any:  # -> server.auth.keyring.KeyRing
     return KeyRing(Database.open(settings.database_url), secret)
 
 
-def _row(row: Any) -> dict[str, Any]:
-    def when(value: Any) -> str | None:
+def _row(row: ApiKey) -> dict[str, Any]:
+    def when(value: datetime | None) -> str | None:
         return value.isoformat() if value is not None else None
 
     return {"id": str(row.id), "name": row.name, "role": str(row.role),
@@ -58,7 +64,12 @@ def _row(row: Any) -> dict[str, Any]:
             "revoked_at": when(row.revoked_at)}
 
 
-def _failing(command: str, work: Any) -> int:
+def _short(when: str | None) -> str:
+    """An ISO time to the second, without the T; "-" for none."""
+    return (when or "-")[:19].replace("T", " ")
+
+
+def _failing(command: str, work: Callable[[], int]) -> int:
     from server.errors import ServerError
     from storage.errors import StorageError
 
@@ -96,10 +107,9 @@ def _list(args: argparse.Namespace) -> int:
             return 0
         print(f"{'id':<38}{'role':<10}{'name':<20}{'created (UTC)':<21}{'last used':<21}revoked")
         for row in rows:
-            def short(key: str, value: dict[str, Any] = row) -> str:
-                return (value[key] or "-")[:19].replace("T", " ")
-            print(f"{row['id']:<38}{row['role']:<10}{row['name'][:19]:<20}{short('created_at'):<21}"
-                  f"{short('last_used_at'):<21}{short('revoked_at')}")
+            print(f"{row['id']:<38}{row['role']:<10}{row['name'][:19]:<20}"
+                  f"{_short(row['created_at']):<21}{_short(row['last_used_at']):<21}"
+                  f"{_short(row['revoked_at'])}")
         return 0
 
     return _failing("list", work)
@@ -112,7 +122,7 @@ def _revoke(args: argparse.Namespace) -> int:
             row = ring.revoke(args.key_id)
         finally:
             ring.database.close()
-        print(f"revoked key {row.id} ({row.role}, {row.name!r}) at {row.revoked_at.isoformat()}")
+        print(f"revoked key {row.id} ({row.role}, {row.name!r}) at {_row(row)['revoked_at']}")
         return 0
 
     return _failing("revoke", work)
