@@ -9,10 +9,12 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 
 from protocol.vocabulary import LIVE_SESSION_STATUSES, EpisodeStatus, SessionStatus
 from server.api.params import MAX_NAME_LENGTH, NAME_PATTERN, Seed, check_name
-from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, PLANNED_MODES
+from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, HAND_POLICY_MODES, PLANNED_MODES
 from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
 from server.task_objects import OBJECT_SPLITS
+from server.worker.copilot.loading import HAND_POLICIES, LEARNED
 from sim.pointcloud import MAX_CAMERA_JITTER
+from sim.robots.fingertips import DEXTEROUS_ROBOTS
 
 # The old name of protocol.vocabulary.LIVE_SESSION_STATUSES (server.sessions.session uses it).
 LIVE_STATUSES = LIVE_SESSION_STATUSES
@@ -47,8 +49,13 @@ class SessionCreate(BaseModel):
     robot: str = Field(DEFAULT_ROBOT, description=f"One of: {', '.join(ROBOTS)}.",
                        json_schema_extra=_enum(ROBOTS))
     mode: str = Field("teleop", description=f"One of: {', '.join(AVAILABLE_MODES)}. The assisted "
-                                            "modes need a robot the grasp policy exists for.",
+                                            "modes need a robot the grasp policy exists for; "
+                                            "copilot a robot with a dexterous hand.",
                       json_schema_extra=_enum(AVAILABLE_MODES))
+    hand_policy: str | None = Field(
+        None, description=f"copilot only: the hand policy, one of {', '.join(HAND_POLICIES)} "
+                          "(default: learned, the latest registered hand version).",
+        json_schema_extra={"enum": [*HAND_POLICIES, None]})
     operator: Annotated[str | None, AfterValidator(check_name)] = Field(
         None, min_length=1, max_length=MAX_NAME_LENGTH, json_schema_extra={"pattern": NAME_PATTERN},
         description="Operator name, for the index (not blank).")
@@ -83,6 +90,14 @@ class SessionCreate(BaseModel):
             )
         return _one_of("mode", value, AVAILABLE_MODES)
 
+    @field_validator("hand_policy")
+    @classmethod
+    def _known_hand_policy(cls, value: str | None) -> str | None:
+        if value is not None and value not in HAND_POLICIES:
+            raise ValueError(f"unknown hand_policy {value!r}; valid hand policies: "
+                             f"{', '.join(HAND_POLICIES)}")
+        return value
+
     @model_validator(mode="after")
     def _assisted_mode_has_a_grasp_policy(self) -> SessionCreate:
         from server.worker.assist.loading import GRASP_ROBOTS
@@ -91,6 +106,23 @@ class SessionCreate(BaseModel):
             raise ValueError(f"mode {self.mode!r} needs a grasp policy, which exists for robot "
                              f"{', '.join(GRASP_ROBOTS)}, not {self.robot!r}")
         return self
+
+    @model_validator(mode="after")
+    def _hand_policy_mode_has_a_dexterous_hand(self) -> SessionCreate:
+        if self.mode in HAND_POLICY_MODES and self.robot not in DEXTEROUS_ROBOTS:
+            # A gripper has no fingertips to sense and no fingers to close one by one.
+            raise ValueError(f"mode {self.mode!r} needs a dexterous hand with fingertip contact "
+                             f"sensing for its hand policy, which robot "
+                             f"{', '.join(DEXTEROUS_ROBOTS)} has, not {self.robot!r}")
+        if self.hand_policy is not None and self.mode not in HAND_POLICY_MODES:
+            raise ValueError(f"hand_policy is for mode {', '.join(HAND_POLICY_MODES)}, not "
+                             f"{self.mode!r}")
+        return self
+
+    @property
+    def session_hand_policy(self) -> str:
+        """The hand policy a session of this request runs (copilot; learned by default)."""
+        return self.hand_policy or LEARNED
 
 
 class ResetRequest(BaseModel):

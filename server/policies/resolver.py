@@ -25,15 +25,17 @@ from pathlib import Path
 
 from policies.checkpoints import CHECKPOINT_DIR, load_checkpoint
 from policies.errors import CheckpointError
-from server.arbiter import ASSISTED_MODES
+from server.arbiter import ASSISTED_MODES, HAND_POLICY_MODES
 from server.policies.versions import shipped_label
 from server.worker.assist.loading import PolicyUnavailable
+from server.worker.copilot.loading import HAND_KIND, LEARNED
 from storage.db import Database, get_latest_policy_version
 from storage.errors import StorageError
 from storage.objectstore import ObjectStore
 
 GRASP = "grasp"
 SWITCHER = "switcher"
+HAND = HAND_KIND
 
 
 @dataclass(frozen=True)
@@ -51,11 +53,16 @@ class SessionPolicies:
 
     grasp: ResolvedPolicy | None = None
     switcher: ResolvedPolicy | None = None
+    hand: ResolvedPolicy | None = None
 
 
-def _required(mode: str) -> dict[str, bool]:
+def _required(mode: str, hand_policy: str) -> dict[str, bool]:
     """Kinds `mode` loads -> whether it cannot run without it. assist-manual records the
-    switcher's probability as a label when a switcher exists, but never needs it."""
+    switcher's probability as a label when a switcher exists, but never needs it; copilot
+    needs a hand checkpoint only for the learned hand policy (the force controller is its
+    constants)."""
+    if mode in HAND_POLICY_MODES:
+        return {HAND: True} if hand_policy == LEARNED else {}
     if mode not in ASSISTED_MODES:
         return {}
     return {GRASP: True, SWITCHER: mode == "assist-neural"}
@@ -71,16 +78,22 @@ class PolicyResolver:
         self.store = store
         self.cache_dir = Path(cache_dir)
         self.shipped_dir = Path(shipped_dir)
-        self._checked: set[tuple[str, int, int]] = set()  # (path, size, mtime) known readable
+        # (path, size, mtime, robot) known readable
+        self._checked: set[tuple[str, int, int, str | None]] = set()
         self._lock = threading.Lock()
 
-    def for_mode(self, mode: str) -> SessionPolicies:
-        """The policies a new session in `mode` runs; raises `PolicyUnavailable`."""
-        resolved = {kind: self.resolve(kind, mode, required=required)
-                    for kind, required in _required(mode).items()}
-        return SessionPolicies(grasp=resolved.get(GRASP), switcher=resolved.get(SWITCHER))
+    def for_mode(self, mode: str, *, robot: str | None = None, hand_policy: str = LEARNED
+                 ) -> SessionPolicies:
+        """The policies a new session in `mode` runs; raises `PolicyUnavailable`. `robot`:
+        the session's, which a hand checkpoint must have been trained for (None: not
+        checked); `hand_policy`: copilot's (`server.worker.copilot.loading`)."""
+        resolved = {kind: self.resolve(kind, mode, required=required, robot=robot)
+                    for kind, required in _required(mode, hand_policy).items()}
+        return SessionPolicies(grasp=resolved.get(GRASP), switcher=resolved.get(SWITCHER),
+                               hand=resolved.get(HAND))
 
-    def resolve(self, kind: str, mode: str, *, required: bool = True) -> ResolvedPolicy | None:
+    def resolve(self, kind: str, mode: str, *, required: bool = True,
+                robot: str | None = None) -> ResolvedPolicy | None:
         """The latest version of `kind` (registered, else shipped); None only when nothing of
         `kind` exists and it is not `required`."""
         try:
@@ -90,15 +103,16 @@ class PolicyResolver:
         except StorageError as exc:
             raise PolicyUnavailable(f"mode {mode!r}: cannot read the policy index: {exc}") from exc
         if found is None:
-            return self._shipped(kind, mode, required)
+            return self._shipped(kind, mode, required, robot)
         label, key = found
         path = self._fetch(kind, mode, label, key)
-        self._check_readable(kind, mode, label, path, fetched=True)
+        self._check_readable(kind, mode, label, path, fetched=True, robot=robot)
         return ResolvedPolicy(kind, label, path)
 
     # ------------------------------------------------------------------ internals
 
-    def _shipped(self, kind: str, mode: str, required: bool) -> ResolvedPolicy | None:
+    def _shipped(self, kind: str, mode: str, required: bool, robot: str | None
+                 ) -> ResolvedPolicy | None:
         path = self.shipped_dir / f"{kind}.pt"
         label = shipped_label(kind, path)
         if not path.is_file():
@@ -107,7 +121,7 @@ class PolicyResolver:
             raise PolicyUnavailable(
                 f"mode {mode!r} needs a {kind} policy: none is registered and the shipped "
                 f"{kind} checkpoint {path} does not exist; produce one with `tandem train {kind}`")
-        self._check_readable(kind, mode, label, path, fetched=False)
+        self._check_readable(kind, mode, label, path, fetched=False, robot=robot)
         return ResolvedPolicy(kind, label, path)
 
     def _fetch(self, kind: str, mode: str, label: str, key: str) -> Path:
@@ -130,14 +144,20 @@ class PolicyResolver:
         return local
 
     def _check_readable(self, kind: str, mode: str, label: str, path: Path, *,
-                        fetched: bool) -> None:
+                        fetched: bool, robot: str | None = None) -> None:
         stat = path.stat()
-        fingerprint = (str(path), stat.st_size, stat.st_mtime_ns)
+        fingerprint = (str(path), stat.st_size, stat.st_mtime_ns, robot)
         with self._lock:
             if fingerprint in self._checked:
                 return
         try:
-            load_checkpoint(path, kind)
+            if kind == HAND and robot is not None:
+                # A hand checkpoint is also refused for another robot's hand (its joints).
+                from policies.hand.checkpoint import load_hand_policy
+
+                load_hand_policy(path, robot)
+            else:
+                load_checkpoint(path, kind)
         except CheckpointError as exc:
             if fetched:
                 path.unlink(missing_ok=True)  # the next attempt fetches it again

@@ -89,6 +89,7 @@ class LiveSession:
         self.operator, self.seed = request.operator, request.seed
         self.object_split = request.object_split
         self.camera_jitter = request.camera_jitter
+        self.hand_policy = request.session_hand_policy
         self.settings, self.journal = settings, journal
         self.status = SessionStatus.STARTING
         self.failure: str | None = None
@@ -131,7 +132,7 @@ class LiveSession:
 
     def _worker_config(self) -> WorkerConfig:
         record = self.settings.record
-        grasp, switcher = self.policies.grasp, self.policies.switcher
+        grasp, switcher, hand = self.policies.grasp, self.policies.switcher, self.policies.hand
         return WorkerConfig(
             session_id=self.id, task=self.task, robot=self.robot, mode=self.mode, seed=self.seed,
             limits=self.settings.protocol_limits,
@@ -145,7 +146,9 @@ class LiveSession:
             grasp_label=grasp.label if grasp is not None else None,
             switcher_label=switcher.label if switcher is not None else None,
             object_split=self.object_split, camera_jitter=self.camera_jitter,
-            switch_threshold=self.settings.switch_threshold,
+            switch_threshold=self.settings.switch_threshold, hand_policy=self.hand_policy,
+            hand_checkpoint=str(hand.path) if hand is not None else None,
+            hand_label=hand.label if hand is not None else None,
         )
 
     # ------------------------------------------------------------------ lifecycle

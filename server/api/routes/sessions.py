@@ -29,7 +29,7 @@ from server.api.schemas import (
     SessionPage,
     WorkerOut,
 )
-from server.arbiter import ASSISTED_MODES
+from server.arbiter import ASSISTED_MODES, HAND_POLICY_MODES
 from server.auth.dependencies import AnyRole, Driver
 from server.auth.principal import Principal
 from server.errors import InvalidSessionState, SessionNotFound
@@ -145,15 +145,18 @@ async def create_session(principal: Driver, body: SessionCreate, manager: Manage
     may be no other: 403); an admin key names any operator, or none. An assisted mode runs the
     latest registered version of each policy it needs (the shipped checkpoint when none is
     registered); if that version's checkpoint is missing or unreadable the session is refused
-    (503, naming the version) before a worker starts."""
+    (503, naming the version) before a worker starts. So does copilot's learned hand policy (a
+    hand checkpoint for another robot is refused too); its ``hand_policy`` may choose the force
+    controller instead, which needs none."""
     if not principal.sees_everything:
         if body.operator not in (None, principal.name):
             raise HTTPException(403, f"an operator key creates sessions of its own operator "
                                      f"({principal.name!r}), not of {body.operator!r}")
         body = body.model_copy(update={"operator": principal.name})
     policies = SessionPolicies()
-    if body.mode in ASSISTED_MODES:
-        policies = await asyncio.to_thread(resolver.for_mode, body.mode)  # DB + store + disk
+    if body.mode in (*ASSISTED_MODES, *HAND_POLICY_MODES):  # DB + store + disk
+        policies = await asyncio.to_thread(resolver.for_mode, body.mode, robot=body.robot,
+                                           hand_policy=body.session_hand_policy)
     session = await manager.create(body, policies)
     await asyncio.to_thread(_record_creator, database, session.id, principal)
     return SessionCreated(**session_out(session).model_dump(),

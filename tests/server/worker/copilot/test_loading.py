@@ -61,3 +61,19 @@ def test_a_robot_without_fingertips_and_an_unknown_policy_are_refused() -> None:
             load_hand_policy("copilot", "panda", policy)
     with pytest.raises(PolicyUnavailable, match="unknown hand policy 'gripper'"):
         load_hand_policy("copilot", "xarm7_ability", "gripper")
+
+
+def test_a_worker_whose_hand_checkpoint_is_missing_fails_its_build_with_that_message(
+        tmp_path: Path) -> None:
+    """What the worker reports (`WorkerFatal`) and the session fails with: before any scene."""
+    from protocol import Limits
+    from server.worker.build import build_mode
+    from server.worker.messages import WorkerConfig
+
+    missing = tmp_path / "hand.pt"
+    config = WorkerConfig(session_id="s", task="pick_place", robot="xarm7_ability",
+                          mode="copilot", seed=0, limits=Limits(), episode_time_limit_s=60.0,
+                          recordings_dir=None, hand_checkpoint=str(missing))
+    with pytest.raises(PolicyUnavailable, match=f"no hand checkpoint at {missing}; produce one "
+                                                "with `tandem train hand`"):
+        build_mode(config, None, None)  # type: ignore[arg-type]  # fails before using them
