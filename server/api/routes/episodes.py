@@ -2,8 +2,9 @@
 
 Filters are `storage.db.EpisodeFilter`'s — the same ones `tandem export` takes — so a selection
 made here exports exactly the same episodes. ``/episodes/{id}`` adds the episode's control
-segments (who drove which steps, and why), and ``/episodes/{id}/events`` its events (every
-arbiter transition, take-over and failure), as the journal wrote them to the database.
+segments (who drove which steps, overall and per body part, and why), and
+``/episodes/{id}/events`` its events (every arbiter transition, take-over and failure), as the
+journal wrote them to the database.
 """
 
 from __future__ import annotations
@@ -15,7 +16,13 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query
 from pydantic import BaseModel, Field
 
-from protocol.vocabulary import LEGACY_EVENT_KINDS, ControlSource, EpisodeStatus, EventKind
+from protocol.vocabulary import (
+    LEGACY_EVENT_KINDS,
+    BodyPart,
+    ControlSource,
+    EpisodeStatus,
+    EventKind,
+)
 from server.api.deps import DatabaseDep
 from server.api.errors import error_responses, invalid
 from server.api.params import (
@@ -73,10 +80,15 @@ class IndexedEpisode(BaseModel):
 
 
 class ControlSegmentOut(BaseModel):
-    """Steps ``[start_step, end_step)`` driven by ``source`` (``end_step`` null while open)."""
+    """Steps ``[start_step, end_step)`` driven by ``source`` (``end_step`` null while open):
+    ``source`` held the robot's authority; ``arm_source`` and ``hand_source`` produced each
+    part's commands."""
 
     ordinal: int
     source: ControlSource
+    arm_source: ControlSource = Field(description="Who produced the arm's commands.")
+    hand_source: ControlSource = Field(description="Who produced the hand's commands (the "
+                                                   "copilot: `policy:hand` under `human`).")
     trigger: str = Field(description="What handed control to `source`: manual | switcher | "
                                      "failure:<reason> | takeover:<button|motion>.")
     start_step: int
@@ -87,8 +99,11 @@ class ControlSegmentOut(BaseModel):
 
 class EpisodeDetail(IndexedEpisode):
     control_segments: list[ControlSegmentOut]
-    steps_by_source: dict[ControlSource, int]
-    """Steps each control source drove, over the closed segments."""
+    steps_by_source: dict[ControlSource, int] = Field(
+        description="Steps each overall control source drove, over the closed segments.")
+    steps_by_part: dict[BodyPart, dict[ControlSource, int]] = Field(
+        description="Steps each source drove per body part (`arm`, `hand`; each listed), over "
+                    "the closed segments.")
 
 
 class EventOut(BaseModel):
@@ -148,8 +163,10 @@ async def list_indexed_episodes(
         description=f"Any of these statuses, comma-separated: {STATUSES}."
     ), matching(STATUS_LIST, f"comma-separated statuses of {STATUSES}")] = None,
     control_source: Annotated[ControlSource | None, Query(
-        description="Only episodes with at least one control segment of this source "
-                    "(`human:correction`: the DAgger corrections).")] = None,
+        description="Only episodes with at least one control segment of this source, "
+                    "overall or as the arm's or the hand's source (`human:correction`: the "
+                    "DAgger corrections; `policy:hand`: the copilot's hand policy)."
+    )] = None,
     started_after: StartedAfter = None,
     started_before: StartedBefore = None,
     sort: Annotated[EpisodeSort, Query(
@@ -213,16 +230,22 @@ async def get_indexed_episode(principal: AnyRole, episode_id: EpisodeId, databas
             return row, list_control_segments(tx, row.id)
 
     row, segments = await asyncio.to_thread(query)
-    out = [ControlSegmentOut(ordinal=s.ordinal, source=s.source, trigger=s.trigger,
+    out = [ControlSegmentOut(ordinal=s.ordinal, source=s.source, arm_source=s.arm_source,
+                             hand_source=s.hand_source, trigger=s.trigger,
                              start_step=s.start_step, end_step=s.end_step,
                              start_sim_time=s.start_sim_time, end_sim_time=s.end_sim_time)
            for s in segments]
     by_source: dict[ControlSource, int] = {}
+    by_part: dict[BodyPart, dict[ControlSource, int]] = {part: {} for part in BodyPart}
     for segment in out:
         if segment.end_step is not None:
-            by_source[segment.source] = (by_source.get(segment.source, 0)
-                                         + segment.end_step - segment.start_step)
-    return EpisodeDetail(**_out(row).model_dump(), control_segments=out, steps_by_source=by_source)
+            steps = segment.end_step - segment.start_step
+            by_source[segment.source] = by_source.get(segment.source, 0) + steps
+            for part, source in ((BodyPart.ARM, segment.arm_source),
+                                 (BodyPart.HAND, segment.hand_source)):
+                by_part[part][source] = by_part[part].get(source, 0) + steps
+    return EpisodeDetail(**_out(row).model_dump(), control_segments=out,
+                         steps_by_source=by_source, steps_by_part=by_part)
 
 
 @router.get("/{episode_id}/events", response_model=EventPage,
