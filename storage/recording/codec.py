@@ -197,8 +197,8 @@ def decode_step(data: bytes, points: np.ndarray | None,
             points=points,
             env_state=env_state,
             # Absent in files written before per-part provenance: the overall source then.
-            arm_source=obj.get("arm_source"),
-            hand_source=obj.get("hand_source"),
+            arm_source=obj.get("arm_source") or obj["control_source"],
+            hand_source=obj.get("hand_source") or obj["control_source"],
         )
     except (KeyError, TypeError, AttributeError) as exc:
         raise RecordingFormatError(f"malformed step message: {exc}") from exc

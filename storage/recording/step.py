@@ -60,8 +60,9 @@ class StepRecord:
     ``control_source`` is who held the robot's authority at the step (the arbiter's source,
     what the wire's ``state.control`` says); ``arm_source`` and ``hand_source`` are who produced
     each part's command (the copilot: ``human`` arm, ``policy:hand`` hand, overall ``human``).
-    Left out (None) they are the overall source, which is what every recording written before
-    they existed means: the constructor fills them in, so a record always names all three.
+    None means the overall source, whatever it is when the step is written (`part_sources`
+    resolves it): the file always names all three, and a file written before the part sources
+    existed reads back with both parts under the overall source.
     """
 
     episode_step: int
@@ -89,7 +90,7 @@ class StepRecord:
 
     @property
     def part_sources(self) -> tuple[str, str]:
-        """``(arm_source, hand_source)``, never None (see the class's docstring)."""
+        """``(arm_source, hand_source)``, a None resolved to the overall source."""
         return (self.arm_source or self.control_source, self.hand_source or self.control_source)
 
     def __post_init__(self) -> None:
@@ -102,12 +103,8 @@ class StepRecord:
             raise InvalidRecordError("wall_time_ns must be a non-negative int ns timestamp")
         if not is_valid_control_source(self.control_source):
             raise InvalidRecordError(f"unknown control_source {self.control_source!r}")
-        if self.arm_source is None:
-            self.arm_source = self.control_source
-        if self.hand_source is None:
-            self.hand_source = self.control_source
         for part, source in (("arm_source", self.arm_source), ("hand_source", self.hand_source)):
-            if not is_valid_control_source(source):
+            if source is not None and not is_valid_control_source(source):
                 raise InvalidRecordError(f"unknown {part} {source!r}")
         if not is_valid_trigger(self.trigger):
             raise InvalidRecordError(f"malformed trigger {self.trigger!r}")

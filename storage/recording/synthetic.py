@@ -68,19 +68,22 @@ def synthetic_step(index: int, rng: np.random.Generator, *, joints: int = SYNTHE
     qpos = rng.standard_normal(joints).astype(np.float32)
     quat = rng.standard_normal(4)
     quat /= np.linalg.norm(quat)
+    arm: str | None = None  # unsaid: the parts follow the overall source, even if it is changed
+    hand: str | None = None
     if control is None:
         human = index % 50 < 40  # four fifths teleoperated, a fifth under the grasp policy
-        source = ControlSource.HUMAN if human else ControlSource.POLICY_GRASP
-        trigger = TriggerKind.MANUAL if human else TriggerKind.SWITCHER
-        control = SyntheticControl(source, trigger, source, source)
+        source: str = ControlSource.HUMAN if human else ControlSource.POLICY_GRASP
+        trigger: str = TriggerKind.MANUAL if human else TriggerKind.SWITCHER
+    else:
+        source, trigger, arm, hand = control
     return StepRecord(
         episode_step=index,
         sim_time=index / 30.0,
         wall_time_ns=time.time_ns(),
-        control_source=control.source,
-        arm_source=control.arm_source,
-        hand_source=control.hand_source,
-        trigger=control.trigger,
+        control_source=source,
+        arm_source=arm,
+        hand_source=hand,
+        trigger=trigger,
         operator_seq=index,
         operator_client_time=time.time(),
         operator_input={"type": "hand", "seq": index,

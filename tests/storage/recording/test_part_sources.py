@@ -42,8 +42,13 @@ def _record(path: Path, controls: list[SyntheticControl]) -> Path:
 
 def test_a_step_without_part_sources_has_both_parts_under_its_overall_source() -> None:
     step = synthetic_step(0, np.random.default_rng(0))
-    assert step.arm_source == step.hand_source == step.control_source == "human"
+    assert step.arm_source is None and step.hand_source is None
     assert step.part_sources == ("human", "human")
+    unsaid = dataclasses.replace(step)
+    unsaid.control_source = ControlSource.POLICY_GRASP  # None follows the overall source
+    assert unsaid.part_sources == ("policy:grasp", "policy:grasp")
+    back = codec.decode_step(dict(codec.encode_step(unsaid))[TOPIC_STEP], None, None)
+    assert (back.arm_source, back.hand_source) == ("policy:grasp", "policy:grasp")
     split = dataclasses.replace(step, hand_source=ControlSource.POLICY_HAND)
     assert split.part_sources == ("human", "policy:hand")
     with pytest.raises(InvalidRecordError, match="hand_source"):
