@@ -39,7 +39,7 @@ from protocol.messages import (
     State,
 )
 from protocol.version import PROTOCOL_VERSION
-from protocol.vocabulary import ControlSource
+from protocol.vocabulary import ControlSource, HandPhase
 
 Direction = Literal["client", "server"]
 
@@ -47,12 +47,15 @@ _MAGIC = 0x54  # "T"
 _KIND_JSON, _KIND_CONTROLLER, _KIND_HAND, _KIND_STATE = 0, 1, 2, 3
 _HEADER = struct.Struct("<BBB")
 _SOURCES = list(ControlSource)
+_PHASES = list(HandPhase)
 _NONE = float("nan")  # binary-only sentinel for an absent optional float; JSON never carries NaN
 
 _CONTROLLER = struct.Struct("<Qd7fff")
 _HAND = struct.Struct(f"<Qd7f{3 * NUM_HAND_KEYPOINTS}fffB")
 _STATE_HEAD = struct.Struct("<Qdqid")
 _STATE_TAIL = struct.Struct("<fBIffqd")
+# Only when `State.hand` is set (copilot): after the tail, so every other state keeps its bytes.
+_STATE_HAND = struct.Struct("<BBf")
 # A JSON escape of a UTF-16 surrogate (\ud800-\udfff): a pair decodes to one character, a lone one
 # to a str that is not valid Unicode (it could not even be written to a UTF-8 log).
 _SURROGATE_ESCAPE = re.compile(r"\\u[dD][89a-fA-F]")
@@ -108,6 +111,9 @@ def _encode_state(m: State) -> bytes:
         _opt(m.switch_prob), int(m.clutch), m.timing.loop_overruns, _opt(m.timing.input_age_ms),
         _opt(m.timing.latency_ms), -1 if m.echo_seq is None else m.echo_seq, _opt(m.echo_t),
     ))
+    if m.hand is not None:
+        parts.append(_STATE_HAND.pack(_SOURCES.index(m.hand.source), _PHASES.index(m.hand.phase),
+                                      m.hand.grip_force))
     return b"".join(parts)
 
 
@@ -227,6 +233,11 @@ class _Reader:
         except UnicodeDecodeError:
             raise DecodeError("binary string is not UTF-8") from None
 
+    @property
+    def remaining(self) -> int:
+        """Bytes not read yet."""
+        return len(self.raw) - self.offset
+
     def finish(self) -> None:
         if self.offset != len(self.raw):
             raise DecodeError(f"{len(self.raw) - self.offset} trailing bytes in binary frame")
@@ -297,6 +308,7 @@ def _parse_state(reader: _Reader) -> dict[str, Any]:
         raise DecodeError(f"unknown control source index {source_index}")
     trigger = reader.string()
     switch_prob, clutch, overruns, age, latency, echo_seq, echo_t = reader.take(_STATE_TAIL)
+    hand = _parse_state_hand(reader) if reader.remaining else None
     reader.finish()
     return {
         "type": "state", "seq": seq, "t": t, "step": step,
@@ -307,7 +319,18 @@ def _parse_state(reader: _Reader) -> dict[str, Any]:
         "timing": {"loop_overruns": overruns, "input_age_ms": _none_if_nan(age),
                    "latency_ms": _none_if_nan(latency)},
         "echo_seq": None if echo_seq < 0 else echo_seq, "echo_t": _none_if_nan(echo_t),
+        **({"hand": hand} if hand is not None else {}),
     }
+
+
+def _parse_state_hand(reader: _Reader) -> dict[str, Any]:
+    source_index, phase_index, grip_force = reader.take(_STATE_HAND)
+    if source_index >= len(_SOURCES):
+        raise DecodeError(f"unknown hand source index {source_index}")
+    if phase_index >= len(_PHASES):
+        raise DecodeError(f"unknown hand phase index {phase_index}")
+    return {"source": _SOURCES[source_index].value, "phase": _PHASES[phase_index].value,
+            "grip_force": grip_force}
 
 
 def _summarise(exc: ValidationError) -> str:

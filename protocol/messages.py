@@ -24,7 +24,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter,
 
 from protocol.hand import NUM_HAND_KEYPOINTS
 from protocol.limits import MAX_BUTTON_NAME_CHARS, MAX_SEQ
-from protocol.vocabulary import ControlSource
+from protocol.vocabulary import ControlSource, HandPhase
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Quat = Annotated[list[float], Field(min_length=4, max_length=4)]
@@ -69,6 +69,7 @@ class Pose(_Message):
 
 
 ControlSourceField = Annotated[ControlSource, _enum_by_value(ControlSource)]
+HandPhaseField = Annotated[HandPhase, _enum_by_value(HandPhase)]
 
 
 class IntentKind(StrEnum):
@@ -214,6 +215,16 @@ class Timing(_Message):
     """Server receive -> actuation latency of the input applied this step."""
 
 
+class HandStatus(_Message):
+    """Who drives the hand when it is not the step's overall source (the copilot's hand policy),
+    where its grasp is and how hard it grips: a release opens a hand that is ``holding``."""
+
+    source: ControlSourceField
+    phase: HandPhaseField
+    grip_force: float = Field(ge=0.0)
+    """N: the sum of the fingertip contact forces the hand policy sensed this step."""
+
+
 class State(_Message):
     type: Literal["state"] = "state"
     seq: Seq
@@ -226,6 +237,8 @@ class State(_Message):
     objects: dict[str, Pose]
     control: ControlStatus
     switch_prob: float | None = None
+    hand: HandStatus | None = None
+    """Set only while a hand policy drives the hand (``copilot``)."""
     clutch: bool = False
     timing: Timing
     echo_seq: Seq | None = None

@@ -132,6 +132,18 @@ def part_source_fields(source: ControlSource, arm: ControlSource, hand: ControlS
     return {"arm_source": ControlSource(arm).value, "hand_source": ControlSource(hand).value}
 
 
+class HandPhase(StrEnum):
+    """Where a hand policy's grasp is (`policies.hand`; the copilot's ``state.hand.phase``).
+
+    The order is part of the wire: the binary state layout sends a phase as its position here
+    (`protocol.codec`). Append, never reorder."""
+
+    OPEN = "open"  # no grasp: holding the open posture
+    CLOSING = "closing"  # triggered: closing onto the object
+    HOLDING = "holding"  # fingers settled on the object: keeping the grip
+    RELEASING = "releasing"  # released: opening back to the open posture
+
+
 class TriggerKind(StrEnum):
     """What handed control to the current source: the part of a trigger before any ``:``.
 

@@ -16,21 +16,13 @@ glitch) and held its previous command instead; the step record carries it.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import StrEnum
 from typing import Protocol
 
 import numpy as np
 
+# Where the hand is in a grasp: one vocabulary with the wire's state.hand.phase.
+from protocol.vocabulary import HandPhase
 from sim.hand_sensing import HandSensing
-
-
-class HandPhase(StrEnum):
-    """Where the hand is in a grasp."""
-
-    OPEN = "open"  # no grasp: holding the open posture
-    CLOSING = "closing"  # triggered: closing onto the object
-    HOLDING = "holding"  # fingers settled on the object: keeping the grip
-    RELEASING = "releasing"  # released: opening back to the open posture
 
 
 @dataclass(frozen=True)

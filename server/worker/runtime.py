@@ -296,5 +296,5 @@ class SessionRuntime:
             source=self.control.source, trigger=self.control.trigger,
             clutch=self.mapper.clutch_engaged, loop_overruns=self.clock.overruns,
             input_age_ms=self.metrics.input_age_ms, latency_ms=self.metrics.latency_ms,
-            applied=applied, switch_prob=self.mode.switch_prob)
+            applied=applied, switch_prob=self.mode.switch_prob, hand=self.mode.hand_status)
         self.outlet.send(StateUpdate(state), coalesce=STATE_SLOT)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from protocol import ControlSource, Pose, State
+from protocol import ControlSource, HandStatus, Pose, State
 from protocol.messages import ControlStatus, Timing
 from server.worker.messages import OperatorSample
 from sim.workcell import Observation
@@ -28,6 +28,7 @@ def build_state(
     latency_ms: float | None,
     applied: OperatorSample | None,
     switch_prob: float | None,
+    hand: HandStatus | None = None,
 ) -> State:
     """The state after a step that applied `applied` (echoed, so the client can time its round
     trip). ``seq`` and ``t`` are placeholders: the server stamps them per connection."""
@@ -45,4 +46,6 @@ def build_state(
     )
     if switch_prob is not None:  # only a session with a switcher sends it
         state = state.model_copy(update={"switch_prob": switch_prob})
+    if hand is not None:  # only a session whose hand a hand policy drives (copilot)
+        state = state.model_copy(update={"hand": hand})
     return state

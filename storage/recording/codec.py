@@ -128,6 +128,7 @@ def encode_step(step: StepRecord) -> list[tuple[str, bytes]]:
         "switch_prob": None if step.switch_prob is None else float(step.switch_prob),
         "policy_version": step.policy_version,
         "switcher_version": step.switcher_version,
+        "hand_reason": step.hand_reason,
         "latency_ms": None if step.latency_ms is None else float(step.latency_ms),
         "qpos": _vector(step.qpos),
         "qvel": _vector(step.qvel),
@@ -199,6 +200,7 @@ def decode_step(data: bytes, points: np.ndarray | None,
             # Absent in files written before per-part provenance: the overall source then.
             arm_source=obj.get("arm_source") or obj["control_source"],
             hand_source=obj.get("hand_source") or obj["control_source"],
+            hand_reason=obj.get("hand_reason"),  # absent before the copilot: nothing held
         )
     except (KeyError, TypeError, AttributeError) as exc:
         raise RecordingFormatError(f"malformed step message: {exc}") from exc

@@ -113,7 +113,9 @@ SCHEMAS: dict[str, dict[str, Any]] = {
         "description": "One control step with provenance; observation taken before the action. "
                        "Poses are [x, y, z, qw, qx, qy, qz] in the robot base frame. "
                        "control_source: who held the robot's authority; arm_source, "
-                       "hand_source: who produced each part's command (absent: control_source).",
+                       "hand_source: who produced each part's command (absent: control_source). "
+                       "hand_reason: why the hand policy held its last command (unusable "
+                       "fingertip sensing), else null or absent.",
         "properties": {
             "episode_step": {"type": "integer"},
             "sim_time": {"type": "number"},
@@ -131,6 +133,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "switch_prob": _NULLABLE_NUMBER,
             "policy_version": {"type": ["string", "null"]},
             "switcher_version": {"type": ["string", "null"]},
+            "hand_reason": {"type": ["string", "null"]},
             "latency_ms": _NULLABLE_NUMBER,
             "qpos": _NUMBER_ARRAY,
             "qvel": _NUMBER_ARRAY,

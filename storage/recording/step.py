@@ -63,6 +63,9 @@ class StepRecord:
     None means the overall source, whatever it is when the step is written (`part_sources`
     resolves it): the file always names all three, and a file written before the part sources
     existed reads back with both parts under the overall source.
+
+    ``hand_reason`` is set on a step where the hand policy could not use the hand's sensing (a
+    simulator glitch: non-finite or absurd fingertip forces) and held its last command: why.
     """
 
     episode_step: int
@@ -87,6 +90,7 @@ class StepRecord:
     env_state: dict[str, np.ndarray] | None = None
     arm_source: str | None = None
     hand_source: str | None = None
+    hand_reason: str | None = None
 
     @property
     def part_sources(self) -> tuple[str, str]:
@@ -108,6 +112,8 @@ class StepRecord:
                 raise InvalidRecordError(f"unknown {part} {source!r}")
         if not is_valid_trigger(self.trigger):
             raise InvalidRecordError(f"malformed trigger {self.trigger!r}")
+        if self.hand_reason is not None and not isinstance(self.hand_reason, str):
+            raise InvalidRecordError(f"hand_reason must be a str, got {self.hand_reason!r}")
         _require_vector("action", self.action)
         _require_vector("qpos", self.qpos)
         _require_vector("qvel", self.qvel)

@@ -13,6 +13,7 @@ from protocol import (
     ErrorMessage,
     Event,
     HandInput,
+    HandStatus,
     Hello,
     Intent,
     IntentKind,
@@ -46,6 +47,14 @@ def _state() -> State:
     )
 
 
+def _copilot_state() -> State:
+    """A state of the copilot: the hand policy's hand, holding with 12.5 N."""
+    return State.model_validate({
+        **_state().model_dump(), "switch_prob": None,
+        "control": {"source": "human", "trigger": "manual"},
+        "hand": HandStatus(source="policy:hand", phase="holding", grip_force=12.5).model_dump()})
+
+
 def _close(a: object, b: object) -> None:
     """Compare dumped messages allowing float32 rounding."""
     if isinstance(a, float) and isinstance(b, float):
@@ -65,6 +74,7 @@ def _close(a: object, b: object) -> None:
 @pytest.mark.parametrize("message", [
     _hand(),
     _state(),
+    _copilot_state(),
     ControllerInput(seq=1, t=0.5, pose=Pose(p=[1, 2, 3], q=[0, 0, 1, 0]), trigger=0.3, grip=1.0,
                     buttons=["a", "thumbstick"]),
     Hello(v=1, seq=0, t=0.0, session_id="s1", token="secret", client="test"),
@@ -120,6 +130,26 @@ def test_bad_input_raises_only_protocol_errors(raw: str | bytes, error: type) ->
 def test_binary_trailing_bytes_are_refused() -> None:
     with pytest.raises(DecodeError, match="trailing"):
         decode(encode_binary(_hand()) + b"\x00")
+    with pytest.raises(DecodeError, match="trailing"):
+        decode(encode_binary(_copilot_state()) + b"\x00")
+
+
+def test_the_hand_block_follows_the_state_only_when_a_hand_policy_drives() -> None:
+    state = _copilot_state()
+    plain = encode_binary(state.model_copy(update={"hand": None}))
+    copilot = encode_binary(state)
+    assert len(copilot) == len(plain) + 6  # source u8, phase u8, grip_force f32
+    assert decode(plain).hand is None  # every other state keeps its layout
+    hand = decode(copilot).hand
+    assert hand is not None and (hand.source, hand.phase, hand.grip_force) == (
+        "policy:hand", "holding", 12.5)
+    with pytest.raises(DecodeError, match="truncated"):  # a partial block is no block
+        decode(copilot[:-2])
+    for offset, what in ((6, "hand source"), (5, "hand phase")):
+        broken = bytearray(copilot)
+        broken[-offset] = 200
+        with pytest.raises(DecodeError, match=f"unknown {what} index 200"):
+            decode(bytes(broken))
 
 
 def test_nan_smuggled_into_a_required_binary_field_is_refused() -> None:

@@ -575,7 +575,8 @@ def test_a_hand_flag_byte_other_than_0_or_1_is_malformed(message: HandInput, val
 @given(messages(State), st.integers(2, 255))
 def test_a_state_clutch_byte_other_than_0_or_1_is_malformed(message: State, value: int) -> None:
     frame = bytearray(encode_binary(message))
-    clutch = len(frame) - struct.calcsize("<fBIffqd") + struct.calcsize("<f")
+    hand = struct.calcsize("<BBf") if message.hand is not None else 0  # after the tail
+    clutch = len(frame) - hand - struct.calcsize("<fBIffqd") + struct.calcsize("<f")
     frame[clutch] = value
     _raises(bytes(frame), DecodeError, "malformed", expect="server")
 

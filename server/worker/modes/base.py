@@ -29,7 +29,7 @@ from typing import ClassVar, Protocol, Self
 
 import numpy as np
 
-from protocol import IntentKind
+from protocol import HandStatus, IntentKind
 from server.arbiter import SOURCE_OF, Action, ControlState, Signal
 from server.errors import ServerError
 from server.worker.events import GraspHandOver, PartSources, PolicyVersions
@@ -159,6 +159,12 @@ class ControlMode:
     @property
     def switch_prob(self) -> float | None:
         """The switcher's probability this step, for the state message (None: no switcher)."""
+        return None
+
+    @property
+    def hand_status(self) -> HandStatus | None:
+        """The state message's ``hand``: set by a mode whose hand a hand policy drives (the
+        copilot), so the operator sees who has the hand and how hard it grips."""
         return None
 
     def versions(self) -> PolicyVersions | None:

@@ -12,8 +12,9 @@ only for that release gesture.
 
 Where control goes is the arbiter's table (``copilot`` in `server.arbiter.rules`); what the
 hand-overs do (``start_hand_grasp`` on entering the grip, ``release_hand`` on leaving it) is
-declared there and performed here (`actions`). Every step records the hand policy's version
-and, on a step whose fingertip sensing was unusable, why the hand held its last command.
+declared there and performed here (`actions`). Every step records its parts' sources (the
+arm the human's or a hold's, the hand ``policy:hand``'s), the hand policy's version and, on a
+step whose fingertip sensing was unusable, why the hand held its last command.
 """
 
 from __future__ import annotations
@@ -21,10 +22,10 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Self
 
-from protocol import IntentKind
-from server.arbiter import Action, ControlState, Signal
+from protocol import ControlSource, HandStatus, IntentKind
+from server.arbiter import SOURCE_OF, Action, ControlState, Signal
 from server.worker.copilot.hand import CopilotHand
-from server.worker.events import PolicyVersions
+from server.worker.events import PartSources, PolicyVersions
 from server.worker.messages import WorkerConfig
 from server.worker.modes.base import DONE, ActionResult, Control, ControlMode, Proposal, StepInput
 from server.worker.recording import StepAnnotation
@@ -86,7 +87,22 @@ class CopilotMode(ControlMode):
         return Proposal(held.arm, self.hand.targets)
 
     def annotate(self, control: Control) -> StepAnnotation:
-        return StepAnnotation(policy_version=self.hand.version)
+        last = self.hand.last
+        return StepAnnotation(policy_version=self.hand.version,
+                              hand_reason=last.reason if last is not None else None)
+
+    def part_sources(self, state: ControlState) -> PartSources:
+        """The arm is the state's (the human's, or a hold's); the hand is the hand policy's in
+        every state, since the operator's fingers never command it: the policy holds it open
+        until a grasp, grips, and opens it again."""
+        return PartSources(SOURCE_OF[state], ControlSource.POLICY_HAND)
+
+    @property
+    def hand_status(self) -> HandStatus:
+        """The hand policy's, its phase and grip force: a release lets go of a held object."""
+        last = self.hand.last
+        return HandStatus(source=ControlSource.POLICY_HAND, phase=self.hand.phase,
+                          grip_force=last.grip_force if last is not None else 0.0)
 
     def versions(self) -> PolicyVersions:
         return PolicyVersions(self.hand.version, None)

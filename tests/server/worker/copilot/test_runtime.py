@@ -5,23 +5,30 @@ while the arm lifts, and opens on the operator's release (trigger click, or ``ha
 
 from __future__ import annotations
 
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from policies.hand.interface import HandPhase
-from protocol import Limits
+from protocol import ControlSource, HandStatus, Limits
 from server.arbiter import ControlState, Signal
 from server.worker.build import build_runtime
 from server.worker.copilot.proximity import NEAR_M
+from server.worker.events import EpisodeStarted
 from server.worker.mailbox import MailboxBatch
 from server.worker.messages import Command, OperatorIntent, OperatorPresence, WorkerConfig
 from server.worker.modes import CopilotMode
 from server.worker.runtime import SessionRuntime
 from server.worker.teleop import TeleopMapper
+from sim.contact_forces import FingertipForces
+from sim.hand_sensing import HandSensing
 from sim.scripted.grasps import Grasp, ability_grasp
 from sim.scripted.hand_trial import object_in_hand
 from sim.scripted.motion import pose7_to_matrix
 from sim.workcell import Workcell
+from storage.recording import read_episode, read_events
 from tests.server.worker.pose_operator import PoseOperator, approach, lifted, segment
 from tests.server.worker.session_io import Collector, Operator
 
@@ -32,13 +39,15 @@ LOW_SPHERE = 9  # seed 9: a low sphere, top grasp
 class Copilot:
     """One copilot session's runtime with a scripted operator."""
 
-    def __init__(self, workcell: Workcell, seed: int, hand_policy: str = "learned") -> None:
+    def __init__(self, workcell: Workcell, seed: int, hand_policy: str = "learned",
+                 recordings: Path | None = None) -> None:
         self.workcell = workcell
         self.outlet = Collector()
         config = WorkerConfig(session_id="copilot", task="pick_place", robot="xarm7_ability",
                               mode="copilot", seed=seed, limits=Limits(),
-                              episode_time_limit_s=60.0, recordings_dir=None,
-                              hand_policy=hand_policy)
+                              episode_time_limit_s=60.0,
+                              recordings_dir=str(recordings) if recordings else None,
+                              record_points=0, hand_policy=hand_policy)
         mapper = TeleopMapper(workcell.spec, 1.0 / workcell.control_hz)
         self.runtime: SessionRuntime = build_runtime(config, workcell, mapper, self.outlet)
         self.runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],
@@ -73,6 +82,12 @@ class Copilot:
     def signals(self) -> list[tuple[Signal, ControlState]]:
         return [(c.signal, c.state) for c in self.outlet.controls()]
 
+    def hand_shown(self) -> HandStatus:
+        """What the latest state message shows the operator of the hand."""
+        hand = self.outlet.last_state().hand
+        assert hand is not None
+        return hand
+
 
 @pytest.mark.parametrize("seed", [CYLINDER, LOW_SPHERE])
 def test_the_hand_closes_at_the_object_grips_while_carried_and_opens_on_a_trigger_click(
@@ -97,12 +112,18 @@ def test_the_hand_closes_at_the_object_grips_while_carried_and_opens_on_a_trigge
     last = session.mode.hand.last
     assert last is not None and last.grip_force > 1.0
     assert session.runtime.control.source == "human"
+    # The operator sees that the hand is the policy's, holding, and how hard it grips.
+    shown = session.hand_shown()
+    assert (shown.source, shown.phase) == (ControlSource.POLICY_HAND, HandPhase.HOLDING)
+    assert shown.grip_force == pytest.approx(last.grip_force)
     session.stay(3, trigger=1.0)  # the operator presses the trigger ...
     assert session.state == ControlState.HAND_POLICY
     session.stay(1, trigger=0.0)  # ... and lets go: the release
     assert session.signals()[-1] == (Signal.HAND_RELEASED, ControlState.HUMAN)
+    assert session.hand_shown().phase == HandPhase.RELEASING
     session.stay(25, trigger=0.0)
     assert session.mode.hand.phase is HandPhase.OPEN and not object_in_hand(pick_place)
+    assert session.hand_shown().phase == HandPhase.OPEN
     # Released next to nothing but air: the trigger re-arms only once the hand is far away.
     assert session.signals()[-1] == (Signal.HAND_RELEASED, ControlState.HUMAN)
 
@@ -135,3 +156,43 @@ def test_input_loss_stops_the_arm_but_not_the_grip(pick_place: Workcell) -> None
     assert session.mode.hand.phase in (HandPhase.CLOSING, HandPhase.HOLDING)  # still gripping
     session.stay(1)
     assert session.state == ControlState.HAND_POLICY
+
+
+def test_a_recorded_copilot_episode_names_each_parts_source_and_a_glitchs_reason(
+        pick_place: Workcell, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    session = Copilot(pick_place, CYLINDER, recordings=tmp_path)
+    for palm in approach(session.palm, session.grasp):
+        session.move(palm)
+    session.stay(10)
+    sensor = session.mode.hand._sensor
+    assert sensor is not None
+    real = sensor.read
+    reason = "non-finite contact force on index_L2"
+
+    def glitch() -> HandSensing:  # what `sim.contact_forces` reports for a NaN impulse
+        reading = real()
+        return replace(reading, tips=FingertipForces.invalid(reading.tips.links, reason))
+
+    monkeypatch.setattr(sensor, "read", glitch)
+    held_at = session.runtime.lifecycle.episode.steps
+    session.stay(2)
+    monkeypatch.setattr(sensor, "read", real)
+    session.stay(3)
+    session.runtime.tick(MailboxBatch(None, commands=[Command("end", 9)]))
+    session.runtime.join_recordings()
+    (started,) = session.outlet.events(EpisodeStarted)
+    assert started.recording is not None
+    _, read, _ = read_episode(started.recording)
+    steps = list(read)
+    assert {(s.control_source, s.arm_source, s.hand_source) for s in steps} == {
+        ("hold", "hold", "policy:hand"), ("human", "human", "policy:hand")}
+    assert all(s.policy_version.startswith("hand@shipped+") for s in steps)
+    glitched = [s.episode_step for s in steps if s.hand_reason is not None]
+    assert glitched == [held_at, held_at + 1]
+    assert steps[held_at].hand_reason == f"held the last command: {reason}"
+    np.testing.assert_array_equal(steps[held_at].action[7:], steps[held_at - 1].action[7:])
+    # The recording's control events name the parts too, and the grasp's signal.
+    payloads = [e.payload for e in read_events(started.recording, kind="control")]
+    grip = next(p for p in payloads if p["signal"] == "hand_at_object")
+    assert (grip["source"], grip["arm_source"], grip["hand_source"], grip["state"]) == (
+        "human", "human", "policy:hand", "human+policy:hand")
