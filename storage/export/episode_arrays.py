@@ -29,6 +29,8 @@ class EpisodeArrays:
     sim_time: np.ndarray  # (T,) float64 seconds
     wall_time_ns: np.ndarray  # (T,) int64
     control_source: list[str]
+    arm_source: list[str]  # who produced the arm's command (older files: control_source)
+    hand_source: list[str]  # who produced the hand's command
     trigger: list[str]
     intervention: np.ndarray  # (T,) bool
     qpos: np.ndarray  # (T, dof) float32
@@ -85,6 +87,8 @@ def load_episode_arrays(path: str | os.PathLike[str]) -> EpisodeArrays:
         sim_time=np.array([s.sim_time for s in steps], dtype=np.float64),
         wall_time_ns=np.array([s.wall_time_ns for s in steps], dtype=np.int64),
         control_source=[s.control_source for s in steps],
+        arm_source=[s.part_sources[0] for s in steps],
+        hand_source=[s.part_sources[1] for s in steps],
         trigger=[s.trigger for s in steps],
         intervention=np.array([is_intervention(s.control_source) for s in steps], dtype=bool),
         qpos=np.stack([s.qpos for s in steps]).astype(np.float32),

@@ -13,11 +13,14 @@ Layout (LeRobot v3.0)::
     data/chunk-000/file-000.parquet      one row per frame
 
 Per frame, beside LeRobot's usual ``observation.state`` / ``action``: ``control_source`` (who
-drove: ``human``, ``policy:grasp``...), ``trigger``, ``intervention`` (a human chose the
-action), ``policy_proposal`` (the policy's action, also while the human drove: DAgger's label;
-NaN where there was none), ``switch_prob`` and ``latency_ms``. ``timestamp`` is simulated time
-since the episode's first frame, so it follows ``fps`` exactly; ``wall_time`` is the real time.
-A gap in ``timestamp`` means the recorder dropped steps (it says so in its events).
+held the robot's authority: ``human``, ``policy:grasp``...), ``arm_source`` and ``hand_source``
+(who produced each part's command: the copilot's hand is ``policy:hand`` under a ``human``
+step; older recordings: the ``control_source``), ``trigger``, ``intervention`` (a human chose
+the action, by ``control_source``), ``policy_proposal`` (the policy's action, also while the
+human drove: DAgger's label; NaN where there was none), ``switch_prob`` and ``latency_ms``.
+``timestamp`` is simulated time since the episode's first frame, so it follows ``fps`` exactly;
+``wall_time`` is the real time. A gap in ``timestamp`` means the recorder dropped steps (it
+says so in its events).
 
 Objects are stored by role, not by name, so that episodes with different target objects (every
 pick_place episode draws its own) share one fixed-size feature: ``observation.environment_state``
@@ -200,6 +203,8 @@ def _features(plan: _Plan, first: EpisodeArrays, include_points: bool
         "action": _feature("float32", (action_dim,), None),
         "policy_proposal": _feature("float32", (action_dim,), None),
         "control_source": _feature("string", (1,)),
+        "arm_source": _feature("string", (1,)),
+        "hand_source": _feature("string", (1,)),
         "trigger": _feature("string", (1,)),
         "intervention": _feature("bool", (1,)),
         "switch_prob": _feature("float32", (1,)),
@@ -243,6 +248,8 @@ def _columns(episode: EpisodeArrays, plan: _Plan, features: dict[str, dict[str, 
         "action": episode.action,
         "policy_proposal": episode.policy_proposal,
         "control_source": episode.control_source,
+        "arm_source": episode.arm_source,
+        "hand_source": episode.hand_source,
         "trigger": episode.trigger,
         "intervention": episode.intervention,
         "switch_prob": episode.switch_prob,

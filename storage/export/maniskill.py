@@ -12,14 +12,17 @@ recorded outcome). The JSON holds ``env_info`` (``env_id``, ``env_kwargs``,
 is what replaying the actions from ``env.reset(seed=..., options=...)`` needs.
 
 ManiSkill's format has only a file-level ``source_type``; the per-step provenance is kept in
-each group's ``tandem`` subgroup (``control_source``, ``intervention``, ``policy_proposal``...)
-so a replayed dataset still says who drove each step.
+each group's ``tandem`` subgroup (``control_source``, ``arm_source``, ``hand_source``,
+``intervention``, ``policy_proposal``...) so a replayed dataset still says who drove each step
+and each body part; each episode's JSON ``info`` has ``steps_by_part`` (steps per source for
+the arm and for the hand).
 """
 
 from __future__ import annotations
 
 import json
 import os
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +31,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from protocol.vocabulary import EpisodeOutcome
+from protocol.vocabulary import BodyPart, EpisodeOutcome
 from storage.export.episode_arrays import EpisodeArrays, load_episode_arrays
 from storage.export.errors import ExportError
 from storage.recording.env_state import unflatten_env_state
@@ -146,6 +149,12 @@ def export_maniskill(
                            with_env_states=with_states)
 
 
+def _steps_by_part(episode: EpisodeArrays) -> dict[str, dict[str, int]]:
+    """``{"arm": {source: steps}, "hand": {...}}``, as the index's ``steps_by_part``."""
+    return {part.value: dict(Counter(sources)) for part, sources in
+            ((BodyPart.ARM, episode.arm_source), (BodyPart.HAND, episode.hand_source))}
+
+
 def _missing_parents(directory: Path) -> list[Path]:
     """The directories an export would create for ``directory``, innermost first."""
     missing = []
@@ -182,6 +191,9 @@ def _write(episodes: list[EpisodeArrays], h5_path: Path, json_path: Path,
             provenance = group.create_group("tandem", track_order=True)
             provenance.create_dataset("control_source",
                                       data=np.array(episode.control_source, dtype="S"))
+            provenance.create_dataset("arm_source", data=np.array(episode.arm_source, dtype="S"))
+            provenance.create_dataset("hand_source",
+                                      data=np.array(episode.hand_source, dtype="S"))
             provenance.create_dataset("trigger", data=np.array(episode.trigger, dtype="S"))
             provenance.create_dataset("intervention", data=episode.intervention)
             provenance.create_dataset("policy_proposal", data=episode.policy_proposal)
@@ -204,7 +216,8 @@ def _write(episodes: list[EpisodeArrays], h5_path: Path, json_path: Path,
                          "tandem_recording_id": episode.meta.episode_id,
                          "tandem_session_id": episode.meta.session_id,
                          "outcome": episode.outcome,
-                         "intervention_steps": int(episode.intervention.sum())},
+                         "intervention_steps": int(episode.intervention.sum()),
+                         "steps_by_part": _steps_by_part(episode)},
             })
     json_path.write_text(json.dumps({
         "env_info": env_info,

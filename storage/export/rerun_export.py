@@ -31,6 +31,7 @@ SOURCE_COLOURS: dict[str, tuple[int, int, int]] = {
     ControlSource.POLICY_GRASP: (46, 204, 113),
     ControlSource.POLICY_TASK: (155, 89, 182),
     ControlSource.HOLD: (149, 165, 166),
+    ControlSource.POLICY_HAND: (26, 188, 156),
 }
 
 
