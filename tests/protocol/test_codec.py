@@ -28,6 +28,7 @@ from protocol import (
     encode_json,
 )
 from protocol.hand import NUM_HAND_KEYPOINTS
+from protocol.vocabulary import ControlSource, HandPhase
 
 
 def _hand(seq: int = 7) -> HandInput:
@@ -52,7 +53,8 @@ def _copilot_state() -> State:
     return State.model_validate({
         **_state().model_dump(), "switch_prob": None,
         "control": {"source": "human", "trigger": "manual"},
-        "hand": HandStatus(source="policy:hand", phase="holding", grip_force=12.5).model_dump()})
+        "hand": HandStatus(source=ControlSource.POLICY_HAND, phase=HandPhase.HOLDING,
+                           grip_force=12.5).model_dump()})
 
 
 def _close(a: object, b: object) -> None:

@@ -97,7 +97,7 @@ def test_a_copilot_episode_grasps_carries_and_releases_through_the_server(
     states = operator.states
     hands = [s.hand for s in states]
     assert all(h is not None and h.source == "policy:hand" for h in hands)
-    phases = [h.phase for h in hands if h is not None]
+    phases = [str(h.phase) for h in hands if h is not None]
     # Open on the way, closing at the object, holding while carried, releasing on the click.
     first_closing = phases.index("closing")
     assert set(phases[:first_closing]) == {"open"}

@@ -75,9 +75,10 @@ class Copilot:
         self.runtime.tick(MailboxBatch(self.hand_operator.sample(palm, trigger=trigger),
                                        intents=intents or []))
 
-    def stay(self, steps: int, **sample: float) -> None:
+    def stay(self, steps: int, *, trigger: float = 0.0,
+             intents: list[OperatorIntent] | None = None) -> None:
         for _ in range(steps):
-            self.move(self.palm, **sample)
+            self.move(self.palm, trigger=trigger, intents=intents)
 
     def signals(self) -> list[tuple[Signal, ControlState]]:
         return [(c.signal, c.state) for c in self.outlet.controls()]
@@ -174,7 +175,9 @@ def test_a_recorded_copilot_episode_names_each_parts_source_and_a_glitchs_reason
         return replace(reading, tips=FingertipForces.invalid(reading.tips.links, reason))
 
     monkeypatch.setattr(sensor, "read", glitch)
-    held_at = session.runtime.lifecycle.episode.steps
+    episode = session.runtime.lifecycle.episode
+    assert episode is not None
+    held_at = episode.steps
     session.stay(2)
     monkeypatch.setattr(sensor, "read", real)
     session.stay(3)
@@ -186,7 +189,7 @@ def test_a_recorded_copilot_episode_names_each_parts_source_and_a_glitchs_reason
     steps = list(read)
     assert {(s.control_source, s.arm_source, s.hand_source) for s in steps} == {
         ("hold", "hold", "policy:hand"), ("human", "human", "policy:hand")}
-    assert all(s.policy_version.startswith("hand@shipped+") for s in steps)
+    assert all((s.policy_version or "").startswith("hand@shipped+") for s in steps)
     glitched = [s.episode_step for s in steps if s.hand_reason is not None]
     assert glitched == [held_at, held_at + 1]
     assert steps[held_at].hand_reason == f"held the last command: {reason}"

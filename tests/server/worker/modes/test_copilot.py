@@ -113,7 +113,7 @@ def test_both_policies_version_the_steps_they_drive(pick_place: Workcell) -> Non
     for policy, version in (("learned", "hand@shipped+"), ("force-controller",
                                                            "force-controller(")):
         mode, control, _ = copilot(pick_place, policy)
-        assert mode.annotate(control).policy_version.startswith(version)
+        assert (mode.annotate(control).policy_version or "").startswith(version)
         assert mode.versions() == PolicyVersions(mode.hand.version, None)
         assert mode.switch_prob is None
 
