@@ -1,6 +1,7 @@
 """The crash matrix: SIGKILL of the server, of a worker, or of both, at several moments of a
 session; then (after a restart where the server died) the index must equal the recording, step
-for step: step count, control segments, ``steps_by_source`` and the outcome word.
+for step: step count, control segments (overall, arm and hand sources, trigger, steps),
+``steps_by_source``, ``steps_by_part`` and the outcome word.
 
 Moments: mid-way through a stream of operator steps, right at an episode's start, during a reset
 (the previous episode's file still closing, the next one opening), and while the grasp policy
@@ -184,13 +185,16 @@ def _compare(rig: Rig, session_id: str) -> list[str]:
             problems.append(f"{name}: index {row['status']}, file {recorded.outcome}")
         if row["steps"] != recorded.steps:
             problems.append(f"{name}: index {row['steps']} steps, file {recorded.steps}")
-        segments = [(s["source"], s["trigger"], s["start_step"], s["end_step"])
-                    for s in row["control_segments"]]
-        runs = [(r.source, r.trigger, r.start_step, r.end_step) for r in recorded.runs]
+        segments = [(s["source"], s["arm_source"], s["hand_source"], s["trigger"],
+                     s["start_step"], s["end_step"]) for s in row["control_segments"]]
+        runs = [(r.source, r.arm_source, r.hand_source, r.trigger, r.start_step, r.end_step)
+                for r in recorded.runs]
         if segments != runs:
             problems.append(f"{name}: segments {segments} vs file {runs}")
         if row["steps_by_source"] != recorded.steps_by_source():
             problems.append(f"{name}: {row['steps_by_source']} vs {recorded.steps_by_source()}")
+        if row["steps_by_part"] != recorded.steps_by_part():
+            problems.append(f"{name}: {row['steps_by_part']} vs {recorded.steps_by_part()}")
         for s in row["control_segments"]:
             if s["end_step"] == s["start_step"] or s["start_sim_time"] is None:
                 problems.append(f"{name}: empty or untimed segment {s}")
