@@ -2,8 +2,9 @@
 the calibration API. `router` is included once by the app factory.
 
 - ``GET /web/`` — the page (``?session=ID#token=T`` joins a session, the token in the fragment
-  that no browser sends; without them it offers to create one). Everything it loads is served from here: three.js is vendored in
-  ``static/vendor`` so nothing is fetched from elsewhere at run time.
+  that no browser sends; without them it offers to create one). Everything it loads is served
+  from here: three.js is vendored in ``static/vendor`` so nothing is fetched from elsewhere at
+  run time.
 - ``GET /web/api/robots/{robot}/model.json`` and ``.../meshes/{id}.bin`` — see `robot_model`.
 - ``GET /web/api/objects/{object_id}.json`` and ``.../mesh.bin`` — objects of the object set.
 - ``GET /web/hand_layouts.json`` — `protocol.hand_layouts` tables (WebXR joint mapping).
