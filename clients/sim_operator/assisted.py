@@ -381,7 +381,7 @@ async def _teleop_or_policy(runtime: OperatorRuntime, controls: ControlLog,
     if status.outcome == HandOver.HELD:
         report.policy_lifts += 1
         report.grasped = True
-        await _grip_along(runtime, strategy)
+        await grip_along(runtime, strategy)
         return True
     report.policy_failures.append(status.trigger or _UNKNOWN_FAILURE)
     await runtime.resume_driving()
@@ -423,7 +423,7 @@ GRIP_ALONG_TRIGGER = 1.0
 (a grasp of one's own may hold it part-way, ``GraspStrategy.trigger_closed``)."""
 
 
-async def _grip_along(runtime: OperatorRuntime, strategy: GraspStrategy) -> None:
+async def grip_along(runtime: OperatorRuntime, strategy: GraspStrategy) -> None:
     """The policy holds the object: close one's own hand too (it does not move the held robot
     hand; closing then opening is the release gesture), and take the arm back. The hand closes
     while the arm sets off, as a person's would: nothing waits on the closing (the release
@@ -441,7 +441,7 @@ async def _carry_away(runtime: OperatorRuntime, layout: TaskLayout, target: str,
                       strategy: GraspStrategy, report: PlanReport) -> None:
     report.policy_lifts += 1
     report.grasped = True
-    await _grip_along(runtime, strategy)
+    await grip_along(runtime, strategy)
     await place(runtime, layout, target, strategy, report)
 
 

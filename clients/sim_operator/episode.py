@@ -19,6 +19,7 @@ from clients.session.errors import ClientTimeout
 from clients.session.tasks import cancel_and_wait
 from clients.sim_operator.assisted import ASSISTED_MODES, AssistHabits, assisted_pick_and_place
 from clients.sim_operator.control import ControlLog
+from clients.sim_operator.copilot import COPILOT, CopilotHabits, copilot_pick_and_place
 from clients.sim_operator.errors import EpisodeRunError
 from clients.sim_operator.grasp import GraspStrategy
 from clients.sim_operator.plans import PlanReport, TaskLayout, pick_and_place
@@ -62,6 +63,9 @@ class EpisodeResult:
     mode: str = "teleop"
     target_object: str | None = None
     """The object the server put on the table (``episode_start.target_object``)."""
+    reset_s: float | None = None
+    """Operator's clock, from asking for this episode (the reset, or the session's start) to
+    its start: operator time that is not in ``wall_s`` (None: joined mid-episode)."""
 
     @property
     def success(self) -> bool:
@@ -99,6 +103,7 @@ async def run_episode(
     already_started: Event | None = None,
     mode: str = "teleop",
     habits: AssistHabits | None = None,
+    copilot: CopilotHabits | None = None,
 ) -> EpisodeResult:
     """Play one episode in the session's ``mode`` (teleop, or an assisted plan).
 
@@ -106,6 +111,7 @@ async def run_episode(
     watch = EventWatch(client)
     loop = asyncio.get_running_loop()
     start = already_started
+    asked_at = loop.time()
     if start is None:
         try:
             start = await watch.next_of(EventKind.EPISODE_START, limits.start_timeout_s)
@@ -113,6 +119,7 @@ async def run_episode(
             raise EpisodeRunError(
                 f"the server started no episode within {limits.start_timeout_s} s") from None
     started_at = loop.time()
+    reset_s = None if already_started is not None else started_at - asked_at
     runtime.reset_episode(start.episode)
     seed = _int_or_none(start.data.get("seed"))
     if seed is not None:
@@ -135,6 +142,9 @@ async def run_episode(
                 work = assisted_pick_and_place(runtime, layout, strategy, report, mode=mode,
                                                controls=watch.controls,
                                                habits=habits or AssistHabits())
+            elif mode == COPILOT:
+                work = copilot_pick_and_place(runtime, layout, strategy, report,
+                                              copilot or CopilotHabits())
             else:
                 work = pick_and_place(runtime, layout, strategy, report)
             plan = asyncio.ensure_future(work)
@@ -185,6 +195,7 @@ async def run_episode(
                        else max(0, last_overruns - first_overruns)),
         mode=mode,
         target_object=_str_or_none(start.data.get("target_object")),
+        reset_s=reset_s,
     )
 
 

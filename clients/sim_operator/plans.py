@@ -102,6 +102,11 @@ class PlanReport:
     """Triggers of hand-overs that came back without the object (``failure:not_lifted``)."""
     self_grasps: int = 0
     """Times the operator gave up on the policy and grasped by teleoperation."""
+    # Copilot (see clients.sim_operator.copilot).
+    hand_grasps: int = 0
+    """Times the operator saw the hand policy close on a reach."""
+    hand_backs: int = 0
+    """``hand_back`` intents sent because the release gesture did not open the hand."""
 
 
 CARRY_CLEARANCE = 0.04  # m the object's bottom clears the rim (or the goal top) while carrying
@@ -198,6 +203,14 @@ async def close_in(runtime: OperatorRuntime, target: str, strategy: GraspStrateg
     await runtime.move_to(grasp_position, grasp_rotation)  # ...then into the grasp
     await runtime.set_hand(*hand_posture(runtime, strategy, "closed"))
     await runtime.wait(0.2)  # feel the grip settle before pulling
+    return await lift_and_look(runtime, target, strategy, report, grasp_position, attempt)
+
+
+async def lift_and_look(runtime: OperatorRuntime, target: str, strategy: GraspStrategy,
+                        report: PlanReport, grasp_position: np.ndarray, attempt: int) -> bool:
+    """With the hand closed on the object: lift, and look whether it came up. True if it did;
+    otherwise open the hand (after a grip of one's own, also the copilot's release gesture)
+    and back off."""
     start_z = float(runtime.seen().object(target).position[2])
     await runtime.move_to(grasp_position + np.array([0.0, 0.0, strategy.lift_height]))
     await runtime.wait(runtime.skill.reaction_delay_s)
@@ -241,6 +254,21 @@ def _stood_up(layout: TaskLayout, held: SeenPose, rotation: np.ndarray,
 async def place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
                 strategy: GraspStrategy, report: PlanReport) -> None:
     """Carry the held object over the goal, lower it, open the hand, back away."""
+    await carry_and_lower(runtime, layout, target, report)
+    await runtime.set_hand(*hand_posture(runtime, strategy, "open"))
+    await runtime.wait(0.3)
+    await retreat(runtime, strategy, report)
+
+
+async def retreat(runtime: OperatorRuntime, strategy: GraspStrategy, report: PlanReport) -> None:
+    """Back away from the placed object, the way the hand came in, and up."""
+    await runtime.move_to(backed_off(runtime, strategy, RETREAT_HEIGHT), settle=False)
+    report.placed = True
+
+
+async def carry_and_lower(runtime: OperatorRuntime, layout: TaskLayout, target: str,
+                          report: PlanReport) -> None:
+    """Carry the held object over the goal and lower it to where it is let go."""
     skill = runtime.skill
     view = runtime.seen()
     obj, ee = view.object(target), view.ee
@@ -263,8 +291,4 @@ async def place(runtime: OperatorRuntime, layout: TaskLayout, target: str,
     held = view.object(target)
     rotation, in_hand = _stood_up(layout, held, rotation, held.position - view.ee.position)
     await runtime.move_to(release_centre - in_hand, rotation, tolerance=layout.place_precision)
-    await runtime.set_hand(*hand_posture(runtime, strategy, "open"))
-    await runtime.wait(0.3)
-    await runtime.move_to(backed_off(runtime, strategy, RETREAT_HEIGHT), settle=False)
-    report.placed = True
 

@@ -23,6 +23,7 @@ from clients.session.rest import SessionsApi, session_credentials
 from clients.session.tasks import cancel_and_wait
 from clients.sim_operator.alignment import TrackingAlignment
 from clients.sim_operator.assisted import AssistHabits
+from clients.sim_operator.copilot import CopilotHabits
 from clients.sim_operator.devices import make_device
 from clients.sim_operator.episode import EpisodeLimits, EpisodeResult, run_episode
 from clients.sim_operator.errors import SimOperatorError
@@ -76,6 +77,8 @@ class OperatorConfig:
     limits: EpisodeLimits = field(default_factory=EpisodeLimits)
     habits: AssistHabits = field(default_factory=AssistHabits)
     """How the operator uses an assisted mode (the session's mode, from the welcome)."""
+    copilot: CopilotHabits = field(default_factory=CopilotHabits)
+    """How long the operator waits on the hand policy in a ``copilot`` session."""
     ready_timeout_s: float = 120.0
 
     def __post_init__(self) -> None:
@@ -176,7 +179,7 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
             status(f"episode {index + 1}/{config.episodes}: playing")
             result = await _guarded(stream, run_episode(
                 client, runtime, layout, strategy, config.limits, already_started=already,
-                mode=welcome.mode, habits=config.habits))
+                mode=welcome.mode, habits=config.habits, copilot=config.copilot))
             summary.episodes.append(result)
             if progress is not None:
                 progress(index, result)

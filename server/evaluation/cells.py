@@ -33,11 +33,22 @@ CELLS: dict[str, Cell] = {cell.name: cell for cell in (
     # Not in Table I: the controller's own teleop baseline, to tell a device effect from a
     # mode effect in the assist-neural-controller cell.
     Cell("teleop-controller", "teleop", "controller"),
+    # Not in Table I either: DexGrasp Copilot's split authority (the operator's arm, the hand
+    # policy's hand), compared with teleop on the same device (`summary.per_hour_table`).
+    Cell("copilot-vr", "copilot", "vr"),
+    Cell("copilot-controller", "copilot", "controller"),
 )}
 TABLE_I_CELLS: tuple[str, ...] = ("teleop-vr", "assist-manual-vr", "assist-neural-vr",
                                   "assist-neural-controller")
-"""The default cells: Neural Teleop's Table I comparison."""
+"""The default cells: Neural Teleop's Table I comparison (teleop and the grasp-policy modes;
+``copilot`` is DexGrasp Copilot's comparison, so only ``all`` or its names run it)."""
 BASELINE = "teleop-vr"
+COPILOT_CELLS: tuple[str, ...] = ("copilot-vr", "copilot-controller")
+
+
+def teleop_cell(device: str) -> str:
+    """The teleop cell of a device: what a cell on that device is compared with per hour."""
+    return f"teleop-{device}"
 
 
 def parse_cells(text: str) -> tuple[Cell, ...]:

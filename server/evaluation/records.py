@@ -40,6 +40,9 @@ class EpisodeRecord:
     session_id: str | None
     assist: dict[str, Any] = field(default_factory=dict)
     grasp_attempts: int = 0
+    reset_s: float | None = None
+    """Operator's clock, asking for the episode (reset or session start) to its start: the
+    operator time between episodes (None in records written before it was kept)."""
     version: int = RECORD_VERSION
 
     @property
@@ -61,7 +64,9 @@ class EpisodeRecord:
                     "switcher_handovers": plan.switcher_handovers,
                     "policy_lifts": plan.policy_lifts,
                     "policy_failures": list(plan.policy_failures),
-                    "self_grasps": plan.self_grasps},
+                    "self_grasps": plan.self_grasps, "hand_grasps": plan.hand_grasps,
+                    "hand_backs": plan.hand_backs},
+            reset_s=None if result.reset_s is None else round(result.reset_s, 3),
         )
 
     @classmethod

@@ -8,8 +8,14 @@ from typing import Any
 
 from server.evaluation.cells import BASELINE
 from server.evaluation.harness import EvalRun, ModesEvalConfig
-from server.evaluation.summary import TARGET_RATIO, summarise, table
+from server.evaluation.summary import TARGET_RATIO, per_hour_table, summarise, table
 
+SEED_COPILOT = {
+    "note": "DexGrasp Copilot: 110 trajectories per operator-hour under copilot against 90 "
+            "under teleop (+22 %); here per operator-hour including resets, against the teleop "
+            "cell of the same device.",
+    "copilot_per_hour": 110, "teleop_per_hour": 90,
+}
 SEED_TABLE_I = {
     "note": "Neural Teleop Table I reports success, time to success and episode length for "
             "Bunny-VisionPro teleop vs its assisted system; the target here is a >= 40 % cut in "
@@ -46,6 +52,8 @@ def modes_report(config: ModesEvalConfig, run: EvalRun) -> dict[str, Any]:
         "seed_table_i": SEED_TABLE_I,
         "rows": [r.as_dict() for r in rows],
         "table_markdown": table(rows),
+        "per_hour_markdown": per_hour_table(rows),
+        "seed_copilot": SEED_COPILOT,
     }
 
 
@@ -64,6 +72,9 @@ def modes_text(report: dict[str, Any]) -> str:
         if row["target_met"] is not None:
             met = "met" if row["target_met"] else "not met"
             lines.append(f"  {row['task']} {row['cell']}: {met}")
+    if any(row["mode"] == "copilot" for row in report["rows"]):
+        lines += ["", "Trajectories per operator-hour, resets included (DexGrasp Copilot: 110 "
+                  "copilot vs 90 teleop, +22 %):", "", report["per_hour_markdown"]]
     if report["episodes_with_overruns"]:
         lines.append(f"{report['episodes_with_overruns']} episode(s) had control-loop overruns: "
                      "their times are not real-time measurements")

@@ -11,6 +11,11 @@ Collection time per success is a lab's cost of one demonstration: all the operat
 cell (failed episodes included, each up to the operator's patience) over the successes; its
 inverse, successes per operator-hour, is the collection rate a lab plans with. Both are reported
 beside the target, not instead of it.
+
+Trajectories per operator-hour (DexGrasp Copilot's measure: 110 under copilot against 90 under
+teleop, +22 %) count the time between episodes too: every episode's wall time plus its reset
+(from asking for the episode to its start), over the successes. `per_hour_table` sets each
+cell beside the teleop cell of its own device, so a device effect is not read as a mode effect.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from server.evaluation.cells import BASELINE
+from server.evaluation.cells import BASELINE, teleop_cell
 from server.evaluation.records import EpisodeRecord
 from server.evaluation.stats import (
     Interval,
@@ -62,16 +67,23 @@ class CellSummary:
     failure_reasons: dict[str, int]
     target_met: bool | None
     """Assisted cells: ratio <= 0.6 and success rate >= the baseline's (None for the baseline)."""
+    operator_s_per_success: Interval = Interval(None, None, None)
+    """Wall time plus reset time of every episode over the successes, with a bootstrap (None
+    without a success, or when a record lacks its reset time)."""
+    hand_grasps: int = 0
+    """Copilot: reaches on which the hand policy was seen closing."""
+    hand_backs: int = 0
+    """Copilot: ``hand_back`` presses after a release gesture that did not open the hand."""
+
+    @property
+    def trajectories_per_operator_hour(self) -> Interval:
+        """3600 s over the operator time per success, resets included."""
+        return _per_hour(self.operator_s_per_success)
 
     @property
     def successes_per_operator_hour(self) -> Interval:
         """3600 s over the collection time per success (the interval's ends swap)."""
-        per = self.collection_s_per_success
-        if per.estimate is None or per.estimate <= 0:
-            return Interval(None, None, None)
-        return Interval(3600.0 / per.estimate,
-                        3600.0 / per.high if per.high else None,
-                        3600.0 / per.low if per.low else None)
+        return _per_hour(self.collection_s_per_success)
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -90,7 +102,18 @@ class CellSummary:
             "policy_grasps": self.policy_grasps, "switcher_handovers": self.switcher_handovers,
             "policy_lifts": self.policy_lifts, "self_grasps": self.self_grasps,
             "failure_reasons": self.failure_reasons, "target_met": self.target_met,
+            "operator_s_per_success": self.operator_s_per_success.as_dict(),
+            "trajectories_per_operator_hour": self.trajectories_per_operator_hour.as_dict(),
+            "hand_grasps": self.hand_grasps, "hand_backs": self.hand_backs,
         }
+
+
+def _per_hour(per: Interval) -> Interval:
+    """3600 s over a time per success (the interval's ends swap)."""
+    if per.estimate is None or per.estimate <= 0:
+        return Interval(None, None, None)
+    return Interval(3600.0 / per.estimate, 3600.0 / per.high if per.high else None,
+                    3600.0 / per.low if per.low else None)
 
 
 def summarise(records: Sequence[EpisodeRecord], cell_order: Sequence[str],
@@ -146,7 +169,17 @@ def _cell(task: str, cell: str, records: list[EpisodeRecord], baseline_times: di
         policy_lifts=sum(int(r.assist.get("policy_lifts", 0)) for r in records),
         self_grasps=sum(int(r.assist.get("self_grasps", 0)) for r in records),
         failure_reasons=reasons, target_met=target,
+        operator_s_per_success=_operator_s_per_success(records),
+        hand_grasps=sum(int(r.assist.get("hand_grasps", 0)) for r in records),
+        hand_backs=sum(int(r.assist.get("hand_backs", 0)) for r in records),
     )
+
+
+def _operator_s_per_success(records: list[EpisodeRecord]) -> Interval:
+    if any(r.reset_s is None for r in records):
+        return Interval(None, None, None)
+    return paired_ratio_interval([r.wall_s + (r.reset_s or 0.0) for r in records],
+                                 [float(r.success) for r in records])
 
 
 def _fmt(interval: Interval, digits: int = 1, percent: bool = False) -> str:
@@ -179,4 +212,25 @@ def table(rows: Sequence[CellSummary]) -> str:
             f"{_fmt(r.collection_s_per_success, 0)} | {_fmt(r.successes_per_operator_hour, 0)} | "
             f"{r.policy_grasps} / {r.policy_lifts} / {r.switcher_handovers} | {r.self_grasps} | "
             f"{r.overruns} ({r.episodes_with_overruns}) |")
+    return "\n".join(lines)
+
+
+def per_hour_table(rows: Sequence[CellSummary]) -> str:
+    """Trajectories per operator-hour (resets included), each cell beside the teleop cell of its
+    device on the same task: DexGrasp Copilot's comparison (Markdown)."""
+    per_hour = {(r.task, r.cell): r.trajectories_per_operator_hour.estimate for r in rows}
+    lines = [
+        ("| task | cell | success | time to success s [95% CI] | operator s / success, "
+         "resets included [95% CI] | trajectories / operator-hour [95% CI] | vs teleop, "
+         "same device | hand grasps / hand_back |"),
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        mine, teleop = per_hour[(r.task, r.cell)], per_hour.get((r.task, teleop_cell(r.device)))
+        versus = f"{mine / teleop:.2f}" if mine is not None and teleop else "-"
+        lines.append(
+            f"| {r.task} | {r.cell} | {r.successes}/{r.episodes} | {_fmt(r.time_to_success_s)} | "
+            f"{_fmt(r.operator_s_per_success, 0)} | "
+            f"{_fmt(r.trajectories_per_operator_hour, 0)} | {versus} | "
+            f"{r.hand_grasps} / {r.hand_backs} |")
     return "\n".join(lines)
