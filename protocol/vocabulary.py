@@ -251,6 +251,8 @@ class EventKind(StrEnum):
     CONTROL = "control"  # the arbiter moved control: source, trigger, previous, signal, ...
     RECORDING_CLOSED = "recording_closed"
     INTENT = "intent"  # recording: an operator intent as the worker received it
+    # recording: autonomy's take-over, with its pre-intervention window [window_start_step, step)
+    TAKEOVER = "takeover"
     OPERATOR_CONNECTED = "operator_connected"  # index
     OPERATOR_DISCONNECTED = "operator_disconnected"  # index
     FAILURE = "failure"  # index: its payload carries a "reason"

@@ -51,6 +51,10 @@ class Action(StrEnum):
     START_HAND_GRASP = "start_hand_grasp"
     # ... and opens the hand again, back to its open posture: the next approach starts open.
     RELEASE_HAND = "release_hand"
+    # Autonomy: the task policy (re)starts from the state the robot is in now, with the
+    # targets in force as its command (whoever set them): its action-chunk plans and failure
+    # detectors start afresh, so nothing it planned before a correction is executed after it.
+    START_TASK_POLICY = "start_task_policy"
 
 
 class Superstate(StrEnum):
@@ -83,8 +87,14 @@ STATE_ACTIONS: Mapping[ControlState | Superstate, StateActions] = {
     Superstate.HAND_HELD: StateActions(entry=(_A.HOLD_HAND,), exit=(_A.FREE_HAND,)),
     ControlState.GRASP_HELD: StateActions(entry=(_A.JUDGE_INPUT,)),
     ControlState.GRASP_HELD_HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
-    ControlState.POLICY_TASK: StateActions(entry=(_A.OPEN_CLUTCH,)),
+    # Autonomy: entering the task policy (episode start, hand-back) opens the clutch and
+    # restarts the policy from where the robot is; leaving it (take-over, failure, hold) stops
+    # the arm where it IS with the policy's hand, clutch open, as a grasp policy's exit does:
+    # the operator's first engage re-anchors on the robot's pose, so nothing jumps.
+    ControlState.POLICY_TASK: StateActions(entry=(_A.OPEN_CLUTCH, _A.START_TASK_POLICY),
+                                           exit=(_A.ADOPT_POLICY_TARGETS,)),
     ControlState.HUMAN_CORRECTION: StateActions(entry=(_A.JUDGE_INPUT,)),
+    ControlState.CORRECTION_HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
     # Entering the grip (hand at the object, or request_grasp) closes the hand; leaving it for
     # whatever reason (the operator's release, the episode's end) opens it. An input loss or a
     # pause stays inside it: the arm stops, the grip goes on, the object does not drop.
@@ -216,22 +226,38 @@ def _copilot_rules() -> dict[tuple[ControlState, Signal], Rule]:
 
 
 def corrective_rules() -> dict[tuple[ControlState, Signal], Rule]:
-    """Autonomy with corrective takeover (DexGrasp Copilot): the task policy drives, a human
-    takes over on failure or at will and hands back. No mode uses it until a task policy
-    exists; the rows are here so that mode is a table, not a second machine."""
-    rules = _grasp_rules(switcher=False)
+    """``autonomy``, corrective takeover (DexGrasp Copilot, ThriftyDAgger): the task policy
+    drives whenever an operator is there to supervise it; the operator takes over (button or
+    motion) or a failure detector hands them the robot (``failure:<reason>``); they correct
+    and hand back, and the policy continues from the state they left.
+
+    Three states besides the hold: ``policy:task``; ``human:correction``; ``hold:correction``,
+    where control is the human's but their input is missing (a detector handed over to an
+    operator who was not driving, or their input stopped mid-correction): the robot holds, and
+    only the human resumes (their input) or hands back. The policy needs no operator input
+    (stale input or lost tracking do not stop it), but nobody connected, or a pause, does: the
+    plain hold, which the policy leaves again as soon as someone supervises."""
+    rules: dict[tuple[ControlState, Signal], Rule] = {}
+    for signal in (Signal.INPUT_FRESH, *_INPUT_LOSS):
+        rules[(_C.HOLD, signal)] = Rule(_C.POLICY_TASK, MANUAL)
+    for signal in (Signal.OPERATOR_LEFT, Signal.PAUSED, Signal.EPISODE_OVER):
+        reason = _HOLD_REASONS[signal]
+        rules[(_C.HOLD, signal)] = Rule(_C.HOLD, reason)
+        rules[(_C.POLICY_TASK, signal)] = Rule(_C.HOLD, reason)
     rules.update({
         (_C.POLICY_TASK, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN_CORRECTION, TAKEOVER_BUTTON),
         (_C.POLICY_TASK, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN_CORRECTION, TAKEOVER_MOTION),
-        (_C.POLICY_TASK, Signal.TASK_POLICY_FAILED): Rule(_C.HUMAN_CORRECTION,
-                                                          FAILURE),
+        (_C.POLICY_TASK, Signal.TASK_POLICY_FAILED): Rule(_C.HUMAN_CORRECTION, FAILURE),
         (_C.HUMAN_CORRECTION, Signal.HAND_BACK): Rule(_C.POLICY_TASK, MANUAL),
-        (_C.POLICY_TASK, Signal.OPERATOR_LEFT): Rule(_C.HOLD, _failure("operator_disconnected")),
-        (_C.POLICY_TASK, Signal.PAUSED): Rule(_C.HOLD, MANUAL),
-        (_C.POLICY_TASK, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.CORRECTION_HOLD, Signal.HAND_BACK): Rule(_C.POLICY_TASK, MANUAL),
+        (_C.CORRECTION_HOLD, Signal.INPUT_FRESH): Rule(_C.HUMAN_CORRECTION, MANUAL),
+        (_C.HUMAN_CORRECTION, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.CORRECTION_HOLD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
     })
-    for signal, reason in _HOLD_REASONS.items():
-        rules[(_C.HUMAN_CORRECTION, signal)] = Rule(_C.HOLD, reason)
+    for signal in (*_INPUT_LOSS, Signal.OPERATOR_LEFT, Signal.PAUSED):
+        # Control stays the human's: the policy does not resume behind their back.
+        rules[(_C.HUMAN_CORRECTION, signal)] = Rule(_C.CORRECTION_HOLD, _HOLD_REASONS[signal])
+        rules[(_C.CORRECTION_HOLD, signal)] = Rule(_C.CORRECTION_HOLD, _HOLD_REASONS[signal])
     return rules
 
 
@@ -240,15 +266,18 @@ MODE_RULES: Mapping[str, Table] = {
     "assist-manual": _grasp_rules(switcher=False),
     "assist-neural": _grasp_rules(switcher=True),
     "copilot": _copilot_rules(),
+    "autonomy": corrective_rules(),
 }
 AVAILABLE_MODES: tuple[str, ...] = tuple(MODE_RULES)
 ASSISTED_MODES: tuple[str, ...] = ("assist-manual", "assist-neural")
 """Modes that run the grasp policy (and the switcher): a robot the grasp policy exists for."""
 HAND_POLICY_MODES: tuple[str, ...] = ("copilot",)
 """Modes that run a hand policy: a robot with a dexterous hand (fingertips to sense)."""
+TASK_POLICY_MODES: tuple[str, ...] = ("autonomy",)
+"""Modes that run a task policy (`policies.task`): one trained for the session's task and
+robot (the shipped ones are for the xArm7 + Ability hand)."""
 PLANNED_MODES: tuple[str, ...] = ()
-"""Modes the API knows by name but rejects until their policy lands (none at present; the
-corrective-takeover table `corrective_rules` waits for a task policy)."""
+"""Modes the API knows by name but rejects until their policy lands (none at present)."""
 
 
 class UnknownModeError(ServerError, ValueError):

@@ -28,8 +28,8 @@ class Signal(StrEnum):
     HAND_RELEASED = "hand_released"  # the operator opened the hand / sent hand_back
     # Copilot (issue 25): the human's arm, the hand policy's hand.
     HAND_AT_OBJECT = "hand_at_object"  # the open hand's grasp site came within reach of the object
-    # Autonomy with corrective takeover (planned; rows below, no mode uses them yet).
-    TASK_POLICY_FAILED = "task_policy_failed"
+    # Autonomy with corrective takeover (issue 26): the task policy drives, the human corrects.
+    TASK_POLICY_FAILED = "task_policy_failed"  # a failure detector fired (its reason given)
     HAND_BACK = "hand_back"  # the correcting human returns control to the task policy
 
 
@@ -48,6 +48,9 @@ class ControlState(StrEnum):
     HAND_POLICY_HOLD = "hold+policy:hand"  # input stopped while the hand policy grips
     POLICY_TASK = "policy:task"
     HUMAN_CORRECTION = "human:correction"
+    # Control is the human's (a take-over happened) but their input stopped or never came:
+    # the robot holds until they drive or hand back, not until the policy resumes on its own.
+    CORRECTION_HOLD = "hold:correction"
 
 
 SOURCE_OF: Mapping[ControlState, ControlSource] = {
@@ -64,6 +67,7 @@ SOURCE_OF: Mapping[ControlState, ControlSource] = {
     ControlState.HAND_POLICY_HOLD: ControlSource.HOLD,
     ControlState.POLICY_TASK: ControlSource.POLICY_TASK,
     ControlState.HUMAN_CORRECTION: ControlSource.HUMAN_CORRECTION,
+    ControlState.CORRECTION_HOLD: ControlSource.HOLD,
 }
 LIVENESS_SIGNALS = frozenset({Signal.INPUT_FRESH, Signal.INPUT_STALE, Signal.NO_INPUT,
                               Signal.TRACKING_LOST, Signal.OPERATOR_LEFT})

@@ -9,11 +9,12 @@ events (episode start and end, control changes, closed recordings) are typed one
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
 from protocol import Alignment, ControllerInput, DeviceInfo, HandInput, Intent, State
 from protocol.limits import Limits
+from server.worker.autonomy.config import AutonomyConfig
 from server.worker.events import ResetOptions, WorkerEvent
 
 SAMPLE_SLOT = "operator-sample"
@@ -59,6 +60,12 @@ class WorkerConfig:
     """``copilot`` with the learned hand policy: its file (None: the shipped one)."""
     hand_label: str | None = None
     """``kind@version`` of `hand_checkpoint` that the steps record."""
+    task_checkpoint: str | None = None
+    """``autonomy``: the task policy's file (None: the shipped one of the session's task)."""
+    task_label: str | None = None
+    """``kind@version`` of `task_checkpoint` that the steps record."""
+    autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
+    """``autonomy``: its take-over detection (`server.worker.autonomy.config`)."""
 
 
 # --------------------------------------------------------------------------- server -> worker

@@ -238,6 +238,9 @@ class SessionRuntime:
             previous_state=transition.previous_state, policies=self.mode.versions(),
             hand_over=hand_over, wall_time=time.time(), parts=self.control.parts)
         self.lifecycle.record_event(EventKind.CONTROL, event.payload())
+        if episode is not None:
+            for kind, payload in self.mode.transition_events(transition, episode.steps):
+                self.lifecycle.record_event(kind, payload)
         self.outlet.send(event)
 
     # ------------------------------------------------------------------ control step
@@ -270,8 +273,9 @@ class SessionRuntime:
             parts=self.control.parts, applied=proposal.applied,
             annotation=self.mode.annotate(self.control), latency_ms=self.metrics.latency_ms)
         episode.steps += 1
-        ended = task_outcome(obs.success, obs.failure, obs.sim_time,
-                             self.config.episode_time_limit_s)
+        ended = (task_outcome(obs.success, obs.failure, obs.sim_time,
+                              self.config.episode_time_limit_s)
+                 or self.mode.episode_outcome())
         self._publish(proposal.applied)
         if ended is not None:
             self._end_episode(*ended)

@@ -70,9 +70,9 @@ def test_fresh_input_while_driving_is_no_transition() -> None:
 
 
 def test_unknown_modes_are_refused() -> None:
-    assert AVAILABLE_MODES == ("teleop", "assist-manual", "assist-neural", "copilot")
+    assert AVAILABLE_MODES == ("teleop", "assist-manual", "assist-neural", "copilot", "autonomy")
     with pytest.raises(UnknownModeError, match="available: teleop, assist-manual"):
-        ControlArbiter("autonomy")
+        ControlArbiter("rewind")
 
 
 def test_recorded_triggers_use_the_provenance_vocabulary() -> None:
@@ -208,6 +208,93 @@ def test_corrective_takeover_rows() -> None:
         ("policy:task", "human:correction", "failure:stuck")]
     assert _run(arbiter, (Signal.INPUT_STALE, None)) == [
         ("human:correction", "hold", "failure:stale_input")]
+
+
+# --------------------------------------------------------------------------- autonomy
+
+T, HC, CH = S.POLICY_TASK, S.HUMAN_CORRECTION, S.CORRECTION_HOLD
+
+
+def _autonomy() -> ControlArbiter:
+    return ControlArbiter("autonomy", initial_trigger="failure:no_input")
+
+
+def _states(arbiter: ControlArbiter, *signals: Signal | tuple[Signal, str]
+            ) -> list[tuple[str, str, str, tuple[str, ...]]]:
+    out = []
+    for item in signals:
+        signal, reason = item if isinstance(item, tuple) else (item, None)
+        transition = arbiter.apply(signal, reason)
+        if transition is not None:
+            out.append((transition.previous_state.value, transition.state.value,
+                        transition.trigger, tuple(a.value for a in transition.actions)))
+    return out
+
+
+def test_the_task_policy_drives_whenever_someone_supervises() -> None:
+    arbiter = _autonomy()
+    assert _states(arbiter, Signal.OPERATOR_LEFT) == [
+        ("hold", "hold", "failure:operator_disconnected", ())]
+    # Connected is enough: the policy needs no input (stale, none, lost tracking: it goes on).
+    assert _states(arbiter, Signal.NO_INPUT) == [
+        ("hold", "policy:task", "manual", ("open_clutch", "start_task_policy"))]
+    assert _states(arbiter, Signal.INPUT_STALE, Signal.TRACKING_LOST, Signal.INPUT_FRESH) == []
+    assert arbiter.policy_drives and not arbiter.human_drives
+    assert SOURCE_OF[arbiter.state] == ControlSource.POLICY_TASK
+    # Nobody supervising, or a pause: the policy stops (its targets adopted) and resumes after.
+    assert _states(arbiter, Signal.PAUSED) == [
+        ("policy:task", "hold", "manual", ("adopt_policy_targets", "open_clutch"))]
+    assert _states(arbiter, Signal.INPUT_FRESH)[0][1] == "policy:task"
+    assert _states(arbiter, Signal.OPERATOR_LEFT)[0][:3] == (
+        "policy:task", "hold", "failure:operator_disconnected")
+
+
+def test_take_overs_and_failures_hand_the_robot_to_the_human_and_hand_back_returns_it() -> None:
+    for signal, trigger in ((Signal.TAKE_OVER_BUTTON, "takeover:button"),
+                            (Signal.TAKE_OVER_MOTION, "takeover:motion"),
+                            ((Signal.TASK_POLICY_FAILED, "object_dropped"),
+                             "failure:object_dropped"),
+                            ((Signal.TASK_POLICY_FAILED, "policy_invalid"),
+                             "failure:policy_invalid")):
+        arbiter = _autonomy()
+        _states(arbiter, Signal.INPUT_FRESH)
+        assert _states(arbiter, signal) == [
+            ("policy:task", "human:correction", trigger, ("adopt_policy_targets",
+                                                          "judge_input"))]
+        assert arbiter.human_drives and SOURCE_OF[HC] == ControlSource.HUMAN_CORRECTION
+        assert _states(arbiter, Signal.HAND_BACK) == [
+            ("human:correction", "policy:task", "manual", ("open_clutch",
+                                                           "start_task_policy"))]
+    # What the policy does not listen to: a request_grasp, a release.
+    assert not arbiter.accepts(Signal.GRASP_REQUESTED)
+    assert not arbiter.accepts(Signal.HAND_RELEASED)
+
+
+def test_a_correction_without_input_holds_until_the_human_drives_or_hands_back() -> None:
+    arbiter = _autonomy()
+    _states(arbiter, Signal.INPUT_FRESH, (Signal.TASK_POLICY_FAILED, "no_progress"))
+    # Handed to an operator who is not driving (JUDGE_INPUT answers no_input): a hold that is
+    # still the human's; the policy does not resume behind their back.
+    assert _states(arbiter, Signal.NO_INPUT) == [
+        ("human:correction", "hold:correction", "failure:no_input", ("open_clutch",))]
+    assert SOURCE_OF[CH] == ControlSource.HOLD and not arbiter.human_drives
+    assert _states(arbiter, Signal.INPUT_STALE, Signal.PAUSED) == [
+        ("hold:correction", "hold:correction", "failure:stale_input", ()),
+        ("hold:correction", "hold:correction", "manual", ())]
+    assert _states(arbiter, Signal.INPUT_FRESH) == [
+        ("hold:correction", "human:correction", "manual", ("judge_input",))]
+    _states(arbiter, Signal.OPERATOR_LEFT)
+    assert arbiter.state == CH
+    assert _states(arbiter, Signal.HAND_BACK) == [
+        ("hold:correction", "policy:task", "manual", ("open_clutch", "start_task_policy"))]
+    for state in (T, HC, CH):
+        arbiter.state = state
+        assert _states(arbiter, Signal.EPISODE_OVER)[0][1:3] == ("hold", "episode_end")
+
+
+def test_the_autonomy_table_is_the_modes_table() -> None:
+    assert MODE_RULES["autonomy"] == corrective_rules()
+    assert {state for state, _ in corrective_rules()} == {S.HOLD, T, HC, CH}
 
 
 # --------------------------------------------------------------------------- hand-over actions

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 
 from server.arbiter import rules_for
 from server.worker.modes.assisted import AssistedMode, AssistManualMode, AssistNeuralMode
+from server.worker.modes.autonomy import AutonomyMode
 from server.worker.modes.base import (
     ActionResult,
     Control,
@@ -18,7 +19,8 @@ from server.worker.modes.copilot import CopilotMode
 from server.worker.modes.teleop import TeleopMode
 
 MODES: Mapping[str, type[ControlMode]] = {
-    mode.name: mode for mode in (TeleopMode, AssistManualMode, AssistNeuralMode, CopilotMode)}
+    mode.name: mode for mode in (TeleopMode, AssistManualMode, AssistNeuralMode, CopilotMode,
+                                  AutonomyMode)}
 
 
 def mode_class(name: str) -> type[ControlMode]:
@@ -36,6 +38,7 @@ __all__ = [
     "AssistManualMode",
     "AssistNeuralMode",
     "AssistedMode",
+    "AutonomyMode",
     "Control",
     "ControlMode",
     "CopilotMode",

@@ -23,14 +23,15 @@ table), how it is built (`create`, which loads its policies), and what it adds.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Protocol, Self
 
 import numpy as np
 
 from protocol import HandStatus, IntentKind
-from server.arbiter import SOURCE_OF, Action, ControlState, Signal
+from protocol.vocabulary import EpisodeOutcome, EventKind
+from server.arbiter import SOURCE_OF, Action, ControlState, Signal, Transition
 from server.errors import ServerError
 from server.worker.events import GraspHandOver, PartSources, PolicyVersions
 from server.worker.messages import OperatorSample, WorkerConfig
@@ -166,6 +167,17 @@ class ControlMode:
         """The state message's ``hand``: set by a mode whose hand a hand policy drives (the
         copilot), so the operator sees who has the hand and how hard it grips."""
         return None
+
+    def episode_outcome(self) -> tuple[EpisodeOutcome, str] | None:
+        """How the mode ends the episode after this step, with the reason (None: it goes on;
+        the task's own verdict and time limit are the loop's)."""
+        return None
+
+    def transition_events(self, transition: Transition, step: int
+                          ) -> Sequence[tuple[EventKind, dict[str, object]]]:
+        """Events the recording gets at a transition besides its ``control`` event (kind,
+        payload); `step`: the index of the first step after it."""
+        return ()
 
     def versions(self) -> PolicyVersions | None:
         """The policies deciding in this mode, for its events (None: no policy)."""

@@ -3,6 +3,7 @@ constructor does none of it."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -62,8 +63,21 @@ def test_the_loop_is_built_from_parts_without_touching_the_simulator(pick_place:
 
 
 def test_an_unknown_mode_fails_the_build_before_anything_loads(pick_place: Workcell) -> None:
-    with pytest.raises(UnknownModeError, match="no arbiter for mode 'autonomy'"):
-        build_runtime(config(mode="autonomy"), pick_place, mapper(pick_place), Collector())
+    with pytest.raises(UnknownModeError, match="no arbiter for mode 'rewind'"):
+        build_runtime(config(mode="rewind"), pick_place, mapper(pick_place), Collector())
+
+
+def test_autonomy_refuses_a_missing_or_foreign_task_policy_naming_it_and_the_command(
+        pick_place: Workcell, tmp_path: Any) -> None:
+    missing = tmp_path / "task_pick_place.pt"
+    with pytest.raises(PolicyUnavailable, match=f"{missing}.*tandem train policy --task "
+                                                "pick_place"):
+        build_runtime(config(mode="autonomy", task_checkpoint=str(missing)), pick_place,
+                      mapper(pick_place), Collector())
+    hand = Path(__file__).parents[3] / "policies" / "checkpoints" / "hand.pt"
+    with pytest.raises(PolicyUnavailable, match="tandem train policy --task pick_place"):
+        build_runtime(config(mode="autonomy", task_checkpoint=str(hand)), pick_place,
+                      mapper(pick_place), Collector())
 
 
 def test_an_assisted_mode_loads_its_policies_or_says_what_is_missing(pick_place: Workcell,

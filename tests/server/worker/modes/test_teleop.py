@@ -67,4 +67,4 @@ def test_every_mode_the_arbiter_has_a_table_for_has_a_class() -> None:
     assert set(MODES) == set(AVAILABLE_MODES)
     assert all(mode_class(name).name == name for name in AVAILABLE_MODES)
     with pytest.raises(UnknownModeError, match="available: teleop"):
-        mode_class("autonomy")
+        mode_class("rewind")

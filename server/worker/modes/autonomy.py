@@ -1,0 +1,210 @@
+"""``autonomy``: the task policy drives arm and hand; the human corrects it and hands back.
+
+Corrective takeover (DexGrasp Copilot's autonomy, ThriftyDAgger's hand-overs). The task policy
+(`policies.task.TaskPolicy`) drives both parts (``policy:task``) whenever an operator is
+connected to supervise it. Control passes to the operator (``human:correction``) by
+
+- their ``take_over`` intent (``takeover:button``), or moving the clutched device beyond the
+  assisted modes' deadzone while the policy runs (``takeover:motion``, `MotionTakeover`);
+- a failure detector (``failure:<reason>``, `server.worker.autonomy.detectors`): the object
+  dropped, no task progress, a joint limit or a blocked arm (collision), the policy's
+  uncertainty over its budget threshold, or a proposal `TaskPolicy.validate` refuses (NaN, out
+  of range: ``policy_invalid``; that step holds).
+
+The policy is asked on EVERY step, the operator's too, and its proposal is recorded
+(``policy_proposal``: the DAgger label). It is asked in `raise_signals`, before anyone's
+targets are chosen, so a detector or an invalid proposal hands over before the step is taken:
+the step in which control passes is already the human's (or a hold), at the normal rate; no
+hand-over waits for anything. The operator gives control back with ``hand_back``; the policy
+restarts (``start_task_policy``: its plans and detectors afresh) from the targets the operator
+left in force. An operator handed a robot who never drives it leaves it holding; after
+`AutonomyConfig.no_correction_s` the episode ends ``failed`` (``no_correction``).
+
+Each take-over also records a ``takeover`` event naming its pre-intervention window (the steps
+of the last `AutonomyConfig.pre_intervention_s` before it; docs/protocol.md).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Self
+
+import numpy as np
+
+from protocol import IntentKind
+from protocol.vocabulary import EpisodeOutcome, EventKind
+from server.arbiter import Action, ControlState, Signal, Transition
+from server.worker.assist.gestures import MotionTakeover
+from server.worker.autonomy.config import DEFAULT_UNCERTAINTY_THRESHOLD, AutonomyConfig
+from server.worker.autonomy.detectors import POLICY_INVALID, FailureDetectors
+from server.worker.autonomy.loading import LoadedTaskPolicy
+from server.worker.events import PolicyVersions
+from server.worker.messages import WorkerConfig
+from server.worker.modes.base import DONE, ActionResult, Control, ControlMode, Proposal, StepInput
+from server.worker.recording import StepAnnotation
+from server.worker.scene import Scene
+from server.worker.teleop import TeleopMapper
+
+_INTENT_SIGNALS = {IntentKind.TAKE_OVER: Signal.TAKE_OVER_BUTTON,
+                   IntentKind.HAND_BACK: Signal.HAND_BACK}
+_TAKEOVER_SIGNALS = frozenset({Signal.TAKE_OVER_BUTTON, Signal.TAKE_OVER_MOTION,
+                               Signal.TASK_POLICY_FAILED})
+NO_CORRECTION = "no_correction"
+
+
+class AutonomyMode(ControlMode):
+    name = "autonomy"
+
+    def __init__(self, mapper: TeleopMapper, scene: Scene, loaded: LoadedTaskPolicy,
+                 config: AutonomyConfig | None = None) -> None:
+        self.policy = loaded.policy
+        self.version = loaded.version
+        self.config = config or AutonomyConfig()
+        threshold = self.config.uncertainty_threshold
+        if threshold is None:
+            threshold = (loaded.threshold if loaded.threshold is not None
+                         else DEFAULT_UNCERTAINTY_THRESHOLD)
+        self.detectors = FailureDetectors(self.config, scene.workcell.spec, threshold)
+        self.motion = MotionTakeover(self.config.takeover_motion_m)
+        self._proposal: np.ndarray | None = None  # this step's, valid or not
+        self._invalid: str | None = None  # why this step's proposal must not run
+        self.uncertainty: float | None = None
+        self._in_force: np.ndarray | None = None  # the targets the last step applied
+        self._waiting_since: float | None = None  # handed over, nobody drives since then
+        self._ended: tuple[EpisodeOutcome, str] | None = None
+        super().__init__(mapper, scene)
+
+    @classmethod
+    def create(cls, config: WorkerConfig, mapper: TeleopMapper, scene: Scene) -> Self:
+        """Loads the session's task policy (`PolicyUnavailable` when it cannot load)."""
+        from server.worker.autonomy.loading import load_task_policy
+
+        loaded = load_task_policy(cls.name, config.task, config.robot, config.task_checkpoint,
+                                  config.task_label)
+        return cls(mapper, scene, loaded, config.autonomy)
+
+    # ------------------------------------------------------------------ each step
+
+    def begin_episode(self, camera: dict[str, list[float]]) -> None:
+        super().begin_episode(camera)
+        obs = self.scene.obs
+        self.policy.check_observation(obs)
+        self.policy.reset()
+        self.detectors.reset(obs)
+        self.motion.reset()
+        self._in_force = np.concatenate([obs.arm_q, obs.hand_q]).astype(np.float64)
+        self._proposal, self._invalid, self.uncertainty = None, None, None
+        self._waiting_since, self._ended = None, None
+
+    def intent_signal(self, intent: IntentKind) -> Signal | None:
+        return _INTENT_SIGNALS.get(intent)
+
+    def raise_signals(self, step: StepInput, control: Control) -> None:
+        """Ask the policy (every step: the DAgger label), then, while it drives, its validity,
+        the failure detectors and the operator's motion; while the human has the robot but does
+        not drive it, how long that has lasted."""
+        obs = self.scene.obs
+        self._query()
+        state = control.state
+        if state == ControlState.POLICY_TASK:
+            sample = step.fresh_sample
+            if self._invalid is not None:
+                control.raise_signal(Signal.TASK_POLICY_FAILED, POLICY_INVALID)
+            elif (reason := self.detectors.update(obs, self._arm_in_force(),
+                                                  self.uncertainty or 0.0)) is not None:
+                control.raise_signal(Signal.TASK_POLICY_FAILED, reason)
+            elif sample is not None and self.motion.update(
+                    self.mapper.device_position(sample), self.mapper.clutch_wanted(sample)):
+                control.raise_signal(Signal.TAKE_OVER_MOTION)
+        else:
+            self.motion.reset()
+        self._watch_correction(control.state, obs.sim_time)
+
+    def _query(self) -> None:
+        from policies.errors import PolicyError
+
+        policy = self.policy
+        points = self.scene.policy_points() if policy.ensemble.spec.uses_points else None
+        try:
+            proposed = policy.act(self.scene.obs, points, self._in_force)
+        except (PolicyError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
+            # No action to run (the cloud never seen yet; a non-finite network output that
+            # its pose averaging cannot take): invalid, like a NaN action, never a crash.
+            self._proposal, self.uncertainty = None, None
+            self._invalid = f"{type(exc).__name__}: {exc}"
+            return
+        self._proposal, self.uncertainty = proposed.action, proposed.uncertainty
+        self._invalid = policy.validate(proposed.action, self.scene.obs.arm_q)
+
+    def _arm_in_force(self) -> np.ndarray:
+        assert self._in_force is not None
+        return self._in_force[:self._n_arm]
+
+    def _watch_correction(self, state: ControlState, now: float) -> None:
+        if state != ControlState.CORRECTION_HOLD:
+            self._waiting_since = None
+        elif self._waiting_since is None:
+            self._waiting_since = now
+        elif now - self._waiting_since >= self.config.no_correction_s:
+            self._ended = (EpisodeOutcome.FAILED, NO_CORRECTION)
+
+    def propose(self, step: StepInput, control: Control) -> Proposal:
+        """The policy's proposal while it drives (validated in `raise_signals`, which handed
+        over otherwise), else the human's input or a hold."""
+        if control.policy_drives and self._proposal is not None and self._invalid is None:
+            proposal = Proposal.of(self._proposal.copy(), self._n_arm)
+        else:
+            proposal = super().propose(step, control)
+        self._in_force = proposal.action
+        return proposal
+
+    def hold(self) -> Proposal:
+        held = super().hold()
+        self._in_force = held.action
+        return held
+
+    def annotate(self, control: Control) -> StepAnnotation:
+        proposal = self._proposal
+        finite = proposal is not None and bool(np.all(np.isfinite(proposal)))
+        return StepAnnotation(policy_proposal=proposal.copy() if finite and proposal is not None
+                              else None, policy_version=self.version)
+
+    def episode_outcome(self) -> tuple[EpisodeOutcome, str] | None:
+        return self._ended
+
+    def transition_events(self, transition: Transition, step: int
+                          ) -> Sequence[tuple[EventKind, dict[str, object]]]:
+        """A take-over's ``takeover`` event: the step control passed at (the first that is
+        not the policy's) and its pre-intervention window, ``[window_start_step, step)``."""
+        if (transition.previous_state != ControlState.POLICY_TASK
+                or transition.signal not in _TAKEOVER_SIGNALS):
+            return ()
+        window = int(round(self.config.pre_intervention_s * self.scene.control_hz))
+        return ((EventKind.TAKEOVER, {"step": step, "window_start_step": max(0, step - window),
+                                  "window_s": self.config.pre_intervention_s,
+                                  "trigger": transition.trigger,
+                                  "uncertainty": self.uncertainty}),)
+
+    def versions(self) -> PolicyVersions:
+        return PolicyVersions(self.version, None)
+
+    # ------------------------------------------------------------------ hand-over actions
+
+    def actions(self) -> Mapping[Action, Callable[[], ActionResult]]:
+        return {**super().actions(), Action.START_TASK_POLICY: self._start_task_policy,
+                Action.ADOPT_POLICY_TARGETS: self._adopt_policy_targets}
+
+    def _start_task_policy(self) -> ActionResult:
+        # From the targets in force (the human's last, at a hand-back): no old plan survives.
+        self.policy.reset()
+        self.detectors.reset(self.scene.obs)
+        self.motion.reset()
+        return DONE
+
+    def _adopt_policy_targets(self) -> ActionResult:
+        # Where the arm IS with the policy's last hand, clutch open: the operator's engage
+        # re-anchors on the robot's pose, and a hold holds here.
+        hand = (self._in_force[self._n_arm:] if self._in_force is not None
+                else self.scene.obs.hand_q)
+        self.mapper.adopt(np.concatenate([self.scene.obs.arm_q, hand]))
+        return DONE

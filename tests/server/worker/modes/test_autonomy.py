@@ -1,0 +1,149 @@
+"""AutonomyMode in-process with the real simulator and a real (tiny) task policy: the policy
+drives both parts, the operator takes over by button or by motion and hands back, the policy
+continues from what they left, nothing jumps at either hand-over, and the recording holds the
+policy's proposal on every step (the DAgger label) and each take-over's pre-intervention
+window."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from protocol import IntentKind
+from protocol.vocabulary import EventKind
+from server.arbiter import Signal
+from server.worker.events import EpisodeEnded, RecordingClosed
+from sim.workcell import Workcell
+from storage.recording import read_episode
+from tests.server.worker.autonomy.session import AutonomySession, autonomy_session, max_change
+
+STILL = [0.0, 0.0, 0.0]
+N_ARM = 7
+
+
+def _run_policy(session: AutonomySession, steps: int) -> None:
+    for _ in range(steps):
+        session.tick()
+    assert session.state == "policy:task", session.controls()
+
+
+def test_the_policy_drives_arm_and_hand_and_the_intents_mean_take_over_and_hand_back(
+        pick_place: Workcell, task_checkpoint: Path) -> None:
+    session = autonomy_session(pick_place, task_checkpoint)
+    _run_policy(session, 5)
+    parts = session.runtime.control.parts
+    assert (parts.arm.value, parts.hand.value) == ("policy:task", "policy:task")
+    assert session.controls() == [("hold", "policy:task", "manual")]
+    mode = session.mode
+    assert [mode.intent_signal(i) for i in (IntentKind.TAKE_OVER, IntentKind.HAND_BACK,
+                                            IntentKind.REQUEST_GRASP)] == [
+        Signal.TAKE_OVER_BUTTON, Signal.HAND_BACK, None]
+    # What ran is what the policy proposed, step after step.
+    annotation = mode.annotate(session.runtime.control)
+    assert annotation.policy_proposal is not None
+    np.testing.assert_allclose(session.actions[-1], annotation.policy_proposal)
+
+
+def test_take_over_by_button_then_hand_back_without_a_jump(pick_place: Workcell,
+                                                           task_checkpoint: Path) -> None:
+    session = autonomy_session(pick_place, task_checkpoint)
+    _run_policy(session, 20)
+    ordinary = max(max_change(a, b, N_ARM)
+                   for a, b in zip(session.actions[1:], session.actions[2:], strict=False))
+    last_policy = session.actions[-1]
+    operator = session.operator
+    # The take-over arrives with the operator's first sample: that very step is theirs.
+    session.intent("take_over", operator.controller(STILL, grip=0.0))
+    assert session.state == "human:correction"
+    assert session.controls()[-1] == ("policy:task", "human:correction", "takeover:button")
+    taken = max_change(session.actions[-1], last_policy, N_ARM)
+    for i in range(10):  # the operator engages and moves the arm a little
+        session.tick(operator.controller([0.0, 0.002 * i, 0.0], grip=1.0))
+    assert session.state == "human:correction"
+    last_human = session.actions[-1]
+    session.intent("hand_back", operator.controller([0.0, 0.018, 0.0], grip=0.0))
+    assert session.state == "policy:task"
+    assert session.controls()[-1] == ("human:correction", "policy:task", "manual")
+    handed = max_change(session.actions[-1], last_human, N_ARM)
+    # The policy continues from the targets the human left, never from its own old plan.
+    annotation = session.mode.annotate(session.runtime.control)
+    assert annotation.policy_proposal is not None
+    np.testing.assert_allclose(session.actions[-1], annotation.policy_proposal)
+    print(f"largest arm joint-target change: ordinary policy step {ordinary:.4f} rad, "
+          f"take-over {taken:.4f} rad, hand-back {handed:.4f} rad")
+    # At the take-over the arm's targets become where the arm IS: the change is the arm's
+    # tracking lag behind the policy's last target (the arm stops, it does not leap), which is
+    # about one ordinary step; at the hand-back it is the policy's first step from the human's
+    # targets, an ordinary step.
+    assert taken <= 2.0 * ordinary
+    assert handed <= 2.0 * ordinary
+
+
+def test_take_over_by_moving_the_clutched_device(pick_place: Workcell,
+                                                 task_checkpoint: Path) -> None:
+    session = autonomy_session(pick_place, task_checkpoint)
+    _run_policy(session, 3)
+    operator = session.operator
+    session.tick(operator.controller(STILL, grip=0.0))  # unclutched: wanders freely
+    session.tick(operator.controller([0.2, 0.0, 0.0], grip=0.0))
+    assert session.state == "policy:task"
+    session.tick(operator.controller(STILL, grip=1.0))  # clutched: the anchor
+    session.tick(operator.controller([0.03, 0.0, 0.0], grip=1.0))  # inside the deadzone
+    assert session.state == "policy:task"
+    session.tick(operator.controller([0.06, 0.0, 0.0], grip=1.0))
+    assert session.state == "human:correction"
+    assert session.controls()[-1][2] == "takeover:motion"
+
+
+def test_every_step_records_the_policy_proposal_and_each_take_over_its_window(
+        pick_place: Workcell, task_checkpoint: Path, tmp_path: Path) -> None:
+    session = autonomy_session(pick_place, task_checkpoint, tmp_path, pre_intervention_s=0.5)
+    _run_policy(session, 24)
+    operator = session.operator
+    session.intent("take_over", operator.controller(STILL, grip=0.0))
+    for i in range(8):
+        session.tick(operator.controller([0.0, 0.003 * i, 0.0], grip=1.0, trigger=0.3))
+    session.intent("hand_back", operator.controller(STILL, grip=0.0))
+    for _ in range(4):
+        session.tick()
+    session.end()
+    closed = session.outlet.events(RecordingClosed)
+    assert closed and closed[0].totals is not None
+    _, steps_iter, events = read_episode(closed[0].totals.path)
+    steps = list(steps_iter)
+    sources = [s.control_source for s in steps]
+    first_human = sources.index("human:correction")
+    assert set(sources[:first_human]) == {"policy:task"}
+    assert all(s.policy_proposal is not None for s in steps)  # the DAgger label, every step
+    human = [s for s in steps if s.control_source == "human:correction"]
+    assert len(human) == 9 and all(s.arm_source == s.hand_source == "human:correction"
+                                   for s in human)
+    # On the operator's steps the label is what the policy would have done instead.
+    assert any(s.policy_proposal is not None and not np.allclose(s.policy_proposal, s.action)
+               for s in human)
+    assert all(s.policy_version and s.policy_version.startswith("task_pick_place@")
+               for s in steps)
+    takeovers = [e for e in events if e.kind == EventKind.TAKEOVER]
+    assert len(takeovers) == 1
+    payload = takeovers[0].payload
+    assert payload["step"] == first_human == takeovers[0].episode_step
+    assert payload["window_start_step"] == first_human - 10  # 0.5 s at 20 Hz
+    assert payload["trigger"] == "takeover:button" and payload["window_s"] == 0.5
+
+
+def test_an_operator_who_never_corrects_fails_the_episode_after_the_documented_time(
+        pick_place: Workcell, task_checkpoint: Path) -> None:
+    session = autonomy_session(pick_place, task_checkpoint, no_correction_s=1.0,
+                               no_progress_s=0.5, progress_m=10.0)
+    for _ in range(15):
+        session.tick()
+    assert session.state == "hold:correction"  # handed over to nobody: the robot holds
+    assert [c[2] for c in session.controls()[1:3]] == ["failure:no_progress",
+                                                       "failure:no_input"]
+    held = session.actions[-1]
+    for _ in range(25):
+        session.tick()
+    ended = session.outlet.events(EpisodeEnded)
+    assert [(e.outcome, e.reason) for e in ended] == [("failed", "no_correction")]
+    np.testing.assert_allclose(session.actions[-1], held)
