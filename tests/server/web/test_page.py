@@ -3,6 +3,8 @@
 Desktop: it loads, connects, renders the robot from the URDF meshes (screenshots with the robot
 shown and hidden must differ substantially), its forward kinematics agree with the server's end
 effector, and a held key moves the end effector in the server's state stream.
+Copilot: the hand policy's badge shows whose the hand is, its phase and grip force, and when a
+release lets go.
 WebXR: through an injected XR input layer (`fake_xr.js`; no headset here) the page streams
 controller poses (grip = clutch, trigger = hand closure, A = grasp request) and hand-tracking
 joints, mapped exactly like `protocol.hand_layouts.wrist_frame_hand`, with a left pinch as clutch.
@@ -82,6 +84,7 @@ def test_page_connects_renders_the_robot_and_keys_move_it(browser, live_server, 
         page.wait_for_function("window.tandem.calibration.scale === 1.5")
         assert "saved calibration" in page.locator("#calibration-status").inner_text()
         assert page.evaluate("window.tandem.view.robot.meshesLoaded") >= 10
+        assert not page.locator("#hand-status").is_visible()  # teleop: the operator's hand
         with_robot = _canvas_png(page)
         page.evaluate("window.tandem.view.robot.root.visible = false")
         without_robot = _canvas_png(page)
@@ -236,6 +239,44 @@ def test_webxr_hand_tracking_maps_joints_like_the_protocol(browser, live_server,
         kinds = [m.type for m in recording.messages]
         assert recording.header.frame == "y_up" and kinds.count("hand") > 3
         assert any(getattr(m, "intent", None) == "clutch_engage" for m in recording.messages)
+        assert errors == []
+    finally:
+        page.close()
+
+
+@pytest.fixture(scope="module")
+def copilot_session(live_server: LiveServer) -> Iterator[dict]:
+    created = create_session(live_server, mode="copilot")
+    yield created
+    end_session(live_server, created["id"])
+
+
+@pytest.mark.slow
+def test_copilot_page_shows_the_hand_policy(browser, live_server, copilot_session  # noqa: F811
+                                            ) -> None:
+    page, errors = _open(browser, live_server, copilot_session)
+    try:
+        badge = page.locator("#hand-status")
+        page.wait_for_function("!document.getElementById('hand-status').hidden",
+                               timeout=MOVE_TIMEOUT_MS)
+        assert badge.is_visible() and badge.bounding_box()["width"] > 50
+        # Open, waiting for the object: a release would do nothing yet.
+        text = badge.inner_text()
+        assert text.startswith("Hand: policy — open — ") and text.endswith(
+            " N; closes at the object"), text
+        assert badge.get_attribute("data-releasable") == "false"
+        # "Grasp" (the page's keyboard or the A button send the same intent): the policy
+        # closes, and the badge says a release would now open it.
+        page.evaluate("window.tandem.session.send({type: 'intent', intent: 'request_grasp', "
+                      "source: 'button'})")
+        page.wait_for_function("document.getElementById('hand-status').dataset.releasable "
+                               "=== 'true'", timeout=MOVE_TIMEOUT_MS)
+        text = badge.inner_text()
+        assert text.split(" — ")[1] in ("closing", "holding"), text
+        assert text.endswith("; release to open"), text
+        force = float(text.split(" — ")[2].split(" N")[0])
+        assert force >= 0.0
+        assert page.locator("#control-source").inner_text() in ("human", "hold")
         assert errors == []
     finally:
         page.close()

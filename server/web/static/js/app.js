@@ -6,6 +6,7 @@ import {
 } from './credentials.js';
 import { DesktopInput, HELP } from './desktop_input.js';
 import { loadHandLayouts } from './hand_mapping.js';
+import { handStatus } from './hand_status.js';
 import {
   controllerBody, deviceBody, handBody, intentBody, nowSeconds, pose,
 } from './protocol.js';
@@ -37,6 +38,8 @@ function showState(state) {
   $('control-source').textContent = state.control.source;
   $('control-trigger').textContent = state.control.trigger;
   $('clutch').textContent = state.clutch ? 'on' : 'off';
+  const hand = handStatus(state.hand);
+  showHand(hand);
   $('episode').textContent = state.episode ?? '-';
   $('step').textContent = state.step;
   const rtt = tandem.session.inputRttMs;
@@ -46,9 +49,20 @@ function showState(state) {
   const now = performance.now();
   if (tandem.xr?.active && now - (tandem.hudAt ?? 0) > 250) {
     tandem.hudAt = now;
-    tandem.view.setHud([`${state.control.source} (${state.control.trigger})`,
+    tandem.view.setHud([`${state.control.source} (${state.control.trigger})`
+                        + (hand ? ` · ${hand.short}` : ''),
                         `clutch ${state.clutch ? 'on' : 'off'} · ${$('latency').textContent}`]);
   }
+}
+
+// The hand policy's badge (copilot): hidden when the operator's own input drives the hand.
+function showHand(hand) {
+  const badge = $('hand-status');
+  badge.hidden = hand === null;
+  if (hand === null) return;
+  badge.textContent = hand.text;
+  badge.dataset.phase = hand.phase;
+  badge.dataset.releasable = String(hand.releasable);
 }
 
 // Announce the device (and load its calibration) when what the operator drives with changes.
