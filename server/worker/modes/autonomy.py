@@ -108,10 +108,12 @@ class AutonomyMode(ControlMode):
         state = control.state
         if state == ControlState.POLICY_TASK:
             sample = step.fresh_sample
-            if self._invalid is not None:
-                control.raise_signal(Signal.TASK_POLICY_FAILED, POLICY_INVALID)
-            elif (reason := self.detectors.update(obs, self._arm_in_force(),
-                                                  self.uncertainty or 0.0)) is not None:
+            # What the scene shows first (the arm at a limit also makes the policy's next
+            # target a jump from it): the reason an operator can act on.
+            reason = self.detectors.update(obs, self._arm_in_force(), self.uncertainty or 0.0)
+            if reason is None and self._invalid is not None:
+                reason = POLICY_INVALID
+            if reason is not None:
                 control.raise_signal(Signal.TASK_POLICY_FAILED, reason)
             elif sample is not None and self.motion.update(
                     self.mapper.device_position(sample), self.mapper.clutch_wanted(sample)):
