@@ -9,7 +9,13 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validat
 
 from protocol.vocabulary import LIVE_SESSION_STATUSES, EpisodeStatus, SessionStatus
 from server.api.params import MAX_NAME_LENGTH, NAME_PATTERN, Seed, check_name
-from server.arbiter import ASSISTED_MODES, AVAILABLE_MODES, HAND_POLICY_MODES, PLANNED_MODES
+from server.arbiter import (
+    ASSISTED_MODES,
+    AVAILABLE_MODES,
+    HAND_POLICY_MODES,
+    PLANNED_MODES,
+    TASK_POLICY_MODES,
+)
 from server.catalog import DEFAULT_ROBOT, ROBOTS, TASKS
 from server.task_objects import OBJECT_SPLITS
 from server.worker.copilot.loading import HAND_POLICIES, LEARNED
@@ -117,6 +123,16 @@ class SessionCreate(BaseModel):
         if self.hand_policy is not None and self.mode not in HAND_POLICY_MODES:
             raise ValueError(f"hand_policy is for mode {', '.join(HAND_POLICY_MODES)}, not "
                              f"{self.mode!r}")
+        return self
+
+    @model_validator(mode="after")
+    def _task_policy_mode_has_a_task_policy_robot(self) -> SessionCreate:
+        from server.worker.autonomy.loading import TASK_POLICY_ROBOTS
+
+        if self.mode in TASK_POLICY_MODES and self.robot not in TASK_POLICY_ROBOTS:
+            raise ValueError(f"mode {self.mode!r} runs a task policy, which is trained for robot "
+                             f"{', '.join(TASK_POLICY_ROBOTS)} (arm and dexterous hand), not "
+                             f"{self.robot!r}")
         return self
 
     @property

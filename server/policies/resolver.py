@@ -25,9 +25,10 @@ from pathlib import Path
 
 from policies.checkpoints import CHECKPOINT_DIR, load_checkpoint
 from policies.errors import CheckpointError
-from server.arbiter import ASSISTED_MODES, HAND_POLICY_MODES
+from server.arbiter import ASSISTED_MODES, HAND_POLICY_MODES, TASK_POLICY_MODES
 from server.policies.versions import shipped_label
 from server.worker.assist.loading import PolicyUnavailable
+from server.worker.autonomy.loading import task_kind
 from server.worker.copilot.loading import HAND_KIND, LEARNED
 from storage.db import Database, get_latest_policy_version
 from storage.errors import StorageError
@@ -36,6 +37,14 @@ from storage.objectstore import ObjectStore
 GRASP = "grasp"
 SWITCHER = "switcher"
 HAND = HAND_KIND
+TASK_PREFIX = task_kind("")
+
+
+def _train_hint(kind: str) -> str:
+    """The command that makes a checkpoint of `kind`."""
+    if kind.startswith(TASK_PREFIX):
+        return f"`tandem train policy --task {kind.removeprefix(TASK_PREFIX)}`"
+    return f"`tandem train {kind}`"
 
 
 @dataclass(frozen=True)
@@ -54,13 +63,19 @@ class SessionPolicies:
     grasp: ResolvedPolicy | None = None
     switcher: ResolvedPolicy | None = None
     hand: ResolvedPolicy | None = None
+    task: ResolvedPolicy | None = None
 
 
-def _required(mode: str, hand_policy: str) -> dict[str, bool]:
+def _required(mode: str, hand_policy: str, task: str | None) -> dict[str, bool]:
     """Kinds `mode` loads -> whether it cannot run without it. assist-manual records the
     switcher's probability as a label when a switcher exists, but never needs it; copilot
     needs a hand checkpoint only for the learned hand policy (the force controller is its
-    constants)."""
+    constants); autonomy needs its task's task policy (kind ``task_<task>``)."""
+    if mode in TASK_POLICY_MODES:
+        if task is None:
+            raise PolicyUnavailable(f"mode {mode!r} needs the session's task to find its "
+                                    "task policy")
+        return {task_kind(task): True}
     if mode in HAND_POLICY_MODES:
         return {HAND: True} if hand_policy == LEARNED else {}
     if mode not in ASSISTED_MODES:
@@ -82,15 +97,17 @@ class PolicyResolver:
         self._checked: set[tuple[str, int, int, str | None]] = set()
         self._lock = threading.Lock()
 
-    def for_mode(self, mode: str, *, robot: str | None = None, hand_policy: str = LEARNED
-                 ) -> SessionPolicies:
+    def for_mode(self, mode: str, *, robot: str | None = None, hand_policy: str = LEARNED,
+                 task: str | None = None) -> SessionPolicies:
         """The policies a new session in `mode` runs; raises `PolicyUnavailable`. `robot`:
-        the session's, which a hand checkpoint must have been trained for (None: not
-        checked); `hand_policy`: copilot's (`server.worker.copilot.loading`)."""
+        the session's, which a hand or task checkpoint must have been trained for (None: not
+        checked); `hand_policy`: copilot's (`server.worker.copilot.loading`); `task`: the
+        session's, whose task policy autonomy runs."""
         resolved = {kind: self.resolve(kind, mode, required=required, robot=robot)
-                    for kind, required in _required(mode, hand_policy).items()}
+                    for kind, required in _required(mode, hand_policy, task).items()}
         return SessionPolicies(grasp=resolved.get(GRASP), switcher=resolved.get(SWITCHER),
-                               hand=resolved.get(HAND))
+                               hand=resolved.get(HAND),
+                               task=resolved.get(task_kind(task)) if task else None)
 
     def resolve(self, kind: str, mode: str, *, required: bool = True,
                 robot: str | None = None) -> ResolvedPolicy | None:
@@ -120,7 +137,7 @@ class PolicyResolver:
                 return None
             raise PolicyUnavailable(
                 f"mode {mode!r} needs a {kind} policy: none is registered and the shipped "
-                f"{kind} checkpoint {path} does not exist; produce one with `tandem train {kind}`")
+                f"{kind} checkpoint {path} does not exist; produce one with {_train_hint(kind)}")
         self._check_readable(kind, mode, label, path, fetched=False, robot=robot)
         return ResolvedPolicy(kind, label, path)
 
@@ -140,7 +157,7 @@ class PolicyResolver:
             raise PolicyUnavailable(
                 f"mode {mode!r}: {label}, the latest registered {kind} policy, cannot be "
                 f"fetched from the object store (key {key}): {exc}; register a good version "
-                f"with `tandem train {kind}`") from exc
+                f"with {_train_hint(kind)}") from exc
         return local
 
     def _check_readable(self, kind: str, mode: str, label: str, path: Path, *,
@@ -151,7 +168,13 @@ class PolicyResolver:
             if fingerprint in self._checked:
                 return
         try:
-            if kind == HAND and robot is not None:
+            if kind.startswith(TASK_PREFIX) and robot is not None:
+                # ... and a task checkpoint for another task or robot, or whose inputs do not
+                # fit this robot (its message names the file and `tandem train policy`).
+                from policies.task.checkpoint import load_task_policy
+
+                load_task_policy(path, kind.removeprefix(TASK_PREFIX), robot)
+            elif kind == HAND and robot is not None:
                 # A hand checkpoint is also refused for another robot's hand (its joints).
                 from policies.hand.checkpoint import load_hand_policy
 

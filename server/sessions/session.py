@@ -133,6 +133,7 @@ class LiveSession:
     def _worker_config(self) -> WorkerConfig:
         record = self.settings.record
         grasp, switcher, hand = self.policies.grasp, self.policies.switcher, self.policies.hand
+        task = self.policies.task
         return WorkerConfig(
             session_id=self.id, task=self.task, robot=self.robot, mode=self.mode, seed=self.seed,
             limits=self.settings.protocol_limits,
@@ -149,6 +150,8 @@ class LiveSession:
             switch_threshold=self.settings.switch_threshold, hand_policy=self.hand_policy,
             hand_checkpoint=str(hand.path) if hand is not None else None,
             hand_label=hand.label if hand is not None else None,
+            task_checkpoint=str(task.path) if task is not None else None,
+            task_label=task.label if task is not None else None,
         )
 
     # ------------------------------------------------------------------ lifecycle

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -28,3 +29,11 @@ def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer
     server = LiveServer(tmp_path_factory.mktemp("tandem-server"), TEST_SERVER_ENV)
     with server.running():
         yield server
+
+
+@pytest.fixture(scope="session")
+def task_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny real pick_place task policy (`tests.server.worker.task_policy`), trained once."""
+    from tests.server.worker.task_policy import train_tiny_task_policy
+
+    return train_tiny_task_policy(tmp_path_factory.mktemp("task") / "task_pick_place.pt")

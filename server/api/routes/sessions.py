@@ -29,7 +29,7 @@ from server.api.schemas import (
     SessionPage,
     WorkerOut,
 )
-from server.arbiter import ASSISTED_MODES, HAND_POLICY_MODES
+from server.arbiter import ASSISTED_MODES, HAND_POLICY_MODES, TASK_POLICY_MODES
 from server.auth.dependencies import AnyRole, Driver
 from server.auth.principal import Principal
 from server.errors import InvalidSessionState, SessionNotFound
@@ -147,16 +147,19 @@ async def create_session(principal: Driver, body: SessionCreate, manager: Manage
     registered); if that version's checkpoint is missing or unreadable the session is refused
     (503, naming the version) before a worker starts. So does copilot's learned hand policy (a
     hand checkpoint for another robot is refused too); its ``hand_policy`` may choose the force
-    controller instead, which needs none."""
+    controller instead, which needs none. So does autonomy's task policy (the latest
+    ``task_<task>`` version, else the shipped ``policies/checkpoints/task_<task>.pt``): a missing
+    one, or one trained for another task or robot, is a 503 naming the file and
+    ``tandem train policy --task ...``."""
     if not principal.sees_everything:
         if body.operator not in (None, principal.name):
             raise HTTPException(403, f"an operator key creates sessions of its own operator "
                                      f"({principal.name!r}), not of {body.operator!r}")
         body = body.model_copy(update={"operator": principal.name})
     policies = SessionPolicies()
-    if body.mode in (*ASSISTED_MODES, *HAND_POLICY_MODES):  # DB + store + disk
+    if body.mode in (*ASSISTED_MODES, *HAND_POLICY_MODES, *TASK_POLICY_MODES):  # DB, store
         policies = await asyncio.to_thread(resolver.for_mode, body.mode, robot=body.robot,
-                                           hand_policy=body.session_hand_policy)
+                                           hand_policy=body.session_hand_policy, task=body.task)
     session = await manager.create(body, policies)
     await asyncio.to_thread(_record_creator, database, session.id, principal)
     return SessionCreated(**session_out(session).model_dump(),

@@ -11,6 +11,7 @@ given to a session through `AutonomyConfig.uncertainty_threshold`, or stored wit
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING
 
@@ -31,6 +32,15 @@ def threshold_for_budget(uncertainties: Iterable[float], budget: float) -> float
     return float(np.quantile(values, 1.0 - budget))
 
 
+def _look(workcell: Workcell) -> np.ndarray | None:
+    from sim.pointcloud import PointCloudError
+
+    try:
+        return workcell.object_points(64)
+    except PointCloudError:  # hidden this step: the policy uses the last cloud it saw
+        return None
+
+
 def rollout_uncertainties(workcell: Workcell, policy: TaskPolicy, seeds: Sequence[int],
                           max_steps: int) -> list[float]:
     """The policy's uncertainty on every step of autonomous rollouts on `seeds`."""
@@ -39,7 +49,7 @@ def rollout_uncertainties(workcell: Workcell, policy: TaskPolicy, seeds: Sequenc
         obs = workcell.reset(seed)
         policy.reset()
         for _ in range(max_steps):
-            points = workcell.object_points(64) if policy.ensemble.spec.uses_points else None
+            points = _look(workcell) if policy.ensemble.spec.uses_points else None
             proposal = policy.act(obs, points)
             found.append(proposal.uncertainty)
             if policy.validate(proposal.action) is not None:
@@ -48,3 +58,18 @@ def rollout_uncertainties(workcell: Workcell, policy: TaskPolicy, seeds: Sequenc
             if obs.success or obs.failure is not None:
                 break
     return found
+
+
+def store_threshold(path: str | os.PathLike[str], out: str | os.PathLike[str],
+                    threshold: float, budget: float, seeds: Sequence[int]) -> str:
+    """Write the task checkpoint at `path` to `out` with `threshold` in its metadata
+    (``uncertainty_threshold``, and how it was chosen: ``uncertainty_budget``,
+    ``uncertainty_seeds``); the new file's version. Weights and config are unchanged."""
+    from dataclasses import replace
+
+    from policies.checkpoints import load_checkpoint, save_checkpoint
+
+    checkpoint = load_checkpoint(path, "task")
+    metadata = {**checkpoint.metadata, "uncertainty_threshold": float(threshold),
+                "uncertainty_budget": float(budget), "uncertainty_seeds": list(seeds)}
+    return save_checkpoint(out, replace(checkpoint, metadata=metadata)).version

@@ -19,6 +19,10 @@ if TYPE_CHECKING:
     from policies.task.policy import TaskPolicy
 
 
+TASK_POLICY_ROBOTS: tuple[str, ...] = ("xarm7_ability",)
+"""Robots a task policy is trained for (arm and dexterous hand; `tandem train policy`)."""
+
+
 def task_kind(task: str) -> str:
     """The policy kind of `task`'s task policy (the registry's and the shipped file's name)."""
     return f"task_{task}"

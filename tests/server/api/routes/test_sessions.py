@@ -41,6 +41,8 @@ def test_healthz_and_openapi(api: httpx.Client) -> None:
      ({"task": "stack", "robot": "panda", "mode": "assist-neural"}, "needs a grasp policy"),
      ({"task": "pick_place", "robot": "panda", "mode": "copilot"},
       "mode 'copilot' needs a dexterous hand with fingertip contact sensing"),
+     ({"task": "pick_place", "robot": "panda", "mode": "autonomy"},
+      "mode 'autonomy' runs a task policy, which is trained for robot xarm7_ability"),
      ({"task": "stack", "mode": "copilot", "hand_policy": "gripper"},
       "valid hand policies: learned, force-controller"),
      ({"task": "stack", "hand_policy": "learned"}, "hand_policy is for mode copilot"),
