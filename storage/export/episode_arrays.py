@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from storage.export.errors import ExportError
+from storage.recording.interventions import pre_intervention_mask
 from storage.recording.reader import iter_steps, read_events, read_recording_info
 from storage.recording.step import EpisodeEvent, EpisodeMeta, is_intervention
 
@@ -51,6 +52,12 @@ class EpisodeArrays:
     @property
     def length(self) -> int:
         return len(self.episode_step)
+
+    @property
+    def pre_intervention(self) -> np.ndarray:
+        """(T,) bool: the step lies in a take-over's pre-intervention window, derived from the
+        ``takeover`` events (`storage.recording.interventions`)."""
+        return pre_intervention_mask(self.episode_step, self.events)
 
 
 def _optional_float(values: list[float | None]) -> np.ndarray:

@@ -16,7 +16,9 @@ Per frame, beside LeRobot's usual ``observation.state`` / ``action``: ``control_
 held the robot's authority: ``human``, ``policy:grasp``...), ``arm_source`` and ``hand_source``
 (who produced each part's command: the copilot's hand is ``policy:hand`` under a ``human``
 step; older recordings: the ``control_source``), ``trigger``, ``intervention`` (a human chose
-the action, by ``control_source``), ``policy_proposal`` (the policy's action, also while the
+the action, by ``control_source``), ``pre_intervention`` (the step lies in a take-over's
+pre-intervention window, from the recording's ``takeover`` events:
+`storage.recording.interventions`), ``policy_proposal`` (the policy's action, also while the
 human drove: DAgger's label; NaN where there was none), ``switch_prob`` and ``latency_ms``.
 ``timestamp`` is simulated time since the episode's first frame, so it follows ``fps`` exactly;
 ``wall_time`` is the real time. A gap in ``timestamp`` means the recorder dropped steps (it
@@ -207,6 +209,7 @@ def _features(plan: _Plan, first: EpisodeArrays, include_points: bool
         "hand_source": _feature("string", (1,)),
         "trigger": _feature("string", (1,)),
         "intervention": _feature("bool", (1,)),
+        "pre_intervention": _feature("bool", (1,)),
         "switch_prob": _feature("float32", (1,)),
         "latency_ms": _feature("float32", (1,)),
         "wall_time": _feature("float64", (1,)),
@@ -252,6 +255,7 @@ def _columns(episode: EpisodeArrays, plan: _Plan, features: dict[str, dict[str, 
         "hand_source": episode.hand_source,
         "trigger": episode.trigger,
         "intervention": episode.intervention,
+        "pre_intervention": episode.pre_intervention,
         "switch_prob": episode.switch_prob,
         "latency_ms": episode.latency_ms,
         "wall_time": (episode.wall_time_ns - episode.wall_time_ns[0]) / 1e9,

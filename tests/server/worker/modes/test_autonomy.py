@@ -9,12 +9,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
 
 from protocol import IntentKind
 from protocol.vocabulary import EventKind
 from server.arbiter import Signal
 from server.worker.events import EpisodeEnded, RecordingClosed
 from sim.workcell import Workcell
+from storage.export.lerobot import export_lerobot
 from storage.recording import read_episode
 from tests.server.worker.autonomy.session import AutonomySession, autonomy_session, max_change
 
@@ -130,6 +132,17 @@ def test_every_step_records_the_policy_proposal_and_each_take_over_its_window(
     assert payload["step"] == first_human == takeovers[0].episode_step
     assert payload["window_start_step"] == first_human - 10  # 0.5 s at 20 Hz
     assert payload["trigger"] == "takeover:button" and payload["window_s"] == 0.5
+
+    # The LeRobot export: who acted, the window before the take-over, the policy's action.
+    root = tmp_path / "lerobot"
+    export_lerobot([closed[0].totals.path], root, include_points=False)
+    frames = pq.read_table(root / "data" / "chunk-000" / "file-000.parquet").to_pydict()
+    flags = [bool(v) for v in frames["intervention"]]
+    assert flags == [s == "human:correction" for s in sources]
+    window = [bool(v) for v in frames["pre_intervention"]]
+    assert window == [first_human - 10 <= i < first_human for i in range(len(steps))]
+    np.testing.assert_allclose(np.asarray(frames["policy_proposal"][first_human]),
+                               steps[first_human].policy_proposal, rtol=1e-6, atol=1e-6)
 
 
 def test_an_operator_who_never_corrects_fails_the_episode_after_the_documented_time(
