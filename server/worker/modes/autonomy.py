@@ -182,10 +182,12 @@ class AutonomyMode(ControlMode):
                 or transition.signal not in _TAKEOVER_SIGNALS):
             return ()
         window = int(round(self.config.pre_intervention_s * self.scene.control_hz))
+        finite = self.uncertainty is not None and bool(np.isfinite(self.uncertainty))
+        uncertainty = self.uncertainty if finite else None  # payloads are JSON: no NaN
         return ((EventKind.TAKEOVER, {"step": step, "window_start_step": max(0, step - window),
                                   "window_s": self.config.pre_intervention_s,
                                   "trigger": transition.trigger,
-                                  "uncertainty": self.uncertainty}),)
+                                  "uncertainty": uncertainty}),)
 
     def versions(self) -> PolicyVersions:
         return PolicyVersions(self.version, None)
