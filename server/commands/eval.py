@@ -315,7 +315,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     mo.add_argument("--cells", default="table1",
                     help="comma-separated cells, table1 (teleop-vr, assist-manual-vr, "
                          "assist-neural-vr, assist-neural-controller) or all (adds "
-                         "teleop-controller)")
+                         "teleop-controller, copilot-vr, copilot-controller)")
     mo.add_argument("--episodes", type=int, default=30, help="seeded episodes per cell")
     mo.add_argument("--seed", type=int, default=0, help="first seed (episodes use seed..seed+n-1)")
     mo.add_argument("--concurrency", type=int, default=1, help="sessions at once")
