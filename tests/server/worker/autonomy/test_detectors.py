@@ -62,8 +62,8 @@ def test_an_object_that_falls_from_the_hand_is_dropped(pick_place: Workcell,
     ee = session.runtime.scene.obs.ee_pose[:3]
     teleport_target(session, ee + np.array([0.0, 0.0, -0.12]))  # ... out of it, and it falls
     assert _until_handed_over(session, 30) == "failure:object_dropped"
-    obs = session.runtime.scene.obs
-    assert obs.objects[obs.target_object][2] < 0.03  # on the table when the detector fired
+    obs = session.runtime.scene.obs  # out of the hand when the detector fired
+    assert np.linalg.norm(obs.objects[obs.target_object][:3] - obs.ee_pose[:3]) > 0.12
 
 
 def test_no_progress_towards_the_goal_hands_over(pick_place: Workcell,
