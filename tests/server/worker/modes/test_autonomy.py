@@ -6,6 +6,7 @@ window."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -55,8 +56,13 @@ def test_take_over_by_button_then_hand_back_without_a_jump(pick_place: Workcell,
                    for a, b in zip(session.actions[1:], session.actions[2:], strict=False))
     last_policy = session.actions[-1]
     operator = session.operator
-    # The take-over arrives with the operator's first sample: that very step is theirs.
+    # The take-over arrives with the operator's first sample: that very step is theirs, and
+    # the tick that hands over takes no longer than the control period (nothing waits).
+    period = 1.0 / pick_place.control_hz
+    started = time.perf_counter()
     session.intent("take_over", operator.controller(STILL, grip=0.0))
+    assert time.perf_counter() - started < period
+    assert session.runtime.control.source.value == "human:correction"
     assert session.state == "human:correction"
     assert session.controls()[-1] == ("policy:task", "human:correction", "takeover:button")
     taken = max_change(session.actions[-1], last_policy, N_ARM)
@@ -64,7 +70,9 @@ def test_take_over_by_button_then_hand_back_without_a_jump(pick_place: Workcell,
         session.tick(operator.controller([0.0, 0.002 * i, 0.0], grip=1.0))
     assert session.state == "human:correction"
     last_human = session.actions[-1]
+    started = time.perf_counter()
     session.intent("hand_back", operator.controller([0.0, 0.018, 0.0], grip=0.0))
+    assert time.perf_counter() - started < period
     assert session.state == "policy:task"
     assert session.controls()[-1] == ("human:correction", "policy:task", "manual")
     handed = max_change(session.actions[-1], last_human, N_ARM)
@@ -141,8 +149,10 @@ def test_every_step_records_the_policy_proposal_and_each_take_over_its_window(
     assert flags == [s == "human:correction" for s in sources]
     window = [bool(v) for v in frames["pre_intervention"]]
     assert window == [first_human - 10 <= i < first_human for i in range(len(steps))]
-    np.testing.assert_allclose(np.asarray(frames["policy_proposal"][first_human]),
-                               steps[first_human].policy_proposal, rtol=1e-6, atol=1e-6)
+    label = steps[first_human].policy_proposal
+    assert label is not None
+    np.testing.assert_allclose(np.asarray(frames["policy_proposal"][first_human]), label,
+                               rtol=1e-6, atol=1e-6)
 
 
 def test_an_operator_who_never_corrects_fails_the_episode_after_the_documented_time(
