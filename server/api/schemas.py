@@ -56,7 +56,8 @@ class SessionCreate(BaseModel):
                        json_schema_extra=_enum(ROBOTS))
     mode: str = Field("teleop", description=f"One of: {', '.join(AVAILABLE_MODES)}. The assisted "
                                             "modes need a robot the grasp policy exists for; "
-                                            "copilot a robot with a dexterous hand.",
+                                            "copilot a robot with a dexterous hand; autonomy "
+                                            "a task policy for the task and robot.",
                       json_schema_extra=_enum(AVAILABLE_MODES))
     hand_policy: str | None = Field(
         None, description=f"copilot only: the hand policy, one of {', '.join(HAND_POLICIES)} "
