@@ -261,7 +261,7 @@ def _phases(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `tandem eval switcher`, `grasp`, `modes`, `phases` and `hand-tactile`."""
+    """Add `tandem eval switcher`, `grasp`, `modes`, `phases`, `hand-tactile` and `policy`."""
     ev = subparsers.add_parser(
         "eval", help="reproduce the seed tables: switcher (III), grasp policy (II), modes (I)")
     which = ev.add_subparsers(dest="policy", metavar="POLICY", required=True)
@@ -368,3 +368,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from server.commands.hand import add_tactile_parser
 
     add_tactile_parser(which, _progress)  # `tandem eval hand-tactile`
+
+    from server.commands.task_policy import add_eval_policy_parser
+
+    add_eval_policy_parser(which, _progress)  # `tandem eval policy`

@@ -216,7 +216,7 @@ def _grasp(args: argparse.Namespace) -> int:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add `tandem train switcher`, `tandem train grasp` and `tandem train hand`."""
+    """Add `tandem train switcher`, `grasp`, `hand` and `policy`."""
     train = subparsers.add_parser(
         "train", help="train the switcher or the grasp policy and register the new version")
     which = train.add_subparsers(dest="policy", metavar="POLICY", required=True)
@@ -279,3 +279,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from server.commands.hand import add_hand_parser
 
     add_hand_parser(which, _register, _progress)  # `tandem train hand`
+
+    from server.commands.task_policy import add_train_policy_parser
+
+    add_train_policy_parser(which, _register, _progress)  # `tandem train policy`
