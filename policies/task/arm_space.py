@@ -5,9 +5,9 @@ goes: per step of the chunk, the motion from the pose of the arm targets in forc
 kinematics) to the pose of the demonstrated targets, as a translation (m, base frame) and a
 rotation vector (rad, base-frame axes). The same reach to an object is one Cartesian motion
 wherever the arm is, but a different joint motion in every configuration (the Jacobian's
-inverse); with a few dozen demonstrations a network learns the first and not the second (on our
-recordings, held-out arm motions are predicted in the wrong direction a third of the time in
-joint space). At run time the target pose goes through one step of the teleoperation's own
+inverse), which a few dozen demonstrations do not teach (trained on joint increments, our first
+policies reached none of their tuning seeds: docs/benchmarks.md, "Task policy"). At run time
+the target pose goes through one step of the teleoperation's own
 differential IK from the targets in force (`sim.teleop.ik.ArmIK`), as an operator's hand does:
 the joint targets respect the joint and velocity limits, and the redundant degree of freedom
 follows the IK's posture rule, which is also what made the demonstrations' joint motions.
