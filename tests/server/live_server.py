@@ -7,6 +7,8 @@ fixture key of every test that is not about keys.
 
 from __future__ import annotations
 
+import time
+
 import httpx
 
 from server.launcher import ServerProcess
@@ -36,3 +38,14 @@ def end_session(server: LiveServer, session_id: str) -> dict:
     with api_client(server) as client:
         response = client.post(f"/api/v1/sessions/{session_id}/end")
         return response.json()
+
+
+def first_indexed_episode(client: httpx.Client, session_id: str, timeout: float = 30) -> dict:
+    """The session's first episode as the index lists it once its recording is closed (the
+    index follows the recording), or as it stands when ``timeout`` s have passed."""
+    deadline = time.monotonic() + timeout
+    while True:
+        listed = client.get("/api/v1/episodes", params={"session_id": session_id}).json()["items"]
+        if listed and listed[0].get("recording_key") or time.monotonic() > deadline:
+            return listed[0]
+        time.sleep(0.5)

@@ -8,7 +8,6 @@ pre-intervention window; the REST episode detail counts both sources."""
 from __future__ import annotations
 
 import asyncio
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,7 +19,13 @@ from server.policies.storage_access import open_server_storage
 from server.policies.versions import register_checkpoint
 from server.worker.autonomy.budget import store_threshold
 from storage.recording import read_episode
-from tests.server.live_server import LiveServer, api_client, create_session, end_session
+from tests.server.live_server import (
+    LiveServer,
+    api_client,
+    create_session,
+    end_session,
+    first_indexed_episode,
+)
 from tests.server.operator_socket import OperatorSocket
 
 pytestmark = pytest.mark.slow
@@ -98,20 +103,14 @@ def test_an_autonomy_session_takes_over_and_hands_back_through_the_server(
         assert end_session(server, created["id"])["status"] == "ended"
 
         with api_client(server) as client:
-            deadline = time.monotonic() + 30
-            while True:  # the index follows the recording once its file is closed
-                listed = client.get("/api/v1/episodes",
-                                    params={"session_id": created["id"]}).json()["items"]
-                if listed and listed[0].get("recording_key") or time.monotonic() > deadline:
-                    break
-                time.sleep(0.5)
-            detail = client.get(f"/api/v1/episodes/{listed[0]['id']}").json()
+            episode = first_indexed_episode(client, created["id"])
+            detail = client.get(f"/api/v1/episodes/{episode['id']}").json()
         by_source = detail["steps_by_source"]
         assert by_source["policy:task"] > 10 and by_source["human:correction"] >= 16
         assert set(detail["steps_by_part"]["hand"]) <= {"policy:task", "human:correction",
                                                          "hold"}
 
-        key = listed[0]["recording_key"]
+        key = episode["recording_key"]
         _, steps_iter, events = read_episode(store.get_file(key, tmp_path / "episode.mcap"))
         steps = list(steps_iter)
         sources = [s.control_source for s in steps]

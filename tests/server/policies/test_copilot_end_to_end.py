@@ -18,7 +18,13 @@ from protocol import ControllerInput, Pose, State
 from sim.objects.catalog import get_object
 from sim.scripted.grasps import ability_grasp
 from sim.scripted.motion import pose7_to_matrix
-from tests.server.live_server import LiveServer, api_client, create_session, end_session
+from tests.server.live_server import (
+    LiveServer,
+    api_client,
+    create_session,
+    end_session,
+    first_indexed_episode,
+)
 from tests.server.operator_socket import OperatorSocket
 from tests.server.worker.pose_operator import approach, lifted, segment
 
@@ -112,15 +118,9 @@ def test_a_copilot_episode_grasps_carries_and_releases_through_the_server(
     assert end_session(server, created["id"])["status"] == "ended"
 
     with api_client(server) as client:
-        deadline = time.monotonic() + 30
-        while True:  # the index follows the recording once its file is closed
-            listed = client.get("/api/v1/episodes",
-                                params={"session_id": created["id"]}).json()["items"]
-            if listed and listed[0].get("recording_key") or time.monotonic() > deadline:
-                break
-            time.sleep(0.5)
-        detail = client.get(f"/api/v1/episodes/{listed[0]['id']}").json()
-        events = client.get(f"/api/v1/episodes/{listed[0]['id']}/events",
+        episode = first_indexed_episode(client, created["id"])
+        detail = client.get(f"/api/v1/episodes/{episode['id']}").json()
+        events = client.get(f"/api/v1/episodes/{episode['id']}/events",
                             params={"kind": "control"}).json()["items"]
     assert set(detail["steps_by_part"]["hand"]) == {"policy:hand"}
     assert set(detail["steps_by_part"]["arm"]) <= {"human", "hold"}
