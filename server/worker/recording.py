@@ -86,7 +86,8 @@ class StepAnnotation:
     """What the control mode adds to a step's record (nothing, in teleop)."""
 
     policy_proposal: np.ndarray | None = None
-    """The policy's proposal, also while the human drives (the DAgger label)."""
+    """The policy's proposal: in `autonomy` on every step, the human's included (the DAgger
+    label); in the assisted modes only while the grasp policy drives."""
     switch_prob: float | None = None
     policy_version: str | None = None
     switcher_version: str | None = None

@@ -18,8 +18,9 @@ held the robot's authority: ``human``, ``policy:grasp``...), ``arm_source`` and 
 step; older recordings: the ``control_source``), ``trigger``, ``intervention`` (a human chose
 the action, by ``control_source``), ``pre_intervention`` (the step lies in a take-over's
 pre-intervention window, from the recording's ``takeover`` events:
-`storage.recording.interventions`), ``policy_proposal`` (the policy's action, also while the
-human drove: DAgger's label; NaN where there was none), ``switch_prob`` and ``latency_ms``.
+`storage.recording.interventions`), ``policy_proposal`` (the policy's action; in `autonomy`
+on every step, the human's included: DAgger's label; NaN where there was none),
+``switch_prob`` and ``latency_ms``.
 ``timestamp`` is simulated time since the episode's first frame, so it follows ``fps`` exactly;
 ``wall_time`` is the real time. A gap in ``timestamp`` means the recorder dropped steps (it
 says so in its events).
