@@ -28,6 +28,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from server.commands.training_store import add_training_store_arguments
+
 Progress = Callable[[str], None]
 Register = Callable[[argparse.Namespace, str, Path, dict[str, Any], Progress],
                     dict[str, Any] | None]
@@ -58,11 +60,7 @@ def add_hand_parser(which: argparse._SubParsersAction, register: Register,
     hand.add_argument("--threads", type=int, default=1, help="torch threads")
     hand.add_argument("--out", help="checkpoint path (default: policies/checkpoints/hand.pt)")
     hand.add_argument("--json", action="store_true", help="print the summary as JSON")
-    hand.add_argument("--database-url", help="where to read operator episodes and register "
-                      "the checkpoint; default: the server's database")
-    hand.add_argument("--object-store-url", help="default: the server's object store")
-    hand.add_argument("--no-register", action="store_true",
-                      help="write the checkpoint file only; do not register a version")
+    add_training_store_arguments(hand)
     hand.set_defaults(func=lambda args: _train_hand(args, register, progress(args)))
 
 

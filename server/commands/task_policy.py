@@ -31,6 +31,8 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from server.commands.training_store import add_training_store_arguments
+
 if TYPE_CHECKING:
     from policies.task.dataset import Demonstration
     from policies.task.evaluation import Rollout
@@ -104,11 +106,7 @@ def add_train_policy_parser(which: argparse._SubParsersAction, register: Registe
     tp.add_argument("--data-note", default=None,
                     help="free-text provenance of the stored episodes, kept in the metadata")
     tp.add_argument("--json", action="store_true", help="print the summary as JSON")
-    tp.add_argument("--database-url", help="where to read episodes and register the checkpoint; "
-                    "default: the server's database")
-    tp.add_argument("--object-store-url", help="default: the server's object store")
-    tp.add_argument("--no-register", action="store_true",
-                    help="write the checkpoint file only; do not register a version")
+    add_training_store_arguments(tp)
     tp.set_defaults(func=lambda args: _train_policy(args, register, progress(args)))
 
 

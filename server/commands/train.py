@@ -22,6 +22,8 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from server.commands.training_store import add_training_store_arguments
+
 
 def _progress(args: argparse.Namespace):
     stream = sys.stderr if args.json else sys.stdout
@@ -270,11 +272,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     gr.add_argument("--json", action="store_true", help="print the summary as JSON")
     gr.set_defaults(func=_grasp)
     for parser in (sw, gr):
-        parser.add_argument("--database-url", help="where to register the checkpoint (and, for "
-                            "--data storage, read episodes); default: the server's database")
-        parser.add_argument("--object-store-url", help="default: the server's object store")
-        parser.add_argument("--no-register", action="store_true",
-                            help="write the checkpoint file only; do not register a version")
+        add_training_store_arguments(parser)
 
     from server.commands.hand import add_hand_parser
 
