@@ -66,6 +66,10 @@ class EpisodeOutcome(StrEnum):
     FAILED = "failed"
     ABORTED = "aborted"  # ended by the operator or the server before success or failure
     INTERRUPTED = "interrupted"  # a crash cut it short; nobody decided how it ended
+    # An operator rewound it: this branch was abandoned at the rewind, and the episode that
+    # continues from its rewound-to step (``rewound_from`` names this one) is the attempt's
+    # successor. Excluded from training reads by default (`storage.db.EpisodeFilter`).
+    REWOUND = "rewound"
 
 
 class EpisodeStatus(StrEnum):
@@ -80,6 +84,7 @@ class EpisodeStatus(StrEnum):
     FAILED = "failed"
     ABORTED = "aborted"
     INTERRUPTED = "interrupted"
+    REWOUND = "rewound"
 
     @property
     def outcome(self) -> EpisodeOutcome | None:
@@ -253,6 +258,8 @@ class EventKind(StrEnum):
     INTENT = "intent"  # recording: an operator intent as the worker received it
     # recording: autonomy's take-over, with its pre-intervention window [window_start_step, step)
     TAKEOVER = "takeover"
+    # recording: the branch's end at a rewind (its successor, the step it continues from)
+    REWIND = "rewind"
     OPERATOR_CONNECTED = "operator_connected"  # index
     OPERATOR_DISCONNECTED = "operator_disconnected"  # index
     FAILURE = "failure"  # index: its payload carries a "reason"

@@ -146,6 +146,13 @@ class EpisodeRow(Base):
     started_at: Mapped[datetime] = mapped_column(default=utc_now, index=True)
     ended_at: Mapped[datetime | None]
     extra: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    # A rewind's branch (migration 0009): this episode continues the episode it names (whose
+    # status is ``rewound``) from the state before that episode's step `rewound_from_step`.
+    # The other direction is the query "episodes rewound from this one".
+    rewound_from_episode_id: Mapped[uuid.UUID | None] = mapped_column(
+        ForeignKey("episodes.id", ondelete="SET NULL"), index=True
+    )
+    rewound_from_step: Mapped[int | None] = mapped_column(Integer)
 
 
 class ControlSegment(Base):

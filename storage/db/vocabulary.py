@@ -33,9 +33,9 @@ from protocol.vocabulary import (
 from storage.errors import InvalidValueError
 
 #: What `finish_episode` takes: an outcome someone decided (a crash's ``interrupted`` has its
-#: own path, `mark_episode_interrupted`).
+#: own path, `mark_episode_interrupted`; ``rewound`` is a branch an operator's rewind abandoned).
 FINISHED_EPISODE_STATUSES: frozenset[EpisodeStatus] = frozenset(
-    {EpisodeStatus.SUCCEEDED, EpisodeStatus.FAILED, EpisodeStatus.ABORTED}
+    {EpisodeStatus.SUCCEEDED, EpisodeStatus.FAILED, EpisodeStatus.ABORTED, EpisodeStatus.REWOUND}
 )
 
 FINISHED_TRAINING_STATUSES: frozenset[TrainingRunStatus] = frozenset(
