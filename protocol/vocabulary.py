@@ -305,6 +305,27 @@ class TrainingRunStatus(StrEnum):
     CANCELLED = "cancelled"
 
 
+class ReleaseAction(StrEnum):
+    """What happened to a policy kind's promoted version (the index's ``policy_release_events``):
+    the gate promoted a version or refused it (a regression, both sets of figures kept), a person
+    pinned, unpinned or rolled back."""
+
+    PROMOTED = "promoted"
+    REFUSED = "refused"
+    PINNED = "pinned"
+    UNPINNED = "unpinned"
+    ROLLED_BACK = "rolled_back"
+
+
+class RetrainTrigger(StrEnum):
+    """Why a retraining job was queued: K new corrective episodes, the cron expression, or a
+    request over REST or the CLI."""
+
+    CORRECTIVE_EPISODES = "corrective_episodes"
+    CRON = "cron"
+    REQUEST = "request"
+
+
 # --------------------------------------------------------------------------- access
 
 
@@ -332,6 +353,8 @@ __all__ = [
     "EpisodeOutcome",
     "EpisodeStatus",
     "EventKind",
+    "ReleaseAction",
+    "RetrainTrigger",
     "Role",
     "SessionStatus",
     "TakeoverMethod",

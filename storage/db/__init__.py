@@ -101,6 +101,12 @@ from storage.db.policies import (
     list_policy_versions,
     register_policy_version,
 )
+from storage.db.release_models import (
+    PolicyRelease,
+    PolicyReleaseEvent,
+    RetrainJob,
+    RetrainSchedule,
+)
 from storage.db.sessions import (
     count_sessions,
     create_session,
@@ -128,6 +134,10 @@ from storage.db.vocabulary import (
 
 __all__ = [
     "ApiKey",
+    "PolicyRelease",
+    "PolicyReleaseEvent",
+    "RetrainJob",
+    "RetrainSchedule",
     "SessionCreator",
     "Calibration",
     "CalibrationRecord",

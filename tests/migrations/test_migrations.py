@@ -53,6 +53,10 @@ TABLES = {
     "calibrations",
     "api_keys",
     "session_creators",
+    "policy_releases",
+    "policy_release_events",
+    "retrain_schedules",
+    "retrain_jobs",
 }
 
 
