@@ -17,7 +17,7 @@ import sys
 import time
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from server.auth.startup import admin_key_path
@@ -36,11 +36,12 @@ class ServerProcess:
     """`tandem serve` with its own data directory; `env` adds ``TANDEM_*`` settings."""
 
     def __init__(self, data_dir: Path, env: dict[str, str] | None = None,
-                 startup_timeout_s: float = 90.0, log_level: str = "warning") -> None:
+                 startup_timeout_s: float = 90.0, log_level: str = "warning",
+                 serve_args: Sequence[str] | None = None, port: int | None = None) -> None:
         # Absolute: the server runs in the repository root, and a relative path would put its
         # database and recordings there rather than where the caller meant.
         self.data_dir = Path(data_dir).absolute()
-        self.port = free_port()
+        self.port = free_port() if port is None else port
         self.base_url = f"http://127.0.0.1:{self.port}"
         self.ws_url = f"ws://127.0.0.1:{self.port}"
         self.log_path = self.data_dir / "server.log"
@@ -53,14 +54,16 @@ class ServerProcess:
                                            str(REPO_ROOT / ".tandem" / "ms_assets")),
             **(env or {}),
         }
+        self.serve_args = (["--port", str(self.port), "--log-level", log_level]
+                           if serve_args is None else list(serve_args))
+        """What follows ``tandem serve`` (they must bind `port` for `start` to find it)."""
         self.process: subprocess.Popen[bytes] | None = None
 
     def start(self) -> ServerProcess:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         with open(self.log_path, "ab") as log:
             self.process = subprocess.Popen(
-                [sys.executable, "-m", "server.cli", "serve", "--port", str(self.port),
-                 "--log-level", self.log_level],
+                [sys.executable, "-m", "server.cli", "serve", *self.serve_args],
                 cwd=REPO_ROOT, env=self._env, stdout=log, stderr=subprocess.STDOUT,
             )
         deadline = time.monotonic() + self.startup_timeout_s
