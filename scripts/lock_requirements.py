@@ -36,7 +36,8 @@ HEADER = (
 def _applies(requirement: Requirement, extras: frozenset[str]) -> bool:
     if requirement.marker is None:
         return True
-    environment = dict(default_environment())
+    environment: dict[str, str] = {key: str(value)
+                                   for key, value in default_environment().items()}
     if not extras:
         return requirement.marker.evaluate({**environment, "extra": ""})
     return any(requirement.marker.evaluate({**environment, "extra": extra}) for extra in extras)

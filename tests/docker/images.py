@@ -80,7 +80,7 @@ def compose_commands() -> list[ImageCommand]:
 
 
 def dockerfile_copied_paths() -> set[str]:
-    copied = set()
+    copied: set[str] = set()
     for keyword, rest in _instructions(DOCKERFILE.read_text()):
         if keyword == "COPY":
             sources = shlex.split(rest)[:-1]
