@@ -50,7 +50,8 @@ from storage.db.episodes import (
     mark_episode_interrupted,
     mark_unfinished_interrupted,
 )
-from storage.db.filters import EpisodeFilter, SessionFilter
+from storage.db.cursor import Cursor, decode_cursor
+from storage.db.filters import EpisodeFilter, Excluded, SessionFilter
 from storage.db.ids import new_id
 from storage.db.keys import (
     ApiKey,
@@ -107,6 +108,23 @@ from storage.db.release_models import (
     RetrainJob,
     RetrainSchedule,
 )
+from storage.db.quality import Flag, episode_flags, get_quality, save_quality
+from storage.db.review import (
+    Review,
+    add_span,
+    delete_span,
+    episode_tags,
+    get_review,
+    set_review,
+)
+from storage.db.review_models import (
+    EXCLUDE_TAG,
+    EpisodeQuality,
+    EpisodeQualityFlag,
+    EpisodeReview,
+    EpisodeSpan,
+    EpisodeTag,
+)
 from storage.db.sessions import (
     count_sessions,
     create_session,
@@ -133,6 +151,25 @@ from storage.db.vocabulary import (
 )
 
 __all__ = [
+    "EXCLUDE_TAG",
+    "Cursor",
+    "EpisodeQuality",
+    "EpisodeQualityFlag",
+    "EpisodeReview",
+    "EpisodeSpan",
+    "EpisodeTag",
+    "Excluded",
+    "Flag",
+    "Review",
+    "add_span",
+    "decode_cursor",
+    "delete_span",
+    "episode_flags",
+    "episode_tags",
+    "get_quality",
+    "get_review",
+    "save_quality",
+    "set_review",
     "ApiKey",
     "PolicyRelease",
     "PolicyReleaseEvent",

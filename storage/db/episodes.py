@@ -10,20 +10,29 @@ from typing import Any
 from sqlalchemy import Select, exists, func, or_, select
 
 from storage.db.control import close_open_segment
+from storage.db.cursor import Cursor, after, encode_cursor
 from storage.db.database import Transaction
-from storage.db.filters import EpisodeFilter, sort_key
+from storage.db.filters import EpisodeFilter, Excluded, sort_key
 from storage.db.models import (
     CollectionSession,
     ControlSegment,
     DatasetEpisode,
     EpisodeRow,
     Operator,
+    PolicyVersion,
+)
+from storage.db.review_models import (
+    EXCLUDE_TAG,
+    EpisodeQualityFlag,
+    EpisodeReview,
+    EpisodeTag,
 )
 from storage.db.rows import fetch, insert, json_object, non_negative_int, optional_float
 from storage.db.types import require_utc, utc_now
 from storage.db.vocabulary import (
     FINAL_SESSION_STATUSES,
     FINISHED_EPISODE_STATUSES,
+    ControlSource,
     EpisodeStatus,
     SessionStatus,
     parse_enum,
@@ -86,10 +95,32 @@ def get_episode(tx: Transaction, episode_id: uuid.UUID | str) -> EpisodeRow:
     return fetch(tx, EpisodeRow, episode_id)
 
 
-def list_episodes(tx: Transaction, criteria: EpisodeFilter | None = None) -> list[EpisodeRow]:
-    """Episodes matching ``criteria``, sorted and paged as it says."""
+HUMAN_SOURCES = tuple(source for source in ControlSource if source.startswith("human"))
+"""The overall sources under which a person drove: the human share and interventions count
+these."""
+
+
+def list_episodes(tx: Transaction, criteria: EpisodeFilter | None = None, *,
+                  cursor: Cursor | None = None) -> list[EpisodeRow]:
+    """Episodes matching ``criteria``, sorted and paged as it says; with a ``cursor``
+    (`storage.db.cursor`, of the same sort), those after it."""
     criteria = criteria or EpisodeFilter()
-    return list(tx.scalars(_order_and_page(_where(select(EpisodeRow), criteria), criteria)))
+    query = _where(select(EpisodeRow), criteria)
+    if cursor is not None:
+        query = query.where(after(getattr(EpisodeRow, sort_key(criteria.sort)[0]), EpisodeRow.id,
+                                  cursor))
+    return list(tx.scalars(_order_and_page(query, criteria)))
+
+
+def episode_cursor(row: EpisodeRow, sort: str) -> str:
+    """The cursor of the position after ``row`` in the ``sort`` order."""
+    return encode_cursor(sort, getattr(row, sort_key(sort)[0]), row.id)
+
+
+def filtered_episode_ids(criteria: EpisodeFilter) -> Select[Any]:
+    """``SELECT episodes.id`` of every episode matching ``criteria`` (no order, no page): the
+    statistics aggregate over it."""
+    return _where(select(EpisodeRow.id), criteria)
 
 
 def count_episodes(tx: Transaction, criteria: EpisodeFilter | None = None) -> int:
@@ -285,6 +316,60 @@ def _where(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
         query = query.where(EpisodeRow.started_at >= criteria.started_after)
     if criteria.started_before is not None:
         query = query.where(EpisodeRow.started_at < criteria.started_before)
+    return _where_control(_where_review(query, criteria), criteria)
+
+
+def _tagged(tag: str) -> Any:
+    return exists().where(EpisodeTag.episode_id == EpisodeRow.id, EpisodeTag.tag == tag)
+
+
+def _where_review(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
+    if criteria.excluded == Excluded.OMIT:
+        query = query.where(~_tagged(EXCLUDE_TAG))
+    elif criteria.excluded == Excluded.ONLY:
+        query = query.where(_tagged(EXCLUDE_TAG))
+    for tag in criteria.tags:
+        query = query.where(_tagged(tag))
+    if criteria.failure_reason is not None:
+        query = query.where(exists().where(
+            EpisodeReview.episode_id == EpisodeRow.id,
+            EpisodeReview.failure_reason == criteria.failure_reason))
+    for flag in criteria.quality_flags:
+        query = query.where(exists().where(EpisodeQualityFlag.episode_id == EpisodeRow.id,
+                                           EpisodeQualityFlag.flag == flag))
+    return query
+
+
+def _where_control(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
+    if criteria.policy_version is not None:
+        kind, version = criteria.policy_version.rsplit("@", 1)
+        query = query.where(exists().where(
+            ControlSegment.episode_id == EpisodeRow.id,
+            ControlSegment.policy_version_id == PolicyVersion.id,
+            PolicyVersion.kind == kind, PolicyVersion.version == int(version)))
+    if criteria.min_interventions is not None or criteria.max_interventions is not None:
+        count = (select(func.count()).where(ControlSegment.episode_id == EpisodeRow.id,
+                                            ControlSegment.ordinal > 0,
+                                            ControlSegment.source.in_(HUMAN_SOURCES))
+                 .scalar_subquery())
+        if criteria.min_interventions is not None:
+            query = query.where(count >= criteria.min_interventions)
+        if criteria.max_interventions is not None:
+            query = query.where(count <= criteria.max_interventions)
+    if criteria.min_human_share is not None or criteria.max_human_share is not None:
+        human = (select(func.coalesce(func.sum(ControlSegment.end_step
+                                               - ControlSegment.start_step), 0))
+                 .where(ControlSegment.episode_id == EpisodeRow.id,
+                        ControlSegment.end_step.is_not(None),
+                        ControlSegment.source.in_(HUMAN_SOURCES))
+                 .scalar_subquery())
+        # share * steps, not human / steps: no division, and an episode of 0 steps has share 0.
+        if criteria.min_human_share is not None:
+            query = query.where(human >= criteria.min_human_share * EpisodeRow.step_count)
+            if criteria.min_human_share > 0:
+                query = query.where(EpisodeRow.step_count > 0)
+        if criteria.max_human_share is not None:
+            query = query.where(human <= criteria.max_human_share * EpisodeRow.step_count)
     return query
 
 

@@ -10,6 +10,7 @@ strings (query parameters, CLI flags) with :meth:`EpisodeFilter.from_mapping`; b
 from __future__ import annotations
 
 import dataclasses
+import re
 import uuid
 from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
@@ -23,7 +24,26 @@ from storage.errors import InvalidFilterError, InvalidValueError
 MAX_LIMIT = 10_000  # one page; exports that want everything pass limit=None
 E = TypeVar("E", bound=StrEnum)
 
-EPISODE_SORT_KEYS = frozenset({"started_at", "ended_at", "step_count", "task", "robot", "status"})
+EPISODE_SORT_KEYS = frozenset({"started_at", "ended_at", "step_count", "task", "robot", "status",
+                               "mode", "sim_duration_s"})
+TAG_PATTERN = re.compile(r"[a-z0-9][a-z0-9_.:-]{0,63}")
+"""A review tag: 1-64 characters of a-z, 0-9, ``_.:-``, starting with a letter or digit."""
+QUALITY_FLAGS = ("motionless", "jerky", "input_gap", "loop_overrun")
+"""The automatic quality flags (`storage.recording.quality`)."""
+
+
+class Excluded(StrEnum):
+    """What a selection does with the episodes a reviewer tagged ``exclude``.
+
+    The default of every `EpisodeFilter` is ``omit``: the REST lists, ``tandem export`` and
+    dataset freezes leave excluded episodes out unless they ask for them, so an excluded
+    episode never enters training by accident. ``include`` takes them too (the dashboard's
+    browser), ``only`` takes nothing else (reviewing the excluded).
+    """
+
+    OMIT = "omit"
+    INCLUDE = "include"
+    ONLY = "only"
 SESSION_SORT_KEYS = frozenset({"created_at", "started_at", "ended_at", "task", "robot", "status"})
 
 
@@ -40,6 +60,21 @@ class EpisodeFilter:
     - ``sort``: a key from ``EPISODE_SORT_KEYS``, ``-`` in front for descending; ties are
       broken by id, so pages never overlap or skip rows.
     - ``limit``: at most this many rows (``None``: all); ``offset``: skip this many first.
+
+    Review and quality (`storage.db.review`, `storage.db.quality`):
+
+    - ``excluded``: `Excluded`; **the default, ``omit``, leaves out the episodes tagged
+      ``exclude``** (so a dataset frozen from a default filter never holds one).
+    - ``tags``: episodes carrying every one of these tags; ``failure_reason``: the reviewer's.
+    - ``quality_flags``: episodes on which every one of these flags was raised.
+
+    Control, from the control segments:
+
+    - ``policy_version``: a policy version's label ``kind@version`` drove at least one segment.
+    - ``min_interventions`` / ``max_interventions``: how many times control passed to a human
+      source (``human``, ``human:correction``) after the first segment, both bounds inclusive.
+    - ``min_human_share`` / ``max_human_share``: the share (0-1) of the episode's steps whose
+      overall source was a human one, bounds inclusive (an episode of no steps has share 0).
     """
 
     task: str | None = None
@@ -53,13 +88,24 @@ class EpisodeFilter:
     control_source: ControlSource | None = None
     started_after: datetime | None = None
     started_before: datetime | None = None
+    excluded: Excluded = Excluded.OMIT
+    tags: tuple[str, ...] = field(default=())
+    failure_reason: str | None = None
+    quality_flags: tuple[str, ...] = field(default=())
+    policy_version: str | None = None
+    min_interventions: int | None = None
+    max_interventions: int | None = None
+    min_human_share: float | None = None
+    max_human_share: float | None = None
     sort: str = "-started_at"
     limit: int | None = 100
     offset: int = 0
 
     def __post_init__(self) -> None:
-        _check_strings(self, ("task", "robot", "mode", "operator"))
+        _check_strings(self, ("task", "robot", "mode", "operator", "failure_reason"))
         _check_uuids(self, ("operator_id", "session_id", "dataset_id"))
+        _set(self, "excluded", _enum(Excluded, self.excluded, "excluded"))
+        _check_review(self)
         _set(self, "status", _enum_tuple(EpisodeStatus, self.status, "status"))
         if self.control_source is not None:
             _set(
@@ -121,6 +167,50 @@ class SessionFilter:
 
     def without_page(self) -> SessionFilter:
         return dataclasses.replace(self, limit=None, offset=0)
+
+
+def _check_review(instance: EpisodeFilter) -> None:
+    tags = _string_tuple(instance.tags, "tags")
+    for tag in tags:
+        if not TAG_PATTERN.fullmatch(tag):
+            raise InvalidFilterError(f"tags: {tag!r} is not a tag (1-64 of a-z, 0-9, '_.:-')")
+    _set(instance, "tags", tags)
+    flags = _string_tuple(instance.quality_flags, "quality_flags")
+    for flag in flags:
+        if flag not in QUALITY_FLAGS:
+            raise InvalidFilterError(f"quality_flags must be of {', '.join(QUALITY_FLAGS)}; "
+                                     f"got {flag!r}")
+    _set(instance, "quality_flags", flags)
+    label = instance.policy_version
+    if label is not None and (not isinstance(label, str)
+                              or not re.fullmatch(r"[^@\s]+@[1-9][0-9]*", label)):
+        raise InvalidFilterError(f"policy_version must be kind@version, e.g. grasp@3; "
+                                 f"got {label!r}")
+    for low, high in (("min_interventions", "max_interventions"),
+                      ("min_human_share", "max_human_share")):
+        bounds = [getattr(instance, low), getattr(instance, high)]
+        for name, value in zip((low, high), bounds, strict=True):
+            if value is None:
+                continue
+            if name.endswith("interventions"):
+                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                    raise InvalidFilterError(f"{name} must be a non-negative integer; "
+                                             f"got {value!r}")
+            elif isinstance(value, bool) or not isinstance(value, int | float) \
+                    or not 0.0 <= value <= 1.0:
+                raise InvalidFilterError(f"{name} must be a number from 0 to 1; got {value!r}")
+        if None not in bounds and bounds[0] > bounds[1]:
+            raise InvalidFilterError(f"{low} ({bounds[0]}) must not exceed {high} ({bounds[1]})")
+
+
+def _string_tuple(values: object, name: str) -> tuple[str, ...]:
+    if values is None:
+        return ()
+    if isinstance(values, str):
+        values = (values,)
+    if not isinstance(values, Collection) or not all(isinstance(v, str) for v in values):
+        raise InvalidFilterError(f"{name} must be a collection of strings, got {values!r}")
+    return tuple(dict.fromkeys(values))
 
 
 def sort_key(sort: str) -> tuple[str, bool]:
@@ -246,6 +336,18 @@ def _parse_limit(value: object, name: str) -> int | None:
     return _parse_int(value, name)
 
 
+def _parse_float(value: object, name: str) -> float:
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    try:
+        parsed = float(str(value).strip())
+    except ValueError:
+        raise InvalidFilterError(f"{name} must be a number, got {value!r}") from None
+    if parsed != parsed:  # NaN passes no bound
+        raise InvalidFilterError(f"{name} must be a number, got {value!r}")
+    return parsed
+
+
 def _parse_list(value: object, name: str) -> object:
     if isinstance(value, str):
         return tuple(part.strip() for part in value.split(",") if part.strip())
@@ -267,6 +369,12 @@ _PARSERS: dict[str, Callable[[object, str], object]] = {
     "created_before": _parse_datetime,
     "limit": _parse_limit,
     "offset": _parse_int,
+    "tags": _parse_list,
+    "quality_flags": _parse_list,
+    "min_interventions": _parse_int,
+    "max_interventions": _parse_int,
+    "min_human_share": _parse_float,
+    "max_human_share": _parse_float,
 }
 
 

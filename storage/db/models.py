@@ -100,7 +100,7 @@ class CollectionSession(Base):
     )
     task: Mapped[str] = mapped_column(String(128), index=True)
     robot: Mapped[str] = mapped_column(String(128), index=True)
-    mode: Mapped[str] = mapped_column(String(64))
+    mode: Mapped[str] = mapped_column(String(64), index=True)
     seed: Mapped[int | None] = mapped_column(BigInteger)
     status: Mapped[SessionStatus] = mapped_column(
         string_enum(SessionStatus, "session_status"), default=SessionStatus.STARTING, index=True
@@ -132,7 +132,7 @@ class EpisodeRow(Base):
     index_in_session: Mapped[int] = mapped_column(Integer)  # 0-based
     task: Mapped[str] = mapped_column(String(128), index=True)
     robot: Mapped[str] = mapped_column(String(128), index=True)
-    mode: Mapped[str] = mapped_column(String(64))
+    mode: Mapped[str] = mapped_column(String(64), index=True)
     seed: Mapped[int | None] = mapped_column(BigInteger)
     reset_options: Mapped[dict[str, Any]] = mapped_column(default=dict)
     status: Mapped[EpisodeStatus] = mapped_column(
@@ -144,7 +144,7 @@ class EpisodeRow(Base):
     control_hz: Mapped[float | None]
     sim_duration_s: Mapped[float | None]
     started_at: Mapped[datetime] = mapped_column(default=utc_now, index=True)
-    ended_at: Mapped[datetime | None]
+    ended_at: Mapped[datetime | None] = mapped_column(index=True)
     extra: Mapped[dict[str, Any]] = mapped_column(default=dict)
     # A rewind's branch (migration 0009): this episode continues the episode it names (whose
     # status is ``rewound``) from the state before that episode's step `rewound_from_step`.
@@ -172,6 +172,7 @@ class ControlSegment(Base):
         UniqueConstraint("episode_id", "ordinal"),
         CheckConstraint("start_step >= 0", name="start_step_non_negative"),
         CheckConstraint("end_step IS NULL OR end_step >= start_step", name="end_after_start"),
+        Index(None, "episode_id", "source"),  # the control-source filters and statistics
     )
 
     id: Mapped[uuid.UUID] = _id_column()
