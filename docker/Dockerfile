@@ -3,14 +3,14 @@
 #
 #   docker build -f docker/Dockerfile --target server  -t tandem-server .
 #   docker build -f docker/Dockerfile --target trainer -t tandem-trainer .
-#   # GPU hosts: CUDA torch, SAPIEN's GPU renderer
+#   # GPU hosts: the CUDA torch wheel (training selects CUDA + NCCL when a GPU is visible)
 #   docker build -f docker/Dockerfile --target trainer -t tandem-trainer:cuda \
-#       --build-arg TORCH_INDEX_URL=https://download.pytorch.org/whl/cu126 \
-#       --build-arg TANDEM_RENDER_BACKEND=gpu .
+#       --build-arg TORCH_INDEX_URL=https://download.pytorch.org/whl/cu126 .
 #
 # Both targets hold the same code: a session server spawns session workers from it, and a
 # trainer runs retraining jobs (torchrun) from it. What differs is the command and, for the CUDA
-# variant, the torch wheel and the render backend.
+# variant, the torch wheel. The simulation stays on PhysX's CPU backend everywhere: each session
+# steps one scene, and GPU PhysX pays off only for batches of scenes (docs/deployment.md).
 
 ARG PYTHON_IMAGE=python:3.11-slim-bookworm
 FROM ${PYTHON_IMAGE} AS base
@@ -49,10 +49,8 @@ RUN pip install --no-cache-dir -c docker/requirements.lock .
 
 # The robot's mimic-joint URDF copy and ManiSkill's assets live under MS_ASSET_DIR; the data
 # volume keeps them with the recordings, so a replacement container does not rebuild them.
-ARG TANDEM_RENDER_BACKEND=cpu
 ENV TANDEM_DATA_DIR=/var/lib/tandem \
     MS_ASSET_DIR=/var/lib/tandem/ms_assets \
-    TANDEM_RENDER_BACKEND=${TANDEM_RENDER_BACKEND} \
     NVIDIA_DRIVER_CAPABILITIES=compute,utility,graphics \
     PYTHONUNBUFFERED=1
 VOLUME /var/lib/tandem
