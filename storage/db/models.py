@@ -263,6 +263,16 @@ class Dataset(Base):
     description: Mapped[str | None] = mapped_column(Text)
     filter: Mapped[dict[str, Any] | None]
     created_at: Mapped[datetime] = _created_column()
+    # A dataset version (migration 0010, `storage.dataset_versions`): the SHA-256 of its
+    # manifest (which steps of which recordings, with their digests), so two freezes of the
+    # same data find one row; NULL on plain datasets made by `create_dataset`.
+    content_hash: Mapped[str | None] = mapped_column(String(64), unique=True, index=True)
+    task: Mapped[str | None] = mapped_column(String(128), index=True)
+    robot: Mapped[str | None] = mapped_column(String(128))
+    episode_count: Mapped[int | None] = mapped_column(Integer)
+    step_count: Mapped[int | None] = mapped_column(Integer)
+    steps_by_source: Mapped[dict[str, Any] | None]
+    manifest: Mapped[dict[str, Any] | None]
 
 
 class DatasetEpisode(Base):
