@@ -21,6 +21,14 @@ MAX_BUTTON_NAME_CHARS: int = 32
 """``controller.buttons`` entries: at most 32 characters (<= 128 bytes of UTF-8, so every valid
 controller message has a binary form)."""
 
+MAX_REWIND_S: float = 3600.0
+"""``rewind.seconds`` (and the REST rewind's): at most an hour back. What a session can reach is
+less, its worker's buffer of recent states (``TANDEM_REWIND_BUFFER_S``); beyond it the request
+is refused with the range it can reach."""
+
+MAX_EPISODE_INDEX: int = 2**31 - 1
+"""An episode index a client names (``rewind.episode``; ``state.episode`` in binary is i32)."""
+
 MAX_CLOSE_REASON_BYTES: int = 123
 """RFC 6455: a close frame's payload is at most 125 bytes, two of them the code."""
 

@@ -23,7 +23,7 @@ from typing import Annotated, Any, Literal, TypeVar, get_args
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter, field_validator
 
 from protocol.hand import NUM_HAND_KEYPOINTS
-from protocol.limits import MAX_BUTTON_NAME_CHARS, MAX_SEQ
+from protocol.limits import MAX_BUTTON_NAME_CHARS, MAX_EPISODE_INDEX, MAX_REWIND_S, MAX_SEQ
 from protocol.vocabulary import ControlSource, HandPhase
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
@@ -157,13 +157,25 @@ class Intent(_Message):
     source: Literal["button", "motion", "ui", "voice", "script"] = "button"
 
 
+class Rewind(_Message):
+    """Rewind the running episode `seconds` back and record again from there (docs/protocol.md,
+    "Rewind"): the episode in progress ends ``rewound`` and a new one starts from the recorded
+    environment state of that moment. `episode`, if given, must be the running one."""
+
+    type: Literal["rewind"] = "rewind"
+    seq: Seq
+    t: float
+    seconds: float = Field(gt=0.0, le=MAX_REWIND_S)
+    episode: int | None = Field(default=None, ge=0, le=MAX_EPISODE_INDEX)
+
+
 class Ping(_Message):
     type: Literal["ping"] = "ping"
     seq: Seq
     t: float
 
 
-_ClientMessages = Hello | DeviceInfo | ControllerInput | HandInput | Intent | Ping
+_ClientMessages = Hello | DeviceInfo | ControllerInput | HandInput | Intent | Rewind | Ping
 ClientMessage = Annotated[_ClientMessages, Field(discriminator="type")]
 
 # --------------------------------------------------------------------------- server -> operator

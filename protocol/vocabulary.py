@@ -165,10 +165,13 @@ class TriggerKind(StrEnum):
 
 
 class TakeoverMethod(StrEnum):
-    """How the human took the robot back: ``takeover:button`` or ``takeover:motion``."""
+    """How the human took the robot back: ``takeover:button``, ``takeover:motion``, or
+    ``takeover:rewind`` (an autonomy episode rewound to before a failure starts in the human's
+    hands, to record the correction)."""
 
     BUTTON = "button"
     MOTION = "motion"
+    REWIND = "rewind"
 
 
 #: A failure reason: a short snake_case word (``object_dropped``, ``stale_input``).

@@ -284,6 +284,19 @@ class Workcell:
         self._broken = None
         env.evaluate()
 
+    def restore_sim_state(self, sim_state: dict[str, Any], step: int) -> Observation:
+        """Return to a `sim_state()` read earlier in this same episode (same scene and object:
+        a session's rewind), at the workcell step `step` it was read at; the observation."""
+        self._check_open()
+        try:
+            self._env.set_state_dict(_to_torch(copy.deepcopy(sim_state)))
+        except KeyError as err:
+            raise InvalidStateError(f"state does not match this scene: missing {err}") from err
+        self._step = int(step)
+        self._broken = None
+        self._env.evaluate()
+        return self.observe()
+
     # ------------------------------------------------------------------ misc
     @property
     def base_pose_world(self) -> np.ndarray:

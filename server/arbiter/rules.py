@@ -136,6 +136,7 @@ SWITCHER = TriggerKind.SWITCHER.value
 EPISODE_END = TriggerKind.EPISODE_END.value
 TAKEOVER_BUTTON = str(Trigger.takeover(TakeoverMethod.BUTTON))
 TAKEOVER_MOTION = str(Trigger.takeover(TakeoverMethod.MOTION))
+TAKEOVER_REWIND = str(Trigger.takeover(TakeoverMethod.REWIND))
 FAILURE = f"{TriggerKind.FAILURE.value}:{{reason}}"
 
 
@@ -253,6 +254,9 @@ def corrective_rules() -> dict[tuple[ControlState, Signal], Rule]:
         (_C.CORRECTION_HOLD, Signal.INPUT_FRESH): Rule(_C.HUMAN_CORRECTION, MANUAL),
         (_C.HUMAN_CORRECTION, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
         (_C.CORRECTION_HOLD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        # A branch a rewind starts (before its first step) is the human's: they came back to
+        # record the correction, so the policy does not drive it again until they hand back.
+        (_C.HOLD, Signal.REWOUND): Rule(_C.CORRECTION_HOLD, TAKEOVER_REWIND),
     })
     for signal in (*_INPUT_LOSS, Signal.OPERATOR_LEFT, Signal.PAUSED):
         # Control stays the human's: the policy does not resume behind their back.

@@ -31,6 +31,7 @@ class Signal(StrEnum):
     # Autonomy with corrective takeover (issue 26): the task policy drives, the human corrects.
     TASK_POLICY_FAILED = "task_policy_failed"  # a failure detector fired (its reason given)
     HAND_BACK = "hand_back"  # the correcting human returns control to the task policy
+    REWOUND = "rewound"  # the episode starts from a rewind: the human records the correction
 
 
 class ControlState(StrEnum):

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from protocol.vocabulary import EpisodeOutcome
 from server.worker.events import Outcome, ResetOptions
 from server.worker.messages import WorkerConfig
+from server.worker.rewind import RewindLink
 
 # INTERRUPTED: a crash cut the episode short and nobody decided how it ended (here: the server
 # vanished); the recording and the index say the same word (docs/architecture.md, "After a
@@ -23,6 +24,8 @@ class Episode:
     started_wall: float = field(default_factory=time.time)
     outcome: Outcome | None = None
     reason: str | None = None
+    rewound_from: RewindLink | None = None
+    """A branch a rewind started: the episode it continues and the step it restarts at."""
 
     @property
     def active(self) -> bool:

@@ -19,6 +19,7 @@ from typing import ClassVar
 from protocol import ControlSource
 from protocol.vocabulary import EpisodeOutcome, EventKind, part_source_fields
 from server.arbiter import HAND_HELD_STATES, ControlState, Signal
+from server.worker.rewind import RewindLink
 
 Outcome = EpisodeOutcome
 """How an episode ended (`protocol.vocabulary.EpisodeOutcome`)."""
@@ -120,13 +121,17 @@ class EpisodeStarted:
     policies: PolicyVersions | None
     wall_time: float
     step: int = 0
+    rewound_from: RewindLink | None = None
+    """A branch a rewind started: the episode it continues (ended ``rewound``) and its step."""
 
     def payload(self) -> Payload:
         return {"seed": self.seed, "reset_options": self.reset_options,
                 "episode_id": self.episode_id, "task": self.task, "robot": self.robot,
                 "target_object": self.target_object, "recording": self.recording,
                 "control": self.control.payload(),
-                **(self.policies.payload() if self.policies is not None else {})}
+                **(self.policies.payload() if self.policies is not None else {}),
+                **({"rewound_from": self.rewound_from.payload()}
+                   if self.rewound_from is not None else {})}
 
 
 @dataclass(frozen=True)

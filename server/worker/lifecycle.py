@@ -41,6 +41,7 @@ from server.worker.recording import (
     flatten_env_state,
     step_record,
 )
+from server.worker.rewind import RewindBuffer, RewindLink, RewindPoint
 from server.worker.scene import Capture, Scene
 from sim.workcell import Observation
 from storage.recording import RecordingSummary
@@ -65,6 +66,9 @@ class EpisodeLifecycle:
         """Where the depth camera is this episode (it moves at a reset with camera jitter)."""
         self._next_index = 0
         self._closers: list[threading.Thread] = []
+        self.history = RewindBuffer.of_seconds(config.rewind_buffer_s, scene.control_hz)
+        """The states of the episode's recent steps, for a rewind (`server.worker.rewind`)."""
+        self._in_force: np.ndarray | None = None  # the joint targets the last step applied
 
     @property
     def running(self) -> Episode | None:
@@ -87,8 +91,36 @@ class EpisodeLifecycle:
         self.reset_options = dict(options)
         self.episode = Episode(index, seed)
         self.camera = self.scene.workcell.camera_in_base()
+        self._fresh(None)
         self.recording = self._open_recording(self.episode, device)
         return self.episode
+
+    @property
+    def next_index(self) -> int:
+        """The index the next episode (or branch) will take."""
+        return self._next_index
+
+    def branch(self, point: RewindPoint, device: str | None) -> Episode:
+        """A new episode continuing the current one (which a rewind just ended) from `point`:
+        the scene restored to the state that step acted on, the same seed and reset options,
+        its recording linked to the branch it came from (``extra.rewound_from``)."""
+        abandoned = self._current()
+        self.scene.restore(point.state, point.sim_step)
+        index = self._next_index
+        self._next_index += 1
+        link = RewindLink(abandoned.index, self._episode_id(abandoned.index), point.step,
+                          point.sim_time)
+        self.episode = Episode(index, abandoned.seed, rewound_from=link)
+        self._fresh(point.command)
+        self.recording = self._open_recording(self.episode, device)
+        return self.episode
+
+    def _fresh(self, command: np.ndarray | None) -> None:
+        """A new episode or branch: none of the last one's states can be rewound to."""
+        self.history.clear()
+        obs = self.scene.obs
+        self._in_force = (np.concatenate([obs.arm_q, obs.hand_q]) if command is None
+                          else np.asarray(command, dtype=np.float64).copy())
 
     def started(self, control: ControlStamp, policies: PolicyVersions | None) -> EpisodeStarted:
         """The current episode's start, as the server hears of it."""
@@ -99,7 +131,8 @@ class EpisodeLifecycle:
             seed=episode.seed, reset_options=self.reset_options, task=self.config.task,
             robot=self.config.robot, target_object=obs.target_object,
             recording=str(self.recording.path) if self.recording is not None else None,
-            control=control, policies=policies, wall_time=time.time(), step=episode.steps)
+            control=control, policies=policies, wall_time=time.time(), step=episode.steps,
+            rewound_from=episode.rewound_from)
 
     def end(self, outcome: Outcome, reason: str | None) -> bool:
         """End the episode in progress (False if none is): report it, close its recording in
@@ -137,21 +170,27 @@ class EpisodeLifecycle:
         `record_points_every` steps, its env state). Done right after a step, after the state
         message: that keeps ~2 ms of work out of the next tick's input-to-actuation path."""
         episode = self._current()
-        if self.recording is None:
+        state = self.scene.workcell.sim_state() if self.history.capacity or self.recording \
+            else None
+        if state is not None and self.history.capacity and self._in_force is not None:
+            obs = self.scene.obs
+            self.history.keep(RewindPoint(episode.steps, obs.step, obs.sim_time, state,
+                                          self._in_force))
+        if self.recording is None or state is None:
             self.scene.captured = Capture()
             return
         config = self.config
         points = None
         if config.record_points and episode.steps % config.record_points_every == 0:
             points = self.scene.look(config.record_points)
-        self.scene.captured = Capture(points,
-                                      flatten_env_state(self.scene.workcell.sim_state()))
+        self.scene.captured = Capture(points, flatten_env_state(state))
 
     def record_step(self, before: Observation, action: np.ndarray, *, source: ControlSource,
                     trigger: str, applied: OperatorSample | None, annotation: StepAnnotation,
                     latency_ms: float | None, parts: PartSources | None = None) -> None:
         """Write the step just taken, which acted on `before` (a no-op when not recording);
         `parts`: who produced each part's command (None: `source` for both)."""
+        self._in_force = np.asarray(action, dtype=np.float64).copy()
         if self.recording is None:
             return
         self.recording.write(step_record(

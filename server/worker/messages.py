@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
 
-from protocol import Alignment, ControllerInput, DeviceInfo, HandInput, Intent, State
+from protocol import Alignment, ControllerInput, DeviceInfo, HandInput, Intent, Rewind, State
 from protocol.limits import Limits
 from server.worker.autonomy.config import AutonomyConfig
 from server.worker.events import ResetOptions, WorkerEvent
@@ -66,6 +66,8 @@ class WorkerConfig:
     """``kind@version`` of `task_checkpoint` that the steps record."""
     autonomy: AutonomyConfig = field(default_factory=AutonomyConfig)
     """``autonomy``: its take-over detection (`server.worker.autonomy.config`)."""
+    rewind_buffer_s: float = 30.0
+    """How far back a rewind reaches: the recent states kept (`server.worker.rewind`); 0: off."""
 
 
 # --------------------------------------------------------------------------- server -> worker
@@ -81,9 +83,10 @@ class OperatorSample:
 
 @dataclass(frozen=True)
 class OperatorIntent:
-    """An intent. Never coalesced, never dropped: each one is handled once, in order."""
+    """An intent, or a rewind request. Never coalesced, never dropped: each one is handled
+    once, in order."""
 
-    message: Intent
+    message: Intent | Rewind
     received_at: float
 
 
@@ -96,7 +99,7 @@ class OperatorPresence:
     connection_id: int = 0
 
 
-CommandKind = Literal["start", "pause", "resume", "reset", "end", "abandon"]
+CommandKind = Literal["start", "pause", "resume", "reset", "end", "abandon", "rewind"]
 """``abandon``: the operator did not come back within the grace period; end the episode."""
 
 
@@ -110,6 +113,10 @@ class Command:
     options: ResetOptions | None = None
     """``reset``: the env reset options (``object_id``, ``object_split``); the REST API has
     checked them against the task's object set (`server.task_objects`)."""
+    seconds: float | None = None
+    """``rewind``: how far back."""
+    episode: int | None = None
+    """``rewind``: the episode the caller means (None: the running one)."""
 
 
 # --------------------------------------------------------------------------- worker -> server
@@ -147,6 +154,9 @@ class CommandResult:
     ok: bool
     error: str | None = None
     episode: int | None = None
+    invalid: bool = False
+    """The request's values were refused (a rewind out of range: 422), not the session's
+    state (409)."""
 
 
 @dataclass(frozen=True)

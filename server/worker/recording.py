@@ -109,7 +109,9 @@ def episode_meta(config: WorkerConfig, episode: Episode, obs: Observation, *,
         operator_id=config.operator, device=device,
         max_episode_steps=int(config.episode_time_limit_s * control_hz),
         extra={"action_joint_names": list(action_joint_names), "episode_index": episode.index,
-               "target_object": obs.target_object, "camera": camera},
+               "target_object": obs.target_object, "camera": camera,
+               **({"rewound_from": episode.rewound_from.payload()}
+                  if episode.rewound_from is not None else {})},
     )
 
 

@@ -23,7 +23,7 @@ import logging
 import time
 from collections.abc import Callable
 
-from protocol import IntentKind
+from protocol import IntentKind, Rewind
 from protocol.vocabulary import EpisodeOutcome, EventKind
 from server.arbiter import Signal, Transition
 from server.worker.clock import FixedRateClock
@@ -53,10 +53,12 @@ from server.worker.messages import (
 )
 from server.worker.metrics import LoopMetrics
 from server.worker.modes import ControlMode, Proposal, StepInput
+from server.worker.rewind import RewindRefused
 from server.worker.scene import Scene
 from server.worker.state import build_state
 from server.worker.teleop import TeleopMapper
 from sim.errors import NonFiniteStateError, SimError
+from storage.recording.ids import episode_recording_id
 
 log = logging.getLogger(__name__)
 
@@ -154,13 +156,26 @@ class SessionRuntime:
             self._end_episode(EpisodeOutcome.ABORTED, "operator_lost")
         elif command.kind == "end":
             self.end_session("session_end")
+        elif command.kind == "rewind":
+            try:
+                self._rewind(command.seconds if command.seconds is not None else 0.0,
+                             command.episode)
+            except RewindRefused as exc:
+                self.outlet.send(CommandResult(command.request_id, False, str(exc),
+                                               self._episode_index(), invalid=True))
+                return
         else:
             ok, error = False, f"unknown command {command.kind!r}"
+        self.outlet.send(CommandResult(command.request_id, ok, error, self._episode_index()))
+
+    def _episode_index(self) -> int | None:
         episode = self.lifecycle.episode
-        self.outlet.send(CommandResult(command.request_id, ok, error,
-                                       episode.index if episode is not None else None))
+        return episode.index if episode is not None else None
 
     def _intent(self, item: OperatorIntent) -> None:
+        if isinstance(item.message, Rewind):
+            self._rewind_request(item.message)
+            return
         intent, seq = item.message.intent, item.message.seq
         running = self.lifecycle.running
         self.lifecycle.record_event(EventKind.INTENT, {"intent": intent.value, "seq": seq,
@@ -199,6 +214,12 @@ class SessionRuntime:
         else:
             self.control.raise_signal(signal)
 
+    def _rewind_request(self, message: Rewind) -> None:
+        try:
+            self._rewind(message.seconds, message.episode)
+        except RewindRefused as exc:
+            self._notice("rewind_refused", str(exc), message.seq)
+
     def _notice(self, code: str, message: str, ref_seq: int | None = None) -> None:
         self.outlet.send(OperatorNotice(code, message, ref_seq))
 
@@ -221,6 +242,43 @@ class SessionRuntime:
                          self.control.parts),
             self.mode.versions()))
         self.clock.rebase()  # a reset is not a control step: do not count it as an overrun
+        self.metrics.skip_tick()
+
+    def _rewind(self, seconds: float, episode_index: int | None) -> None:
+        """Go `seconds` back in the running episode (or the last one, if it ended and nothing
+        began since: a rewind to before the failure that ended it) and record again from there:
+        the episode ends ``rewound`` (its recording gets a ``rewind`` event naming its
+        successor), and a new one, linked to it, starts from the state its step then acted on,
+        in the human's hands. `RewindRefused`, naming the reachable range, for any other
+        moment."""
+        episode = self.lifecycle.episode
+        history = self.lifecycle.history
+        if not self.started or episode is None:
+            raise RewindRefused("no episode has started: a rewind reaches back in the running "
+                                "episode only")
+        if episode_index is not None and episode_index != episode.index:
+            raise RewindRefused(
+                f"episode {episode_index} is not the current episode ({episode.index}): a "
+                f"rewind reaches back in the current episode only; "
+                f"{history.describe(episode.index, episode.steps)}")
+        point = history.point(seconds, episode.index, episode.steps)
+        successor = self.lifecycle.next_index
+        self.lifecycle.record_event(EventKind.REWIND, {
+            "step": point.step, "seconds": seconds, "to_episode": successor,
+            "to_episode_id": episode_recording_id(self.config.session_id, successor)})
+        self._end_episode(EpisodeOutcome.REWOUND, "rewind")
+        self.lifecycle.branch(point, self.link.device_kind)
+        self.control.restart()
+        self.mode.begin_branch(self.lifecycle.camera, point.command)
+        self.metrics.forget_sample()
+        self.lifecycle.capture()
+        self.outlet.send(self.lifecycle.started(
+            ControlStamp(self.control.source, self.control.trigger, self.scene.obs.sim_time,
+                         self.control.parts),
+            self.mode.versions()))
+        if self.control.accepts(Signal.REWOUND):  # autonomy: the correction is the human's
+            self.control.raise_signal(Signal.REWOUND)
+        self.clock.rebase()  # a restore is not a control step: do not count it as an overrun
         self.metrics.skip_tick()
 
     def _end_episode(self, outcome: Outcome, reason: str | None) -> None:

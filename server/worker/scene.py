@@ -9,6 +9,7 @@ the policies, so a step renders the object's cloud once where it can.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -42,6 +43,10 @@ class Scene:
         self.captured = Capture()
         """Of the current observation (captured after the step that produced it)."""
         self._last_seen: np.ndarray | None = None
+        # The cloud's sampling and depth noise, drawn from each episode's seed (`reset`), so
+        # that an episode the policy drives replays exactly on its seed (the counterfactual
+        # of a take-over, `tandem eval autonomy`).
+        self._cloud_rng = np.random.default_rng()
 
     @property
     def obs(self) -> Observation:
@@ -52,6 +57,12 @@ class Scene:
     def reset(self, seed: int, options: ResetOptions) -> Observation:
         """A new episode's scene; raises the task's `SimError` for options it cannot take."""
         self._obs = self.workcell.reset(seed, options=options)
+        self._cloud_rng = np.random.default_rng(seed)
+        return self._obs
+
+    def restore(self, sim_state: dict[str, Any], sim_step: int) -> Observation:
+        """Back to a state read earlier this episode (a rewind): `Workcell.restore_sim_state`."""
+        self._obs = self.workcell.restore_sim_state(sim_state, sim_step)
         return self._obs
 
     def step(self, action: np.ndarray) -> Observation:
@@ -65,7 +76,7 @@ class Scene:
         state of the scene, not an error, and must never take the session down.
         """
         try:
-            points = self.workcell.object_points(n)
+            points = self.workcell.object_points(n, rng=self._cloud_rng)
         except PointCloudError:
             return None
         self._last_seen = points

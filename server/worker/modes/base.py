@@ -127,6 +127,14 @@ class ControlMode:
         obs = self.scene.obs
         self.mapper.reset(obs.arm_q, obs.hand_q)
 
+    def begin_branch(self, camera: dict[str, list[float]], command: np.ndarray) -> None:
+        """A branch a rewind started, its scene restored: a new episode's start, holding
+        `command`, the joint targets that were in force at that moment (not the measured
+        joints: a hand closed on an object keeps its grip)."""
+        self.begin_episode(camera)
+        self.mapper.adopt(command)
+        self.hold()  # a mode that tracks the targets in force (autonomy) takes them from here
+
     def intent_signal(self, intent: IntentKind) -> Signal | None:
         """The arbiter signal an operator's mode intent (request_grasp, take_over, hand_back)
         raises in this mode; None: the mode has no use for it."""
