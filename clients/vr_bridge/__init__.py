@@ -3,6 +3,8 @@
 - `avp_hand`: an avp_stream frame -> `HandSample` (wrist pose in the y_up tracking frame, the 21
   keypoints in the wrist frame; see `clients.vr_bridge.avp` for the frames).
 - `PinchClutch`: the other hand's pinch -> clutch intents.
+- `AvpStreamSource` (`avp_source`): a live headset, connected within a timeout; `tracking` judges
+  whether a frame holds a tracked hand (avp_stream has no flag for it).
 - `RecordingWriter` / `read_recording`: the JSON Lines recording format (`recording`).
 - `replay`: a recording at its original timing; `stream_hands`: a live source, latest-wins.
 
@@ -11,7 +13,8 @@ joints with the same table (`protocol.hand_layouts`). Imports `protocol`, `clien
 the controller bridge's calibration only.
 """
 
-from clients.vr_bridge.avp import AvpStreamSource, PinchClutch, avp_hand, pinch_strength
+from clients.vr_bridge.avp import PinchClutch, avp_hand, pinch_strength
+from clients.vr_bridge.avp_source import AvpStreamSource
 from clients.vr_bridge.errors import (
     HandSourceUnavailable,
     InvalidHandData,

@@ -17,7 +17,11 @@ the server's alignment the same way. The wrist pose is that of the skeleton's wr
 layout table, expressed in that wrist joint's frame (`protocol.hand_layouts.wrist_frame_hand`).
 
 Clutch: a tracked hand has no button, and the driving hand's own pinch must stay free to grasp,
-so the other hand's pinch is the clutch (`PinchClutch`: engage below 2 cm, release above 4 cm).
+so the other hand's pinch is the clutch (`PinchClutch`: engage below 2 cm, release above 4 cm,
+and release when that hand is no longer tracked).
+
+The reader of a live headset is `clients.vr_bridge.avp_source.AvpStreamSource`; which frames hold a
+tracked hand at all is `clients.vr_bridge.tracking`'s call.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from clients.vr_bridge.errors import HandSourceUnavailable, InvalidHandData
+from clients.vr_bridge.errors import InvalidHandData
 from clients.vr_bridge.hand_sample import Handedness, HandSample
 from protocol import IntentKind
 from protocol.hand_layouts import InvalidHandJoints, wrist_frame_hand
@@ -89,7 +93,12 @@ class PinchClutch:
     engaged: bool = False
 
     def update(self, distance_m: float | None) -> IntentKind | None:
+        """The intent this reading asks for; ``None`` for the distance means the clutch hand is
+        not tracked, which releases an engaged clutch (nobody is holding it any more)."""
         if distance_m is None:
+            if self.engaged:
+                self.engaged = False
+                return IntentKind.CLUTCH_RELEASE
             return None
         if not self.engaged and distance_m < self.engage_m:
             self.engaged = True
@@ -98,39 +107,3 @@ class PinchClutch:
             self.engaged = False
             return IntentKind.CLUTCH_RELEASE
         return None
-
-
-class AvpStreamSource:
-    """Latest-wins reader of a Vision Pro running the Tracking Streamer app."""
-
-    model = "apple-vision-pro"
-
-    def __init__(self, ip: str, handedness: Handedness = "right") -> None:
-        self.ip = ip
-        self.handedness = handedness
-        self._streamer: Any = None
-
-    def open(self) -> None:
-        try:
-            from avp_stream import VisionProStreamer
-        except ImportError:
-            raise HandSourceUnavailable(
-                "avp-stream is not installed (pip install 'tandem-vr-bridge[avp]')") from None
-        # Its constructor blocks until the first frame arrives (and retries the connection).
-        self._streamer = VisionProStreamer(ip=self.ip, record=False)
-
-    @property
-    def other_hand(self) -> Handedness:
-        return "left" if self.handedness == "right" else "right"
-
-    def read(self) -> tuple[HandSample, float | None] | None:
-        """(the driving hand, the other hand's pinch distance), or None before the first frame."""
-        latest = None if self._streamer is None else self._streamer.latest
-        if latest is None:
-            return None
-        other = latest.get(f"{self.other_hand}_pinch_distance")
-        return avp_hand(latest, self.handedness), None if other is None else float(other)
-
-    def close(self) -> None:
-        # avp_stream has no stop call; its reader thread ends with the process.
-        self._streamer = None

@@ -1,6 +1,7 @@
 """``tandem-vr-bridge``: Apple Vision Pro hand tracking, or a recorded file, to a Tandem session.
 
     tandem-vr-bridge avp --ip 192.168.1.20 --operator alice [--record hands.jsonl]
+    tandem-vr-bridge avp --ip avp.local --connect-timeout 5 --operator alice
     tandem-vr-bridge avp --ip 192.168.1.20 --operator alice --calibrate-forward
     tandem-vr-bridge replay hands.jsonl --session ID --token T [--speed 1] [--loops 1]
 
@@ -24,7 +25,7 @@ from clients.controller_bridge.calibration import (
 )
 from clients.controller_bridge.joining import add_session_arguments, joined_session
 from clients.session.errors import ClientError
-from clients.vr_bridge.avp import AvpStreamSource
+from clients.vr_bridge.avp_source import CONNECT_TIMEOUT_S, AvpStreamSource
 from clients.vr_bridge.recording import RecordingHeader, RecordingWriter, read_recording
 from clients.vr_bridge.replay import ReplayOptions, replay
 from clients.vr_bridge.runtime import stream_hands
@@ -38,7 +39,12 @@ def build_parser() -> argparse.ArgumentParser:
                                      description="Stream tracked hands to a Tandem session.")
     sub = parser.add_subparsers(dest="source", required=True)
     avp = sub.add_parser("avp", help="Apple Vision Pro via avp-stream (Tracking Streamer app)")
-    avp.add_argument("--ip", required=True, help="the Vision Pro's IP address")
+    avp.add_argument("--ip", "--address", dest="ip", required=True,
+                     help="the Vision Pro's IP address (as the Tracking Streamer app shows it) "
+                          "or host name (avp.local)")
+    avp.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S,
+                     help="give up connecting after this many seconds (default "
+                          f"{CONNECT_TIMEOUT_S:g}), saying what to check")
     avp.add_argument("--hand", choices=("right", "left"), default="right",
                      help="the driving hand; the other hand's pinch is the clutch")
     avp.add_argument("--rate", type=float, default=60.0, help="samples per second at most")
@@ -64,15 +70,24 @@ async def _forward_stroke(source: AvpStreamSource) -> PoseCalibration:
     first = source.read()
     await asyncio.sleep(FORWARD_STROKE_S)
     last = source.read()
-    if first is None or last is None:
-        raise ClientError("no hand frames during the forward stroke")
+    if first is None or last is None or min(first[0].confidence, last[0].confidence) == 0.0:
+        raise ClientError(f"the {source.handedness} hand was not tracked during the forward "
+                          "stroke; keep it in view and try again")
     rotation = forward_alignment(first[0].wrist_position, last[0].wrist_position, "y_up")
     return PoseCalibration(rotation=rotation)
 
 
 async def run_avp(args: argparse.Namespace) -> int:
-    source = AvpStreamSource(args.ip, args.hand)
-    source.open()
+    source = AvpStreamSource(args.ip, args.hand, connect_timeout_s=args.connect_timeout)
+    try:
+        # avp-stream connects with blocking calls: keep them off the event loop.
+        await asyncio.to_thread(source.open)
+        return await _stream_avp(args, source)
+    finally:
+        source.close()
+
+
+async def _stream_avp(args: argparse.Namespace, source: AvpStreamSource) -> int:
     calibration = PoseCalibration()
     key = DeviceKey(args.operator, "vr_hand", source.model) if args.operator else None
     async with CalibrationStore(args.server, api_key=args.api_key) as store:
@@ -104,7 +119,6 @@ async def run_avp(args: argparse.Namespace) -> int:
         print(f"sent {stats.sent} hand samples, {stats.intents} clutch intents in "
               f"{stats.duration_s:.1f} s", file=sys.stderr)
     finally:
-        source.close()
         if recorder is not None:
             recorder.close()
     return 0
@@ -134,6 +148,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     if args.source == "replay" and (args.speed <= 0 or args.loops < 1):
         parser.error("--speed must be > 0 and --loops >= 1")
+    if args.source == "avp" and args.connect_timeout <= 0:
+        parser.error("--connect-timeout must be > 0")
     try:
         return asyncio.run(run_avp(args) if args.source == "avp" else run_replay(args))
     except ClientError as exc:

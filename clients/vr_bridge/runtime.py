@@ -2,8 +2,10 @@
 
 Each tick takes the source's *latest* frame (avp_stream keeps only that one; older frames are
 worthless to the robot) and sends it if it is new; the other hand's pinch drives the clutch
-intents. A sample is stamped with the bridge's monotonic clock when it is read, which is the
-``t`` the server echoes back for the round-trip figure.
+intents. A hand the source reports untracked (confidence 0) is sent on every tick, so the server
+keeps hearing "tracking lost" instead of going quiet into stale input. A sample is stamped with
+the bridge's monotonic clock when it is read, which is the ``t`` the server echoes back for the
+round-trip figure.
 """
 
 from __future__ import annotations
@@ -69,7 +71,7 @@ async def stream_hands(
                 seq += 1
                 await send(intent_message(intent, seq=seq, t=now))
                 stats.intents += 1
-            if sample == previous:
+            if sample == previous and sample.confidence > 0.0:
                 stats.repeated += 1
             else:
                 previous = sample

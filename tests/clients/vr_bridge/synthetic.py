@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -52,3 +54,69 @@ def avp_frame(anchor_y_up: np.ndarray, fingers: np.ndarray, pinch_m: float = 0.0
         "right_pinch_distance": pinch_m,
         "left_pinch_distance": left_pinch_m,
     }
+
+
+def identity_frame() -> dict[str, np.ndarray | float]:
+    """``VisionProStreamer.latest`` before the Tracking Streamer app has seen either hand: the app
+    starts from identity matrices for both wrists, every joint and the head (its AppModel.swift
+    initialises them so and streams them until ARKit reports a hand); avp_stream 2.51
+    premultiplies its YUP2ZUP onto the wrists and the head, and its pinch distance of two
+    coincident joints is 0 m."""
+    joints = np.tile(np.eye(4), (25, 1, 1))
+    return {"right_wrist": YUP2ZUP[None].copy(), "right_fingers": joints,
+            "left_wrist": YUP2ZUP[None].copy(), "left_fingers": joints.copy(),
+            "head": YUP2ZUP[None].copy(), "right_pinch_distance": 0.0,
+            "left_pinch_distance": 0.0}
+
+
+class TrackingStreamerFeed:
+    """What ``VisionProStreamer.latest`` holds over time (the only thing the bridge reads of the
+    streamer), as avp_stream 2.51 and the Tracking Streamer app produce it:
+
+    - until `appears_at` (seconds after `start`): `identity_frame`;
+    - then a tracked right hand drifting forward, a new pose at every ARKit update
+      (`tracking_hz`) with sub-millimetre jitter, the left hand open (or pinching from
+      `left_pinch_from`);
+    - from `vanishes_at` (or `left_vanishes_at` for the left hand): that hand's last matrices,
+      repeated unchanged, because the app keeps streaming what it last wrote for a hand ARKit no
+      longer tracks.
+
+    avp_stream replaces ``latest`` with a new dict at every gRPC update (100 Hz); a dict is built
+    per read here, which is the same to a reader.
+    """
+
+    def __init__(self, clock: Callable[[], float], *, appears_at: float = 0.0,
+                 vanishes_at: float | None = None, left_vanishes_at: float | None = None,
+                 left_pinch_from: float | None = None, tracking_hz: float = 90.0,
+                 seed: int = 0) -> None:
+        self.clock = clock
+        self.start = clock()
+        self.appears_at, self.vanishes_at = appears_at, vanishes_at
+        self.left_vanishes_at, self.left_pinch_from = left_vanishes_at, left_pinch_from
+        self.tracking_hz = tracking_hz
+        self.fingers = visionos_fingers(0.2, np.random.default_rng(seed))
+        self.seed = seed
+
+    def _update_index(self, t: float, until: float | None) -> int:
+        if until is not None:
+            t = min(t, until)
+        return int(t * self.tracking_hz)
+
+    def _anchor(self, update: int, x: float) -> np.ndarray:
+        jitter = np.random.default_rng((self.seed, update)).normal(scale=2e-4, size=3)
+        return rigid(np.zeros(3), np.array([x, 1.0, -0.3 - 0.05 * update / self.tracking_hz])
+                     + jitter)
+
+    @property
+    def latest(self) -> dict[str, np.ndarray | float]:
+        t = self.clock() - self.start
+        if t < self.appears_at:
+            return identity_frame()
+        right = self._update_index(t, self.vanishes_at)
+        left = self._update_index(t, self.left_vanishes_at)
+        left_t = left / self.tracking_hz
+        pinching = self.left_pinch_from is not None and left_t >= self.left_pinch_from
+        frame = avp_frame(self._anchor(right, 0.0), self.fingers, pinch_m=0.08,
+                          left_pinch_m=0.01 if pinching else 0.08)
+        frame["left_wrist"] = (YUP2ZUP @ self._anchor(left, -0.3))[None]
+        return frame
