@@ -96,10 +96,12 @@ def recorded_demonstrations(database: Database, object_store: ObjectStore, task:
                             ) -> tuple[list[Demonstration], dict[str, Any]]:
     """The first `limit` (all: None) successful episodes of `modes` in storage, oldest first,
     as demonstrations; and a description of what was read (for the checkpoint's metadata)."""
-    from storage.db import EpisodeFilter, EpisodeStatus, list_episodes
+    from storage.db import EpisodeFilter, EpisodeStatus, Excluded, list_episodes
 
+    # A branch a rewind abandoned is not a demonstration (its successor, which starts at the
+    # rewound-to state, is): said here although it is every filter's default.
     criteria = EpisodeFilter(task=task, robot=robot, status=(EpisodeStatus.SUCCEEDED,),
-                             sort="started_at", limit=None)
+                             rewound=Excluded.OMIT, sort="started_at", limit=None)
     with database.read() as tx:
         rows = [(str(e.id), e.recording_key, e.mode, e.seed) for e in list_episodes(tx, criteria)
                 if e.mode in modes and e.recording_key]

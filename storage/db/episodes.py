@@ -8,6 +8,7 @@ from datetime import datetime
 from typing import Any
 
 from sqlalchemy import Select, exists, func, or_, select
+from sqlalchemy.orm import aliased
 
 from storage.db.control import close_open_segment
 from storage.db.cursor import Cursor, after, encode_cursor
@@ -52,9 +53,19 @@ def create_episode(
     recording_key: str | None = None,
     started_at: datetime | None = None,
     extra: dict[str, Any] | None = None,
+    rewound_from: tuple[uuid.UUID | str, int] | None = None,
 ) -> EpisodeRow:
-    """A new ``running`` episode, next in its session; task/robot/mode come from the session."""
+    """A new ``running`` episode, next in its session; task/robot/mode come from the session.
+    `rewound_from`: the episode of the same session this one continues after a rewind, and the
+    step of it whose state this one starts from."""
     session = fetch(tx, CollectionSession, session_id)
+    branch_of, branch_step = None, None
+    if rewound_from is not None:
+        branch = fetch(tx, EpisodeRow, rewound_from[0])
+        if branch.session_id != session.id:
+            raise InvalidValueError(f"episode {branch.id} is of another session; a rewind "
+                                    "continues an episode of its own session")
+        branch_of, branch_step = branch.id, non_negative_int(rewound_from[1], "rewound_from step")
     if session.status in FINAL_SESSION_STATUSES:
         raise InvalidStateError(f"session {session.id} is {session.status}; no new episodes")
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
@@ -82,6 +93,8 @@ def create_episode(
             step_count=0,
             started_at=utc_now() if started_at is None else require_utc(started_at, "started_at"),
             extra=json_object(extra, "extra"),
+            rewound_from_episode_id=branch_of,
+            rewound_from_step=branch_step,
         )
         try:
             return insert(tx, row, f"episode {next_index} of session {session.id} exists")
@@ -316,7 +329,23 @@ def _where(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
         query = query.where(EpisodeRow.started_at >= criteria.started_after)
     if criteria.started_before is not None:
         query = query.where(EpisodeRow.started_at < criteria.started_before)
-    return _where_control(_where_review(query, criteria), criteria)
+    return _where_control(_where_review(_where_rewound(query, criteria), criteria), criteria)
+
+
+def abandoned_branch() -> Any:
+    """An episode a rewind abandoned: ended ``rewound``, or another episode continues it (one
+    that ended otherwise, e.g. ``failed``, and was then rewound to before its failure)."""
+    successor = aliased(EpisodeRow)
+    return or_(EpisodeRow.status == EpisodeStatus.REWOUND,
+               exists().where(successor.rewound_from_episode_id == EpisodeRow.id))
+
+
+def _where_rewound(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
+    if criteria.rewound == Excluded.OMIT and EpisodeStatus.REWOUND not in criteria.status:
+        query = query.where(~abandoned_branch())  # status "rewound" asks for them by name
+    elif criteria.rewound == Excluded.ONLY:
+        query = query.where(abandoned_branch())
+    return query
 
 
 def _tagged(tag: str) -> Any:

@@ -65,6 +65,11 @@ class EpisodeFilter:
 
     - ``excluded``: `Excluded`; **the default, ``omit``, leaves out the episodes tagged
       ``exclude``** (so a dataset frozen from a default filter never holds one).
+    - ``rewound``: `Excluded`, for the branches a rewind abandoned (status ``rewound``, or an
+      episode another one was rewound from: one that failed and was then rewound); **the
+      default, ``omit``, leaves them out**, so training reads, exports and dataset freezes
+      take the branch that continued instead. ``include`` takes them too, ``only`` only them;
+      a ``status`` naming ``rewound`` takes those it names.
     - ``tags``: episodes carrying every one of these tags; ``failure_reason``: the reviewer's.
     - ``quality_flags``: episodes on which every one of these flags was raised.
 
@@ -89,6 +94,7 @@ class EpisodeFilter:
     started_after: datetime | None = None
     started_before: datetime | None = None
     excluded: Excluded = Excluded.OMIT
+    rewound: Excluded = Excluded.OMIT
     tags: tuple[str, ...] = field(default=())
     failure_reason: str | None = None
     quality_flags: tuple[str, ...] = field(default=())
@@ -105,6 +111,7 @@ class EpisodeFilter:
         _check_strings(self, ("task", "robot", "mode", "operator", "failure_reason"))
         _check_uuids(self, ("operator_id", "session_id", "dataset_id"))
         _set(self, "excluded", _enum(Excluded, self.excluded, "excluded"))
+        _set(self, "rewound", _enum(Excluded, self.rewound, "rewound"))
         _check_review(self)
         _set(self, "status", _enum_tuple(EpisodeStatus, self.status, "status"))
         if self.control_source is not None:
