@@ -7,12 +7,13 @@ the same thing the same way. Nested limits use ``__``: ``TANDEM_LIMITS__STALE_IN
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from protocol import Limits
+from storage.recording.quality import QualityThresholds
 
 _PROTOCOL_DEFAULTS = Limits()
 
@@ -36,6 +37,80 @@ class LimitSettings(BaseModel):
         return Limits(**self.model_dump())
 
 
+class QualitySettings(BaseModel):
+    """Thresholds of the quality flags computed when an episode's recording closes
+    (`storage.recording.quality`; ``TANDEM_QUALITY__MOTIONLESS_S=5``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    motionless_s: float = Field(QualityThresholds.motionless_s, gt=0)
+    """``motionless``: at least this long (simulated seconds) without a joint moving..."""
+    motionless_rad: float = Field(QualityThresholds.motionless_rad, gt=0)
+    """...more than this per step."""
+    jerk_rad: float = Field(QualityThresholds.jerk_rad, gt=0)
+    """``jerky``: an action component changes by more than this from one step to the next."""
+    input_gap_s: float = Field(QualityThresholds.input_gap_s, gt=0)
+    """``input_gap``: a person drives on a sample older than this (wall seconds)."""
+    overrun_factor: float = Field(QualityThresholds.overrun_factor, gt=1)
+    """``loop_overrun``: a step more than this many control periods after the previous one."""
+
+    def to_thresholds(self) -> QualityThresholds:
+        return QualityThresholds(**self.model_dump())
+
+
+def _seed_range(text: str) -> list[int]:
+    """``A-B`` (inclusive) and/or ``a,b,c``."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        low, _, high = part.strip().partition("-")
+        seeds += list(range(int(low), int(high or low) + 1))
+    return seeds
+
+
+class RetrainSettings(BaseModel):
+    """Scheduled retraining and its promotion gate (``TANDEM_RETRAIN__...``).
+
+    The gate runs each new version and the promoted one autonomously (interventions off) on the
+    same `gate_seeds` and promotes the new one only if its success rate is at least the
+    promoted one's minus `gate_margin` (`server.retraining.gate`). Those seeds must never be
+    trained on: a job leaves episodes recorded on them out of its dataset."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    scheduler: bool = True
+    """Run the scheduler in this server: evaluate the schedules' triggers, claim queued jobs and
+    run them (each in a process of its own). Servers sharing a database may all run it: each
+    job runs once."""
+    poll_s: float = Field(5.0, gt=0)
+    """How often the scheduler looks at triggers, queued jobs and its own jobs' processes."""
+    stale_after_s: float = Field(60.0, gt=0)
+    """A running job whose server has not stamped it for this long is failed: its server is
+    gone (a server on the same host whose process is dead is known at once)."""
+    command: list[str] = Field(default_factory=lambda: ["{python}", "-m", "server.cli",
+                                                         "retrain"])
+    """The retraining command a job runs (``{python}``: this interpreter); it gets ``--task``,
+    ``--dataset`` and the job's ``retrain_args``, prints ``progress <done>/<total> <text>``
+    lines and, last, a JSON object naming the version it registered."""
+    gate_seeds: Annotated[list[int], NoDecode] = Field(
+        default_factory=lambda: _seed_range("23000-23019"))
+    """Gate seeds (``A-B`` or ``a,b,c``): none of the demonstration (20000s), tuning (21000s)
+    or report (22000s) seeds of `policies.task.constants`."""
+    gate_margin: float = Field(0.0, ge=0, le=1)
+    """How much lower a new version's gate success rate may be and still be promoted."""
+    gate_max_steps: int = Field(600, gt=0)
+    """Step limit of one gate episode (600: 30 s at 20 Hz, as `tandem eval policy`)."""
+
+    @field_validator("gate_seeds", mode="before")
+    @classmethod
+    def _parse_seeds(cls, value: object) -> object:
+        if isinstance(value, str):
+            try:
+                return _seed_range(value)
+            except ValueError:
+                raise ValueError(f"gate seeds are A-B or a,b,c; not {value!r}") from None
+        return value
+
+
 class TandemSettings(BaseSettings):
     """Configuration of `tandem serve`. Every field maps to ``TANDEM_<FIELD>``."""
 
@@ -52,12 +127,19 @@ class TandemSettings(BaseSettings):
     """Local directory or ``s3://bucket/prefix``; default: the data directory itself, so a
     recording's key ``recordings/<session>/<episode>.mcap`` is the file the worker wrote."""
     limits: LimitSettings = Field(default_factory=LimitSettings)
+    retrain: RetrainSettings = Field(default_factory=RetrainSettings)
+    quality: QualitySettings = Field(default_factory=QualitySettings)
 
     max_live_sessions: int = Field(8, gt=0)
     """Live session workers at most; each one is a process stepping physics."""
     worker_start_timeout_s: float = Field(120.0, gt=0)
     """Spawning a worker imports ManiSkill/SAPIEN/torch and builds the scene: seconds on a busy
     box."""
+    worker_start_method: Literal["forkserver", "spawn"] = "forkserver"
+    """How session workers start (`server.worker.handle`): ``forkserver`` forks each from one
+    process that imported torch, SAPIEN and ManiSkill once (the workers share those pages:
+    less memory and a faster start per session); ``spawn`` starts each from a fresh
+    interpreter."""
     worker_stop_timeout_s: float = Field(10.0, gt=0)
     worker_stall_timeout_s: float = Field(15.0, gt=0)
     """A ready worker that sends nothing for this long (it reports every second) is killed and
@@ -70,6 +152,9 @@ class TandemSettings(BaseSettings):
     """Object points stored per recorded step (0 disables point clouds in recordings)."""
     record_points_every: int = Field(1, gt=0)
     """Store the point cloud every k-th step (it is the most expensive part of a step record)."""
+    rewind_buffer_s: float = Field(30.0, ge=0, le=600)
+    """How far back an operator can rewind an episode: each worker keeps the env states of this
+    many seconds of recent steps (a few kB each; `server.worker.rewind`). 0 turns rewinding off."""
     switch_threshold: float = Field(0.9, gt=0, lt=1)
     """``assist-neural``: the switcher hands over at the first frame whose probability exceeds
     this. 0.9 is Neural Teleop's rule (`policies.switcher.detector.DEFAULT_THRESHOLD`); a lab

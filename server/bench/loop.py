@@ -28,6 +28,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from server.worker.memory import process_memory
+
 if TYPE_CHECKING:  # for the annotations only; the functions import what they run
     from clients.session import SessionClient, SessionsApi
 
@@ -49,6 +51,9 @@ class Window:
     control_hz: float
     worker_cpu_ms_per_step: float | None = None
     """CPU time of the session's worker process (all its threads) per control step."""
+    worker_memory_mb: dict[str, float] | None = None
+    """The worker's RSS, PSS and USS at the window's end (`server.worker.memory`): USS is what
+    one more session adds."""
 
     @property
     def step_rate_hz(self) -> float:
@@ -153,12 +158,14 @@ async def _measure(operators: list[StreamingOperator], seconds: float) -> list[W
         steps = state.step - step0
         cpu_ms = (None if cpu0 is None or cpu1 is None or steps <= 0
                   else round((cpu1 - cpu0) * 1000.0 / steps, 2))
+        memory = None if operator.worker_pid is None else process_memory(operator.worker_pid)
         windows.append(Window(
             rate_hz=operator.rate_hz, seconds=round(elapsed, 3), steps=state.step - step0,
             overruns=state.timing.loop_overruns - overruns0,
             latency=_summary(stats.server_latency.values()[lat0:]),
             round_trip=_summary(stats.input_rtt.values()[rtt0:]),
             control_hz=operator.client.welcome.control_hz, worker_cpu_ms_per_step=cpu_ms,
+            worker_memory_mb=None if memory is None else asdict(memory),
         ))
     return windows
 
@@ -287,7 +294,14 @@ def _print_window(label: str, window: Window) -> None:
           f"overruns {window.overruns}, input->actuation p50 {lat['p50_ms'] or 0:.1f} "
           f"p99 {lat['p99_ms'] or 0:.1f} ms, round trip p50 {rtt['p50_ms'] or 0:.1f} "
           f"p99 {rtt['p99_ms'] or 0:.1f} ms, worker CPU {window.worker_cpu_ms_per_step} ms/step, "
-          f"realtime={window.realtime()}", flush=True)
+          f"{_memory_text(window.worker_memory_mb)}realtime={window.realtime()}", flush=True)
+
+
+def _memory_text(memory: dict[str, float] | None) -> str:
+    if memory is None:
+        return ""
+    return (f"worker memory USS {memory['uss_mb']:.0f} / PSS {memory['pss_mb']:.0f} / "
+            f"RSS {memory['rss_mb']:.0f} MB, ")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -307,7 +321,8 @@ def run(args: argparse.Namespace) -> int:
 
         with tempfile.TemporaryDirectory(prefix="tandem-bench-") as data:
             env = {"TANDEM_MAX_LIVE_SESSIONS": str(args.max_sessions + 1),
-                   "TANDEM_EPISODE_TIME_LIMIT_S": "3600"}
+                   "TANDEM_EPISODE_TIME_LIMIT_S": "3600",
+                   "TANDEM_WORKER_START_METHOD": args.start_method}
             with ServerProcess(Path(data), env).running() as server:
                 report = asyncio.run(run_benchmark(
                     server.base_url, task=args.task, rates=rates, seconds=args.seconds,
@@ -334,6 +349,9 @@ def register_subcommand(subparsers: Any) -> None:
     parser.add_argument("--seconds", type=float, default=10.0, help="measurement window")
     parser.add_argument("--max-sessions", type=int, default=8)
     parser.add_argument("--binary", action="store_true", help="use the binary encoding")
+    parser.add_argument("--start-method", choices=("forkserver", "spawn"), default="forkserver",
+                        help="how the private server starts session workers (see "
+                        "TANDEM_WORKER_START_METHOD)")
     parser.add_argument("--json", action="store_true", help="also print the report as JSON")
     parser.add_argument("--cpu-breakdown", action="store_true",
                         help="instead: CPU per control step in-process, with/without recording")

@@ -19,7 +19,9 @@ from protocol import (
     ErrorMessage,
     HandInput,
     Intent,
+    Rewind,
 )
+from protocol.messages import State
 from server.api.schemas import LIVE_STATUSES, SessionCreate, SessionStatus
 from server.catalog import action_joint_names, control_hz
 from server.errors import InvalidSessionState, ServerError, WorkerFailed, WorkerStartTimeout
@@ -27,6 +29,7 @@ from server.policies.resolver import SessionPolicies
 from server.sessions.journal import Journal
 from server.sessions.seat import OperatorSeat
 from server.settings import TandemSettings
+from server.worker.autonomy.config import autonomy_config
 from server.worker.events import (
     EpisodeEnded,
     EpisodeStarted,
@@ -51,6 +54,7 @@ from server.worker.messages import (
     WorkerFatal,
     WorkerReady,
 )
+from server.worker.rewind import RewindLink, RewindRefused
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +70,8 @@ class EpisodeInfo:
     ended_at: datetime | None = None
     sim_time: float | None = None
     reset_options: ResetOptions = field(default_factory=dict)  # e.g. the chosen object
+    rewound_from: RewindLink | None = None
+    """A branch a rewind started: the episode it continues, and the step it restarts at."""
 
 
 def new_operator_token() -> str:
@@ -89,6 +95,7 @@ class LiveSession:
         self.operator, self.seed = request.operator, request.seed
         self.object_split = request.object_split
         self.camera_jitter = request.camera_jitter
+        self.autonomy = request.autonomy
         self.hand_policy = request.session_hand_policy
         self.settings, self.journal = settings, journal
         self.status = SessionStatus.STARTING
@@ -101,6 +108,7 @@ class LiveSession:
         self.alignments: dict[str, Alignment] = {}
         self.episodes: list[EpisodeInfo] = []
         self.loop_report: LoopReport | None = None
+        self.latest_state: State | None = None  # what the dashboard's live view shows
         self.startup_s: float | None = None
         self.seat = OperatorSeat(settings.limits.resume_grace_s, self._operator_lost)
         self.ready = asyncio.Event()
@@ -111,7 +119,7 @@ class LiveSession:
         self._stalled: str | None = None
         self.last_heard = time.monotonic()
         self.worker = WorkerHandle(self._worker_config(), self._on_worker_message,
-                                   self._on_worker_exit)
+                                   self._on_worker_exit, settings.worker_start_method)
 
     # ------------------------------------------------------------------ identity and auth
 
@@ -152,6 +160,8 @@ class LiveSession:
             hand_label=hand.label if hand is not None else None,
             task_checkpoint=str(task.path) if task is not None else None,
             task_label=task.label if task is not None else None,
+            rewind_buffer_s=self.settings.rewind_buffer_s,
+            autonomy=autonomy_config(self.autonomy),
         )
 
     # ------------------------------------------------------------------ lifecycle
@@ -174,12 +184,15 @@ class LiveSession:
             raise WorkerFailed(f"session {self.id} failed: {self.failure}")
 
     async def command(self, kind: CommandKind, *, seed: int | None = None,
-                      options: ResetOptions | None = None, timeout: float = 30.0
-                      ) -> CommandResult:
+                      options: ResetOptions | None = None, seconds: float | None = None,
+                      episode: int | None = None, timeout: float = 30.0) -> CommandResult:
+        """`seconds`, `episode`: a rewind's (`RewindRefused` when the worker does not hold
+        that moment)."""
         request_id = next(self._request_ids)
         future: asyncio.Future[CommandResult] = asyncio.get_running_loop().create_future()
         self._pending[request_id] = future
-        if not self.worker.send(Command(kind, request_id, seed=seed, options=options)):
+        if not self.worker.send(Command(kind, request_id, seed=seed, options=options,
+                                        seconds=seconds, episode=episode)):
             self._pending.pop(request_id, None)
             raise WorkerFailed(f"session {self.id}: the worker is not running")
         try:
@@ -189,6 +202,8 @@ class LiveSession:
                                f"within {timeout:.0f} s") from None
         finally:
             self._pending.pop(request_id, None)
+        if not result.ok and result.invalid is not None:
+            raise RewindRefused(result.error or f"{kind} refused", field=result.invalid)
         if not result.ok:
             raise InvalidSessionState(result.error or f"{kind} refused")
         return result
@@ -260,7 +275,7 @@ class LiveSession:
                        ) -> None:
         self.worker.send(OperatorSample(message, received_at), coalesce=SAMPLE_SLOT)
 
-    def forward_intent(self, message: Intent, received_at: float) -> None:
+    def forward_intent(self, message: Intent | Rewind, received_at: float) -> None:
         self.worker.send(OperatorIntent(message, received_at))
 
     def _operator_lost(self) -> None:
@@ -285,6 +300,7 @@ class LiveSession:
         self.last_heard = time.monotonic()
         connection = self.seat.connection
         if isinstance(message, StateUpdate):
+            self.latest_state = message.state
             if connection is not None:
                 connection.send_state(message.state)
         elif isinstance(message, WorkerEvent):
@@ -322,7 +338,8 @@ class LiveSession:
     def _track_episode(self, event: WorkerEvent) -> None:
         if isinstance(event, EpisodeStarted):
             info = EpisodeInfo(event.episode, event.seed, started_at=_now(),
-                               reset_options=dict(event.reset_options))
+                               reset_options=dict(event.reset_options),
+                               rewound_from=event.rewound_from)
             self.episodes.append(info)
             self.journal.episode_started(self, info)
         elif isinstance(event, EpisodeEnded):

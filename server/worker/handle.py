@@ -15,9 +15,23 @@ from collections.abc import Callable
 from server.worker.ipc import AsyncPipeReader, AsyncPipeWriter, IpcError
 from server.worker.messages import ServerMessage, WorkerConfig
 
-# spawn, not fork: the server process runs an event loop and threads, and each worker must build
-# its own SAPIEN/Vulkan and torch state from scratch.
-_CONTEXT = multiprocessing.get_context("spawn")
+# Never plain fork: the server process runs an event loop and threads, and each worker must build
+# its own SAPIEN/Vulkan and torch state. ``forkserver`` forks every worker from one clean process
+# that has imported the heavy packages once (`server.worker.preload`), so the workers share those
+# pages; ``spawn`` starts each worker from nothing (~2 s and ~300 MB more per session).
+START_METHODS = ("forkserver", "spawn")
+PRELOAD = "server.worker.preload"
+
+
+def worker_context(start_method: str) -> multiprocessing.context.BaseContext:
+    """The multiprocessing context that starts session workers."""
+    if start_method not in START_METHODS:
+        raise ValueError(f"worker start method must be one of {START_METHODS}, "
+                         f"not {start_method!r}")
+    context = multiprocessing.get_context(start_method)
+    if start_method == "forkserver":
+        context.set_forkserver_preload([PRELOAD])
+    return context
 
 
 class WorkerHandle:
@@ -26,8 +40,10 @@ class WorkerHandle:
         config: WorkerConfig,
         on_message: Callable[[object], None],
         on_exit: Callable[[int | None], None],
+        start_method: str = "forkserver",
     ) -> None:
         self.config = config
+        self._context = worker_context(start_method)
         self._on_message, self._on_exit = on_message, on_exit
         self._process: multiprocessing.process.BaseProcess | None = None
         self._reader: AsyncPipeReader | None = None
@@ -41,9 +57,9 @@ class WorkerHandle:
 
         loop = asyncio.get_running_loop()
         self._loop = loop
-        inbox_read, inbox_write = _CONTEXT.Pipe(duplex=False)
-        outbox_read, outbox_write = _CONTEXT.Pipe(duplex=False)
-        process = _CONTEXT.Process(
+        inbox_read, inbox_write = self._context.Pipe(duplex=False)
+        outbox_read, outbox_write = self._context.Pipe(duplex=False)
+        process = self._context.Process(  # type: ignore[attr-defined]
             target=worker_main,
             args=(self.config, inbox_read, outbox_write),
             name=f"tandem-session-{self.config.session_id}",
