@@ -12,8 +12,11 @@ Mapping (robot base axes, ``z_up``)::
 
 Motion engages the automatic clutch (see `virtual_controller`). The reader uses pygame's
 joystick API (``pip install tandem-controller-bridge[gamepad]``), imported only when a gamepad
-is opened; `PYGAME_LAYOUT` is SDL's layout for XInput-style pads on Linux and Windows, and a
-calibration's ``offsets["axes"]`` / ``offsets["buttons"]`` override it for other pads.
+is opened. Which raw axis, button or hat is which control depends on the pad: the layout comes
+from SDL's mapping database, or the pad's family (Xbox, PlayStation, Switch Pro), and a
+calibration's ``offsets["axes"]`` / ``offsets["buttons"]`` override single controls
+(`clients.controller_bridge.gamepad_layouts`); ``offsets["dead_zone"]`` sets the sticks' dead
+zone. ``tandem-controller-bridge inspect`` shows a pad's live readings and the layout picked.
 """
 
 from __future__ import annotations
@@ -24,10 +27,10 @@ from typing import Any
 
 from clients.controller_bridge.commands import ControlFrame, dead_zone
 from clients.controller_bridge.device import InputDevice
-from clients.controller_bridge.errors import DeviceUnavailable
+from clients.controller_bridge.errors import CalibrationError, DeviceUnavailable
+from clients.controller_bridge.gamepad_layouts import GamepadLayout, pick_layout
 from protocol import IntentKind
 
-AXES = ("left_x", "left_y", "right_x", "right_y", "left_trigger", "right_trigger")
 BUTTON_INTENTS: dict[str, IntentKind] = {
     "a": IntentKind.REQUEST_GRASP, "b": IntentKind.TAKE_OVER, "x": IntentKind.HAND_BACK,
     "y": IntentKind.MARK_SUCCESS, "back": IntentKind.RESET, "start": IntentKind.END_EPISODE,
@@ -77,33 +80,27 @@ class GamepadMapping:
         )
 
 
-# SDL joystick indices of an XInput-style pad (Xbox, and most pads in XInput mode).
-PYGAME_LAYOUT: dict[str, Any] = {
-    "axes": {"left_x": 0, "left_y": 1, "left_trigger": 2, "right_x": 3, "right_y": 4,
-             "right_trigger": 5},
-    "triggers_rest_at_minus_one": True,
-    "buttons": {"a": 0, "b": 1, "x": 2, "y": 3, "lb": 4, "rb": 5, "back": 6, "start": 7,
-                "left_stick": 9, "right_stick": 10},
-}
+RawReading = tuple[list[float], list[bool], list[tuple[int, int]]]
+"""A joystick's axes, buttons and hats, in pygame's index order."""
 
 
-def state_from_raw(axes: list[float], buttons: list[bool], hat: tuple[int, int],
-                   layout: dict[str, Any] = PYGAME_LAYOUT) -> GamepadState:
-    """Raw joystick readings (pygame's index order) -> named `GamepadState`."""
-    named: dict[str, float] = {}
-    for name, index in layout["axes"].items():
-        if index < len(axes):
-            value = float(axes[index])
-            if name.endswith("_trigger") and layout.get("triggers_rest_at_minus_one", False):
-                value = (value + 1.0) / 2.0  # SDL reports triggers -1 (rest) .. 1 (pressed)
-            named[name] = value
-    held = {name for name, index in layout["buttons"].items()
-            if index < len(buttons) and buttons[index]}
-    if hat[0] < 0:
-        held.add("dpad_left")
-    elif hat[0] > 0:
-        held.add("dpad_right")
-    return GamepadState(axes=named, buttons=frozenset(held))
+def sdl_mapping(pygame: Any, index: int) -> dict[str, str] | None:
+    """SDL's GameController mapping of joystick `index`, when SDL's database knows the pad (and
+    this pygame has its ``_sdl2.controller`` module); None otherwise."""
+    try:
+        from pygame._sdl2 import controller
+    except ImportError:
+        return None
+    controller.init()
+    if not controller.is_controller(index):
+        return None
+    pad = controller.Controller(index)
+    try:
+        return dict(pad.get_mapping())
+    except pygame.error:
+        return None
+    finally:
+        pad.quit()
 
 
 class PygameGamepad(InputDevice):
@@ -112,10 +109,13 @@ class PygameGamepad(InputDevice):
     kind = "gamepad"
 
     def __init__(self, index: int = 0, mapping: GamepadMapping | None = None,
-                 layout: dict[str, Any] | None = None) -> None:
+                 layout: GamepadLayout | None = None) -> None:
         self.index = index
         self.mapping = mapping or GamepadMapping()
-        self.layout = layout or PYGAME_LAYOUT
+        self._fixed_layout = layout
+        self.base_layout: GamepadLayout | None = layout
+        self.layout: GamepadLayout | None = layout
+        self.guid = ""
         self._joystick: Any = None
         self._pygame: Any = None
 
@@ -144,16 +144,43 @@ class PygameGamepad(InputDevice):
         self._pygame = pygame
         self._joystick = pygame.joystick.Joystick(self.index)
         self._joystick.init()
+        self.guid = str(self._joystick.get_guid())
+        if self._fixed_layout is None:
+            self.base_layout = pick_layout(self.model, self.guid,
+                                           sdl_mapping(pygame, self.index))
+            self.layout = self.base_layout
 
-    def poll(self) -> ControlFrame:
+    def configure(self, offsets: dict[str, Any]) -> None:
+        """Apply a calibration's offsets: ``axes`` / ``buttons`` overrides, ``dead_zone``."""
+        if self.base_layout is not None:
+            self.layout = self.base_layout.with_overrides(offsets)
+        if "dead_zone" in offsets:
+            try:
+                dead = float(offsets["dead_zone"])
+            except (TypeError, ValueError):
+                raise CalibrationError(f"offsets['dead_zone'] must be a number, got "
+                                       f"{offsets['dead_zone']!r}") from None
+            if not 0.0 <= dead < 1.0:
+                raise CalibrationError(f"offsets['dead_zone'] must be in [0, 1), got {dead}")
+            self.mapping.dead_zone = dead
+
+    def read_raw(self) -> RawReading:
         if self._joystick is None:
             raise DeviceUnavailable("gamepad: not opened")
         self._pygame.event.pump()
         js = self._joystick
-        axes = [js.get_axis(i) for i in range(js.get_numaxes())]
-        buttons = [bool(js.get_button(i)) for i in range(js.get_numbuttons())]
-        hat = js.get_hat(0) if js.get_numhats() else (0, 0)
-        return self.mapping.frame_for(state_from_raw(axes, buttons, hat, self.layout))
+        return ([float(js.get_axis(i)) for i in range(js.get_numaxes())],
+                [bool(js.get_button(i)) for i in range(js.get_numbuttons())],
+                [tuple(js.get_hat(i)) for i in range(js.get_numhats())])
+
+    def read_state(self) -> GamepadState:
+        axes, buttons, hats = self.read_raw()
+        assert self.layout is not None  # set by open()
+        named, held = self.layout.read(axes, buttons, hats)
+        return GamepadState(axes=named, buttons=held)
+
+    def poll(self) -> ControlFrame:
+        return self.mapping.frame_for(self.read_state())
 
     def close(self) -> None:
         if self._pygame is not None:

@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import pytest
 
-from clients.controller_bridge.gamepad import GamepadMapping, GamepadState, state_from_raw
+from clients.controller_bridge.gamepad import GamepadMapping, GamepadState
+from clients.controller_bridge.gamepad_layouts import XBOX
 from protocol import IntentKind
 
 REST_AXES = [0.0, 0.0, -1.0, 0.0, 0.0, -1.0]  # sticks centred, triggers released (SDL: -1)
+
+
+def state_from_raw(axes: list[float], buttons: list[bool], hat: tuple[int, int]) -> GamepadState:
+    named, held = XBOX.read(axes, buttons, [hat])
+    return GamepadState(axes=named, buttons=held)
 
 
 def test_raw_sdl_readings_become_named_state() -> None:
