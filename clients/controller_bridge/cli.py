@@ -1,6 +1,7 @@
 """``tandem-controller-bridge``: stream a keyboard, gamepad or SpaceMouse to a Tandem session.
 
     tandem-controller-bridge --list-devices
+    tandem-controller-bridge inspect [--index 0]     # a gamepad's live axes and buttons
     tandem-controller-bridge --device keyboard --task pick_place --operator alice
     tandem-controller-bridge --device spacemouse --session ID --token T --operator alice --calibrate
 
@@ -21,7 +22,8 @@ from clients.controller_bridge.calibration import CalibrationStore, DeviceKey, P
 from clients.controller_bridge.device import InputDevice
 from clients.controller_bridge.discovery import discover, report
 from clients.controller_bridge.errors import DeviceUnavailable
-from clients.controller_bridge.gamepad import GamepadMapping, PygameGamepad
+from clients.controller_bridge.gamepad import PygameGamepad
+from clients.controller_bridge.inspect_gamepad import inspect_main
 from clients.controller_bridge.joining import add_session_arguments, joined_session
 from clients.controller_bridge.keyboard import KeyboardDevice
 from clients.controller_bridge.runtime import BridgeOptions, run_controller_bridge
@@ -39,7 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="tandem-controller-bridge",
         description="Stream a 6-DoF controller (keyboard, gamepad, SpaceMouse) to a Tandem "
-                    "session as controller input.")
+                    "session as controller input.",
+        epilog="'tandem-controller-bridge inspect --help': show a gamepad's live axes and "
+               "buttons and the layout picked for it.")
     parser.add_argument("--list-devices", action="store_true",
                         help="say which devices are here (and why others are not), then exit")
     parser.add_argument("--device", choices=("auto", "keyboard", "gamepad", "spacemouse"),
@@ -76,8 +80,8 @@ def configure(device: InputDevice, calibration: PoseCalibration) -> None:
     offsets = calibration.offsets
     if isinstance(device, EvdevSpaceMouse):
         device.mapping = SpaceMouseMapping.from_offsets(offsets)
-    elif isinstance(device, PygameGamepad) and "dead_zone" in offsets:
-        device.mapping = GamepadMapping(dead_zone=float(offsets["dead_zone"]))
+    elif isinstance(device, PygameGamepad):
+        device.configure(offsets)
 
 
 async def measure_spacemouse_bias(device: EvdevSpaceMouse) -> list[float]:
@@ -122,6 +126,9 @@ async def run(args: argparse.Namespace) -> int:
         calibration = await calibrated(args, device)
         configure(device, calibration)
         print(f"streaming {device.kind} {device.model!r}: {device.help()}", file=sys.stderr)
+        if isinstance(device, PygameGamepad) and device.layout is not None:
+            print(f"gamepad layout {device.layout.name} ({device.layout.origin})",
+                  file=sys.stderr)
         async with joined_session(args) as joined:
             print(f"session {joined.session_id}: {joined.client.welcome.task} on "
                   f"{joined.client.welcome.robot}", file=sys.stderr)
@@ -139,6 +146,9 @@ async def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["inspect"]:
+        return inspect_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
