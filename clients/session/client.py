@@ -24,6 +24,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import math
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -60,6 +61,7 @@ from protocol import (
     Limits,
     Ping,
     Pose,
+    Rewind,
     ServerMessage,
     State,
     Welcome,
@@ -282,6 +284,16 @@ class SessionClient:
             raise InvalidInput(f"unknown intent {intent!r}; valid: {valid}") from None
         return await self._send_reliable(
             lambda s, t: Intent(seq=s, t=t, intent=kind, source=source))  # type: ignore[arg-type]
+
+    async def rewind(self, seconds: float, *, episode: int | None = None) -> int:
+        """Ask the server to rewind the episode `seconds` back (docs/protocol.md, "Rewind");
+        the answer comes as events (``episode_end`` ``rewound``, then the new episode's
+        ``episode_start`` with ``rewound_from``), or as a ``rewind_refused`` error naming the
+        valid range. Returns the message's seq."""
+        if not math.isfinite(seconds) or seconds <= 0:
+            raise InvalidInput(f"rewind seconds must be a positive number, got {seconds!r}")
+        return await self._send_reliable(
+            lambda s, t: Rewind(seq=s, t=t, seconds=seconds, episode=episode))
 
     async def ping(self, timeout: float = 5.0) -> float:
         """Protocol-level round trip in seconds (also recorded in ``stats.ping_rtt``)."""

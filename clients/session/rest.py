@@ -72,6 +72,16 @@ class SessionsApi:
         """End the current episode and start the next (seeded ``seed``, default seed + index)."""
         return await self._call("POST", f"/sessions/{session_id}/reset", json={"seed": seed})
 
+    async def rewind(self, session_id: str, seconds: float, *, episode: int | None = None
+                     ) -> dict[str, Any]:
+        """Go `seconds` back in the current episode (`episode`: the one meant, checked) and
+        record again from there; the detail lists the new episode with its ``rewound_from``.
+        A moment the session does not hold is a `RestError` (422) naming the valid range."""
+        body: dict[str, Any] = {"seconds": seconds}
+        if episode is not None:
+            body["episode"] = episode
+        return await self._call("POST", f"/sessions/{session_id}/rewind", json=body)
+
     async def end(self, session_id: str) -> dict[str, Any]:
         return await self._call("POST", f"/sessions/{session_id}/end")
 

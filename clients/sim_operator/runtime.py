@@ -442,6 +442,27 @@ class OperatorRuntime:
             self._bias = np.zeros(3)
             self._yielded = False
 
+    async def rewind(self, seconds: float, timeout_s: float = 10.0) -> int:
+        """Rewind the episode `seconds` back to record a correction again from there (the
+        server ends it ``rewound`` and starts a linked branch in our hands): the new episode's
+        index, once the server's state shows it, with the abandoned branch's scene and anchor
+        forgotten. `EpisodeRunError` with the server's answer (the valid range) if refused."""
+        state = self.client.state
+        before = state.episode if state is not None else None
+        seq = await self.client.rewind(seconds)
+        deadline = self.clock() + timeout_s
+        while True:
+            refused = next((e for e in self.client.errors if e.ref_seq == seq), None)
+            if refused is not None:
+                raise EpisodeRunError(f"rewind refused ({refused.code}): {refused.message}")
+            state = self.client.state
+            if state is not None and state.episode is not None and state.episode != before:
+                self.reset_episode(state.episode)
+                return state.episode
+            if self.clock() > deadline:
+                raise EpisodeRunError(f"the server did not rewind within {timeout_s} s")
+            await self._next_tick()
+
     def reset_episode(self, episode: int | None) -> None:
         """Forget the last episode's scene and anchor (the robot was reset); from now on see
         only states of ``episode``."""

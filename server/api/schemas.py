@@ -7,6 +7,7 @@ from typing import Annotated, Any
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from protocol.limits import MAX_EPISODE_INDEX, MAX_REWIND_S
 from protocol.vocabulary import LIVE_SESSION_STATUSES, EpisodeStatus, SessionStatus
 from server.api.params import MAX_NAME_LENGTH, NAME_PATTERN, Seed, check_name
 from server.arbiter import (
@@ -155,6 +156,32 @@ class ResetRequest(BaseModel):
                           "held_out (default: train).")
 
 
+class RewindRequest(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    seconds: float = Field(gt=0, le=MAX_REWIND_S, allow_inf_nan=False,
+                           description="How far back from now: the episode goes back to the "
+                                       "state round(seconds x control rate) steps ago. What a "
+                                       "session can reach is its worker's buffer "
+                                       "(TANDEM_REWIND_BUFFER_S, 30 s) within the current "
+                                       "episode; a 422 beyond it names the valid range.")
+    episode: int | None = Field(None, ge=0, le=MAX_EPISODE_INDEX,
+                                description="The episode meant (default: the current one); "
+                                            "another one is a 422 naming the current one.")
+
+
+class RewoundFrom(BaseModel):
+    """Where a branch a rewind started comes from."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    episode: int = Field(description="Index of the episode it continues (ended `rewound`, or "
+                                     "ended otherwise and rewound afterwards).")
+    episode_id: str = Field(description="That episode's recording id.")
+    step: int = Field(description="Its step whose recorded state this branch starts from.")
+    sim_time: float
+
+
 class EpisodeOut(BaseModel):
     """An episode of a session's detail: this server's live record of it, or for a session of
     an earlier run what the index holds; `GET /api/v1/episodes` lists `IndexedEpisode`s."""
@@ -170,6 +197,8 @@ class EpisodeOut(BaseModel):
     started_at: datetime
     ended_at: datetime | None = None
     sim_time: float | None = Field(None, description="Simulated seconds, once it ended.")
+    rewound_from: RewoundFrom | None = Field(None, description="A branch a rewind started: the "
+                                                               "episode and step it continues.")
 
 
 class WorkerOut(BaseModel):

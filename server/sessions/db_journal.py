@@ -171,10 +171,16 @@ class DatabaseJournal:
         name = f"{episode_recording_id(session.id, episode.index)}.mcap"
         key = recording_key(session.id, Path(name))
 
+        link = episode.rewound_from
+
         def start(tx: Session) -> None:
+            # A rewind's branch: the branch it continues was indexed before it (one writer).
+            branch = rows.episodes.get(link.episode) if link is not None else None
+            rewound_from = ((branch.id, link.step)
+                            if branch is not None and link is not None else None)
             row = create_episode(tx, session.id, seed=episode.seed, control_hz=control_hz,
                                  reset_options=episode.reset_options, recording_key=key,
-                                 extra={"index": episode.index})
+                                 extra={"index": episode.index}, rewound_from=rewound_from)
             rows.episodes[episode.index] = _EpisodeRow(row.id)
 
         self._submit(start)

@@ -140,6 +140,18 @@ class SessionManager:
             await session.command("reset", seed=seed, options=options or None)
             return session
 
+    async def rewind(self, session_id: str, seconds: float, episode: int | None = None
+                     ) -> LiveSession:
+        """Rewind the current episode `seconds` back (`RewindRefused` with the valid range for
+        a moment its worker does not hold); a new episode continues from there."""
+        session = self.get(session_id)
+        async with session.lock:
+            if session.status not in (SessionStatus.RUNNING, SessionStatus.PAUSED):
+                raise InvalidSessionState(f"session {session_id} is {session.status.value}; "
+                                          "only a running or paused session can rewind")
+            await session.command("rewind", seconds=seconds, episode=episode)
+            return session
+
     async def end(self, session_id: str) -> LiveSession:
         session = self.get(session_id)
         async with session.lock:

@@ -45,6 +45,7 @@ from protocol import (
     Ping,
     Pong,
     ProtocolError,
+    Rewind,
     Welcome,
     decode,
 )
@@ -264,8 +265,8 @@ class OperatorEndpoint:
     def _dispatch(self, session: LiveSession, message: ClientMessage, received_at: float) -> None:
         if isinstance(message, (ControllerInput, HandInput)):
             session.forward_sample(message, received_at)
-        elif isinstance(message, Intent):
-            session.forward_intent(message, received_at)
+        elif isinstance(message, (Intent, Rewind)):  # in order, each once; a refused rewind
+            session.forward_intent(message, received_at)  # is answered rewind_refused
         elif isinstance(message, Ping):
             self.conn.send(Pong(seq=0, t=0.0, echo_seq=message.seq, echo_t=message.t))
         elif isinstance(message, DeviceInfo):

@@ -75,6 +75,12 @@ class IndexedEpisode(BaseModel):
     steps: int
     sim_duration_s: float | None
     recording_key: str | None
+    rewound_from_episode_id: str | None = Field(
+        None, json_schema_extra={"format": "uuid"},
+        description="A branch a rewind started: the episode it continues (the abandoned "
+                    "branch, left out of the lists unless `status` names `rewound`).")
+    rewound_from_step: int | None = Field(
+        None, description="The step of that episode whose recorded state this one starts from.")
     started_at: datetime
     ended_at: datetime | None
 
@@ -133,6 +139,9 @@ def _out(row: EpisodeRow) -> IndexedEpisode:
         id=str(row.id), session_id=str(row.session_id), index=row.index_in_session,
         task=row.task, robot=row.robot, mode=row.mode, seed=row.seed, status=row.status,
         failure_reason=row.failure_reason, steps=row.step_count,
+        rewound_from_episode_id=(str(row.rewound_from_episode_id)
+                                 if row.rewound_from_episode_id is not None else None),
+        rewound_from_step=row.rewound_from_step,
         sim_duration_s=row.sim_duration_s, recording_key=row.recording_key,
         started_at=row.started_at, ended_at=row.ended_at,
     )

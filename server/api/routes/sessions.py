@@ -1,4 +1,4 @@
-"""``/api/v1/sessions``: create, list, detail, start, pause, reset, end."""
+"""``/api/v1/sessions``: create, list, detail, start, pause, reset, rewind, end."""
 
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ from server.api.params import (
 from server.api.schemas import (
     EpisodeOut,
     ResetRequest,
+    RewindRequest,
     SessionCreate,
     SessionCreated,
     SessionDetail,
@@ -38,6 +39,7 @@ from server.sessions.history import AnySession, PastEpisode, PastSession, Sessio
 from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
 from server.task_objects import InvalidObjectChoice, object_reset_options
+from server.worker.rewind import RewindRefused
 from storage.db import Database, set_session_creator
 from storage.errors import StorageError
 
@@ -250,6 +252,21 @@ async def reset_session(
         field = "object" if body.object is not None else "object_split"
         raise invalid(["body", field], str(exc)) from None
     return session_detail(await manager.reset(session.id, body.seed, options))
+
+
+@router.post("/{session_id}/rewind", response_model=SessionDetail,
+             responses=error_responses(400, NOT_FOUND, NOT_LIVE, 422))
+async def rewind_session(session: LiveSessionDep, manager: ManagerDep, body: RewindRequest
+                         ) -> SessionDetail:
+    """Go `seconds` back in the current episode, restored from its recorded environment state,
+    and record again from there: the episode ends ``rewound`` (kept, linked, left out of
+    training by default) and a new episode, whose ``rewound_from`` names it and the step,
+    continues in the operator's hands. A moment the session does not hold (before the
+    episode's start, beyond the buffer, another episode) is a 422 naming the valid range."""
+    try:
+        return session_detail(await manager.rewind(session.id, body.seconds, body.episode))
+    except RewindRefused as exc:
+        raise invalid(["body", exc.field], str(exc)) from None
 
 
 @router.post("/{session_id}/end", response_model=SessionDetail,

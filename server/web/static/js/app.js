@@ -8,7 +8,7 @@ import { DesktopInput, HELP } from './desktop_input.js';
 import { loadHandLayouts } from './hand_mapping.js';
 import { handStatus } from './hand_status.js';
 import {
-  controllerBody, deviceBody, handBody, intentBody, nowSeconds, pose,
+  controllerBody, deviceBody, handBody, intentBody, nowSeconds, pose, rewindBody,
 } from './protocol.js';
 import { PageRecorder } from './recorder.js';
 import { RobotView } from './robot_view.js';
@@ -21,7 +21,8 @@ const $ = (id) => document.getElementById(id);
 
 const tandem = {
   session: null, view: null, desktop: null, xr: null, layouts: null,
-  device: null, calibration: new Calibration(), sentIntents: [], lastController: null,
+  device: null, calibration: new Calibration(), sentIntents: [], sentRewinds: [],
+  lastController: null,
   lastHand: null, ready: false, error: null, events: [], recorder: new PageRecorder(),
 };
 window.tandem = tandem;
@@ -96,6 +97,14 @@ function sendIntent(intent) {
   const sent = tandem.session?.send(intentBody(intent, 'button'));
   if (sent) tandem.sentIntents.push({ intent, seq: sent.seq });
   logEvent(`sent ${intent}`);
+}
+
+function sendRewind() {
+  const seconds = Number($('rewind-seconds').value);
+  if (!(seconds > 0)) { logEvent('rewind: enter how many seconds back'); return; }
+  const sent = tandem.session?.send(rewindBody(seconds, tandem.session.state?.episode));
+  if (sent) tandem.sentRewinds.push({ seconds, seq: sent.seq });
+  logEvent(`sent rewind ${seconds} s`);
 }
 
 function sendController({ position, quaternion, trigger, grip, buttons = [] }) {
@@ -257,6 +266,7 @@ async function main() {
   startDesktopLoop();
   if (await xrSupported()) $('enter-xr').disabled = false;
   $('enter-xr').addEventListener('click', () => enterXR().catch((e) => logEvent(String(e))));
+  $('rewind').addEventListener('click', sendRewind);
   $('record').addEventListener('click', () => {
     if (tandem.recorder.active) {
       tandem.recorder.stop();

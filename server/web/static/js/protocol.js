@@ -62,6 +62,15 @@ export function intentBody(intent, source = 'button') {
   return { type: 'intent', intent, source };
 }
 
+// A rewind: the episode goes `seconds` back, restored from its recorded state, and is recorded
+// again from there (docs/protocol.md, "Rewind"); `episode` (optional) names the one meant.
+export function rewindBody(seconds, episode = null) {
+  const [value] = finite([seconds]);
+  const body = { type: 'rewind', seconds: value };
+  if (episode !== null && episode !== undefined) body.episode = episode;
+  return body;
+}
+
 export const INTENTS = Object.freeze({
   CLUTCH_ENGAGE: 'clutch_engage', CLUTCH_RELEASE: 'clutch_release',
   REQUEST_GRASP: 'request_grasp', TAKE_OVER: 'take_over', HAND_BACK: 'hand_back',
