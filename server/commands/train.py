@@ -40,11 +40,15 @@ def _register(args: argparse.Namespace, kind: str, path: Path, metrics: dict[str
 
     database, store = open_server_storage(args.database_url, args.object_store_url)
     try:
-        registered = register_checkpoint(database, store, kind, path, metrics)
+        # A person training by hand means "run this": it is promoted (unless the kind is
+        # pinned). Scheduled retraining registers without promoting and leaves it to the gate.
+        registered = register_checkpoint(database, store, kind, path, metrics, promote=True,
+                                         actor="tandem train")
     finally:
         database.close()
     progress(f"[{kind}] registered {registered.label} ({registered.checkpoint_key}, parent "
-             f"{registered.parent or 'none: sessions ran the shipped checkpoint'})")
+             f"{registered.parent or 'none: sessions ran the shipped checkpoint'})"
+             + ("" if registered.promoted else f"; not promoted: {kind} is pinned"))
     return asdict(registered)
 
 

@@ -1,18 +1,22 @@
-"""Which checkpoint of each policy a new session runs, resolved once at session creation.
+"""Which checkpoint of each policy a session runs: resolved at session creation, and again
+before each episode (`server.sessions.policy_refresh`).
 
-The latest registered version of a kind wins; with none registered the shipped checkpoint is
-used and labelled ``kind@shipped+<file digest>``. A registered version is fetched from the object
+A kind's *promoted* version wins (`storage.db.releases`: what the retraining gate promoted, or
+a person pinned or rolled back to; registering alone is not enough, so a version that was never
+gated is never loaded); with none promoted the shipped checkpoint is used and labelled
+``kind@shipped+<file digest>``. A registered version is fetched from the object
 store into a local cache named by its object key (keys are immutable, so a cached file is never
 re-fetched) and loaded once to check it is a readable checkpoint of that kind.
 
-A latest version that is missing from the store or unreadable refuses the session
+A promoted version that is missing from the store or unreadable refuses the session
 (`PolicyUnavailable`, HTTP 503) with the label named, rather than falling back to an older
 version: the operator asked for "the current policy", and quietly collecting data with another
-one hides a broken release until someone reads the logs. The fix is to register a good version
-(`tandem train <kind>`), which becomes the latest.
+one hides a broken release until someone reads the logs. The fix is to promote a good version
+(`tandem train <kind>` promotes what it registers; `tandem policies rollback`).
 
-A session that is already running keeps the files and labels it started with: resolution
-happens only here, and the worker loads its checkpoints once at start-up.
+A running session learns of a newly promoted version from the server, which re-resolves its
+policies between episodes and hands the worker the new file; the worker loads it beside the
+loop and swaps it in at its next episode's start, never mid-episode.
 """
 
 from __future__ import annotations
@@ -30,7 +34,8 @@ from server.policies.versions import shipped_label
 from server.worker.assist.loading import PolicyUnavailable
 from server.worker.autonomy.loading import task_kind
 from server.worker.copilot.loading import HAND_KIND, LEARNED
-from storage.db import Database, get_latest_policy_version
+from storage.db import Database
+from storage.db.releases import promoted_version
 from storage.errors import StorageError
 from storage.objectstore import ObjectStore
 
@@ -111,12 +116,12 @@ class PolicyResolver:
 
     def resolve(self, kind: str, mode: str, *, required: bool = True,
                 robot: str | None = None) -> ResolvedPolicy | None:
-        """The latest version of `kind` (registered, else shipped); None only when nothing of
+        """The promoted version of `kind` (else the shipped one); None only when nothing of
         `kind` exists and it is not `required`."""
         try:
             with self.database.read() as tx:
-                latest = get_latest_policy_version(tx, kind)
-                found = None if latest is None else (latest.label, latest.checkpoint_key)
+                current = promoted_version(tx, kind)
+                found = None if current is None else (current.label, current.checkpoint_key)
         except StorageError as exc:
             raise PolicyUnavailable(f"mode {mode!r}: cannot read the policy index: {exc}") from exc
         if found is None:
@@ -136,7 +141,7 @@ class PolicyResolver:
             if not required:
                 return None
             raise PolicyUnavailable(
-                f"mode {mode!r} needs a {kind} policy: none is registered and the shipped "
+                f"mode {mode!r} needs a {kind} policy: none is promoted and the shipped "
                 f"{kind} checkpoint {path} does not exist; produce one with {_train_hint(kind)}")
         self._check_readable(kind, mode, label, path, fetched=False, robot=robot)
         return ResolvedPolicy(kind, label, path)
@@ -155,7 +160,7 @@ class PolicyResolver:
         except StorageError as exc:
             partial.unlink(missing_ok=True)
             raise PolicyUnavailable(
-                f"mode {mode!r}: {label}, the latest registered {kind} policy, cannot be "
+                f"mode {mode!r}: {label}, the promoted {kind} policy, cannot be "
                 f"fetched from the object store (key {key}): {exc}; register a good version "
                 f"with {_train_hint(kind)}") from exc
         return local
@@ -184,9 +189,9 @@ class PolicyResolver:
         except CheckpointError as exc:
             if fetched:
                 path.unlink(missing_ok=True)  # the next attempt fetches it again
-            where = "registered" if fetched else "shipped"
+            where = "promoted" if fetched else "shipped"
             raise PolicyUnavailable(
-                f"mode {mode!r}: {label}, the latest {where} {kind} policy, is unreadable: "
+                f"mode {mode!r}: {label}, the {where} {kind} policy, is unreadable: "
                 f"{exc}") from exc
         with self._lock:
             self._checked.add(fingerprint)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from storage.db import Database, get_latest_policy_version, register_policy_version
+from storage.db.releases import get_release, promote_version, record_refusal
 from storage.objectstore import ObjectStore
 
 SHIPPED = "shipped"
@@ -47,20 +48,27 @@ def _file_digest(path: Path) -> str:
 
 @dataclass(frozen=True)
 class RegisteredPolicy:
-    """What `register_checkpoint` did: the new version's label, id, key and parent label."""
+    """What `register_checkpoint` did: the new version's label, id, key and parent label, and
+    whether it was promoted (what new episodes run)."""
 
     label: str
     version_id: str
     checkpoint_key: str
     parent: str | None
+    promoted: bool = False
 
 
 def register_checkpoint(database: Database, store: ObjectStore, kind: str, path: Path,
-                        metrics: dict[str, Any] | None = None) -> RegisteredPolicy:
+                        metrics: dict[str, Any] | None = None, *, promote: bool = False,
+                        actor: str | None = None) -> RegisteredPolicy:
     """Upload the checkpoint at `path` and register it as the next version of `kind`.
 
     Its parent is the latest version registered before it (the lineage of retraining rounds);
-    `metrics` (the evaluation of the training run) are stored on the version row."""
+    `metrics` (the evaluation of the training run) are stored on the version row. Registered
+    is not yet run: sessions run a kind's *promoted* version (`storage.db.releases`), which
+    the retraining gate moves (`server.retraining.gate`). `promote` makes it the promoted
+    version at once (a person's `tandem train`), unless the kind is pinned: then the refusal
+    is recorded and the version stays registered only."""
     key = checkpoint_key(kind, path)
     if not store.exists(key):
         store.put_file(key, path)
@@ -68,8 +76,16 @@ def register_checkpoint(database: Database, store: ObjectStore, kind: str, path:
         parent = get_latest_policy_version(tx, kind)
         row = register_policy_version(tx, kind=kind, checkpoint_key=key, metrics=metrics,
                                       parent_id=None if parent is None else parent.id)
+        promoted = False
+        if promote:
+            if get_release(tx, kind, for_update=True).pinned:
+                record_refusal(tx, kind, row.id, actor=actor,
+                               reason=f"{kind} is pinned; registered without promoting")
+            else:
+                promote_version(tx, kind, row.id, actor=actor, reason="registered by hand")
+                promoted = True
         return RegisteredPolicy(row.label, str(row.id), key,
-                                None if parent is None else parent.label)
+                                None if parent is None else parent.label, promoted)
 
 
 def switcher_gate_refusal(evaluation: dict[str, Any], max_frame_error: float) -> str | None:

@@ -93,7 +93,8 @@ def test_an_autonomy_session_takes_over_and_hands_back_through_the_server(
         # fires, since this test is about the operator's hand-overs (the detectors have theirs).
         quiet = tmp_path / "task_pick_place.pt"
         store_threshold(task_checkpoint, quiet, 1e9, budget=0.0, seeds=[])
-        assert register_checkpoint(database, store, "task_pick_place", quiet).label == (
+        assert register_checkpoint(database, store, "task_pick_place", quiet,
+                                   promote=True).label == (
             "task_pick_place@1")
         created = create_session(server, mode="autonomy", seed=3)
         seen = asyncio.run(correct_once(server, created))

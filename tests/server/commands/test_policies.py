@@ -22,7 +22,7 @@ def test_list_shows_the_shipped_fallback_until_a_version_is_registered(tmp_path:
     database, store = open_server_storage(url, str(tmp_path / "store"))
     try:
         register_checkpoint(database, store, "switcher", default_checkpoint_path("switcher"),
-                            {"table_iii": {"default": {"abs_frame_error": 1.8}}})
+                            {"table_iii": {"default": {"abs_frame_error": 1.8}}}, promote=True)
     finally:
         database.close()
     assert tandem(["policies", "list", "--database-url", url]) == 0

@@ -1,4 +1,4 @@
-"""Which hand policy a new copilot session runs: the latest registered hand version, else the
+"""Which hand policy a new copilot session runs: the promoted hand version, else the
 shipped file; none for the force controller; a missing shipped file, or a registered version
 trained for another robot, refuses the session naming the file and how to make it."""
 
@@ -37,7 +37,7 @@ def test_copilot_runs_the_shipped_hand_policy_unless_one_is_registered(storage, 
     assert policies.hand.path == shipped / "hand.pt"
     assert (policies.grasp, policies.switcher) == (None, None)
     database, store = storage
-    register_checkpoint(database, store, "hand", default_checkpoint_path("hand"))
+    register_checkpoint(database, store, "hand", default_checkpoint_path("hand"), promote=True)
     registered = resolver(storage, tmp_path, shipped).for_mode("copilot", robot=ROBOT)
     assert registered.hand is not None and registered.hand.label == "hand@1"
 
@@ -64,7 +64,7 @@ def test_a_registered_hand_policy_for_another_robot_refuses_the_session(storage,
     database, store = storage
     other = tmp_path / "other.pt"
     save_hand_policy(other, HandGRU(input_dim=4, output_dim=2, hidden=4, robot="some_robot"))
-    register_checkpoint(database, store, "hand", other)
+    register_checkpoint(database, store, "hand", other, promote=True)
     with pytest.raises(PolicyUnavailable) as error:
         resolver(storage, tmp_path, tmp_path).for_mode("copilot", robot=ROBOT)
     message = str(error.value)

@@ -1,4 +1,4 @@
-"""Which task policy a new autonomy session runs: the latest registered ``task_<task>``
+"""Which task policy a new autonomy session runs: the promoted ``task_<task>``
 version, else the shipped ``task_<task>.pt``; a missing one, or one of another task or robot,
 refuses the session naming the file and ``tandem train policy --task ...``."""
 
@@ -37,7 +37,7 @@ def test_autonomy_runs_the_shipped_task_policy_unless_one_is_registered(
     assert policies.task.path == shipped / "task_pick_place.pt"
     assert (policies.grasp, policies.switcher, policies.hand) == (None, None, None)
     database, store = storage
-    register_checkpoint(database, store, "task_pick_place", task_checkpoint)
+    register_checkpoint(database, store, "task_pick_place", task_checkpoint, promote=True)
     registered = resolver(storage, tmp_path, shipped).for_mode("autonomy", robot=ROBOT,
                                                                task="pick_place")
     assert registered.task is not None and registered.task.label == "task_pick_place@1"
