@@ -1,0 +1,78 @@
+"""The promotion gate: a new task-policy version against the promoted one, on the same seeds.
+
+Both run autonomously (interventions off: no human, no detector hands over) on the fixed gate
+seeds (`RetrainSettings.gate_seeds`, never trained on), one episode per seed, as
+`tandem eval policy` runs them (`policies.task.evaluation`). The comparison is paired: the same
+seed gives both policies the same object, pose and goal, so the figures say on which seeds
+only one of them succeeded. The rule: promote if the candidate's success rate is at least the
+incumbent's minus the margin (`gate_margin`; 0: at least as good). Either way both sets of
+figures are kept (the job's result and the release history).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+RULE = "candidate success rate >= incumbent success rate - margin"
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class GateDecision:
+    promote: bool
+    reason: str
+    figures: dict[str, Any]
+
+
+def _side(label: str, outcomes: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    successes = sum(bool(o["success"]) for o in outcomes)
+    return {"label": label, "successes": successes, "episodes": len(outcomes),
+            "success_rate": successes / len(outcomes) if outcomes else 0.0,
+            "per_seed": [{"seed": o["seed"], "success": bool(o["success"]),
+                          "failure": o.get("failure"), "steps": o.get("steps")}
+                         for o in outcomes]}
+
+
+def decide(candidate_label: str, candidate: Sequence[dict[str, Any]], incumbent_label: str,
+           incumbent: Sequence[dict[str, Any]], margin: float) -> GateDecision:
+    """The rule applied to two sets of per-seed outcomes (``seed``, ``success``, ...) on the
+    same seeds."""
+    seeds_a = [o["seed"] for o in candidate]
+    seeds_b = [o["seed"] for o in incumbent]
+    if seeds_a != seeds_b or not seeds_a:
+        raise ValueError(f"a paired gate needs the same non-empty seeds on both sides; got "
+                         f"{seeds_a} and {seeds_b}")
+    new, old = _side(candidate_label, candidate), _side(incumbent_label, incumbent)
+    pairs = list(zip(candidate, incumbent, strict=True))
+    figures = {"rule": RULE, "margin": margin, "seeds": seeds_a, "candidate": new,
+               "incumbent": old,
+               "only_candidate": sum(bool(a["success"]) and not b["success"] for a, b in pairs),
+               "only_incumbent": sum(bool(b["success"]) and not a["success"] for a, b in pairs)}
+    promote = new["success_rate"] >= old["success_rate"] - margin - 1e-12
+    verdict = "at least as good as" if promote else "a regression from"
+    reason = (f"{candidate_label} {new['successes']}/{new['episodes']} vs {incumbent_label} "
+              f"{old['successes']}/{old['episodes']} on the gate seeds (margin {margin:g}): "
+              f"{verdict} the promoted version")
+    return GateDecision(promote, reason, figures)
+
+
+def run_gate(candidate_path: Path, candidate_label: str, incumbent_path: Path,
+             incumbent_label: str, *, task: str, robot: str, seeds: Sequence[int],
+             margin: float, max_steps: int, progress: Progress | None = None) -> GateDecision:
+    """Evaluate both checkpoints on `seeds` and apply the rule."""
+    from policies.runtime import limit_torch_threads
+    from policies.task.evaluation import evaluate_policy
+    from policies.task.policy import TaskPolicy
+
+    limit_torch_threads(1)
+    outcomes = []
+    for label, path in ((candidate_label, candidate_path), (incumbent_label, incumbent_path)):
+        policy = TaskPolicy.load(path, task, robot)
+        say = None if progress is None else (lambda text, who=label: progress(f"{who}: {text}"))
+        outcomes.append([r.as_dict() for r in evaluate_policy(policy, list(seeds), max_steps,
+                                                                progress=say)])
+    return decide(candidate_label, outcomes[0], incumbent_label, outcomes[1], margin)

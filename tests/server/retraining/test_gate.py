@@ -1,0 +1,42 @@
+"""The gate's rule on paired per-seed outcomes: at least as good (within the margin) promotes,
+a regression does not, and both sides' figures are kept either way."""
+
+from __future__ import annotations
+
+import pytest
+
+from server.retraining.gate import decide
+
+
+def outcomes(successes: list[int]) -> list[dict]:
+    return [{"seed": 23000 + i, "success": bool(s), "failure": None if s else "timeout",
+             "steps": 100} for i, s in enumerate(successes)]
+
+
+def test_at_least_as_good_promotes_and_a_regression_does_not() -> None:
+    better = decide("task_pick_place@2", outcomes([1, 1, 0, 1]), "task_pick_place@1",
+                    outcomes([1, 0, 0, 1]), margin=0.0)
+    assert better.promote and better.figures["only_candidate"] == 1
+    tie = decide("a@2", outcomes([0, 1]), "a@1", outcomes([1, 0]), margin=0.0)
+    assert tie.promote  # the same rate on the same seeds: at least as good
+
+    worse = decide("task_pick_place@3", outcomes([1, 0, 0, 0]), "task_pick_place@2",
+                   outcomes([1, 1, 0, 1]), margin=0.0)
+    assert not worse.promote and "a regression" in worse.reason
+    figures = worse.figures
+    assert figures["candidate"]["success_rate"] == 0.25
+    assert figures["incumbent"]["success_rate"] == 0.75
+    assert [s["success"] for s in figures["incumbent"]["per_seed"]] == [True, True, False, True]
+    assert figures["only_incumbent"] == 2 and figures["seeds"] == [23000, 23001, 23002, 23003]
+
+
+def test_the_margin_allows_a_small_drop() -> None:
+    assert decide("a@2", outcomes([1, 1, 1, 0]), "a@1", outcomes([1, 1, 1, 1]),
+                  margin=0.25).promote
+    assert not decide("a@2", outcomes([1, 1, 0, 0]), "a@1", outcomes([1, 1, 1, 1]),
+                      margin=0.25).promote
+
+
+def test_a_comparison_on_other_seeds_is_refused() -> None:
+    with pytest.raises(ValueError, match="same non-empty seeds"):
+        decide("a@2", outcomes([1]), "a@1", outcomes([1, 0]), margin=0.0)

@@ -1,0 +1,131 @@
+"""Retraining jobs in their own processes, through the scheduler a server runs: a job freezes,
+runs the command, gates and promotes; a job whose process is killed (-9) is marked failed and
+leaves the policy in place; a cancelled one is stopped; a dataset too small is a failure that
+says so. The command is `retrain_command.py`, a real small program with `tandem retrain`'s
+contract."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+from server.retraining.scheduler import RetrainScheduler, request_job
+from server.settings import RetrainSettings, TandemSettings
+from storage.db import Database, RetrainJob, upgrade_database
+from storage.db.releases import promoted_version
+from storage.db.retrain_jobs import get_job, request_cancel
+
+COMMAND = ["{python}", str(Path(__file__).with_name("retrain_command.py"))]
+KIND = "task_pick_place"
+
+
+@pytest.fixture
+def scheduler(tmp_path: Path) -> Iterator[RetrainScheduler]:
+    settings = TandemSettings(data_dir=tmp_path, retrain=RetrainSettings(
+        command=COMMAND, gate_seeds=[23000], gate_max_steps=5, poll_s=0.2))
+    assert settings.database_url is not None
+    upgrade_database(settings.database_url)
+    database = Database.open(settings.database_url)
+    scheduler = RetrainScheduler(settings, database)
+    try:
+        yield scheduler
+    finally:
+        scheduler.stop()
+        database.close()
+
+
+def job(scheduler: RetrainScheduler, job_id: uuid.UUID) -> RetrainJob:
+    with scheduler.database.read() as tx:
+        return get_job(tx, job_id)
+
+
+def tick_until(scheduler: RetrainScheduler, job_id: uuid.UUID,
+               done: Callable[[RetrainJob], bool], timeout: float = 120) -> RetrainJob:
+    deadline = time.monotonic() + timeout
+    while True:
+        scheduler.tick()
+        row = job(scheduler, job_id)
+        if done(row):
+            return row
+        assert time.monotonic() < deadline, (row.status, row.log_tail, row.error)
+        time.sleep(0.2)
+
+
+def finished(row: RetrainJob) -> bool:
+    return str(row.status) in ("succeeded", "failed", "cancelled")
+
+
+def in_command(row: RetrainJob) -> bool:
+    return "training on" in (row.progress_text or "")
+
+
+@pytest.mark.slow  # the gate loads two policies and builds a simulated workcell (~25-40 s)
+def test_a_job_freezes_retrains_gates_and_promotes(scheduler: RetrainScheduler) -> None:
+    queued = request_job(scheduler.database, "pick_place", requested_by="trent",
+                         config={"gate_max_steps": 5})
+    row = tick_until(scheduler, queued.id, finished, timeout=400)
+    assert str(row.status) == "succeeded", (row.error, row.log_tail)
+    assert row.promoted is True and row.dataset_id is not None
+    gate = row.result["gate"]
+    assert gate["seeds"] == [23000]
+    assert gate["candidate"]["label"] == "task_pick_place@1"
+    assert gate["incumbent"]["label"].startswith("task_pick_place@shipped")
+    assert "progress 2/2 retrain: registered task_pick_place@1" in row.log_tail
+    with scheduler.database.read() as tx:
+        current = promoted_version(tx, KIND)
+        assert current is not None and str(current.id) == row.result["policy_version_id"]
+
+
+def test_a_killed_job_process_is_failed_and_nothing_is_promoted(
+        scheduler: RetrainScheduler) -> None:
+    queued = request_job(scheduler.database, "pick_place", requested_by="trent",
+                         config={"retrain_args": ["--sleep", "60"]})
+    running = tick_until(scheduler, queued.id, in_command)
+    assert running.pid is not None and running.claimed_by == scheduler.claimant
+    os.kill(running.pid, signal.SIGKILL)
+    row = tick_until(scheduler, queued.id, finished)
+    assert str(row.status) == "failed" and "killed by signal 9" in (row.error or "")
+    with scheduler.database.read() as tx:
+        assert promoted_version(tx, KIND) is None  # still the shipped checkpoint
+
+
+def test_cancel_stops_a_running_job(scheduler: RetrainScheduler, tmp_path: Path) -> None:
+    marker = tmp_path / "ran"
+    queued = request_job(scheduler.database, "pick_place", requested_by="trent",
+                         config={"retrain_args": ["--sleep", "60", "--marker", str(marker)]})
+    tick_until(scheduler, queued.id, in_command)
+    with scheduler.database.transaction() as tx:
+        request_cancel(tx, queued.id)
+    row = tick_until(scheduler, queued.id, finished, timeout=30)
+    assert str(row.status) == "cancelled"
+    pid = int(marker.read_text().split()[0])  # the command itself is gone too
+    deadline = time.monotonic() + 10
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(pid)
+
+
+def test_a_dataset_too_small_fails_the_job_saying_so(scheduler: RetrainScheduler) -> None:
+    queued = request_job(scheduler.database, "pick_place", requested_by="trent",
+                         config={"retrain_args": ["--exit", "2"]})
+    row = tick_until(scheduler, queued.id, finished)
+    assert str(row.status) == "failed"
+    assert row.error is not None and row.error.startswith("dataset too small")
+    assert "has 0 episodes; needs 1" in row.error
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as stat:  # a zombie is gone for our purpose
+        return stat.read().split()[2] != "Z"
+
+
