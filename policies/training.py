@@ -9,7 +9,7 @@ so one seed reproduces a run.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -22,6 +22,9 @@ Progress = Callable[[str], None]
 # Sample indices of one batch -> its loss terms; the first entry is the one minimised, the
 # others are reported beside it (e.g. a CVAE's reconstruction and KL).
 BatchLosses = Callable[[np.ndarray], dict[str, torch.Tensor]]
+# Epoch number -> this process's batches of sample indices for that epoch: weighted sampling
+# (`policies.task.weighting`) and data-parallel shards (`policies.distributed`).
+EpochSampler = Callable[[int], Sequence[np.ndarray]]
 
 
 class LoopSettings(Protocol):
@@ -56,13 +59,15 @@ def train_epochs(
     progress: Progress | None = None,
     label: str = "train",
     progress_lines: int | None = None,
+    sampler: EpochSampler | None = None,
 ) -> dict[str, list[float]]:
     """Train `model` for `settings.epochs` over `n_samples` samples; returns each loss term's
     per-epoch mean (weighted by batch size), by name.
 
     `progress` gets a line ``[label] epoch e/E <term> <mean> ...`` every epoch, or about
     `progress_lines` lines over the run. The model is in train mode during the loop and left in
-    eval mode."""
+    eval mode. `sampler` replaces the epoch's shuffled batches (every sample once) with its own;
+    the loss history is then the mean over the samples it drew."""
     if n_samples < 1:
         raise DatasetError(f"[{label}] nothing to train on ({n_samples} samples)")
     if settings.epochs < 0 or settings.batch_size < 1:
@@ -78,10 +83,16 @@ def train_epochs(
     history: dict[str, list[float]] = {}
     model.train()
     for epoch in range(settings.epochs):
-        order = rng.permutation(n_samples)
+        if sampler is None:
+            order = rng.permutation(n_samples)
+            batches: Sequence[np.ndarray] = [order[start : start + settings.batch_size]
+                                             for start in range(0, n_samples, settings.batch_size)]
+        else:
+            batches = sampler(epoch)
         sums: dict[str, float] = {}
-        for start in range(0, n_samples, settings.batch_size):
-            idx = order[start : start + settings.batch_size]
+        drawn = 0
+        for idx in batches:
+            drawn += len(idx)
             terms = batch_losses(idx)
             if not terms:
                 raise PolicyConfigError(f"[{label}] the batch loss returned no terms")
@@ -93,7 +104,7 @@ def train_epochs(
                 sums[name] = sums.get(name, 0.0) + float(value.detach()) * len(idx)
         schedule.step()
         for name, total in sums.items():
-            history.setdefault(name, []).append(total / n_samples)
+            history.setdefault(name, []).append(total / max(drawn, 1))
         if progress is not None and (epoch + 1) % every == 0:
             progress(f"[{label}] epoch {epoch + 1}/{settings.epochs} {_describe(history)}")
     model.eval()

@@ -3,8 +3,9 @@ and the seed ranges kept apart (demonstrations, tuning, report)."""
 
 from __future__ import annotations
 
-TERMS = ("l1", "l2", "direction", "closure", "aux_pose", "parts")
-"""The loss terms of `policies.task.losses`, in `LossConfig`'s order."""
+TERMS = ("l1", "l2", "direction", "closure", "aux_pose", "parts", "dagger")
+"""The loss terms of `policies.task.losses`, in `LossConfig`'s order (``dagger`` is off unless
+given a weight: it needs a dataset version's proposals)."""
 
 RECORDED_SEEDS = (20000, 20029)
 """Seeds of the shipped checkpoint's recorded demonstrations (inclusive)."""

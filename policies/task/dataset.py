@@ -51,6 +51,12 @@ class Demonstration:
     object_id: str
     frames: list[TaskFrame]
     actions: np.ndarray  # (T, action_dim)
+    # Per step, for a dataset version (`policies.task.versioned`; None: every step a
+    # demonstration): the `policies.task.weighting.StepClass`, and the policy's proposal (the
+    # DAgger label, NaN where none was recorded or the step was not the human's).
+    classes: np.ndarray | None = None  # (T,) int8
+    proposals: np.ndarray | None = None  # (T, action_dim)
+    split_group: str | None = None  # demonstrations cut from one episode split together
 
     def __post_init__(self) -> None:
         if len(self.frames) != len(self.actions) or len(self.frames) < 1:
@@ -58,6 +64,11 @@ class Demonstration:
                                f"{len(self.actions)} actions")
         if not np.all(np.isfinite(self.actions)):
             raise DatasetError(f"{self.episode_id}: non-finite actions")
+        for name in ("classes", "proposals"):
+            value = getattr(self, name)
+            if value is not None and len(value) != len(self.actions):
+                raise DatasetError(f"{self.episode_id}: {len(value)} {name} for "
+                                   f"{len(self.actions)} steps")
 
     @property
     def n_steps(self) -> int:
@@ -75,6 +86,8 @@ class EpisodeArrays:
     chunks: np.ndarray  # (T, H, 6 + n_hand): end-effector motions, hand targets
     closed: np.ndarray  # (T,) float32 0/1
     aux: np.ndarray  # (T, X) float32
+    classes: np.ndarray | None = None  # (T,) int8 StepClass; None: all demonstrations
+    proposals: np.ndarray | None = None  # (T, 6 + n_hand) next-step proposal, NaN where none
 
     @property
     def n_steps(self) -> int:
@@ -143,6 +156,14 @@ def episode_arrays(demo: Demonstration, spec: InputSpec, arm: ArmSpace, chunk: i
     actions = demo.actions[keep]
     arm_base = np.stack([f.command_or_measured()[:spec.n_arm] for f in frames])
     final_ee = demo.frames[-1].ee_pose
+    proposals = None
+    if demo.proposals is not None:
+        # In the chunk's space (its first step), so a loss can compare it with the prediction.
+        raw = np.asarray(demo.proposals, dtype=np.float64)[keep]
+        known = np.all(np.isfinite(raw), axis=1)
+        filled = np.where(known[:, None], raw, actions)
+        proposals = action_chunks(filled, arm_base, arm, 1)[:, 0].astype(np.float32)
+        proposals[~known] = np.nan
     return EpisodeArrays(
         episode_id=demo.episode_id,
         vectors=np.stack(vectors).astype(np.float32),
@@ -150,6 +171,8 @@ def episode_arrays(demo: Demonstration, spec: InputSpec, arm: ArmSpace, chunk: i
         chunks=action_chunks(actions, arm_base, arm, chunk).astype(np.float32),
         closed=is_closed(arm.spec, actions[:, spec.n_arm:]).astype(np.float32),
         aux=np.stack([_aux_target(f, spec, final_ee) for f in frames]).astype(np.float32),
+        classes=None if demo.classes is None else np.asarray(demo.classes, np.int8)[keep],
+        proposals=proposals,
     )
 
 
@@ -163,6 +186,8 @@ class Samples:
     closed: np.ndarray  # (S,)
     aux: np.ndarray  # (S, X)
     episode: np.ndarray  # (S,) index of the sample's episode (for bootstrap weights)
+    classes: np.ndarray | None = None  # (S,) int8 StepClass (None: all demonstrations)
+    proposals: np.ndarray | None = None  # (S, 6 + n_hand), NaN rows where none
 
     @property
     def n(self) -> int:
@@ -184,7 +209,24 @@ def stack_samples(episodes: Sequence[EpisodeArrays]) -> Samples:
         closed=np.concatenate([e.closed for e in episodes]),
         aux=np.concatenate([e.aux for e in episodes]),
         episode=np.concatenate([np.full(e.n_steps, i) for i, e in enumerate(episodes)]),
+        classes=_stacked_classes(episodes),
+        proposals=_stacked_proposals(episodes),
     )
+
+
+def _stacked_classes(episodes: Sequence[EpisodeArrays]) -> np.ndarray | None:
+    if all(e.classes is None for e in episodes):
+        return None
+    return np.concatenate([np.zeros(e.n_steps, np.int8) if e.classes is None else e.classes
+                           for e in episodes])
+
+
+def _stacked_proposals(episodes: Sequence[EpisodeArrays]) -> np.ndarray | None:
+    if all(e.proposals is None for e in episodes):
+        return None
+    width = episodes[0].chunks.shape[-1]
+    return np.concatenate([np.full((e.n_steps, width), np.nan, np.float32)
+                           if e.proposals is None else e.proposals for e in episodes])
 
 
 def split_demonstrations(demos: Sequence[Demonstration],
@@ -194,11 +236,17 @@ def split_demonstrations(demos: Sequence[Demonstration],
     demonstration alone is all train (a smoke run has nothing to hold out)."""
     if not 0.0 <= held_out_fraction < 1.0:
         raise DatasetError(f"held-out fraction must be in [0, 1), got {held_out_fraction}")
-    ordered = sorted(demos, key=lambda d: _split_key(d.episode_id))
-    n_held = min(round(held_out_fraction * len(ordered)), len(ordered) - 1)
-    if held_out_fraction > 0 and len(ordered) >= 2:
+    # By group: the demonstrations cut from one episode (a dataset version's corrective
+    # segments) go to one side together, so no held-out step has a neighbour in training.
+    groups = sorted({d.split_group or d.episode_id for d in demos}, key=_split_key)
+    n_held = min(round(held_out_fraction * len(groups)), len(groups) - 1)
+    if held_out_fraction > 0 and len(groups) >= 2:
         n_held = max(n_held, 1)
-    return ordered[n_held:], ordered[:n_held]
+    held = set(groups[:n_held])
+    ordered = sorted(demos, key=lambda d: (_split_key(d.split_group or d.episode_id),
+                                           d.episode_id))
+    return ([d for d in ordered if (d.split_group or d.episode_id) not in held],
+            [d for d in ordered if (d.split_group or d.episode_id) in held])
 
 
 def _split_key(episode_id: str) -> float:

@@ -15,7 +15,13 @@ in the outputs' standard units unless its unit matters:
   label of `policies.task.closure`;
 - ``aux_pose``: squared error of the auxiliary pose head (the seed's eq. 9);
 - ``parts``: the enhancement's arm and hand heads, L1 + L2 on their own parts of the chunk
-  (DexGrasp Copilot's eq. 5-6); a plain network has no such heads and the term is 0.
+  (DexGrasp Copilot's eq. 5-6); a plain network has no such heads and the term is 0;
+- ``dagger`` (off by default): on a human step whose recording holds the policy's proposal (the
+  DAgger label: what the policy that ran would have done there), a hinge that the new
+  prediction's next step be at least as close (L1, standard units) to the human's action as
+  that proposal was: ``max(0, |pred - human| - |proposal - human|)``. Where the old policy
+  already agreed with the human it asks nothing; where the human corrected it, the prediction
+  is pushed past the old policy's mistake. 0 on steps without a proposal.
 
 A weight of 0 switches a term off (`LossConfig.without`).
 """
@@ -47,6 +53,7 @@ class LossConfig:
     closure: float = 0.2
     aux_pose: float = 0.2
     parts: float = 0.5
+    dagger: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -76,6 +83,8 @@ class Targets:
     arm_motion: torch.Tensor  # (B, H, 3) end-effector translation, m
     closed: torch.Tensor  # (B,) 0/1
     aux: torch.Tensor  # (B, X) standardised
+    proposal: torch.Tensor | None = None  # (B, A) standardised next-step proposal, 0 where none
+    has_proposal: torch.Tensor | None = None  # (B,) 0/1
 
 
 def l1_term(prediction: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -104,10 +113,20 @@ def closure_term(logit: torch.Tensor, closed: torch.Tensor) -> torch.Tensor:
 def parts_term(output: MemberOutput, chunk: torch.Tensor) -> torch.Tensor:
     """(B,) L1 + L2 of the enhancement's arm and hand heads (0 without them)."""
     if output.arm_part is None or output.hand_part is None:
-        return torch.zeros(chunk.shape[0])
+        return torch.zeros(chunk.shape[0], device=chunk.device)
     arm, hand = chunk[..., :MOTION_DIM], chunk[..., MOTION_DIM:]
     return (l1_term(output.arm_part, arm) + l2_term(output.arm_part, arm)
             + l1_term(output.hand_part, hand) + l2_term(output.hand_part, hand))
+
+
+def dagger_term(output: MemberOutput, targets: Targets) -> torch.Tensor:
+    """(B,) the hinge of the prediction's next-step L1 error over the proposal's (0 without)."""
+    if targets.proposal is None or targets.has_proposal is None:
+        return torch.zeros(output.chunk.shape[0], device=output.chunk.device)
+    human = targets.chunk[:, 0]
+    mine = (output.chunk[:, 0] - human).abs().mean(dim=-1)
+    theirs = (targets.proposal - human).abs().mean(dim=-1)
+    return torch.relu(mine - theirs) * targets.has_proposal
 
 
 def per_sample_terms(output: MemberOutput, targets: Targets, predicted_motion: torch.Tensor,
@@ -121,6 +140,7 @@ def per_sample_terms(output: MemberOutput, targets: Targets, predicted_motion: t
         "closure": lambda: closure_term(output.closure, targets.closed),
         "aux_pose": lambda: l2_term(output.aux, targets.aux),
         "parts": lambda: parts_term(output, targets.chunk),
+        "dagger": lambda: dagger_term(output, targets),
     }
     return {term: compute[term]() for term in config.active()}
 

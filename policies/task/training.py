@@ -14,6 +14,7 @@ predicted and the demonstrated translation, the closure accuracy and the members
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -22,6 +23,7 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
+from policies.distributed import Parallel
 from policies.errors import DatasetError
 from policies.runtime import limit_torch_threads
 from policies.task.arm_space import MOTION_DIM, ArmSpace
@@ -37,7 +39,13 @@ from policies.task.dataset import (
 from policies.task.features import InputSpec, ObjectInput, input_spec_for
 from policies.task.losses import STILL_M, LossConfig, Targets, per_sample_terms, weighted_total
 from policies.task.model import NetConfig, TaskEnsemble
-from policies.training import Progress, seeded_generator, train_epochs
+from policies.task.weighting import (
+    Weighting,
+    mass_by_class,
+    sampling_weights,
+    steps_by_class,
+)
+from policies.training import EpochSampler, Progress, seeded_generator, train_epochs
 from sim.robots.specs import get_robot_spec
 
 
@@ -58,6 +66,7 @@ class TaskTrainConfig:
     bootstrap: bool = True
     input_noise: float = 0.3  # std of Gaussian noise on the input vector, in its standard units
     held_out_fraction: float = 0.2
+    weighting: Weighting = "uniform"  # how steps are sampled (`policies.task.weighting`)
 
 
 @dataclass(frozen=True)
@@ -73,15 +82,48 @@ class TaskTrainReport:
     held_out: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
     config: dict[str, Any] = field(default_factory=dict)
+    sampling: dict[str, Any] = field(default_factory=dict)  # steps and sampling mass by class
+    init: str = "scratch"  # or "fine-tune": from a trained ensemble's weights and statistics
+    processes: int = 1  # data-parallel processes (`policies.distributed`)
 
 
-def _targets(samples: Samples, idx: np.ndarray, ensemble: TaskEnsemble) -> Targets:
-    chunk = torch.from_numpy(samples.chunks[idx])
+def _targets(samples: Samples, idx: np.ndarray, ensemble: TaskEnsemble,
+             device: torch.device | str = "cpu") -> Targets:
+    chunk = torch.from_numpy(samples.chunks[idx]).to(device)
+    proposal = has = None
+    if samples.proposals is not None:
+        raw = samples.proposals[idx]
+        known = np.all(np.isfinite(raw), axis=1)
+        proposal = (torch.from_numpy(np.where(known[:, None], raw, 0.0).astype(np.float32))
+                    .to(device) - ensemble.output_mean) / ensemble.output_std
+        has = torch.from_numpy(known.astype(np.float32)).to(device)
     return Targets(
         chunk=(chunk - ensemble.output_mean) / ensemble.output_std,
         arm_motion=chunk[..., :3],
-        closed=torch.from_numpy(samples.closed[idx]),
-        aux=(torch.from_numpy(samples.aux[idx]) - ensemble.aux_mean) / ensemble.aux_std)
+        closed=torch.from_numpy(samples.closed[idx]).to(device),
+        aux=(torch.from_numpy(samples.aux[idx]).to(device) - ensemble.aux_mean)
+        / ensemble.aux_std,
+        proposal=proposal, has_proposal=has)
+
+
+def epoch_sampler(n: int, probabilities: np.ndarray | None, batch_size: int, seed: int,
+                  parallel: Parallel) -> EpochSampler | None:
+    """Each epoch's batches for this process: `n` draws by `probabilities` (with replacement),
+    or a permutation of the `n` samples when None; global batches of `batch_size`, each split
+    across the processes. None where the shared loop's own shuffle does the same (one process,
+    no weights). Its generator is seeded by (seed, epoch) alone, so every process draws the
+    same global batches however much randomness its own loss used."""
+    if probabilities is None and not parallel.distributed:
+        return None
+
+    def batches(epoch: int) -> list[np.ndarray]:
+        rng = np.random.default_rng([seed, 1, epoch])
+        order = (rng.permutation(n) if probabilities is None
+                 else rng.choice(n, size=n, replace=True, p=probabilities))
+        return [parallel.shard(order[start:start + batch_size])
+                for start in range(0, n, batch_size)]
+
+    return batches
 
 
 def _bootstrap_weights(n_members: int, n_episodes: int, enabled: bool,
@@ -105,9 +147,22 @@ def build_arrays(demos: Sequence[Demonstration], spec: InputSpec, arm: ArmSpace,
 
 def train_task_policy(demos: Sequence[Demonstration], task: str, robot: str,
                       config: TaskTrainConfig = TaskTrainConfig(),
-                      progress: Progress | None = None) -> tuple[TaskEnsemble, TaskTrainReport]:
-    """Train an ensemble on `demos`' train split; report on its held-out split."""
+                      progress: Progress | None = None, *, init: TaskEnsemble | None = None,
+                      parallel: Parallel | None = None) -> tuple[TaskEnsemble, TaskTrainReport]:
+    """Train an ensemble on `demos`' train split; report on its held-out split.
+
+    `init`: fine-tune that ensemble (a copy: its network, inputs and data statistics, which
+    stay as they were so its weights keep their meaning) instead of a new one. `parallel`:
+    this process's share of a data-parallel run (`policies.distributed`); every process must
+    call this with the same demonstrations and config. The ensemble comes back on the CPU."""
     limit_torch_threads(config.threads)
+    parallel = parallel or Parallel()
+    if init is not None:
+        if (init.task, init.robot) != (task, robot):
+            raise DatasetError(f"cannot fine-tune a {init.task} policy for {init.robot} into a "
+                               f"{task} policy for {robot}")
+        config = replace(config, net=init.net, object_input=init.spec.object_input,
+                         n_points=init.spec.n_points)
     if not config.net.enhance:  # a plain network has no part heads to train
         config = replace(config, losses=config.losses.without("parts"))
     rng = seeded_generator(config.seed)
@@ -116,29 +171,48 @@ def train_task_policy(demos: Sequence[Demonstration], task: str, robot: str,
         raise DatasetError(f"no {task} demonstrations to train on")
     robot_spec = get_robot_spec(robot)
     train, held = split_demonstrations(demos, config.held_out_fraction)
-    spec = input_spec_for([f for d in train for f in d.frames], len(robot_spec.arm_joint_names),
-                          len(robot_spec.hand_joint_names), config.object_input, config.n_points)
+    spec = init.spec if init is not None else input_spec_for(
+        [f for d in train for f in d.frames], len(robot_spec.arm_joint_names),
+        len(robot_spec.hand_joint_names), config.object_input, config.n_points)
     arm = ArmSpace(robot)
     train_arrays = build_arrays(train, spec, arm, config.net.chunk, config.seed)
     held_arrays = build_arrays(held, spec, arm, config.net.chunk, config.seed)
     if not train_arrays:
         raise DatasetError(f"none of the {len(train)} training demonstrations has a usable step")
     samples = stack_samples(train_arrays)
-    ensemble = TaskEnsemble(task, robot, spec, aux_dim(spec), config.net)
-    ensemble.fit_normalization(samples)
-    vectors, clouds = ensemble.inputs(samples.vectors, samples.clouds)
+    if init is not None:
+        ensemble = copy.deepcopy(init)
+    else:
+        ensemble = TaskEnsemble(task, robot, spec, aux_dim(spec), config.net)
+        ensemble.fit_normalization(samples)
+    device = torch.device(parallel.device)
+    ensemble.to(device)
+    vectors, clouds = ensemble.inputs(torch.from_numpy(samples.vectors).to(device),
+                                      None if samples.clouds is None
+                                      else torch.from_numpy(samples.clouds).to(device))
     weights = torch.from_numpy(_bootstrap_weights(config.net.members, len(train_arrays),
-                                                  config.bootstrap, rng)[:, samples.episode])
+                                                  config.bootstrap, rng)[:, samples.episode]
+                               ).to(device)
     move_std, move_mean = ensemble.output_std[:3], ensemble.output_mean[:3]
+    classes = (samples.classes if samples.classes is not None
+               else np.zeros(samples.n, np.int8))
+    probabilities = sampling_weights(classes, config.weighting)
+    uniform = bool(np.allclose(probabilities, 1.0 / samples.n))
+    sampler = epoch_sampler(samples.n, None if uniform else probabilities, config.batch_size,
+                            config.seed, parallel)
+    losses = config.losses
+    idle_heads = losses.closure == 0 or losses.aux_pose == 0 or (config.net.enhance
+                                                                 and losses.parts == 0)
+    model = parallel.wrap(ensemble, unused_parameters=idle_heads)
 
     def batch_losses(idx: np.ndarray) -> dict[str, torch.Tensor]:
-        targets = _targets(samples, idx, ensemble)
+        targets = _targets(samples, idx, ensemble, device)
         batch = vectors[idx]
         if config.input_noise > 0:  # a regulariser: nearby states, the same action
             batch = batch + config.input_noise * torch.from_numpy(
-                rng.standard_normal(batch.shape).astype(np.float32))
-        outputs = ensemble(batch, None if clouds is None else clouds[idx])
-        total = torch.zeros(())
+                rng.standard_normal(tuple(batch.shape)).astype(np.float32)).to(device)
+        outputs = model(batch, None if clouds is None else clouds[idx])
+        total = torch.zeros((), device=device)
         sums: dict[str, torch.Tensor] = {}
         for k, output in enumerate(outputs):
             motion = output.chunk[..., :3] * move_std + move_mean
@@ -148,18 +222,25 @@ def train_task_policy(demos: Sequence[Demonstration], task: str, robot: str,
             total = total + (weighted_total(terms, config.losses) * w).sum() / scale
             for name, values in terms.items():
                 term = (values.detach() * w).sum() / scale
-                sums[name] = sums.get(name, torch.zeros(())) + term
+                sums[name] = sums.get(name, torch.zeros((), device=device)) + term
         n = len(outputs)
         return {"loss": total / n, **{name: value / n for name, value in sums.items()}}
 
-    history = train_epochs(ensemble, samples.n, batch_losses, config, rng, progress, "policy",
-                           progress_lines=10)
+    history = train_epochs(model, samples.n, batch_losses, config, rng, progress, "policy",
+                           progress_lines=10, sampler=sampler)
+    ensemble.to("cpu")
+    ensemble.eval()
     held_metrics = held_out_metrics(ensemble, stack_samples(held_arrays)) if held_arrays else {}
     report = TaskTrainReport(
         n_train=len(train_arrays), n_held_out=len(held_arrays), train_steps=samples.n,
         held_out_steps=int(sum(a.n_steps for a in held_arrays)), object_input=spec.object_input,
         epoch_losses=history, held_out=held_metrics, seconds=time.perf_counter() - started,
-        config=asdict(config))
+        config=asdict(config),
+        sampling={"weighting": config.weighting, "steps": steps_by_class(classes),
+                  "mass": mass_by_class(probabilities, classes),
+                  "with_proposal": int(np.sum(np.all(np.isfinite(samples.proposals), axis=1)))
+                  if samples.proposals is not None else 0},
+        init="scratch" if init is None else "fine-tune", processes=parallel.world_size)
     return ensemble, report
 
 

@@ -64,7 +64,7 @@ def test_switched_off_terms_are_not_computed_and_weights_add_up() -> None:
     output = _output(True)
     motion = torch.full((2, 1, 3), 0.01)
     everything = per_sample_terms(output, targets, motion, LossConfig())
-    assert set(everything) == set(TERMS)
+    assert set(everything) == set(TERMS) - {"dagger"}  # off unless given a weight
     config = LossConfig().without("direction", "aux_pose")
     terms = per_sample_terms(output, targets, motion, config)
     assert set(terms) == {"l1", "l2", "closure", "parts"}
