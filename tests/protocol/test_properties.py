@@ -56,12 +56,13 @@ from protocol.messages import (
     Intent,
     Ping,
     Pong,
+    Rewind,
     State,
     Welcome,
 )
 
 CLIENT_MODELS: tuple[type[BaseModel], ...] = (Hello, DeviceInfo, ControllerInput, HandInput,
-                                               Intent, Ping)
+                                               Intent, Rewind, Ping)
 SERVER_MODELS: tuple[type[BaseModel], ...] = (Welcome, State, Event, ErrorMessage, Pong)
 MODELS = CLIENT_MODELS + SERVER_MODELS
 
@@ -380,6 +381,7 @@ def test_a_field_of_the_wrong_type_is_invalid_in_both_encodings(message: BaseMod
     (ControllerInput, "grip", True), (ControllerInput, "trigger", "0.5"),
     (Hello, "v", "1"), (Hello, "v", True), (Hello, "binary", 1), (Hello, "binary", "true"),
     (HandInput, "confidence", False), (Intent, "intent", 1), (DeviceInfo, "rate_hz", "30"),
+    (Rewind, "seconds", "1"), (Rewind, "seconds", True), (Rewind, "episode", 1.0),
 ])
 def test_the_reviewed_coercions_are_refused(model: type[BaseModel], field: str, value: Any
                                             ) -> None:
@@ -388,6 +390,7 @@ def test_the_reviewed_coercions_are_refused(model: type[BaseModel], field: str, 
             HandInput: HandInput(seq=1, t=0.0, wrist=Pose(p=[0, 0, 0]),
                                  keypoints=[[0.0, 0.0, 0.0]] * 21),
             Intent: Intent(seq=1, t=0.0, intent="reset"),
+            Rewind: Rewind(seq=1, t=0.0, seconds=2.0),
             DeviceInfo: DeviceInfo(seq=1, t=0.0, kind="sim")}[model]
     for frame in _json_and_kind0({**_dump(base), field: value}):
         _raises(frame, ValidationFailed, "invalid")

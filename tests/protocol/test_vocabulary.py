@@ -128,7 +128,7 @@ def test_the_documented_wire_events_are_event_kinds() -> None:
     documented = re.findall(r"^\| `([a-z_.]+)` \|", table, flags=re.MULTILINE)
     assert documented and {EventKind(kind) for kind in documented} == {
         EventKind.EPISODE_START, EventKind.EPISODE_END, EventKind.CONTROL, EventKind.DEVICE,
-        EventKind.RECORDING_CLOSED, EventKind.TAKEOVER, EventKind.SESSION_END}
+        EventKind.RECORDING_CLOSED, EventKind.TAKEOVER, EventKind.REWIND, EventKind.SESSION_END}
     event = Event(seq=0, t=0.0, kind=EventKind.CONTROL, data={"source": "human"})
     assert '"kind":"control"' in encode_json(event)
 

@@ -47,30 +47,40 @@ class Plan:
 
 @dataclass
 class Storage:
-    """A SQLite index and local object store under `root`."""
+    """An index (SQLite under `root` unless `url` names another) and an object store (a local
+    directory under `root` unless `store_url` names another, e.g. S3)."""
 
     root: Path
     url: str = ""
-    store_dir: Path = field(default_factory=Path)
+    store_url: str = ""
     episode_ids: list[str] = field(default_factory=list)
     seed: int = 0
 
     def __post_init__(self) -> None:
         from storage.db import sqlite_url_for, upgrade_database
 
-        self.url = sqlite_url_for(self.root)
+        self.url = self.url or sqlite_url_for(self.root)
         upgrade_database(self.url)
-        self.store_dir = self.root / "store"
+        self.store_url = self.store_url or str(self.root / "store")
+
+    @property
+    def store_dir(self) -> Path:
+        """The local store's directory (a local store only)."""
+        return Path(self.store_url)
+
+    def args(self) -> list[str]:
+        """The command-line flags that name this storage."""
+        return ["--database-url", self.url, "--object-store-url", self.store_url]
 
     def record(self, *plans: Plan) -> list[str]:
         """Record and index one episode per plan (each in a session of its own); their ids."""
         from storage.db import Database, create_episode, create_session, finish_episode
         from storage.db.operators import ensure_operator
-        from storage.objectstore import LocalObjectStore
+        from storage.objectstore import open_object_store
         from storage.reconcile import reconcile_episode
         from storage.recording.provenance import read_provenance
 
-        database, store = Database.open(self.url), LocalObjectStore(self.store_dir)
+        database, store = Database.open(self.url), open_object_store(self.store_url)
         ids = []
         try:
             for plan in plans:
@@ -85,7 +95,7 @@ class Storage:
                     episode_id = str(episode.id)
                 path = self.root / f"{episode_id}.mcap"
                 meta = dataclasses.replace(synthetic_meta(episode_id, control_hz=20.0),
-                                           mode=plan.mode,
+                                           mode=plan.mode, reset_options={"object_id": "cube"},
                                            joint_names=list(SPEC.action_joint_names))
                 steps = _write(path, meta, plan, rng)
                 key = f"recordings/{episode_id}.mcap"
@@ -115,6 +125,8 @@ def _write(path: Path, meta: object, plan: Plan, rng: np.random.Generator) -> in
             for _ in range(count):
                 record = synthetic_step(step, rng, joints=len(SPEC.action_joint_names),
                                         points=64, env_state=False, control=controls[who])
+                # the pick_place scene's fixture, so the shipped policy's inputs are all there
+                record.object_poses["box"] = np.array([0.5, 0.1, 0.0, 1, 0, 0, 0], np.float32)
                 recorder.write(record)
                 step += 1
             previous = who

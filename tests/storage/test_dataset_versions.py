@@ -12,7 +12,7 @@ from storage.dataset_versions import DatasetSpec, freeze_dataset, included_range
 from storage.db import Database
 from storage.db.datasets import dataset_episode_ids, resolve_dataset
 from storage.errors import InvalidValueError, NotFoundError
-from storage.objectstore import LocalObjectStore
+from storage.objectstore import open_object_store
 from tests.storage.autonomy_recordings import Plan, Storage
 
 SPEC = DatasetSpec(task="pick_place", robot="xarm7_ability")
@@ -23,7 +23,7 @@ FAILED = Plan(status="failed", runs=((2, "hold"), (20, "policy"), (12, "correcti
 def _freeze(storage: Storage, spec: DatasetSpec = SPEC, name: str | None = None):
     database = Database.open(storage.url)
     try:
-        return freeze_dataset(database, LocalObjectStore(storage.store_dir), spec, name)
+        return freeze_dataset(database, open_object_store(storage.store_url), spec, name)
     finally:
         database.close()
 

@@ -208,6 +208,8 @@ REQUESTS: dict[RouteKey, Request] = {
     ("POST", "/api/v1/sessions/{session_id}/pause"): alice("POST", "/pause"),
     ("POST", "/api/v1/sessions/{session_id}/reset"): lambda world, column: Call(
         "POST", f"/api/v1/sessions/{world.session['id']}/reset", json={}),
+    ("POST", "/api/v1/sessions/{session_id}/rewind"): lambda world, column: Call(
+        "POST", f"/api/v1/sessions/{world.session['id']}/rewind", json={"seconds": 0.5}),
     ("GET", "/api/v1/episodes"): fixed("GET", "/api/v1/episodes"),
     ("GET", "/api/v1/episodes/{episode_id}"): her_episode(),
     ("GET", "/api/v1/episodes/{episode_id}/events"): her_episode("/events"),

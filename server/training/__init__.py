@@ -1,0 +1,1 @@
+"""Training jobs the server runs as commands: `retrain` (a task policy from a dataset version)."""
