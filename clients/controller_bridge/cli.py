@@ -16,7 +16,7 @@ import asyncio
 import logging
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from clients.controller_bridge.calibration import CalibrationStore, DeviceKey, PoseCalibration
 from clients.controller_bridge.device import InputDevice
@@ -29,9 +29,11 @@ from clients.controller_bridge.keyboard import KeyboardDevice
 from clients.controller_bridge.runtime import BridgeOptions, run_controller_bridge
 from clients.controller_bridge.spacemouse import (
     EvdevSpaceMouse,
+    SpaceMouseDevice,
     SpaceMouseMapping,
     measure_rest_bias,
 )
+from clients.controller_bridge.spacenavd import SpacenavdSpaceMouse
 from clients.session.errors import ClientError
 
 REST_BIAS_SAMPLES = 60
@@ -59,32 +61,39 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+CANDIDATES: dict[str, tuple[Callable[[], InputDevice], ...]] = {
+    # spacenavd first: while it runs it has grabbed the device, and its socket is the way in.
+    "spacemouse": (SpacenavdSpaceMouse, EvdevSpaceMouse),
+    "gamepad": (PygameGamepad,),
+    "keyboard": (KeyboardDevice,),
+}
+
+
 def pick_device(name: str) -> InputDevice:
     """The device named, or for ``auto`` the first that opens (SpaceMouse, gamepad, keyboard)."""
-    candidates = {"spacemouse": EvdevSpaceMouse, "gamepad": PygameGamepad,
-                  "keyboard": KeyboardDevice}
-    order = list(candidates) if name == "auto" else [name]
+    order = list(CANDIDATES) if name == "auto" else [name]
     reasons: list[str] = []
     for kind in order:
-        device = candidates[kind]()
-        try:
-            device.open()
-            return device
-        except DeviceUnavailable as exc:
-            reasons.append(str(exc))
+        for make in CANDIDATES[kind]:
+            device = make()
+            try:
+                device.open()
+                return device
+            except DeviceUnavailable as exc:
+                reasons.append(str(exc))
     raise DeviceUnavailable("no usable device: " + "; ".join(reasons))
 
 
 def configure(device: InputDevice, calibration: PoseCalibration) -> None:
     """Hand the calibration's per-device offsets to the device's mapping."""
     offsets = calibration.offsets
-    if isinstance(device, EvdevSpaceMouse):
+    if isinstance(device, SpaceMouseDevice):
         device.mapping = SpaceMouseMapping.from_offsets(offsets)
     elif isinstance(device, PygameGamepad):
         device.configure(offsets)
 
 
-async def measure_spacemouse_bias(device: EvdevSpaceMouse) -> list[float]:
+async def measure_spacemouse_bias(device: SpaceMouseDevice) -> list[float]:
     readings = []
     for _ in range(REST_BIAS_SAMPLES):
         readings.append(device.read_state().raw)
@@ -106,7 +115,7 @@ async def calibrated(args: argparse.Namespace, device: InputDevice) -> PoseCalib
         calibration = saved or calibration
         if args.scale is not None and args.scale != calibration.scale:
             calibration, changed = calibration.with_changes(scale=args.scale), True
-        if args.calibrate and isinstance(device, EvdevSpaceMouse):
+        if args.calibrate and isinstance(device, SpaceMouseDevice):
             print("measuring the SpaceMouse rest bias: do not touch the cap...", file=sys.stderr)
             offsets = {**calibration.offsets, "bias": await measure_spacemouse_bias(device)}
             calibration, changed = calibration.with_changes(offsets=offsets), True

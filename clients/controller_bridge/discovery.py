@@ -46,24 +46,44 @@ def find_gamepads() -> list[Finding]:
         pygame.joystick.quit()
 
 
+def find_spacenavd(path: str | None = None) -> list[Finding]:
+    """spacenavd's socket, if the daemon runs (the bridge then reads the SpaceMouse through it)."""
+    from clients.controller_bridge.spacemouse import SPNAV_SOCKET
+
+    path = path or SPNAV_SOCKET
+    if os.path.exists(path):
+        return [Finding("spacemouse", True, f"through spacenavd ({path})")]
+    return []
+
+
 def find_spacemice() -> list[Finding]:
+    via_daemon = find_spacenavd()
     try:
         import evdev
     except ImportError:
-        return [Finding("spacemouse", False, "python-evdev is not installed "
-                        "(pip install 'tandem-controller-bridge[spacemouse]'; Linux only)")]
-    from clients.controller_bridge.spacemouse import is_spacemouse
+        return via_daemon or [Finding("spacemouse", False, "python-evdev is not installed "
+                                      "(pip install 'tandem-controller-bridge[spacemouse]'; "
+                                      "Linux only), and spacenavd is not running")]
+    from clients.controller_bridge.spacemouse import grabbed_by_another, is_spacemouse
 
     paths = list(evdev.list_devices())
-    found: list[Finding] = []
+    found: list[Finding] = list(via_daemon)
     for path in paths:
         try:
             device = evdev.InputDevice(path)
         except OSError:
             continue
-        if is_spacemouse(device.name):
-            found.append(Finding("spacemouse", True, f"{device.name} at {path}"))
-        device.close()
+        try:
+            if is_spacemouse(device.name):
+                grabbed = grabbed_by_another(device)
+                note = " (grabbed by another program, spacenavd?: no events reach a direct " \
+                       "reader)" if grabbed else ""
+                found.append(Finding("spacemouse", not grabbed or bool(via_daemon),
+                                     f"{device.name} at {path}{note}"))
+        except OSError:
+            pass
+        finally:
+            device.close()
     if found:
         return found
     if not paths:

@@ -11,13 +11,18 @@ calibration's ``offsets["axis_signs"]`` (six ±1) flips axes for models that dif
 
 Buttons: left = close/open the hand (toggle), right = request grasp.
 
-Reader: python-evdev (Linux; ``pip install 'tandem-controller-bridge[spacemouse]'``), imported
-only when the device is opened; the user needs read access to ``/dev/input/event*``.
+Readers: python-evdev (`EvdevSpaceMouse`; Linux, ``pip install
+'tandem-controller-bridge[spacemouse]'``), imported only when the device is opened, which needs
+read access to ``/dev/input/event*`` and a device no other program has grabbed; or spacenavd's
+socket (`clients.controller_bridge.spacenavd`), which is the way in while spacenavd runs, since
+spacenavd grabs the device by default. A grabbed device is detected at open and said so.
 """
 
 from __future__ import annotations
 
+import errno
 import time
+from abc import abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,6 +41,9 @@ SPACEMOUSE_NAME_HINTS = ("3dconnexion", "spacemouse", "spacenavigator", "space n
 DEVICE_TO_BASE = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 _REL_CODES = range(6)  # REL_X, REL_Y, REL_Z, REL_RX, REL_RY, REL_RZ (also ABS_X..ABS_RZ)
 _BUTTON_CODES = {256: "left", 257: "right"}  # BTN_0, BTN_1
+SPNAV_SOCKET = "/var/run/spnav.sock"
+"""Where spacenavd listens for its clients (its compiled-in default)."""
+EV_KEY, EV_REL, EV_ABS = 1, 2, 3  # linux/input-event-codes.h (what evdev.ecodes holds)
 STALE_AXIS_S = 0.1
 """A relative axis that reported nothing for this long reads as released (the kernel repeats
 REL events only while the cap is deflected)."""
@@ -101,12 +109,53 @@ def is_spacemouse(name: str) -> bool:
     return any(hint in lowered for hint in SPACEMOUSE_NAME_HINTS)
 
 
-class EvdevSpaceMouse(InputDevice):
+class SpaceMouseDevice(InputDevice):
+    """What every SpaceMouse reader shares: raw cap readings (`read_state`) through one
+    `SpaceMouseMapping`."""
+
     kind = "spacemouse"
 
-    def __init__(self, path: str | None = None, mapping: SpaceMouseMapping | None = None) -> None:
-        self.path = path
+    def __init__(self, mapping: SpaceMouseMapping | None = None) -> None:
         self.mapping = mapping or SpaceMouseMapping()
+
+    @abstractmethod
+    def read_state(self) -> SpaceMouseState:
+        """The cap's six axes in the device's HID convention, and the buttons held."""
+
+    def poll(self) -> ControlFrame:
+        return self.mapping.frame_for(self.read_state())
+
+    def help(self) -> str:
+        return ("push/pull/lift the cap to move, twist/tilt it to rotate; left button: close/"
+                "open the hand; right button: request grasp")
+
+
+def grabbed_by_another(device: Any) -> bool:
+    """Whether another program holds an exclusive grab (``EVIOCGRAB``) on an evdev device:
+    then this process can open it but will never receive an event. Probed by grabbing it
+    ourselves (the kernel answers EBUSY to a second grab) and letting go at once."""
+    try:
+        device.grab()
+    except OSError as exc:
+        if exc.errno == errno.EBUSY:
+            return True
+        raise
+    device.ungrab()
+    return False
+
+
+GRABBED_HINT = ("is grabbed by another program, so no events would arrive here. spacenavd grabs "
+                "it by default: with spacenavd running the bridge reads it through spacenavd's "
+                "socket (is it at {socket}?), or set 'grab = false' in /etc/spnavrc and restart "
+                "spacenavd, or stop spacenavd")
+
+
+class EvdevSpaceMouse(SpaceMouseDevice):
+    def __init__(self, path: str | None = None, mapping: SpaceMouseMapping | None = None,
+                 *, spnav_socket: str = SPNAV_SOCKET) -> None:
+        super().__init__(mapping)
+        self.path = path
+        self.spnav_socket = spnav_socket
         self._device: Any = None
         self._values = [0.0] * 6
         self._updated = [0.0] * 6
@@ -131,26 +180,32 @@ class EvdevSpaceMouse(InputDevice):
             except OSError:
                 continue
             if self.path or is_spacemouse(device.name):
-                self._device = device
-                capabilities = device.capabilities()
-                self._relative = evdev.ecodes.EV_REL in capabilities
+                self.use(device, evdev.ecodes.EV_REL in device.capabilities())
                 return
             device.close()
         raise DeviceUnavailable(f"spacemouse: no 3Dconnexion device among {len(paths)} readable "
                                 "input device(s) (check permissions on /dev/input/event*)")
 
+    def use(self, device: Any, relative: bool) -> None:
+        """Read `device` (an opened ``evdev.InputDevice``), unless another program grabbed it."""
+        if grabbed_by_another(device):
+            name, path = device.name, device.path
+            device.close()
+            raise DeviceUnavailable(f"spacemouse: {name} at {path} "
+                                    + GRABBED_HINT.format(socket=self.spnav_socket))
+        self._device = device
+        self._relative = relative
+
     def read_state(self) -> SpaceMouseState:
         if self._device is None:
             raise DeviceUnavailable("spacemouse: not opened")
-        from evdev import ecodes
-
         now = time.monotonic()
         try:
             for event in self._device.read():
-                if event.type in (ecodes.EV_REL, ecodes.EV_ABS) and event.code in _REL_CODES:
+                if event.type in (EV_REL, EV_ABS) and event.code in _REL_CODES:
                     self._values[event.code] = float(event.value)
                     self._updated[event.code] = now
-                elif event.type == ecodes.EV_KEY and event.code in _BUTTON_CODES:
+                elif event.type == EV_KEY and event.code in _BUTTON_CODES:
                     name = _BUTTON_CODES[event.code]
                     (self._buttons.add if event.value else self._buttons.discard)(name)
         except BlockingIOError:
@@ -161,14 +216,7 @@ class EvdevSpaceMouse(InputDevice):
                     self._values[axis] = 0.0
         return SpaceMouseState(raw=tuple(self._values), buttons=frozenset(self._buttons))  # type: ignore[arg-type]
 
-    def poll(self) -> ControlFrame:
-        return self.mapping.frame_for(self.read_state())
-
     def close(self) -> None:
         if self._device is not None:
             self._device.close()
             self._device = None
-
-    def help(self) -> str:
-        return ("push/pull/lift the cap to move, twist/tilt it to rotate; left button: close/"
-                "open the hand; right button: request grasp")

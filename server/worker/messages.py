@@ -154,9 +154,9 @@ class CommandResult:
     ok: bool
     error: str | None = None
     episode: int | None = None
-    invalid: bool = False
-    """The request's values were refused (a rewind out of range: 422), not the session's
-    state (409)."""
+    invalid: str | None = None
+    """The request field whose value was refused (a rewind out of range: 422), where it was
+    not the session's state (409)."""
 
 
 @dataclass(frozen=True)

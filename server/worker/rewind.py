@@ -25,7 +25,12 @@ from server.errors import ServerError
 
 
 class RewindRefused(ServerError, ValueError):
-    """A rewind to a moment that is not held (its message names the range that is)."""
+    """A rewind to a moment that is not held (its message names the range that is); `field`:
+    the request's field refused (``seconds``, or ``episode`` for another episode)."""
+
+    def __init__(self, message: str, field: str = "seconds") -> None:
+        super().__init__(message)
+        self.field = field
 
 
 @dataclass(frozen=True)

@@ -162,7 +162,7 @@ class SessionRuntime:
                              command.episode)
             except RewindRefused as exc:
                 self.outlet.send(CommandResult(command.request_id, False, str(exc),
-                                               self._episode_index(), invalid=True))
+                                               self._episode_index(), invalid=exc.field))
                 return
         else:
             ok, error = False, f"unknown command {command.kind!r}"
@@ -260,7 +260,7 @@ class SessionRuntime:
             raise RewindRefused(
                 f"episode {episode_index} is not the current episode ({episode.index}): a "
                 f"rewind reaches back in the current episode only; "
-                f"{history.describe(episode.index, episode.steps)}")
+                f"{history.describe(episode.index, episode.steps)}", field="episode")
         point = history.point(seconds, episode.index, episode.steps)
         successor = self.lifecycle.next_index
         self.lifecycle.record_event(EventKind.REWIND, {

@@ -109,7 +109,7 @@ def test_a_moment_not_held_is_refused_with_the_valid_range(workcell, mapper) -> 
     drive(runtime, operator, 9)
     assert steps(runtime) == 10
     before = rewind(runtime, 0.6, request_id=2)  # 12 steps back: before the episode's start
-    assert not before.ok and before.invalid
+    assert not before.ok and before.invalid == "seconds"
     assert "valid range is 0.05 to 0.5 s back (steps 0 to 9 of episode 0" in str(before.error)
     drive(runtime, operator, 39)
     assert steps(runtime) == 50
@@ -120,6 +120,7 @@ def test_a_moment_not_held_is_refused_with_the_valid_range(workcell, mapper) -> 
     assert not tiny.ok and "valid range" in str(tiny.error)
     other = rewind(runtime, 0.5, episode=3, request_id=5)
     assert not other.ok and "episode 3 is not the current episode (0)" in str(other.error)
+    assert other.invalid == "episode"
     assert outlet.events(EpisodeEnded) == []  # nothing refused ended anything
     at = steps(runtime)
     assert rewind(runtime, 1.0, episode=0, request_id=6).ok
