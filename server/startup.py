@@ -42,7 +42,8 @@ def _prepare(settings: TandemSettings) -> DatabaseJournal:
     upgrade_database(settings.database_url)
     database = Database.open(settings.database_url)
     store = open_object_store(settings.object_store_url)
-    journal = DatabaseJournal(database, store, settings.recordings_dir)
+    journal = DatabaseJournal(database, store, settings.recordings_dir,
+                              quality=settings.quality.to_thresholds())
     recovered = recover_interrupted(settings.recordings_dir)
     for recording in recovered:
         log.warning("recovered interrupted recording %s (%d steps)", recording.path,

@@ -40,10 +40,13 @@ from storage.db import (
     finish_episode,
     mark_episode_interrupted,
 )
+from storage.db.quality import Flag, save_quality
 from storage.db.sessions import set_session_status
 from storage.errors import StorageError
 from storage.objectstore import LocalObjectStore, ObjectStore
+from storage.recording import RecordingError
 from storage.recording.ids import episode_recording_id
+from storage.recording.quality import QualityThresholds, assess_recording
 
 if TYPE_CHECKING:
     from sqlalchemy.orm import Session
@@ -76,11 +79,12 @@ class _SessionRows:
 
 
 class DatabaseJournal:
-    def __init__(self, database: Database, store: ObjectStore | None, recordings_dir: Path
-                 ) -> None:
+    def __init__(self, database: Database, store: ObjectStore | None, recordings_dir: Path,
+                 *, quality: QualityThresholds | None = None) -> None:
         self.db = database
         self.store = store
         self.recordings_dir = recordings_dir
+        self.quality = quality or QualityThresholds()
         self._rows: dict[str, _SessionRows] = {}
         self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue()
         self.failed_writes = 0
@@ -237,12 +241,35 @@ class DatabaseJournal:
                 path = Path(event.totals.path)
                 if row is not None:  # the file is the truth: the index follows it
                     reconcile_file(tx, row.id, path)
+                    self.assess(row.id, path)
                 self.publish(session.id, path)
             append_event(tx, kind=event.kind, session_id=session.id,
                          episode_id=row.id if row is not None else None, step=event.step,
                          payload=payload)
 
         self._submit(record)
+
+    # ------------------------------------------------------------------ quality flags
+
+    def assess(self, episode_id: uuid.UUID, path: Path) -> threading.Thread:
+        """Compute the closed recording's quality flags beside the writer (reading a whole
+        episode takes a while: the journal's other writes must not wait), then store them."""
+
+        def run() -> None:
+            try:
+                report = assess_recording(path, self.quality)
+            except (RecordingError, OSError, ValueError):
+                log.exception("cannot assess the quality of %s", path)
+                return
+            flags = [Flag(f.flag, f.occurrences, f.steps, f.first_step, f.worst)
+                     for f in report.flags]
+            self._submit(lambda tx: save_quality(tx, episode_id, flags=flags,
+                                                 stats=report.stats,
+                                                 thresholds=self.quality.to_dict()))
+
+        thread = threading.Thread(target=run, name="tandem-quality", daemon=True)
+        thread.start()
+        return thread
 
     # ------------------------------------------------------------------ object store
 
