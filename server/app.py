@@ -9,6 +9,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 
+from server.api.admin_routes import ADMIN_ROUTERS
 from server.api.errors import error_responses, install_error_handlers
 from server.api.routes import episodes, health, keys, sessions
 from server.auth.access_log import install_redacting_filter
@@ -75,6 +76,8 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     app.include_router(sessions.router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(episodes.router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(keys.router, prefix=API_PREFIX, responses=auth_responses())
+    for router in ADMIN_ROUTERS:
+        app.include_router(router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(operator.router, prefix=API_PREFIX)  # its own per-session token
     # Operator page, robot models, /api/v1/calibrations: their errors are `ErrorBody`s too.
     app.include_router(web_routes.router, responses=error_responses(400, 404, 422))

@@ -22,7 +22,13 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from protocol.vocabulary import Role
 from server.api.errors import error_responses
 from server.auth.middleware import REALM
-from server.auth.principal import ADMIN_ROLES, DRIVING_ROLES, EVERY_ROLE, Principal
+from server.auth.principal import (
+    ADMIN_ROLES,
+    DRIVING_ROLES,
+    EVERY_ROLE,
+    READING_ROLES,
+    Principal,
+)
 
 BEARER = HTTPBearer(auto_error=False, scheme_name="ApiKey",
                     description="An API key (`tandem keys create`): `Authorization: Bearer "
@@ -57,6 +63,8 @@ AnyRole = Annotated[Principal, Depends(require(EVERY_ROLE))]
 Driver = Annotated[Principal, Depends(require(DRIVING_ROLES))]
 """Operators (their own sessions and calibrations) and admins."""
 Admin = Annotated[Principal, Depends(require(ADMIN_ROLES))]
+Reader = Annotated[Principal, Depends(require(READING_ROLES))]
+"""Trainers and admins: everything across operators, and episode review."""
 
 
 def auth_responses() -> dict[int | str, dict[str, Any]]:

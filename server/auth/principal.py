@@ -16,6 +16,9 @@ EVERY_ROLE: frozenset[Role] = frozenset(Role)
 DRIVING_ROLES: frozenset[Role] = frozenset({Role.OPERATOR, Role.ADMIN})
 """Who may create sessions, drive them and write calibrations (a trainer reads only)."""
 ADMIN_ROLES: frozenset[Role] = frozenset({Role.ADMIN})
+READING_ROLES: frozenset[Role] = frozenset({Role.TRAINER, Role.ADMIN})
+"""Who may read across operators (statistics, operators, devices, policies, datasets, live
+sessions) and review episodes (tags, notes, spans): trainers and admins."""
 
 
 @dataclass(frozen=True)

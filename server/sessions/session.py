@@ -31,6 +31,7 @@ from server.sessions.seat import OperatorSeat
 from server.settings import TandemSettings
 from server.worker.autonomy.config import autonomy_config
 from server.worker.events import (
+    ControlChanged,
     EpisodeEnded,
     EpisodeStarted,
     OperatorConnected,
@@ -109,6 +110,7 @@ class LiveSession:
         self.episodes: list[EpisodeInfo] = []
         self.loop_report: LoopReport | None = None
         self.latest_state: State | None = None  # what the dashboard's live view shows
+        self.latest_control: tuple[str, str] | None = None  # (source, trigger)
         self.startup_s: float | None = None
         self.seat = OperatorSeat(settings.limits.resume_grace_s, self._operator_lost)
         self.ready = asyncio.Event()
@@ -336,6 +338,10 @@ class LiveSession:
                       message.traceback)
 
     def _track_episode(self, event: WorkerEvent) -> None:
+        if isinstance(event, ControlChanged):  # who holds the robot, operator or not
+            self.latest_control = (event.source.value, event.trigger)
+        elif isinstance(event, EpisodeStarted):
+            self.latest_control = (event.control.source.value, event.control.trigger)
         if isinstance(event, EpisodeStarted):
             info = EpisodeInfo(event.episode, event.seed, started_at=_now(),
                                reset_options=dict(event.reset_options),

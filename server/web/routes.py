@@ -47,6 +47,14 @@ async def operator_page() -> FileResponse:
     return FileResponse(STATIC_DIR / "index.html", media_type="text/html", headers=CACHE_STATIC)
 
 
+@router.get("/web/dashboard", include_in_schema=False)
+async def dashboard_page() -> FileResponse:
+    """The admins' dashboard: live sessions, the episode browser and review, trends. It asks
+    for an API key (a trainer's or an admin's) and calls the REST API with it."""
+    return FileResponse(STATIC_DIR / "dashboard.html", media_type="text/html",
+                        headers=CACHE_STATIC)
+
+
 @router.get("/web/static/{path:path}", include_in_schema=False)
 async def static_file(path: str) -> FileResponse:
     target = (STATIC_DIR / path).resolve()

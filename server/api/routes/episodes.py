@@ -24,39 +24,37 @@ from protocol.vocabulary import (
     EventKind,
 )
 from server.api.deps import DatabaseDep
+from server.api.episode_selection import EpisodeSelection, visible_to
 from server.api.errors import error_responses, invalid
 from server.api.params import (
     KIND_PATTERN,
     EpisodeId,
     EpisodeSort,
-    ModeName,
     Offset,
-    OperatorFilter,
-    RobotName,
-    SessionIdFilter,
-    StartedAfter,
-    StartedBefore,
-    TaskName,
     matching,
 )
 from server.auth.dependencies import AnyRole
 from server.auth.principal import Principal
 from storage.db import (
     ControlSegment,
-    EpisodeFilter,
     EpisodeRow,
     EventRow,
     Transaction,
     count_episodes,
+    decode_cursor,
+    episode_flags,
+    episode_tags,
     get_episode,
     list_control_segments,
     list_episodes,
     list_events,
     session_operator_name,
 )
+from storage.db.episodes import episode_cursor
 from storage.errors import InvalidValueError, NotFoundError
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
+CURSOR_PATTERN = "^[A-Za-z0-9_-]+$"
 
 
 class IndexedEpisode(BaseModel):
@@ -83,6 +81,10 @@ class IndexedEpisode(BaseModel):
         None, description="The step of that episode whose recorded state this one starts from.")
     started_at: datetime
     ended_at: datetime | None
+    tags: list[str] = Field(description="Review tags (`exclude` among them for an excluded "
+                                        "episode), alphabetically.")
+    quality_flags: list[str] = Field(description="Quality flags raised when the recording "
+                                                 "closed, alphabetically.")
 
 
 class ControlSegmentOut(BaseModel):
@@ -132,9 +134,13 @@ class EpisodePage(BaseModel):
     total: int
     limit: int
     offset: int
+    next_cursor: str | None = Field(
+        None, description="Pass as `cursor` for the page after this one (same filters and "
+                          "`sort`); null on the last page.")
 
 
-def _out(row: EpisodeRow) -> IndexedEpisode:
+def _out(row: EpisodeRow, tags: list[str] | None = None, flags: list[str] | None = None
+         ) -> IndexedEpisode:
     return IndexedEpisode(
         id=str(row.id), session_id=str(row.session_id), index=row.index_in_session,
         task=row.task, robot=row.robot, mode=row.mode, seed=row.seed, status=row.status,
@@ -143,7 +149,8 @@ def _out(row: EpisodeRow) -> IndexedEpisode:
                                  if row.rewound_from_episode_id is not None else None),
         rewound_from_step=row.rewound_from_step,
         sim_duration_s=row.sim_duration_s, recording_key=row.recording_key,
-        started_at=row.started_at, ended_at=row.ended_at,
+        started_at=row.started_at, ended_at=row.ended_at, tags=tags or [],
+        quality_flags=flags or [],
     )
 
 
@@ -152,66 +159,48 @@ def _out(row: EpisodeRow) -> IndexedEpisode:
 _LEGACY_KINDS = "; ".join(f"`{old}` is the old name of `{new}` and finds the same events"
                           for old, new in LEGACY_EVENT_KINDS.items())
 
-STATUSES = ", ".join(EpisodeStatus)
-_ONE_STATUS = f" *(?:{'|'.join(EpisodeStatus)}) *"
-STATUS_LIST = f"^{_ONE_STATUS}(?:,{_ONE_STATUS})*$"
-"""Comma-separated episode statuses (one at least)."""
-
-
 @router.get("", response_model=EpisodePage, responses=error_responses(422))
 async def list_indexed_episodes(
     principal: AnyRole,
     database: DatabaseDep,
-    task: TaskName | None = None,
-    robot: RobotName | None = None,
-    mode: ModeName | None = None,
-    operator: OperatorFilter = None,
-    session_id: SessionIdFilter = None,
-    status: Annotated[str | None, Query(
-        json_schema_extra={"pattern": STATUS_LIST},
-        description=f"Any of these statuses, comma-separated: {STATUSES}."
-    ), matching(STATUS_LIST, f"comma-separated statuses of {STATUSES}")] = None,
-    control_source: Annotated[ControlSource | None, Query(
-        description="Only episodes with at least one control segment of this source, "
-                    "overall or as the arm's or the hand's source (`human:correction`: the "
-                    "DAgger corrections; `policy:hand`: the copilot's hand policy)."
-    )] = None,
-    started_after: StartedAfter = None,
-    started_before: StartedBefore = None,
+    selection: EpisodeSelection,
     sort: Annotated[EpisodeSort, Query(
         description="Order: a key, `-` in front for descending (ties broken by id).")
     ] = "-started_at",
     limit: Annotated[int, Query(ge=1, le=1000, description="At most this many.")] = 100,
     offset: Offset = 0,
+    cursor: Annotated[str | None, Query(
+        min_length=1, max_length=512, json_schema_extra={"pattern": CURSOR_PATTERN},
+        description="The `next_cursor` of the previous page: this page starts after it "
+                    "(then `offset` skips from there)."
+    ), matching(CURSOR_PATTERN, "a next_cursor as a page gave it")] = None,
 ) -> EpisodePage:
-    """Episodes newest first (``sort``), filtered (AND) and paginated. An operator key lists
-    the episodes of its own operator's sessions only."""
-    if started_after is not None and started_before is not None \
-            and started_after >= started_before:
-        raise invalid(["query", "started_before"],
-                      f"started_before ({started_before.isoformat()}) must be after "
-                      f"started_after ({started_after.isoformat()})")
-    if not principal.may_list(operator):
+    """Episodes newest first (``sort``), filtered (AND) and paginated, by cursor (stable while
+    episodes arrive; as fast on page 100 as on page 1) or offset. Episodes tagged `exclude`
+    are left out unless ``excluded`` says otherwise. An operator key lists the episodes of its
+    own operator's sessions only."""
+    if not visible_to(selection, principal):
         return EpisodePage(items=[], total=0, limit=limit, offset=offset)
-    operator = principal.listing_operator(operator)
-    given = {"task": task, "robot": robot, "mode": mode, "operator": operator,
-             "session_id": session_id, "status": status, "control_source": control_source,
-             "started_after": started_after, "started_before": started_before,
-             "sort": sort, "limit": limit, "offset": offset}
+    criteria = selection.criteria(principal, sort=sort, limit=limit, offset=offset)
     try:
-        criteria = EpisodeFilter.from_mapping({k: v for k, v in given.items() if v is not None})
+        position = decode_cursor(cursor, sort) if cursor is not None else None
     except InvalidValueError as exc:
-        raise invalid(["query"], str(exc)) from None
+        raise invalid(["query", "cursor"], str(exc)) from None
 
-    def query() -> tuple[list[EpisodeRow], int]:
+    def query() -> tuple[list[EpisodeRow], int, dict[Any, list[str]], dict[Any, list[str]]]:
         with database.read() as tx:
-            return list_episodes(tx, criteria), count_episodes(tx, criteria)
+            rows = list_episodes(tx, criteria, cursor=position)
+            ids = [row.id for row in rows]
+            return rows, count_episodes(tx, criteria), episode_tags(tx, ids), \
+                episode_flags(tx, ids)
 
-    rows, total = await asyncio.to_thread(query)
-    return EpisodePage(items=[_out(r) for r in rows], total=total, limit=limit, offset=offset)
+    rows, total, tags, flags = await asyncio.to_thread(query)
+    following = episode_cursor(rows[-1], sort) if len(rows) == limit else None
+    return EpisodePage(items=[_out(r, tags.get(r.id), flags.get(r.id)) for r in rows],
+                       total=total, limit=limit, offset=offset, next_cursor=following)
 
 
-def _load_episode(tx: Transaction, episode_id: str, principal: Principal) -> EpisodeRow:
+def load_episode(tx: Transaction, episode_id: str, principal: Principal) -> EpisodeRow:
     """The episode row, or the HTTP error an unknown id deserves; someone else's episode (as an
     operator key sees it) is unknown too."""
     try:
@@ -233,12 +222,14 @@ async def get_indexed_episode(principal: AnyRole, episode_id: EpisodeId, databas
                               ) -> EpisodeDetail:
     """One episode with its control segments, in order."""
 
-    def query() -> tuple[EpisodeRow, list[ControlSegment]]:
+    def query() -> tuple[EpisodeRow, list[ControlSegment], list[str], list[str]]:
         with database.read() as tx:
-            row = _load_episode(tx, episode_id, principal)
-            return row, list_control_segments(tx, row.id)
+            row = load_episode(tx, episode_id, principal)
+            return row, list_control_segments(tx, row.id), \
+                episode_tags(tx, [row.id]).get(row.id, []), \
+                episode_flags(tx, [row.id]).get(row.id, [])
 
-    row, segments = await asyncio.to_thread(query)
+    row, segments, tags, flags = await asyncio.to_thread(query)
     out = [ControlSegmentOut(ordinal=s.ordinal, source=s.source, arm_source=s.arm_source,
                              hand_source=s.hand_source, trigger=s.trigger,
                              start_step=s.start_step, end_step=s.end_step,
@@ -253,7 +244,7 @@ async def get_indexed_episode(principal: AnyRole, episode_id: EpisodeId, databas
             for part, source in ((BodyPart.ARM, segment.arm_source),
                                  (BodyPart.HAND, segment.hand_source)):
                 by_part[part][source] = by_part[part].get(source, 0) + steps
-    return EpisodeDetail(**_out(row).model_dump(), control_segments=out,
+    return EpisodeDetail(**_out(row, tags, flags).model_dump(), control_segments=out,
                          steps_by_source=by_source, steps_by_part=by_part)
 
 
@@ -276,7 +267,7 @@ async def list_episode_events(
 
     def query() -> list[EventRow]:
         with database.read() as tx:
-            row = _load_episode(tx, episode_id, principal)
+            row = load_episode(tx, episode_id, principal)
             return list_events(tx, episode_id=row.id, kind=kind)
 
     events = await asyncio.to_thread(query)

@@ -173,6 +173,19 @@ def her_episode(suffix: str = "") -> Request:
     return lambda world, column: Call("GET", f"/api/v1/episodes/{world.episode()}{suffix}")
 
 
+def her_review(method: str, suffix: str = "/review", json: Any = None) -> Request:
+    return lambda world, column: Call(method, f"/api/v1/episodes/{world.episode()}{suffix}",
+                                      json=json)
+
+
+def delete_a_span(world: World, column: str) -> Call:
+    span = world.admin.post(f"/api/v1/episodes/{world.episode()}/spans",
+                            json={"start_step": 0, "end_step": 1, "label": f"by-{column}"[:64]
+                                  .replace(" ", "-")})
+    assert span.status_code == 201, span.text
+    return Call("DELETE", f"/api/v1/episodes/{world.episode()}/spans/{span.json()['id']}")
+
+
 def revoke_a_victim(world: World, column: str) -> Call:
     victim = world.new_key(f"victim-{column}", "operator")
     return Call("DELETE", f"/api/v1/keys/{victim['id']}")
@@ -218,6 +231,18 @@ REQUESTS: dict[RouteKey, Request] = {
         json={**CALIBRATION, "rotation": IDENTITY, "scale": 1.0, "offsets": {}}),
     ("GET", "/api/v1/calibrations"): lambda world, column: Call(
         "GET", "/api/v1/calibrations", params=CALIBRATION),
+    ("GET", "/web/dashboard"): fixed("GET", "/web/dashboard"),
+    ("GET", "/api/v1/episodes/{episode_id}/review"): her_review("GET"),
+    ("PUT", "/api/v1/episodes/{episode_id}/review"): her_review(
+        "PUT", json={"tags": ["matrix"], "note": "checked"}),
+    ("POST", "/api/v1/episodes/{episode_id}/spans"): her_review(
+        "POST", "/spans", json={"start_step": 0, "end_step": 1, "label": "matrix"}),
+    ("DELETE", "/api/v1/episodes/{episode_id}/spans/{span_id}"): delete_a_span,
+    ("GET", "/api/v1/episodes/{episode_id}/recording"): her_episode("/recording"),
+    ("GET", "/api/v1/episodes/{episode_id}/export/{format}"): her_episode("/export/maniskill"),
+    **{("GET", f"/api/v1/{path}"): fixed("GET", f"/api/v1/{path}")
+       for path in ("stats", "operators", "devices", "policy-versions", "datasets",
+                    "training-runs", "live")},
     ("POST", "/api/v1/sessions/{session_id}/end"): alice("POST", "/end"),
 }
 WEBSOCKET = ("WS", "/api/v1/sessions/{session_id}/operator")

@@ -165,3 +165,25 @@ def test_a_review_of_no_episode_is_not_found(database: Database) -> None:
     with database.transaction() as tx, pytest.raises(NotFoundError):
         set_review(tx, "00000000-0000-4000-8000-000000000000", tags=[], note=None,
                    failure_reason=None, by=None)
+
+
+def test_statistics_by_policy_version_operator_and_day(database: Database) -> None:
+    from storage.db.stats import episode_stats
+
+    first, second, third = _three(database)
+    with database.read() as tx:
+        by_version = {g.key: g for g in episode_stats(tx, EpisodeFilter(), "policy_version")}
+        by_day = episode_stats(tx, EpisodeFilter(), "day")
+        by_operator = episode_stats(tx, EpisodeFilter(), "operator")
+    grasp, none = by_version["grasp@1"], by_version[None]
+    assert (grasp.episodes, grasp.succeeded, grasp.steps, grasp.human_steps) == (2, 2, 20, 6)
+    assert grasp.human_share == 0.3 and none.human_share == 1.0
+    assert grasp.switches == {"takeover:motion": 1} == grasp.interventions
+    assert grasp.per_episode(grasp.interventions) == {"takeover:motion": 0.5}
+    # Episodes start at T0 + 0, 1, 2 s and all end at T0 + 50 s.
+    assert grasp.mean_success_s is not None and abs(grasp.mean_success_s - 48.5) < 1e-3
+    assert [(g.key, g.episodes) for g in by_day] == [("2025-03-01", 3)]
+    assert [(g.key, g.episodes) for g in by_operator] == [(None, 3)]
+    hours = (50 + 49 + 48) / 3600
+    # julianday() on SQLite is good to about a millisecond.
+    assert abs((by_day[0].successes_per_operator_hour or 0) - 3 / hours) < 1e-3
