@@ -25,6 +25,7 @@ from storage.db.control import (
     list_control_segments,
     list_events,
 )
+from storage.db.cursor import Cursor, decode_cursor
 from storage.db.database import Database, Transaction
 from storage.db.datasets import (
     add_episodes,
@@ -50,7 +51,6 @@ from storage.db.episodes import (
     mark_episode_interrupted,
     mark_unfinished_interrupted,
 )
-from storage.db.cursor import Cursor, decode_cursor
 from storage.db.filters import EpisodeFilter, Excluded, SessionFilter
 from storage.db.ids import new_id
 from storage.db.keys import (
@@ -102,13 +102,13 @@ from storage.db.policies import (
     list_policy_versions,
     register_policy_version,
 )
+from storage.db.quality import Flag, episode_flags, get_quality, save_quality
 from storage.db.release_models import (
     PolicyRelease,
     PolicyReleaseEvent,
     RetrainJob,
     RetrainSchedule,
 )
-from storage.db.quality import Flag, episode_flags, get_quality, save_quality
 from storage.db.review import (
     Review,
     add_span,
@@ -124,6 +124,19 @@ from storage.db.review_models import (
     EpisodeReview,
     EpisodeSpan,
     EpisodeTag,
+)
+from storage.db.server_models import SessionServer
+from storage.db.servers import (
+    ReapedServer,
+    Renewal,
+    get_server,
+    interrupt_server_sessions,
+    lease_alive,
+    list_servers,
+    reap_expired_servers,
+    register_server,
+    renew_lease,
+    stop_server,
 )
 from storage.db.sessions import (
     count_sessions,
@@ -151,6 +164,17 @@ from storage.db.vocabulary import (
 )
 
 __all__ = [
+    "ReapedServer",
+    "Renewal",
+    "SessionServer",
+    "get_server",
+    "interrupt_server_sessions",
+    "lease_alive",
+    "list_servers",
+    "reap_expired_servers",
+    "register_server",
+    "renew_lease",
+    "stop_server",
     "EXCLUDE_TAG",
     "Cursor",
     "EpisodeQuality",

@@ -110,6 +110,9 @@ class CollectionSession(Base):
     started_at: Mapped[datetime | None]
     ended_at: Mapped[datetime | None]
     end_reason: Mapped[str | None] = mapped_column(Text)
+    server_id: Mapped[str | None] = mapped_column(String(64), index=True)
+    """The server whose worker runs it (`storage.db.server_models`); None: recorded before
+    servers were (migration 0011)."""
 
 
 class EpisodeRow(Base):

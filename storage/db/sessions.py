@@ -38,8 +38,9 @@ def create_session(
     seed: int | None = None,
     config: dict[str, Any] | None = None,
     created_at: datetime | None = None,
+    server_id: str | None = None,
 ) -> CollectionSession:
-    """A new session in status ``starting`` (its worker is not running yet)."""
+    """A new session in status ``starting`` (its worker is not running yet) on ``server_id``."""
     row = CollectionSession(
         task=validate_name(task, "task"),
         robot=validate_name(robot, "robot"),
@@ -48,6 +49,7 @@ def create_session(
         config=json_object(config, "config"),
         status=SessionStatus.STARTING,
         created_at=utc_now() if created_at is None else require_utc(created_at, "created_at"),
+        server_id=server_id,
     )
     if operator_id is not None:
         row.operator_id = fetch(tx, Operator, operator_id).id

@@ -49,6 +49,9 @@ def test_0005_adds_keys_beside_existing_sessions_and_back(database_url: str) -> 
 
     assert upgrade_database(database_url, "0005") == "0005"
     assert {"api_keys", "session_creators"} <= _tables(database_url)
+    # The repository functions read through today's models: give them today's schema (later
+    # revisions add columns to sessions), then come back down through 0005's downgrade.
+    upgrade_database(database_url)
     with Database.open(database_url) as db, db.transaction() as tx:
         assert session_creator(tx, session_id) is None  # a session from before keys
         key = create_api_key(tx, name="alice", role="operator", digest="a" * 64)

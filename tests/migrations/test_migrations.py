@@ -62,6 +62,7 @@ TABLES = {
     "policy_release_events",
     "retrain_schedules",
     "retrain_jobs",
+    "servers",
 }
 
 

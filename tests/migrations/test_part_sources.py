@@ -79,6 +79,9 @@ def test_0006_backfills_the_part_sources_and_back(database_url: str) -> None:
     columns = {c["name"]: c for c in inspect(create_database_engine(database_url))
                .get_columns("control_segments")}
     assert not columns["arm_source"]["nullable"] and not columns["hand_source"]["nullable"]
+    # The repository functions read through today's models: give them today's schema (later
+    # revisions add columns), then come back down through this revision's downgrade.
+    upgrade_database(database_url)
     with Database.open(database_url) as db, db.transaction() as tx:
         # The copilot's split: the human's arm, the hand policy's hand, on the same steps.
         append_control_segment(tx, episode_id, source="human", trigger="manual",
@@ -106,6 +109,9 @@ def test_0006_downgrade_refuses_a_segment_whose_overall_source_is_the_hand_polic
     upgrade_database(database_url, "0005")
     episode_id = _seed_at_0005(database_url)
     upgrade_database(database_url, "0006")
+    # The repository functions read through today's models: give them today's schema (later
+    # revisions add columns), then come back down through this revision's downgrade.
+    upgrade_database(database_url)
     with Database.open(database_url) as db, db.transaction() as tx:
         append_control_segment(tx, episode_id, source="policy:hand", trigger="manual",
                                start_step=50)

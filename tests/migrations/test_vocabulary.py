@@ -101,6 +101,9 @@ def test_0004_moves_old_rows_onto_the_vocabulary_and_back(database_url: str) -> 
 
     assert upgrade_database(database_url, "0004") == "0004"
     assert _stored(database_url) == (["starting"], ["control", "episode_start"])
+    # The repository functions read through today's models: give them today's schema (later
+    # revisions add columns), then come back down through this revision's downgrade.
+    upgrade_database(database_url)
     with Database.open(database_url) as db, db.transaction() as tx:
         # The old control change reads under its new name, and by its old one.
         for kind in (EventKind.CONTROL, "control_change"):

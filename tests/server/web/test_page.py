@@ -280,3 +280,33 @@ def test_copilot_page_shows_the_hand_policy(browser, live_server, copilot_sessio
         assert errors == []
     finally:
         page.close()
+
+
+@pytest.mark.slow
+def test_the_rewind_button_goes_back_and_shows_a_refusal(browser, live_server, session  # noqa: F811
+                                                         ) -> None:
+    page, errors = _open(browser, live_server, session)
+    try:
+        page.wait_for_function("window.tandem.session.state.step >= 30", timeout=MOVE_TIMEOUT_MS)
+        episode = page.evaluate("window.tandem.session.state.episode")
+        page.fill("#rewind-seconds", "1")
+        page.click("#rewind")
+        # A new episode, linked to the one the button rewound (1 s = 20 steps back).
+        page.wait_for_function(f"window.tandem.session.state.episode === {episode + 1}",
+                               timeout=MOVE_TIMEOUT_MS)
+        started = f'"rewound_from":{{"episode":{episode},'
+        page.wait_for_function(f"window.tandem.events.some((e) => e.startsWith('episode_start') "
+                               f"&& e.includes('{started}'))", timeout=MOVE_TIMEOUT_MS)
+        assert any(e.startswith("episode_end") and '"outcome":"rewound"' in e
+                   for e in page.evaluate("window.tandem.events"))
+        page.fill("#rewind-seconds", "500")  # beyond what the session holds: refused, shown
+        page.click("#rewind")
+        page.wait_for_function("window.tandem.events.some((e) => "
+                               "e.startsWith('error rewind_refused'))", timeout=MOVE_TIMEOUT_MS)
+        refusal = next(e for e in page.evaluate("window.tandem.events")
+                       if e.startswith("error rewind_refused"))
+        assert "valid range" in refusal and f"of episode {episode + 1}" in refusal
+        assert page.evaluate("window.tandem.sentRewinds.map((r) => r.seconds)") == [1, 500]
+        assert errors == []
+    finally:
+        page.close()
