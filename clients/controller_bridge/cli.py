@@ -2,6 +2,7 @@
 
     tandem-controller-bridge --list-devices
     tandem-controller-bridge inspect [--index 0]     # a gamepad's live axes and buttons
+    tandem-controller-bridge --device gamepad --operator alice --map right_trigger=a4
     tandem-controller-bridge --device keyboard --task pick_place --operator alice
     tandem-controller-bridge --device spacemouse --session ID --token T --operator alice --calibrate
 
@@ -21,8 +22,9 @@ from collections.abc import Callable, Sequence
 from clients.controller_bridge.calibration import CalibrationStore, DeviceKey, PoseCalibration
 from clients.controller_bridge.device import InputDevice
 from clients.controller_bridge.discovery import discover, report
-from clients.controller_bridge.errors import DeviceUnavailable
+from clients.controller_bridge.errors import CalibrationError, DeviceUnavailable
 from clients.controller_bridge.gamepad import PygameGamepad
+from clients.controller_bridge.gamepad_layouts import merged_offsets, overrides_from_pairs
 from clients.controller_bridge.inspect_gamepad import inspect_main
 from clients.controller_bridge.joining import add_session_arguments, joined_session
 from clients.controller_bridge.keyboard import KeyboardDevice
@@ -56,6 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="motion scale; saved in the operator's calibration")
     parser.add_argument("--calibrate", action="store_true",
                         help="measure the device's rest bias (SpaceMouse: hands off!) and save it")
+    parser.add_argument("--map", action="append", default=[], metavar="CONTROL=INPUT",
+                        help="gamepad: read CONTROL from INPUT (SDL form: a4, b1, h0.8, +a2, "
+                             "a1~; see 'inspect'), e.g. --map right_trigger=a4; repeatable; "
+                             "saved in the operator's calibration")
     parser.add_argument("-v", "--verbose", action="store_true")
     add_session_arguments(parser, "tandem-controller-bridge")
     return parser
@@ -102,17 +108,26 @@ async def measure_spacemouse_bias(device: SpaceMouseDevice) -> list[float]:
 
 
 async def calibrated(args: argparse.Namespace, device: InputDevice) -> PoseCalibration:
-    """The operator's saved calibration for this device, updated by --scale / --calibrate."""
+    """The operator's saved calibration for this device, updated by --scale / --calibrate /
+    --map."""
+    overrides = overrides_from_pairs(args.map)
+    if overrides and not isinstance(device, PygameGamepad):
+        raise CalibrationError(f"--map is for gamepads; the device is a {device.kind}")
     calibration = PoseCalibration()
     if args.operator is None:
         if args.scale is not None:
             calibration = calibration.with_changes(scale=args.scale)
+        if overrides:
+            calibration = calibration.with_changes(offsets=merged_offsets({}, overrides))
         return calibration
     key = DeviceKey(args.operator, device.kind, device.model)
     async with CalibrationStore(args.server, api_key=args.api_key) as store:
         saved = await store.load(key)
         changed = saved is None and (args.scale is not None or args.calibrate)
         calibration = saved or calibration
+        if overrides:
+            offsets = merged_offsets(calibration.offsets, overrides)
+            calibration, changed = calibration.with_changes(offsets=offsets), True
         if args.scale is not None and args.scale != calibration.scale:
             calibration, changed = calibration.with_changes(scale=args.scale), True
         if args.calibrate and isinstance(device, SpaceMouseDevice):

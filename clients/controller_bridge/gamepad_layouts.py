@@ -173,6 +173,37 @@ def _override_source(group: str, name: str, spec: Any, default_kind: str) -> Sou
         raise CalibrationError(f"offsets[{group!r}][{name!r}]: {exc}") from None
 
 
+def overrides_from_pairs(pairs: Sequence[str]) -> dict[str, dict[str, str]]:
+    """``["right_trigger=a4", "a=b1"]`` (the command line's ``--map``) as calibration offsets
+    ``{"axes": {"right_trigger": "a4"}, "buttons": {"a": "b1"}}``; a bad pair is a
+    `CalibrationError` that names it."""
+    overrides: dict[str, dict[str, str]] = {"axes": {}, "buttons": {}}
+    for pair in pairs:
+        control, sep, source = (part.strip() for part in pair.partition("="))
+        if not sep or not control or not source:
+            raise CalibrationError(f"--map takes CONTROL=INPUT (e.g. right_trigger=a4), got "
+                                   f"{pair!r}")
+        group = "axes" if control in AXIS_NAMES else "buttons" if control in BUTTON_NAMES \
+            else None
+        if group is None:
+            raise CalibrationError(f"--map {pair!r}: unknown control {control!r} (known: "
+                                   f"{', '.join(AXIS_NAMES + BUTTON_NAMES)})")
+        try:
+            overrides[group][control] = Source.parse(source).text()
+        except ValueError as exc:
+            raise CalibrationError(f"--map {pair!r}: {exc}") from None
+    return {group: entries for group, entries in overrides.items() if entries}
+
+
+def merged_offsets(offsets: Mapping[str, Any], overrides: Mapping[str, Mapping[str, str]]
+                   ) -> dict[str, Any]:
+    """`offsets` with `overrides` added control by control (a newer entry wins)."""
+    merged = dict(offsets)
+    for group, entries in overrides.items():
+        merged[group] = {**dict(offsets.get(group) or {}), **entries}
+    return merged
+
+
 def layout_from_sdl(mapping: Mapping[str, str], name: str) -> GamepadLayout:
     """A layout from SDL's mapping of a pad, as pygame's ``Controller.get_mapping()`` returns
     it (``{"a": "b0", "leftx": "a0", ...}``; keys SDL uses for other things are skipped)."""

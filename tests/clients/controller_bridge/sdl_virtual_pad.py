@@ -13,6 +13,8 @@ from typing import Any
 
 import pytest
 
+SDL_INIT_JOYSTICK = 0x200
+
 
 class _Desc(ctypes.Structure):  # SDL_VirtualJoystickDesc, SDL_VIRTUAL_JOYSTICK_DESC_VERSION 1
     _fields_ = [("version", ctypes.c_uint16), ("type", ctypes.c_uint16),
@@ -56,6 +58,9 @@ class VirtualPad:
         self.pygame, self.sdl = pygame_sdl()
         self.pygame.display.init()
         self.pygame.joystick.init()
+        # A reference of our own on SDL's joystick subsystem: a reader's close (pygame's
+        # joystick.quit) must not take the virtual pad with it between two opens.
+        self.sdl.SDL_InitSubSystem(SDL_INIT_JOYSTICK)
         self._desc = _Desc(version=1, type=1, naxes=axes, nbuttons=buttons, nhats=hats,
                            vendor_id=vendor, product_id=product, name=name.encode())
         self.index = self.sdl.SDL_JoystickAttachVirtualEx(ctypes.byref(self._desc))
@@ -77,3 +82,4 @@ class VirtualPad:
     def detach(self) -> None:
         self.sdl.SDL_JoystickClose(ctypes.c_void_p(self._joystick))
         self.sdl.SDL_JoystickDetachVirtual(self.index)
+        self.sdl.SDL_QuitSubSystem(SDL_INIT_JOYSTICK)

@@ -143,3 +143,19 @@ def test_sources_round_trip_and_missing_inputs_read_nothing() -> None:
     assert Source.parse("a1~").value([0.0, 0.5], [], []) == -0.5
     named, held = XBOX.read([0.1], [], [])  # a pad with one axis, no buttons, no hat
     assert named == {"left_x": 0.1} and held == frozenset()
+
+
+def test_command_line_maps_become_calibration_offsets() -> None:
+    from clients.controller_bridge.gamepad_layouts import merged_offsets, overrides_from_pairs
+
+    overrides = overrides_from_pairs(["right_trigger = a4", "a=b1", "dpad_left=h0.8"])
+    assert overrides == {"axes": {"right_trigger": "a4"},
+                         "buttons": {"a": "b1", "dpad_left": "h0.8"}}
+    merged = merged_offsets({"dead_zone": 0.2, "buttons": {"a": 0, "b": 2}}, overrides)
+    assert merged == {"dead_zone": 0.2, "axes": {"right_trigger": "a4"},
+                      "buttons": {"a": "b1", "b": 2, "dpad_left": "h0.8"}}
+    assert PLAYSTATION.with_overrides(merged).controls["right_trigger"] == Source("axis", 4)
+    for pair, match in [("a", "CONTROL=INPUT"), ("throttle=a1", "unknown control"),
+                        ("a=z9", "not an SDL input")]:
+        with pytest.raises(CalibrationError, match=match):
+            overrides_from_pairs([pair])

@@ -87,3 +87,28 @@ def test_inspect_without_a_pad_says_so(capsys: pytest.CaptureFixture[str]) -> No
     err = capsys.readouterr().err
     assert "tandem-controller-bridge inspect: gamepad:" in err
     assert "none at index 7" in err or "pygame is not installed" in err
+
+
+def test_a_pads_layout_override_is_saved_and_reused_through_the_server(
+        pad: VirtualPad, tandem_server: str) -> None:
+    import asyncio
+
+    from clients.controller_bridge.cli import build_parser, calibrated, configure
+
+    def session(*extra: str) -> PygameGamepad:
+        args = build_parser().parse_args(["--server", tandem_server, "--operator", "ada",
+                                          "--device", "gamepad", *extra])
+        device = _opened(pad)
+        configure(device, asyncio.run(calibrated(args, device)))
+        return device
+
+    first = session("--map", "a=b3", "--map", "y=b0")
+    first.close()
+    again = session()  # next start, no --map: the saved calibration brings the override back
+    try:
+        assert again.layout is not None and again.layout.controls["a"].text() == "b3"
+        assert "calibration overrides" in again.layout.origin
+        pad.set(axes={4: -1.0, 5: -1.0}, buttons={3: True})
+        assert again.poll().intents == (IntentKind.REQUEST_GRASP,)
+    finally:
+        again.close()
