@@ -81,6 +81,11 @@ def episode_selection(
     excluded: Annotated[Excluded, Query(
         description="Episodes a reviewer tagged `exclude`: `omit` (the default, as for "
                     "exports and dataset freezes), `include` or `only`.")] = Excluded.OMIT,
+    rewound: Annotated[Excluded, Query(
+        description="Branches a rewind abandoned (status `rewound`, or an episode another was "
+                    "rewound from): `omit` (the default, as for exports, dataset freezes and "
+                    "training reads), `include` or `only`; a `status` naming `rewound` lists "
+                    "those.")] = Excluded.OMIT,
     tags: Annotated[str | None, Query(
         json_schema_extra={"pattern": TAG_LIST},
         description="Only episodes carrying every one of these review tags, comma-separated."
@@ -123,7 +128,8 @@ def episode_selection(
     values = {"task": task, "robot": robot, "mode": mode, "operator": operator,
               "session_id": session_id, "status": status, "control_source": control_source,
               "started_after": started_after, "started_before": started_before,
-              "excluded": excluded, "tags": tags, "failure_reason": failure_reason,
+              "excluded": excluded, "rewound": rewound, "tags": tags,
+              "failure_reason": failure_reason,
               "quality_flags": quality_flags, "policy_version": policy_version,
               "min_interventions": min_interventions, "max_interventions": max_interventions,
               "min_human_share": min_human_share, "max_human_share": max_human_share}

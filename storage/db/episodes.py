@@ -131,9 +131,14 @@ def episode_cursor(row: EpisodeRow, sort: str) -> str:
 
 
 def filtered_episode_ids(criteria: EpisodeFilter) -> Select[Any]:
-    """``SELECT episodes.id`` of every episode matching ``criteria`` (no order, no page): the
-    statistics aggregate over it."""
+    """``SELECT episodes.id`` of every episode matching ``criteria`` (no order, no page)."""
     return _where(select(EpisodeRow.id), criteria)
+
+
+def where_matching(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
+    """``query``, which selects from ``episodes`` (maybe joined), narrowed to the episodes
+    matching ``criteria``: the statistics aggregate that way, with no ``IN (subquery)``."""
+    return _where(query, criteria)
 
 
 def count_episodes(tx: Transaction, criteria: EpisodeFilter | None = None) -> int:
@@ -338,6 +343,14 @@ def abandoned_branch() -> Any:
     successor = aliased(EpisodeRow)
     return or_(EpisodeRow.status == EpisodeStatus.REWOUND,
                exists().where(successor.rewound_from_episode_id == EpisodeRow.id))
+
+
+def rewound_successors(tx: Transaction, episode_id: uuid.UUID | str) -> list[uuid.UUID]:
+    """The episodes a rewind of `episode_id` started (its branches), oldest first."""
+    episode = fetch(tx, EpisodeRow, episode_id)
+    return list(tx.scalars(select(EpisodeRow.id)
+                          .where(EpisodeRow.rewound_from_episode_id == episode.id)
+                          .order_by(EpisodeRow.index_in_session)))
 
 
 def _where_rewound(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:

@@ -133,6 +133,9 @@ def test_rewind_over_rest_and_the_client_library(server: LiveServer, task_checkp
         end_session(server, created["id"])
         kept = _indexed(http, created["id"], 1)
         abandoned = _indexed(http, created["id"], 2, status="rewound")
+        everything = _indexed(http, created["id"], 3, rewound="include")
+        only = _indexed(http, created["id"], 2, rewound="only")
+        details = [http.get(f"/api/v1/episodes/{e['id']}").json() for e in everything]
 
     first, branch = seen["rest"][0], seen["rest"][1]
     assert first["status"] == "rewound" and first["reason"] == "rewind"
@@ -167,6 +170,9 @@ def test_rewind_over_rest_and_the_client_library(server: LiveServer, task_checkp
     assert abandoned[1]["rewound_from_episode_id"] == abandoned[0]["id"]
     assert abandoned[1]["rewound_from_step"] == back_to
     assert kept[0]["rewound_from_step"] == link["step"]
+    assert [e["index"] for e in everything] == [0, 1, 2]
+    assert [e["index"] for e in only] == [0, 1]
+    assert [d["rewound_to"] for d in details] == [[everything[1]["id"]], [everything[2]["id"]], []]
 
     # The recordings: the abandoned branch whole, with a rewind event naming its successor;
     # the branch starting from the recorded state of the step it went back to.

@@ -50,7 +50,7 @@ from storage.db import (
     list_events,
     session_operator_name,
 )
-from storage.db.episodes import episode_cursor
+from storage.db.episodes import episode_cursor, rewound_successors
 from storage.errors import InvalidValueError, NotFoundError
 
 router = APIRouter(prefix="/episodes", tags=["episodes"])
@@ -107,6 +107,9 @@ class ControlSegmentOut(BaseModel):
 
 class EpisodeDetail(IndexedEpisode):
     control_segments: list[ControlSegmentOut]
+    rewound_to: list[str] = Field(
+        default_factory=list, description="The episodes a rewind of this one started (each "
+                                          "names this one in `rewound_from_episode_id`).")
     steps_by_source: dict[ControlSource, int] = Field(
         description="Steps each overall control source drove, over the closed segments.")
     steps_by_part: dict[BodyPart, dict[ControlSource, int]] = Field(
@@ -222,14 +225,15 @@ async def get_indexed_episode(principal: AnyRole, episode_id: EpisodeId, databas
                               ) -> EpisodeDetail:
     """One episode with its control segments, in order."""
 
-    def query() -> tuple[EpisodeRow, list[ControlSegment], list[str], list[str]]:
+    def query() -> tuple[EpisodeRow, list[ControlSegment], list[str], list[str], list[str]]:
         with database.read() as tx:
             row = load_episode(tx, episode_id, principal)
             return row, list_control_segments(tx, row.id), \
                 episode_tags(tx, [row.id]).get(row.id, []), \
-                episode_flags(tx, [row.id]).get(row.id, [])
+                episode_flags(tx, [row.id]).get(row.id, []), \
+                [str(i) for i in rewound_successors(tx, row.id)]
 
-    row, segments, tags, flags = await asyncio.to_thread(query)
+    row, segments, tags, flags, successors = await asyncio.to_thread(query)
     out = [ControlSegmentOut(ordinal=s.ordinal, source=s.source, arm_source=s.arm_source,
                              hand_source=s.hand_source, trigger=s.trigger,
                              start_step=s.start_step, end_step=s.end_step,
@@ -245,7 +249,8 @@ async def get_indexed_episode(principal: AnyRole, episode_id: EpisodeId, databas
                                  (BodyPart.HAND, segment.hand_source)):
                 by_part[part][source] = by_part[part].get(source, 0) + steps
     return EpisodeDetail(**_out(row, tags, flags).model_dump(), control_segments=out,
-                         steps_by_source=by_source, steps_by_part=by_part)
+                         steps_by_source=by_source, steps_by_part=by_part,
+                         rewound_to=successors)
 
 
 @router.get("/{episode_id}/events", response_model=EventPage,
