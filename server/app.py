@@ -11,7 +11,7 @@ from fastapi import FastAPI
 
 from server.api.admin_routes import ADMIN_ROUTERS
 from server.api.errors import error_responses, install_error_handlers
-from server.api.routes import episodes, health, keys, sessions
+from server.api.routes import episodes, health, keys, releases, retraining, sessions
 from server.auth.access_log import install_redacting_filter
 from server.auth.dependencies import auth_responses
 from server.auth.errors import StartupRefused
@@ -19,6 +19,7 @@ from server.auth.middleware import ApiKeyMiddleware
 from server.auth.secret import server_secret
 from server.auth.startup import prepare_auth
 from server.policies.resolver import PolicyResolver
+from server.retraining.scheduler import RetrainScheduler
 from server.sessions.manager import SessionManager
 from server.settings import TandemSettings
 from server.startup import prepare_storage
@@ -55,10 +56,16 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
         manager = SessionManager(settings, journal)
         app.state.manager = manager
         watchdog = asyncio.get_running_loop().create_task(manager.watch(), name="watchdog")
+        scheduler = None
+        if settings.retrain.scheduler:  # a thread; each job runs in a process of its own
+            scheduler = RetrainScheduler(settings, journal.db)
+            scheduler.start()
         try:
             yield
         finally:
             watchdog.cancel()
+            if scheduler is not None:
+                await asyncio.to_thread(scheduler.stop)
             await manager.shutdown()
 
     app = FastAPI(
@@ -76,6 +83,8 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     app.include_router(sessions.router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(episodes.router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(keys.router, prefix=API_PREFIX, responses=auth_responses())
+    app.include_router(releases.router, prefix=API_PREFIX, responses=auth_responses())
+    app.include_router(retraining.router, prefix=API_PREFIX, responses=auth_responses())
     for router in ADMIN_ROUTERS:
         app.include_router(router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(operator.router, prefix=API_PREFIX)  # its own per-session token

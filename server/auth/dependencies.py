@@ -27,6 +27,7 @@ from server.auth.principal import (
     DRIVING_ROLES,
     EVERY_ROLE,
     READING_ROLES,
+    TRAINING_ROLES,
     Principal,
 )
 
@@ -63,6 +64,8 @@ AnyRole = Annotated[Principal, Depends(require(EVERY_ROLE))]
 Driver = Annotated[Principal, Depends(require(DRIVING_ROLES))]
 """Operators (their own sessions and calibrations) and admins."""
 Admin = Annotated[Principal, Depends(require(ADMIN_ROLES))]
+Training = Annotated[Principal, Depends(require(TRAINING_ROLES))]
+"""Trainers and admins: policy releases and retraining jobs."""
 Reader = Annotated[Principal, Depends(require(READING_ROLES))]
 """Trainers and admins: everything across operators, and episode review."""
 

@@ -16,6 +16,9 @@ EVERY_ROLE: frozenset[Role] = frozenset(Role)
 DRIVING_ROLES: frozenset[Role] = frozenset({Role.OPERATOR, Role.ADMIN})
 """Who may create sessions, drive them and write calibrations (a trainer reads only)."""
 ADMIN_ROLES: frozenset[Role] = frozenset({Role.ADMIN})
+TRAINING_ROLES: frozenset[Role] = frozenset({Role.TRAINER, Role.ADMIN})
+"""Who may promote, pin and roll back policy versions and schedule, request and cancel
+retraining jobs: trainers and admins."""
 READING_ROLES: frozenset[Role] = frozenset({Role.TRAINER, Role.ADMIN})
 """Who may read across operators (statistics, operators, devices, policies, datasets, live
 sessions) and review episodes (tags, notes, spans): trainers and admins."""

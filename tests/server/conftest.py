@@ -21,6 +21,9 @@ TEST_SERVER_ENV = {
     # The authorization matrix and schemathesis send hundreds of bad keys from 127.0.0.1 on
     # purpose; the limit itself is tested on a server of its own (tests/server/auth).
     "TANDEM_AUTH_FAILURES_PER_MINUTE": "1000000",
+    # No retraining jobs run on the shared server (the matrix queues some): tests/server/
+    # retraining starts servers of its own for that.
+    "TANDEM_RETRAIN__SCHEDULER": "false",
 }
 
 

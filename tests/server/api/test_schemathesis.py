@@ -36,6 +36,9 @@ Left out, on purpose:
 - ``PUT /api/v1/calibrations``: its ``rotation`` must be a proper rotation matrix
   (orthonormal, determinant +1), which no JSON Schema can state, so generated "valid" bodies are
   refused with 422; ``tests/server/web`` checks it with real rotations. Its ``GET`` is fuzzed.
+- ``POST /api/v1/retraining/jobs`` and ``PUT /api/v1/retraining/schedules/{task}``: an accepted
+  body queues a retraining job (or a schedule that queues them), and each job is a process that
+  freezes a dataset and trains; `tests/server/retraining` checks them, their 409 and 422s.
 - ``/web/...``: the operator page's assets (robot and object meshes as binary blobs, hand
   layouts), which `server.web` serves and which are not part of the REST API.
 
@@ -69,6 +72,8 @@ OPENAPI: dict[str, Any] = create_app().openapi()
 schema = (schemathesis.openapi.from_dict(OPENAPI)
           .exclude(method="POST", path="/api/v1/sessions")
           .exclude(method="PUT", path="/api/v1/calibrations")
+          .exclude(method="POST", path="/api/v1/retraining/jobs")
+          .exclude(method="PUT", path="/api/v1/retraining/schedules/{task}")
           .exclude(path_regex="^/web/"))
 # The key is real and sent with every case (the admin's); schemathesis does not make up
 # Authorization headers of its own, and its ``ignored_auth`` check still sends each operation

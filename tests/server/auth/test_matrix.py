@@ -186,6 +186,25 @@ def delete_a_span(world: World, column: str) -> Call:
     return Call("DELETE", f"/api/v1/episodes/{world.episode()}/spans/{span.json()['id']}")
 
 
+_JOBS: dict[int, str] = {}
+# A job per column that may queue one (one queued job per task: each its own task). The test
+# server runs no scheduler (tests/server/conftest.py), so the jobs stay queued.
+JOB_TASKS = {"trainer": "pick_place", "admin": "stack"}
+
+
+def a_job(suffix: str = "") -> Request:
+    """A queued job of the admin's (made once), for the job id rows."""
+    def call(world: World, column: str) -> Call:
+        if id(world) not in _JOBS:
+            made = world.admin.post("/api/v1/retraining/jobs", json={"task": "insertion"})
+            assert made.status_code == 201, made.text
+            _JOBS[id(world)] = made.json()["id"]
+        job = _JOBS[id(world)]
+        return Call("POST" if suffix else "GET", f"/api/v1/retraining/jobs/{job}{suffix}")
+
+    return call
+
+
 def revoke_a_victim(world: World, column: str) -> Call:
     victim = world.new_key(f"victim-{column}", "operator")
     return Call("DELETE", f"/api/v1/keys/{victim['id']}")
@@ -243,6 +262,19 @@ REQUESTS: dict[RouteKey, Request] = {
     **{("GET", f"/api/v1/{path}"): fixed("GET", f"/api/v1/{path}")
        for path in ("stats", "operators", "devices", "policy-versions", "datasets",
                     "training-runs", "live")},
+    ("GET", "/api/v1/policies/{kind}"): fixed("GET", "/api/v1/policies/task_pick_place"),
+    # No version 1 of the kind "matrix": the trainer and the admin get past the role to 404.
+    ("POST", "/api/v1/policies/{kind}/promote"): lambda world, column: Call(
+        "POST", "/api/v1/policies/matrix/promote", json={"version": "1"}),
+    ("POST", "/api/v1/policies/{kind}/{action}"): fixed("POST", "/api/v1/policies/matrix/pin"),
+    ("GET", "/api/v1/retraining/schedules"): fixed("GET", "/api/v1/retraining/schedules"),
+    ("PUT", "/api/v1/retraining/schedules/{task}"): lambda world, column: Call(
+        "PUT", "/api/v1/retraining/schedules/pick_place", json={"enabled": False}),
+    ("POST", "/api/v1/retraining/jobs"): lambda world, column: Call(
+        "POST", "/api/v1/retraining/jobs", json={"task": JOB_TASKS.get(column, "pick_place")}),
+    ("GET", "/api/v1/retraining/jobs"): fixed("GET", "/api/v1/retraining/jobs"),
+    ("GET", "/api/v1/retraining/jobs/{job_id}"): a_job(),
+    ("POST", "/api/v1/retraining/jobs/{job_id}/cancel"): a_job("/cancel"),
     ("POST", "/api/v1/sessions/{session_id}/end"): alice("POST", "/end"),
 }
 WEBSOCKET = ("WS", "/api/v1/sessions/{session_id}/operator")
