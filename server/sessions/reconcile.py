@@ -103,12 +103,26 @@ def _adopt(tx: Session, session_id: str, path: Path, key: str) -> uuid.UUID | No
             tx, session_id, seed=meta.seed, reset_options=meta.reset_options,
             control_hz=meta.control_hz, recording_key=key,
             started_at=utc_from_ns(meta.started_at_ns),
-            extra={"index": meta.extra.get("episode_index")})
+            extra={"index": meta.extra.get("episode_index")},
+            rewound_from=_rewound_from(tx, session_id, meta.extra.get("rewound_from")))
     except (RecordingError, StorageError) as exc:
         log.error("cannot index the orphan recording %s: %s", path, exc)
         return None
     log.warning("indexed %s, a recording the previous run never indexed", path)
     return row.id
+
+
+def _rewound_from(tx: Session, session_id: str, link: object) -> tuple[uuid.UUID, int] | None:
+    """A rewound branch's link (its recording's ``extra.rewound_from``) to the indexed episode
+    it continues, found by that episode's recording; None if it is not indexed either."""
+    if not isinstance(link, dict) or not isinstance(link.get("episode_id"), str) \
+            or not isinstance(link.get("step"), int):
+        return None
+    key = recording_key(session_id, Path(f"{link['episode_id']}.mcap"))
+    branch = tx.scalar(select(EpisodeRow.id).where(
+        EpisodeRow.session_id == as_uuid(session_id, "session_id"),
+        EpisodeRow.recording_key == key))
+    return (branch, link["step"]) if branch is not None else None
 
 
 __all__ = ["reconcile_file", "reconcile_session", "recording_key", "recording_path"]
