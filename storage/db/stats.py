@@ -25,7 +25,7 @@ from sqlalchemy import Integer, String, case, cast, func, select
 from sqlalchemy.sql import ColumnElement
 
 from storage.db.database import Transaction
-from storage.db.episodes import HUMAN_SOURCES, filtered_episode_ids
+from storage.db.episodes import HUMAN_SOURCES, where_matching
 from storage.db.filters import EpisodeFilter
 from storage.db.models import CollectionSession, ControlSegment, EpisodeRow, Operator, PolicyVersion
 from storage.db.vocabulary import EpisodeStatus
@@ -95,7 +95,7 @@ def _grouped(query: Any, group_by: str, dialect: str) -> tuple[Any, Any]:
                        (PolicyVersion.kind + "@" + cast(PolicyVersion.version, String))
                        .label("label"))
                 .join(PolicyVersion, PolicyVersion.id == ControlSegment.policy_version_id)
-                .distinct().subquery())
+                .distinct().cte("versions").prefix_with("MATERIALIZED"))
     return query.outerjoin(versions, versions.c.episode_id == EpisodeRow.id), versions.c.label
 
 
@@ -104,52 +104,53 @@ def episode_stats(tx: Transaction, criteria: EpisodeFilter, group_by: str) -> li
     if group_by not in GROUPS:
         raise InvalidFilterError(f"group_by must be one of {', '.join(GROUPS)}; got {group_by!r}")
     dialect = tx.get_bind().dialect.name
-    chosen = filtered_episode_ids(criteria.without_page()).scalar_subquery()
+    criteria = criteria.without_page()
     seconds = _seconds(dialect)
     success = EpisodeRow.status == EpisodeStatus.SUCCEEDED
     timed = EpisodeRow.ended_at.is_not(None)
     groups: dict[str | None, GroupStats] = {}
-    segments = select().select_from(ControlSegment).join(
-        EpisodeRow, EpisodeRow.id == ControlSegment.episode_id)
 
     def group(key: object) -> GroupStats:
         name = None if key is None else str(key)
         return groups.setdefault(name, GroupStats(name))
 
     episodes, key = _grouped(select().select_from(EpisodeRow), group_by, dialect)
-    episodes = episodes.add_columns(
+    episodes = where_matching(episodes.add_columns(
         key, func.count(),
         func.sum(case((success, 1), else_=0)),
         func.sum(EpisodeRow.step_count),
         func.sum(case((success & timed, seconds), else_=0.0)),
         func.sum(case((timed, seconds), else_=0.0)),
-    ).where(EpisodeRow.id.in_(chosen)).group_by(key)
-    for name, count, succeeded, steps, success_s, total_s in tx.execute(episodes):
+    ), criteria).group_by(key)
+    rows: Any = tx.execute(episodes)
+    for name, count, succeeded, steps, success_s, total_s in rows:
         stats = group(name)
         stats.episodes, stats.succeeded, stats.steps = int(count), int(succeeded or 0), \
             int(steps or 0)
         stats.success_seconds, stats.episode_seconds = float(success_s or 0), float(total_s or 0)
 
-    human, key = _grouped(segments, group_by, dialect)
-    human = human.add_columns(
-        key, func.sum(cast(ControlSegment.end_step - ControlSegment.start_step, Integer)),
-    ).where(EpisodeRow.id.in_(chosen), ControlSegment.end_step.is_not(None),
-               ControlSegment.source.in_(HUMAN_SOURCES)).group_by(key)
-    for name, steps in tx.execute(human):
-        group(name).human_steps = int(steps or 0)
-
-    is_human = ControlSegment.source.in_(HUMAN_SOURCES)
-    switches, key = _grouped(segments, group_by, dialect)
-    switches = switches.add_columns(
-        key, ControlSegment.trigger, func.count(),
-        func.sum(case((is_human, 1), else_=0)),
-    ).where(EpisodeRow.id.in_(chosen), ControlSegment.ordinal > 0) \
-        .group_by(key, ControlSegment.trigger)
-    for name, trigger, count, to_human in tx.execute(switches):
+    # One pass over the segments gives the human steps and the switches by trigger: per
+    # (key, trigger, is a switch, to a human) the count and the closed steps. The episodes are
+    # chosen (and keyed) first, once each, not once per segment.
+    chosen, key = _grouped(select(EpisodeRow.id.label("episode_id")), group_by, dialect)
+    chosen = where_matching(chosen.add_columns(key.label("key")), criteria).cte("chosen")
+    chosen = chosen.prefix_with("MATERIALIZED")  # filter each episode once, not per segment
+    human = ControlSegment.source.in_(HUMAN_SOURCES)
+    switch = ControlSegment.ordinal > 0
+    closed = cast(func.coalesce(ControlSegment.end_step - ControlSegment.start_step, 0), Integer)
+    segments = (select(chosen.c.key, ControlSegment.trigger, switch, human, func.count(),
+                       func.sum(closed))
+                .select_from(ControlSegment)
+                .join(chosen, chosen.c.episode_id == ControlSegment.episode_id)
+                .group_by(chosen.c.key, ControlSegment.trigger, switch, human))
+    for name, trigger, is_switch, to_human, count, steps in tx.execute(segments):
         stats = group(name)
-        stats.switches[trigger] = int(count)
         if to_human:
-            stats.interventions[trigger] = int(to_human)
+            stats.human_steps += int(steps or 0)
+        if is_switch:
+            stats.switches[trigger] = stats.switches.get(trigger, 0) + int(count)
+            if to_human:
+                stats.interventions[trigger] = int(count)
     return sorted(groups.values(), key=lambda g: (g.key is None, g.key or ""))
 
 
