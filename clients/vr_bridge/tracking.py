@@ -11,7 +11,9 @@ noise even when held still.
 
 So a hand is
 
-- ``unseen`` while its wrist and joints are all identity (the app's start-up placeholder);
+- ``unseen`` while its wrist and joints are all identity (the app's start-up placeholder), and
+  until its matrices have changed once since the bridge started reading (a hand that was lost
+  before the bridge started repeats its last pose, which is no evidence of a hand);
 - ``lost`` once its matrices have not changed for `LOST_AFTER_S`, which also covers a stream
   that stopped (avp_stream then keeps its last frame);
 - ``tracked`` otherwise.
@@ -72,13 +74,19 @@ class HandTracking:
     def _judge(self, frame: Mapping[str, Any], hand: Handedness, now: float) -> TrackingState:
         if not hand_seen(frame, hand):
             self._last.pop(hand, None)
+            self._changed_at.pop(hand, None)
             return "unseen"
         wrist, fingers = _matrices(frame, hand)
         # Bit-exact comparison on purpose: the app repeats its last matrices exactly, while a
         # tracked hand's float noise changes them at every ARKit update.
         fingerprint = wrist.tobytes() + fingers.tobytes()
-        if self._last.get(hand) != fingerprint:
-            self._last[hand] = fingerprint
+        previous = self._last.get(hand)
+        self._last[hand] = fingerprint
+        if previous != fingerprint:
+            if previous is None:
+                return "unseen"  # one frame says nothing yet: wait for it to change
             self._changed_at[hand] = now
             return "tracked"
+        if hand not in self._changed_at:
+            return "unseen"
         return "lost" if now - self._changed_at[hand] >= self.lost_after_s else "tracked"

@@ -80,7 +80,10 @@ def test_a_connected_streamer_is_returned_and_cleaned_up_on_close() -> None:
     streamer = connect_streamer(lambda: Streamer(time.monotonic), 1.0, "avp.local")
     source = AvpStreamSource("avp.local")
     source.attach(streamer)
-    assert source.read() is not None
+    deadline = time.monotonic() + 1.0
+    while source.read() is None:  # the hand counts as tracked once its pose changed
+        assert time.monotonic() < deadline
+        time.sleep(0.005)
     source.close()
     source.close()  # idempotent
     assert isinstance(streamer, Streamer) and streamer.cleaned == 1

@@ -83,8 +83,20 @@ def test_tracking_judges_each_hand_by_its_own_matrices() -> None:
     for step in range(30):  # 10 ms apart, like the app's gRPC updates
         now[0] = step * 0.01
         states = tracking.update(feed.latest)
+        # One frame is no evidence of a hand: tracked from the first change (the next ARKit
+        # update, at 90 Hz; the app repeats a pose until then).
+        if step < 2:
+            assert states == {"right": "unseen", "left": "unseen"}, step
+            continue
         if now[0] < 0.05 + 0.1:
             assert states["right"] == "tracked", now[0]
         elif now[0] > 0.05 + 0.1 + 0.012:
             assert states["right"] == "lost", now[0]
         assert states["left"] == "tracked"
+
+
+def test_a_hand_already_lost_when_the_bridge_starts_is_never_sent_tracked() -> None:
+    # The hand left the view before the bridge started: the app repeats its last pose.
+    feed = TrackingStreamerFeed(time.monotonic, vanishes_at=0.0, left_vanishes_at=0.0,
+                                left_pinch_from=0.0)
+    assert _stream(feed, 0.4) == []  # no pose, and the stale left pinch engages nothing
