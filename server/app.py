@@ -21,6 +21,7 @@ from server.auth.startup import prepare_auth
 from server.policies.resolver import PolicyResolver
 from server.retraining.scheduler import RetrainScheduler
 from server.sessions.manager import SessionManager
+from server.sessions.policy_refresh import follow_promotions
 from server.settings import TandemSettings
 from server.startup import prepare_storage
 from server.web import routes as web_routes
@@ -56,6 +57,9 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
         manager = SessionManager(settings, journal)
         app.state.manager = manager
         watchdog = asyncio.get_running_loop().create_task(manager.watch(), name="watchdog")
+        follower = asyncio.get_running_loop().create_task(
+            follow_promotions(manager, app.state.policies, settings.retrain.poll_s),
+            name="policy-refresh")
         scheduler = None
         if settings.retrain.scheduler:  # a thread; each job runs in a process of its own
             scheduler = RetrainScheduler(settings, journal.db)
@@ -64,6 +68,7 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
             yield
         finally:
             watchdog.cancel()
+            follower.cancel()
             if scheduler is not None:
                 await asyncio.to_thread(scheduler.stop)
             await manager.shutdown()

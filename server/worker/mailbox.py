@@ -10,7 +10,13 @@ from __future__ import annotations
 import threading
 from dataclasses import dataclass, field
 
-from server.worker.messages import Command, OperatorIntent, OperatorPresence, OperatorSample
+from server.worker.messages import (
+    Command,
+    OperatorIntent,
+    OperatorPresence,
+    OperatorSample,
+    PolicyUpdate,
+)
 
 
 @dataclass
@@ -22,6 +28,8 @@ class MailboxBatch:
     commands: list[Command] = field(default_factory=list)
     presence: list[OperatorPresence] = field(default_factory=list)
     server_gone: bool = False
+    policies: list[PolicyUpdate] = field(default_factory=list)
+    """Newly promoted policy versions, for the mode to load for its next episode."""
 
 
 class InputMailbox:
@@ -33,6 +41,7 @@ class InputMailbox:
         self._commands: list[Command] = []
         self._presence: list[OperatorPresence] = []
         self._server_gone = False
+        self._policies: list[PolicyUpdate] = []
         self._wakeup = threading.Event()
         self.replaced_samples = 0
         """Samples overwritten before the loop saw them (an operator streaming above the
@@ -54,6 +63,8 @@ class InputMailbox:
                 self._presence.append(message)
                 if not message.connected:
                     self._sample = None  # a new connection must not inherit the old one's pose
+            elif isinstance(message, PolicyUpdate):
+                self._policies.append(message)
             else:
                 raise TypeError(f"unexpected message for a worker: {type(message).__name__}")
 
@@ -65,10 +76,11 @@ class InputMailbox:
     def take(self) -> MailboxBatch:
         with self._lock:
             batch = MailboxBatch(
-                self._sample, self._intents, self._commands, self._presence, self._server_gone
+                self._sample, self._intents, self._commands, self._presence, self._server_gone,
+                self._policies,
             )
             self._sample_seen = True
-            self._intents, self._commands, self._presence = [], [], []
+            self._intents, self._commands, self._presence, self._policies = [], [], [], []
             self._wakeup.clear()
             return batch
 

@@ -119,6 +119,16 @@ class Command:
     """``rewind``: the episode the caller means (None: the running one)."""
 
 
+@dataclass(frozen=True)
+class PolicyUpdate:
+    """A newly promoted version of one of the session's policies (``kind``: ``task``): the
+    worker loads it beside the loop and runs it from its next episode, never mid-episode."""
+
+    kind: str
+    checkpoint: str
+    label: str
+
+
 # --------------------------------------------------------------------------- worker -> server
 
 
@@ -191,7 +201,7 @@ class WorkerFatal:
     traceback: str
 
 
-ServerMessage = OperatorSample | OperatorIntent | OperatorPresence | Command
+ServerMessage = OperatorSample | OperatorIntent | OperatorPresence | Command | PolicyUpdate
 """Everything the server sends a worker."""
 WorkerMessage = (WorkerReady | StateUpdate | WorkerEvent | OperatorNotice | CommandResult
                  | LoopReport | WorkerFatal)

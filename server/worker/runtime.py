@@ -113,6 +113,8 @@ class SessionRuntime:
             self._command(command)
         for intent in batch.intents:
             self._intent(intent)
+        for update in batch.policies:  # loaded beside the loop, run from the next episode
+            self.mode.offer_policy(update)
         if not self.finished:
             self._control_step(batch.sample)
             self.control.forget_input()

@@ -38,8 +38,9 @@ from server.worker.assist.gestures import MotionTakeover
 from server.worker.autonomy.config import DEFAULT_UNCERTAINTY_THRESHOLD, AutonomyConfig
 from server.worker.autonomy.detectors import POLICY_INVALID, FailureDetectors
 from server.worker.autonomy.loading import LoadedTaskPolicy
+from server.worker.autonomy.reload import PolicyReloader
 from server.worker.events import PolicyVersions
-from server.worker.messages import WorkerConfig
+from server.worker.messages import PolicyUpdate, WorkerConfig
 from server.worker.modes.base import DONE, ActionResult, Control, ControlMode, Proposal, StepInput
 from server.worker.recording import StepAnnotation
 from server.worker.scene import Scene
@@ -57,14 +58,9 @@ class AutonomyMode(ControlMode):
 
     def __init__(self, mapper: TeleopMapper, scene: Scene, loaded: LoadedTaskPolicy,
                  config: AutonomyConfig | None = None) -> None:
-        self.policy = loaded.policy
-        self.version = loaded.version
         self.config = config or AutonomyConfig()
-        threshold = self.config.uncertainty_threshold
-        if threshold is None:
-            threshold = (loaded.threshold if loaded.threshold is not None
-                         else DEFAULT_UNCERTAINTY_THRESHOLD)
-        self.detectors = FailureDetectors(self.config, scene.workcell.spec, threshold)
+        self._use(loaded, scene)
+        self.reloader = PolicyReloader(self.name, loaded.policy.task, loaded.policy.robot)
         self.motion = MotionTakeover(self.config.takeover_motion_m)
         self._proposal: np.ndarray | None = None  # this step's, valid or not
         self._invalid: str | None = None  # why this step's proposal must not run
@@ -83,9 +79,26 @@ class AutonomyMode(ControlMode):
                                   config.task_label)
         return cls(mapper, scene, loaded, config.autonomy)
 
+    def _use(self, loaded: LoadedTaskPolicy, scene: Scene) -> None:
+        """Run `loaded` (its label on the steps; its threshold unless the config names one)."""
+        self.policy = loaded.policy
+        self.version = loaded.version
+        threshold = self.config.uncertainty_threshold
+        if threshold is None:
+            threshold = (loaded.threshold if loaded.threshold is not None
+                         else DEFAULT_UNCERTAINTY_THRESHOLD)
+        self.detectors = FailureDetectors(self.config, scene.workcell.spec, threshold)
+
+    def offer_policy(self, update: PolicyUpdate) -> None:
+        if update.kind == "task":
+            self.reloader.offer(update)
+
     # ------------------------------------------------------------------ each step
 
     def begin_episode(self, camera: dict[str, list[float]]) -> None:
+        promoted = self.reloader.take()  # loaded off the loop; swapped only between episodes
+        if promoted is not None:
+            self._use(promoted, self.scene)
         super().begin_episode(camera)
         obs = self.scene.obs
         self.policy.check_observation(obs)

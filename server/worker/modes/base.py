@@ -23,6 +23,7 @@ table), how it is built (`create`, which loads its policies), and what it adds.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, Protocol, Self
@@ -34,11 +35,13 @@ from protocol.vocabulary import EpisodeOutcome, EventKind
 from server.arbiter import SOURCE_OF, Action, ControlState, Signal, Transition
 from server.errors import ServerError
 from server.worker.events import GraspHandOver, PartSources, PolicyVersions
-from server.worker.messages import OperatorSample, WorkerConfig
+from server.worker.messages import OperatorSample, PolicyUpdate, WorkerConfig
 from server.worker.metrics import PolicyTimings
 from server.worker.recording import StepAnnotation
 from server.worker.scene import Scene
 from server.worker.teleop import TeleopMapper
+
+log = logging.getLogger("tandem.worker")
 
 
 class ModeError(ServerError):
@@ -190,6 +193,12 @@ class ControlMode:
     def versions(self) -> PolicyVersions | None:
         """The policies deciding in this mode, for its events (None: no policy)."""
         return None
+
+    def offer_policy(self, update: PolicyUpdate) -> None:
+        """A newly promoted version of one of this mode's policies: a mode that reloads loads
+        it off the loop and runs it from its next `begin_episode`; the others keep theirs."""
+        log.info("mode %s does not reload policies; %s is for new sessions", self.name,
+                 update.label)
 
     def timings(self) -> PolicyTimings | None:
         return None
