@@ -1,8 +1,9 @@
 """Which task-policy checkpoint a retraining fine-tunes from: "the current version".
 
-One function, so that what "current" means changes in one place: today the newest registered
-``task_<task>`` version, else the shipped ``policies/checkpoints/task_<task>.pt``. (Where
-sessions run a kind's *promoted* version instead, this is the place to say so.)
+One function, so that what "current" means changes in one place: the *promoted* ``task_<task>``
+version (what sessions run: `storage.db.releases`, moved by the retraining gate, a pin or a
+rollback), else the shipped ``policies/checkpoints/task_<task>.pt``. A version registered but
+not promoted (a refused regression) is never fine-tuned from.
 """
 
 from __future__ import annotations
@@ -10,7 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from storage.db import Database, get_latest_policy_version
+from storage.db import Database
+from storage.db.releases import promoted_version
 from storage.objectstore import ObjectStore
 
 
@@ -32,7 +34,7 @@ def current_task_checkpoint(database: Database, store: ObjectStore, task: str,
 
     kind = registry_kind(task)
     with database.read() as tx:
-        latest = get_latest_policy_version(tx, kind)
+        latest = promoted_version(tx, kind)
         found = None if latest is None else (latest.checkpoint_key, latest.label, str(latest.id),
                                              latest.version)
     if found is None:
