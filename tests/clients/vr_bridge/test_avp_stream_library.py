@@ -56,8 +56,9 @@ class App:
         message = self.pb2.HandUpdate()
         for hand, field in (("right", message.right_hand), ("left", message.left_hand)):
             # avp-stream premultiplies its YUP2ZUP onto the wrist: the app sends it without.
-            field.wristMatrix.CopyFrom(_matrix(self.pb2, Z_UP_TO_Y_UP @ latest[f"{hand}_wrist"][0]))
-            for joint in latest[f"{hand}_fingers"]:
+            wrist = np.asarray(latest[f"{hand}_wrist"])[0]
+            field.wristMatrix.CopyFrom(_matrix(self.pb2, Z_UP_TO_Y_UP @ wrist))
+            for joint in np.asarray(latest[f"{hand}_fingers"]):
                 field.skeleton.jointMatrices.append(_matrix(self.pb2, joint))
         message.Head.CopyFrom(_matrix(self.pb2, np.eye(4)))
         return message
