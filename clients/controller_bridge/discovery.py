@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -40,10 +41,20 @@ def find_gamepads() -> list[Finding]:
         count = pygame.joystick.get_count()
         if count == 0:
             return [Finding("gamepad", False, "pygame sees no joystick (plugged in? paired?)")]
-        return [Finding("gamepad", True, f"#{i}: {pygame.joystick.Joystick(i).get_name()}")
-                for i in range(count)]
+        return [_gamepad_finding(pygame, i) for i in range(count)]
     finally:
         pygame.joystick.quit()
+
+
+def _gamepad_finding(pygame: Any, index: int) -> Finding:
+    """One pad, with the layout the bridge would read it with."""
+    from clients.controller_bridge.gamepad import sdl_mapping
+    from clients.controller_bridge.gamepad_layouts import pick_layout
+
+    joystick = pygame.joystick.Joystick(index)
+    name, guid = str(joystick.get_name()), str(joystick.get_guid())
+    layout = pick_layout(name, guid, sdl_mapping(pygame, index))
+    return Finding("gamepad", True, f"#{index}: {name} (layout {layout.name}: {layout.origin})")
 
 
 def find_spacenavd(path: str | None = None) -> list[Finding]:

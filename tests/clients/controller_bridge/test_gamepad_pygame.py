@@ -112,3 +112,12 @@ def test_a_pads_layout_override_is_saved_and_reused_through_the_server(
         assert again.poll().intents == (IntentKind.REQUEST_GRASP,)
     finally:
         again.close()
+
+
+def test_list_devices_names_each_pad_with_its_layout(pad: VirtualPad) -> None:
+    from clients.controller_bridge.discovery import find_gamepads
+
+    findings = [f for f in find_gamepads() if f.detail.startswith(f"#{pad.index}:")]
+    assert len(findings) == 1 and findings[0].found
+    assert findings[0].detail == (f"#{pad.index}: Wireless Controller (layout sdl:Wireless "
+                                  "Controller: SDL mapping database)")
