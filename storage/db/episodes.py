@@ -341,8 +341,11 @@ def abandoned_branch() -> Any:
     """An episode a rewind abandoned: ended ``rewound``, or another episode continues it (one
     that ended otherwise, e.g. ``failed``, and was then rewound to before its failure)."""
     successor = aliased(EpisodeRow)
+    # IN (an uncorrelated list), not a correlated EXISTS: SQLite evaluates the list once,
+    # where the EXISTS cost a lookup per row (10 ms of every 10 000-episode count).
     return or_(EpisodeRow.status == EpisodeStatus.REWOUND,
-               exists().where(successor.rewound_from_episode_id == EpisodeRow.id))
+               EpisodeRow.id.in_(select(successor.rewound_from_episode_id)
+                                 .where(successor.rewound_from_episode_id.is_not(None))))
 
 
 def rewound_successors(tx: Transaction, episode_id: uuid.UUID | str) -> list[uuid.UUID]:
