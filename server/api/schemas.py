@@ -77,6 +77,11 @@ class SessionCreate(BaseModel):
                     "from the episode's seed (eye up to this far along each axis, the point it "
                     "looks at half as far), as when a lab moves and re-calibrates its camera. "
                     "Each recording keeps the camera pose. 0: the camera stays put.")
+    autonomy: dict[str, bool | int | float] | None = Field(
+        None, description="autonomy only: detector settings in place of the defaults, by the "
+                          "names of server.worker.autonomy.config.AutonomyConfig (e.g. "
+                          '{"uncertainty_threshold": 0.05}; {"detectors": false}: no detector '
+                          "hands over, as an evaluation's interventions-off arm runs).")
 
     @field_validator("task")
     @classmethod
@@ -135,6 +140,17 @@ class SessionCreate(BaseModel):
             raise ValueError(f"mode {self.mode!r} runs a task policy, which is trained for robot "
                              f"{', '.join(TASK_POLICY_ROBOTS)} (arm and dexterous hand), not "
                              f"{self.robot!r}")
+        return self
+
+    @model_validator(mode="after")
+    def _autonomy_settings_are_known(self) -> SessionCreate:
+        from server.worker.autonomy.config import autonomy_config
+
+        if self.autonomy is not None:
+            if self.mode not in TASK_POLICY_MODES:
+                raise ValueError(f"autonomy settings are for mode "
+                                 f"{', '.join(TASK_POLICY_MODES)}, not {self.mode!r}")
+            autonomy_config(self.autonomy)
         return self
 
     @property

@@ -7,13 +7,20 @@ step is 1 / control_hz of it), angles radians.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
 
 from server.worker.assist.gestures import TAKEOVER_MOTION_M
 
 
 @dataclass(frozen=True)
 class AutonomyConfig:
+    detectors: bool = True
+    """False: no failure detector hands over (the policy runs until the episode ends: an
+    evaluation's interventions-off arm, `tandem eval autonomy`); a proposal `TaskPolicy.validate`
+    refuses still holds and hands over (``policy_invalid``), since it must never run."""
+
     # --- take-over by the operator's motion (the assisted modes' detector, same deadzone)
     takeover_motion_m: float = TAKEOVER_MOTION_M
     """The clutched device moving this far (device metres) while the policy runs takes over."""
@@ -64,3 +71,28 @@ class AutonomyConfig:
 DEFAULT_UNCERTAINTY_THRESHOLD = 1.0
 """The members disagree by as much as the demonstrations vary (`policies.task.uncertainty`):
 the fallback when neither the session nor the checkpoint says."""
+
+
+def autonomy_config(overrides: Mapping[str, object] | None) -> AutonomyConfig:
+    """`AutonomyConfig` with `overrides` (a session's ``autonomy`` at creation) in place of the
+    defaults; a `ValueError` naming the field for an unknown name or a value of the wrong kind
+    (a number for a number, true/false for ``detectors``, a count for ``uncertain_steps``)."""
+    defaults = AutonomyConfig()
+    known = {f.name: getattr(defaults, f.name) for f in fields(AutonomyConfig)}
+    values: dict[str, object] = {}
+    for name, value in (overrides or {}).items():
+        if name not in known:
+            raise ValueError(f"unknown autonomy setting {name!r}; known: {', '.join(known)}")
+        default = known[name]
+        if isinstance(default, bool) or name == "detectors":
+            ok = isinstance(value, bool)
+        elif name == "uncertain_steps":
+            ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
+        else:
+            ok = (isinstance(value, int | float) and not isinstance(value, bool)
+                  and math.isfinite(value))
+        if not ok:
+            raise ValueError(f"autonomy setting {name!r} cannot be {value!r}")
+        values[name] = (float(value) if isinstance(value, int | float) and not isinstance(
+            value, bool) and (isinstance(default, float) or default is None) else value)
+    return replace(defaults, **values)  # type: ignore[arg-type]

@@ -123,7 +123,8 @@ class AutonomyMode(ControlMode):
             sample = step.fresh_sample
             # What the scene shows first (the arm at a limit also makes the policy's next
             # target a jump from it): the reason an operator can act on.
-            reason = self.detectors.update(obs, self._arm_in_force(), self.uncertainty or 0.0)
+            reason = (self.detectors.update(obs, self._arm_in_force(), self.uncertainty or 0.0)
+                      if self.config.detectors else None)
             if reason is None and self._invalid is not None:
                 reason = POLICY_INVALID
             if reason is not None:
