@@ -33,12 +33,25 @@ class ControlChange:
     state: str | None
     previous_state: str | None
     received_at: float
+    sim_time: float | None = None
+    """The episode's simulated time the change applies from (the server's stamp)."""
+    step: int | None = None
+    """The episode step it applies from (the event's ``step``)."""
 
     @classmethod
-    def from_event_data(cls, data: dict[str, Any], received_at: float) -> ControlChange:
+    def from_event_data(cls, data: dict[str, Any], received_at: float,
+                        step: int | None = None) -> ControlChange:
+        sim_time = data.get("sim_time")
         return cls(str(data.get("source", "")), str(data.get("trigger", "")),
                    _str_or_none(data.get("state")), _str_or_none(data.get("previous_state")),
-                   received_at)
+                   received_at, float(sim_time) if isinstance(sim_time, int | float) else None,
+                   step)
+
+    def as_dict(self) -> dict[str, Any]:
+        """What an evaluation's records keep of it (not the operator's clock)."""
+        return {"source": self.source, "trigger": self.trigger, "state": self.state,
+                "previous_state": self.previous_state, "sim_time": self.sim_time,
+                "step": self.step}
 
 
 class ControlLog:
@@ -47,8 +60,8 @@ class ControlLog:
     def __init__(self) -> None:
         self.changes: list[ControlChange] = []
 
-    def record(self, data: dict[str, Any], received_at: float) -> None:
-        self.changes.append(ControlChange.from_event_data(data, received_at))
+    def record(self, data: dict[str, Any], received_at: float, step: int | None = None) -> None:
+        self.changes.append(ControlChange.from_event_data(data, received_at, step))
 
     def mark(self) -> int:
         """A position to read later changes from (:meth:`since`)."""

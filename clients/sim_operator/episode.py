@@ -13,6 +13,7 @@ import asyncio
 import contextlib
 import logging
 from dataclasses import dataclass, field
+from typing import Any
 
 from clients.session.client import SessionClient
 from clients.session.errors import ClientTimeout
@@ -20,6 +21,7 @@ from clients.session.tasks import cancel_and_wait
 from clients.sim_operator.assisted import ASSISTED_MODES, AssistHabits, assisted_pick_and_place
 from clients.sim_operator.control import ControlLog
 from clients.sim_operator.copilot import COPILOT, CopilotHabits, copilot_pick_and_place
+from clients.sim_operator.corrector import AUTONOMY, CorrectorHabits, watch_autonomy
 from clients.sim_operator.errors import EpisodeRunError
 from clients.sim_operator.grasp import GraspStrategy
 from clients.sim_operator.plans import PlanReport, TaskLayout, pick_and_place
@@ -66,6 +68,9 @@ class EpisodeResult:
     reset_s: float | None = None
     """Operator's clock, from asking for this episode (the reset, or the session's start) to
     its start: operator time that is not in ``wall_s`` (None: joined mid-episode)."""
+    controls: list[dict[str, Any]] = field(default_factory=list)
+    """Every ``control`` change the server announced in the episode (`ControlChange.as_dict`):
+    who drove from which step, and why."""
 
     @property
     def success(self) -> bool:
@@ -87,7 +92,7 @@ class EventWatch:
             remaining = None if deadline is None else max(0.0, deadline - loop.time())
             event = await self.client.next_event(timeout=remaining)
             if event.kind == EventKind.CONTROL:
-                self.controls.record(event.data, loop.time())
+                self.controls.record(event.data, loop.time(), event.step)
             if event.kind == kind:
                 return event
             log.debug("event %s %s", event.kind, event.data)
@@ -104,6 +109,7 @@ async def run_episode(
     mode: str = "teleop",
     habits: AssistHabits | None = None,
     copilot: CopilotHabits | None = None,
+    corrector: CorrectorHabits | None = None,
 ) -> EpisodeResult:
     """Play one episode in the session's ``mode`` (teleop, or an assisted plan).
 
@@ -119,6 +125,7 @@ async def run_episode(
             raise EpisodeRunError(
                 f"the server started no episode within {limits.start_timeout_s} s") from None
     started_at = loop.time()
+    watch.controls.clear()  # a change announced before this episode started is the last one's
     reset_s = None if already_started is not None else started_at - asked_at
     runtime.reset_episode(start.episode)
     seed = _int_or_none(start.data.get("seed"))
@@ -129,7 +136,8 @@ async def run_episode(
     await _wait_for_episode_state(client, runtime, start.episode)
     first_overruns = _overruns(client)
     await runtime.wait(runtime.skill.reaction_delay_s)
-    await runtime.engage()
+    if mode != AUTONOMY:  # in autonomy the policy drives first: the operator watches
+        await runtime.engage()
 
     end_task = asyncio.ensure_future(watch.next_of(EventKind.EPISODE_END, None))
     report = PlanReport()
@@ -142,6 +150,9 @@ async def run_episode(
                 work = assisted_pick_and_place(runtime, layout, strategy, report, mode=mode,
                                                controls=watch.controls,
                                                habits=habits or AssistHabits())
+            elif mode == AUTONOMY:
+                work = watch_autonomy(runtime, layout, strategy, report, watch.controls,
+                                      corrector or CorrectorHabits())
             elif mode == COPILOT:
                 work = copilot_pick_and_place(runtime, layout, strategy, report,
                                               copilot or CopilotHabits())
@@ -196,6 +207,7 @@ async def run_episode(
         mode=mode,
         target_object=_str_or_none(start.data.get("target_object")),
         reset_s=reset_s,
+        controls=[change.as_dict() for change in watch.controls.changes],
     )
 
 

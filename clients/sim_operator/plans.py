@@ -107,6 +107,13 @@ class PlanReport:
     """Times the operator saw the hand policy close on a reach."""
     hand_backs: int = 0
     """``hand_back`` intents sent because the release gesture did not open the hand."""
+    # Autonomy (see clients.sim_operator.corrector).
+    own_takeovers: list[str] = field(default_factory=list)
+    """Why the corrector pressed "take over" itself (``away``, ``no_grasp``), in order."""
+    corrections: int = 0
+    """Corrections made (each hand-over the corrector took, by a detector or its own press)."""
+    corrector_hand_backs: int = 0
+    """Corrections that ended by handing the robot back to the task policy."""
 
 
 CARRY_CLEARANCE = 0.04  # m the object's bottom clears the rim (or the goal top) while carrying

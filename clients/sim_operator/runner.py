@@ -24,6 +24,7 @@ from clients.session.tasks import cancel_and_wait
 from clients.sim_operator.alignment import TrackingAlignment
 from clients.sim_operator.assisted import AssistHabits
 from clients.sim_operator.copilot import CopilotHabits
+from clients.sim_operator.corrector import CorrectorHabits
 from clients.sim_operator.devices import make_device
 from clients.sim_operator.episode import EpisodeLimits, EpisodeResult, run_episode
 from clients.sim_operator.errors import SimOperatorError
@@ -79,7 +80,15 @@ class OperatorConfig:
     """How the operator uses an assisted mode (the session's mode, from the welcome)."""
     copilot: CopilotHabits = field(default_factory=CopilotHabits)
     """How long the operator waits on the hand policy in a ``copilot`` session."""
+    corrector: CorrectorHabits = field(default_factory=CorrectorHabits)
+    """When the operator steps in on the task policy in an ``autonomy`` session."""
+    autonomy: dict[str, bool | int | float] | None = None
+    """A session this operator creates runs these detector settings (``autonomy`` at
+    creation; None: the server's defaults)."""
     ready_timeout_s: float = 120.0
+    rest_timeout_s: float = 30.0
+    """How long one REST call may take; creating a session waits for its worker's start,
+    which on a loaded machine can take longer than the default."""
 
     def __post_init__(self) -> None:
         if self.episodes < 1:
@@ -104,7 +113,8 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
         mode=config.mode, device=config.device, skill=config.skill,
         codec="binary" if config.binary else "json", episodes_requested=config.episodes,
     )
-    async with SessionsApi(config.server, api_key=config.api_key) as api:
+    async with SessionsApi(config.server, api_key=config.api_key,
+                           timeout_s=config.rest_timeout_s) as api:
         created = False
         try:
             if config.session_id is None:
@@ -112,6 +122,8 @@ async def run_operator(config: OperatorConfig, progress: Progress | None = None,
                     {"object_split": config.object_split} if config.object_split else {})
                 if config.camera_jitter:
                     options["camera_jitter"] = config.camera_jitter
+                if config.autonomy is not None:
+                    options["autonomy"] = dict(config.autonomy)
                 answer = await api.create_session(
                     task=config.task, robot=config.robot, mode=config.mode,
                     operator=config.operator, seed=config.seed, **options)
@@ -179,7 +191,8 @@ async def _play(config: OperatorConfig, api: SessionsApi, session_id: str, token
             status(f"episode {index + 1}/{config.episodes}: playing")
             result = await _guarded(stream, run_episode(
                 client, runtime, layout, strategy, config.limits, already_started=already,
-                mode=welcome.mode, habits=config.habits, copilot=config.copilot))
+                mode=welcome.mode, habits=config.habits, copilot=config.copilot,
+                corrector=config.corrector))
             summary.episodes.append(result)
             if progress is not None:
                 progress(index, result)

@@ -1,0 +1,235 @@
+"""The simulated corrector: how a person supervises ``autonomy`` and corrects the task policy.
+
+In ``autonomy`` the task policy drives arm and hand while the operator watches. A person told
+this keeps their hand still on the device (a clutched device moving 5 cm takes over by motion)
+and steps in in two ways:
+
+- **handed over**: a failure detector gave them the robot (the server announces a ``control``
+  change out of ``policy:task`` with a ``failure:<reason>`` trigger, and the page shows it);
+  they notice it a reaction delay later;
+- **their own judgement**, while the policy drives: it *heads away* from where they would go
+  (before the grasp the end effector moves away from the object, after it the object moves
+  away from the box, by `CorrectorHabits.away_m` within `CorrectorHabits.away_window_s`), or
+  *the grasp is not happening* (the policy has driven `CorrectorHabits.grasp_patience_s`
+  without the object coming up); they press "take over" (``take_over``).
+
+The correction is their teleoperation, with the skill of their preset (the same reaches,
+aims, mistakes and retries as in ``teleop``: `plans.teleop_grasp`, `plans.place`). If the
+robot holds the object when they get it, they close their own hand to match before engaging
+(else the hand would open with theirs) and carry it to the box themselves. Otherwise they open
+the hand, lift clear, and grasp; with the object up they let go of the clutch and hand back
+(``hand_back``) so the policy carries on from there: the correction is the grasp. After
+`CorrectorHabits.hand_backs` hand-backs they stop trusting the policy for this episode and
+finish the task themselves. What they see is the server's state, late by their reaction delay;
+they never read the simulator.
+
+`CORRECTORS` holds the two presets (``expert``, ``novice``: the skill presets' names); a
+``never`` watcher (`NEVER`) never takes over, for an evaluation's interventions-off arm.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from clients.sim_operator.control import ControlChange, ControlLog
+from clients.sim_operator.errors import SimOperatorError
+from clients.sim_operator.grasp import GraspStrategy
+from clients.sim_operator.plans import PlanReport, TaskLayout, hand_posture, place, teleop_grasp
+from clients.sim_operator.runtime import OperatorRuntime
+from protocol import IntentKind
+
+log = logging.getLogger(__name__)
+
+AUTONOMY = "autonomy"
+POLICY = "policy:task"
+CORRECTION_STATES = ("human:correction", "hold:correction")
+HELD_LIFT_M = 0.03  # the object this far above where it rested, near the hand: the robot holds it
+HELD_NEAR_M = 0.12
+CLEAR_M = 0.05  # how far a person lifts the open hand off the object before aiming again
+HAND_OVER_WAIT_S = 2.0  # after pressing "take over", how long before pressing again
+
+
+@dataclass(frozen=True)
+class CorrectorHabits:
+    """When a person watching the task policy steps in, and how far they trust it after."""
+
+    name: str = "expert"
+    takes_over: bool = True
+    """False: a watcher who never steps in, not even when handed the robot."""
+    judge: bool = True
+    """Take over on one's own judgement too, not only when a detector hands over."""
+    away_window_s: float = 1.5
+    """How long a person watches the policy head away before concluding it is wrong."""
+    away_m: float = 0.05
+    """How much farther (hand from the object before the grasp, object from the box after)
+    it must get within that window."""
+    grasp_patience_s: float = 12.0
+    """How long the policy may drive without the object coming up before they step in."""
+    hand_backs: int = 1
+    """Hand-backs per episode; after that many, a correction finishes the task itself."""
+
+    def __post_init__(self) -> None:
+        if min(self.away_window_s, self.away_m, self.grasp_patience_s) <= 0:
+            raise SimOperatorError("corrector windows and distances must be > 0")
+        if self.hand_backs < 0:
+            raise SimOperatorError("hand_backs must be >= 0")
+
+
+EXPERT = CorrectorHabits()
+NOVICE = CorrectorHabits(name="novice", away_window_s=2.5, away_m=0.08, grasp_patience_s=18.0,
+                         hand_backs=1)
+NEVER = CorrectorHabits(name="never", takes_over=False, judge=False)
+CORRECTORS: dict[str, CorrectorHabits] = {c.name: c for c in (EXPERT, NOVICE, NEVER)}
+
+
+def get_corrector(name: str) -> CorrectorHabits:
+    try:
+        return CORRECTORS[name]
+    except KeyError:
+        raise SimOperatorError(f"unknown corrector {name!r}; known: "
+                               f"{', '.join(CORRECTORS)}") from None
+
+
+def handed_over(changes: list[ControlChange]) -> ControlChange | None:
+    """The change that gave the operator the robot, if control is theirs now (the latest
+    change left ``policy:task`` for a correction state, or stayed in one)."""
+    for change in reversed(changes):
+        if change.state not in CORRECTION_STATES:
+            return None
+        if change.previous_state == POLICY:
+            return change
+    return None
+
+
+class Judgement:
+    """A person's running impression of the policy: is it heading away, or stuck?"""
+
+    def __init__(self, habits: CorrectorHabits, rest_z: float, started: float) -> None:
+        self.habits = habits
+        self.rest_z = rest_z
+        self.started = started
+        self._seen: deque[tuple[float, bool, float]] = deque()  # (time, held, distance)
+
+    def restart(self, rest_z: float, now: float) -> None:
+        """The policy (re)starts from here: judge it afresh."""
+        self.rest_z, self.started = rest_z, now
+        self._seen.clear()
+
+    def update(self, now: float, ee: np.ndarray, obj: np.ndarray, goal: np.ndarray,
+               held: bool) -> str | None:
+        """Why to take over now (``away``, ``no_grasp``), or None."""
+        h = self.habits
+        if held:
+            distance = float(np.linalg.norm((obj - goal)[:2]))
+        else:
+            distance = float(np.linalg.norm(obj - ee))
+        self._seen.append((now, held, distance))
+        while self._seen and self._seen[0][0] < now - h.away_window_s:
+            self._seen.popleft()
+        same = [d for t, was_held, d in self._seen if was_held == held]
+        if len(same) >= 2 and now - self._seen[0][0] >= 0.8 * h.away_window_s \
+                and distance - min(same) > h.away_m:
+            return "away"
+        lifted = obj[2] - self.rest_z > HELD_LIFT_M
+        if not lifted and now - self.started > h.grasp_patience_s:
+            return "no_grasp"
+        if lifted:
+            self.started = now  # patience is for a grasp that is not happening
+        return None
+
+
+def _held(runtime: OperatorRuntime, target: str, rest_z: float) -> bool:
+    view = runtime.seen()
+    obj = view.object(target).position
+    return bool(obj[2] - rest_z > HELD_LIFT_M
+                and np.linalg.norm(obj - view.ee.position) < HELD_NEAR_M)
+
+
+async def watch_autonomy(runtime: OperatorRuntime, layout: TaskLayout, strategy: GraspStrategy,
+                         report: PlanReport, controls: ControlLog,
+                         habits: CorrectorHabits = EXPERT) -> PlanReport:
+    """Watch the policy for the whole episode and correct it when handed the robot or when it
+    goes wrong (`CorrectorHabits`); never returns: the episode's end cancels it."""
+    view = runtime.seen()
+    target = layout.target_name(list(view.state.objects))
+    rest_z = float(view.object(target).position[2])
+    judgement = Judgement(habits, rest_z, runtime.clock())
+    hand_backs = 0
+    while True:
+        await runtime.tick()
+        if not habits.takes_over:
+            continue
+        change = handed_over(controls.changes)
+        if change is not None:
+            # A detector's hand-over (or our own press): seen a reaction delay after it came.
+            if runtime.clock() - change.received_at < runtime.skill.reaction_delay_s:
+                continue
+        elif habits.judge and _policy_drives(controls):
+            view = runtime.seen()
+            if view.state.control.source != POLICY:
+                continue
+            ee, obj = view.ee.position, view.object(target).position
+            goal = view.object(layout.goal).position
+            reason = judgement.update(runtime.clock(), ee, obj, goal,
+                                      _held(runtime, target, rest_z))
+            if reason is None:
+                continue
+            report.own_takeovers.append(reason)
+            log.info("corrector takes over: %s", reason)
+            await runtime.client.send_intent(IntentKind.TAKE_OVER, source="button")
+            if not await _wait_for(runtime, lambda: handed_over(controls.changes) is not None,
+                                   HAND_OVER_WAIT_S):
+                continue
+        else:
+            continue
+        finish = hand_backs >= habits.hand_backs
+        if await correct(runtime, layout, strategy, report, target, rest_z, finish=finish):
+            hand_backs += 1
+            report.corrector_hand_backs += 1
+            await runtime.client.send_intent(IntentKind.HAND_BACK, source="button")
+            await _wait_for(runtime, lambda: _policy_drives(controls), 5.0)
+            judgement.restart(rest_z, runtime.clock())
+
+
+def _policy_drives(controls: ControlLog) -> bool:
+    return bool(controls.changes) and controls.changes[-1].state == POLICY
+
+
+async def _wait_for(runtime: OperatorRuntime, done: Callable[[], bool], timeout_s: float) -> bool:
+    deadline = runtime.clock() + timeout_s
+    while not done():
+        if runtime.clock() > deadline:
+            return False
+        await runtime.tick()
+    return True
+
+
+async def correct(runtime: OperatorRuntime, layout: TaskLayout, strategy: GraspStrategy,
+                  report: PlanReport, target: str, rest_z: float, *, finish: bool) -> bool:
+    """One correction by teleoperation; True when it ends by handing back (the object is up
+    and `finish` is off), False when the person finished the task (the episode ends)."""
+    report.corrections += 1
+    held = _held(runtime, target, rest_z)
+    # Match the robot's hand before engaging, or the clutch would open it with ours.
+    await runtime.set_hand(*hand_posture(runtime, strategy, "closed" if held else "open"),
+                           duration_s=0.2)
+    await runtime.engage()
+    while True:
+        if not held:
+            position, rotation = runtime.goal
+            await runtime.move_to(position + np.array([0.0, 0.0, CLEAR_M]), rotation,
+                                  settle=False)
+            held = await teleop_grasp(runtime, target, strategy, report)
+            if not held:
+                continue  # out of attempts: look again (the episode's end stops this)
+            if not finish:
+                await runtime.release()  # the hand stays closed: the policy carries it on
+                return True
+        await place(runtime, layout, target, strategy, report)
+        await runtime.wait(1.0)  # the server's verdict; without one, the object missed
+        held = _held(runtime, target, rest_z)
