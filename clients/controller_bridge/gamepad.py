@@ -184,6 +184,12 @@ class PygameGamepad(InputDevice):
 
     def close(self) -> None:
         if self._pygame is not None:
+            try:
+                from pygame._sdl2 import controller
+            except ImportError:
+                pass
+            else:
+                controller.quit()  # `sdl_mapping` initialised it
             self._pygame.joystick.quit()
             self._pygame.display.quit()
             self._pygame = self._joystick = None

@@ -188,7 +188,12 @@ class EvdevSpaceMouse(SpaceMouseDevice):
 
     def use(self, device: Any, relative: bool) -> None:
         """Read `device` (an opened ``evdev.InputDevice``), unless another program grabbed it."""
-        if grabbed_by_another(device):
+        try:
+            grabbed = grabbed_by_another(device)
+        except OSError as exc:
+            device.close()
+            raise DeviceUnavailable(f"spacemouse: cannot use {device.path}: {exc}") from None
+        if grabbed:
             name, path = device.name, device.path
             device.close()
             raise DeviceUnavailable(f"spacemouse: {name} at {path} "

@@ -212,3 +212,14 @@ def test_the_bridge_prefers_spacenavd_when_it_runs(daemon: Daemon,
         assert isinstance(device, SpacenavdSpaceMouse) and device.model == "spacenavd"
     finally:
         device.close()
+
+
+def test_a_device_that_cannot_be_probed_is_an_error_that_names_it() -> None:
+    class Unprobeable(GrabbedDevice):
+        def grab(self) -> None:
+            raise OSError(errno.ENODEV, "No such device")  # unplugged between open and grab
+
+    device = Unprobeable(grabbed=False)
+    with pytest.raises(DeviceUnavailable, match="cannot use /dev/input/event7: .*No such device"):
+        EvdevSpaceMouse().use(device, relative=True)
+    assert device.closed
