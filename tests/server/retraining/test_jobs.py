@@ -129,3 +129,38 @@ def _alive(pid: int) -> bool:
         return stat.read().split()[2] != "Z"
 
 
+
+
+def test_a_pinned_kind_records_the_new_version_refused(scheduler: RetrainScheduler) -> None:
+    from storage.db.releases import list_release_events, pin_version
+
+    with scheduler.database.transaction() as tx:
+        pin_version(tx, KIND, actor="alice")  # pinned to the shipped checkpoint
+    queued = request_job(scheduler.database, "pick_place", requested_by="trent")
+    row = tick_until(scheduler, queued.id, finished, timeout=120)
+    assert str(row.status) == "succeeded" and row.promoted is False, row.error
+    assert row.result["gate"] == {"skipped": "pinned"}
+    with scheduler.database.read() as tx:
+        assert promoted_version(tx, KIND) is None
+        refused = list_release_events(tx, kind=KIND)[0]
+        assert (refused.action, str(refused.version_id)) == (
+            "refused", row.result["policy_version_id"])
+        assert refused.job_id == queued.id and "pinned" in (refused.reason or "")
+
+
+def test_the_real_retrain_command_refuses_an_empty_dataset(tmp_path: Path) -> None:
+    settings = TandemSettings(data_dir=tmp_path, retrain=RetrainSettings(poll_s=0.2))
+    assert settings.database_url is not None
+    upgrade_database(settings.database_url)
+    database = Database.open(settings.database_url)
+    scheduler = RetrainScheduler(settings, database)  # `python -m server.cli retrain`
+    try:
+        queued = request_job(database, "pick_place", requested_by="trent")
+        row = tick_until(scheduler, queued.id, finished, timeout=120)
+    finally:
+        scheduler.stop()
+        database.close()
+    assert str(row.status) == "failed", row.log_tail
+    assert row.error is not None and row.error.startswith("dataset too small"), row.error
+    with Database.open(settings.database_url) as again, again.read() as tx:
+        assert promoted_version(tx, KIND) is None
