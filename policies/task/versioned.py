@@ -100,10 +100,14 @@ def demonstrations_from_entry(path: str | os.PathLike[str], entry: Mapping[str, 
                              else np.full(action.shape, np.nan))
         command, previous_step = action, step.episode_step
     object_id = str(meta.reset_options.get("object_id") or target or "")
-    return [Demonstration(f"{episode_id}@{run.start}", f"storage:{meta.mode}", object_id,
-                          run.frames, np.stack(run.actions),
+    # Named by the recording's own episode id, as `policies.task.recorded` names its
+    # demonstrations: the held-out split (a hash of it) and the clouds' sampling (seeded by
+    # it) are then the same for an episode whichever reader trains on it.
+    name = meta.episode_id or episode_id
+    return [Demonstration(name if len(runs) == 1 else f"{name}@{run.start}",
+                          f"storage:{meta.mode}", object_id, run.frames, np.stack(run.actions),
                           classes=np.asarray(run.classes, np.int8),
-                          proposals=np.stack(run.proposals), split_group=episode_id)
+                          proposals=np.stack(run.proposals), split_group=name)
             for run in runs if run.frames]
 
 
