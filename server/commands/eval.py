@@ -372,3 +372,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from server.commands.task_policy import add_eval_policy_parser
 
     add_eval_policy_parser(which, _progress)  # `tandem eval policy`
+
+    from server.commands.eval_autonomy import add_eval_autonomy_parser
+
+    add_eval_autonomy_parser(which, _progress)  # `tandem eval autonomy`

@@ -43,6 +43,10 @@ class EpisodeRecord:
     reset_s: float | None = None
     """Operator's clock, asking for the episode (reset or session start) to its start: the
     operator time between episodes (None in records written before it was kept)."""
+    autonomy: dict[str, Any] = field(default_factory=dict)
+    """``autonomy`` sessions (`tandem eval autonomy`): the episode's index in its session, every
+    control change the server announced (``controls``) and the corrector's own account
+    (``own_takeovers``, ``corrections``, ``hand_backs``)."""
     version: int = RECORD_VERSION
 
     @property
@@ -67,6 +71,11 @@ class EpisodeRecord:
                     "self_grasps": plan.self_grasps, "hand_grasps": plan.hand_grasps,
                     "hand_backs": plan.hand_backs},
             reset_s=None if result.reset_s is None else round(result.reset_s, 3),
+            autonomy=({"episode": result.episode, "controls": result.controls,
+                       "own_takeovers": list(plan.own_takeovers),
+                       "corrections": plan.corrections,
+                       "hand_backs": plan.corrector_hand_backs}
+                      if cell.mode == "autonomy" else {}),
         )
 
     @classmethod
