@@ -62,7 +62,7 @@ class SessionCreate(BaseModel):
                       json_schema_extra=_enum(AVAILABLE_MODES))
     hand_policy: str | None = Field(
         None, description=f"copilot only: the hand policy, one of {', '.join(HAND_POLICIES)} "
-                          "(default: learned, the latest registered hand version).",
+                          "(default: learned, the promoted hand version).",
         json_schema_extra={"enum": [*HAND_POLICIES, None]})
     operator: Annotated[str | None, AfterValidator(check_name)] = Field(
         None, min_length=1, max_length=MAX_NAME_LENGTH, json_schema_extra={"pattern": NAME_PATTERN},

@@ -145,11 +145,11 @@ async def create_session(principal: Driver, body: SessionCreate, manager: Manage
 
     An operator key creates sessions of its own operator (``operator`` defaults to its name and
     may be no other: 403); an admin key names any operator, or none. An assisted mode runs the
-    latest registered version of each policy it needs (the shipped checkpoint when none is
-    registered); if that version's checkpoint is missing or unreadable the session is refused
+    promoted version of each policy it needs (the shipped checkpoint when none is
+    promoted); if that version's checkpoint is missing or unreadable the session is refused
     (503, naming the version) before a worker starts. So does copilot's learned hand policy (a
     hand checkpoint for another robot is refused too); its ``hand_policy`` may choose the force
-    controller instead, which needs none. So does autonomy's task policy (the latest
+    controller instead, which needs none. So does autonomy's task policy (the promoted
     ``task_<task>`` version, else the shipped ``policies/checkpoints/task_<task>.pt``): a missing
     one, or one trained for another task or robot, is a 503 naming the file and
     ``tandem train policy --task ...``."""

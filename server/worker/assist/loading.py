@@ -4,7 +4,7 @@ The grasp policy is required in both assisted modes, the switcher in ``assist-ne
 ``assist-manual`` a shipped switcher is loaded when present, so its probability is recorded
 every step as a label (DAgger) without deciding anything. Paths default to the shipped
 checkpoints (`policies.checkpoints.default_checkpoint_path`); a `WorkerConfig` names others
-when the server resolved the latest registered version from the policy index
+when the server resolved the promoted version from the policy index
 (`server.policies.PolicyResolver`), together with the ``kind@version`` label every step
 records. Without a label a shipped checkpoint records ``kind@shipped+<sha256[:8]>`` and any
 other file its content hash (``kind-<sha256[:12]>``), so a recording always names the exact

@@ -1,6 +1,7 @@
-"""The task policy an ``autonomy`` session runs, loaded once at session start.
+"""The task policy an ``autonomy`` session runs, loaded at session start (and again, beside the
+loop, when a new version is promoted: `server.worker.autonomy.reload`).
 
-From the checkpoint the server resolved (`server.policies.PolicyResolver`: the latest registered
+From the checkpoint the server resolved (`server.policies.PolicyResolver`: the promoted
 ``task_<task>`` version, else the shipped ``policies/checkpoints/task_<task>.pt``), with the
 ``kind@version`` label its steps record. Whatever goes wrong is a `PolicyUnavailable` whose
 message names the file and the ``tandem train policy --task ...`` that makes one (the task

@@ -1,7 +1,7 @@
 """Which hand policy a copilot session runs, loaded once at session start.
 
 The learned hand policy (`policies.hand.learned`) by default, from the checkpoint the server
-resolved (`server.policies.PolicyResolver`: the latest registered ``hand`` version, else the
+resolved (`server.policies.PolicyResolver`: the promoted ``hand`` version, else the
 shipped ``policies/checkpoints/hand.pt``) with the ``kind@version`` label its steps record; or
 the parametric force controller (`policies.hand.force_controller`, eq. 1, its documented
 constants), which needs no checkpoint and records its constants as its version.
