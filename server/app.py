@@ -18,6 +18,9 @@ from server.auth.errors import StartupRefused
 from server.auth.middleware import ApiKeyMiddleware
 from server.auth.secret import server_secret
 from server.auth.startup import prepare_auth
+from server.cluster.forwarding import ForwardingMiddleware
+from server.cluster.identity import public_url, server_id
+from server.cluster.lease import ServerLease
 from server.policies.resolver import PolicyResolver
 from server.retraining.scheduler import RetrainScheduler
 from server.sessions.manager import SessionManager
@@ -30,6 +33,11 @@ from storage.objectstore import open_object_store
 
 log = logging.getLogger(__name__)
 API_PREFIX = "/api/v1"
+
+
+def _manager_runs(app: FastAPI, session_id: str) -> bool:
+    manager = getattr(app.state, "manager", None)
+    return manager is not None and manager.find(session_id) is not None
 
 
 def create_app(settings: TandemSettings | None = None) -> FastAPI:
@@ -60,6 +68,10 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
         follower = asyncio.get_running_loop().create_task(
             follow_promotions(manager, app.state.policies, settings.retrain.poll_s),
             name="policy-refresh")
+        lease = ServerLease(journal.db, journal.server_id or server_id(settings),
+                            public_url(settings), settings)
+        app.state.server_id = lease.server_id
+        leasing = asyncio.get_running_loop().create_task(lease.run(), name="server-lease")
         scheduler = None
         if settings.retrain.scheduler:  # a thread; each job runs in a process of its own
             scheduler = RetrainScheduler(settings, journal.db)
@@ -72,6 +84,11 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
             if scheduler is not None:
                 await asyncio.to_thread(scheduler.stop)
             await manager.shutdown()
+            leasing.cancel()
+            try:
+                await asyncio.to_thread(lease.stop)
+            except Exception:  # the database may be what is failing: the lease then runs out
+                log.exception("could not end this server's lease")
 
     app = FastAPI(
         title="Tandem",
@@ -82,16 +99,22 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
     app.state.settings = settings
     install_error_handlers(app)
     install_redacting_filter()
+    # A control call for a session another server runs goes there (after authentication).
+    app.add_middleware(
+        ForwardingMiddleware,
+        local=lambda session_id: _manager_runs(app, session_id),
+        database=lambda: getattr(app.state, "database", None),
+        server_id=lambda: getattr(app.state, "server_id", None))
     # Every HTTP request under /api/ is authenticated here first; each route checks its role.
     app.add_middleware(ApiKeyMiddleware)
     app.include_router(health.router)
     app.include_router(sessions.router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(episodes.router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(keys.router, prefix=API_PREFIX, responses=auth_responses())
-    app.include_router(releases.router, prefix=API_PREFIX, responses=auth_responses())
-    app.include_router(retraining.router, prefix=API_PREFIX, responses=auth_responses())
     for router in ADMIN_ROUTERS:
         app.include_router(router, prefix=API_PREFIX, responses=auth_responses())
+    app.include_router(releases.router, prefix=API_PREFIX, responses=auth_responses())
+    app.include_router(retraining.router, prefix=API_PREFIX, responses=auth_responses())
     app.include_router(operator.router, prefix=API_PREFIX)  # its own per-session token
     # Operator page, robot models, /api/v1/calibrations: their errors are `ErrorBody`s too.
     app.include_router(web_routes.router, responses=error_responses(400, 404, 422))

@@ -176,6 +176,21 @@ class TandemSettings(BaseSettings):
     """Bad API keys one client address may send in a minute; beyond that it gets 429 until the
     minute has passed."""
 
+    # --- several servers sharing one database and object store (docs/deployment.md)
+    server_id: str | None = Field(None, min_length=1, max_length=64)
+    """This server's name among those sharing the database. Unset: one generated on first start
+    into ``<data_dir>/server.id`` and reused, so a restarted server knows its own sessions."""
+    public_url: str | None = None
+    """Where clients reach THIS server (``https://host/servers/a``): session answers name its
+    WebSocket URL, and other servers forward control calls for its sessions there. Unset:
+    ``http://<host>:<port>`` as bound (loopback deployments)."""
+    lease_s: float = Field(15.0, gt=0)
+    """A server that has not renewed its lease for this long is taken for dead: another server
+    marks its live sessions and running episodes ``interrupted``."""
+    lease_renew_s: float = Field(5.0, gt=0)
+    """How often a server renews its lease and looks for dead ones (so a dead server's sessions
+    are interrupted within ``lease_s + lease_renew_s``)."""
+
     @field_validator("allowed_origins", mode="before")
     @classmethod
     def _split_origins(cls, value: object) -> object:
@@ -190,6 +205,11 @@ class TandemSettings(BaseSettings):
             self.database_url = f"sqlite:///{self.data_dir / 'tandem.db'}"
         if self.object_store_url is None:
             self.object_store_url = str(self.data_dir)
+        if self.public_url is not None:
+            self.public_url = self.public_url.rstrip("/")
+        if self.lease_renew_s >= self.lease_s:
+            raise ValueError(f"lease_renew_s ({self.lease_renew_s}) must be shorter than lease_s "
+                             f"({self.lease_s}): a live server would lose its lease")
         return self
 
     @property

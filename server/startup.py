@@ -11,6 +11,9 @@
    ``.partial`` is ``interrupted`` too, with the reason ``server_restart``.
 4. Mark whatever is still running (episodes without a recording, sessions) ``interrupted``.
 
+Steps 3 and 4 touch only this server's sessions (`server.cluster.identity.server_id`): other
+servers sharing the database run theirs. Then the server takes its lease (`server.cluster`).
+
 All of it blocks on I/O, so it runs in a thread.
 """
 
@@ -21,10 +24,12 @@ import logging
 
 from sqlalchemy import select
 
+from server.cluster.identity import public_url, server_id
+from server.cluster.lease import SERVER_LOST
 from server.sessions.db_journal import DatabaseJournal
 from server.sessions.reconcile import reconcile_session
 from server.settings import TandemSettings
-from storage.db import Database, mark_unfinished_interrupted
+from storage.db import Database, interrupt_server_sessions, register_server
 from storage.db.migrate import upgrade_database
 from storage.db.models import CollectionSession
 from storage.db.vocabulary import FINAL_SESSION_STATUSES
@@ -48,24 +53,33 @@ def _prepare(settings: TandemSettings) -> DatabaseJournal:
     for recording in recovered:
         log.warning("recovered interrupted recording %s (%d steps)", recording.path,
                     recording.steps_recovered)
+    me = server_id(settings)
+    journal.server_id = me
+    # Only this server's sessions (and unowned ones, from before servers were recorded): other
+    # servers sharing the database run theirs. Those the others reaped while this one was
+    # away are rebuilt too: their recordings are on this server's disk.
+    mine = (CollectionSession.server_id == me) | CollectionSession.server_id.is_(None)
     with database.transaction() as tx:
-        live = tx.scalars(select(CollectionSession.id)
-                          .where(CollectionSession.status.not_in(FINAL_SESSION_STATUSES)))
+        live = tx.scalars(select(CollectionSession.id).where(mine, (
+            CollectionSession.status.not_in(FINAL_SESSION_STATUSES)
+            | (CollectionSession.end_reason == SERVER_LOST))))
         sessions = {str(session_id) for session_id in live}
         sessions |= {recording.path.parent.name for recording in recovered}
         rebuilt = []
         for session_id in sorted(sessions):
             rebuilt += reconcile_session(tx, session_id, settings.recordings_dir,
                                          crash_reason=RESTART_REASON, adopt_orphans=True)
-        left = mark_unfinished_interrupted(tx, reason=RESTART_REASON)
+        sessions_left, episodes_left = interrupt_server_sessions(
+            tx, me, reason=RESTART_REASON, include_unowned=True)
+        register_server(tx, me, public_url=public_url(settings), lease_s=settings.lease_s)
     for path in rebuilt:  # e.g. to S3: the previous run died before it could upload them
         journal.publish(path.parent.name, path)
     if rebuilt:
         log.warning("rebuilt %d episodes of the previous run from their recordings",
                     len(rebuilt))
-    if left.sessions or left.episodes:
+    if sessions_left or episodes_left:
         log.warning("marked %d sessions and %d episodes of the previous run interrupted",
-                    len(left.sessions), len(left.episodes))
+                    len(sessions_left), len(episodes_left))
     return journal
 
 

@@ -251,6 +251,10 @@ class SessionCreated(SessionOut):
     operator_token: str = Field(description="Operator join token: send it in hello.token or as "
                                             "`Authorization: Bearer`. Shown only once.")
     operator_url: str = Field(description="WebSocket path for the operator connection.")
+    websocket_url: str = Field(description="The operator connection's absolute WebSocket URL "
+                                           "on the server that runs the session (with several "
+                                           "servers, connect there: TANDEM_PUBLIC_URL).")
+    server_id: str = Field(description="The server that runs the session.")
 
 
 class SessionPage(BaseModel):

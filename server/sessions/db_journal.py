@@ -85,6 +85,8 @@ class DatabaseJournal:
         self.store = store
         self.recordings_dir = recordings_dir
         self.quality = quality or QualityThresholds()
+        self.server_id: str | None = None
+        """The server whose sessions these are (set at start-up, `server.cluster.identity`)."""
         self._rows: dict[str, _SessionRows] = {}
         self._queue: queue.Queue[Callable[[], None] | None] = queue.Queue()
         self.failed_writes = 0
@@ -130,7 +132,8 @@ class DatabaseJournal:
             if request.operator is not None:
                 operator_id = ensure_operator(tx, request.operator).id
             row = create_session(tx, task=request.task, robot=request.robot, mode=request.mode,
-                                 operator_id=operator_id, seed=request.seed)
+                                 operator_id=operator_id, seed=request.seed,
+                                 server_id=self.server_id)
             return str(row.id)
 
         session_id = await asyncio.wrap_future(self._submit(create))

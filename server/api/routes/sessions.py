@@ -6,7 +6,7 @@ import asyncio
 import logging
 from typing import Annotated
 
-from fastapi import APIRouter, Body, Depends, HTTPException, Query, status
+from fastapi import APIRouter, Body, Depends, HTTPException, Query, Request, status
 
 from protocol.vocabulary import SessionStatus
 from server.api.deps import DatabaseDep, ManagerDep, PoliciesDep
@@ -33,6 +33,7 @@ from server.api.schemas import (
 from server.arbiter import ASSISTED_MODES, HAND_POLICY_MODES, TASK_POLICY_MODES
 from server.auth.dependencies import AnyRole, Driver
 from server.auth.principal import Principal
+from server.cluster.identity import public_url, websocket_base
 from server.errors import InvalidSessionState, SessionNotFound
 from server.policies.resolver import SessionPolicies
 from server.sessions.history import AnySession, PastEpisode, PastSession, SessionHistory, browse
@@ -140,7 +141,8 @@ def _record_creator(database: Database, session_id: str, principal: Principal) -
 @router.post("", status_code=status.HTTP_201_CREATED, response_model=SessionCreated,
              responses=error_responses(400, 422, NO_CAPACITY))
 async def create_session(principal: Driver, body: SessionCreate, manager: ManagerDep,
-                         resolver: PoliciesDep, database: DatabaseDep) -> SessionCreated:
+                         resolver: PoliciesDep, database: DatabaseDep, request: Request
+                         ) -> SessionCreated:
     """Create a session and spawn its worker; returns the operator join token (once).
 
     An operator key creates sessions of its own operator (``operator`` defaults to its name and
@@ -164,9 +166,13 @@ async def create_session(principal: Driver, body: SessionCreate, manager: Manage
                                            hand_policy=body.session_hand_policy, task=body.task)
     session = await manager.create(body, policies)
     await asyncio.to_thread(_record_creator, database, session.id, principal)
+    settings = request.app.state.settings
     return SessionCreated(**session_out(session).model_dump(),
                           operator_token=session.operator_token,
-                          operator_url=operator_path(session.id))
+                          operator_url=operator_path(session.id),
+                          websocket_url=websocket_base(public_url(settings))
+                          + operator_path(session.id),
+                          server_id=request.app.state.server_id)
 
 
 @router.get("", response_model=SessionPage, responses=error_responses(422))
