@@ -1,7 +1,7 @@
 """`tandem retrain --task T --dataset NAME|ID|HASH-PREFIX`: the task policy from a dataset version.
 
-Fine-tunes the current version (``--init current``, the default: the newest registered
-``task_<T>`` version, else the shipped checkpoint) or trains a new one (``--init scratch``) on
+Fine-tunes the current version (``--init current``, the default: the promoted ``task_<T>``
+version, what sessions run, else the shipped checkpoint) or trains a new one (``--init scratch``) on
 the version's steps, sampled ``--weighting iwr`` (default: the human's corrections carry half the
 sampling mass), ``sirius`` (IWR, and the pre-intervention steps down-weighted) or ``uniform``
 (`policies.task.weighting`); ``--dagger-weight W`` turns on the loss term on the policy's

@@ -19,6 +19,7 @@ import pytest
 from policies.task.checkpoint import load_task_policy
 from server.cli import main as tandem
 from storage.db import Database, get_policy_version, list_policy_versions, list_training_runs
+from storage.db.releases import promote_version
 from storage.objectstore import open_object_store
 from tests.storage.autonomy_recordings import Plan, Storage
 
@@ -82,11 +83,11 @@ def test_retrain_registers_a_version_of_the_dataset_and_prints_the_contract(
         database.close()
 
 
-def test_fine_tuning_starts_from_the_current_version_and_names_it_parent(
+def test_fine_tuning_starts_from_the_promoted_version_and_names_it_parent(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     storage = _storage(tmp_path)
     capsys.readouterr()
-    # nothing registered yet: the current version is the shipped checkpoint (5 members)
+    # nothing promoted yet: the current version is the shipped checkpoint (5 members)
     assert tandem(["retrain", "--dataset", "r1", *SMALL, *storage.args()]) == 0
     _, first = _contract(capsys.readouterr().out)
     assert first["metrics"]["init"]["from"].startswith("task_pick_place@shipped")
@@ -95,12 +96,21 @@ def test_fine_tuning_starts_from_the_current_version_and_names_it_parent(
     assert tandem(["retrain", "--dataset", "r1", "--init", "scratch", *SMALL,
                    *storage.args()]) == 0
     _, second = _contract(capsys.readouterr().out)
+    database = Database.open(storage.url)
+    try:
+        with database.transaction() as tx:  # what the gate does when @2 passes
+            promote_version(tx, "task_pick_place", second["policy_version_id"], actor="test")
+    finally:
+        database.close()
     assert tandem(["retrain", "--dataset", "r1", "--weighting", "sirius", *SMALL,
                    *storage.args()]) == 0
     _, third = _contract(capsys.readouterr().out)
-    # the newest version (@2, from scratch with 2 members) is what the third one refined
+    # the promoted version (@2, from scratch with 2 members) is what the third one refined
     assert third["parent"] == second["label"] == "task_pick_place@2"
     assert third["metrics"]["config"]["net"]["members"] == 2
+    assert tandem(["retrain", "--dataset", "r1", *SMALL, *storage.args()]) == 0
+    _, fourth = _contract(capsys.readouterr().out)
+    assert fourth["parent"] == "task_pick_place@2"  # not @3: registered is not promoted
     mass = third["metrics"]["sampling"]["mass"]
     assert mass["intervention"] == pytest.approx(0.5) and mass["pre_intervention"] < 0.05
     database = Database.open(storage.url)
