@@ -1,8 +1,10 @@
 """The promotion gate: a new task-policy version against the promoted one, on the same seeds.
 
 Both run autonomously (interventions off: no human, no detector hands over) on the fixed gate
-seeds (`RetrainSettings.gate_seeds`, never trained on), one episode per seed, as
-`tandem eval policy` runs them (`policies.task.evaluation`). The comparison is paired: the same
+seeds (`RetrainSettings.gate_seeds`, never trained on), one episode per seed, in one workcell,
+as `tandem eval policy` runs them (`policies.task.evaluation.rollout`); an episode in which a
+policy raises (a broken network's NaNs in the pose fit) is a failed episode of that policy, not
+a failed gate. The comparison is paired: the same
 seed gives both policies the same object, pose and goal, so the figures say on which seeds
 only one of them succeeded. The rule: promote if the candidate's success rate is at least the
 incumbent's minus the margin (`gate_margin`; 0: at least as good). Either way both sets of
@@ -65,14 +67,27 @@ def run_gate(candidate_path: Path, candidate_label: str, incumbent_path: Path,
              margin: float, max_steps: int, progress: Progress | None = None) -> GateDecision:
     """Evaluate both checkpoints on `seeds` and apply the rule."""
     from policies.runtime import limit_torch_threads
-    from policies.task.evaluation import evaluate_policy
+    from policies.task.evaluation import rollout
     from policies.task.policy import TaskPolicy
+    from sim.workcell import Workcell
 
     limit_torch_threads(1)
     outcomes = []
-    for label, path in ((candidate_label, candidate_path), (incumbent_label, incumbent_path)):
-        policy = TaskPolicy.load(path, task, robot)
-        say = None if progress is None else (lambda text, who=label: progress(f"{who}: {text}"))
-        outcomes.append([r.as_dict() for r in evaluate_policy(policy, list(seeds), max_steps,
-                                                                progress=say)])
+    with Workcell(task, robot) as workcell:
+        for label, path in ((candidate_label, candidate_path),
+                            (incumbent_label, incumbent_path)):
+            policy = TaskPolicy.load(path, task, robot)
+            policy.check_observation(workcell.reset(int(seeds[0])))
+            side = []
+            for n, seed in enumerate(seeds, start=1):
+                try:
+                    result = rollout(workcell, policy, int(seed), max_steps).as_dict()
+                except Exception as exc:  # a policy that breaks fails that episode, no more
+                    result = {"seed": int(seed), "success": False, "steps": None,
+                              "failure": f"error: {type(exc).__name__}: {exc}"}
+                side.append(result)
+                if progress is not None:
+                    progress(f"{label}: {n}/{len(seeds)} seed {seed}: "
+                             f"{'succeeded' if result['success'] else result['failure']}")
+            outcomes.append(side)
     return decide(candidate_label, outcomes[0], incumbent_label, outcomes[1], margin)

@@ -1,10 +1,11 @@
 """A real, small command with the contract of `tandem retrain`, for the job runner's tests.
 
-``python retrain_command.py --task T --dataset ID [--sleep S] [--exit N] [--marker FILE]``:
-prints ``progress`` lines, appends its pid to ``--marker`` (how many times it ran), sleeps,
-exits ``N`` when asked (2: "dataset too small", registering nothing), otherwise registers a
-copy of the shipped ``task_<T>`` checkpoint as the next version (not promoted: the gate
-decides) and prints, last, the JSON object naming it. It reads and writes the server's storage
+``python retrain_command.py --task T --dataset ID [--sleep S] [--exit N] [--marker FILE]
+[--broken]``: prints ``progress`` lines, appends its pid to ``--marker`` (how many times it
+ran), sleeps, exits ``N`` when asked (2: "dataset too small", registering nothing), otherwise
+registers the shipped ``task_<T>`` checkpoint as the next version (not promoted: the gate
+decides; ``--broken``: with every weight zeroed, a loadable policy that cannot do the task) and
+prints, last, the JSON object naming it. It reads and writes the server's storage
 through the same ``TANDEM_*`` settings the job process passes on.
 """
 
@@ -27,6 +28,7 @@ def main() -> int:
     parser.add_argument("--sleep", type=float, default=0.0)
     parser.add_argument("--exit", type=int, default=0)
     parser.add_argument("--marker")
+    parser.add_argument("--broken", action="store_true")
     args = parser.parse_args()
     print(f"progress 0/2 training on {args.dataset}", flush=True)
     if args.marker:
@@ -40,10 +42,21 @@ def main() -> int:
     from server.policies.storage_access import open_server_storage
     from server.policies.versions import register_checkpoint
 
+    path = default_task_path(args.task)
+    if args.broken:
+        from dataclasses import replace
+
+        from policies.checkpoints import load_checkpoint, save_checkpoint
+
+        shipped = load_checkpoint(path, "task")
+        zeroed = {k: v * 0 if v.is_floating_point() else v
+                  for k, v in shipped.state_dict.items()}
+        path = Path(args.dataset + "-broken.pt").absolute()
+        save_checkpoint(path, replace(shipped, state_dict=zeroed))
     database, store = open_server_storage()
     try:
         kind = f"task_{args.task}"
-        done = register_checkpoint(database, store, kind, default_task_path(args.task),
+        done = register_checkpoint(database, store, kind, path,
                                    {"stand_in": True, "dataset": args.dataset})
     finally:
         database.close()

@@ -82,6 +82,26 @@ def test_a_job_freezes_retrains_gates_and_promotes(scheduler: RetrainScheduler) 
         assert current is not None and str(current.id) == row.result["policy_version_id"]
 
 
+@pytest.mark.slow  # two policies on one full gate episode each (~30 s)
+def test_a_regression_is_refused_with_both_sets_of_figures(scheduler: RetrainScheduler) -> None:
+    from storage.db.releases import list_release_events
+
+    # Seed 23005: the shipped policy succeeds in 163 steps; the broken copy cannot.
+    queued = request_job(scheduler.database, "pick_place", requested_by="trent", config={
+        "retrain_args": ["--broken"], "gate_seeds": [23005], "gate_max_steps": 250})
+    row = tick_until(scheduler, queued.id, finished, timeout=400)
+    assert str(row.status) == "succeeded" and row.promoted is False, (row.error, row.log_tail)
+    gate = row.result["gate"]
+    assert gate["candidate"]["successes"] == 0 and gate["incumbent"]["successes"] == 1
+    assert "a regression" in gate["reason"]
+    with scheduler.database.read() as tx:
+        assert promoted_version(tx, KIND) is None  # the shipped checkpoint still runs
+        refused = list_release_events(tx, kind=KIND)[0]
+        assert refused.action == "refused" and refused.job_id == queued.id
+        assert refused.figures["incumbent"]["per_seed"][0]["success"] is True
+        assert refused.figures["candidate"]["per_seed"][0]["success"] is False
+
+
 def test_a_killed_job_process_is_failed_and_nothing_is_promoted(
         scheduler: RetrainScheduler) -> None:
     queued = request_job(scheduler.database, "pick_place", requested_by="trent",
