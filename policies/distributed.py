@@ -6,8 +6,10 @@ process group: **NCCL on CUDA** when this process sees a GPU (each process takes
 local rank), **gloo on the CPU** otherwise. The model is wrapped in `DistributedDataParallel`
 (its gradients averaged over the processes at every step, so every process applies the same
 update to the same weights), and each global batch is split across the processes
-(`Parallel.shard`): a run on N processes takes the steps one process would, in 1/N of the
-compute each. Without ``WORLD_SIZE`` (or with 1) it is one process and nothing is wrapped.
+(`Parallel.shard`): a run on N processes takes as many optimiser steps on global batches of the
+same size as one process would, each process computing 1/N of every batch (the batches'
+order and noise differ from a one-process run's, so the weights do too). Without
+``WORLD_SIZE`` (or with 1) it is one process and nothing is wrapped.
 """
 
 from __future__ import annotations

@@ -39,7 +39,7 @@ from storage.db import Database, EpisodeFilter, list_episodes
 from storage.db.datasets import create_dataset_version, find_dataset_by_hash
 from storage.db.models import Dataset, EpisodeRow
 from storage.db.vocabulary import ControlSource
-from storage.errors import InvalidValueError
+from storage.errors import ConflictError, InvalidValueError
 from storage.objectstore import ObjectStore
 from storage.recording.interventions import takeover_windows
 from storage.recording.reader import iter_step_provenance, read_events
@@ -147,16 +147,25 @@ def freeze_dataset(database: Database, store: ObjectStore, spec: DatasetSpec,
     manifest = build_manifest(spec.task, spec.robot, entries)
     digest = content_hash(manifest)
     totals = manifest["totals"]
-    with database.transaction() as tx:
-        existing = find_dataset_by_hash(tx, digest)
-        if existing is not None:
-            return FreezeResult(existing, False, len(rows), skipped)
-        dataset = create_dataset_version(
-            tx, name or f"{spec.task}-{digest[:12]}", content_hash=digest, task=spec.task,
-            robot=spec.robot, manifest=manifest, steps_by_source=totals["steps_by_source"],
-            step_count=totals["steps"], criteria=spec.to_dict(),
-            episode_ids=[e.episode_id for e in entries], description=description)
-        return FreezeResult(dataset, True, len(rows), skipped)
+    try:
+        with database.transaction() as tx:
+            existing = find_dataset_by_hash(tx, digest)
+            if existing is not None:
+                return FreezeResult(existing, False, len(rows), skipped)
+            dataset = create_dataset_version(
+                tx, name or f"{spec.task}-{digest[:12]}", content_hash=digest, task=spec.task,
+                robot=spec.robot, manifest=manifest, steps_by_source=totals["steps_by_source"],
+                step_count=totals["steps"], criteria=spec.to_dict(),
+                episode_ids=[e.episode_id for e in entries], description=description)
+            return FreezeResult(dataset, True, len(rows), skipped)
+    except ConflictError:
+        # Another freeze of the same data committed first (two servers' jobs): that version
+        # is this one. Anything else (the name is taken by other data) is the caller's to fix.
+        with database.read() as tx:
+            existing = find_dataset_by_hash(tx, digest)
+        if existing is None:
+            raise
+        return FreezeResult(existing, False, len(rows), skipped)
 
 
 def build_manifest(task: str, robot: str, entries: Iterable[EpisodeEntry]) -> dict[str, Any]:

@@ -128,3 +128,14 @@ def test_an_empty_selection_freezes_an_empty_version(tmp_path: Path) -> None:
     dataset = _freeze(storage).dataset
     assert dataset.episode_count == 0 and dataset.step_count == 0
     assert dataset.steps_by_source == {}
+
+
+def test_a_name_taken_by_other_data_is_a_conflict(tmp_path: Path) -> None:
+    from storage.errors import ConflictError
+
+    storage = Storage(tmp_path)
+    storage.record(Plan())
+    _freeze(storage, name="r1")
+    storage.record(Plan())
+    with pytest.raises(ConflictError, match="'r1'"):
+        _freeze(storage, name="r1")
