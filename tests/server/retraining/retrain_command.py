@@ -15,6 +15,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -51,7 +52,7 @@ def main() -> int:
         shipped = load_checkpoint(path, "task")
         zeroed = {k: v * 0 if v.is_floating_point() else v
                   for k, v in shipped.state_dict.items()}
-        path = Path(args.dataset + "-broken.pt").absolute()
+        path = Path(tempfile.mkdtemp(prefix="tandem-broken-")) / "task.pt"
         save_checkpoint(path, replace(shipped, state_dict=zeroed))
     database, store = open_server_storage()
     try:
