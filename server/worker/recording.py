@@ -93,6 +93,8 @@ class StepAnnotation:
     switcher_version: str | None = None
     hand_reason: str | None = None
     """Copilot: why the hand policy held its last command this step (unusable sensing)."""
+    policy_uncertainty: float | None = None
+    """Autonomy: the task policy's uncertainty this step (finite, else None)."""
 
 
 def episode_meta(config: WorkerConfig, episode: Episode, obs: Observation, *,
@@ -135,7 +137,7 @@ def step_record(*, episode_step: int, before: Observation, action: np.ndarray,
         action=np.asarray(action, dtype=np.float64).copy(),
         policy_proposal=annotation.policy_proposal, switch_prob=annotation.switch_prob,
         policy_version=annotation.policy_version, switcher_version=annotation.switcher_version,
-        hand_reason=annotation.hand_reason,
+        hand_reason=annotation.hand_reason, policy_uncertainty=annotation.policy_uncertainty,
         latency_ms=latency_ms, qpos=before.qpos, qvel=before.qvel, ee_pose=before.ee_pose,
         object_poses=before.objects, points=captured.points, env_state=captured.env_state,
     )

@@ -43,6 +43,7 @@ class EpisodeArrays:
     policy_proposal: np.ndarray  # (T, A) float32, NaN where none
     has_policy_proposal: np.ndarray  # (T,) bool
     switch_prob: np.ndarray  # (T,) float32, NaN where none
+    policy_uncertainty: np.ndarray  # (T,) float32, NaN where none (autonomy records it)
     latency_ms: np.ndarray  # (T,) float32, NaN where none
     points: np.ndarray | None  # (T, N, 3) float32 when every step has N points, else None
     env_states: list[dict[str, np.ndarray] | None]
@@ -108,6 +109,7 @@ def load_episode_arrays(path: str | os.PathLike[str]) -> EpisodeArrays:
         policy_proposal=proposals,
         has_policy_proposal=np.array([s.policy_proposal is not None for s in steps], dtype=bool),
         switch_prob=_optional_float([s.switch_prob for s in steps]),
+        policy_uncertainty=_optional_float([s.policy_uncertainty for s in steps]),
         latency_ms=_optional_float([s.latency_ms for s in steps]),
         points=points,
         env_states=[s.env_state for s in steps],

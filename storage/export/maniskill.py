@@ -13,8 +13,9 @@ is what replaying the actions from ``env.reset(seed=..., options=...)`` needs.
 
 ManiSkill's format has only a file-level ``source_type``; the per-step provenance is kept in
 each group's ``tandem`` subgroup (``control_source``, ``arm_source``, ``hand_source``,
-``intervention``, ``policy_proposal``...) so a replayed dataset still says who drove each step
-and each body part; each episode's JSON ``info`` has ``steps_by_part`` (steps per source for
+``intervention``, ``pre_intervention``, ``policy_proposal``, ``policy_uncertainty``...) so a
+replayed dataset still says who drove each step and each body part, and which steps preceded a
+take-over; each episode's JSON ``info`` has ``steps_by_part`` (steps per source for
 the arm and for the hand).
 """
 
@@ -196,6 +197,8 @@ def _write(episodes: list[EpisodeArrays], h5_path: Path, json_path: Path,
                                       data=np.array(episode.hand_source, dtype="S"))
             provenance.create_dataset("trigger", data=np.array(episode.trigger, dtype="S"))
             provenance.create_dataset("intervention", data=episode.intervention)
+            provenance.create_dataset("pre_intervention", data=episode.pre_intervention)
+            provenance.create_dataset("policy_uncertainty", data=episode.policy_uncertainty)
             provenance.create_dataset("policy_proposal", data=episode.policy_proposal)
             provenance.create_dataset("switch_prob", data=episode.switch_prob)
             provenance.create_dataset("sim_time", data=episode.sim_time)

@@ -5,7 +5,9 @@ Three timelines: ``step`` (the episode step), ``sim_time`` and ``wall_time``. En
 - ``world/ee``, ``world/objects/<name>``: transforms (robot base frame) with a marker;
 - ``world/points``: the object point cloud, coloured by who was in control;
 - ``joints/qpos/<joint>``, ``joints/action/<i>``, ``joints/proposal/<i>``: scalars to plot;
-- ``provenance/switch_prob``, ``provenance/intervention``, ``provenance/latency_ms``: scalars;
+- ``provenance/switch_prob``, ``provenance/intervention``, ``provenance/pre_intervention``
+  (1 on the steps of a take-over's pre-intervention window), ``provenance/policy_uncertainty``,
+  ``provenance/latency_ms``: scalars;
 - ``provenance/control``: a text log line at every change of control source or trigger;
 - ``events``: a text log line per recorded event.
 """
@@ -20,6 +22,7 @@ import numpy as np
 
 from protocol.vocabulary import ControlSource
 from storage.export.errors import ExportError, MissingDependencyError
+from storage.recording.interventions import takeover_windows
 from storage.recording.reader import iter_steps, read_events, read_recording_info
 from storage.recording.step import is_intervention
 
@@ -57,6 +60,8 @@ def _log_episode(rec: Any, path: Path) -> int:
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     previous: tuple[str, str] | None = None
     count = 0
+    events = read_events(path)
+    windows = takeover_windows(events)  # the file is append-only: the events mark the window
     for step in iter_steps(path):
         rec.set_time("step", sequence=step.episode_step)
         rec.set_time("sim_time", duration=float(step.sim_time))
@@ -87,12 +92,16 @@ def _log_episode(rec: Any, path: Path) -> int:
             rec.log("provenance/latency_ms", rr.Scalars(float(step.latency_ms)))
         human = is_intervention(step.control_source)
         rec.log("provenance/intervention", rr.Scalars(1.0 if human else 0.0))
+        before = any(start <= step.episode_step < end for start, end in windows)
+        rec.log("provenance/pre_intervention", rr.Scalars(1.0 if before else 0.0))
+        if step.policy_uncertainty is not None:
+            rec.log("provenance/policy_uncertainty", rr.Scalars(float(step.policy_uncertainty)))
         if previous != (step.control_source, step.trigger):
             rec.log("provenance/control", rr.TextLog(
                 f"{step.control_source} ({step.trigger})", level="INFO"))
             previous = (step.control_source, step.trigger)
         count += 1
-    for event in read_events(path):
+    for event in events:
         rec.set_time("step", sequence=event.episode_step)
         rec.set_time("wall_time", timestamp=event.wall_time_ns * 1e-9)
         rec.log("events", rr.TextLog(f"{event.kind} {event.payload}", level="INFO"))

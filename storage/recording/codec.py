@@ -129,6 +129,8 @@ def encode_step(step: StepRecord) -> list[tuple[str, bytes]]:
         "policy_version": step.policy_version,
         "switcher_version": step.switcher_version,
         "hand_reason": step.hand_reason,
+        "policy_uncertainty": (None if step.policy_uncertainty is None
+                               else float(step.policy_uncertainty)),
         "latency_ms": None if step.latency_ms is None else float(step.latency_ms),
         "qpos": _vector(step.qpos),
         "qvel": _vector(step.qvel),
@@ -201,6 +203,7 @@ def decode_step(data: bytes, points: np.ndarray | None,
             arm_source=obj.get("arm_source") or obj["control_source"],
             hand_source=obj.get("hand_source") or obj["control_source"],
             hand_reason=obj.get("hand_reason"),  # absent before the copilot: nothing held
+            policy_uncertainty=obj.get("policy_uncertainty"),  # absent before: not recorded
         )
     except (KeyError, TypeError, AttributeError) as exc:
         raise RecordingFormatError(f"malformed step message: {exc}") from exc

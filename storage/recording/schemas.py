@@ -115,7 +115,8 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                        "control_source: who held the robot's authority; arm_source, "
                        "hand_source: who produced each part's command (absent: control_source). "
                        "hand_reason: why the hand policy held its last command (unusable "
-                       "fingertip sensing), else null or absent.",
+                       "fingertip sensing), else null or absent. policy_uncertainty: the task "
+                       "policy's per-step uncertainty (autonomy), else null or absent.",
         "properties": {
             "episode_step": {"type": "integer"},
             "sim_time": {"type": "number"},
@@ -134,6 +135,7 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "policy_version": {"type": ["string", "null"]},
             "switcher_version": {"type": ["string", "null"]},
             "hand_reason": {"type": ["string", "null"]},
+            "policy_uncertainty": _NULLABLE_NUMBER,
             "latency_ms": _NULLABLE_NUMBER,
             "qpos": _NUMBER_ARRAY,
             "qvel": _NUMBER_ARRAY,

@@ -11,6 +11,7 @@ recorder (it encodes them later, on its own thread); do not mutate them afterwar
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -66,6 +67,10 @@ class StepRecord:
 
     ``hand_reason`` is set on a step where the hand policy could not use the hand's sensing (a
     simulator glitch: non-finite or absurd fingertip forces) and held its last command: why.
+
+    ``policy_uncertainty`` is the task policy's per-step uncertainty (its ensemble's
+    disagreement) on every step of an autonomy episode where it was finite: what the
+    ``uncertain`` detector judged, beside the proposal it belongs to. None elsewhere.
     """
 
     episode_step: int
@@ -91,6 +96,7 @@ class StepRecord:
     arm_source: str | None = None
     hand_source: str | None = None
     hand_reason: str | None = None
+    policy_uncertainty: float | None = None
 
     @property
     def part_sources(self) -> tuple[str, str]:
@@ -132,6 +138,9 @@ class StepRecord:
             _require_pose(f"object_poses[{name!r}]", pose)
         if self.points is not None and (np.ndim(self.points) != 2 or np.shape(self.points)[1] != 3):
             raise InvalidRecordError(f"points must be (N, 3), got {np.shape(self.points)}")
+        if self.policy_uncertainty is not None and not 0.0 <= self.policy_uncertainty < math.inf:
+            raise InvalidRecordError(
+                f"policy_uncertainty must be finite and >= 0, got {self.policy_uncertainty}")
         if self.switch_prob is not None and not 0.0 <= self.switch_prob <= 1.0:
             raise InvalidRecordError(f"switch_prob must lie in [0, 1], got {self.switch_prob}")
         if self.env_state is not None:

@@ -182,8 +182,10 @@ class AutonomyMode(ControlMode):
     def annotate(self, control: Control) -> StepAnnotation:
         proposal = self._proposal
         finite = proposal is not None and bool(np.all(np.isfinite(proposal)))
+        uncertain = self.uncertainty is not None and bool(np.isfinite(self.uncertainty))
         return StepAnnotation(policy_proposal=proposal.copy() if finite and proposal is not None
-                              else None, policy_version=self.version)
+                              else None, policy_version=self.version,
+                              policy_uncertainty=self.uncertainty if uncertain else None)
 
     def episode_outcome(self) -> tuple[EpisodeOutcome, str] | None:
         return self._ended

@@ -6,11 +6,16 @@ window."""
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
 import time
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pyarrow.parquet as pq
+import pytest
 
 from protocol import IntentKind
 from protocol.vocabulary import EventKind
@@ -18,6 +23,8 @@ from server.arbiter import Signal
 from server.worker.events import EpisodeEnded, RecordingClosed
 from sim.workcell import Workcell
 from storage.export.lerobot import export_lerobot
+from storage.export.maniskill import export_maniskill
+from storage.export.rerun_export import export_rerun
 from storage.recording import read_episode
 from tests.server.worker.autonomy.session import AutonomySession, autonomy_session, max_change
 
@@ -126,6 +133,10 @@ def test_every_step_records_the_policy_proposal_and_each_take_over_its_window(
     first_human = sources.index("human:correction")
     assert set(sources[:first_human]) == {"policy:task"}
     assert all(s.policy_proposal is not None for s in steps)  # the DAgger label, every step
+    # Beside it the policy's uncertainty, on every step (the human's too), as its ensemble
+    # disagreed then; the take-over's event names the one of the last step the policy drove.
+    uncertainty = [s.policy_uncertainty for s in steps]
+    assert all(u is not None and u >= 0 for u in uncertainty) and len(set(uncertainty)) > 1
     human = [s for s in steps if s.control_source == "human:correction"]
     assert len(human) == 9 and all(s.arm_source == s.hand_source == "human:correction"
                                    for s in human)
@@ -138,6 +149,7 @@ def test_every_step_records_the_policy_proposal_and_each_take_over_its_window(
     assert len(takeovers) == 1
     payload = takeovers[0].payload
     assert payload["step"] == first_human == takeovers[0].episode_step
+    assert payload["uncertainty"] == pytest.approx(uncertainty[first_human - 1])
     assert payload["window_start_step"] == first_human - 10  # 0.5 s at 20 Hz
     assert payload["trigger"] == "takeover:button" and payload["window_s"] == 0.5
 
@@ -153,6 +165,21 @@ def test_every_step_records_the_policy_proposal_and_each_take_over_its_window(
     assert label is not None
     np.testing.assert_allclose(np.asarray(frames["policy_proposal"][first_human]), label,
                                rtol=1e-6, atol=1e-6)
+
+    # ManiSkill's and rerun's exports carry the window and the uncertainty too.
+    h5 = export_maniskill([closed[0].totals.path], tmp_path / "maniskill" / "autonomy.h5").h5_path
+    with h5py.File(h5) as f:
+        provenance = f["traj_0"]["tandem"]
+        assert [bool(v) for v in provenance["pre_intervention"][()]] == window
+        np.testing.assert_allclose(provenance["policy_uncertainty"][()], uncertainty, rtol=1e-6)
+    rrd = export_rerun(closed[0].totals.path, tmp_path / "autonomy.rrd")
+    printed = subprocess.run([Path(sys.executable).parent / "rerun", "rrd", "print", rrd],
+                             capture_output=True, text=True, timeout=120, check=True).stdout
+    rows: dict[str, int] = {}
+    for n, entity in re.findall(r"with (\d+) rows \([^)]*\) - (\S+)", printed):
+        rows[entity] = rows.get(entity, 0) + int(n)
+    assert rows["/provenance/pre_intervention"] == rows["/provenance/policy_uncertainty"] == len(
+        steps)
 
 
 def test_an_operator_who_never_corrects_fails_the_episode_after_the_documented_time(
