@@ -3,7 +3,8 @@
 Fills a fresh database (SQLite by default, or the empty database ``--database-url`` names,
 e.g. PostgreSQL) with ``--episodes`` finished episodes as the journal would index them (20
 operators, 3 tasks, 4 modes, 3 policy versions, 30 days, 3 control segments each, a tenth
-tagged, a fiftieth excluded, a tenth flagged), starts a real ``tandem serve`` on it and times
+tagged, a fiftieth excluded, a tenth flagged; PostgreSQL is then ANALYZEd, as autovacuum would
+within a minute), starts a real ``tandem serve`` on it and times
 ``--requests`` sequential calls of each query over HTTP with the server's admin key: the
 default list page of 100, a filtered page, a page 50 cursors deep, and the statistics by task,
 day and policy version. Prints p50, p95 and max per query in milliseconds; exits 1 when a p95
@@ -106,6 +107,15 @@ def fill(url: str, episodes: int) -> dict[str, Any]:
                               (EpisodeQualityFlag, flags)):
             for chunk in range(0, len(values), 2000):
                 tx.execute(insert(model), values[chunk:chunk + 2000])
+    if url.startswith("postgresql"):
+        # What autovacuum does within a minute of a bulk load: without statistics the planner
+        # takes 10 000 rows for a handful and the first minute's plans are nested loops.
+        from sqlalchemy import create_engine, text
+
+        engine = create_engine(url, isolation_level="AUTOCOMMIT")
+        with engine.connect() as connection:
+            connection.execute(text("ANALYZE"))
+        engine.dispose()
     return {"episodes": len(rows), "sessions": len(sessions), "segments": len(segments)}
 
 
