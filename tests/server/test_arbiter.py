@@ -443,3 +443,18 @@ def test_copilot_hand_overs_close_and_open_the_hand_once() -> None:
     ended = _actions_along("copilot", Signal.INPUT_FRESH, Signal.GRASP_REQUESTED,
                            Signal.PAUSED, Signal.EPISODE_OVER)
     assert ended[-1] == ("hold+policy:hand->hold", (A.RELEASE_HAND, A.OPEN_CLUTCH))
+
+
+def test_a_rewound_autonomy_branch_starts_in_the_humans_hands() -> None:
+    arbiter = _autonomy()  # a fresh episode's arbiter, as a rewind's branch gets
+    assert _states(arbiter, Signal.REWOUND) == [
+        ("hold", "hold:correction", "takeover:rewind", ("open_clutch",))]
+    # Their input makes it a correction; the policy drives again only after hand_back.
+    assert _states(arbiter, Signal.NO_INPUT, Signal.INPUT_FRESH) == [
+        ("hold:correction", "hold:correction", "failure:no_input", ()),
+        ("hold:correction", "human:correction", "manual", ("judge_input",))]
+    assert _states(arbiter, Signal.HAND_BACK)[0][1:3] == ("policy:task", "manual")
+    # Only the autonomy table takes the signal: elsewhere a branch starts as any episode.
+    for mode in ("teleop", "assist-manual", "assist-neural", "copilot"):
+        assert not ControlArbiter(mode, initial_trigger="failure:no_input").accepts(
+            Signal.REWOUND)
