@@ -22,6 +22,8 @@ import asyncio
 import json
 import math
 import os
+import secrets
+import sys
 import tempfile
 import time
 from dataclasses import asdict, dataclass, field
@@ -51,6 +53,8 @@ class Window:
     control_hz: float
     worker_cpu_ms_per_step: float | None = None
     """CPU time of the session's worker process (all its threads) per control step."""
+    server: str = ""
+    """Which server ran the session (its base URL), when several share the database."""
     worker_memory_mb: dict[str, float] | None = None
     """The worker's RSS, PSS and USS at the window's end (`server.worker.memory`): USS is what
     one more session adds."""
@@ -82,9 +86,10 @@ class StreamingOperator:
     """One SessionClient streaming controller samples at a fixed rate until stopped."""
 
     def __init__(self, client: SessionClient, rate_hz: float, phase: float = 0.0,
-                 worker_pid: int | None = None) -> None:
+                 worker_pid: int | None = None, server: str = "") -> None:
         self.client, self.rate_hz, self.phase = client, rate_hz, phase
         self.worker_pid = worker_pid
+        self.server = server
         self._task: asyncio.Task[None] | None = None
         self._stop = asyncio.Event()
 
@@ -137,6 +142,40 @@ def _process_cpu_s(pid: int | None) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _database_cpu_s() -> dict[int, float]:
+    """CPU seconds of each local PostgreSQL process (pid -> seconds): the database the servers
+    share, when it runs on this machine."""
+    found: dict[int, float] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            if (entry / "comm").read_text().strip() != "postgres":
+                continue
+        except OSError:
+            continue
+        cpu = _process_cpu_s(int(entry.name))
+        if cpu is not None:
+            found[int(entry.name)] = cpu
+    return found
+
+
+def _database_share(windows: list[Window], cpu0: dict[int, float] | None,
+                    cpu1: dict[int, float] | None) -> dict[str, Any]:
+    """The database's CPU per session step (processes that lived through the window, plus the
+    ones it started: connections come and go), and its share of database + workers."""
+    steps = sum(w.steps for w in windows)
+    if cpu0 is None or cpu1 is None or not cpu1 or steps <= 0:
+        return {}
+    used = sum(cpu - cpu0.get(pid, 0.0) for pid, cpu in cpu1.items())
+    database_ms = max(used, 0.0) * 1000.0 / steps
+    workers_ms = [w.worker_cpu_ms_per_step for w in windows if w.worker_cpu_ms_per_step]
+    worker_ms = sum(workers_ms) / len(workers_ms) if workers_ms else None
+    share = None if worker_ms is None else database_ms / (database_ms + worker_ms)
+    return {"database_cpu_ms_per_step": round(database_ms, 3),
+            "database_share": None if share is None else round(share, 4)}
+
+
 async def _measure(operators: list[StreamingOperator], seconds: float) -> list[Window]:
     starts = []
     for operator in operators:
@@ -166,6 +205,7 @@ async def _measure(operators: list[StreamingOperator], seconds: float) -> list[W
             round_trip=_summary(stats.input_rtt.values()[rtt0:]),
             control_hz=operator.client.welcome.control_hz, worker_cpu_ms_per_step=cpu_ms,
             worker_memory_mb=None if memory is None else asdict(memory),
+            server=operator.server,
         ))
     return windows
 
@@ -180,7 +220,8 @@ async def _open_operator(api: SessionsApi, base_url: str, task: str, rate_hz: fl
                            ClientOptions(binary=binary))
     await client.connect()
     await client.send_device("controller", rate_hz=rate_hz)
-    operator = StreamingOperator(client, rate_hz, phase, (detail.get("worker") or {}).get("pid"))
+    operator = StreamingOperator(client, rate_hz, phase, (detail.get("worker") or {}).get("pid"),
+                                 server=base_url)
     operator.start()
     return created["id"], operator
 
@@ -192,17 +233,30 @@ async def _close(api: SessionsApi, opened: list[tuple[str, StreamingOperator]]) 
         await api.end(session_id)
 
 
-async def run_benchmark(base_url: str, *, task: str, rates: list[float], seconds: float,
-                        max_sessions: int, binary: bool, api_key: str | None = None
+async def run_benchmark(base_url: str | list[str], *, task: str, rates: list[float],
+                        seconds: float, max_sessions: int, binary: bool,
+                        api_key: str | None = None, measure_database: bool = False
                         ) -> LoopReport:
+    """Latency on the first server, then capacity with sessions dealt to the servers in turn
+    (several `base_url`s: servers sharing one database). `measure_database`: also the CPU of
+    this machine's PostgreSQL processes (run nothing else on it then)."""
+    from contextlib import AsyncExitStack
+
     from clients.session import SessionsApi
+
+    base_urls = [base_url] if isinstance(base_url, str) else list(base_url)
+    base_url = base_urls[0]
 
     report = LoopReport(settings={"task": task, "rates_hz": rates, "window_s": seconds,
                                   "max_sessions": max_sessions, "binary": binary,
                                   "cpu_count": os.cpu_count(),
                                   # The machine may be shared: say how busy it was.
                                   "loadavg_1m_start": round(os.getloadavg()[0], 2)})
-    async with SessionsApi(base_url, timeout_s=300, api_key=api_key) as api:
+    async with AsyncExitStack() as stack:
+        apis = [await stack.enter_async_context(SessionsApi(url, timeout_s=300, api_key=api_key))
+                for url in base_urls]
+        api = apis[0]
+        report.settings["servers"] = base_urls
         for rate in rates:
             opened = [await _open_operator(api, base_url, task, rate, 0.0, binary)]
             await asyncio.sleep(WARMUP_S)
@@ -211,22 +265,36 @@ async def run_benchmark(base_url: str, *, task: str, rates: list[float], seconds
             _print_window(f"latency {rate:g} Hz", window)
             await _close(api, opened)
 
-        opened = []
+        dealt: list[tuple[SessionsApi, str, StreamingOperator]] = []
         try:
             for n in range(1, max_sessions + 1):
-                opened.append(await _open_operator(api, base_url, task, 30.0, n * 0.7, binary))
+                which = (n - 1) % len(base_urls)
+                session_id, operator = await _open_operator(apis[which], base_urls[which], task,
+                                                            30.0, n * 0.7, binary)
+                dealt.append((apis[which], session_id, operator))
                 await asyncio.sleep(WARMUP_S)
-                windows = await _measure([op for _, op in opened], seconds)
+                database_cpu0 = _database_cpu_s() if measure_database else None
+                windows = await _measure([op for _, _, op in dealt], seconds)
+                database_cpu1 = _database_cpu_s() if measure_database else None
                 ok = all(w.realtime() for w in windows)
-                report.capacity.append({"sessions": n, "realtime": ok,
-                                        "windows": [w.as_dict() for w in windows]})
+                report.capacity.append({
+                    "sessions": n, "realtime": ok, "windows": [w.as_dict() for w in windows],
+                    "per_server": {url: sum(1 for w in windows if w.server == url)
+                                   for url in base_urls},
+                    **_database_share(windows, database_cpu0, database_cpu1)})
                 worst = min(windows, key=lambda w: w.step_rate_hz)
                 _print_window(f"{n} session(s), slowest", worst)
+                share = report.capacity[-1].get("database_share")
+                if share is not None:
+                    print(f"{'':>24}  database: "
+                          f"{report.capacity[-1]['database_cpu_ms_per_step']:.3f} ms CPU per "
+                          f"session step, {100 * share:.1f} % of database + worker", flush=True)
                 if not ok:
                     break
                 report.max_realtime_sessions = n
         finally:
-            await _close(api, opened)
+            for owner, session_id, operator in dealt:
+                await _close(owner, [(session_id, operator)])
     report.settings["loadavg_1m_end"] = round(os.getloadavg()[0], 2)
     return report
 
@@ -311,23 +379,41 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps(rows, indent=2))
         return 0
     rates = [float(r) for r in args.rates.split(",")]
+    if args.servers > 1 and not args.database_url and not args.server:
+        print("--servers > 1 needs --database-url (the PostgreSQL they share)", file=sys.stderr)
+        return 2
     if args.server:
         report = asyncio.run(run_benchmark(args.server, task=args.task, rates=rates,
                                            seconds=args.seconds,
                                            max_sessions=args.max_sessions, binary=args.binary,
                                            api_key=args.api_key))
     else:
+        from contextlib import ExitStack
+
         from server.launcher import ServerProcess
 
-        with tempfile.TemporaryDirectory(prefix="tandem-bench-") as data:
+        with tempfile.TemporaryDirectory(prefix="tandem-bench-") as data, ExitStack() as stack:
             env = {"TANDEM_MAX_LIVE_SESSIONS": str(args.max_sessions + 1),
                    "TANDEM_EPISODE_TIME_LIMIT_S": "3600",
-                   "TANDEM_WORKER_START_METHOD": args.start_method}
-            with ServerProcess(Path(data), env).running() as server:
-                report = asyncio.run(run_benchmark(
-                    server.base_url, task=args.task, rates=rates, seconds=args.seconds,
-                    max_sessions=args.max_sessions, binary=args.binary,
-                    api_key=server.api_key))
+                   "TANDEM_WORKER_START_METHOD": args.start_method,
+                   "TANDEM_RETRAIN__SCHEDULER": "false"}
+            if args.database_url:
+                env["TANDEM_DATABASE_URL"] = args.database_url
+                env["TANDEM_OBJECT_STORE_URL"] = (args.object_store_url
+                                                  or str(Path(data) / "objects"))
+                # Servers sharing a database share the secret the key digests are keyed with.
+                env["TANDEM_SECRET"] = os.environ.get("TANDEM_SECRET") or secrets.token_hex(32)
+            servers = []
+            for index in range(args.servers):
+                server = ServerProcess(Path(data) / f"server-{index}", env)
+                servers.append(stack.enter_context(server.running()))
+            key = servers[0].api_key or os.environ.get("TANDEM_API_KEY")
+            print(f"{len(servers)} private server(s): {', '.join(s.base_url for s in servers)}",
+                  flush=True)
+            report = asyncio.run(run_benchmark(
+                [server.base_url for server in servers], task=args.task, rates=rates,
+                seconds=args.seconds, max_sessions=args.max_sessions, binary=args.binary,
+                api_key=key, measure_database=(args.database_url or "").startswith("postgres")))
     print(f"max concurrent real-time sessions: {report.max_realtime_sessions} (1-min load "
           f"average {report.settings['loadavg_1m_start']} -> {report.settings['loadavg_1m_end']} "
           f"on {report.settings['cpu_count']} cores)")
@@ -349,6 +435,14 @@ def register_subcommand(subparsers: Any) -> None:
     parser.add_argument("--seconds", type=float, default=10.0, help="measurement window")
     parser.add_argument("--max-sessions", type=int, default=8)
     parser.add_argument("--binary", action="store_true", help="use the binary encoding")
+    parser.add_argument("--servers", type=int, default=1,
+                        help="private servers sharing one database (more than one needs "
+                        "--database-url: a PostgreSQL they all use); capacity deals the "
+                        "sessions to them in turn and reports the database's CPU share")
+    parser.add_argument("--database-url", default=None,
+                        help="the private servers' database (default: a private SQLite)")
+    parser.add_argument("--object-store-url", default=None,
+                        help="the private servers' object store (default: a private directory)")
     parser.add_argument("--start-method", choices=("forkserver", "spawn"), default="forkserver",
                         help="how the private server starts session workers (see "
                         "TANDEM_WORKER_START_METHOD)")
