@@ -66,10 +66,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--min-episodes", type=int, default=DEFAULT_MIN_EPISODES)
     parser.add_argument("--min-steps", type=int, default=DEFAULT_MIN_STEPS)
     parser.add_argument("--out", help="also keep the checkpoint at this path")
+    parser.add_argument("--also", type=_names, default=(), metavar="switcher,grasp",
+                        help="also retrain these where data of theirs accumulated (the "
+                             "switcher: --switcher-min-new new hand-over episodes since its "
+                             "newest version; registered, not promoted)")
+    parser.add_argument("--switcher-min-new", type=int, default=20)
+    parser.add_argument("--switcher-epochs", type=int, default=None,
+                        help="default: the shipped recipe's (40)")
+    parser.add_argument("--switcher-max-frame-error", type=float, default=None,
+                        help="the switcher's gate, held-out abs frame error (default 5.67, "
+                             "as tandem train switcher)")
     parser.add_argument("--nproc", type=int, default=1,
                         help="data-parallel processes on this host (runs under torchrun)")
     add_training_store_arguments(parser)
     parser.set_defaults(func=_retrain)
+
+
+def _names(text: str) -> tuple[str, ...]:
+    from server.training.companions import COMPANIONS
+
+    names = tuple(dict.fromkeys(p.strip() for p in text.split(",") if p.strip()))
+    unknown = sorted(set(names) - set(COMPANIONS))
+    if unknown:
+        raise argparse.ArgumentTypeError(f"unknown {unknown}; one of {', '.join(COMPANIONS)}")
+    return names
 
 
 def _retrain(args: argparse.Namespace) -> int:
@@ -88,7 +108,10 @@ def _request(args: argparse.Namespace) -> Any:
         dagger_weight=args.dagger_weight, input_noise=args.input_noise, threads=args.threads,
         min_episodes=args.min_episodes, min_steps=args.min_steps,
         database_url=args.database_url, object_store_url=args.object_store_url,
-        register=not args.no_register, out=Path(args.out) if args.out else None)
+        register=not args.no_register, out=Path(args.out) if args.out else None,
+        also=args.also, switcher_min_new=args.switcher_min_new,
+        switcher_epochs=args.switcher_epochs,
+        switcher_max_frame_error=args.switcher_max_frame_error)
 
 
 def _precheck(args: argparse.Namespace) -> int | None:
@@ -155,7 +178,11 @@ def _argv(args: argparse.Namespace) -> list[str]:
            str(args.members), "--input-noise", str(args.input_noise), "--seed", str(args.seed),
            "--threads", str(args.threads), "--min-episodes", str(args.min_episodes),
            "--min-steps", str(args.min_steps)]
+    if args.also:
+        out += ["--also", ",".join(args.also), "--switcher-min-new", str(args.switcher_min_new)]
     for flag, value in (("--epochs", args.epochs), ("--learning-rate", args.learning_rate),
+                        ("--switcher-epochs", args.switcher_epochs),
+                        ("--switcher-max-frame-error", args.switcher_max_frame_error),
                         ("--out", args.out), ("--database-url", args.database_url),
                         ("--object-store-url", args.object_store_url)):
         if value is not None:

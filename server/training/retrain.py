@@ -72,6 +72,10 @@ class RetrainRequest:
     object_store_url: str | None = None
     register: bool = True
     out: Path | None = None  # keep the checkpoint here too (default: only in the store)
+    also: tuple[str, ...] = ()  # companions to retrain where their data accumulated
+    switcher_min_new: int = 20
+    switcher_epochs: int | None = None
+    switcher_max_frame_error: float | None = None  # the switcher's gate (default 5.67 frames)
 
 
 @dataclass
@@ -88,6 +92,7 @@ class RetrainResult:
     path: str | None = None
     seconds: float = 0.0
     log: list[str] = field(default_factory=list)
+    companions: dict[str, Any] = field(default_factory=dict)
 
     def contract(self) -> dict[str, Any]:
         """The JSON object the scheduler reads: the four fields it relies on, then the rest."""
@@ -95,7 +100,7 @@ class RetrainResult:
                 "dataset_hash": self.dataset_hash, "metrics": self.metrics,
                 "training_run_id": self.training_run_id, "parent": self.parent,
                 "checkpoint_key": self.checkpoint_key, "path": self.path,
-                "seconds": round(self.seconds, 1)}
+                "seconds": round(self.seconds, 1), "companions": self.companions}
 
 
 @dataclass(frozen=True)
@@ -182,11 +187,31 @@ def retrain(request: RetrainRequest, parallel: Parallel,
                 if run_id is not None:
                     _fail_run(database, run_id, exc)
                 raise
+        if parallel.is_main and request.also:
+            result.companions = _companions(request, database, store, steps)
     finally:
         database.close()
     result.seconds = time.perf_counter() - started
     result.log = log
     return result
+
+
+def _companions(request: RetrainRequest, database: Any, store: Any, steps: _Steps
+                ) -> dict[str, Any]:
+    """The switcher (and grasp) beside the task policy: `server.training.companions`."""
+    if not request.register:
+        return {name: {"skipped": "--no-register"} for name in request.also}
+    from server.training.companions import retrain_companions
+
+    done = retrain_companions(request.also, database, store, request.task, request.robot,
+                              switcher_min_new=request.switcher_min_new,
+                              switcher_epochs=request.switcher_epochs,
+                              switcher_max_frame_error=request.switcher_max_frame_error,
+                              progress=lambda text: steps.say(steps.total, text))
+    for name, what in done.items():
+        steps.say(steps.total, f"{name}: " + (f"registered {what['label']}" if "label" in what
+                                              else what["skipped"]))
+    return done
 
 
 class _Steps:

@@ -27,6 +27,8 @@ _POLICY = SyntheticControl(ControlSource.POLICY_TASK, TriggerKind.MANUAL,
                            ControlSource.POLICY_TASK, ControlSource.POLICY_TASK)
 _HUMAN = SyntheticControl(ControlSource.HUMAN, TriggerKind.MANUAL, ControlSource.HUMAN,
                           ControlSource.HUMAN)
+_GRASP = SyntheticControl(ControlSource.POLICY_GRASP, TriggerKind.MANUAL,
+                          ControlSource.POLICY_GRASP, ControlSource.POLICY_GRASP)
 _CORRECTION = SyntheticControl(ControlSource.HUMAN_CORRECTION,
                                str(Trigger.takeover(TakeoverMethod.BUTTON)),
                                ControlSource.HUMAN_CORRECTION, ControlSource.HUMAN_CORRECTION)
@@ -114,7 +116,8 @@ class Storage:
 def _write(path: Path, meta: object, plan: Plan, rng: np.random.Generator) -> int:
     from storage.recording import EpisodeRecorder
 
-    controls = {"hold": _HOLD, "policy": _POLICY, "human": _HUMAN, "correction": _CORRECTION}
+    controls = {"hold": _HOLD, "policy": _POLICY, "human": _HUMAN, "correction": _CORRECTION,
+                "grasp": _GRASP}
     step = 0
     previous = None
     with EpisodeRecorder(path, meta, fsync=False) as recorder:  # type: ignore[arg-type]

@@ -175,3 +175,40 @@ def test_a_retrain_killed_mid_training_registers_nothing(tmp_path: Path) -> None
     finally:
         database.close()
     assert not list(open_object_store(storage.store_url).list("policies/"))
+
+
+SWITCH = Plan(mode="assist-manual", runs=((2, "hold"), (30, "human"), (12, "grasp"), (6, "human")))
+
+
+def test_the_switcher_retrains_beside_once_its_hand_overs_accumulate(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    storage = _storage(tmp_path)
+    storage.record(SWITCH, SWITCH)
+    args = ["retrain", "--dataset", "r1", "--init", "scratch", *SMALL, "--also",
+            "switcher,grasp", "--switcher-min-new", "3", "--switcher-epochs", "1",
+            "--switcher-max-frame-error", "1000", *storage.args()]
+    capsys.readouterr()
+    assert tandem(args) == 0
+    _, first = _contract(capsys.readouterr().out)
+    assert first["companions"]["switcher"] == {
+        "skipped": "2 new assist-manual episodes with a hand-over since none was registered; "
+                   "retrains from 3", "new_episodes": 2}
+    assert "synthesised grasps" in first["companions"]["grasp"]["skipped"]
+    storage.record(SWITCH, SWITCH)
+    assert tandem(args) == 0
+    _, second = _contract(capsys.readouterr().out)
+    switcher = second["companions"]["switcher"]
+    assert switcher["label"] == "switcher@1" and switcher["episodes"] == 4
+    assert switcher["parent"] is None and switcher["evaluation"]["n_episodes"] >= 1
+    database = Database.open(storage.url)
+    try:
+        with database.read() as tx:
+            from storage.db.releases import promoted_version
+            assert [v.label for v in list_policy_versions(tx, kind="switcher")] == ["switcher@1"]
+            assert promoted_version(tx, "switcher") is None  # registered, not promoted
+    finally:
+        database.close()
+    # nothing new since switcher@1: it waits for 3 more
+    assert tandem(args) == 0
+    _, third = _contract(capsys.readouterr().out)
+    assert third["companions"]["switcher"]["new_episodes"] == 0
