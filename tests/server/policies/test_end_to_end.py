@@ -28,6 +28,7 @@ from storage.db import (
     list_events,
     register_policy_version,
 )
+from storage.db.releases import promote_version
 from storage.objectstore import ObjectStore
 from storage.recording import read_episode, read_events
 from tests.server.live_server import LiveServer, api_client, create_session, end_session
@@ -111,7 +112,8 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
     database, store = server_storage(server)
     try:
         running = create_session(server, mode="assist-manual")
-        grasp = register_checkpoint(database, store, "grasp", default_checkpoint_path("grasp"))
+        grasp = register_checkpoint(database, store, "grasp", default_checkpoint_path("grasp"),
+                                    promote=True)
         assert grasp.label == "grasp@1"
         newer = create_session(server, mode="assist-manual", seed=7)
         results = asyncio.run(drive_hand_overs(server, newer, HAND_OVERS))
@@ -203,9 +205,11 @@ def test_versions_reach_sessions_and_recordings_train_the_switcher(
         assert sweep[0]["fire_rate"] >= sweep[1]["fire_rate"]
         assert sweep[1]["fire_rate"] == evaluated["default"]["threshold_fire_rate"]
 
-        # A latest version whose file is gone refuses new sessions, naming it.
+        # A promoted version whose file is gone refuses new sessions, naming it.
         with database.transaction() as tx:
-            register_policy_version(tx, kind="grasp", checkpoint_key="policies/grasp/missing.pt")
+            gone = register_policy_version(tx, kind="grasp",
+                                           checkpoint_key="policies/grasp/missing.pt")
+            promote_version(tx, "grasp", gone.id, actor="test")
         with api_client(server, timeout=60) as client:
             refused = client.post("/api/v1/sessions", json={"task": "pick_place",
                                                             "mode": "assist-manual"})
