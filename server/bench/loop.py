@@ -160,6 +160,40 @@ def _database_cpu_s() -> dict[int, float]:
     return found
 
 
+def _database_activity(database_url: str | None) -> tuple[float, int, int] | None:
+    """(monotonic time, committed transactions, rows written) of a PostgreSQL database, from
+    its statistics view; None for any other database or when it cannot be read."""
+    if not database_url or not database_url.startswith("postgres"):
+        return None
+    from sqlalchemy import create_engine, text
+
+    engine = create_engine(database_url)
+    try:
+        with engine.connect() as connection:
+            row = connection.execute(text(
+                "SELECT xact_commit, tup_inserted + tup_updated + tup_deleted "
+                "FROM pg_stat_database WHERE datname = current_database()")).one()
+            connection.execute(text("SELECT pg_stat_clear_snapshot()"))
+    except Exception:  # noqa: BLE001 - the figure is optional; the benchmark goes on
+        return None
+    finally:
+        engine.dispose()
+    return time.monotonic(), int(row[0]), int(row[1])
+
+
+def _database_rates(sessions: int, before: tuple[float, int, int] | None,
+                    after: tuple[float, int, int] | None) -> dict[str, Any]:
+    """Transactions and rows written per second per session over a window (the statistics
+    collector reports with a delay of up to a second: a long window keeps that small)."""
+    if before is None or after is None or after[0] <= before[0] or sessions <= 0:
+        return {}
+    seconds = after[0] - before[0]
+    return {"database_commits_per_s_per_session": round((after[1] - before[1]) / seconds
+                                                        / sessions, 2),
+            "database_rows_per_s_per_session": round((after[2] - before[2]) / seconds
+                                                     / sessions, 2)}
+
+
 def _database_share(windows: list[Window], cpu0: dict[int, float] | None,
                     cpu1: dict[int, float] | None) -> dict[str, Any]:
     """The database's CPU per session step (processes that lived through the window, plus the
@@ -235,11 +269,12 @@ async def _close(api: SessionsApi, opened: list[tuple[str, StreamingOperator]]) 
 
 async def run_benchmark(base_url: str | list[str], *, task: str, rates: list[float],
                         seconds: float, max_sessions: int, binary: bool,
-                        api_key: str | None = None, measure_database: bool = False
-                        ) -> LoopReport:
+                        api_key: str | None = None, measure_database: bool = False,
+                        database_url: str | None = None) -> LoopReport:
     """Latency on the first server, then capacity with sessions dealt to the servers in turn
     (several `base_url`s: servers sharing one database). `measure_database`: also the CPU of
-    this machine's PostgreSQL processes (run nothing else on it then)."""
+    this machine's PostgreSQL processes (run nothing else on it then); `database_url` (the
+    servers' PostgreSQL): its commits and rows written per session-second."""
     from contextlib import AsyncExitStack
 
     from clients.session import SessionsApi
@@ -274,21 +309,27 @@ async def run_benchmark(base_url: str | list[str], *, task: str, rates: list[flo
                 dealt.append((apis[which], session_id, operator))
                 await asyncio.sleep(WARMUP_S)
                 database_cpu0 = _database_cpu_s() if measure_database else None
+                activity0 = await asyncio.to_thread(_database_activity, database_url)
                 windows = await _measure([op for _, _, op in dealt], seconds)
+                activity1 = await asyncio.to_thread(_database_activity, database_url)
                 database_cpu1 = _database_cpu_s() if measure_database else None
                 ok = all(w.realtime() for w in windows)
                 report.capacity.append({
                     "sessions": n, "realtime": ok, "windows": [w.as_dict() for w in windows],
                     "per_server": {url: sum(1 for w in windows if w.server == url)
                                    for url in base_urls},
-                    **_database_share(windows, database_cpu0, database_cpu1)})
+                    **_database_share(windows, database_cpu0, database_cpu1),
+                    **_database_rates(n, activity0, activity1)})
                 worst = min(windows, key=lambda w: w.step_rate_hz)
                 _print_window(f"{n} session(s), slowest", worst)
                 share = report.capacity[-1].get("database_share")
                 if share is not None:
-                    print(f"{'':>24}  database: "
-                          f"{report.capacity[-1]['database_cpu_ms_per_step']:.3f} ms CPU per "
-                          f"session step, {100 * share:.1f} % of database + worker", flush=True)
+                    row = report.capacity[-1]
+                    print(f"{'':>24}  database: {row['database_cpu_ms_per_step']:.3f} ms CPU "
+                          f"per session step, {100 * share:.1f} % of database + worker; "
+                          f"{row.get('database_commits_per_s_per_session', '?')} commits and "
+                          f"{row.get('database_rows_per_s_per_session', '?')} rows written "
+                          "per second per session", flush=True)
                 if not ok:
                     break
                 report.max_realtime_sessions = n
@@ -408,12 +449,18 @@ def run(args: argparse.Namespace) -> int:
                 server = ServerProcess(Path(data) / f"server-{index}", env)
                 servers.append(stack.enter_context(server.running()))
             key = servers[0].api_key or os.environ.get("TANDEM_API_KEY")
+            if key is None:
+                print(f"{args.database_url} has API keys from before, keyed with another "
+                      "secret: give the benchmark a new database, or TANDEM_SECRET and "
+                      "TANDEM_API_KEY of that one", file=sys.stderr)
+                return 2
             print(f"{len(servers)} private server(s): {', '.join(s.base_url for s in servers)}",
                   flush=True)
             report = asyncio.run(run_benchmark(
                 [server.base_url for server in servers], task=args.task, rates=rates,
                 seconds=args.seconds, max_sessions=args.max_sessions, binary=args.binary,
-                api_key=key, measure_database=(args.database_url or "").startswith("postgres")))
+                api_key=key, measure_database=(args.database_url or "").startswith("postgres"),
+                database_url=args.database_url))
     print(f"max concurrent real-time sessions: {report.max_realtime_sessions} (1-min load "
           f"average {report.settings['loadavg_1m_start']} -> {report.settings['loadavg_1m_end']} "
           f"on {report.settings['cpu_count']} cores)")
