@@ -1,7 +1,8 @@
 """A running autonomy session runs a newly promoted task-policy version from its next episode,
 with no restart, through a real server: registering alone changes nothing; after the promotion
 the episode running goes on with the version it started with, and a later one runs the new
-version. Each episode's recording says which version it ran, on every step."""
+version. Each episode says which version it ran: on every step of its recording, and in its
+episode_start event in the index."""
 
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ KIND = "task_pick_place"
 
 
 def ran(client: httpx.Client, store, session_id: str, tmp: Path) -> list[set[str]]:
-    """Per episode of the session, in order: the policy versions its recorded steps ran."""
+    """Per episode of the session, in order: the policy versions its recorded steps ran, and
+    the one its indexed episode_start event names."""
     deadline = time.monotonic() + 60
     while True:
         items = client.get("/api/v1/episodes", params={"session_id": session_id,
@@ -35,7 +37,11 @@ def ran(client: httpx.Client, store, session_id: str, tmp: Path) -> list[set[str
     out = []
     for n, item in enumerate(items):
         _, steps, _ = read_episode(store.get_file(item["recording_key"], tmp / f"{n}.mcap"))
-        out.append({s.policy_version for s in steps})
+        started = client.get(f"/api/v1/episodes/{item['id']}/events",
+                             params={"kind": "episode_start"}).json()["items"]
+        assert len(started) == 1, started
+        out.append({s.policy_version for s in steps} | {e["payload"]["policy_version"]
+                                                         for e in started})
     return out
 
 
