@@ -20,8 +20,8 @@ their 401s, 403s and 404s must be documented answers in the one error shape too 
 gets, route by route, is `tests/server/auth/test_matrix.py`'s business).
 
 What is fuzzed: every GET route and the POST and DELETE routes that spawn nothing: ``/healthz``,
-``/api/v1/sessions`` (list, detail, start/pause/reset/end), ``/api/v1/episodes`` (list, detail,
-events), ``/api/v1/keys`` (create, list, revoke), ``/api/v1/me``.
+``/api/v1/sessions`` (list, detail, start/pause/reset/rewind/end), ``/api/v1/episodes``
+(list, detail, events), ``/api/v1/keys`` (create, list, revoke), ``/api/v1/me``.
 `test_the_api_conforms_to_its_schema` sends the generated ids, which name nothing (404,
 or 422 for a malformed one); `test_real_resources_conform_to_the_schema` sends the routes with
 an id one more time with the well-formed ids replaced by those of one real session of the
@@ -197,4 +197,15 @@ def test_real_resources_conform_to_the_schema(case: schemathesis.Case, live_serv
             case.path_parameters[name] = real
     if _positive(case) and isinstance(case.body, dict) and "object" in case.body:
         del case.body["object"]
-    case.call_and_validate(base_url=live_server.base_url, headers=live_server.auth_headers)
+    # Which moments a rewind can reach depends on how far the session's episode has got (a
+    # reset of the paused session leaves it none): a rule across resources, its 422 naming the
+    # range, so a valid rewind may be refused; its answers are still checked against the schema.
+    rewind = case.operation.path.endswith("/rewind") and _positive(case)
+    case.call_and_validate(base_url=live_server.base_url, headers=live_server.auth_headers,
+                           excluded_checks=[_check("positive_data_acceptance")] if rewind
+                           else None)
+
+
+def _check(name: str) -> Any:
+    load_all_checks()
+    return next(check for check in CHECKS.get_all() if check.__name__ == name)
