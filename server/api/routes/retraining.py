@@ -33,15 +33,38 @@ JobId = Annotated[str, Path(pattern=UUID_PATTERN, description="Job id, as POST a
 TaskPath = Annotated[TaskName, Path(description="The task whose policy retrains.")]
 
 
+RETRAIN_OPTIONS = frozenset({
+    "--init", "--weighting", "--dagger-weight", "--epochs", "--learning-rate", "--batch-size",
+    "--members", "--input-noise", "--seed", "--threads", "--min-episodes", "--min-steps",
+    "--also", "--switcher-min-new", "--switcher-epochs", "--switcher-max-frame-error",
+    "--nproc"})
+"""The `tandem retrain` options a request may add: how to train. Where it reads and writes
+(``--task``, ``--dataset``, ``--database-url``, ``--object-store-url``, ``--out``,
+``--no-register``) is the job's and the server's, never a request's."""
+
+
 class JobConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
-    retrain_args: list[str] = Field(default_factory=list, max_length=64,
-                                    description="Extra arguments of `tandem retrain`.")
+    retrain_args: list[str] = Field(
+        default_factory=list, max_length=64,
+        description="Extra arguments of `tandem retrain`, options among: "
+                    + ", ".join(f"`{o}`" for o in sorted(RETRAIN_OPTIONS)) + ".")
     gate_seeds: list[int] | None = Field(None, min_length=1, max_length=1000,
                                          description="Default: the server's.")
     gate_margin: float | None = Field(None, ge=0, le=1)
     gate_max_steps: int | None = Field(None, gt=0, le=10000)
+
+
+    @field_validator("retrain_args")
+    @classmethod
+    def _options(cls, value: list[str]) -> list[str]:
+        for arg in value:
+            option = arg.split("=", 1)[0]
+            if arg.startswith("-") and option not in RETRAIN_OPTIONS:
+                raise ValueError(f"{option!r} is not an option a request may set; one of "
+                                 f"{', '.join(sorted(RETRAIN_OPTIONS))}")
+        return value
 
 
 class ScheduleIn(BaseModel):

@@ -52,6 +52,9 @@ def test_schedules_and_jobs_refuse_bad_input(live_server: LiveServer) -> None:
         _error(client.put("/api/v1/retraining/schedules/insertion",
                           json={"corrective_episodes": 0}), 422)
         _error(client.put("/api/v1/retraining/schedules/no_such_task", json={}), 422)
+        assert "'--database-url' is not an option" in _error(client.put(
+            "/api/v1/retraining/schedules/insertion", json={"config": {"retrain_args": [
+                "--epochs", "3", "--database-url=sqlite:////tmp/elsewhere.db"]}}), 422)
         saved = client.put("/api/v1/retraining/schedules/insertion",
                            json={"enabled": False, "corrective_episodes": 5,
                                  "cron": "0  3 * * 1", "config": {"gate_margin": 0.05}})
