@@ -22,7 +22,7 @@ from storage.db.releases import (
     unpin,
 )
 from storage.db.vocabulary import validate_identifier
-from storage.errors import InvalidValueError
+from storage.errors import InvalidValueError, NotFoundError
 
 ACTIONS = ("promote", "pin", "unpin", "rollback")
 
@@ -32,8 +32,8 @@ def find_version(tx: Transaction, kind: str, ref: str) -> PolicyVersion:
     text = ref.strip()
     if "@" in text:
         named, _, number = text.partition("@")
-        if named != kind:
-            raise InvalidValueError(f"{text} is not a {kind} version")
+        if named != kind:  # names no version of this kind
+            raise NotFoundError(f"{text} is not a {kind} version")
         text = number
     if text.isdigit():
         return find_policy_version(tx, kind, int(text))
@@ -44,7 +44,7 @@ def find_version(tx: Transaction, kind: str, ref: str) -> PolicyVersion:
             f"a version is its id, {kind}@N or N; got {ref!r}") from None
     row = get_policy_version(tx, version_id)
     if row.kind != kind:
-        raise InvalidValueError(f"{row.label} is not a {kind} version")
+        raise NotFoundError(f"{row.label} is not a {kind} version")
     return row
 
 
