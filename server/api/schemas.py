@@ -195,7 +195,8 @@ class RewoundFrom(BaseModel):
                                      "ended otherwise and rewound afterwards).")
     episode_id: str = Field(description="That episode's recording id.")
     step: int = Field(description="Its step whose recorded state this branch starts from.")
-    sim_time: float
+    sim_time: float | None = Field(description="The simulated time there; null for a session "
+                                               "of an earlier run (the index does not keep it).")
 
 
 class EpisodeOut(BaseModel):

@@ -22,8 +22,9 @@ from protocol.vocabulary import EpisodeStatus, SessionStatus
 from server.catalog import ROBOTS, control_hz
 from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
-from storage.db import Database, EpisodeFilter, list_episodes
+from storage.db import Database, EpisodeFilter, Excluded, list_episodes
 from storage.db.models import CollectionSession, EpisodeRow, Operator
+from storage.recording.ids import episode_recording_id
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,9 @@ class PastEpisode:
     ended_at: datetime | None
     sim_time: float | None
     reset_options: dict[str, Any]
+    rewound_from: dict[str, Any] | None = None
+    """A rewind's branch: ``episode``, ``episode_id``, ``step`` (``sim_time`` None: the index
+    does not keep it)."""
 
 
 @dataclass(frozen=True)
@@ -110,13 +114,24 @@ class SessionHistory:
         key = parse_session_id(session_id)
         if key is None:
             return []
-        with self.database.read() as tx:
-            rows = list_episodes(tx, EpisodeFilter(session_id=key, sort="started_at", limit=None))
+        with self.database.read() as tx:  # a session's detail lists its abandoned branches too
+            rows = list_episodes(tx, EpisodeFilter(session_id=key, sort="started_at", limit=None,
+                                                   rewound=Excluded.INCLUDE))
         rows.sort(key=lambda e: e.index_in_session)
+        index_of = {e.id: e.index_in_session for e in rows}
+
+        def link(e: EpisodeRow) -> dict[str, Any] | None:
+            source = index_of.get(e.rewound_from_episode_id) if e.rewound_from_episode_id else None
+            if source is None or e.rewound_from_step is None:
+                return None
+            return {"episode": source, "episode_id": episode_recording_id(str(key), source),
+                    "step": e.rewound_from_step, "sim_time": None}
+
         return [PastEpisode(index=e.index_in_session, seed=e.seed, status=e.status,
                             reason=e.failure_reason, steps=e.step_count, started_at=e.started_at,
                             ended_at=e.ended_at, sim_time=e.sim_duration_s,
-                            reset_options=dict(e.reset_options or {})) for e in rows]
+                            reset_options=dict(e.reset_options or {}), rewound_from=link(e))
+                for e in rows]
 
 
 def browse(live: Sequence[LiveSession], history: SessionHistory, query: SessionQuery,
