@@ -43,14 +43,6 @@ RUNNING = (409, "The episode is still running (its recording is not closed), or 
                 "exported in this format (the reason is in `detail`).")
 
 
-class McapResponse(StreamingResponse):
-    media_type = "application/octet-stream"
-
-
-class ZipResponse(StreamingResponse):
-    media_type = "application/zip"
-
-
 def _binary(*media_types: str) -> dict[int | str, dict[str, object]]:
     binary = {"schema": {"type": "string", "format": "binary"}}
     return {200: {"content": {media: binary for media in media_types},
@@ -74,11 +66,11 @@ def _closed_recording(database: DatabaseDep, episode_id: str, principal: object)
     return row
 
 
-@router.get("/{episode_id}/recording", response_class=McapResponse,
+@router.get("/{episode_id}/recording", response_model=None,
             responses={**_binary("application/octet-stream"),
                        **error_responses(NO_FILE, RUNNING, 422)})
 async def download_recording(principal: AnyRole, episode_id: EpisodeId, database: DatabaseDep,
-                             settings: SettingsDep) -> McapResponse:
+                             settings: SettingsDep) -> StreamingResponse:
     """The episode's MCAP recording (``application/octet-stream``), streamed."""
 
     def open_file() -> tuple[BinaryIO, str, int]:
@@ -93,7 +85,7 @@ async def download_recording(principal: AnyRole, episode_id: EpisodeId, database
                                 "store") from None
 
     stream, name, size = await asyncio.to_thread(open_file)
-    return McapResponse(_chunks(stream), headers={
+    return StreamingResponse(_chunks(stream), media_type="application/octet-stream", headers={
         "Content-Disposition": f'attachment; filename="{name}"', "Content-Length": str(size)})
 
 
@@ -129,7 +121,7 @@ def _export(settings: TandemSettings, row: EpisodeRow, kind: str, workdir: Path)
     return archive
 
 
-@router.get("/{episode_id}/export/{format}", response_class=ZipResponse,
+@router.get("/{episode_id}/export/{format}", response_model=None,
             responses={**_binary("application/zip", "application/octet-stream"),
                        **error_responses(NO_FILE, RUNNING, 422)})
 async def download_export(

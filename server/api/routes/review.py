@@ -131,7 +131,7 @@ async def read_review(principal: AnyRole, episode_id: EpisodeId, database: Datab
 
 
 @router.put("/{episode_id}/review", response_model=ReviewOut,
-            responses=error_responses(NOT_FOUND, 422))
+            responses=error_responses(400, NOT_FOUND, 422))
 async def write_review(principal: Reader, episode_id: EpisodeId, body: ReviewIn,
                        database: DatabaseDep) -> ReviewOut:
     """Replace the episode's tags, note and failure reason (spans and flags stay)."""
@@ -147,7 +147,7 @@ async def write_review(principal: Reader, episode_id: EpisodeId, body: ReviewIn,
 
 
 @router.post("/{episode_id}/spans", response_model=SpanOut, status_code=status.HTTP_201_CREATED,
-             responses=error_responses(NOT_FOUND, 422))
+             responses=error_responses(400, NOT_FOUND, 422))
 async def mark_span(principal: Reader, episode_id: EpisodeId, body: SpanIn,
                     database: DatabaseDep) -> SpanOut:
     """Mark steps ``[start_step, end_step)`` with a label (and a note)."""

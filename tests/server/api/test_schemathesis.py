@@ -118,14 +118,37 @@ def keep_the_time_window(case: schemathesis.Case) -> None:
     """``started_before`` must be after ``started_after``: a rule between two parameters,
     which OpenAPI cannot state (their descriptions say it; the route answers 422 otherwise), so
     the test keeps it for the generated cases: an empty or inverted window loses
-    ``started_before``. (A `map_query` hook would do it, but the coverage phase applies none.)"""
+    ``started_before``. (A `map_query` hook would do it, but the coverage phase applies none.)
+    The same for the selection's bounds (``min_interventions`` <= ``max_interventions``, the
+    human share's), on the list and on the statistics, which share the selection."""
     query = case.query
-    if case.operation.path != "/api/v1/episodes" or not query or not _positive(case):
+    if case.operation.path not in ("/api/v1/episodes", "/api/v1/stats") or not query \
+            or not _positive(case):
         return
     after, before = _time(query.get("started_after")), _time(query.get("started_before"))
     if after is not None and before is not None and after.tzinfo and before.tzinfo \
             and after >= before:
         del query["started_before"]
+    # A cursor is a token only the server makes (the position after a row it listed): no
+    # schema can generate a valid one, and a made-up one is a 422; a positive case has none.
+    query.pop("cursor", None)
+    for bound in ("interventions", "human_share"):
+        low, high = query.get(f"min_{bound}"), query.get(f"max_{bound}")
+        try:
+            inverted = low is not None and high is not None and float(low) > float(high)
+        except (TypeError, ValueError):
+            inverted = False
+        if inverted:
+            del query[f"max_{bound}"]
+
+
+def keep_a_span_inside(case: schemathesis.Case) -> None:
+    """A marked span must end after it starts and within the episode's steps: rules between
+    fields and against the episode, which a schema cannot state (the route answers 422), so a
+    generated valid span becomes steps [0, 1), which every recorded episode has."""
+    if case.operation.path.endswith("/spans") and case.method.upper() == "POST" \
+            and _positive(case) and isinstance(case.body, dict):
+        case.body.update(start_step=0, end_step=1)
 
 
 @schema.parametrize()
@@ -133,6 +156,7 @@ def keep_the_time_window(case: schemathesis.Case) -> None:
 def test_the_api_conforms_to_its_schema(case: schemathesis.Case, live_server: LiveServer
                                         ) -> None:
     keep_the_time_window(case)
+    keep_a_span_inside(case)
     case.call_and_validate(base_url=live_server.base_url, headers=live_server.auth_headers)
 
 
@@ -163,6 +187,7 @@ def test_every_role_gets_answers_of_the_schema(case: schemathesis.Case, live_ser
     """The same checks with the other roles' keys and with none: their 403s, 404s (another
     operator's resources) and 401s are documented answers in the one error shape too."""
     keep_the_time_window(case)
+    keep_a_span_inside(case)
     case.call_and_validate(base_url=live_server.base_url, headers=role_headers[role])
 
 
@@ -197,6 +222,7 @@ def test_real_resources_conform_to_the_schema(case: schemathesis.Case, live_serv
             case.path_parameters[name] = real
     if _positive(case) and isinstance(case.body, dict) and "object" in case.body:
         del case.body["object"]
+    keep_a_span_inside(case)
     # Which moments a rewind can reach depends on how far the session's episode has got (a
     # reset of the paused session leaves it none): a rule across resources, its 422 naming the
     # range, so a valid rewind may be refused; its answers are still checked against the schema.
