@@ -22,8 +22,10 @@ from __future__ import annotations
 import asyncio
 import logging
 
-from sqlalchemy import select
+from sqlalchemy import make_url, select
+from sqlalchemy.exc import SQLAlchemyError
 
+from server.auth.errors import StartupRefused
 from server.cluster.identity import public_url, server_id
 from server.cluster.lease import SERVER_LOST
 from server.sessions.db_journal import DatabaseJournal
@@ -33,27 +35,41 @@ from storage.db import Database, interrupt_server_sessions, register_server
 from storage.db.migrate import upgrade_database
 from storage.db.models import CollectionSession
 from storage.db.vocabulary import FINAL_SESSION_STATUSES
-from storage.objectstore import open_object_store
+from storage.errors import StorageError
+from storage.objectstore import ObjectStore, open_object_store
 from storage.recording import recover_interrupted
 
 log = logging.getLogger(__name__)
 RESTART_REASON = "server_restart"
+PROBE_PREFIX = "probes"
+"""Where start-up writes (and deletes) its object-store probe."""
 
 
 def _prepare(settings: TandemSettings) -> DatabaseJournal:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     settings.recordings_dir.mkdir(parents=True, exist_ok=True)
     assert settings.database_url is not None and settings.object_store_url is not None
-    upgrade_database(settings.database_url)
+    shown = make_url(settings.database_url).render_as_string(hide_password=True)
+    try:
+        upgrade_database(settings.database_url)
+    except (StorageError, SQLAlchemyError) as exc:
+        raise StartupRefused(f"cannot use the database {shown}: {_first_line(exc)}. Check "
+                             "TANDEM_DATABASE_URL and that the database is up") from None
     database = Database.open(settings.database_url)
-    store = open_object_store(settings.object_store_url)
+    me = server_id(settings)
+    try:
+        store = open_object_store(settings.object_store_url)
+        _probe(store, me)
+    except (StorageError, OSError) as exc:
+        raise StartupRefused(f"cannot write the object store {settings.object_store_url}: "
+                             f"{_first_line(exc)}. Check TANDEM_OBJECT_STORE_URL (and, for S3, "
+                             "its credentials and endpoint)") from None
     journal = DatabaseJournal(database, store, settings.recordings_dir,
                               quality=settings.quality.to_thresholds())
     recovered = recover_interrupted(settings.recordings_dir)
     for recording in recovered:
         log.warning("recovered interrupted recording %s (%d steps)", recording.path,
                     recording.steps_recovered)
-    me = server_id(settings)
     journal.server_id = me
     # Only this server's sessions (and unowned ones, from before servers were recorded): other
     # servers sharing the database run theirs. Those the others reaped while this one was
@@ -81,6 +97,20 @@ def _prepare(settings: TandemSettings) -> DatabaseJournal:
         log.warning("marked %d sessions and %d episodes of the previous run interrupted",
                     len(sessions_left), len(episodes_left))
     return journal
+
+
+def _first_line(exc: BaseException) -> str:
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+
+
+def _probe(store: ObjectStore, me: str) -> None:
+    """Write, read back and delete a small object: a store this server cannot write would
+    otherwise be found out only when the first recording fails to publish."""
+    key = f"{PROBE_PREFIX}/{me}"
+    store.put_bytes(key, b"tandem start-up probe")
+    if store.get(key) != b"tandem start-up probe":
+        raise StorageError(f"{key} read back different bytes")
+    store.delete(key)
 
 
 async def prepare_storage(settings: TandemSettings) -> DatabaseJournal:

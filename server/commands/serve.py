@@ -46,4 +46,6 @@ def run(args: argparse.Namespace) -> int:
     settings = TandemSettings(**overrides)
     server = uvicorn.Server(uvicorn_config(settings))
     server.run()
-    return 0
+    # A refused start-up (weak secret, unreachable database, unwritable store) is logged by
+    # the app; the exit status says it too.
+    return 0 if server.started else 1
