@@ -49,6 +49,14 @@ _LOG_LINES = 200
 class JobFailed(Exception):
     """Why the job ends failed (the message is the job's ``error``)."""
 
+    status = "failed"
+
+
+class JobCancelled(JobFailed):
+    """The job's cancel was requested while it ran (the message says when)."""
+
+    status = "cancelled"
+
 
 class JobLog:
     """The job's log tail and progress, written to its row (throttled by the caller)."""
@@ -255,6 +263,12 @@ def run_job(job_id: uuid.UUID, settings: TandemSettings, stop: threading.Event) 
                 outcome["gate"] = {**decision.figures, "reason": decision.reason}
                 with database.transaction() as tx:
                     release = get_release(tx, kind, for_update=True)
+                    mine = get_job(tx, job_id, for_update=True)
+                    if mine.cancel_requested:  # a cancel while the gate ran: no promotion
+                        raise JobCancelled("cancelled during the gate; nothing promoted")
+                    if mine.status != "running":  # failed by a server that thought ours gone
+                        raise JobFailed(f"the job was {mine.status} before its gate finished; "
+                                        "nothing promoted")
                     if decision.promote and not release.pinned:
                         promote_version(tx, kind, version_id, actor="gate", job_id=job_id,
                                         reason=decision.reason, figures=decision.figures)
@@ -271,9 +285,9 @@ def run_job(job_id: uuid.UUID, settings: TandemSettings, stop: threading.Event) 
                        log_tail=log.tail())
     except JobFailed as exc:
         if not stop.is_set():
-            log.line(f"failed: {exc}")
+            log.line(f"{exc.status}: {exc}")
             with database.transaction() as tx:
-                finish_job(tx, job_id, status="failed", error=str(exc), log_tail=log.tail(),
+                finish_job(tx, job_id, status=exc.status, error=str(exc), log_tail=log.tail(),
                            promoted=False)
     except Exception as exc:  # anything else: the job says why, the policy stays
         log.line(f"failed: {type(exc).__name__}: {exc}")

@@ -139,8 +139,9 @@ def queue_job(tx: Transaction, task: str, *, trigger: RetrainTrigger | str,
     return insert(tx, row, f"task {task!r} already has a queued or running job{what}")
 
 
-def get_job(tx: Transaction, job_id: uuid.UUID | str) -> RetrainJob:
-    return fetch(tx, RetrainJob, job_id)
+def get_job(tx: Transaction, job_id: uuid.UUID | str, *, for_update: bool = False
+            ) -> RetrainJob:
+    return fetch(tx, RetrainJob, job_id, for_update=for_update)
 
 
 def get_active_job(tx: Transaction, task: str) -> RetrainJob | None:
@@ -270,15 +271,16 @@ def running_jobs(tx: Transaction) -> list[RetrainJob]:
 def fail_orphaned_jobs(tx: Transaction, *, claimant_alive: Callable[[str], bool | None],
                        stale_before: datetime) -> list[RetrainJob]:
     """Mark failed the running jobs whose server is gone: ``claimant_alive(claimed_by)`` is
-    False (a server on this host whose process is dead: known at once), or it cannot tell
-    (None: another host) and the job has had no heartbeat since ``stale_before``."""
+    False (a server on this host whose process is dead: known at once), or the job has had no
+    heartbeat since ``stale_before`` (a server on another host, or a process that reused a dead
+    server's pid: a live server stamps its jobs every poll)."""
     now = utc_now()
     failed: list[RetrainJob] = []
     for job in running_jobs(tx):
         claimant = job.claimed_by or ""
         alive = claimant_alive(claimant)
         stale = job.heartbeat_at is None or job.heartbeat_at < stale_before
-        if alive or (alive is None and not stale):
+        if alive is not False and not stale:
             continue
         beat = job.heartbeat_at.isoformat() if job.heartbeat_at else "never"
         why = (f"the server that ran it ({claimant}) stopped while the job was running (last "

@@ -131,6 +131,20 @@ def test_cancel_stops_a_running_job(scheduler: RetrainScheduler, tmp_path: Path)
     assert not _alive(pid)
 
 
+def test_a_job_cancelled_during_its_gate_promotes_nothing(scheduler: RetrainScheduler) -> None:
+    # Two full-length gate episodes per policy (seeds the shipped policy does not finish).
+    queued = request_job(scheduler.database, "pick_place", requested_by="trent",
+                         config={"gate_seeds": [23000, 23002], "gate_max_steps": 600})
+    tick_until(scheduler, queued.id, lambda r: (r.progress_text or "").startswith("gate"),
+               timeout=120)
+    with scheduler.database.transaction() as tx:
+        request_cancel(tx, queued.id)
+    row = tick_until(scheduler, queued.id, finished, timeout=60)
+    assert str(row.status) == "cancelled" and row.promoted is not True
+    with scheduler.database.read() as tx:
+        assert promoted_version(tx, KIND) is None
+
+
 def test_a_dataset_too_small_fails_the_job_saying_so(scheduler: RetrainScheduler) -> None:
     queued = request_job(scheduler.database, "pick_place", requested_by="trent",
                          config={"retrain_args": ["--exit", "2"]})

@@ -98,10 +98,10 @@ def test_a_dead_servers_job_is_failed_with_why(database: Database) -> None:
         job = claim_next_job(tx, "here:4242")
         assert job is not None
     now = datetime.now(UTC)
-    with database.transaction() as tx:  # alive, or unknown and beating: left alone
-        assert fail_orphaned_jobs(tx, claimant_alive=lambda c: True, stale_before=now) == []
-        assert fail_orphaned_jobs(tx, claimant_alive=lambda c: None,
-                                  stale_before=now - timedelta(minutes=1)) == []
+    with database.transaction() as tx:  # alive or unknown, and beating: left alone
+        for alive in (True, None):
+            assert fail_orphaned_jobs(tx, claimant_alive=lambda c, a=alive: a,
+                                      stale_before=now - timedelta(minutes=1)) == []
     with database.transaction() as tx:
         failed = fail_orphaned_jobs(tx, claimant_alive=lambda c: False, stale_before=now)
         assert [j.id for j in failed] == [job.id]
