@@ -137,3 +137,8 @@ StartedAfter = Annotated[AwareDatetime | None, BeforeValidator(_rfc3339), AfterV
 StartedBefore = Annotated[AwareDatetime | None, BeforeValidator(_rfc3339), AfterValidator(_utc),
                           Query(description="Only episodes started before this time (which must "
                                             "be after `started_after`)." + _TIME)]
+CreatedAfter = Annotated[AwareDatetime | None, BeforeValidator(_rfc3339), AfterValidator(_utc),
+                         Query(description="Only sessions created at or after this time." + _TIME)]
+CreatedBefore = Annotated[AwareDatetime | None, BeforeValidator(_rfc3339), AfterValidator(_utc),
+                          Query(description="Only sessions created before this time (which must "
+                                            "be after `created_after`)." + _TIME)]

@@ -263,3 +263,6 @@ class SessionPage(BaseModel):
     total: int
     limit: int
     offset: int
+    next_cursor: str | None = Field(
+        None, description="Pass as `cursor` for the page after this one (same filters); null "
+                          "on the last page.")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Select, func, select
+from sqlalchemy import Select, and_, func, or_, select
 
 from protocol.vocabulary import EpisodeStatus, SessionStatus
 from server.catalog import ROBOTS, control_hz
@@ -179,6 +179,16 @@ def _where(statement: _SessionAndOperator, query: SessionQuery, exclude: Collect
     if query.operator is not None:
         statement = statement.where(
             table.operator_id.in_(select(Operator.id).where(Operator.name == query.operator)))
+    if query.created_after is not None:
+        statement = statement.where(table.created_at >= query.created_after)
+    if query.created_before is not None:
+        statement = statement.where(table.created_at < query.created_before)
+    if query.after is not None:  # newest first: created earlier, or as early with a smaller id
+        moment, last = query.after
+        key = parse_session_id(last)
+        statement = statement.where(or_(table.created_at < moment, and_(
+            table.created_at == moment, table.id < key)) if key is not None
+            else table.created_at < moment)
     keys = [key for key in map(parse_session_id, exclude) if key is not None]
     if keys:
         statement = statement.where(table.id.not_in(keys))

@@ -6,6 +6,7 @@ import asyncio
 import logging
 import time
 from dataclasses import dataclass
+from datetime import datetime
 from typing import Any
 
 from protocol.vocabulary import SessionStatus
@@ -28,8 +29,20 @@ class SessionQuery:
     robot: str | None = None
     mode: str | None = None
     operator: str | None = None
+    created_after: datetime | None = None
+    """Inclusive, as ``created_before`` is exclusive."""
+    created_before: datetime | None = None
+    after: tuple[datetime, str] | None = None
+    """A cursor's position: only sessions after it newest first, i.e. created before it (ties:
+    a smaller id)."""
     limit: int = 50
     offset: int = 0
+
+    def admits(self, created_at: datetime, session_id: str) -> bool:
+        """Whether a session created then, with this id, passes the time window and cursor."""
+        return (self.created_after is None or created_at >= self.created_after) \
+            and (self.created_before is None or created_at < self.created_before) \
+            and (self.after is None or (created_at, session_id) < self.after)
 
 
 class SessionManager:
@@ -65,6 +78,7 @@ class SessionManager:
             and (query.robot is None or s.robot == query.robot)
             and (query.mode is None or s.mode == query.mode)
             and (query.operator is None or s.operator == query.operator)
+            and query.admits(s.created_at, s.id)
         ]
 
     def list(self, query: SessionQuery) -> tuple[list[LiveSession], int]:

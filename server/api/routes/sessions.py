@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import uuid
+from datetime import datetime
 from typing import Annotated
 
 from fastapi import APIRouter, Body, Depends, HTTPException, Query, Request, status
@@ -12,13 +14,17 @@ from protocol.vocabulary import SessionStatus
 from server.api.deps import DatabaseDep, ManagerDep, PoliciesDep
 from server.api.errors import error_responses, invalid
 from server.api.params import (
+    CreatedAfter,
+    CreatedBefore,
     ModeName,
     Offset,
     OperatorFilter,
     RobotName,
     SessionId,
     TaskName,
+    matching,
 )
+from server.api.routes.episodes import CURSOR_PATTERN
 from server.api.schemas import (
     EpisodeOut,
     ResetRequest,
@@ -41,11 +47,13 @@ from server.sessions.manager import SessionQuery
 from server.sessions.session import LiveSession
 from server.task_objects import InvalidObjectChoice, object_reset_options
 from server.worker.rewind import RewindRefused
-from storage.db import Database, set_session_creator
-from storage.errors import StorageError
+from storage.db import Database, decode_cursor, set_session_creator
+from storage.db.cursor import encode_cursor
+from storage.errors import InvalidValueError, StorageError
 
 log = logging.getLogger(__name__)
 router = APIRouter(prefix="/sessions", tags=["sessions"])
+SESSION_ORDER = "-created_at"  # the list's one order: newest first, ties by id
 
 NOT_FOUND = (404, "No session with this id (that this key may see: an operator key sees the "
                   "sessions of the operator of its name only).")
@@ -185,23 +193,47 @@ async def list_sessions(
     robot: RobotName | None = None,
     mode: ModeName | None = None,
     operator: OperatorFilter = None,
+    created_after: CreatedAfter = None,
+    created_before: CreatedBefore = None,
     limit: Annotated[int, Query(ge=1, le=500, description="At most this many.")] = 50,
     offset: Offset = 0,
+    cursor: Annotated[str | None, Query(
+        min_length=1, max_length=512, json_schema_extra={"pattern": CURSOR_PATTERN},
+        description="The `next_cursor` of the previous page: this page starts after it."
+    ), matching(CURSOR_PATTERN, "a next_cursor as a page gave it")] = None,
 ) -> SessionPage:
     """Every indexed session, this run's and earlier runs', newest first, filtered (AND) and
     paginated. This run's sessions show their live state (operator seat, current episode,
     ``starting``/``ready``); earlier runs' show what the index holds (``ended``, ``failed``,
     ``interrupted`` for those a server stopped while they were live). An operator key lists
     the sessions of its own operator only."""
+    if created_after is not None and created_before is not None \
+            and created_after >= created_before:
+        raise invalid(["query", "created_before"],
+                      f"created_before ({created_before.isoformat()}) must be after "
+                      f"created_after ({created_after.isoformat()})")
+    position = None
+    if cursor is not None:
+        try:
+            made = decode_cursor(cursor, SESSION_ORDER)
+        except InvalidValueError as exc:
+            raise invalid(["query", "cursor"], str(exc)) from None
+        if not isinstance(made.value, datetime):
+            raise invalid(["query", "cursor"], "cursor is not a sessions cursor")
+        position = (made.value, str(made.id))
     if not principal.may_list(operator):
         return SessionPage(items=[], total=0, limit=limit, offset=offset)
     query = SessionQuery(status=status_, task=task, robot=robot, mode=mode,
-                         operator=principal.listing_operator(operator), limit=limit,
-                         offset=offset)
+                         operator=principal.listing_operator(operator),
+                         created_after=created_after, created_before=created_before,
+                         after=position, limit=limit, offset=offset)
     live, known = manager.matching(query), manager.known_ids  # read together, on the loop
     items, total = await asyncio.to_thread(browse, live, SessionHistory(database), query, known)
+    last = items[-1] if len(items) == limit else None
+    following = encode_cursor(SESSION_ORDER, last.created_at, uuid.UUID(last.id)) \
+        if last is not None else None
     return SessionPage(items=[any_session_out(s) for s in items], total=total, limit=limit,
-                       offset=offset)
+                       offset=offset, next_cursor=following)
 
 
 @router.get("/{session_id}", response_model=SessionDetail,

@@ -122,13 +122,14 @@ def keep_the_time_window(case: schemathesis.Case) -> None:
     The same for the selection's bounds (``min_interventions`` <= ``max_interventions``, the
     human share's), on the list and on the statistics, which share the selection."""
     query = case.query
-    if case.operation.path not in ("/api/v1/episodes", "/api/v1/stats") or not query \
-            or not _positive(case):
+    if case.operation.path not in ("/api/v1/episodes", "/api/v1/stats", "/api/v1/sessions") \
+            or not query or not _positive(case):
         return
-    after, before = _time(query.get("started_after")), _time(query.get("started_before"))
-    if after is not None and before is not None and after.tzinfo and before.tzinfo \
-            and after >= before:
-        del query["started_before"]
+    for window in ("started", "created"):  # the episodes' start, the sessions' creation
+        after, before = _time(query.get(f"{window}_after")), _time(query.get(f"{window}_before"))
+        if after is not None and before is not None and after.tzinfo and before.tzinfo \
+                and after >= before:
+            del query[f"{window}_before"]
     # A cursor is a token only the server makes (the position after a row it listed): no
     # schema can generate a valid one, and a made-up one is a 422; a positive case has none.
     query.pop("cursor", None)

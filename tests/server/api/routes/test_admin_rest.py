@@ -216,3 +216,41 @@ def test_a_recorded_episode_is_assessed_downloaded_exported_and_live(
         assert refused.status_code == 409 and "still running" in refused.json()["detail"]
     finally:
         end_session(live_server, session["id"])
+
+
+def test_sessions_page_by_cursor_and_filter_by_creation_time(api: httpx.Client,
+                                                             live_server: LiveServer) -> None:
+    from datetime import UTC, datetime, timedelta
+
+    t0 = datetime(2026, 3, 1, tzinfo=UTC)
+    with Database.open(f"sqlite:///{live_server.data_dir / 'tandem.db'}") as db, \
+            db.transaction() as tx:
+        person = ensure_operator(tx, "sess-sam")
+        ids = []
+        for minute in range(5):
+            row = create_session(tx, task="stack", robot="panda", mode="teleop",
+                                 operator_id=person.id)
+            row.created_at = t0 + timedelta(minutes=minute // 2)  # ties: broken by id
+            ids.append(str(row.id))
+    everything = [s["id"] for s in api.get("/api/v1/sessions", params={
+        "operator": "sess-sam", "limit": 50}).json()["items"]]
+    assert sorted(everything) == sorted(ids)
+    seen, cursor = [], None
+    while True:
+        params: dict[str, str | int] = {"operator": "sess-sam", "limit": 2}
+        if cursor:
+            params["cursor"] = cursor
+        page = api.get("/api/v1/sessions", params=params).json()
+        seen += [s["id"] for s in page["items"]]
+        cursor = page["next_cursor"]
+        if cursor is None:
+            break
+    assert seen == everything  # the same order, each once
+    window = api.get("/api/v1/sessions", params={
+        "operator": "sess-sam", "created_after": "2026-03-01T00:01:00Z",
+        "created_before": "2026-03-01T00:02:00Z"}).json()["items"]
+    assert len(window) == 2
+    for bad in ({"cursor": "bm9wZQ"}, {"created_after": "2026-03-02T00:00:00Z",
+                                       "created_before": "2026-03-01T00:00:00Z"}):
+        refused = api.get("/api/v1/sessions", params=bad)
+        assert refused.status_code == 422 and set(refused.json()) == {"detail", "errors"}
