@@ -199,13 +199,64 @@ def _candidate_file(database: Database, store: ObjectStore, kind: str, version_i
     return label, path
 
 
-def run_job(job_id: uuid.UUID, settings: TandemSettings, stop: threading.Event) -> None:
-    """Run the claimed job `job_id` to its end, writing its outcome to its row."""
+def _judge(database: Database, store: ObjectStore, settings: TandemSettings,
+           job_id: uuid.UUID, task: str, config: dict[str, Any], label: str, path: Path,
+           version_id: str, log: JobLog) -> tuple[dict[str, Any], bool]:
+    """Gate the candidate at `path` and promote it or record its refusal: (the gate's part of
+    the job's result, whether it was promoted)."""
     from server.policies.resolver import PolicyResolver
     from server.retraining.gate import run_gate
     from server.worker.autonomy.loading import task_kind
     from storage.db import PolicyRelease
     from storage.db.releases import get_release, promote_version, record_refusal
+    from storage.db.retrain_jobs import get_job
+
+    kind, retrain = task_kind(task), settings.retrain
+    with database.read() as tx:
+        current = tx.get(PolicyRelease, kind)
+        pinned = bool(current is not None and current.pinned)
+    if pinned:  # a person chose what runs: no gate, the candidate is recorded refused
+        with database.transaction() as tx:
+            record_refusal(tx, kind, version_id, actor="gate", job_id=job_id,
+                           reason=f"{kind} is pinned: not gated, not promoted")
+        return {"skipped": "pinned"}, False
+    resolver = PolicyResolver(database, store, settings.data_dir / "policy_cache")
+    incumbent = resolver.resolve(kind, "autonomy", robot=ROBOT)
+    assert incumbent is not None  # required: the shipped file at least, or PolicyUnavailable
+    seeds = config.get("gate_seeds") or retrain.gate_seeds
+    done = [0]
+
+    def progress(text: str) -> None:
+        done[0] += 1
+        log.progress(done[0], 2 * len(seeds), f"gate: {text}")
+
+    decision = run_gate(path, label, incumbent.path, incumbent.label, task=task, robot=ROBOT,
+                        seeds=seeds, margin=float(config.get("gate_margin",
+                                                             retrain.gate_margin)),
+                        max_steps=int(config.get("gate_max_steps", retrain.gate_max_steps)),
+                        progress=progress)
+    with database.transaction() as tx:
+        release = get_release(tx, kind, for_update=True)
+        mine = get_job(tx, job_id, for_update=True)
+        if mine.cancel_requested:  # a cancel while the gate ran: no promotion
+            raise JobCancelled("cancelled during the gate; nothing promoted")
+        if mine.status != "running":  # failed by a server that thought ours gone
+            raise JobFailed(f"the job was {mine.status} before its gate finished; nothing "
+                            "promoted")
+        promote = decision.promote and not release.pinned
+        if promote:
+            promote_version(tx, kind, version_id, actor="gate", job_id=job_id,
+                            reason=decision.reason, figures=decision.figures)
+        else:
+            record_refusal(tx, kind, version_id, actor="gate", job_id=job_id,
+                           reason=(f"{kind} was pinned during the gate" if release.pinned
+                                   else decision.reason), figures=decision.figures)
+    return {**decision.figures, "reason": decision.reason}, promote
+
+
+def run_job(job_id: uuid.UUID, settings: TandemSettings, stop: threading.Event) -> None:
+    """Run the claimed job `job_id` to its end, writing its outcome to its row."""
+    from server.worker.autonomy.loading import task_kind
     from storage.db.retrain_jobs import finish_job, get_job
     from storage.objectstore import open_object_store
 
@@ -217,68 +268,23 @@ def run_job(job_id: uuid.UUID, settings: TandemSettings, stop: threading.Event) 
         with database.read() as tx:
             job = get_job(tx, job_id)
             task, config = job.task, dict(job.config)
-        kind = task_kind(task)
-        retrain = settings.retrain
-        dataset_id, dataset_hash = _freeze(database, store, task, retrain, log)
-        python = sys.executable
-        argv = [part.replace("{python}", python) for part in retrain.command]
+        dataset_id, dataset_hash = _freeze(database, store, task, settings.retrain, log)
+        argv = [part.replace("{python}", sys.executable) for part in settings.retrain.command]
         argv += ["--task", task, "--dataset", dataset_id,
                  *[str(a) for a in config.get("retrain_args", [])]]
         log.line("$ " + " ".join(argv))
         result = run_command(argv, log, stop)
         version_id = str(result["policy_version_id"])
         with tempfile.TemporaryDirectory(prefix="tandem-gate-") as tmp:
-            label, path = _candidate_file(database, store, kind, version_id, Path(tmp))
+            label, path = _candidate_file(database, store, task_kind(task), version_id,
+                                          Path(tmp))
             log.progress(0, 1, f"gate: {label}", policy_version_id=uuid.UUID(version_id))
-            with database.read() as tx:
-                current = tx.get(PolicyRelease, kind)
-                is_pinned = bool(current is not None and current.pinned)
-            outcome: dict[str, Any] = {"dataset_id": dataset_id, "dataset_hash":
-                                       result.get("dataset_hash", dataset_hash),
-                                       "policy_version_id": version_id, "label": label,
-                                       "metrics": result.get("metrics", {})}
-            if is_pinned:
-                with database.transaction() as tx:
-                    record_refusal(tx, kind, version_id, actor="gate", job_id=job_id,
-                                   reason=f"{kind} is pinned: not gated, not promoted")
-                outcome["gate"] = {"skipped": "pinned"}
-                promoted = False
-            else:
-                resolver = PolicyResolver(database, store, settings.data_dir / "policy_cache")
-                incumbent = resolver.resolve(kind, "autonomy", robot=ROBOT)
-                assert incumbent is not None
-                seeds = config.get("gate_seeds") or retrain.gate_seeds
-                margin = float(config.get("gate_margin", retrain.gate_margin))
-                done = [0]
-
-                def gate_progress(text: str) -> None:
-                    done[0] += 1
-                    log.progress(done[0], 2 * len(seeds), f"gate: {text}")
-
-                decision = run_gate(path, label, incumbent.path, incumbent.label, task=task,
-                                    robot=ROBOT, seeds=seeds, margin=margin,
-                                    max_steps=int(config.get("gate_max_steps",
-                                                             retrain.gate_max_steps)),
-                                    progress=gate_progress)
-                outcome["gate"] = {**decision.figures, "reason": decision.reason}
-                with database.transaction() as tx:
-                    release = get_release(tx, kind, for_update=True)
-                    mine = get_job(tx, job_id, for_update=True)
-                    if mine.cancel_requested:  # a cancel while the gate ran: no promotion
-                        raise JobCancelled("cancelled during the gate; nothing promoted")
-                    if mine.status != "running":  # failed by a server that thought ours gone
-                        raise JobFailed(f"the job was {mine.status} before its gate finished; "
-                                        "nothing promoted")
-                    if decision.promote and not release.pinned:
-                        promote_version(tx, kind, version_id, actor="gate", job_id=job_id,
-                                        reason=decision.reason, figures=decision.figures)
-                    else:
-                        record_refusal(tx, kind, version_id, actor="gate", job_id=job_id,
-                                       reason=decision.reason if not release.pinned else
-                                       f"{kind} was pinned during the gate",
-                                       figures=decision.figures)
-                promoted = decision.promote and not release.pinned
-        outcome["promoted"] = promoted
+            gate, promoted = _judge(database, store, settings, job_id, task, config, label,
+                                    path, version_id, log)
+        outcome = {"dataset_id": dataset_id,
+                   "dataset_hash": result.get("dataset_hash") or dataset_hash,
+                   "policy_version_id": version_id, "label": label,
+                   "metrics": result.get("metrics", {}), "gate": gate, "promoted": promoted}
         log.line(f"{label} {'promoted' if promoted else 'not promoted'}")
         with database.transaction() as tx:
             finish_job(tx, job_id, status="succeeded", result=outcome, promoted=promoted,
