@@ -242,7 +242,8 @@ function barChart(svg, groups) {
   svg.replaceChildren();
   const width = Number(svg.getAttribute('width'));
   const height = Number(svg.getAttribute('height')) - 30;
-  const slot = groups.length ? width / groups.length : width;
+  // At most 200 px a group: one group's two bars must still read as bars.
+  const slot = Math.min(200, groups.length ? width / groups.length : width);
   groups.forEach((group, index) => {
     const values = [['success_rate', '#2ec27e'], ['human_share', '#3fa7ff']];
     values.forEach(([name, colour], k) => {
