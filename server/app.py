@@ -69,7 +69,7 @@ def create_app(settings: TandemSettings | None = None) -> FastAPI:
             follow_promotions(manager, app.state.policies, settings.retrain.poll_s),
             name="policy-refresh")
         lease = ServerLease(journal.db, journal.server_id or server_id(settings),
-                            public_url(settings), settings)
+                            public_url(settings), settings, on_reaped=manager.end_all)
         app.state.server_id = lease.server_id
         leasing = asyncio.get_running_loop().create_task(lease.run(), name="server-lease")
         scheduler = None

@@ -79,6 +79,25 @@ class ForwardingMiddleware:
         await response(scope, receive, send)
 
 
+def elsewhere(database: Database | None, me: str | None, session_id: str) -> str | None:
+    """Why an operator connecting HERE for ``session_id`` must go elsewhere: the session runs on
+    another server (its WebSocket URL), or ran on one that is gone. None: not another
+    server's session (blocking: run it off the event loop)."""
+    from server.api.routes.sessions import operator_path  # the one definition of the path
+    from server.cluster.identity import websocket_base
+
+    if database is None:
+        return None
+    owner = _owner(database, session_id)
+    if owner is None or owner[0] == me:
+        return None
+    owner_id, owner_url, alive = owner
+    if not alive or owner_url is None:
+        return f"session {session_id} ran on server {owner_id}, which is gone"
+    return (f"session {session_id} runs on server {owner_id}: connect to "
+            f"{websocket_base(owner_url)}{operator_path(session_id)}")
+
+
 def _owner(database: Database, session_id: str) -> tuple[str, str | None, bool] | None:
     try:
         key = uuid.UUID(session_id)

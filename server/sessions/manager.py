@@ -11,7 +11,7 @@ from typing import Any
 
 from protocol.vocabulary import SessionStatus
 from server.api.schemas import SessionCreate
-from server.errors import CapacityExceeded, InvalidSessionState, SessionNotFound
+from server.errors import CapacityExceeded, InvalidSessionState, ServerError, SessionNotFound
 from server.policies.resolver import SessionPolicies
 from server.sessions.journal import Journal, MemoryJournal
 from server.sessions.session import LiveSession
@@ -171,6 +171,14 @@ class SessionManager:
         async with session.lock:
             await session.end()
             return session
+
+    async def end_all(self) -> None:
+        """End every live session (this server was given up for dead: `server.cluster.lease`)."""
+        for session in [s for s in self._sessions.values() if s.live]:
+            try:
+                await self.end(session.id)
+            except ServerError:  # it ended meanwhile, or its worker is gone: nothing to end
+                log.warning("session %s: could not be ended", session.id)
 
     async def watch(self, interval_s: float = 1.0) -> None:
         """Run forever: kill workers that stopped talking (see `LiveSession.check_stalled`)."""

@@ -52,6 +52,7 @@ from protocol import (
 from protocol.limits import MAX_SEQ
 from server.api.deps import ManagerDep, SettingsDep
 from server.auth.origin import origin_allowed
+from server.cluster.forwarding import elsewhere
 from server.sessions.manager import SessionManager
 from server.sessions.session import LiveSession
 from server.worker.alignment import alignment_message
@@ -147,8 +148,14 @@ class OperatorEndpoint:
         session = self.manager.find(self.session_id)
         if session is None or not session.live:
             state = "has ended" if session is not None else "does not exist"
-            self._reject(CloseCode.SESSION_NOT_FOUND, "session_not_found",
-                         f"session {self.session_id} {state}")
+            message = f"session {self.session_id} {state}"
+            if session is None:  # another server's, perhaps (servers sharing a database)
+                app_state = self.websocket.app.state
+                redirect = await asyncio.to_thread(
+                    elsewhere, getattr(app_state, "database", None),
+                    getattr(app_state, "server_id", None), self.session_id)
+                message = redirect or message
+            self._reject(CloseCode.SESSION_NOT_FOUND, "session_not_found", message)
             return None
         try:
             data = await asyncio.wait_for(self._receive(), self.limits.hello_timeout_s)

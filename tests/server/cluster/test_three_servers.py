@@ -5,6 +5,7 @@ interrupted by the others within the lease, and it rebuilds them from its disk w
 
 from __future__ import annotations
 
+import asyncio
 import secrets
 import signal
 import time
@@ -15,10 +16,12 @@ from pathlib import Path
 import httpx
 import pytest
 
+from protocol import CloseCode
 from server.launcher import ServerProcess
 from tests.fixtures.postgres import PostgresServer
+from tests.server.operator_socket import OperatorSocket
 
-LEASE_S = 3.0
+LEASE_S = 6.0  # short for the test, long enough for a loaded 2-core machine's stalls
 RENEW_S = 1.0
 REAP_DEADLINE_S = LEASE_S + RENEW_S + 10.0  # + a loaded machine's slack
 
@@ -97,6 +100,16 @@ def test_three_servers_share_one_database_and_store(cluster: list[ServerProcess]
     assert reset.json()["episodes"][-1]["seed"] == 7
     _wait(lambda: clients["a"].get(f"/api/v1/sessions/{sessions['a']}").json()
           ["episodes"][-1]["seed"] == 7, 30, "the owner ran the forwarded reset")
+
+    # An operator who connects to the wrong server is told where the session runs.
+    async def wrong_server() -> tuple[int, str]:
+        operator = await OperatorSocket.open(b.ws_url, sessions["a"])
+        code, messages = await operator.closed()
+        return code, messages[0].message
+
+    code, message = asyncio.run(wrong_server())
+    assert code == CloseCode.SESSION_NOT_FOUND
+    assert f"runs on server a: connect to ws://127.0.0.1:{a.port}/api/v1/sessions/" in message
 
     # Let c's episode record steps first (its index row comes a moment after the start).
     _wait(lambda: (clients["c"].get(f"/api/v1/sessions/{sessions['c']}").json()
