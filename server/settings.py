@@ -81,6 +81,9 @@ class RetrainSettings(BaseModel):
     """Run the scheduler in this server: evaluate the schedules' triggers, claim queued jobs and
     run them (each in a process of its own). Servers sharing a database may all run it: each
     job runs once."""
+    run_jobs: bool = True
+    """Whether this process's scheduler claims and runs jobs (False: it only queues them, for
+    trainer hosts running `tandem retraining worker` to claim)."""
     poll_s: float = Field(5.0, gt=0)
     """How often the scheduler looks at triggers, queued jobs and its own jobs' processes."""
     stale_after_s: float = Field(60.0, gt=0)

@@ -5,7 +5,9 @@ The same database rows as ``/api/v1/retraining`` (the server's ``TANDEM_*`` sett
 a running job whose cancel is requested here. ``schedule --task T --corrective-episodes K
 --cron "0 3 * * *"`` sets when T retrains by itself (``--disable`` keeps it, switched off);
 ``request --task T`` queues a job now; ``jobs`` lists them, newest first; ``show ID`` prints one
-with its progress, log tail and outcome; ``cancel ID`` cancels it.
+with its progress, log tail and outcome; ``cancel ID`` cancels it. ``worker`` runs the scheduler
+alone in the foreground, claiming and running jobs on this host (a GPU trainer; servers then set
+``TANDEM_RETRAIN__RUN_JOBS=false``), until SIGINT or SIGTERM.
 """
 
 from __future__ import annotations
@@ -115,6 +117,34 @@ def _cancel(args: argparse.Namespace) -> int:
     return _run(args, work)
 
 
+def _worker(args: argparse.Namespace) -> int:
+    """The scheduler alone, in the foreground: a trainer host's claim on queued jobs."""
+    import signal
+
+    from server.retraining.scheduler import RetrainScheduler
+    from server.settings import TandemSettings
+    from storage.db import Database, upgrade_database
+
+    settings = TandemSettings()
+    settings.retrain.run_jobs = True
+    if args.database_url:
+        settings.database_url = args.database_url
+    assert settings.database_url is not None
+    upgrade_database(settings.database_url)
+    database = Database.open(settings.database_url)
+    scheduler = RetrainScheduler(settings, database)
+    for sig in (signal.SIGTERM, signal.SIGINT):  # the loop ends; stop() below cleans up
+        signal.signal(sig, lambda *_: scheduler.request_stop())
+    print(f"tandem retraining worker {scheduler.claimant}: claiming jobs every "
+          f"{settings.retrain.poll_s:g} s", file=sys.stderr, flush=True)
+    try:
+        scheduler.run_forever()
+    finally:
+        scheduler.stop()
+        database.close()
+    return 0
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser("retraining", help="scheduled retraining: schedule, request, "
                                                       "jobs, show, cancel")
@@ -145,6 +175,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     jobs.add_argument("--limit", type=int, default=20)
     common(jobs)
     jobs.set_defaults(func=_jobs)
+    worker = which.add_parser("worker", help="claim and run queued jobs here, in the "
+                                             "foreground (a trainer host)")
+    worker.add_argument("--database-url", help="default: the server's database")
+    worker.set_defaults(func=_worker)
     for name, func, text in (("show", _show, "one job: progress, log tail, outcome"),
                              ("cancel", _cancel, "cancel a queued or running job")):
         sub = which.add_parser(name, help=text)

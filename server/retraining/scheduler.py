@@ -9,7 +9,9 @@ A thread of `tandem serve` (never the event loop; never the training itself). Ev
 2. evaluates each enabled schedule's triggers (K corrective episodes since the task's last job;
    the cron expression's latest slot not yet fired) and queues a job; every server does this,
    and the database lets one of them queue (`storage.db.retrain_jobs`);
-3. claims the oldest queued job when it runs none, and starts its process
+3. claims the oldest queued job when it runs none (unless `RetrainSettings.run_jobs` is off:
+   then trainer hosts running `tandem retraining worker`, this loop alone, claim them), and
+   starts its process
    (``python -m server.retraining.job <id>``, a session of its own, the server's settings in its
    environment, a pipe on its stdin whose closing tells it the server died);
 4. stamps its jobs' heartbeats, stops those whose cancel was requested, and marks failed (or
@@ -162,6 +164,14 @@ class RetrainScheduler:
             child.process.wait(timeout=10)
             self._settle(child, "the server stopped while the job ran")
 
+    def run_forever(self) -> None:
+        """The scheduler in the foreground (`tandem retraining worker`) until `request_stop`."""
+        self._run()
+
+    def request_stop(self) -> None:
+        """End `run_forever` after its current tick (safe from a signal handler)."""
+        self._stop.set()
+
     def _run(self) -> None:
         while not self._stop.is_set():
             try:
@@ -180,7 +190,7 @@ class RetrainScheduler:
                 log.warning("retraining job %s failed: %s", job.id, job.error)
         evaluate_triggers(self.database, moment)
         self._watch()
-        if not self.children:
+        if not self.children and self.settings.retrain.run_jobs:
             with self.database.transaction() as tx:
                 claimed = claim_next_job(tx, self.claimant)
                 job_id = None if claimed is None else claimed.id

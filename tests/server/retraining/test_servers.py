@@ -1,12 +1,15 @@
 """Real `tandem serve` processes and their schedulers: two servers on one PostgreSQL see the
 same trigger and the job runs once; a server killed with -9 takes its job process with it, and
-the job is marked failed, with why, when the server starts again."""
+the job is marked failed, with why, when the server starts again; a server that only queues
+leaves the job to a `tandem retraining worker` (a trainer host)."""
 
 from __future__ import annotations
 
 import json
 import os
 import signal
+import subprocess
+import sys
 import time
 import uuid
 from collections.abc import Callable
@@ -126,3 +129,36 @@ def _alive(pid: int | None) -> bool:
             return stat.read().split()[2] != "Z"
     except FileNotFoundError:
         return False
+
+
+def test_a_trainer_worker_claims_what_servers_only_queue(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    url = f"sqlite:///{data / 'tandem.db'}"
+    data.mkdir()
+    upgrade_database(url)
+    database = Database.open(url)
+    marker = tmp_path / "runs"
+    worker = None
+    try:
+        server = ServerProcess(data, {**env(url, data), "TANDEM_RETRAIN__RUN_JOBS": "false"})
+        with server.running():
+            job = request_job(database, "pick_place", requested_by="test", config={
+                "retrain_args": ["--marker", str(marker), "--exit", "2"]})
+            time.sleep(1.5)  # several looks: the server queues but does not claim
+            with database.read() as tx:
+                assert str(get_job(tx, job.id).status) == "queued"
+            worker = subprocess.Popen(
+                [sys.executable, "-m", "server.cli", "retraining", "worker"],
+                env={**os.environ, **env(url, data), "TANDEM_DATA_DIR": str(data)},
+                stderr=subprocess.PIPE, text=True)
+            done = wait_for(database, job.id, lambda r: str(r.status) == "failed", 60)
+        assert done.error is not None and done.error.startswith("dataset too small")
+        assert (done.claimed_by or "").endswith(f":{worker.pid}")
+        assert len(marker.read_text().split()) == 1
+        worker.send_signal(signal.SIGTERM)
+        assert worker.wait(30) == 0
+        assert worker.stderr is not None and "claiming jobs" in worker.stderr.read()
+    finally:
+        if worker is not None and worker.poll() is None:
+            worker.kill()
+        database.close()
