@@ -73,7 +73,8 @@ async function refreshLive() {
 
 function filterQuery() {
   const query = new URLSearchParams({ limit: String(PAGE), excluded: $('f-excluded').value });
-  for (const [name, id] of [['operator', 'f-operator'], ['task', 'f-task'], ['tags', 'f-tags']]) {
+  for (const [name, id] of [['operator', 'f-operator'], ['task', 'f-task'], ['tags', 'f-tags'],
+    ['quality_flags', 'f-flag']]) {
     const value = $(id).value.trim();
     if (value) query.set(name, value);
   }
