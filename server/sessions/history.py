@@ -114,9 +114,11 @@ class SessionHistory:
         key = parse_session_id(session_id)
         if key is None:
             return []
-        with self.database.read() as tx:  # a session's detail lists its abandoned branches too
+        with self.database.read() as tx:  # a session's detail lists its abandoned branches
+            # and the episodes reviewers excluded too: it is the session's record, not a selection
             rows = list_episodes(tx, EpisodeFilter(session_id=key, sort="started_at", limit=None,
-                                                   rewound=Excluded.INCLUDE))
+                                                   rewound=Excluded.INCLUDE,
+                                                   excluded=Excluded.INCLUDE))
         rows.sort(key=lambda e: e.index_in_session)
         index_of = {e.id: e.index_in_session for e in rows}
 

@@ -104,6 +104,9 @@ def test_review_tags_filter_the_lists_and_exclude_is_left_out_by_default(
     assert _listed(api, **mine, excluded="include", failure_reason="grasp_slip") == [first]
     item = api.get("/api/v1/episodes", params={**mine, "excluded": "include"}).json()["items"][0]
     assert item["tags"] == ["exclude", "wobbly"]
+    # The session's own record keeps every episode, the excluded one too.
+    detail = api.get(f"/api/v1/sessions/{item['session_id']}").json()
+    assert len(detail["episodes"]) == 3
 
 
 def test_control_filters_cursor_pages_and_statistics(api: httpx.Client,
