@@ -284,7 +284,10 @@ def run_job(job_id: uuid.UUID, settings: TandemSettings, stop: threading.Event) 
         outcome = {"dataset_id": dataset_id,
                    "dataset_hash": result.get("dataset_hash") or dataset_hash,
                    "policy_version_id": version_id, "label": label,
-                   "metrics": result.get("metrics", {}), "gate": gate, "promoted": promoted}
+                   "metrics": result.get("metrics", {}), "gate": gate, "promoted": promoted,
+                   # what `--also` retrained beside it (registered, never promoted here: the
+                   # gate judges the task policy only)
+                   "companions": result.get("companions", {})}
         log.line(f"{label} {'promoted' if promoted else 'not promoted'}")
         with database.transaction() as tx:
             finish_job(tx, job_id, status="succeeded", result=outcome, promoted=promoted,
