@@ -212,6 +212,13 @@ def test_a_recorded_episode_is_assessed_downloaded_exported_and_live(
         assert exported.status_code == 200, exported.text
         names = zipfile.ZipFile(io.BytesIO(exported.content)).namelist()
         assert f"{episode_id}.h5" in names and f"{episode_id}.json" in names
+        lerobot = api.get(f"/api/v1/episodes/{episode_id}/export/lerobot", timeout=300)
+        assert lerobot.status_code == 200, lerobot.text
+        assert "meta/info.json" in zipfile.ZipFile(io.BytesIO(lerobot.content)).namelist()
+        rerun = api.get(f"/api/v1/episodes/{episode_id}/export/rerun", timeout=120)
+        assert rerun.status_code == 200, rerun.text
+        assert rerun.headers["content-type"] == "application/octet-stream"
+        assert rerun.content[:4] == b"RRF2"  # a rerun recording file
 
         running = next(e for e in api.get("/api/v1/episodes", params={
             "session_id": session["id"]}).json()["items"] if e["status"] == "running")
