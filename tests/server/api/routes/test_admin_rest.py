@@ -186,7 +186,7 @@ def test_a_recorded_episode_is_assessed_downloaded_exported_and_live(
             (s for s in api.get("/api/v1/live").json()["items"]
              if s["id"] == session["id"] and s["control_source"] is not None), None))
         assert live["control_source"] is not None and live["operator"] == "downloader"  # type: ignore[index]
-        time.sleep(2.0)
+        time.sleep(4.5)  # nobody drives: the arm holds still longer than motionless_s (3 s)
         assert api.post(f"/api/v1/sessions/{session['id']}/reset", json={}).status_code == 200
         episode = _wait("the first episode to end", lambda: next(
             (e for e in api.get("/api/v1/episodes", params={"session_id": session["id"],
@@ -197,10 +197,13 @@ def test_a_recorded_episode_is_assessed_downloaded_exported_and_live(
             api.get(f"/api/v1/episodes/{episode_id}/review").json()))
         assert review["quality_stats"]["steps"] > 10  # type: ignore[index]
         assert set(review["quality_thresholds"]) >= {"motionless_s", "jerk_rad"}  # type: ignore[index]
-        # Nobody drives: the arm holds still for the whole episode, which lasts over 2 s but
-        # not the 3 s that motionless needs, so whatever was raised is a real flag name.
-        assert {f["flag"] for f in review["quality_flags"]} <= {  # type: ignore[index]
-            "motionless", "jerky", "input_gap", "loop_overrun"}
+        flags = {f["flag"]: f for f in review["quality_flags"]}  # type: ignore[index]
+        assert "motionless" in flags, review
+        assert flags["motionless"]["worst"] >= 3.0
+        assert "input_gap" not in flags  # no person drove: no one waited for input
+        listed = _listed(api, session_id=session["id"], quality_flags="motionless",
+                         status="succeeded,failed,aborted")
+        assert listed == [episode_id]
 
         recording = api.get(f"/api/v1/episodes/{episode_id}/recording")
         assert recording.status_code == 200, recording.text
