@@ -67,4 +67,4 @@ CMD ["tandem", "serve", "--host", "0.0.0.0", "--port", "8000"]
 FROM base AS trainer
 # A trainer claims queued retraining jobs from the shared database and runs each under torchrun
 # (CUDA + NCCL where a GPU is visible, gloo on CPU).
-CMD ["tandem", "jobs", "work"]
+CMD ["tandem", "retraining", "worker"]

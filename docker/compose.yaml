@@ -26,6 +26,11 @@ x-tandem-environment: &tandem-environment
   AWS_DEFAULT_REGION: us-east-1
   TANDEM_ALLOWED_ORIGINS: ${TANDEM_PUBLIC_ORIGIN:-http://localhost:8080}
 
+x-server-environment: &server-environment
+  <<: *tandem-environment
+  # Servers queue retraining jobs (their triggers, REST requests); the trainer runs them.
+  TANDEM_RETRAIN__RUN_JOBS: "false"
+
 x-session-server: &session-server
   build: {context: .., dockerfile: docker/Dockerfile, target: server}
   image: tandem-server:latest
@@ -95,7 +100,8 @@ services:
   server-1:
     <<: *session-server
     environment:
-      <<: *tandem-environment
+      <<: *server-environment
+      TANDEM_SERVER_ID: server-1
       TANDEM_PUBLIC_URL: ${TANDEM_PUBLIC_ORIGIN:-http://localhost:8080}/servers/server-1
     volumes: [server-1-data:/var/lib/tandem]
     labels:
@@ -115,7 +121,8 @@ services:
   server-2:
     <<: *session-server
     environment:
-      <<: *tandem-environment
+      <<: *server-environment
+      TANDEM_SERVER_ID: server-2
       TANDEM_PUBLIC_URL: ${TANDEM_PUBLIC_ORIGIN:-http://localhost:8080}/servers/server-2
     volumes: [server-2-data:/var/lib/tandem]
     labels:
@@ -130,7 +137,8 @@ services:
   server-3:
     <<: *session-server
     environment:
-      <<: *tandem-environment
+      <<: *server-environment
+      TANDEM_SERVER_ID: server-3
       TANDEM_PUBLIC_URL: ${TANDEM_PUBLIC_ORIGIN:-http://localhost:8080}/servers/server-3
     volumes: [server-3-data:/var/lib/tandem]
     labels:
@@ -164,7 +172,8 @@ services:
       retries: 3
 
   trainer:
-    # Claims queued retraining jobs from the database (once across all trainers and servers).
+    # `tandem retraining worker`: claims the queued retraining jobs (each runs once across all
+    # trainers and servers) and runs each in a process of its own.
     # On a GPU host build the CUDA variant (docker/Dockerfile) and uncomment `gpus`.
     build: {context: .., dockerfile: docker/Dockerfile, target: trainer}
     image: tandem-trainer:latest

@@ -74,7 +74,7 @@ def _all_commands() -> list[ImageCommand]:
 
 def test_every_tandem_command_of_the_images_parses() -> None:
     tandem = [command for command in _all_commands() if command.argv[0] == "tandem"]
-    assert {command.argv[1] for command in tandem} >= {"serve", "db", "jobs"}
+    assert {command.argv[1] for command in tandem} >= {"serve", "db", "retraining"}
     for command in tandem:
         try:
             build_parser().parse_args(list(command.argv[1:]))

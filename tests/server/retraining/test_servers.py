@@ -1,4 +1,4 @@
-"""Real `tandem serve` processes and their schedulers: two servers on one PostgreSQL see the
+"""Real `tandem serve` processes and their schedulers: three servers on one PostgreSQL see the
 same trigger and the job runs once; a server killed with -9 takes its job process with it, and
 the job is marked failed, with why, when the server starts again; a server that only queues
 leaves the job to a `tandem retraining worker` (a trainer host)."""
@@ -49,20 +49,20 @@ def wait_for(database: Database, job_id: uuid.UUID, done: Callable[[RetrainJob],
         time.sleep(0.3)
 
 
-def test_two_servers_on_one_postgresql_run_a_triggered_job_once(
+def test_three_servers_on_one_postgresql_run_a_triggered_job_once(
         postgres_server: PostgresServer, tmp_path: Path) -> None:
     url = postgres_server.create_database()
     upgrade_database(url)
     database = Database.open(url)
     marker = tmp_path / "runs"
-    servers = [ServerProcess(tmp_path / name, env(url, tmp_path / "store")) for name in "ab"]
+    servers = [ServerProcess(tmp_path / name, env(url, tmp_path / "store")) for name in "abc"]
     try:
         with database.transaction() as tx:  # each run appends to the marker, then exits 2
             set_schedule(tx, "pick_place", corrective_episodes=1, config={
                 "retrain_args": ["--marker", str(marker), "--sleep", "1", "--exit", "2"]})
         for server in servers:
             server.start()
-        corrective_episode(database)  # both schedulers see it at their next look
+        corrective_episode(database)  # every scheduler sees it at its next look
         deadline = time.monotonic() + 60
         while not marker.exists() and time.monotonic() < deadline:
             time.sleep(0.2)
@@ -73,7 +73,7 @@ def test_two_servers_on_one_postgresql_run_a_triggered_job_once(
         assert job.error is not None and job.error.startswith("dataset too small")
         pids = {str(s.process.pid) for s in servers if s.process is not None}
         assert (job.claimed_by or "").rpartition(":")[2] in pids
-        time.sleep(2.0)  # several more looks by both: nothing runs again
+        time.sleep(2.0)  # several more looks by each: nothing runs again
         with database.read() as tx:
             assert len(list_jobs(tx, task="pick_place")) == 1
         assert len(marker.read_text().split()) == 1  # the command ran once
