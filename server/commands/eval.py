@@ -376,3 +376,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     from server.commands.eval_autonomy import add_eval_autonomy_parser
 
     add_eval_autonomy_parser(which, _progress)  # `tandem eval autonomy`
+
+    from server.commands.eval_dagger import add_eval_dagger_parser
+
+    add_eval_dagger_parser(which, _progress)  # `tandem eval dagger`

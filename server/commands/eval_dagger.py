@@ -1,0 +1,81 @@
+"""`tandem eval dagger`: rounds of autonomy with the simulated corrector, retraining through the
+real scheduler after each, from the current (shipped) policy (`server.evaluation.dagger`)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+Progress = Callable[[str], None]
+
+
+def add_eval_dagger_parser(which: argparse._SubParsersAction,
+                           progress: Callable[[argparse.Namespace], Progress]) -> None:
+    """Add `tandem eval dagger` under `which` (the `tandem eval` subcommands)."""
+    from policies.task.constants import REPORT_SEEDS
+    from server.commands.task_policy import _seeds
+
+    report = f"{REPORT_SEEDS[0]}-{REPORT_SEEDS[0] + 49}"
+    ev = which.add_parser(
+        "dagger", help="the DAgger loop: collect corrections with the simulated corrector, "
+                       "retrain through the scheduler, gate, promote; autonomous success per "
+                       "round (Wilson 95 %%), human share, interventions, operator time",
+        description="Starts a tandem serve with its scheduler in --out/server, then per round: "
+                    "autonomy sessions with the corrector on that round's collection seeds, "
+                    "the dataset version frozen, a uniform-weighting arm retrained beside it, "
+                    "the retraining job requested over REST (freeze, retrain, gate, promote), "
+                    "and every policy evaluated with interventions off on the report seeds.")
+    ev.add_argument("--task", default="pick_place")
+    ev.add_argument("--rounds", type=int, default=3)
+    ev.add_argument("--episodes", type=int, default=20, help="collected episodes per round")
+    ev.add_argument("--first-seed", type=int, default=24000,
+                    help="round r collects on seeds first + (r-1) * episodes onwards")
+    ev.add_argument("--seeds", type=_seeds, default=_seeds(report),
+                    help=f"report seeds, interventions off (default {report})")
+    ev.add_argument("--gate-seeds", type=_seeds, default=None,
+                    help="the gate's seeds (default: the server's)")
+    ev.add_argument("--corrector", default="expert", choices=("expert", "novice"))
+    ev.add_argument("--weighting", default="iwr", choices=("iwr", "sirius", "uniform"))
+    ev.add_argument("--no-uniform", action="store_true", help="skip the uniform-weighting arm")
+    ev.add_argument("--retrain-arg", action="append", default=[], metavar="ARG",
+                    help="one more `tandem retrain` argument each round (repeat; e.g. "
+                         "--retrain-arg=--epochs --retrain-arg=20)")
+    ev.add_argument("--max-steps", type=int, default=600, help="steps per evaluation episode")
+    ev.add_argument("--concurrency", type=int, default=1, help="collection sessions at once")
+    ev.add_argument("--block", type=int, default=5, help="episodes per collection session")
+    ev.add_argument("--out", type=Path, required=True,
+                    help="a new directory: the server's data, records, dagger.json, the plot")
+    ev.add_argument("--plot", type=Path, default=None,
+                    help="the PNG of success per round (default: --out/dagger.png)")
+    ev.add_argument("--json", action="store_true", help="print the rounds as JSON")
+    ev.set_defaults(func=lambda args: _eval_dagger(args, progress(args)))
+
+
+def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
+    from server.evaluation.dagger import DaggerConfig, dagger_table, plot_rounds, run_dagger
+    from server.evaluation.errors import EvaluationError
+
+    if args.rounds < 1 or args.episodes < 1:
+        print("--rounds and --episodes must be at least 1")
+        return 2
+    config = DaggerConfig(
+        out_dir=args.out, task=args.task, rounds=args.rounds, episodes_per_round=args.episodes,
+        first_collect_seed=args.first_seed, report_seeds=tuple(args.seeds),
+        corrector=args.corrector, weighting=args.weighting, compare_uniform=not args.no_uniform,
+        retrain_args=tuple(args.retrain_arg),
+        gate_seeds=None if args.gate_seeds is None else tuple(args.gate_seeds),
+        concurrency=args.concurrency, block=args.block, max_steps=args.max_steps)
+    try:
+        results = run_dagger(config, progress)
+    except EvaluationError as exc:
+        print(f"tandem eval dagger stopped: {exc} (what was measured is in "
+              f"{args.out / 'dagger.json'})")
+        return 1
+    plot = plot_rounds(results, args.plot or args.out / "dagger.png")
+    print(dagger_table(results))
+    print(f"rounds: {len(results) - 1}; figures in {args.out / 'dagger.json'}; plot {plot}")
+    if args.json:
+        print(json.dumps([r.as_dict() for r in results], indent=2))
+    return 0
