@@ -56,13 +56,16 @@ install_system_packages() {
 
 install_python_env() {
   local want
-  want=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -c1-16)
+  want=$(cat pyproject.toml docker/requirements.lock scripts/setup.sh | sha256sum | cut -c1-16)
   if [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$want" ]; then log ".venv up to date"; return; fi
   [ -x $VENV/bin/python ] || "$PY" -m venv $VENV
   $VENV/bin/python -m pip install -q --upgrade pip wheel
   # torch first and pinned: the CPU 2.13.0 wheel lies on disk; anything unpinned pulls a CUDA build.
   $VENV/bin/python -m pip install -q torch==2.13.0
-  $VENV/bin/python -m pip install -q -e '.[dev]'
+  # The runtime dependencies at the versions the lock names (the images install the same), so a
+  # fresh machine tests what the last lock tested rather than whatever the registry has today;
+  # a change of versions is a change of the lock (scripts/lock_requirements.py), reviewed.
+  $VENV/bin/python -m pip install -q -c docker/requirements.lock -e '.[dev]'
   # LeRobot is only needed by the test that loads our LeRobotDataset export with the real package.
   # 0.4.4 is the last release for Python 3.11; it declares torch<2.11 and PyPI's torchvision is a
   # CUDA build, so both go in without their dependency resolution (their runtime deps are in [dev]).
