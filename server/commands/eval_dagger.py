@@ -45,6 +45,9 @@ def add_eval_dagger_parser(which: argparse._SubParsersAction,
     ev.add_argument("--max-steps", type=int, default=600, help="steps per evaluation episode")
     ev.add_argument("--concurrency", type=int, default=1, help="collection sessions at once")
     ev.add_argument("--block", type=int, default=5, help="episodes per collection session")
+    ev.add_argument("--initial-data", type=Path, default=None,
+                    help="a Tandem data directory with the starting policy's demonstrations "
+                         "(copied): each round's dataset aggregates them with the corrections")
     ev.add_argument("--out", type=Path, required=True,
                     help="a new directory: the server's data, records, dagger.json, the plot")
     ev.add_argument("--plot", type=Path, default=None,
@@ -66,7 +69,8 @@ def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
         corrector=args.corrector, weighting=args.weighting, compare_uniform=not args.no_uniform,
         retrain_args=tuple(args.retrain_arg),
         gate_seeds=None if args.gate_seeds is None else tuple(args.gate_seeds),
-        concurrency=args.concurrency, block=args.block, max_steps=args.max_steps)
+        concurrency=args.concurrency, block=args.block, max_steps=args.max_steps,
+        initial_data=args.initial_data)
     try:
         results = run_dagger(config, progress)
     except EvaluationError as exc:

@@ -71,6 +71,11 @@ class DaggerConfig:
     block: int = 5
     max_steps: int = 600
     job_timeout_s: float = 3600.0
+    initial_data: Path | None = None
+    """A Tandem data directory holding the demonstrations the starting policy learned from
+    (its index, recordings, secret and admin key): the server starts on a copy of it, so every
+    round's dataset aggregates them with the corrections (DAgger's D0 + D1 + ...). None: the
+    corrections alone."""
 
     def collect_seeds(self, round_number: int) -> tuple[int, ...]:
         first = self.first_collect_seed + (round_number - 1) * self.episodes_per_round
@@ -250,6 +255,29 @@ class Dagger:
         return job
 
 
+def copy_initial_data(source: Path, data_dir: Path, progress: Progress) -> None:
+    """Start the demonstration's server on a copy of `source` (never on it: the rounds add
+    episodes, policy versions and datasets)."""
+    import shutil
+    import sqlite3
+
+    database = source / "tandem.db"
+    if not database.is_file() or not (source / "recordings").is_dir():
+        raise EvaluationError(f"{source} is not a Tandem data directory (no tandem.db and "
+                              "recordings/)")
+    if data_dir.exists():
+        raise EvaluationError(f"{data_dir} exists: give --out a new directory")
+    data_dir.mkdir(parents=True)
+    with sqlite3.connect(database) as original, \
+            sqlite3.connect(data_dir / "tandem.db") as copy:
+        original.backup(copy)
+    shutil.copytree(source / "recordings", data_dir / "recordings")
+    for name in ("secret", "admin.key"):  # the index's keys are keyed with its secret
+        if (source / name).is_file():
+            shutil.copy2(source / name, data_dir / name)
+    progress(f"initial data: a copy of {source}")
+
+
 def run_dagger(config: DaggerConfig, progress: Progress = print) -> list[RoundResult]:
     """Round 0 (the starting policy) and every round; the figures are also written to
     ``out_dir/dagger.json`` after each round, so an interrupted run keeps what it measured."""
@@ -257,13 +285,15 @@ def run_dagger(config: DaggerConfig, progress: Progress = print) -> list[RoundRe
 
     config.out_dir.mkdir(parents=True, exist_ok=True)
     data_dir = config.out_dir / "server"
+    if config.initial_data is not None:
+        copy_initial_data(config.initial_data, data_dir, progress)
     env = {"TANDEM_RETRAIN__SCHEDULER": "true", "TANDEM_RETRAIN__POLL_S": "2",
            "TANDEM_EPISODE_TIME_LIMIT_S": "30", "TANDEM_MAX_LIVE_SESSIONS": "8"}
     results: list[RoundResult] = []
     with ServerProcess(data_dir, env).running() as server:
         if server.api_key is None:
-            raise EvaluationError(f"{data_dir} holds a database from an earlier run: give "
-                                  "--out a new directory")
+            raise EvaluationError(f"no admin key in {data_dir}: give --out a new directory "
+                                  "(and --initial-data a directory with its admin.key)")
         dagger = Dagger(config, server.base_url, server.api_key, data_dir, progress)
         path, label = dagger.current()
         progress(f"round 0: {label}")
