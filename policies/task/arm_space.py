@@ -87,7 +87,10 @@ def mean_pose(poses: np.ndarray, weights: np.ndarray) -> np.ndarray:
     w = w / w.sum()
     out = np.eye(4)
     out[:3, 3] = np.einsum("n,ni->i", w, poses[:, :3, 3])
-    u, _, vt = np.linalg.svd(np.einsum("n,nij->ij", w, poses[:, :3, :3]))
+    summed = np.einsum("n,nij->ij", w, poses[:, :3, :3])
+    if not (np.all(np.isfinite(summed)) and np.all(np.isfinite(out[:3, 3]))):
+        return np.full((4, 4), np.nan)  # no mean of a non-finite pose (the SVD would not converge)
+    u, _, vt = np.linalg.svd(summed)
     rotation = u @ vt
     if np.linalg.det(rotation) < 0:
         u[:, -1] *= -1

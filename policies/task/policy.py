@@ -131,6 +131,12 @@ class TaskPolicy:
         raw, closure, standard = self.ensemble.predict(
             vector[None], None if cloud is None else cloud[None])
         motions = raw[:, 0].mean(axis=0).astype(np.float64)  # (H, 6 + n_hand) members' mean
+        if not np.all(np.isfinite(motions)):
+            # A broken network (NaN weights, an overflow) proposes no pose to go to: propose
+            # nothing finite, which `validate` refuses (the step holds, the mode hands over as
+            # policy_invalid), rather than let the geometry below fail on it.
+            self._command = None
+            return TaskAction(np.full(len(self.robot_spec.action_lower), np.nan), float("nan"))
         command = frame.command_or_measured()
         poses = np.stack([self.arm.target_pose(command[:spec.n_arm], m[:MOTION_DIM])
                           for m in motions])

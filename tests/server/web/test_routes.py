@@ -23,7 +23,8 @@ def test_page_and_its_modules_are_served_locally(live_server: LiveServer) -> Non
     assert three.status_code == 200 and "three.core.js" in three.text
     # Nothing is fetched from elsewhere: no absolute URL in the page or its own modules.
     for name in ("index.html", *(f"js/{p.name}" for p in (STATIC / "js").glob("*.js"))):
-        text = (STATIC / name).read_text()
+        # The SVG namespace is a name that is never fetched, not a place.
+        text = (STATIC / name).read_text().replace("http://www.w3.org/2000/svg", "")
         assert "http://" not in text and "https://" not in text, name
     redirect = _get(live_server, "/web")
     assert redirect.status_code == 307 and redirect.headers["location"] == "/web/"
