@@ -13,7 +13,7 @@ from typing import Annotated, Any
 
 from fastapi import Depends, Query
 
-from protocol.vocabulary import ControlSource, EpisodeStatus
+from protocol.vocabulary import EVENT_KIND_PATTERN, ControlSource, EpisodeStatus
 from server.api.errors import invalid
 from server.api.params import (
     ModeName,
@@ -38,7 +38,8 @@ _ONE_TAG = "[a-z0-9][a-z0-9_.:-]{0,63}"
 TAG_LIST = f"^{_ONE_TAG}(?:,{_ONE_TAG}){{0,31}}$"
 _ONE_FLAG = f"(?:{'|'.join(QUALITY_FLAGS)})"
 FLAG_LIST = f"^{_ONE_FLAG}(?:,{_ONE_FLAG})*$"
-POLICY_LABEL = r"^[^@\s]{1,64}@[1-9][0-9]{0,8}$"
+POLICY_LABEL = rf"^{EVENT_KIND_PATTERN.pattern}@[1-9][0-9]{{0,8}}$"
+"""``kind@version``: a policy kind is an identifier (`protocol.vocabulary.EVENT_KIND_PATTERN`)."""
 REASON_PATTERN = r"^[^\x00]*[^\s\x00][^\x00]*$"
 
 Share = Annotated[float | None, Query(ge=0, le=1)]

@@ -18,7 +18,7 @@ from datetime import datetime
 from enum import StrEnum
 from typing import Any, TypeVar
 
-from storage.db.vocabulary import ControlSource, EpisodeStatus, SessionStatus
+from storage.db.vocabulary import IDENTIFIER_PATTERN, ControlSource, EpisodeStatus, SessionStatus
 from storage.errors import InvalidFilterError, InvalidValueError
 
 MAX_LIMIT = 10_000  # one page; exports that want everything pass limit=None
@@ -190,7 +190,8 @@ def _check_review(instance: EpisodeFilter) -> None:
     _set(instance, "quality_flags", flags)
     label = instance.policy_version
     if label is not None and (not isinstance(label, str)
-                              or not re.fullmatch(r"[^@\s]+@[1-9][0-9]*", label)):
+                              or not re.fullmatch(IDENTIFIER_PATTERN.pattern + "@[1-9][0-9]*",
+                                                  label)):
         raise InvalidFilterError(f"policy_version must be kind@version, e.g. grasp@3; "
                                  f"got {label!r}")
     for low, high in (("min_interventions", "max_interventions"),
