@@ -21,32 +21,11 @@ from storage.db.retrain_jobs import get_job
 from storage.objectstore import open_object_store
 from storage.reconcile import reconcile_episode
 from storage.recording.provenance import read_provenance
-from tests.server.worker.autonomy.session import autonomy_session
+from tests.server.worker.autonomy.session import record_corrected_episode
 
 pytestmark = pytest.mark.slow  # recording, fine-tuning and the gate (~1-2 min)
 
-STILL = [0.0, 0.0, 0.0]
 KIND = "task_pick_place"
-
-
-def corrected_episode(cell: Workcell, checkpoint: Path, out: Path) -> Path:
-    """The policy drives 24 steps, the operator takes over for 9 and hands back, 4 more."""
-    from server.worker.events import RecordingClosed
-
-    session = autonomy_session(cell, checkpoint, out, pre_intervention_s=0.5)
-    for _ in range(24):
-        session.tick()
-    operator = session.operator
-    session.intent("take_over", operator.controller(STILL, grip=0.0))
-    for i in range(8):
-        session.tick(operator.controller([0.0, 0.003 * i, 0.0], grip=1.0, trigger=0.3))
-    session.intent("hand_back", operator.controller(STILL, grip=0.0))
-    for _ in range(4):
-        session.tick()
-    session.end()
-    closed = session.outlet.events(RecordingClosed)
-    assert closed and closed[0].totals is not None
-    return Path(closed[0].totals.path)
 
 
 def test_a_round_freezes_retrains_for_real_and_gates(task_checkpoint: Path,
@@ -62,7 +41,7 @@ def test_a_round_freezes_retrains_for_real_and_gates(task_checkpoint: Path,
         current = register_checkpoint(database, store, KIND, task_checkpoint, promote=True)
         with Workcell("pick_place") as cell:
             for n in range(3):
-                path = corrected_episode(cell, task_checkpoint, tmp_path / f"rec{n}")
+                path = record_corrected_episode(cell, task_checkpoint, tmp_path / f"rec{n}")
                 with database.transaction() as tx:
                     session = create_session(tx, task="pick_place", robot="xarm7_ability",
                                              mode="autonomy")

@@ -18,12 +18,11 @@ from storage.db import Database, create_episode, create_session
 from storage.objectstore import open_object_store
 from storage.reconcile import reconcile_episode
 from storage.recording.provenance import read_provenance
-from tests.server.worker.autonomy.session import autonomy_session
+from tests.server.worker.autonomy.session import record_corrected_episode
 from tests.storage.autonomy_recordings import Storage
 
 pytestmark = pytest.mark.slow
 
-STILL = [0.0, 0.0, 0.0]
 
 
 @pytest.fixture(scope="module")
@@ -31,26 +30,6 @@ def pick_place() -> Iterator[Workcell]:
     cell = Workcell("pick_place")
     yield cell
     cell.close()
-
-
-def _record_corrected_episode(cell: Workcell, checkpoint: Path, out: Path) -> Path:
-    """The policy drives 24 steps, the operator takes over for 9 and hands back, 4 more."""
-    session = autonomy_session(cell, checkpoint, out, pre_intervention_s=0.5)
-    for _ in range(24):
-        session.tick()
-    operator = session.operator
-    session.intent("take_over", operator.controller(STILL, grip=0.0))
-    for i in range(8):
-        session.tick(operator.controller([0.0, 0.003 * i, 0.0], grip=1.0, trigger=0.3))
-    session.intent("hand_back", operator.controller(STILL, grip=0.0))
-    for _ in range(4):
-        session.tick()
-    session.end()
-    from server.worker.events import RecordingClosed
-
-    closed = session.outlet.events(RecordingClosed)
-    assert closed and closed[0].totals is not None
-    return Path(closed[0].totals.path)
 
 
 def test_retrain_on_recorded_corrections_fine_tunes_the_policy_that_drove(
@@ -62,7 +41,7 @@ def test_retrain_on_recorded_corrections_fine_tunes_the_policy_that_drove(
         current = register_checkpoint(database, store, "task_pick_place", task_checkpoint,
                                       promote=True)  # what sessions run: the current version
         for n in range(3):
-            path = _record_corrected_episode(pick_place, task_checkpoint, tmp_path / f"rec{n}")
+            path = record_corrected_episode(pick_place, task_checkpoint, tmp_path / f"rec{n}")
             with database.transaction() as tx:
                 session = create_session(tx, task="pick_place", robot="xarm7_ability",
                                          mode="autonomy")

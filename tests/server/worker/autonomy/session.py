@@ -90,6 +90,36 @@ def autonomy_session(workcell: Workcell, checkpoint: Path, tmp_path: Path | None
     return AutonomySession(runtime, outlet)
 
 
+STILL = [0.0, 0.0, 0.0]
+"""A controller pose that does not move (device metres)."""
+
+
+def correct_once(session: AutonomySession) -> None:
+    """The policy drives 24 steps, the operator takes over for 9 and hands back, 4 more, and
+    the session ends (its recording closed)."""
+    for _ in range(24):
+        session.tick()
+    operator = session.operator
+    session.intent("take_over", operator.controller(STILL, grip=0.0))
+    for i in range(8):
+        session.tick(operator.controller([0.0, 0.003 * i, 0.0], grip=1.0, trigger=0.3))
+    session.intent("hand_back", operator.controller(STILL, grip=0.0))
+    for _ in range(4):
+        session.tick()
+    session.end()
+
+
+def record_corrected_episode(workcell: Workcell, checkpoint: Path, out: Path) -> Path:
+    """The recording of one `correct_once` episode (pre-intervention window 0.5 s)."""
+    from server.worker.events import RecordingClosed
+
+    session = autonomy_session(workcell, checkpoint, out, pre_intervention_s=0.5)
+    correct_once(session)
+    closed = session.outlet.events(RecordingClosed)
+    assert closed and closed[0].totals is not None
+    return Path(closed[0].totals.path)
+
+
 def world_pose(workcell: Workcell, base_xyz: np.ndarray) -> sapien.Pose:
     """A point of the robot's base frame as a world pose (where the env places actors)."""
     base = workcell.base_pose_world

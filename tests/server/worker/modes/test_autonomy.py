@@ -26,9 +26,14 @@ from storage.export.lerobot import export_lerobot
 from storage.export.maniskill import export_maniskill
 from storage.export.rerun_export import export_rerun
 from storage.recording import read_episode
-from tests.server.worker.autonomy.session import AutonomySession, autonomy_session, max_change
+from tests.server.worker.autonomy.session import (
+    STILL,
+    AutonomySession,
+    autonomy_session,
+    correct_once,
+    max_change,
+)
 
-STILL = [0.0, 0.0, 0.0]
 N_ARM = 7
 
 
@@ -116,15 +121,7 @@ def test_take_over_by_moving_the_clutched_device(pick_place: Workcell,
 def test_every_step_records_the_policy_proposal_and_each_take_over_its_window(
         pick_place: Workcell, task_checkpoint: Path, tmp_path: Path) -> None:
     session = autonomy_session(pick_place, task_checkpoint, tmp_path, pre_intervention_s=0.5)
-    _run_policy(session, 24)
-    operator = session.operator
-    session.intent("take_over", operator.controller(STILL, grip=0.0))
-    for i in range(8):
-        session.tick(operator.controller([0.0, 0.003 * i, 0.0], grip=1.0, trigger=0.3))
-    session.intent("hand_back", operator.controller(STILL, grip=0.0))
-    for _ in range(4):
-        session.tick()
-    session.end()
+    correct_once(session)
     closed = session.outlet.events(RecordingClosed)
     assert closed and closed[0].totals is not None
     _, steps_iter, events = read_episode(closed[0].totals.path)
