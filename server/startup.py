@@ -31,7 +31,7 @@ from server.cluster.lease import SERVER_LOST
 from server.sessions.db_journal import DatabaseJournal
 from server.sessions.reconcile import reconcile_session
 from server.settings import TandemSettings
-from storage.db import Database, interrupt_server_sessions, register_server
+from storage.db import Database, mark_unfinished_interrupted, register_server
 from storage.db.migrate import upgrade_database
 from storage.db.models import CollectionSession
 from storage.db.vocabulary import FINAL_SESSION_STATUSES
@@ -85,17 +85,16 @@ def _prepare(settings: TandemSettings) -> DatabaseJournal:
         for session_id in sorted(sessions):
             rebuilt += reconcile_session(tx, session_id, settings.recordings_dir,
                                          crash_reason=RESTART_REASON, adopt_orphans=True)
-        sessions_left, episodes_left = interrupt_server_sessions(
-            tx, me, reason=RESTART_REASON, include_unowned=True)
+        left = mark_unfinished_interrupted(tx, reason=RESTART_REASON, servers=(me, None))
         register_server(tx, me, public_url=public_url(settings), lease_s=settings.lease_s)
     for path in rebuilt:  # e.g. to S3: the previous run died before it could upload them
         journal.publish(path.parent.name, path)
     if rebuilt:
         log.warning("rebuilt %d episodes of the previous run from their recordings",
                     len(rebuilt))
-    if sessions_left or episodes_left:
+    if left.sessions or left.episodes:
         log.warning("marked %d sessions and %d episodes of the previous run interrupted",
-                    len(sessions_left), len(episodes_left))
+                    len(left.sessions), len(left.episodes))
     return journal
 
 

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import uuid
+from collections.abc import Collection
 from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
-from sqlalchemy import Select, exists, func, or_, select
+from sqlalchemy import ColumnElement, Select, exists, false, func, or_, select
 from sqlalchemy.orm import aliased
 
 from storage.db.control import close_open_segment
@@ -222,37 +223,47 @@ class InterruptedRows:
 
 
 def mark_unfinished_interrupted(
-    tx: Transaction, *, reason: str, at: datetime | None = None
+    tx: Transaction, *, reason: str, at: datetime | None = None,
+    servers: Collection[str | None] | None = None,
 ) -> InterruptedRows:
-    """On server start: every still-running episode and live session becomes ``interrupted``.
+    """Every still-running episode and live session becomes ``interrupted``.
 
-    Run it after recovering recordings (and marking those episodes with their recovered step
-    counts), so nothing stays ``running`` forever. It assumes one server owns the database: a
-    second server sharing it must not call this while the first has live sessions.
+    ``servers``: only the sessions those servers run (``None`` in it: sessions no server is
+    recorded for, from before servers were) and their episodes: what a restarting server left
+    (its own id and None) or what a dead one left (`storage.db.servers.reap_expired_servers`).
+    None: every one, for a database one server owns. On start, run it after recovering
+    recordings (and marking those episodes with their recovered step counts), so nothing stays
+    ``running`` forever.
     """
     moment = utc_now() if at is None else require_utc(at, "at")
-    running = list(
-        tx.scalars(
-            select(EpisodeRow)
-            .where(EpisodeRow.status == EpisodeStatus.RUNNING)
-            .with_for_update()
-        )
-    )
+    owned = None if servers is None else _run_by(servers)
+    episodes = select(EpisodeRow).where(EpisodeRow.status == EpisodeStatus.RUNNING)
+    if owned is not None:
+        episodes = episodes.where(
+            EpisodeRow.session_id.in_(select(CollectionSession.id).where(owned)))
+    running = list(tx.scalars(episodes.with_for_update()))
     for episode in running:
         mark_episode_interrupted(tx, episode.id, reason=reason, ended_at=moment)
-    live = list(
-        tx.scalars(
-            select(CollectionSession)
-            .where(CollectionSession.status.not_in(FINAL_SESSION_STATUSES))
-            .with_for_update()
-        )
-    )
+    sessions = select(CollectionSession).where(
+        CollectionSession.status.not_in(FINAL_SESSION_STATUSES))
+    if owned is not None:
+        sessions = sessions.where(owned)
+    live = list(tx.scalars(sessions.with_for_update()))
     for session in live:
         session.status = SessionStatus.INTERRUPTED
         session.ended_at = moment
         session.end_reason = reason
     tx.flush()
     return InterruptedRows(episodes=running, sessions=live)
+
+
+def _run_by(servers: Collection[str | None]) -> ColumnElement[bool]:
+    """The sessions `servers` run (None among them: those no server is recorded for)."""
+    ids = [server for server in servers if server is not None]
+    conditions = [CollectionSession.server_id.in_(ids)] if ids else []
+    if None in servers:
+        conditions.append(CollectionSession.server_id.is_(None))
+    return or_(*conditions) if conditions else false()
 
 
 def _end(

@@ -9,11 +9,9 @@ from datetime import datetime, timedelta
 from sqlalchemy import select, update
 
 from storage.db.database import Transaction
-from storage.db.episodes import mark_episode_interrupted
-from storage.db.models import CollectionSession, EpisodeRow
+from storage.db.episodes import mark_unfinished_interrupted
 from storage.db.server_models import SERVER_ID_LENGTH, SessionServer
 from storage.db.types import require_utc, utc_now
-from storage.db.vocabulary import FINAL_SESSION_STATUSES, EpisodeStatus, SessionStatus
 from storage.errors import InvalidValueError
 
 
@@ -93,34 +91,6 @@ class ReapedServer:
     episodes: int
 
 
-def interrupt_server_sessions(tx: Transaction, server_id: str | None, *, reason: str,
-                              at: datetime | None = None, include_unowned: bool = False
-                              ) -> tuple[list[CollectionSession], list[EpisodeRow]]:
-    """Mark the live sessions of ``server_id`` (and, with ``include_unowned``, those no server
-    owns: rows written before servers were recorded) and their running episodes
-    ``interrupted``."""
-    moment = _moment(at)
-    owner = CollectionSession.server_id == server_id
-    if include_unowned:
-        owner = owner | CollectionSession.server_id.is_(None)
-    sessions = list(tx.scalars(
-        select(CollectionSession)
-        .where(CollectionSession.status.not_in(FINAL_SESSION_STATUSES), owner)
-        .with_for_update()))
-    ids = [session.id for session in sessions]
-    episodes = [] if not ids else list(tx.scalars(
-        select(EpisodeRow).where(EpisodeRow.session_id.in_(ids),
-                                 EpisodeRow.status == EpisodeStatus.RUNNING).with_for_update()))
-    for episode in episodes:
-        mark_episode_interrupted(tx, episode.id, reason=reason, ended_at=moment)
-    for session in sessions:
-        session.status = SessionStatus.INTERRUPTED
-        session.ended_at = moment
-        session.end_reason = reason
-    tx.flush()
-    return sessions, episodes
-
-
 def reap_expired_servers(tx: Transaction, *, reason: str, at: datetime | None = None
                          ) -> list[ReapedServer]:
     """Interrupt what every server whose lease ran out left live. Each dead server is claimed by
@@ -138,6 +108,6 @@ def reap_expired_servers(tx: Transaction, *, reason: str, at: datetime | None = 
             .values(reaped_at=moment))
         if claimed.rowcount != 1:  # type: ignore[attr-defined]
             continue  # another server got there first, or it came back
-        sessions, episodes = interrupt_server_sessions(tx, server_id, reason=reason, at=moment)
-        reaped.append(ReapedServer(server_id, len(sessions), len(episodes)))
+        left = mark_unfinished_interrupted(tx, reason=reason, at=moment, servers=[server_id])
+        reaped.append(ReapedServer(server_id, len(left.sessions), len(left.episodes)))
     return reaped
