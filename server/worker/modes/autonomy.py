@@ -143,9 +143,10 @@ class AutonomyMode(ControlMode):
         points = self.scene.policy_points() if policy.ensemble.spec.uses_points else None
         try:
             proposed = policy.act(self.scene.obs, points, self._in_force)
-        except (PolicyError, np.linalg.LinAlgError, ValueError, FloatingPointError) as exc:
-            # No action to run (the cloud never seen yet; a non-finite network output that
-            # its pose averaging cannot take): invalid, like a NaN action, never a crash.
+        except (PolicyError, ValueError) as exc:
+            # No action to run (the cloud not seen yet; the geometry refusing an input):
+            # invalid, like the NaN action `TaskPolicy.act` proposes for a non-finite network
+            # output, never a crash.
             self._proposal, self.uncertainty = None, None
             self._invalid = f"{type(exc).__name__}: {exc}"
             return
