@@ -32,11 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from clients.sim_operator import OperatorConfig, RunSummary, run_operator
+from clients.sim_operator import OperatorConfig
 from clients.sim_operator.corrector import NEVER, get_corrector
-from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
+from clients.sim_operator.episode import EpisodeLimits
 from server.evaluation.cells import Cell, seed_blocks
 from server.evaluation.errors import EvaluationError
+from server.evaluation.play import episode_counter, in_lanes, play_block
 from server.evaluation.records import EpisodeRecord, RecordFile
 
 Progress = Callable[[str], None]
@@ -151,36 +152,18 @@ async def _play_job(job: Job, config: AutonomyEvalConfig, server: str, results: 
         # The server's time limit ends every episode; the person never gives up before it.
         limits=EpisodeLimits(patience_s=config.time_limit_s * 3 + 60.0),
     )
-    identity: dict[str, str | None] = {"session_id": None, "robot": None}
-    finished: list[EpisodeRecord] = []
 
-    def on_connected(summary: RunSummary) -> None:
-        identity.update(session_id=summary.session_id, robot=summary.robot)
-
-    def on_episode(index: int, result: EpisodeResult) -> None:
-        record = EpisodeRecord.from_result(config.task, cell, identity["robot"],
-                                           identity["session_id"], result, job.seeds[index])
-        results.append(record)
-        collected.append(record)
-        finished.append(record)
+    def describe(record: EpisodeRecord) -> str:
         takeovers = [c["trigger"] for c in takeover_changes(record)]
-        progress(f"[{next(counter)}/{total}] {job.arm} seed {record.seed}: {record.outcome} "
-                 f"({record.reason}) at {record.sim_time_s or 0:.1f} s sim, {record.steps} "
-                 f"steps, take-overs {takeovers or 'none'}, {record.loop_overruns} overruns")
+        return (f": {record.outcome} ({record.reason}) at {record.sim_time_s or 0:.1f} s sim, "
+                f"{record.steps} steps, take-overs {takeovers or 'none'}, "
+                f"{record.loop_overruns} overruns")
 
-    try:
-        summary = await asyncio.wait_for(
-            run_operator(operator, on_episode, connected=on_connected),
-            timeout=JOB_STARTUP_S + len(job.seeds) * (config.time_limit_s * 3 + EPISODE_MARGIN_S))
-        run_error, played = summary.run_error, len(summary.episodes)
-    except TimeoutError:
-        run_error, played = "the operator stopped making progress (job timeout)", len(finished)
-    if run_error is not None:
-        missing = job.seeds[played:]
-        errors.append({"task": config.task, "cell": cell.name, "seeds": list(missing),
-                       "error": run_error})
-        results.append_run_error(config.task, cell.name, missing, run_error)
-        progress(f"run error in {job.arm} seeds {list(missing)}: {run_error}")
+    await play_block(
+        operator, task=config.task, cell=cell, seeds=job.seeds, robot=None,
+        timeout_s=JOB_STARTUP_S + len(job.seeds) * (config.time_limit_s * 3 + EPISODE_MARGIN_S),
+        label=job.arm, results=results, collected=collected, errors=errors, progress=progress,
+        counter=counter, total=total, describe=describe)
 
 
 def takeover_changes(record: EpisodeRecord) -> list[dict[str, Any]]:
@@ -220,17 +203,9 @@ async def _play_all(jobs: list[Job], config: AutonomyEvalConfig, server: str,
                     results: RecordFile, collected: list[EpisodeRecord],
                     errors: list[dict[str, Any]], progress: Progress) -> None:
     total = sum(len(j.seeds) for j in jobs)
-    counter = iter(range(1, total + 1_000_000))
-    queue: asyncio.Queue[Job] = asyncio.Queue()
-    for job in jobs:
-        queue.put_nowait(job)
-
-    async def lane() -> None:
-        while not queue.empty():
-            await _play_job(queue.get_nowait(), config, server, results, collected, errors,
-                            progress, counter, total)
-
-    await asyncio.gather(*(lane() for _ in range(min(config.concurrency, len(jobs)))))
+    counter = episode_counter(total)
+    await in_lanes(jobs, config.concurrency, lambda job: _play_job(
+        job, config, server, results, collected, errors, progress, counter, total))
 
 
 @contextlib.contextmanager

@@ -19,9 +19,9 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from clients.sim_operator import OperatorConfig, RunSummary, run_operator
+from clients.sim_operator import OperatorConfig
 from clients.sim_operator.assisted import AssistHabits
-from clients.sim_operator.episode import EpisodeLimits, EpisodeResult
+from clients.sim_operator.episode import EpisodeLimits
 from server.evaluation import DEFAULT_PATIENCE_S
 from server.evaluation.cells import (
     CELLS,
@@ -32,6 +32,7 @@ from server.evaluation.cells import (
     seed_blocks,
 )
 from server.evaluation.errors import EvaluationError
+from server.evaluation.play import episode_counter, in_lanes, play_block
 from server.evaluation.records import EpisodeRecord, RecordFile
 
 Progress = Callable[[str], None]
@@ -136,61 +137,25 @@ async def _play_job(job: Job, config: ModesEvalConfig, server: str, results: Rec
         habits=config.habits,
     )
 
-    identity: dict[str, str | None] = {"session_id": None, "robot": config.robot}
-    finished: list[EpisodeRecord] = []  # this job's episodes (lanes share `collected`)
-
-    def on_connected(summary: RunSummary) -> None:
-        identity.update(session_id=summary.session_id, robot=summary.robot)
-
-    def on_episode(index: int, result: EpisodeResult) -> None:
-        record = EpisodeRecord.from_result(job.task, job.cell, identity["robot"],
-                                           identity["session_id"], result, job.seeds[index])
-        results.append(record)
-        collected.append(record)
-        finished.append(record)
+    def describe(record: EpisodeRecord) -> str:
         overruns = "" if record.loop_overruns is None else f", {record.loop_overruns} overruns"
-        progress(f"[{next(counter)}/{total}] {job.task} {job.cell.name} seed {record.seed} "
-                 f"({record.target_object}): {record.outcome} ({record.reason}) in "
-                 f"{record.wall_s:.1f} s, {record.steps} steps{overruns}")
+        return (f" ({record.target_object}): {record.outcome} ({record.reason}) in "
+                f"{record.wall_s:.1f} s, {record.steps} steps{overruns}")
 
-    try:
-        summary = await asyncio.wait_for(
-            run_operator(operator, on_episode, connected=on_connected),
-            timeout=JOB_STARTUP_S + len(job.seeds) * (config.patience_s + EPISODE_MARGIN_S))
-        run_error = summary.run_error
-        played = len(summary.episodes)
-    except TimeoutError:
-        # A lane that stops making progress must not stall the evaluation (seen once: a
-        # session stayed connected after its last episode); its unplayed seeds are a run error.
-        run_error = "the operator stopped making progress (job timeout)"
-        played = len(finished)
-    if run_error is not None:
-        missing = job.seeds[played:]
-        errors.append({"task": job.task, "cell": job.cell.name, "seeds": list(missing),
-                       "error": run_error})
-        results.append_run_error(job.task, job.cell.name, missing, run_error)
-        progress(f"run error in {job.task} {job.cell.name} seeds {list(missing)}: {run_error}")
+    await play_block(
+        operator, task=job.task, cell=job.cell, seeds=job.seeds, robot=config.robot,
+        timeout_s=JOB_STARTUP_S + len(job.seeds) * (config.patience_s + EPISODE_MARGIN_S),
+        label=f"{job.task} {job.cell.name}", results=results, collected=collected,
+        errors=errors, progress=progress, counter=counter, total=total, describe=describe)
 
 
 async def _play_all(jobs: list[Job], config: ModesEvalConfig, server: str, results: RecordFile,
                     collected: list[EpisodeRecord], errors: list[dict],
                     progress: Progress) -> None:
     total = sum(len(j.seeds) for j in jobs)
-    counter = iter(range(1, total + 1_000_000))
-    queue: asyncio.Queue[Job] = asyncio.Queue()
-    for job in jobs:
-        queue.put_nowait(job)
-
-    async def lane() -> None:
-        while True:
-            try:
-                job = queue.get_nowait()
-            except asyncio.QueueEmpty:
-                return
-            await _play_job(job, config, server, results, collected, errors, progress,
-                            counter, total)
-
-    await asyncio.gather(*(lane() for _ in range(min(config.concurrency, len(jobs)))))
+    counter = episode_counter(total)
+    await in_lanes(jobs, config.concurrency, lambda job: _play_job(
+        job, config, server, results, collected, errors, progress, counter, total))
 
 
 def run_modes_eval(config: ModesEvalConfig, progress: Progress = print) -> EvalRun:
