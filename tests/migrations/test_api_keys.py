@@ -6,7 +6,7 @@ from __future__ import annotations
 import uuid
 
 import pytest
-from sqlalchemy import inspect, text
+from sqlalchemy import text
 
 from storage.db import (
     Database,
@@ -18,6 +18,7 @@ from storage.db import (
 )
 from storage.db.engine import create_database_engine
 from storage.errors import ConflictError, NotFoundError
+from tests.migrations.schema import tables
 
 
 def _seed_at_0004(url: str) -> uuid.UUID:
@@ -35,20 +36,12 @@ def _seed_at_0004(url: str) -> uuid.UUID:
     return session_id
 
 
-def _tables(url: str) -> set[str]:
-    engine = create_database_engine(url)
-    try:
-        return set(inspect(engine).get_table_names())
-    finally:
-        engine.dispose()
-
-
 def test_0005_adds_keys_beside_existing_sessions_and_back(database_url: str) -> None:
     upgrade_database(database_url, "0004")
     session_id = _seed_at_0004(database_url)
 
     assert upgrade_database(database_url, "0005") == "0005"
-    assert {"api_keys", "session_creators"} <= _tables(database_url)
+    assert {"api_keys", "session_creators"} <= tables(database_url)
     # The repository functions read through today's models: give them today's schema (later
     # revisions add columns to sessions), then come back down through 0005's downgrade.
     upgrade_database(database_url)
@@ -65,7 +58,7 @@ def test_0005_adds_keys_beside_existing_sessions_and_back(database_url: str) -> 
         set_session_creator(tx, uuid.uuid4(), key.id)  # no such session
 
     assert downgrade_database(database_url, "0004") == "0004"
-    assert not {"api_keys", "session_creators"} & _tables(database_url)
+    assert not {"api_keys", "session_creators"} & tables(database_url)
     engine = create_database_engine(database_url)
     try:
         with engine.connect() as tx:

@@ -6,57 +6,38 @@ from __future__ import annotations
 import uuid
 
 import pytest
-from sqlalchemy import inspect, text
 
 from storage.db import downgrade_database, upgrade_database
-from storage.db.engine import create_database_engine
+from tests.migrations.schema import columns, execute
 
 NEW = {"content_hash", "task", "robot", "episode_count", "step_count", "steps_by_source",
        "manifest"}
 
 
-def _execute(url: str, statement: str, **values: object) -> list[tuple]:
-    engine = create_database_engine(url)
-    try:
-        with engine.begin() as tx:
-            result = tx.execute(text(statement), values)
-            return [tuple(r) for r in result] if result.returns_rows else []
-    finally:
-        engine.dispose()
-
-
-def _columns(url: str) -> set[str]:
-    engine = create_database_engine(url)
-    try:
-        return {c["name"] for c in inspect(engine).get_columns("datasets")}
-    finally:
-        engine.dispose()
-
-
 def _dataset(url: str, name: str, **fields: object) -> None:
     key = uuid.uuid4().hex if url.startswith("sqlite") else str(uuid.uuid4())
-    columns = "".join(f", {n}" for n in fields)
+    named = "".join(f", {n}" for n in fields)
     values = "".join(f", :{n}" for n in fields)
-    _execute(url, f"INSERT INTO datasets (id, name, created_at{columns}) VALUES (:id, :name, "
+    execute(url, f"INSERT INTO datasets (id, name, created_at{named}) VALUES (:id, :name, "
                   f"'2026-01-01 00:00:00'{values})", id=key, name=name, **fields)
 
 
 def test_0010_adds_the_version_columns_and_back(database_url: str) -> None:
     upgrade_database(database_url, "0009")
     _dataset(database_url, "plain")
-    assert NEW.isdisjoint(_columns(database_url))
+    assert NEW.isdisjoint(columns(database_url, "datasets"))
 
     assert upgrade_database(database_url, "0010") == "0010"
-    assert NEW <= _columns(database_url)
+    assert NEW <= columns(database_url, "datasets")
     _dataset(database_url, "v1", content_hash="ab" * 32, task="pick_place", step_count=3,
              episode_count=1)
     with pytest.raises(Exception, match="(?i)unique|duplicate"):
         _dataset(database_url, "v1-again", content_hash="ab" * 32)
-    rows = _execute(database_url, "SELECT name, content_hash, step_count FROM datasets ORDER BY "
+    rows = execute(database_url, "SELECT name, content_hash, step_count FROM datasets ORDER BY "
                                   "name")
     assert rows == [("plain", None, None), ("v1", "ab" * 32, 3)]
 
     downgrade_database(database_url, "0009")
-    assert NEW.isdisjoint(_columns(database_url))
-    assert [r[0] for r in _execute(database_url, "SELECT name FROM datasets ORDER BY name")] == [
+    assert NEW.isdisjoint(columns(database_url, "datasets"))
+    assert [r[0] for r in execute(database_url, "SELECT name FROM datasets ORDER BY name")] == [
         "plain", "v1"]

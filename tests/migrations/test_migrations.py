@@ -11,7 +11,7 @@ from alembic import command
 from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
-from sqlalchemy import inspect, text
+from sqlalchemy import text
 
 from storage.db import (
     ControlSource,
@@ -38,6 +38,7 @@ from storage.db import (
 from storage.db.engine import create_database_engine
 from storage.db.migrate import MIGRATIONS_DIR, alembic_config
 from storage.db.models import Base
+from tests.migrations.schema import tables
 
 TABLES = {
     "operators",
@@ -130,24 +131,16 @@ def _seed(url: str) -> uuid.UUID:
         return episode.id
 
 
-def _tables(url: str) -> set[str]:
-    engine = create_database_engine(url)
-    try:
-        return set(inspect(engine).get_table_names()) - {"alembic_version"}
-    finally:
-        engine.dispose()
-
-
 def test_upgrade_downgrade_upgrade_round_trip_on_seeded_data(database_url: str) -> None:
     upgrade_database(database_url)
     episode_id = _seed(database_url)
-    assert _tables(database_url) == TABLES
+    assert tables(database_url) == TABLES
 
     assert downgrade_database(database_url, "base") is None
-    assert _tables(database_url) == set()  # every table dropped, foreign keys and all
+    assert tables(database_url) == set()  # every table dropped, foreign keys and all
 
     assert upgrade_database(database_url) == head_revision()
-    assert _tables(database_url) == TABLES
+    assert tables(database_url) == TABLES
     # The schema is fully usable again: the same seed goes in, constraints intact.
     again = _seed(database_url)
     assert again != episode_id
@@ -190,5 +183,5 @@ def test_a_failing_upgrade_changes_nothing(database_url: str, tmp_path: Path) ->
     config.set_main_option("script_location", str(scripts))
     with pytest.raises(RuntimeError, match="migration bug"):
         command.upgrade(config, "head")
-    assert _tables(database_url) == set()
+    assert tables(database_url) == set()
     assert current_revision(database_url) is None

@@ -7,7 +7,7 @@ from __future__ import annotations
 import uuid
 
 import pytest
-from sqlalchemy import inspect, text
+from sqlalchemy import inspect
 
 from storage.db import (
     Database,
@@ -19,19 +19,9 @@ from storage.db import (
 from storage.db.engine import create_database_engine
 from storage.db.vocabulary import ControlSource
 from storage.errors import MigrationError
-from tests.migrations.test_vocabulary import _checked_values
+from tests.migrations.schema import checked_values, columns, execute
 
 OLD = {"human", "policy:grasp", "policy:task", "human:correction", "hold"}
-
-
-def _execute(url: str, statement: str, **values: object) -> list[tuple]:
-    engine = create_database_engine(url)
-    try:
-        with engine.begin() as tx:
-            result = tx.execute(text(statement), values)
-            return [tuple(r) for r in result] if result.returns_rows else []
-    finally:
-        engine.dispose()
 
 
 def _seed_at_0005(url: str) -> uuid.UUID:
@@ -39,15 +29,15 @@ def _seed_at_0005(url: str) -> uuid.UUID:
     the last one still open)."""
     key = (lambda u: u.hex) if url.startswith("sqlite") else str
     session_id, episode_id = uuid.uuid4(), uuid.uuid4()
-    _execute(url, "INSERT INTO sessions (id, task, robot, mode, status, config, created_at) "
+    execute(url, "INSERT INTO sessions (id, task, robot, mode, status, config, created_at) "
                   "VALUES (:id, 't', 'r', 'm', 'ended', '{}', '2026-01-01 00:00:00')",
              id=key(session_id))
-    _execute(url, "INSERT INTO episodes (id, session_id, index_in_session, task, robot, mode, "
+    execute(url, "INSERT INTO episodes (id, session_id, index_in_session, task, robot, mode, "
                   "reset_options, status, step_count, started_at, extra) VALUES (:id, :session, "
                   "0, 't', 'r', 'm', '{}', 'running', 0, '2026-01-01 00:00:00', '{}')",
              id=key(episode_id), session=key(session_id))
     for ordinal, (source, start, end) in enumerate([("human", 0, 40), ("policy:grasp", 40, None)]):
-        _execute(url, "INSERT INTO control_segments (id, episode_id, ordinal, source, trigger, "
+        execute(url, "INSERT INTO control_segments (id, episode_id, ordinal, source, trigger, "
                       "start_step, end_step, started_at) VALUES (:id, :episode, :ordinal, "
                       ":source, 'manual', :start, :end, '2026-01-01 00:00:00')",
                  id=key(uuid.uuid4()), episode=key(episode_id), ordinal=ordinal, source=source,
@@ -55,30 +45,22 @@ def _seed_at_0005(url: str) -> uuid.UUID:
     return episode_id
 
 
-def _columns(url: str) -> set[str]:
-    engine = create_database_engine(url)
-    try:
-        return {c["name"] for c in inspect(engine).get_columns("control_segments")}
-    finally:
-        engine.dispose()
-
-
 def test_0006_backfills_the_part_sources_and_back(database_url: str) -> None:
     upgrade_database(database_url, "0005")
     episode_id = _seed_at_0005(database_url)
-    assert _checked_values(database_url, "control_segments", "source") == OLD
+    assert checked_values(database_url, "control_segments", "source") == OLD
 
     assert upgrade_database(database_url, "0006") == "0006"
-    rows = _execute(database_url, "SELECT source, arm_source, hand_source FROM "
+    rows = execute(database_url, "SELECT source, arm_source, hand_source FROM "
                                   "control_segments ORDER BY ordinal")
     assert rows == [("human", "human", "human"), ("policy:grasp", "policy:grasp",
                                                   "policy:grasp")]
     new = OLD | {"policy:hand"}
     for column in ("source", "arm_source", "hand_source"):
-        assert _checked_values(database_url, "control_segments", column) == new, column
-    columns = {c["name"]: c for c in inspect(create_database_engine(database_url))
-               .get_columns("control_segments")}
-    assert not columns["arm_source"]["nullable"] and not columns["hand_source"]["nullable"]
+        assert checked_values(database_url, "control_segments", column) == new, column
+    described = {c["name"]: c for c in inspect(create_database_engine(database_url))
+                 .get_columns("control_segments")}
+    assert not described["arm_source"]["nullable"] and not described["hand_source"]["nullable"]
     # The repository functions read through today's models: give them today's schema (later
     # revisions add columns), then come back down through this revision's downgrade.
     upgrade_database(database_url)
@@ -90,17 +72,17 @@ def test_0006_backfills_the_part_sources_and_back(database_url: str) -> None:
         assert (segments[-1].arm_source, segments[-1].hand_source) == (
             ControlSource.HUMAN, ControlSource.POLICY_HAND)
     with pytest.raises(Exception, match="CHECK|check"):
-        _execute(database_url, "UPDATE control_segments SET hand_source = 'policy:dance'")
+        execute(database_url, "UPDATE control_segments SET hand_source = 'policy:dance'")
 
     assert downgrade_database(database_url, "0005") == "0005"
-    assert not {"arm_source", "hand_source"} & _columns(database_url)
-    assert _checked_values(database_url, "control_segments", "source") == OLD
-    assert [r[0] for r in _execute(database_url, "SELECT source FROM control_segments "
+    assert not {"arm_source", "hand_source"} & columns(database_url, "control_segments")
+    assert checked_values(database_url, "control_segments", "source") == OLD
+    assert [r[0] for r in execute(database_url, "SELECT source FROM control_segments "
                                                  "ORDER BY ordinal")] == [
         "human", "policy:grasp", "human"]
     # And up again: the segment the copilot split is one source's once more.
     assert upgrade_database(database_url) is not None
-    assert _execute(database_url, "SELECT arm_source, hand_source FROM control_segments "
+    assert execute(database_url, "SELECT arm_source, hand_source FROM control_segments "
                                   "WHERE ordinal = 2") == [("human", "human")]
 
 
@@ -117,4 +99,5 @@ def test_0006_downgrade_refuses_a_segment_whose_overall_source_is_the_hand_polic
                                start_step=50)
     with pytest.raises(MigrationError, match="policy:hand"):
         downgrade_database(database_url, "0005")
-    assert {"arm_source", "hand_source"} <= _columns(database_url)  # nothing half-done
+    # nothing half-done
+    assert {"arm_source", "hand_source"} <= columns(database_url, "control_segments")

@@ -7,21 +7,14 @@ from __future__ import annotations
 import uuid
 
 import pytest
-from sqlalchemy import inspect, text
+from sqlalchemy import text
 from sqlalchemy.exc import IntegrityError
 
 from storage.db import downgrade_database, upgrade_database
 from storage.db.engine import create_database_engine
+from tests.migrations.schema import tables
 
 NEW = {"policy_releases", "policy_release_events", "retrain_schedules", "retrain_jobs"}
-
-
-def _tables(url: str) -> set[str]:
-    engine = create_database_engine(url)
-    try:
-        return set(inspect(engine).get_table_names())
-    finally:
-        engine.dispose()
 
 
 def _insert_job(url: str, status: str) -> None:
@@ -40,9 +33,9 @@ def _insert_job(url: str, status: str) -> None:
 
 def test_0007_adds_the_tables_and_one_active_job_per_task(database_url: str) -> None:
     upgrade_database(database_url, "0006")
-    assert not NEW & _tables(database_url)
+    assert not NEW & tables(database_url)
     assert upgrade_database(database_url, "0007") == "0007"
-    assert NEW <= _tables(database_url)
+    assert NEW <= tables(database_url)
 
     _insert_job(database_url, "succeeded")
     _insert_job(database_url, "failed")  # finished jobs: any number
@@ -51,4 +44,4 @@ def test_0007_adds_the_tables_and_one_active_job_per_task(database_url: str) -> 
         _insert_job(database_url, "running")  # a second active job of the same task
 
     downgrade_database(database_url, "0006")
-    assert not NEW & _tables(database_url)
+    assert not NEW & tables(database_url)

@@ -4,12 +4,11 @@ and revision 0004 moved older rows onto it (``created`` → ``starting``, ``cont
 
 from __future__ import annotations
 
-import re
 import uuid
 from enum import StrEnum
 
 import pytest
-from sqlalchemy import inspect, text
+from sqlalchemy import text
 
 from protocol.vocabulary import (
     ControlSource,
@@ -28,6 +27,7 @@ from storage.db import (
 )
 from storage.db.engine import create_database_engine
 from storage.errors import InvalidValueError
+from tests.migrations.schema import checked_values
 
 STORED_ENUMS: dict[tuple[str, str], type[StrEnum]] = {
     ("sessions", "status"): SessionStatus,
@@ -38,23 +38,10 @@ STORED_ENUMS: dict[tuple[str, str], type[StrEnum]] = {
 }
 
 
-def _checked_values(url: str, table: str, column: str) -> set[str]:
-    """The values the CHECK constraint on ``table.column`` allows, as the database reports it."""
-    engine = create_database_engine(url)
-    try:
-        checks = inspect(engine).get_check_constraints(table)
-    finally:
-        engine.dispose()
-    found = [c["sqltext"] for c in checks
-             if re.search(rf"\b{column}\b", c["sqltext"]) and "'" in c["sqltext"]]
-    assert len(found) == 1, checks
-    return set(re.findall(r"'([^']*)'", found[0]))
-
-
 def test_every_stored_enum_is_the_check_constraint_at_head(database_url: str) -> None:
     upgrade_database(database_url)
     for (table, column), enum in STORED_ENUMS.items():
-        assert _checked_values(database_url, table, column) == {m.value for m in enum}, table
+        assert checked_values(database_url, table, column) == {m.value for m in enum}, table
 
 
 def _seed_at_0003(url: str) -> tuple[uuid.UUID, uuid.UUID]:
@@ -117,5 +104,5 @@ def test_0004_moves_old_rows_onto_the_vocabulary_and_back(database_url: str) -> 
 
     assert downgrade_database(database_url, "0003") == "0003"
     assert _stored(database_url) == (["created"], ["control_change", "episode_start"])
-    assert _checked_values(database_url, "sessions", "status") == {
+    assert checked_values(database_url, "sessions", "status") == {
         "created", "running", "paused", "ended", "failed", "interrupted"}

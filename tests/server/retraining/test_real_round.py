@@ -15,13 +15,11 @@ from server.policies.versions import register_checkpoint
 from server.retraining.scheduler import RetrainScheduler, request_job
 from server.settings import RetrainSettings, TandemSettings
 from sim.workcell import Workcell
-from storage.db import Database, create_episode, create_session, upgrade_database
+from storage.db import Database, upgrade_database
 from storage.db.releases import list_release_events, promoted_version
 from storage.db.retrain_jobs import get_job
 from storage.objectstore import open_object_store
-from storage.reconcile import reconcile_episode
-from storage.recording.provenance import read_provenance
-from tests.server.worker.autonomy.session import record_corrected_episode
+from tests.server.worker.autonomy.session import index_corrected_episodes
 
 pytestmark = pytest.mark.slow  # recording, fine-tuning and the gate (~1-2 min)
 
@@ -40,15 +38,7 @@ def test_a_round_freezes_retrains_for_real_and_gates(task_checkpoint: Path,
     try:
         current = register_checkpoint(database, store, KIND, task_checkpoint, promote=True)
         with Workcell("pick_place") as cell:
-            for n in range(3):
-                path = record_corrected_episode(cell, task_checkpoint, tmp_path / f"rec{n}")
-                with database.transaction() as tx:
-                    session = create_session(tx, task="pick_place", robot="xarm7_ability",
-                                             mode="autonomy")
-                    episode = create_episode(tx, session.id, control_hz=20.0)
-                    key = f"recordings/{session.id}/{path.name}"
-                    store.put_file(key, path)
-                    reconcile_episode(tx, episode.id, read_provenance(path), recording_key=key)
+            index_corrected_episodes(database, store, cell, task_checkpoint, tmp_path)
         queued = request_job(database, "pick_place", requested_by="test", config={
             "retrain_args": ["--epochs", "1", "--min-steps", "50"], "gate_seeds": [23005],
             "gate_max_steps": 250})

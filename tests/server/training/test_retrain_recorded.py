@@ -14,11 +14,9 @@ import pytest
 from server.cli import main as tandem
 from server.policies.versions import register_checkpoint
 from sim.workcell import Workcell
-from storage.db import Database, create_episode, create_session
+from storage.db import Database
 from storage.objectstore import open_object_store
-from storage.reconcile import reconcile_episode
-from storage.recording.provenance import read_provenance
-from tests.server.worker.autonomy.session import record_corrected_episode
+from tests.server.worker.autonomy.session import index_corrected_episodes
 from tests.storage.autonomy_recordings import Storage
 
 pytestmark = pytest.mark.slow
@@ -40,15 +38,7 @@ def test_retrain_on_recorded_corrections_fine_tunes_the_policy_that_drove(
     try:
         current = register_checkpoint(database, store, "task_pick_place", task_checkpoint,
                                       promote=True)  # what sessions run: the current version
-        for n in range(3):
-            path = record_corrected_episode(pick_place, task_checkpoint, tmp_path / f"rec{n}")
-            with database.transaction() as tx:
-                session = create_session(tx, task="pick_place", robot="xarm7_ability",
-                                         mode="autonomy")
-                episode = create_episode(tx, session.id, control_hz=20.0)
-                key = f"recordings/{session.id}/{path.name}"
-                store.put_file(key, path)
-                reconcile_episode(tx, episode.id, read_provenance(path), recording_key=key)
+        index_corrected_episodes(database, store, pick_place, task_checkpoint, tmp_path)
     finally:
         database.close()
 

@@ -120,6 +120,25 @@ def record_corrected_episode(workcell: Workcell, checkpoint: Path, out: Path) ->
     return Path(closed[0].totals.path)
 
 
+def index_corrected_episodes(database: Any, store: Any, workcell: Workcell, checkpoint: Path,
+                             out: Path, count: int = 3) -> None:
+    """`count` `record_corrected_episode`s, each put in the store and indexed as an autonomy
+    session's episode (as a server's journal would have)."""
+    from storage.db import create_episode, create_session
+    from storage.reconcile import reconcile_episode
+    from storage.recording.provenance import read_provenance
+
+    for n in range(count):
+        path = record_corrected_episode(workcell, checkpoint, out / f"rec{n}")
+        with database.transaction() as tx:
+            session = create_session(tx, task="pick_place", robot="xarm7_ability",
+                                     mode="autonomy")
+            episode = create_episode(tx, session.id, control_hz=20.0)
+            key = f"recordings/{session.id}/{path.name}"
+            store.put_file(key, path)
+            reconcile_episode(tx, episode.id, read_provenance(path), recording_key=key)
+
+
 def world_pose(workcell: Workcell, base_xyz: np.ndarray) -> sapien.Pose:
     """A point of the robot's base frame as a world pose (where the env places actors)."""
     base = workcell.base_pose_world
