@@ -260,11 +260,15 @@ async def _open_operator(api: SessionsApi, base_url: str, task: str, rate_hz: fl
     return created["id"], operator
 
 
+async def _close_one(api: SessionsApi, session_id: str, operator: StreamingOperator) -> None:
+    await operator.stop()
+    await operator.client.close()
+    await api.end(session_id)
+
+
 async def _close(api: SessionsApi, opened: list[tuple[str, StreamingOperator]]) -> None:
     for session_id, operator in opened:
-        await operator.stop()
-        await operator.client.close()
-        await api.end(session_id)
+        await _close_one(api, session_id, operator)
 
 
 async def run_benchmark(base_url: str | list[str], *, task: str, rates: list[float],
@@ -335,7 +339,7 @@ async def run_benchmark(base_url: str | list[str], *, task: str, rates: list[flo
                 report.max_realtime_sessions = n
         finally:
             for owner, session_id, operator in dealt:
-                await _close(owner, [(session_id, operator)])
+                await _close_one(owner, session_id, operator)
     report.settings["loadavg_1m_end"] = round(os.getloadavg()[0], 2)
     return report
 

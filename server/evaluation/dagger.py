@@ -128,13 +128,14 @@ def score_checkpoint(path: Path, label: str, seeds: Sequence[int], max_steps: in
     return score
 
 
-def collection_summary(records: Sequence[EpisodeRecord], corrector: str, control_hz: float
-                       ) -> dict[str, Any]:
-    """Success, interventions, human-step share and operator time per episode of a round."""
+def collection_summary(records: Sequence[EpisodeRecord], corrector: str) -> dict[str, Any]:
+    """Success, interventions, human-step share and operator time per episode of a round (the
+    operator's steps at each episode's own step length, sim time over steps)."""
     (summary,) = summarise_autonomy(records, [corrector], "controller")
-    human = [steps_by_source(r).get(HUMAN, 0) for r in records]
+    seconds = [steps_by_source(r).get(HUMAN, 0) * (r.sim_time_s or 0.0) / r.steps
+               for r in records if r.steps]
     return {**summary.as_dict(),
-            "operator_s_per_episode": (sum(human) / len(human) / control_hz) if human else None}
+            "operator_s_per_episode": sum(seconds) / len(seconds) if seconds else None}
 
 
 class Dagger:
@@ -146,13 +147,13 @@ class Dagger:
         self.server_url, self.api_key, self.data_dir = server_url, api_key, data_dir
         self.progress = progress
         self.cache = config.out_dir / "checkpoints"
+        self.database_url = f"sqlite:///{data_dir / 'tandem.db'}"
 
     # ----------------------------------------------------------------- storage
     def _storage(self) -> tuple[Any, Any]:
-        from storage.db import Database, sqlite_url_for
-        from storage.objectstore import LocalObjectStore
+        from server.policies.storage_access import open_server_storage
 
-        return Database.open(sqlite_url_for(self.data_dir)), LocalObjectStore(self.data_dir)
+        return open_server_storage(self.database_url, str(self.data_dir))
 
     def current(self) -> tuple[Path, str]:
         from server.policies.current import current_task_checkpoint
@@ -213,10 +214,9 @@ class Dagger:
 
     # ----------------------------------------------------------------- training
     def retrain_uniform(self, dataset_id: str) -> tuple[Path, str]:
-        database_url = f"sqlite:///{self.data_dir / 'tandem.db'}"
         command = [sys.executable, "-m", "server.cli", "retrain", "--task", self.config.task,
                    "--dataset", dataset_id, "--weighting", "uniform",
-                   "--database-url", database_url, "--object-store-url", str(self.data_dir),
+                   "--database-url", self.database_url, "--object-store-url", str(self.data_dir),
                    *self.config.retrain_args]
         self.progress("  uniform arm: tandem retrain --weighting uniform")
         done = subprocess.run(command, capture_output=True, text=True, env={**os.environ})
@@ -325,7 +325,7 @@ def _round(dagger: Dagger, number: int, server_url: str, api_key: str, data_dir:
         raise EvaluationError(f"round {number}: {len(run.run_errors)} sessions failed: "
                               f"{run.run_errors[:2]}")
     records = [r for r in run.records if r.cell == arm_cell(config.corrector, "controller").name]
-    result.collected = collection_summary(records, config.corrector, control_hz=20.0)
+    result.collected = collection_summary(records, config.corrector)
     result.collected["policy_versions_ran"] = dagger.versions_ran(started)
     result.dataset = dagger.freeze()
     progress(f"  dataset {result.dataset['name']} ({result.dataset['content_hash'][:12]}): "

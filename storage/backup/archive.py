@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import tempfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
@@ -124,8 +123,3 @@ def restore_backup(directory: Path, database_url: str, store: ObjectStore,
     restore_database(database_url, directory)
     progress(f"database: restored from {manifest.database_file}")
     return manifest
-
-
-def scratch_directory() -> tempfile.TemporaryDirectory[str]:
-    """Where verification fetches recordings from a remote store."""
-    return tempfile.TemporaryDirectory(prefix="tandem-verify-")

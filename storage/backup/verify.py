@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from sqlalchemy import select
 
-from storage.backup.archive import Progress, scratch_directory
+from storage.backup.archive import Progress
 from storage.db import Database
 from storage.db.models import EpisodeRow
 from storage.errors import StorageError
@@ -36,7 +37,7 @@ def verify_deployment(database: Database, store: ObjectStore,
         rows = [(row.id, row.recording_key, row.step_count)
                 for row in tx.scalars(select(EpisodeRow).order_by(EpisodeRow.id))]
     report.episodes = len(rows)
-    with scratch_directory() as scratch:
+    with tempfile.TemporaryDirectory(prefix="tandem-verify-") as scratch:
         for episode_id, key, indexed_steps in rows:
             if key is None:
                 continue
