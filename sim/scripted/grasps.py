@@ -9,6 +9,9 @@ xarm7_ability (numbers measured in this simulator, see the sim report):
   presses it against palm and thumb, at the object's own height, so it does not tip.
 - Low objects: a palm-down grasp pitched 0.4 rad (fingers forward and down), thumb flexed under
   the palm; the fingers hook the object's far side, the thumb its near side.
+- The top cage grip (`ability_cage_grasp`), for hand-policy trials from where operators put the
+  hand: palm down on the object's top, pitched by the object's height, thumb opposed like a
+  post, fingers straight until the hand policy closes them.
 What did not work: closing thumb and fingers together from a flat hand slaps light objects
 away (the fingers sweep them along the palm before the thumb arrives); a palm-down grasp of a
 tall object tips it over the thumb, because the fingers reach only its top; a side grasp with
@@ -130,6 +133,81 @@ def ability_grasp(
     if top - vertices[:, 2].min() <= TOP_GRASP_MAX_HEIGHT:
         return ability_top_grasp(spec, T_base_obj, top_params)
     return ability_side_grasp(spec, T_base_obj, params)
+
+
+@dataclass(frozen=True)
+class AbilityCageGraspParams:
+    """The top cage grip operators use on the Ability hand, from privileged object state.
+
+    The palm comes down along its normal onto the object's top, pitched so the fingers point
+    forward and down (steeply over a low object, hardly at all over a tall one), the thumb
+    opposed like a post on the object's near side and the fingers straight; closing flexes
+    them about 1 rad so their tips cage the far side. It is the grasp family grasp synthesis
+    found to lift (`policies.grasp.synthesis`, top cage grasps) and the one Tandem's simulated
+    operators aim for when they teleoperate (by eye: `clients.sim_operator.grasp.TopGrip`);
+    here sizes come from the mesh. `jitter` spreads the pose as a person's reaches spread.
+    """
+
+    pitch_low: float = 0.8  # rad below horizontal over an object of `low_half_height` or lower
+    pitch_tall: float = 0.15  # ... of `tall_half_height` or taller; linear in between
+    low_half_height: float = 0.02
+    tall_half_height: float = 0.04
+    palm_gap: float = 0.004  # between the palm's face and the object's top
+    across_palm: float = -0.01  # object centre along x_palm
+    past_thumb: float = 0.075  # along the fingers, palm origin to the object's near side
+    backoff: float = 0.08  # m back along the palm normal to start the approach
+    approach_height: float = 0.06
+    min_finger_height: float = -0.02  # as the side grasp's: the little finger is compliant
+    thumb_opposition: float = -1.6
+    finger_closed: float = 1.0
+    thumb_flex_closed: float = 0.3
+    heading_jitter: float = 0.15  # rad, uniform +-, with an rng
+    pitch_jitter: float = 0.1  # rad
+    position_jitter: float = 0.01  # m per palm axis
+
+    def pitch(self, half_height: float) -> float:
+        share = np.clip((half_height - self.low_half_height)
+                        / (self.tall_half_height - self.low_half_height), 0.0, 1.0)
+        return float(self.pitch_low + share * (self.pitch_tall - self.pitch_low))
+
+
+def ability_cage_preshape(params: AbilityCageGraspParams = AbilityCageGraspParams()
+                          ) -> np.ndarray:
+    """The open hand of the cage grip: thumb opposed, fingers straight, thumb not flexed (a
+    flexed thumb or curled fingers strike the object's top on the way down)."""
+    return np.array([params.thumb_opposition, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+def ability_cage_grasp(
+    spec: ObjectSpec,
+    T_base_obj: np.ndarray,
+    params: AbilityCageGraspParams = AbilityCageGraspParams(),
+    rng: np.random.Generator | None = None,
+) -> Grasp:
+    """The top cage grip of this object (see `AbilityCageGraspParams`); with `rng`, a jittered
+    one, as one of many reaches."""
+    p = params
+    top, vertices = _top_and_centre(spec, T_base_obj)
+    centre = T_base_obj[:3, 3]
+    half = 0.5 * (top - float(vertices[:, 2].min()))
+    unit = (lambda: 0.0) if rng is None else (lambda: float(rng.uniform(-1.0, 1.0)))
+    yaw = float(np.arctan2(centre[1], centre[0])) + p.heading_jitter * unit()
+    pitch = p.pitch(half) + p.pitch_jitter * unit()
+    c, s_ = np.cos(pitch), np.sin(pitch)
+    tilt = np.array([[c, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c]])  # about the world y axis
+    rotation = yaw_rotation(yaw) @ tilt @ _PALM_DOWN_FINGERS_FORWARD
+    towards_palm = float(np.max((centre - vertices) @ rotation[:, 1]))  # the top, seen by the palm
+    in_hand = np.array([p.across_palm, _PALM_SURFACE + p.palm_gap + towards_palm,
+                        p.past_thumb + footprint_radius(spec)])
+    in_hand += p.position_jitter * np.array([unit(), max(0.0, unit()), unit()])
+    position = centre - rotation @ in_hand
+    lowest_tip = min((position + rotation @ tip)[2] for tip in _OPEN_FINGER_TIPS)
+    position[2] += max(0.0, p.min_finger_height - lowest_tip)
+    pregrasp = position - rotation[:, 1] * p.backoff
+    closed = np.array([p.thumb_opposition] + [p.finger_closed] * 4 + [p.thumb_flex_closed])
+    return Grasp(make_pose(rotation, position), make_pose(rotation, pregrasp),
+                 ability_cage_preshape(p), closed, ability_cage_preshape(p),
+                 approach_height=p.approach_height)
 
 
 def ability_side_grasp(

@@ -2,8 +2,10 @@
 
 A hand policy is tested (and its training episodes generated) with the arm scripted and the hand
 left to the policy, as in a copilot session where the operator moves the arm and the policy
-owns the fingers. The script brings the open hand to the scripted grasp pose of the object
-(`sim.scripted.grasps`, the same approach as `ScriptedController`), then says *grasp now*
+owns the fingers. The script brings the open hand to a grasp pose of the object: the scripted
+grasp (`approach="scripted"`: `sim.scripted.grasps.ability_grasp`, the same approach as
+`ScriptedController`) or the top cage grip operators use (`approach="cage"`:
+`ability_cage_grasp`, jittered from the seed as one reach of many), then says *grasp now*
 (`ArmCommand.grasp`, what the operator's request or the proximity trigger is in a session) and
 holds the arm still while the hand closes, lifts the object, holds it still for `hold` steps and
 then shakes the arm for `shake` steps: a seeded sum of sinusoids in position and orientation
@@ -20,12 +22,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from sim.scripted.grasps import Grasp, ability_grasp
+from sim.errors import SimError
+from sim.scripted.grasps import Grasp, ability_cage_grasp, ability_grasp
 from sim.scripted.motion import interpolate_pose, make_pose, pose7_to_matrix, smoothstep
 from sim.workcell import Observation, Workcell
 
 TRIAL_PHASES = ("rise", "above", "descend", "approach", "close", "lift", "hold", "shake", "done")
 """In order; the hand policy is triggered as "close" begins."""
+APPROACHES = ("scripted", "cage")
+"""Where the arm brings the hand: the scripted grasp pose, or the operators' top cage grip."""
 
 
 @dataclass(frozen=True)
@@ -89,9 +94,13 @@ class HandTrialScript:
     shake: Shake = field(default_factory=Shake)
     seed: int = 0  # draws the shake's phases and rates
     lift_height: float = 0.15  # m
+    approach: str = "scripted"  # one of `APPROACHES`
 
     def __post_init__(self) -> None:
         from sim.teleop.ik import ArmIK
+
+        if self.approach not in APPROACHES:
+            raise SimError(f"unknown approach {self.approach!r}; one of {', '.join(APPROACHES)}")
 
         self.ik = ArmIK.for_robot(self.workcell.robot)
         self.dt = 1.0 / self.workcell.control_hz
@@ -141,7 +150,13 @@ class HandTrialScript:
 
     def _begin(self, obs: Observation) -> None:
         spec = self.workcell.env.target_spec
-        self._grasp = ability_grasp(spec, pose7_to_matrix(obs.objects[obs.target_object]))
+        pose = pose7_to_matrix(obs.objects[obs.target_object])
+        if self.approach == "cage":
+            # Its own stream: the jitter of a seed's reach does not shift its shake.
+            self._grasp = ability_cage_grasp(spec, pose,
+                                             rng=np.random.default_rng([self.seed, 0xCA6E]))
+        else:
+            self._grasp = ability_grasp(spec, pose)
         ee = pose7_to_matrix(obs.ee_pose)
         g = self._grasp.ee_pose
         self._start = ee
