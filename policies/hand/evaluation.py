@@ -100,8 +100,10 @@ def run_tactile_test(plan: Sequence[tuple[str, int]],
                      controller: ForceControllerConfig | None = None,
                      checkpoint: str | os.PathLike[str] | None = None,
                      robot: str = "xarm7_ability", task: str = "pick_place",
-                     progress: Progress | None = None) -> list[ConditionResult]:
-    """Every condition over the same `plan`, in one workcell."""
+                     progress: Progress | None = None,
+                     approach: str = "scripted") -> list[ConditionResult]:
+    """Every condition over the same `plan`, in one workcell, the hand brought to each object
+    by `approach` (the test's own: the scripted grasp pose)."""
     from sim.workcell import Workcell
 
     controller = controller or ForceControllerConfig()
@@ -113,7 +115,8 @@ def run_tactile_test(plan: Sequence[tuple[str, int]],
             result = ConditionResult(condition, policy.version)
             for n, (object_id, seed) in enumerate(plan, start=1):
                 result.trials.append(run_trial(workcell, policy, seed, object_id,
-                                               sensing_filter=sensing_filter))
+                                               sensing_filter=sensing_filter,
+                                               approach=approach))
                 if progress is not None and (n % 10 == 0 or n == len(plan)):
                     progress(f"[tactile] {condition}: {n}/{len(plan)} trials, "
                              f"{result.successes} kept the object")

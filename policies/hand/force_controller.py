@@ -21,7 +21,9 @@ The defaults were chosen by measurement on train objects and seeds only (docs/be
 "Hand policy: the tactile test", which lists every setting tried): the tactile trial over
 the 21 train objects x 2 seeds (1000-1041) for settings of c from 0.05 to 0.2 rad, k from 0 to
 0.1 /N and the thumb's share from 0.3 to 1, taking the one that kept the most objects through
-the shake (28/42), ties to the one that held more after the still hold. With the hand's stiff
+the shake (28/42), ties to the one that held more after the still hold. Those trials bring the
+hand to the scripted grasp pose, its thumb already a post; `CAGE_GRIP` holds the constants for
+the operators' top cage grip, which comes down with an unflexed thumb. With the hand's stiff
 drives (1000 N·m/rad, 6 N·m limit) the push saturates whenever the increment exceeds 6 mrad,
 so k sets the force at which a finger eases off: about 140 N of tip force at k = 0.02. Without
 the force term (k = 0) the fingers that touch first shove light objects out of the hand
@@ -53,6 +55,17 @@ class ForceControllerConfig:
                 and 0 <= self.thumb_scale <= 1):
             raise PolicyConfigError(f"need c > 0, k >= 0 and thumb_scale in [0, 1], got "
                                     f"c={self.c}, k={self.k}, thumb_scale={self.thumb_scale}")
+
+
+CAGE_GRIP = ForceControllerConfig(k=0.05, thumb_scale=1.0)
+"""The constants for a hand that comes down on the object with the thumb opposed but not
+flexed and the fingers straight (the top cage grip, a copilot session's open posture,
+`sim.scripted.grasps.ability_cage_preshape`): there the thumb has as far to go as the fingers,
+so it closes as fast (thumb_scale 1), and the fingers ease off at a lower force (k = 0.05 /N,
+about 55 N at the drives' limit) so they cage the object instead of flicking it out of the
+open hand. Chosen from the operators' grip on train objects and seeds only (docs/benchmarks.md,
+"Copilot vs teleop": held after the lift 34/42 and 33/42 on seeds 1000-1041 and 1042-1083,
+against 28/42 and 23/42 with the defaults; thumb 0.6: 26, k 0.03: 31, k 0.08: 32)."""
 
 
 class ForceController(PhasedHandPolicy):

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from policies.hand.checkpoint import default_hand_path, save_hand_policy
 from policies.hand.dataset import HandDataset, merge
-from policies.hand.force_controller import ForceController, ForceControllerConfig
+from policies.hand.force_controller import CAGE_GRIP, ForceController, ForceControllerConfig
 from policies.hand.sim_episodes import force_controller_dataset
 from policies.hand.training import HandTrainConfig, HandTrainReport, train_hand_policy
 from sim.assets import TANDEM_DATA_DIR
@@ -27,14 +27,25 @@ SIM_FIRST_SEED = 2000
 the tactile test's report seeds (5000 on)."""
 
 
+SIM_CONTROLLERS: dict[str, ForceControllerConfig] = {
+    "scripted": ForceControllerConfig(), "cage": CAGE_GRIP}
+"""Where the generated trials bring the hand (`sim.scripted.hand_trial.APPROACHES`) and the
+force controller's constants for it: the scripted grasp pose with the defaults, and the top
+cage grip copilot operators come down with, with `CAGE_GRIP`. Trained on the scripted pose
+alone, the policy held the object from the operators' grip on 20 of 42 train trials against
+the controller's 34."""
+
+
 @dataclass(frozen=True)
 class SimDataSpec:
-    """Which force-controller trials: train-split objects round-robin, consecutive seeds."""
+    """Which force-controller trials: train-split objects round-robin, consecutive seeds, the
+    same plan once per approach."""
 
     trials: int = 84
     first_seed: int = SIM_FIRST_SEED
     task: str = "pick_place"
     robot: str = "xarm7_ability"
+    approaches: tuple[str, ...] = tuple(SIM_CONTROLLERS)
 
     def plan(self) -> list[tuple[str, int]]:
         """(object id, seed) per trial."""
@@ -42,28 +53,37 @@ class SimDataSpec:
 
         return tactile_plan("train", self.trials, self.first_seed)
 
-    def cache_path(self, controller: ForceControllerConfig) -> Path:
-        """Where generated sequences are kept between runs (under the data dir, not in git)."""
+    def cache_path(self, controller: ForceControllerConfig, approach: str = "scripted") -> Path:
+        """Where one approach's generated sequences are kept between runs (under the data dir,
+        not in git)."""
         version = ForceController(self.robot, controller).version
         tag = "".join(ch if ch.isalnum() or ch in ".=" else "_" for ch in version)
         return TANDEM_DATA_DIR / "data" / (
-            f"hand_sim_{self.task}_{self.robot}_n{self.trials}_s{self.first_seed}_{tag}.npz")
+            f"hand_sim_{self.task}_{self.robot}_n{self.trials}_s{self.first_seed}_{approach}_"
+            f"{tag}.npz")
 
 
-def sim_dataset(spec: SimDataSpec, controller: ForceControllerConfig | None = None,
+def sim_dataset(spec: SimDataSpec,
+                controllers: dict[str, ForceControllerConfig] | None = None,
                 use_cache: bool = True, progress: Progress | None = None) -> HandDataset:
-    """The force-controller half of the dataset, generated or read from the cache."""
-    controller = controller or ForceControllerConfig()
-    path = spec.cache_path(controller)
-    if use_cache and path.is_file():
-        if progress is not None:
-            progress(f"[hand] force-controller grasps from the cache {path}")
-        return HandDataset.load(path)
-    plan = spec.plan()
-    dataset = force_controller_dataset([o for o, _ in plan], [s for _, s in plan], controller,
-                                       spec.robot, spec.task, progress)
-    dataset.save(path)
-    return dataset
+    """The force-controller half of the dataset, every approach's trials (with that approach's
+    constants, default `SIM_CONTROLLERS`), each generated or read from its cache."""
+    parts = []
+    for approach in spec.approaches:
+        controller = (controllers or SIM_CONTROLLERS).get(approach, ForceControllerConfig())
+        path = spec.cache_path(controller, approach)
+        if use_cache and path.is_file():
+            if progress is not None:
+                progress(f"[hand] force-controller grasps ({approach}) from the cache {path}")
+            parts.append(HandDataset.load(path))
+            continue
+        plan = spec.plan()
+        dataset = force_controller_dataset([o for o, _ in plan], [s for _, s in plan],
+                                           controller, spec.robot, spec.task, progress,
+                                           approach=approach)
+        dataset.save(path)
+        parts.append(dataset)
+    return parts[0] if len(parts) == 1 else merge(parts)
 
 
 def stored_dataset(database: Database, object_store: ObjectStore, robot: str, task: str,

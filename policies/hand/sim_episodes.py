@@ -46,8 +46,10 @@ def _arrays(steps: TrialSteps, keep: list[int]) -> tuple[np.ndarray, np.ndarray]
 def force_controller_dataset(object_ids: Sequence[str], seeds: Sequence[int],
                              config: ForceControllerConfig | None = None,
                              robot: str = "xarm7_ability", task: str = "pick_place",
-                             progress: Progress | None = None) -> HandDataset:
-    """One trial per (object, seed) pair, zipped; the successful ones as sequences."""
+                             progress: Progress | None = None,
+                             approach: str = "scripted") -> HandDataset:
+    """One trial per (object, seed) pair, zipped, the hand brought by `approach`; the
+    successful ones as sequences."""
     from sim.workcell import Workcell
 
     if len(object_ids) != len(seeds):
@@ -56,16 +58,18 @@ def force_controller_dataset(object_ids: Sequence[str], seeds: Sequence[int],
     sequences: list[HandSequence] = []
     with Workcell(task, robot) as workcell:
         for n, (object_id, seed) in enumerate(zip(object_ids, seeds, strict=True), start=1):
-            result = run_trial(workcell, controller, seed, object_id, record=True)
+            result = run_trial(workcell, controller, seed, object_id, record=True,
+                               approach=approach)
             if result.held_at_end:
                 sequences.append(sequence_from_trial(
-                    result, "force-controller", f"sim-{object_id}-{seed}"))
+                    result, "force-controller", f"sim-{approach}-{object_id}-{seed}"))
             if progress is not None and (n % 10 == 0 or n == len(seeds)):
-                progress(f"[hand] force-controller trials {n}/{len(seeds)}: "
+                progress(f"[hand] force-controller trials ({approach}) {n}/{len(seeds)}: "
                          f"{len(sequences)} kept the object")
     if not sequences:
-        raise DatasetError(f"none of {len(seeds)} force-controller trials kept its object")
+        raise DatasetError(f"none of {len(seeds)} force-controller trials ({approach}) kept "
+                           f"its object")
     return HandDataset(sequences, {
         "source": "force-controller", "controller": controller.version, "task": task,
-        "robot": robot, "trials": len(seeds), "kept": len(sequences),
+        "robot": robot, "approach": approach, "trials": len(seeds), "kept": len(sequences),
         "objects": sorted(set(object_ids)), "seeds": [int(s) for s in seeds]})

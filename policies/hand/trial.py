@@ -4,9 +4,10 @@ arm lifts, holds still and then shakes; did the object stay in the hand?
 The arm's script is `sim.scripted.hand_trial`; this module wires a `HandPolicy` to it, step by
 step, exactly as a copilot session wires the operator's arm to the policy's hand: the policy
 senses the hand (`sim.hand_sensing`) after every step and returns the hand targets for the next.
-`sensing_filter` changes what the policy senses (the test's no-force condition zeroes the
-fingertip forces); `record` keeps every step, which the data generator turns into training
-sequences.
+`approach` is where the arm brings the hand (`sim.scripted.hand_trial.APPROACHES`: the
+scripted grasp pose, or the top cage grip operators use); `sensing_filter` changes what the
+policy senses (the test's no-force condition zeroes the fingertip forces); `record` keeps every
+step, which the data generator turns into training sequences.
 """
 
 from __future__ import annotations
@@ -63,10 +64,13 @@ class TrialResult:
 
 def run_trial(workcell: Workcell, policy: HandPolicy, seed: int, object_id: str, *,
               timing: TrialTiming | None = None, shake: Shake | None = None,
-              sensing_filter: SensingFilter | None = None, record: bool = False) -> TrialResult:
-    """One trial of `policy` on `object_id` (the scene and the shake drawn from `seed`)."""
+              sensing_filter: SensingFilter | None = None, record: bool = False,
+              approach: str = "scripted") -> TrialResult:
+    """One trial of `policy` on `object_id` (the scene, the shake and a cage grip's jitter drawn
+    from `seed`), the hand brought to the object by `approach` (`APPROACHES`)."""
     obs = workcell.reset(seed, {"object_id": object_id})
-    script = HandTrialScript(workcell, timing or TrialTiming(), shake or Shake(), seed)
+    script = HandTrialScript(workcell, timing or TrialTiming(), shake or Shake(), seed,
+                             approach=approach)
     sensor = HandSensor(workcell.env, workcell.robot)
     command = script.act(obs)
     policy.reset(command.preshape)

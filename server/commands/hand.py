@@ -131,6 +131,7 @@ def add_tactile_parser(which: argparse._SubParsersAction,
                        progress: Callable[[argparse.Namespace], Progress]) -> None:
     """Add `tandem eval hand-tactile` under `which` (the `tandem eval` subcommands)."""
     from policies.hand.conditions import CONDITIONS, DEFAULT_CONDITIONS
+    from sim.scripted.hand_trial import APPROACHES
 
     ta = which.add_parser(
         "hand-tactile", help="DexGrasp Copilot Table II: grasp, hold 3 s, hold 10 s shaken "
@@ -147,6 +148,11 @@ def add_tactile_parser(which: argparse._SubParsersAction,
     ta.add_argument("--checkpoint", help="hand policy (default: policies/checkpoints/hand.pt)")
     ta.add_argument("--c", type=float, default=None, help="force controller c (rad)")
     ta.add_argument("--k", type=float, default=None, help="force controller k (1/N)")
+    ta.add_argument("--thumb", type=float, default=None,
+                    help="force controller: the thumb's increment as a share of the fingers'")
+    ta.add_argument("--approach", default="scripted", choices=APPROACHES,
+                    help="where the arm brings the hand: the scripted grasp pose (the test's), "
+                         "or the top cage grip copilot operators use")
     ta.add_argument("--robot", default="xarm7_ability")
     ta.add_argument("--json", action="store_true")
     ta.set_defaults(func=lambda args: _hand_tactile(args, progress(args)))
@@ -157,30 +163,35 @@ def _hand_tactile(args: argparse.Namespace, progress: Progress) -> int:
 
     from policies.errors import PolicyError
     from policies.hand.evaluation import run_tactile_test, tactile_plan
-    from policies.hand.force_controller import ForceControllerConfig
+    from policies.hand.pipeline import SIM_CONTROLLERS
     from policies.runtime import limit_torch_threads
     from server.evaluation.tactile import tactile_rows, tactile_text
     from sim.errors import SimError
 
     limit_torch_threads(1)
     started = time.perf_counter()
-    controller = ForceControllerConfig()
+    controller = SIM_CONTROLLERS[args.approach]  # the constants for where the hand comes
     if args.c is not None:
         controller = replace(controller, c=args.c)
     if args.k is not None:
         controller = replace(controller, k=args.k)
+    if args.thumb is not None:
+        controller = replace(controller, thumb_scale=args.thumb)
     try:
         plan = tactile_plan(args.split, args.trials, args.seed)
         results = run_tactile_test(plan, [c for c in args.conditions.split(",") if c],
-                                   controller, args.checkpoint, args.robot, progress=progress)
+                                   controller, args.checkpoint, args.robot, progress=progress,
+                                   approach=args.approach)
     except (PolicyError, SimError) as exc:
         print(f"tandem eval hand-tactile: {exc}", file=sys.stderr)
         return 1
     rows = tactile_rows(results)
     objects = sorted({o for o, _ in plan})
-    note = (f"{args.split} objects x{len(objects)}, seeds {args.seed}-{args.seed + len(plan) - 1}")
+    note = (f"{args.split} objects x{len(objects)}, seeds {args.seed}-{args.seed + len(plan) - 1}"
+            f", {args.approach} approach")
     if args.json:
         print(json.dumps({"plan": {"split": args.split, "objects": objects,
+                                   "approach": args.approach,
                                    "seeds": [args.seed, args.seed + len(plan) - 1]},
                           "rows": rows, "trials": [r.as_dict() for r in results],
                           "seconds": round(time.perf_counter() - started, 1)}, indent=2))

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from policies.hand.force_controller import ForceControllerConfig
-from policies.hand.pipeline import SimDataSpec
+from policies.hand.pipeline import SIM_CONTROLLERS, SimDataSpec
 from server.cli import main as tandem
 from tests.policies.hand.tiny_data import tiny_dataset
 
@@ -19,7 +18,8 @@ def test_train_hand_trains_on_the_hybrid_dataset_and_registers_it(tmp_path: Path
 
     # The generated half, as a cache of 6 trials: no simulation in this test.
     monkeypatch.setattr(pipeline, "TANDEM_DATA_DIR", tmp_path)
-    tiny_dataset(12).save(SimDataSpec(trials=6).cache_path(ForceControllerConfig()))
+    for approach, constants in SIM_CONTROLLERS.items():  # one cache per approach
+        tiny_dataset(12).save(SimDataSpec(trials=6).cache_path(constants, approach))
     urls = ["--database-url", f"sqlite:///{tmp_path / 'tandem.db'}",
             "--object-store-url", str(tmp_path / "store")]
     out = tmp_path / "hand.pt"
@@ -31,6 +31,9 @@ def test_train_hand_trains_on_the_hybrid_dataset_and_registers_it(tmp_path: Path
     assert summary["path"] == str(out) and out.is_file()
     assert summary["registered"]["label"] == "hand@1"
     assert set(summary["data"]) == {"force-controller", "operator"}  # the tiny set has both
+    # Both approaches' caches were read: twice the tiny set's generated sequences.
+    assert summary["data"]["force-controller"]["sequences"] == 2 * sum(
+        s.source == "force-controller" for s in tiny_dataset(12).sequences)
     assert "held_out_rms" in summary["training"]
     # The storage held no teleop episodes: said so, and trained on the rest.
     assert "no teleop recordings" in captured.err
