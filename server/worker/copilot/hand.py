@@ -7,10 +7,12 @@
 - `released(closure)`: the operator's release gesture while the policy grips;
 - `step()`: the hand policy's command for the next control step, from the hand as it is now.
 
-The open posture is the scripted grasp's preshape for the episode's object
-(`sim.scripted.grasps.ability_grasp`: thumb opposed, fingers slightly flexed; thumb flexed
-under the palm for a low object): the posture the shipped hand policy's training grasps
-closed from (`policies.hand.trial`), so the operator approaches with a hand that can close.
+The open posture is the top cage grip's (`sim.scripted.grasps.ability_cage_preshape`: thumb
+opposed like a post, fingers straight), the grip operators come down onto an object with when
+they teleoperate. The object-specific preshape of the scripted grasps (fingers part-flexed, the
+thumb flexed under the palm for a low object) strikes the object's top when the operator comes
+down from above, and from their grip it closed on 7 of 21 train objects against 15 for this
+one (docs/benchmarks.md, "Copilot vs teleop").
 
 A step whose sensing is unusable (non-finite or absurd contact forces: a simulator glitch)
 holds the last command; `last.reason` says why, and the step's record carries it.
@@ -26,8 +28,7 @@ from server.worker.assist.gestures import ReleaseDetector
 from server.worker.copilot.loading import LoadedHandPolicy
 from server.worker.copilot.proximity import HandProximity, ObjectSurface
 from sim.hand_sensing import HandSensor
-from sim.scripted.grasps import ability_grasp
-from sim.scripted.motion import pose7_to_matrix
+from sim.scripted.grasps import ability_cage_preshape
 
 if TYPE_CHECKING:
     from policies.hand.interface import HandCommand, HandPhase
@@ -48,11 +49,9 @@ class CopilotHand:
 
     def begin_episode(self, workcell: Workcell, obs: Observation) -> None:
         self._sensor = HandSensor(workcell.env, workcell.robot)
-        spec = workcell.env.target_spec
-        pose = pose7_to_matrix(obs.objects[obs.target_object])
-        self.open_posture = ability_grasp(spec, pose).preshape
+        self.open_posture = ability_cage_preshape()
         self.policy.reset(self.open_posture)
-        self.proximity.begin(ObjectSurface.of(spec))
+        self.proximity.begin(ObjectSurface.of(workcell.env.target_spec))
         self.release_detector.reset()
         self.last = None
 

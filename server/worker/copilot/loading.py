@@ -3,8 +3,9 @@
 The learned hand policy (`policies.hand.learned`) by default, from the checkpoint the server
 resolved (`server.policies.PolicyResolver`: the promoted ``hand`` version, else the
 shipped ``policies/checkpoints/hand.pt``) with the ``kind@version`` label its steps record; or
-the parametric force controller (`policies.hand.force_controller`, eq. 1, its documented
-constants), which needs no checkpoint and records its constants as its version.
+the parametric force controller (`policies.hand.force_controller`, eq. 1, with the constants
+for the copilot's open posture, `CAGE_GRIP`), which needs no checkpoint and records its
+constants as its version.
 
 Whatever goes wrong is a `PolicyUnavailable` whose message names the file and how to make it (a
 missing file, or a checkpoint trained for another robot: `policies.hand.checkpoint`), or says
@@ -57,7 +58,7 @@ def load_hand_policy(mode: str, robot: str, policy: str = LEARNED, *,
     """The hand policy `policy` of a `mode` session on `robot`; `checkpoint` (learned only):
     its file (None: the shipped one). Raises `PolicyUnavailable`, never a bare policy error."""
     from policies.errors import CheckpointError
-    from policies.hand.force_controller import ForceController
+    from policies.hand.force_controller import CAGE_GRIP, ForceController
     from sim.errors import SimError
     from sim.robots.fingertips import fingertips
 
@@ -67,7 +68,7 @@ def load_hand_policy(mode: str, robot: str, policy: str = LEARNED, *,
     try:
         fingertips(robot)  # first: no checkpoint can make a gripper a dexterous hand
         if policy == FORCE_CONTROLLER:
-            controller = ForceController(robot)
+            controller = ForceController(robot, CAGE_GRIP)
             return LoadedHandPolicy(controller, controller.version)
         from policies.hand.learned import LearnedHandPolicy
 

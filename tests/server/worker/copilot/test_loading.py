@@ -33,7 +33,8 @@ def test_the_learned_policy_is_the_default_and_records_its_label(tmp_path: Path)
 def test_a_session_may_choose_the_force_controller() -> None:
     loaded = load_hand_policy("copilot", "xarm7_ability", "force-controller")
     assert isinstance(loaded.policy, ForceController)
-    assert loaded.version == "force-controller(c=0.1,k=0.02,thumb=0.3)"
+    # With the constants for the copilot's open posture (the cage grip), not the scripted pose's.
+    assert loaded.version == "force-controller(c=0.1,k=0.05,thumb=1)"
 
 
 def test_a_missing_checkpoint_names_the_file_and_the_command(tmp_path: Path) -> None:

@@ -1,6 +1,7 @@
 """SessionRuntime in ``copilot`` with the real simulator and the shipped hand policy, driven by
-operator samples: the operator's controller carries the palm along the hand trials' approach
-(`tests.server.worker.pose_operator`); the hand closes once it is at the object, grasps, holds
+operator samples: the operator's controller carries the palm down onto the object in the top
+cage grip copilot operators use (`sim.scripted.grasps.ability_cage_grasp`, along
+`tests.server.worker.pose_operator`'s approach); the hand closes once it is at the object, grasps, holds
 while the arm lifts, and opens on the operator's release (trigger click, or ``hand_back``)."""
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from server.worker.runtime import SessionRuntime
 from server.worker.teleop import TeleopMapper
 from sim.contact_forces import FingertipForces
 from sim.hand_sensing import HandSensing
-from sim.scripted.grasps import Grasp, ability_grasp
+from sim.scripted.grasps import Grasp, ability_cage_grasp
 from sim.scripted.hand_trial import object_in_hand
 from sim.scripted.motion import pose7_to_matrix
 from sim.workcell import Workcell
@@ -32,8 +33,8 @@ from storage.recording import read_episode, read_events
 from tests.server.worker.pose_operator import PoseOperator, approach, lifted, segment
 from tests.server.worker.session_io import Collector, Operator
 
-CYLINDER = 5  # pick_place seed 5: a cylinder, side grasp
-LOW_SPHERE = 9  # seed 9: a low sphere, top grasp
+CYLINDER = 5  # pick_place seed 5: a cylinder
+LOW_SPHERE = 7  # seed 7: a low sphere
 
 
 class Copilot:
@@ -55,8 +56,8 @@ class Copilot:
         obs = self.runtime.scene.obs
         self.operator = Operator()
         self.hand_operator = PoseOperator(self.operator, pose7_to_matrix(obs.ee_pose))
-        self.grasp: Grasp = ability_grasp(workcell.env.target_spec,
-                                          pose7_to_matrix(obs.objects[obs.target_object]))
+        self.grasp: Grasp = ability_cage_grasp(workcell.env.target_spec,
+                                               pose7_to_matrix(obs.objects[obs.target_object]))
         self.palm = pose7_to_matrix(obs.ee_pose)
 
     @property
@@ -105,7 +106,7 @@ def test_the_hand_closes_at_the_object_grips_while_carried_and_opens_on_a_trigge
     # At the object, not on the way: within the last approach segment (25 steps, settle in).
     assert closed_at is not None and closed_at >= len(path) - 25
     assert session.signals()[-1] == (Signal.HAND_AT_OBJECT, ControlState.HAND_POLICY)
-    session.stay(30)
+    session.stay(40)  # at most `max_closing_steps` closing
     assert session.mode.hand.phase is HandPhase.HOLDING
     for palm in segment(session.grasp.ee_pose, lifted(session.grasp.ee_pose), 25, settle=10):
         session.move(palm)  # the operator carries; the hand policy keeps gripping

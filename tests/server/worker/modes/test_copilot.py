@@ -22,6 +22,7 @@ from server.worker.scene import Scene
 from server.worker.teleop import TeleopMapper
 from sim.contact_forces import MAX_PLAUSIBLE_FORCE_N, FingertipForces
 from sim.hand_sensing import HandSensing
+from sim.scripted.grasps import ability_cage_preshape
 from sim.workcell import Workcell
 from tests.server.worker.session_io import Operator
 
@@ -78,8 +79,10 @@ def test_the_operators_fingers_never_move_the_hand(pick_place: Workcell) -> None
     squeeze = Operator().controller(STILL, trigger=1.0)
     proposal = mode.propose(StepInput(squeeze, Signal.INPUT_FRESH), control)
     assert proposal.applied is squeeze  # the human drives the arm ...
-    assert mode.hand.open_posture is not None
-    np.testing.assert_array_equal(proposal.hand, mode.hand.open_posture)  # ... not the hand
+    # ... not the hand, which waits at the cage grip's open posture (thumb opposed, fingers
+    # straight), the grip operators come down onto an object with
+    np.testing.assert_array_equal(mode.hand.open_posture, ability_cage_preshape())
+    np.testing.assert_array_equal(proposal.hand, mode.hand.open_posture)
     assert not np.allclose(proposal.hand, mode.mapper.trigger.hand_q(1.0))
     assert mode.hand.phase is HandPhase.OPEN and control.state == ControlState.HUMAN
 
