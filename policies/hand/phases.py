@@ -4,9 +4,16 @@ A policy only decides the finger targets while it grips (closing and holding); t
 owns the rest, so that the force controller and the learned policy behave the same around it:
 
 - open: the open posture `reset` was given, until `grasp()`;
-- closing: from the trigger until the closing joints have settled (slower than
-  `settle_speed` for `settle_steps` steps in a row), or `max_closing_steps` have passed: an
-  object that keeps a finger moving must not keep the phase at closing forever;
+- closing: from the trigger until the grip is set, or `max_closing_steps` have passed (an
+  object that keeps a finger moving must not keep the phase at closing forever). The grip is
+  set when, over the last `settle_steps` steps, the thumb and at least one finger have touched
+  the object (a fingertip force above `contact_force_n`) and stayed still (moved less than
+  `settle_speed` on average), or when every closing joint has stayed still. Stillness is judged
+  on the angles over the window, not on the velocity of a step: a fingertip pressed on an
+  object chatters at +-1 rad/s while its angle stays within a hundredth of a radian, and the
+  fingers that miss the object keep curling towards the palm; on the cage grip the old rule
+  (every joint's velocity under `settle_speed`) never fired, so every grasp sat at closing for
+  the full 2 s;
 - holding: the policy keeps gripping (a force-adaptive grip keeps adapting);
 - releasing: the open posture for `release_steps`, then open.
 
@@ -18,6 +25,7 @@ it, so a recurrent policy's state never sees the glitch.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,16 +39,19 @@ from sim.robots.specs import RobotSpec, get_robot_spec
 
 @dataclass(frozen=True)
 class PhaseConfig:
-    """When closing turns into holding, and how long releasing lasts (control steps, 20 Hz)."""
+    """When closing turns into holding, and how long releasing lasts (control steps)."""
 
-    settle_speed: float = 0.2  # rad/s
-    settle_steps: int = 4
+    settle_speed: float = 0.2  # rad/s, the mean over the window
+    settle_steps: int = 4  # the window
+    contact_force_n: float = 1.0  # a fingertip touches above this (its peak over the window)
     max_closing_steps: int = 40  # 2 s
     release_steps: int = 10
+    control_dt: float = 0.05  # s per step (20 Hz)
 
     def __post_init__(self) -> None:
         if not (self.settle_speed > 0 and self.settle_steps >= 1 and self.max_closing_steps >= 1
-                and self.release_steps >= 1):
+                and self.release_steps >= 1 and self.contact_force_n > 0
+                and self.control_dt > 0):
             raise PolicyConfigError(f"phase settings out of range: {self}")
 
 
@@ -58,8 +69,10 @@ class PhasedHandPolicy(ABC):
         self._last = self._open.copy()
         self._phase = HandPhase.OPEN
         self._steps_in_phase = 0
-        self._settled_steps = 0
+        self._window: deque[tuple[np.ndarray, np.ndarray]] = deque(
+            maxlen=phases.settle_steps + 1)  # (closing angles, tip forces) of the latest steps
         self._gripping = False  # _start_grip has run for this grasp
+        self._thumb = self.hand.fingers.index("thumb") if "thumb" in self.hand.fingers else None
 
     @property
     def phase(self) -> HandPhase:
@@ -111,17 +124,30 @@ class PhasedHandPolicy(ABC):
                            grip_force=float(sensing.tip_forces.sum()))
 
     def _track_settling(self, sensing: HandSensing) -> None:
-        slow = np.all(np.abs(sensing.qd[self._closing]) < self.phases.settle_speed)
-        self._settled_steps = self._settled_steps + 1 if slow else 0
+        self._window.append((sensing.q[self._closing].copy(), sensing.tip_forces.copy()))
         if self._phase is HandPhase.CLOSING and (
-                self._settled_steps >= self.phases.settle_steps
-                or self._steps_in_phase >= self.phases.max_closing_steps):
+                self._grip_set() or self._steps_in_phase >= self.phases.max_closing_steps):
             self._enter(HandPhase.HOLDING)
+
+    def _grip_set(self) -> bool:
+        """Whether the grip has set over the window (see the module docstring)."""
+        if len(self._window) < (self._window.maxlen or 0):
+            return False
+        first, last = self._window[0][0], self._window[-1][0]
+        phases = self.phases
+        still = np.abs(last - first) < phases.settle_speed * phases.settle_steps * phases.control_dt
+        if still.all():
+            return True
+        peak = np.max([forces for _, forces in self._window], axis=0)
+        holding = still & (peak > phases.contact_force_n)  # per finger (closing joint)
+        if self._thumb is None or not holding[self._thumb]:
+            return False
+        return int(holding.sum()) >= 2  # the thumb and a finger
 
     def _enter(self, phase: HandPhase) -> None:
         self._phase = phase
         self._steps_in_phase = 0
-        self._settled_steps = 0
+        self._window.clear()
 
     def _reset_policy(self) -> None:  # noqa: B027 (optional hook: policies without state skip it)
         """Forget any per-episode state (a recurrent policy's memory)."""

@@ -67,8 +67,44 @@ def test_a_finger_that_never_settles_still_turns_to_holding() -> None:
     ctl = ForceController(config=ForceControllerConfig(phases=PhaseConfig(max_closing_steps=5)))
     ctl.reset(OPEN)
     ctl.grasp()
-    phases = [ctl.step(reading(OPEN, qd=np.ones(6))).phase for _ in range(6)]
+    curling = [OPEN + np.r_[0.0, 0.05 * i, 0.0, 0.0, 0.0, 0.0] for i in range(6)]
+    phases = [ctl.step(reading(q, np.full(5, 10.0))).phase for q in curling]
     assert phases[3] is HandPhase.CLOSING and phases[4] is HandPhase.HOLDING
+
+
+def _closing_steps(readings: list) -> int | None:
+    """Steps from the trigger until HOLDING (None: not within `readings`)."""
+    ctl = ForceController(config=ForceControllerConfig(phases=PhaseConfig(settle_steps=4)))
+    ctl.reset(OPEN)
+    ctl.grasp()
+    for n, sensing in enumerate(readings, start=1):
+        if ctl.step(sensing).phase is HandPhase.HOLDING:
+            return n
+    return None
+
+
+def test_fingertips_chattering_on_the_object_have_set_their_grip() -> None:
+    # Pressed on an object, a fingertip's velocity jumps +-1 rad/s from step to step while its
+    # angle stays within a hundredth of a radian: the grip has set.
+    rng = np.random.default_rng(0)
+    chatter = [reading(OPEN + rng.uniform(-0.005, 0.005, 6), np.full(5, 20.0),
+                       qd=rng.choice([-1.0, 1.0], 6)) for _ in range(10)]
+    assert _closing_steps(chatter) == 5  # the first full window
+
+
+def test_the_thumb_and_a_finger_on_the_object_set_the_grip_while_the_others_curl() -> None:
+    def step(i: int, touching: tuple[int, ...]) -> object:
+        q = OPEN.copy()
+        q[[1, 2, 3, 4]] += 0.06 * i  # every finger curls ...
+        forces = np.zeros(5)
+        for finger in touching:  # ... but those on the object stop there
+            q[CLOSING[finger]] = OPEN[CLOSING[finger]] + 0.2
+            forces[finger] = 15.0
+        return reading(q, forces)
+
+    assert _closing_steps([step(i, (0, 2)) for i in range(10)]) == 5  # thumb and middle
+    # Fingers on the object without the thumb: nothing opposes them yet.
+    assert _closing_steps([step(i, (1, 2, 3)) for i in range(10)]) is None
 
 
 def test_unusable_sensing_holds_the_last_command_and_says_why() -> None:
