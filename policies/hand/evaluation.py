@@ -35,6 +35,7 @@ from policies.hand.conditions import CONDITIONS, DEFAULT_CONDITIONS
 from policies.hand.force_controller import ForceController, ForceControllerConfig
 from policies.hand.interface import HandPolicy
 from policies.hand.trial import SensingFilter, TrialResult, run_trial, without_forces
+from sim.scripted.hand_trial import GraspSource
 
 Progress = Callable[[str], None]
 
@@ -101,7 +102,7 @@ def run_tactile_test(plan: Sequence[tuple[str, int]],
                      checkpoint: str | os.PathLike[str] | None = None,
                      robot: str = "xarm7_ability", task: str = "pick_place",
                      progress: Progress | None = None,
-                     approach: str = "scripted") -> list[ConditionResult]:
+                     approach: str | GraspSource = "scripted") -> list[ConditionResult]:
     """Every condition over the same `plan`, in one workcell, the hand brought to each object
     by `approach` (the test's own: the scripted grasp pose)."""
     from sim.workcell import Workcell

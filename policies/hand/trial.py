@@ -21,7 +21,13 @@ from policies.hand.interface import HandPhase, HandPolicy
 from sim.contact_forces import FingertipForces
 from sim.errors import NonFiniteStateError
 from sim.hand_sensing import HandSensing, HandSensor
-from sim.scripted.hand_trial import HandTrialScript, Shake, TrialTiming, object_in_hand
+from sim.scripted.hand_trial import (
+    GraspSource,
+    HandTrialScript,
+    Shake,
+    TrialTiming,
+    object_in_hand,
+)
 from sim.workcell import Workcell
 
 SensingFilter = Callable[[HandSensing], HandSensing]
@@ -65,9 +71,10 @@ class TrialResult:
 def run_trial(workcell: Workcell, policy: HandPolicy, seed: int, object_id: str, *,
               timing: TrialTiming | None = None, shake: Shake | None = None,
               sensing_filter: SensingFilter | None = None, record: bool = False,
-              approach: str = "scripted") -> TrialResult:
+              approach: str | GraspSource = "scripted") -> TrialResult:
     """One trial of `policy` on `object_id` (the scene, the shake and a cage grip's jitter drawn
-    from `seed`), the hand brought to the object by `approach` (`APPROACHES`)."""
+    from `seed`), the hand brought to the object by `approach` (a name in `APPROACHES`, or a
+    `GraspSource`)."""
     obs = workcell.reset(seed, {"object_id": object_id})
     script = HandTrialScript(workcell, timing or TrialTiming(), shake or Shake(), seed,
                              approach=approach)

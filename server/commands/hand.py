@@ -131,6 +131,7 @@ def add_tactile_parser(which: argparse._SubParsersAction,
                        progress: Callable[[argparse.Namespace], Progress]) -> None:
     """Add `tandem eval hand-tactile` under `which` (the `tandem eval` subcommands)."""
     from policies.hand.conditions import CONDITIONS, DEFAULT_CONDITIONS
+    from server.evaluation.operator_grip import OPERATOR
     from sim.scripted.hand_trial import APPROACHES
 
     ta = which.add_parser(
@@ -150,9 +151,9 @@ def add_tactile_parser(which: argparse._SubParsersAction,
     ta.add_argument("--k", type=float, default=None, help="force controller k (1/N)")
     ta.add_argument("--thumb", type=float, default=None,
                     help="force controller: the thumb's increment as a share of the fingers'")
-    ta.add_argument("--approach", default="scripted", choices=APPROACHES,
+    ta.add_argument("--approach", default="scripted", choices=(*APPROACHES, OPERATOR),
                     help="where the arm brings the hand: the scripted grasp pose (the test's), "
-                         "or the top cage grip copilot operators use")
+                         "the top cage grip (jittered), or the simulated operator's own aim")
     ta.add_argument("--robot", default="xarm7_ability")
     ta.add_argument("--json", action="store_true")
     ta.set_defaults(func=lambda args: _hand_tactile(args, progress(args)))
@@ -163,14 +164,17 @@ def _hand_tactile(args: argparse.Namespace, progress: Progress) -> int:
 
     from policies.errors import PolicyError
     from policies.hand.evaluation import run_tactile_test, tactile_plan
+    from policies.hand.force_controller import CAGE_GRIP
     from policies.hand.pipeline import SIM_CONTROLLERS
     from policies.runtime import limit_torch_threads
+    from server.evaluation.operator_grip import OPERATOR, operator_grip
     from server.evaluation.tactile import tactile_rows, tactile_text
     from sim.errors import SimError
 
     limit_torch_threads(1)
     started = time.perf_counter()
-    controller = SIM_CONTROLLERS[args.approach]  # the constants for where the hand comes
+    # The constants for where the hand comes (the operator's grip opens as the cage's).
+    controller = SIM_CONTROLLERS.get(args.approach, CAGE_GRIP)
     if args.c is not None:
         controller = replace(controller, c=args.c)
     if args.k is not None:
@@ -179,9 +183,10 @@ def _hand_tactile(args: argparse.Namespace, progress: Progress) -> int:
         controller = replace(controller, thumb_scale=args.thumb)
     try:
         plan = tactile_plan(args.split, args.trials, args.seed)
+        approach = operator_grip(args.robot) if args.approach == OPERATOR else args.approach
         results = run_tactile_test(plan, [c for c in args.conditions.split(",") if c],
                                    controller, args.checkpoint, args.robot, progress=progress,
-                                   approach=args.approach)
+                                   approach=approach)
     except (PolicyError, SimError) as exc:
         print(f"tandem eval hand-tactile: {exc}", file=sys.stderr)
         return 1

@@ -17,20 +17,36 @@ where `ArmCommand.preshape` is the posture the open hand approaches with.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from sim.errors import SimError
+from sim.objects.spec import ObjectSpec
 from sim.scripted.grasps import Grasp, ability_cage_grasp, ability_grasp
 from sim.scripted.motion import interpolate_pose, make_pose, pose7_to_matrix, smoothstep
 from sim.workcell import Observation, Workcell
 
 TRIAL_PHASES = ("rise", "above", "descend", "approach", "close", "lift", "hold", "shake", "done")
 """In order; the hand policy is triggered as "close" begins."""
-APPROACHES = ("scripted", "cage")
-"""Where the arm brings the hand: the scripted grasp pose, or the operators' top cage grip."""
+GraspSource = Callable[[ObjectSpec, np.ndarray, np.random.Generator], Grasp]
+"""Where the arm brings the hand for an object (its spec, its 4x4 pose in the base frame), the
+trial's own generator at hand for a jittered reach."""
+
+
+def _scripted(spec: ObjectSpec, pose: np.ndarray, rng: np.random.Generator) -> Grasp:
+    return ability_grasp(spec, pose)
+
+
+def _cage(spec: ObjectSpec, pose: np.ndarray, rng: np.random.Generator) -> Grasp:
+    return ability_cage_grasp(spec, pose, rng=rng)
+
+
+APPROACHES: dict[str, GraspSource] = {"scripted": _scripted, "cage": _cage}
+"""The named approaches: the scripted grasp pose, or the operators' top cage grip (jittered).
+A caller may pass its own `GraspSource` instead of a name."""
 
 
 @dataclass(frozen=True)
@@ -94,13 +110,18 @@ class HandTrialScript:
     shake: Shake = field(default_factory=Shake)
     seed: int = 0  # draws the shake's phases and rates
     lift_height: float = 0.15  # m
-    approach: str = "scripted"  # one of `APPROACHES`
+    approach: str | GraspSource = "scripted"  # a name in `APPROACHES`, or a source
 
     def __post_init__(self) -> None:
         from sim.teleop.ik import ArmIK
 
-        if self.approach not in APPROACHES:
-            raise SimError(f"unknown approach {self.approach!r}; one of {', '.join(APPROACHES)}")
+        if isinstance(self.approach, str):
+            if self.approach not in APPROACHES:
+                raise SimError(f"unknown approach {self.approach!r}; one of "
+                               f"{', '.join(APPROACHES)}")
+            self._source = APPROACHES[self.approach]
+        else:
+            self._source = self.approach
 
         self.ik = ArmIK.for_robot(self.workcell.robot)
         self.dt = 1.0 / self.workcell.control_hz
@@ -151,12 +172,8 @@ class HandTrialScript:
     def _begin(self, obs: Observation) -> None:
         spec = self.workcell.env.target_spec
         pose = pose7_to_matrix(obs.objects[obs.target_object])
-        if self.approach == "cage":
-            # Its own stream: the jitter of a seed's reach does not shift its shake.
-            self._grasp = ability_cage_grasp(spec, pose,
-                                             rng=np.random.default_rng([self.seed, 0xCA6E]))
-        else:
-            self._grasp = ability_grasp(spec, pose)
+        # Its own stream: the jitter of a seed's reach does not shift its shake.
+        self._grasp = self._source(spec, pose, np.random.default_rng([self.seed, 0xCA6E]))
         ee = pose7_to_matrix(obs.ee_pose)
         g = self._grasp.ee_pose
         self._start = ee

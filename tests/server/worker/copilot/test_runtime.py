@@ -1,8 +1,9 @@
 """SessionRuntime in ``copilot`` with the real simulator and the shipped hand policy, driven by
 operator samples: the operator's controller carries the palm down onto the object in the top
 cage grip copilot operators use (`sim.scripted.grasps.ability_cage_grasp`, along
-`tests.server.worker.pose_operator`'s approach); the hand closes once it is at the object, grasps, holds
-while the arm lifts, and opens on the operator's release (trigger click, or ``hand_back``)."""
+`tests.server.worker.pose_operator`'s approach); the hand closes once it is at the object,
+grasps, holds while the arm lifts, and opens on the operator's release (trigger click, or
+``hand_back``)."""
 
 from __future__ import annotations
 
