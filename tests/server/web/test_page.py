@@ -13,6 +13,7 @@ joints, mapped exactly like `protocol.hand_layouts.wrist_frame_hand`, with a lef
 from __future__ import annotations
 
 import io
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -57,6 +58,15 @@ def _open(browser, live_server: LiveServer, session: dict, *, fake_xr: bool = Fa
                            "&& window.tandem.session.state !== null))", timeout=READY_TIMEOUT_MS)
     assert page.evaluate("window.tandem.error") is None, page.evaluate("window.tandem.error")
     return page, errors
+
+
+def _wait_until(page, expression: str, timeout_s: float) -> None:
+    """Evaluate `expression` in the page every 0.1 s until it is true; fail after `timeout_s`."""
+    deadline = time.monotonic() + timeout_s
+    while not page.evaluate(expression):
+        if time.monotonic() > deadline:
+            raise AssertionError(f"not true after {timeout_s:g} s: {expression}")
+        time.sleep(0.1)
 
 
 def _canvas_png(page) -> Image.Image:
@@ -287,7 +297,10 @@ def test_the_rewind_button_goes_back_and_shows_a_refusal(browser, live_server, s
                                                          ) -> None:
     page, errors = _open(browser, live_server, session)
     try:
-        page.wait_for_function("window.tandem.session.state.step >= 30", timeout=MOVE_TIMEOUT_MS)
+        # Asked from here rather than by Playwright's in-page poller: that wait timed out in 4
+        # of 9 whole-module runs (never when the test ran alone), cause not found; this one
+        # says what it waited for.
+        _wait_until(page, "window.tandem.session.state.step >= 30", MOVE_TIMEOUT_MS / 1000)
         episode = page.evaluate("window.tandem.session.state.episode")
         page.fill("#rewind-seconds", "1")
         page.click("#rewind")
