@@ -297,9 +297,9 @@ def test_the_rewind_button_goes_back_and_shows_a_refusal(browser, live_server, s
                                                          ) -> None:
     page, errors = _open(browser, live_server, session)
     try:
-        # Asked from here rather than by Playwright's in-page poller: that wait timed out in 4
-        # of 9 whole-module runs (never when the test ran alone), cause not found; this one
-        # says what it waited for.
+        # Asked from here rather than by Playwright's in-page poller: that wait timed out in a
+        # CI run and in 4 whole-module runs in a row (never when the test ran alone), then
+        # passed 6 runs unchanged; cause not found. This one says what it waited for.
         _wait_until(page, "window.tandem.session.state.step >= 30", MOVE_TIMEOUT_MS / 1000)
         episode = page.evaluate("window.tandem.session.state.episode")
         page.fill("#rewind-seconds", "1")
