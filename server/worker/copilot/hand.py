@@ -1,6 +1,6 @@
 """`CopilotHand`: the hand a copilot session's hand policy drives, one call per concern.
 
-- `begin_episode(workcell, obs)`: a new sensor (a reset rebuilds the articulation), the
+- `begin_episode(workcell)`: a new sensor (a reset rebuilds the articulation), the
   episode's open posture, the proximity trigger on the episode's object;
 - `at_object(obs)`: the proximity rule (`server.worker.copilot.proximity`), every step;
 - `grasp()` / `release()`: the arbiter's hand-over actions (close, open);
@@ -11,8 +11,7 @@ The open posture is the top cage grip's (`sim.scripted.grasps.ability_cage_presh
 opposed like a post, fingers straight), the grip operators come down onto an object with when
 they teleoperate. The object-specific preshape of the scripted grasps (fingers part-flexed, the
 thumb flexed under the palm for a low object) strikes the object's top when the operator comes
-down from above, and from their grip it closed on 7 of 21 train objects against 15 for this
-one (docs/benchmarks.md, "Copilot vs teleop").
+down from above (docs/benchmarks.md, "Copilot vs teleop", what changed).
 
 A step whose sensing is unusable (non-finite or absurd contact forces: a simulator glitch)
 holds the last command; `last.reason` says why, and the step's record carries it.
@@ -47,7 +46,7 @@ class CopilotHand:
         self.last: HandCommand | None = None
         """The command of the latest `step` (None before the episode's first)."""
 
-    def begin_episode(self, workcell: Workcell, obs: Observation) -> None:
+    def begin_episode(self, workcell: Workcell) -> None:
         self._sensor = HandSensor(workcell.env, workcell.robot)
         self.open_posture = ability_cage_preshape()
         self.policy.reset(self.open_posture)

@@ -57,7 +57,7 @@ class CopilotMode(ControlMode):
     def begin_episode(self, camera: dict[str, list[float]]) -> None:
         super().begin_episode(camera)
         self.mapper.hold_hand()  # the operator's fingers never drive the hand (nor retarget)
-        self.hand.begin_episode(self.scene.workcell, self.scene.obs)
+        self.hand.begin_episode(self.scene.workcell)
 
     def intent_signal(self, intent: IntentKind) -> Signal | None:
         return _INTENT_SIGNALS.get(intent)
