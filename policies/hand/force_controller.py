@@ -63,9 +63,10 @@ flexed and the fingers straight (the top cage grip, a copilot session's open pos
 `sim.scripted.grasps.ability_cage_preshape`): there the thumb has as far to go as the fingers,
 so it closes as fast (thumb_scale 1), and the fingers ease off at a lower force (k = 0.05 /N,
 about 55 N at the drives' limit) so they cage the object instead of flicking it out of the
-open hand. Chosen from the operators' grip on train objects and seeds only (docs/benchmarks.md,
-"Copilot vs teleop": held after the lift 34/42 and 33/42 on seeds 1000-1041 and 1042-1083,
-against 28/42 and 23/42 with the defaults; thumb 0.6: 26, k 0.03: 31, k 0.08: 32)."""
+open hand. Chosen from the operators' grip on train objects and seeds only: from the simulated
+operator's aim (`tandem eval hand-tactile --approach operator --split train --seed 1000
+--trials 42`) it held 30 of 42 after the lift against the defaults' 25 (docs/benchmarks.md,
+"Copilot vs teleop"; the finer grid it was picked from is in docs/benchmarks-history.md)."""
 
 
 class ForceController(PhasedHandPolicy):
