@@ -95,7 +95,7 @@ class RetrainSettings(BaseModel):
     ``--dataset`` and the job's ``retrain_args``, prints ``progress <done>/<total> <text>``
     lines and, last, a JSON object naming the version it registered."""
     gate_seeds: Annotated[list[int], NoDecode] = Field(
-        default_factory=lambda: _seed_range("23000-23019"))
+        default_factory=lambda: _seed_range("23000-23049"))
     """Gate seeds (``A-B`` or ``a,b,c``): none of the demonstration (20000s), tuning (21000s)
     or report (22000s) seeds of `policies.task.constants`."""
     gate_margin: float = Field(0.0, ge=0, le=1)
