@@ -27,9 +27,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, TypeVar
 
+from protocol import ControlSource
 from server.arbiter import Signal
 from server.sessions.reconcile import reconcile_file, reconcile_session, recording_key
-from server.worker.events import ControlChanged, EpisodeStarted, RecordingClosed, SessionEvent
+from server.worker.events import (
+    ControlChanged,
+    EpisodeStarted,
+    PartSources,
+    PolicyVersions,
+    RecordingClosed,
+    SessionEvent,
+)
 from storage.db import (
     Database,
     append_control_segment,
@@ -39,6 +47,7 @@ from storage.db import (
     ensure_operator,
     finish_episode,
     mark_episode_interrupted,
+    registered_version,
 )
 from storage.db.quality import Flag, save_quality
 from storage.db.sessions import set_session_status
@@ -63,6 +72,21 @@ _DB_STATUS = {"starting": None, "ready": None, "running": "running", "paused": "
 # A worker's control event fields that the control segment itself stores ("previous" is the
 # segment before it; the part sources are the segment's own columns); the rest are details of
 # the change.
+POLICY_SOURCES = frozenset(s for s in ControlSource if s.value.startswith("policy:"))
+
+
+def _driving_version(tx: Session, source: ControlSource, parts: PartSources,
+                     policies: PolicyVersions | None) -> uuid.UUID | None:
+    """The registered version of the policy that drives a segment (the whole robot or a part
+    of it), so the index says which version drove each segment (a correction's is the segment
+    before it); None where no policy drives or the one that does is not a registered version
+    (a shipped checkpoint's label names no row)."""
+    if policies is None or not POLICY_SOURCES & {source, parts.arm, parts.hand}:
+        return None
+    row = registered_version(tx, policies.policy_version)
+    return None if row is None else row.id
+
+
 CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous", "sim_time", "arm_source",
                                  "hand_source"})
 
@@ -227,7 +251,9 @@ class DatabaseJournal:
                 append_control_segment(tx, row.id, source=control.source.value,
                                        trigger=control.trigger, start_step=0,
                                        start_sim_time=control.sim_time,
-                                       arm_source=parts.arm.value, hand_source=parts.hand.value)
+                                       arm_source=parts.arm.value, hand_source=parts.hand.value,
+                                       policy_version_id=_driving_version(
+                                           tx, control.source, parts, event.policies))
             if isinstance(event, ControlChanged):
                 if row is not None and row.running and event.signal != Signal.EPISODE_OVER:
                     # The rest of the change (arbiter state, versions, switch threshold) goes
@@ -238,7 +264,9 @@ class DatabaseJournal:
                                            trigger=event.trigger, start_step=event.step or 0,
                                            start_sim_time=event.sim_time, details=details,
                                            arm_source=parts.arm.value,
-                                           hand_source=parts.hand.value)
+                                           hand_source=parts.hand.value,
+                                           policy_version_id=_driving_version(
+                                               tx, event.source, parts, event.policies))
                 return
             if isinstance(event, RecordingClosed) and event.totals is not None:
                 path = Path(event.totals.path)

@@ -101,6 +101,7 @@ from storage.db.policies import (
     get_policy_version,
     list_policy_versions,
     register_policy_version,
+    registered_version,
 )
 from storage.db.quality import Flag, episode_flags, get_quality, save_quality
 from storage.db.release_models import (
@@ -272,6 +273,7 @@ __all__ = [
     "normalize_database_url",
     "register_device",
     "register_policy_version",
+    "registered_version",
     "require_current_schema",
     "resolve_database_url",
     "revoke_api_key",

@@ -76,6 +76,19 @@ def find_policy_version(tx: Transaction, kind: str, version: int) -> PolicyVersi
     return row
 
 
+def registered_version(tx: Transaction, label: str | None) -> PolicyVersion | None:
+    """The registered version a ``kind@N`` label names, or None: no label, another form (a
+    shipped checkpoint's ``kind@shipped+<digest>``, a file's own version) or no such row. What
+    a session reports it ran is any of these; only a registered one has a row to point at."""
+    if not label:
+        return None
+    kind, _, number = label.partition("@")
+    if not number.isdigit() or not kind:
+        return None
+    return tx.scalars(select(PolicyVersion).where(
+        PolicyVersion.kind == kind, PolicyVersion.version == int(number))).one_or_none()
+
+
 def get_latest_policy_version(tx: Transaction, kind: str) -> PolicyVersion | None:
     """The highest-numbered version of ``kind``, or ``None`` if none was trained yet."""
     query = (

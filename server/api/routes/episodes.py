@@ -10,6 +10,7 @@ journal wrote them to the database.
 from __future__ import annotations
 
 import asyncio
+import uuid
 from datetime import datetime
 from typing import Annotated, Any
 
@@ -103,6 +104,9 @@ class ControlSegmentOut(BaseModel):
     end_step: int | None
     start_sim_time: float | None
     end_sim_time: float | None
+    policy_version_id: uuid.UUID | None = Field(
+        None, description="The registered policy version that drove the segment (null: a "
+                          "person or hold drove it, or the policy was a shipped checkpoint).")
 
 
 class EpisodeDetail(IndexedEpisode):
@@ -237,7 +241,8 @@ async def get_indexed_episode(principal: AnyRole, episode_id: EpisodeId, databas
     out = [ControlSegmentOut(ordinal=s.ordinal, source=s.source, arm_source=s.arm_source,
                              hand_source=s.hand_source, trigger=s.trigger,
                              start_step=s.start_step, end_step=s.end_step,
-                             start_sim_time=s.start_sim_time, end_sim_time=s.end_sim_time)
+                             start_sim_time=s.start_sim_time, end_sim_time=s.end_sim_time,
+                             policy_version_id=s.policy_version_id)
            for s in segments]
     by_source: dict[ControlSource, int] = {}
     by_part: dict[BodyPart, dict[ControlSource, int]] = {part: {} for part in BodyPart}

@@ -43,3 +43,22 @@ def test_two_short_rounds_collect_retrain_promote_and_the_next_round_runs_it(tmp
     assert hashes[0] != hashes[1]  # round 2's version holds round 1's data and more
     assert rounds[2]["dataset"]["episodes"] > rounds[1]["dataset"]["episodes"]
     assert (out / "dagger.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The index links each policy-driven segment to the registered version that drove it: the
+    # shipped policy (round 1) has no row, a promoted version (round 2) has.
+    linked = _segment_versions(out / "server" / "tandem.db")
+    expected = {first["promoted"]["label"] for first in rounds[1:2]
+                if first["job"]["promoted"]}
+    assert linked == expected, (linked, expected)
+
+
+def _segment_versions(database_path: Path) -> set[str]:
+    """The labels of the versions the ``policy:task`` segments of the index point at."""
+    from sqlalchemy import select
+
+    from storage.db import Database, get_policy_version
+    from storage.db.models import ControlSegment
+
+    with Database.open(f"sqlite:///{database_path}") as database, database.read() as tx:
+        ids = set(tx.scalars(select(ControlSegment.policy_version_id).where(
+            ControlSegment.source == "policy:task")))
+        return {get_policy_version(tx, i).label for i in ids if i is not None}

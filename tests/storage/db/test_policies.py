@@ -9,6 +9,7 @@ from storage.db import (
     get_policy_version,
     list_policy_versions,
     register_policy_version,
+    registered_version,
 )
 from storage.errors import InvalidValueError, NotFoundError
 
@@ -72,3 +73,13 @@ def test_concurrent_registrations_get_distinct_numbers(database: Database) -> No
     with database.read() as tx:
         numbers = [v.version for v in list_policy_versions(tx, kind="task:stack")]
     assert numbers == list(range(1, 13))
+
+
+def test_a_label_names_its_registered_version_or_nothing(database: Database) -> None:
+    with database.transaction() as tx:
+        task = register_policy_version(tx, kind="task_pick_place", checkpoint_key="ckpt/t1.pt")
+        found = registered_version(tx, "task_pick_place@1")
+        assert found is not None and found.id == task.id
+        for label in ("task_pick_place@2", "task_pick_place@shipped+ba866b48", "grasp@1",
+                      "task_pick_place", "@1", "", None):
+            assert registered_version(tx, label) is None, label

@@ -17,6 +17,7 @@ from storage.db import (
     create_episode,
     create_session,
     finish_episode,
+    register_policy_version,
 )
 from tests.server.live_server import LiveServer, api_client
 
@@ -82,3 +83,21 @@ def test_the_schema_states_the_part_fields(api: httpx.Client) -> None:
     by_part = components["EpisodeDetail"]["properties"]["steps_by_part"]
     assert by_part["propertyNames"] == {"$ref": "#/components/schemas/BodyPart"}
     assert components["BodyPart"]["enum"] == list(BodyPart)
+
+
+def test_the_detail_names_the_version_that_drove_each_policy_segment(
+        api: httpx.Client, live_server: LiveServer) -> None:
+    with Database.open(f"sqlite:///{live_server.data_dir / 'tandem.db'}") as db, \
+            db.transaction() as tx:
+        version = register_policy_version(tx, kind="task_pick_place", checkpoint_key="k.pt")
+        session = create_session(tx, task="pick_place", robot="xarm7_ability", mode="autonomy")
+        episode = create_episode(tx, session.id)
+        append_control_segment(tx, episode.id, source="policy:task", trigger="manual",
+                               start_step=0, policy_version_id=version.id)
+        append_control_segment(tx, episode.id, source="human:correction",
+                               trigger="takeover:button", start_step=40)
+        finish_episode(tx, episode.id, status="succeeded", step_count=90)
+        version_id, episode_id = str(version.id), episode.id
+    detail = api.get(f"/api/v1/episodes/{episode_id}").json()
+    assert [(s["source"], s["policy_version_id"]) for s in detail["control_segments"]] == [
+        ("policy:task", version_id), ("human:correction", None)]
