@@ -20,7 +20,8 @@ the action, by ``control_source``), ``pre_intervention`` (the step lies in a tak
 pre-intervention window, from the recording's ``takeover`` events:
 `storage.recording.interventions`), ``policy_proposal`` (the policy's action; in `autonomy`
 on every step, the human's included: DAgger's label; NaN where there was none),
-``switch_prob`` and ``latency_ms``.
+``switch_prob``, ``policy_uncertainty`` (the task policy's ensemble disagreement in
+`autonomy`, what its detector thresholds; NaN elsewhere) and ``latency_ms``.
 ``timestamp`` is simulated time since the episode's first frame, so it follows ``fps`` exactly;
 ``wall_time`` is the real time. A gap in ``timestamp`` means the recorder dropped steps (it
 says so in its events).
@@ -212,6 +213,7 @@ def _features(plan: _Plan, first: EpisodeArrays, include_points: bool
         "intervention": _feature("bool", (1,)),
         "pre_intervention": _feature("bool", (1,)),
         "switch_prob": _feature("float32", (1,)),
+        "policy_uncertainty": _feature("float32", (1,)),
         "latency_ms": _feature("float32", (1,)),
         "wall_time": _feature("float64", (1,)),
         "episode_id": _feature("string", (1,)),
@@ -258,6 +260,7 @@ def _columns(episode: EpisodeArrays, plan: _Plan, features: dict[str, dict[str, 
         "intervention": episode.intervention,
         "pre_intervention": episode.pre_intervention,
         "switch_prob": episode.switch_prob,
+        "policy_uncertainty": episode.policy_uncertainty,
         "latency_ms": episode.latency_ms,
         "wall_time": (episode.wall_time_ns - episode.wall_time_ns[0]) / 1e9,
         "episode_id": [episode_id] * t,

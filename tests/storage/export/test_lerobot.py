@@ -145,3 +145,19 @@ def test_an_export_failing_midway_leaves_nothing_behind(
     result = export_lerobot(good, out / "empty", include_points=False)
     assert result.episodes == 3 and (out / "empty" / "meta" / "info.json").is_file()
     assert sorted(p.name for p in out.iterdir()) == ["empty"]  # no staging directory is left
+
+
+def test_the_task_policys_uncertainty_is_a_column(
+        tmp_path: Path, make_recording: Callable[..., Path], lerobot_dataset_class: type) -> None:
+    def uncertain(step: StepRecord) -> None:  # autonomy records one; a held step has none
+        step.policy_uncertainty = None if step.episode_step == 2 else 0.01 * (step.episode_step + 1)
+
+    recording = make_recording("u", 6, seed=3, edit=uncertain)
+    root = tmp_path / "dataset"
+    export_lerobot([recording], root, repo_id="tandem/u")
+    dataset = lerobot_dataset_class("tandem/u", root=root)
+    values = [dataset[i]["policy_uncertainty"].item() for i in range(6)]
+    assert np.isnan(values[2])
+    np.testing.assert_allclose([v for i, v in enumerate(values) if i != 2],
+                               [0.01, 0.02, 0.04, 0.05, 0.06], rtol=1e-6)
+    assert dataset.meta.stats["policy_uncertainty"]["max"].item() == pytest.approx(0.06)
