@@ -7,6 +7,7 @@ import argparse
 import json
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 Progress = Callable[[str], None]
 
@@ -53,13 +54,31 @@ def add_eval_dagger_parser(which: argparse._SubParsersAction,
     ev.add_argument("--plot", type=Path, default=None,
                     help="the PNG of success per round (default: --out/dagger.png)")
     ev.add_argument("--json", action="store_true", help="print the rounds as JSON")
+    ev.add_argument("--render", action="store_true",
+                    help="run nothing: print the table of --out's dagger.json and redraw its "
+                         "plot (a finished or interrupted run's figures)")
     ev.set_defaults(func=lambda args: _eval_dagger(args, progress(args)))
 
 
 def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
-    from server.evaluation.dagger import DaggerConfig, dagger_table, plot_rounds, run_dagger
+    from server.evaluation.dagger import (
+        DaggerConfig,
+        RoundResult,
+        dagger_table,
+        plot_rounds,
+        read_rounds,
+        run_dagger,
+    )
     from server.evaluation.errors import EvaluationError
 
+    results: list[RoundResult]
+    if args.render:
+        try:
+            results = read_rounds(args.out)
+        except EvaluationError as exc:
+            print(f"tandem eval dagger --render: {exc}")
+            return 2
+        return _report(args, results, plot_rounds, dagger_table)
     if args.rounds < 1 or args.episodes < 1:
         print("--rounds and --episodes must be at least 1")
         return 2
@@ -77,6 +96,11 @@ def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
         print(f"tandem eval dagger stopped: {exc} (what was measured is in "
               f"{args.out / 'dagger.json'})")
         return 1
+    return _report(args, results, plot_rounds, dagger_table)
+
+
+def _report(args: argparse.Namespace, results: list[Any], plot_rounds: Callable[..., Path],
+            dagger_table: Callable[..., str]) -> int:
     plot = plot_rounds(results, args.plot or args.out / "dagger.png")
     print(dagger_table(results))
     print(f"rounds: {len(results) - 1}; figures in {args.out / 'dagger.json'}; plot {plot}")

@@ -93,6 +93,12 @@ class PolicyScore:
         return {"label": self.label, "successes": self.successes, "episodes": self.episodes,
                 "success": wilson_interval(self.successes, self.episodes).as_dict()}
 
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> PolicyScore | None:
+        if data is None:
+            return None
+        return cls(str(data["label"]), int(data["successes"]), int(data["episodes"]))
+
 
 @dataclass
 class RoundResult:
@@ -111,6 +117,28 @@ class RoundResult:
                    for name, score in (("promoted", self.promoted),
                                        ("candidate", self.candidate),
                                        ("uniform", self.uniform))}}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RoundResult:
+        """A round as `as_dict` wrote it (``dagger.json``; per-seed outcomes are not kept)."""
+        return cls(int(data["round"]), dict(data.get("collected") or {}),
+                   dict(data.get("dataset") or {}), dict(data.get("job") or {}),
+                   PolicyScore.from_dict(data.get("promoted")),
+                   PolicyScore.from_dict(data.get("candidate")),
+                   PolicyScore.from_dict(data.get("uniform")))
+
+
+def read_rounds(out_dir: Path) -> list[RoundResult]:
+    """The rounds a run wrote to ``out_dir/dagger.json``."""
+    path = out_dir / "dagger.json"
+    try:
+        rows = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise EvaluationError(f"no {path}: run `tandem eval dagger --out {out_dir}` first") \
+            from None
+    except json.JSONDecodeError as exc:
+        raise EvaluationError(f"{path} is not JSON: {exc}") from None
+    return [RoundResult.from_dict(row) for row in rows]
 
 
 def score_checkpoint(path: Path, label: str, seeds: Sequence[int], max_steps: int,
@@ -355,30 +383,54 @@ def _write(out_dir: Path, results: Sequence[RoundResult]) -> None:
     (out_dir / "dagger.json").write_text(json.dumps([r.as_dict() for r in results], indent=1))
 
 
-def dagger_table(results: Sequence[RoundResult]) -> str:
-    """The per-round table (markdown)."""
-    lines = ["| round | policy | autonomous success [95 %] | uniform arm | human-step share | "
-             "interventions / episode | operator s / episode | dataset |",
-             "|---:|---|---:|---:|---:|---:|---:|---|"]
-    for r in results:
-        def pct(score: PolicyScore | None) -> str:
-            if score is None:
-                return "–"
-            interval = wilson_interval(score.successes, score.episodes)
-            return (f"{score.successes}/{score.episodes} = {100 * (interval.estimate or 0):.0f} % "
-                    f"[{100 * (interval.low or 0):.0f}, {100 * (interval.high or 0):.0f}]")
+def _pct(score: PolicyScore | None) -> str:
+    if score is None:
+        return "–"
+    interval = wilson_interval(score.successes, score.episodes)
+    return (f"{score.successes}/{score.episodes} = {100 * (interval.estimate or 0):.0f} % "
+            f"[{100 * (interval.low or 0):.0f}, {100 * (interval.high or 0):.0f}]")
 
-        collected = r.collected
-        share = collected.get("human_step_share")
-        interventions = (collected.get("interventions_per_episode") or {}).get("estimate")
-        operator_s = collected.get("operator_s_per_episode")
-        dataset = r.dataset.get("content_hash")
+
+def _gate(job: dict[str, Any]) -> str:
+    gate = job.get("gate") or {}
+    if not gate:
+        return "–"
+    new, old = gate["candidate"], gate["incumbent"]
+    verdict = "promoted" if job.get("promoted") else "refused"
+    return (f"{new['label']} {new['successes']}/{new['episodes']} vs {old['label']} "
+            f"{old['successes']}/{old['episodes']}: {verdict}")
+
+
+def _collected(collected: dict[str, Any]) -> str:
+    if not collected:
+        return "–"
+    share = collected.get("human_step_share")
+    interventions = (collected.get("interventions_per_episode") or {}).get("estimate")
+    operator_s = collected.get("operator_s_per_episode")
+    return " / ".join([
+        f"{collected.get('successes')}/{collected.get('episodes')}",
+        "–" if share is None else f"{100 * share:.1f} %",
+        "–" if interventions is None else f"{interventions:.2f}",
+        "–" if operator_s is None else f"{operator_s:.1f} s"])
+
+
+def dagger_table(results: Sequence[RoundResult]) -> str:
+    """The per-round table (markdown): the policy each round ends with and its autonomous
+    success, the job's candidate when the gate refused it, the uniform arm, the gate's paired
+    figures, the collection (corrector success, human-step share, interventions and operator
+    seconds per episode) and the dataset version."""
+    lines = ["| round | policy the round ends with | **autonomous success** [Wilson 95 %] | "
+             "refused candidate | uniform arm | gate (paired, gate seeds) | collection: "
+             "success / human-step share / interventions per episode / operator time per "
+             "episode | dataset (episodes, hash) |",
+             "|---:|---|---:|---:|---:|---|---|---|"]
+    for r in results:
+        digest = r.dataset.get("content_hash")
+        dataset = f"{r.dataset.get('episodes')}, `{digest[:12]}`" if digest else "–"
         lines.append(
-            f"| {r.round} | {r.promoted.label if r.promoted else '–'} | {pct(r.promoted)} | "
-            f"{pct(r.uniform)} | {'–' if share is None else f'{100 * share:.1f} %'} | "
-            f"{'–' if interventions is None else f'{interventions:.2f}'} | "
-            f"{'–' if operator_s is None else f'{operator_s:.1f}'} | "
-            f"{'–' if not dataset else dataset[:12]} |")
+            f"| {r.round} | {r.promoted.label if r.promoted else '–'} | "
+            f"**{_pct(r.promoted)}** | {_pct(r.candidate)} | {_pct(r.uniform)} | "
+            f"{_gate(r.job)} | {_collected(r.collected)} | {dataset} |")
     return "\n".join(lines)
 
 
