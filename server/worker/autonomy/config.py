@@ -34,8 +34,10 @@ class AutonomyConfig:
     """A held object back below this height above its resting one has fallen ..."""
     left_hand_m: float = 0.20
     """... and one this far from the end effector has left the hand ..."""
-    at_goal_m: float = 0.05
-    """... unless it is this close to its goal (a placement, not a drop)."""
+    at_goal_m: float = 0.075
+    """... unless it is this close to its goal horizontally: let go over the goal, it is a
+    placement, not a drop (pick_place's box is 7.5 cm from its centre to each inner wall, and a
+    released object is still in the air over it when it leaves the hand)."""
 
     # --- no task progress
     no_progress_s: float = 10.0

@@ -8,7 +8,7 @@ mean, since the human may have put the object anywhere. Their parameters are
 `server.worker.autonomy.config.AutonomyConfig`'s.
 
 - `DropDetector` (``object_dropped``): the target was held (lifted, near the hand) and then fell
-  back or left the hand, away from its goal.
+  back or left the hand, not over its goal (one let go over the goal is a placement).
 - `ProgressDetector` (``no_progress``): the target-to-goal distance has not improved for a while.
 - `ArmDetector` (``joint_limit``, ``collision``): an arm joint at a limit; or the arm blocked, far
   from its targets for a while. The arm is position-controlled, so a collision shows as an arm
@@ -37,6 +37,12 @@ POLICY_INVALID = "policy_invalid"
 
 def _target(obs: Observation) -> np.ndarray:
     return np.asarray(obs.objects[obs.target_object][:3], dtype=np.float64)
+
+
+def _goal_xy_distance(obs: Observation) -> float | None:
+    if obs.goal_pose is None:
+        return None
+    return float(np.linalg.norm((_target(obs) - np.asarray(obs.goal_pose[:3]))[:2]))
 
 
 def _goal_distance(obs: Observation) -> float | None:
@@ -68,8 +74,8 @@ class DropDetector:
             return None
         if not self._held:
             return None
-        goal = _goal_distance(obs)
-        if goal is not None and goal < c.at_goal_m:
+        over_goal = _goal_xy_distance(obs)
+        if over_goal is not None and over_goal < c.at_goal_m:
             return None
         if height < c.fallen_below_m or to_hand > c.left_hand_m:
             self._held = False

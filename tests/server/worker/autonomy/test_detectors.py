@@ -14,8 +14,10 @@ import torch
 from policies.task.arm_space import MOTION_DIM
 from policies.task.policy import TaskPolicy
 from server.worker.autonomy.budget import rollout_uncertainties, threshold_for_budget
+from server.worker.autonomy.config import AutonomyConfig
+from server.worker.autonomy.detectors import DropDetector
 from server.worker.events import RecordingClosed
-from sim.workcell import Workcell
+from sim.workcell import Observation, Workcell
 from storage.recording import read_episode
 from tests.server.worker.autonomy.session import (
     AutonomySession,
@@ -161,3 +163,30 @@ def test_a_policy_that_cannot_produce_an_action_hands_over_without_a_crash(
     for _ in range(3):
         session.tick()
     assert np.all(np.isfinite(session.actions[-1]))
+
+
+def _seen(ee: tuple[float, float, float], target: tuple[float, float, float],
+          goal: tuple[float, float, float]) -> Observation:
+    pose = [1.0, 0.0, 0.0, 0.0]
+    return Observation(step=0, sim_time=0.0, joint_names=[], qpos=np.zeros(0),
+                       qvel=np.zeros(0), arm_q=np.zeros(7), hand_q=np.zeros(6),
+                       ee_pose=np.array([*ee, *pose]), objects={"cube": np.array([*target, *pose])},
+                       target_object="cube", goal_pose=np.array([*goal, *pose]),
+                       success=False, failure=None)
+
+
+@pytest.mark.parametrize(("released_at", "dropped"), [
+    ((0.56, 0.21, 0.10), False),  # over the box, 6 cm off its centre: a placement
+    ((0.50, 0.20, 0.02), False),  # landed at the centre
+    ((0.66, 0.20, 0.02), True),  # beside the box
+    ((0.40, 0.05, 0.02), True),  # back on the table, far from it
+])
+def test_an_object_let_go_over_its_goal_is_placed_not_dropped(
+        released_at: tuple[float, float, float], dropped: bool) -> None:
+    detector = DropDetector(AutonomyConfig())
+    goal = (0.50, 0.20, 0.01)  # the box's floor, centre
+    detector.reset(_seen((0.40, 0.0, 0.30), (0.40, 0.0, 0.02), goal))
+    assert detector.update(_seen((0.50, 0.20, 0.25), (0.50, 0.20, 0.14), goal)) is None  # held
+    # The hand opens and stays up: the object is 0.2 m+ below it, where the policy let it go.
+    verdict = detector.update(_seen((released_at[0], released_at[1], 0.45), released_at, goal))
+    assert verdict == ("object_dropped" if dropped else None)
