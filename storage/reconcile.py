@@ -7,7 +7,8 @@ crash of the server or the worker. So whenever a recording is finished — close
 recovered after a crash — :func:`reconcile_episode` rewrites the episode's row and its control
 segments from the file: afterwards ``steps``, the segments (their overall, arm and hand
 sources, trigger and steps) and so ``steps_by_source`` and ``steps_by_part`` equal what the file
-holds, and the outcome in the index is the outcome word in the file.
+holds, and the outcome in the index is the outcome word in the file. A segment a policy drove
+names the registered version its steps recorded (none for a shipped checkpoint).
 
 Control-change *events* are history (what the arbiter said, with its details) and are kept as
 they were written.
@@ -21,6 +22,7 @@ from sqlalchemy import delete
 
 from storage.db.database import Transaction
 from storage.db.models import ControlSegment, EpisodeRow
+from storage.db.policies import driving_version_id
 from storage.db.rows import fetch
 from storage.db.types import utc_from_ns, utc_now
 from storage.db.vocabulary import ControlSource, EpisodeStatus, parse_enum
@@ -61,6 +63,8 @@ def reconcile_episode(
             start_sim_time=run.start_sim_time, end_sim_time=run.end_sim_time,
             started_at=max(utc_from_ns(run.start_wall_ns), episode.started_at),
             ended_at=max(utc_from_ns(run.end_wall_ns), episode.started_at),
+            policy_version_id=driving_version_id(tx, run.policy_version, run.source,
+                                                 run.arm_source, run.hand_source),
         ))
     episode.status = status
     episode.step_count = recorded.steps

@@ -44,10 +44,10 @@ from storage.db import (
     append_event,
     create_episode,
     create_session,
+    driving_version_id,
     ensure_operator,
     finish_episode,
     mark_episode_interrupted,
-    registered_version,
 )
 from storage.db.quality import Flag, save_quality
 from storage.db.sessions import set_session_status
@@ -72,19 +72,15 @@ _DB_STATUS = {"starting": None, "ready": None, "running": "running", "paused": "
 # A worker's control event fields that the control segment itself stores ("previous" is the
 # segment before it; the part sources are the segment's own columns); the rest are details of
 # the change.
-POLICY_SOURCES = frozenset(s for s in ControlSource if s.value.startswith("policy:"))
-
-
 def _driving_version(tx: Session, source: ControlSource, parts: PartSources,
                      policies: PolicyVersions | None) -> uuid.UUID | None:
     """The registered version of the policy that drives a segment (the whole robot or a part
     of it), so the index says which version drove each segment (a correction's is the segment
-    before it); None where no policy drives or the one that does is not a registered version
-    (a shipped checkpoint's label names no row)."""
-    if policies is None or not POLICY_SOURCES & {source, parts.arm, parts.hand}:
+    before it); reconciling from the recording keeps it (`storage.reconcile`)."""
+    if policies is None:
         return None
-    row = registered_version(tx, policies.policy_version)
-    return None if row is None else row.id
+    return driving_version_id(tx, policies.policy_version, source.value, parts.arm.value,
+                              parts.hand.value)
 
 
 CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous", "sim_time", "arm_source",

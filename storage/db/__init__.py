@@ -96,6 +96,7 @@ from storage.db.operators import (
     register_device,
 )
 from storage.db.policies import (
+    driving_version_id,
     find_policy_version,
     get_latest_policy_version,
     get_policy_version,
@@ -241,6 +242,7 @@ __all__ = [
     "downgrade_database",
     "ensure_operator",
     "find_api_key",
+    "driving_version_id",
     "find_policy_version",
     "finish_episode",
     "finish_training_run",

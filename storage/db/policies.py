@@ -89,6 +89,16 @@ def registered_version(tx: Transaction, label: str | None) -> PolicyVersion | No
         PolicyVersion.kind == kind, PolicyVersion.version == int(number))).one_or_none()
 
 
+def driving_version_id(tx: Transaction, label: str | None, *sources: str) -> uuid.UUID | None:
+    """The registered version that drove a control segment whose overall, arm and hand sources
+    are `sources`, when one of them is a policy (``policy:...``) and `label` names a registered
+    version; else None (a person or hold drove it, or a shipped checkpoint did)."""
+    if not any(str(source).startswith("policy:") for source in sources):
+        return None
+    row = registered_version(tx, label)
+    return None if row is None else row.id
+
+
 def get_latest_policy_version(tx: Transaction, kind: str) -> PolicyVersion | None:
     """The highest-numbered version of ``kind``, or ``None`` if none was trained yet."""
     query = (

@@ -45,6 +45,8 @@ class ControlRun:
     end_wall_ns: int
     arm_source: str
     hand_source: str
+    policy_version: str | None = None
+    """The policy version label its first step recorded (an episode runs one version)."""
 
     @property
     def steps(self) -> int:
@@ -107,7 +109,7 @@ def control_runs(rows: Sequence[ProvenanceRow], period_s: float) -> list[Control
     runs: list[ControlRun] = []
     first = 0
     for i in range(1, len(steps) + 1):
-        if i < len(steps) and steps[i][3:] == steps[first][3:]:
+        if i < len(steps) and steps[i][3:7] == steps[first][3:7]:
             continue
         last = steps[i - 1]
         if i < len(steps):  # the run ends where the next one starts
@@ -120,7 +122,8 @@ def control_runs(rows: Sequence[ProvenanceRow], period_s: float) -> list[Control
                                start_step=start.episode_step, end_step=last.episode_step + 1,
                                start_sim_time=start.sim_time, end_sim_time=end_sim,
                                start_wall_ns=start.wall_time_ns, end_wall_ns=end_wall,
-                               arm_source=start.arm_source, hand_source=start.hand_source))
+                               arm_source=start.arm_source, hand_source=start.hand_source,
+                               policy_version=start.policy_version))
         first = i
     return runs
 

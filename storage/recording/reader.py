@@ -198,6 +198,12 @@ class StepProvenance(NamedTuple):
     trigger: str
     arm_source: str
     hand_source: str
+    policy_version: str | None = None
+    """The label of the policy version the session ran (None: none, or an older file)."""
+
+
+def _optional_text(value: object) -> str | None:
+    return None if value is None else str(value)
 
 
 def iter_step_provenance(path: str | os.PathLike[str]) -> Iterator[StepProvenance]:
@@ -214,7 +220,8 @@ def iter_step_provenance(path: str | os.PathLike[str]) -> Iterator[StepProvenanc
                 yield StepProvenance(int(step["episode_step"]), float(step["sim_time"]),
                                      int(step["wall_time_ns"]), source, str(step["trigger"]),
                                      str(step.get("arm_source") or source),
-                                     str(step.get("hand_source") or source))
+                                     str(step.get("hand_source") or source),
+                                     _optional_text(step.get("policy_version")))
         except (*_READ_ERRORS, TypeError, AttributeError) as exc:
             raise RecordingFormatError(f"cannot read the steps of {path}: {exc}") from exc
 

@@ -9,7 +9,13 @@ from pathlib import Path
 import numpy as np
 
 from protocol.vocabulary import EpisodeOutcome
-from storage.db import Database, append_control_segment, finish_episode, list_control_segments
+from storage.db import (
+    Database,
+    append_control_segment,
+    finish_episode,
+    list_control_segments,
+    register_policy_version,
+)
 from storage.reconcile import reconcile_episode
 from storage.recording import EpisodeRecorder
 from storage.recording.provenance import read_provenance, steps_by_part
@@ -68,3 +74,30 @@ def test_journal_file_and_reconciled_index_agree_on_part_sources(database: Datab
     assert _segments(database, episode.id) == runs
     assert recorded.steps_by_part() == steps_by_part(recorded.runs) == {
         "arm": {"hold": 15, "human": 65}, "hand": {"hold": 5, "human": 35, "policy:hand": 40}}
+
+
+def test_reconciled_segments_keep_the_version_a_policy_drove_them_with(database: Database,
+                                                                       tmp_path: Path) -> None:
+    with database.transaction() as tx:
+        hand = register_policy_version(tx, kind="hand", checkpoint_key="hand.pt").id
+        episode = new_episode(tx, new_session(tx, mode="copilot")).id
+    recorder = EpisodeRecorder(tmp_path / "versioned.mcap", synthetic_meta("versioned"))
+    rng = np.random.default_rng(0)
+    for i, control in enumerate(synthetic_controls()):
+        step = synthetic_step(i, rng, points=None, env_state=False, control=control)
+        step.policy_version = "hand@1"  # every step records the version the session ran
+        recorder.write(step)
+    recorder.close(EpisodeOutcome.SUCCEEDED)
+    recorded = read_provenance(tmp_path / "versioned.mcap")
+    plain = read_provenance(_record(tmp_path / "plain.mcap"))
+    # The version is carried, not a run boundary of its own.
+    assert [(r.source, r.start_step) for r in recorded.runs] == [
+        (r.source, r.start_step) for r in plain.runs]
+
+    with database.transaction() as tx:
+        reconcile_episode(tx, episode, recorded)
+    with database.read() as tx:
+        linked = [(s.hand_source.value, s.policy_version_id)
+                  for s in list_control_segments(tx, episode)]
+    assert linked and all((version == hand) == (source == "policy:hand")
+                          for source, version in linked), linked

@@ -25,7 +25,7 @@ def test_two_short_rounds_collect_retrain_promote_and_the_next_round_runs_it(tmp
                *[f"--retrain-arg={arg}" for arg in tiny]]
     done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=1500)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
-    assert "| round | policy | autonomous success" in done.stdout
+    assert "| round | policy the round ends with | **autonomous success**" in done.stdout
     rounds = json.loads((out / "dagger.json").read_text())
     assert [r["round"] for r in rounds] == [0, 1, 2]
     assert rounds[0]["promoted"]["label"].startswith("task_pick_place@shipped")
