@@ -297,9 +297,10 @@ def test_the_rewind_button_goes_back_and_shows_a_refusal(browser, live_server, s
                                                          ) -> None:
     page, errors = _open(browser, live_server, session)
     try:
-        # Asked from here rather than by Playwright's in-page poller: that wait timed out in a
-        # CI run and in 4 whole-module runs in a row (never when the test ran alone), then
-        # passed 6 runs unchanged; cause not found. This one says what it waited for.
+        # This wait timed out in whole-module runs, never alone: the previous test's page left
+        # the module's session, and when its 3 s grace ran out just after `_open`'s reset, the
+        # server abandoned the fresh episode (fixed: a reset stops the grace, OperatorSeat.
+        # episode_replaced). Asked from the test side, so a failure says what it waited for.
         _wait_until(page, "window.tandem.session.state.step >= 30", MOVE_TIMEOUT_MS / 1000)
         episode = page.evaluate("window.tandem.session.state.episode")
         page.fill("#rewind-seconds", "1")

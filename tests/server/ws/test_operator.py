@@ -354,3 +354,23 @@ def test_intents_end_episodes_and_unavailable_ones_are_refused(live_server, sess
         assert (marked["status"], marked["reason"]) == ("failed", "operator_mark")
 
     run(scenario())
+
+
+def test_a_reset_after_the_operator_left_outlives_their_grace_period(live_server, session
+                                                                     ) -> None:
+    """The grace period abandons the episode its operator left; a reset ended that one, so the
+    fresh episode must still be running when the grace runs out (an operator joining a few
+    seconds after an admin's reset would otherwise find it aborted ``operator_lost``)."""
+    async def scenario() -> None:
+        operator = await join(live_server, session)
+        await operator.close()  # the grace period starts (3 s on the test server)
+
+    run(scenario())
+    with api_client(live_server) as api:
+        api.post(f"/api/v1/sessions/{session['id']}/reset", json={}).raise_for_status()
+        fresh = api.get(f"/api/v1/sessions/{session['id']}").json()["episode"]
+        time.sleep(4.0)
+        detail = api.get(f"/api/v1/sessions/{session['id']}").json()
+    episode = next(e for e in detail["episodes"] if e["index"] == fresh)
+    assert episode["status"] == "running", episode
+    assert detail["episode"] == fresh
