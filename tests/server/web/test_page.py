@@ -297,7 +297,7 @@ def test_the_rewind_button_goes_back_and_shows_a_refusal(browser, live_server, s
                                                          ) -> None:
     page, errors = _open(browser, live_server, session)
     try:
-        # This wait timed out in whole-module runs, never alone: the previous test's page left
+        # This wait timed out in whole-module runs, never alone: an earlier test's page left
         # the module's session, and when its 3 s grace ran out just after `_open`'s reset, the
         # server abandoned the fresh episode (fixed: a reset stops the grace, OperatorSeat.
         # episode_replaced). Asked from the test side, so a failure says what it waited for.
