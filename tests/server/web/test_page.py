@@ -60,12 +60,14 @@ def _open(browser, live_server: LiveServer, session: dict, *, fake_xr: bool = Fa
     return page, errors
 
 
-def _wait_until(page, expression: str, timeout_s: float) -> None:
-    """Evaluate `expression` in the page every 0.1 s until it is true; fail after `timeout_s`."""
+def _wait_until(page, expression: str, timeout_s: float, context=None) -> None:
+    """Evaluate `expression` in the page every 0.1 s until it is true; fail after `timeout_s`,
+    saying what `context()` returns then (the session's episodes, the page's events...)."""
     deadline = time.monotonic() + timeout_s
     while not page.evaluate(expression):
         if time.monotonic() > deadline:
-            raise AssertionError(f"not true after {timeout_s:g} s: {expression}")
+            seen = "" if context is None else f"; {context()}"
+            raise AssertionError(f"not true after {timeout_s:g} s: {expression}{seen}")
         time.sleep(0.1)
 
 
@@ -301,7 +303,16 @@ def test_the_rewind_button_goes_back_and_shows_a_refusal(browser, live_server, s
         # the module's session, and when its 3 s grace ran out just after `_open`'s reset, the
         # server abandoned the fresh episode (fixed: a reset stops the grace, OperatorSeat.
         # episode_replaced). Asked from the test side, so a failure says what it waited for.
-        _wait_until(page, "window.tandem.session.state.step >= 30", MOVE_TIMEOUT_MS / 1000)
+        def seen() -> str:
+            detail = httpx.get(f"{live_server.base_url}/api/v1/sessions/{session['id']}",
+                               headers=live_server.auth_headers, timeout=30,
+                               trust_env=False).json()
+            return (f"step {page.evaluate('window.tandem.session.state.step')}, episodes "
+                    f"{[(e['index'], e['status'], e['reason']) for e in detail['episodes']][-3:]}"
+                    f", page events {page.evaluate('window.tandem.events')[-5:]}")
+
+        _wait_until(page, "window.tandem.session.state.step >= 30", MOVE_TIMEOUT_MS / 1000,
+                    seen)
         episode = page.evaluate("window.tandem.session.state.episode")
         page.fill("#rewind-seconds", "1")
         page.click("#rewind")
