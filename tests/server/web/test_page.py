@@ -42,10 +42,6 @@ def session(live_server: LiveServer) -> Iterator[dict]:
 
 
 def _open(browser, live_server: LiveServer, session: dict, *, fake_xr: bool = False):  # noqa: F811
-    # Each test starts from a fresh episode: the robot back at its rest pose.
-    httpx.post(f"{live_server.base_url}/api/v1/sessions/{session['id']}/reset", json={},
-               headers=live_server.auth_headers, timeout=120, trust_env=False
-               ).raise_for_status()
     page = browser.new_page(viewport={"width": 960, "height": 640})
     errors: list[str] = []
     page.on("pageerror", lambda error: errors.append(str(error)))
@@ -57,6 +53,16 @@ def _open(browser, live_server: LiveServer, session: dict, *, fake_xr: bool = Fa
     page.wait_for_function("window.tandem && (window.tandem.error || (window.tandem.ready "
                            "&& window.tandem.session.state !== null))", timeout=READY_TIMEOUT_MS)
     assert page.evaluate("window.tandem.error") is None, page.evaluate("window.tandem.error")
+    # Each test starts from a fresh episode: the robot back at its rest pose. Reset once the
+    # page holds the seat: the module's session is shared, and an earlier test's page may have
+    # left it in its grace period; a reset before the join could see that grace run out and
+    # abandon the fresh episode (``operator_lost``) while this page was still loading.
+    reset = httpx.post(f"{live_server.base_url}/api/v1/sessions/{session['id']}/reset",
+                       json={}, headers=live_server.auth_headers, timeout=120,
+                       trust_env=False)
+    reset.raise_for_status()
+    page.wait_for_function(f"window.tandem.session.state.episode === {reset.json()['episode']}",
+                           timeout=READY_TIMEOUT_MS)
     return page, errors
 
 
@@ -299,10 +305,10 @@ def test_the_rewind_button_goes_back_and_shows_a_refusal(browser, live_server, s
                                                          ) -> None:
     page, errors = _open(browser, live_server, session)
     try:
-        # This wait timed out in whole-module runs, never alone: an earlier test's page left
-        # the module's session, and when its 3 s grace ran out just after `_open`'s reset, the
-        # server abandoned the fresh episode (fixed: a reset stops the grace, OperatorSeat.
-        # episode_replaced). Asked from the test side, so a failure says what it waited for.
+        # This wait timed out in whole-module runs, never alone: the fresh episode had been
+        # abandoned (`operator_lost`) by the grace period an earlier test's page left on the
+        # module's session. A reset now stops a pending grace (OperatorSeat.episode_replaced)
+        # and `_open` resets once its page holds the seat; a failure says what it saw.
         def seen() -> str:
             detail = httpx.get(f"{live_server.base_url}/api/v1/sessions/{session['id']}",
                                headers=live_server.auth_headers, timeout=30,
