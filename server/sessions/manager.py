@@ -152,7 +152,6 @@ class SessionManager:
                 raise InvalidSessionState(f"session {session_id} is {session.status.value}; "
                                           "only a running or paused session can reset")
             await session.command("reset", seed=seed, options=options or None)
-            session.seat.episode_replaced()
             return session
 
     async def rewind(self, session_id: str, seconds: float, episode: int | None = None

@@ -69,16 +69,6 @@ class OperatorSeat:
             self._grace_timer = asyncio.get_running_loop().call_later(self.grace_s, self._expire)
         return True
 
-    def episode_replaced(self) -> None:
-        """The episode the departed operator left is over (a reset began a new one): the grace
-        period has nothing left to abandon, so its timer stops. Without this, an operator who
-        joins a reset session a few seconds later would have their fresh episode aborted
-        ``operator_lost`` when the previous operator's grace ran out. A resume within the
-        grace period is still honoured (it joins the new episode)."""
-        if self._grace_timer is not None:
-            self._grace_timer.cancel()
-            self._grace_timer = None
-
     def close_all(self, code: int, reason: str) -> None:
         """The session is over: close the holder and stop accepting resumes."""
         self._cancel_grace()

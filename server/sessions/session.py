@@ -113,6 +113,7 @@ class LiveSession:
         self.latest_control: tuple[str, str] | None = None  # (source, trigger)
         self.startup_s: float | None = None
         self.seat = OperatorSeat(settings.limits.resume_grace_s, self._operator_lost)
+        self._left_episode: int | None = None  # the episode the last operator to leave left
         self.ready = asyncio.Event()
         self.lock = asyncio.Lock()  # serialises lifecycle commands
         self._request_ids = itertools.count(1)
@@ -262,8 +263,9 @@ class LiveSession:
                                                    resumed, time.time()))
 
     def operator_disconnected(self, connection_id: int) -> None:
+        self._left_episode = self._running_index()
         self.worker.send(OperatorPresence(False, connection_id=connection_id))
-        self.journal.event(self, OperatorDisconnected(self._running_index(), connection_id,
+        self.journal.event(self, OperatorDisconnected(self._left_episode, connection_id,
                                                       time.time()))
 
     def _running_index(self) -> int | None:
@@ -281,9 +283,13 @@ class LiveSession:
         self.worker.send(OperatorIntent(message, received_at))
 
     def _operator_lost(self) -> None:
-        """The grace period ran out: the episode in progress is abandoned (robot stays held)."""
-        if self.live and self.worker.alive and self.ready.is_set():
-            self.worker.send(Command("abandon", next(self._request_ids)))
+        """The grace period ran out: the episode its operator left is abandoned (robot stays
+        held). Only that one: a reset or rewind since then began another, which nobody left
+        (an operator joining a session reset during the grace must not find it aborted)."""
+        if (self._left_episode is not None and self.live and self.worker.alive
+                and self.ready.is_set()):
+            self.worker.send(Command("abandon", next(self._request_ids),
+                                     episode=self._left_episode))
 
     # ------------------------------------------------------------------ worker -> server
 

@@ -116,7 +116,8 @@ class Command:
     seconds: float | None = None
     """``rewind``: how far back."""
     episode: int | None = None
-    """``rewind``: the episode the caller means (None: the running one)."""
+    """``rewind``: the episode the caller means (None: the running one); ``abandon``: the
+    episode to end, if it is still the running one."""
 
 
 @dataclass(frozen=True)

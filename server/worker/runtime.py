@@ -155,7 +155,8 @@ class SessionRuntime:
                 except SimError as exc:  # e.g. an object the task cannot take: refuse, live on
                     ok, error = False, f"reset refused: {exc}"
         elif command.kind == "abandon":
-            self._end_episode(EpisodeOutcome.ABORTED, "operator_lost")
+            if command.episode is None or command.episode == self._episode_index():
+                self._end_episode(EpisodeOutcome.ABORTED, "operator_lost")
         elif command.kind == "end":
             self.end_session("session_end")
         elif command.kind == "rewind":

@@ -54,9 +54,9 @@ def _open(browser, live_server: LiveServer, session: dict, *, fake_xr: bool = Fa
                            "&& window.tandem.session.state !== null))", timeout=READY_TIMEOUT_MS)
     assert page.evaluate("window.tandem.error") is None, page.evaluate("window.tandem.error")
     # Each test starts from a fresh episode: the robot back at its rest pose. Reset once the
-    # page holds the seat: the module's session is shared, and an earlier test's page may have
-    # left it in its grace period; a reset before the join could see that grace run out and
-    # abandon the fresh episode (``operator_lost``) while this page was still loading.
+    # page holds the seat: the module's session is shared, and when the server notices an
+    # earlier test's page leave only after a reset, the fresh episode is the one that page
+    # left, and its grace period abandons it (``operator_lost``) while this page loads.
     reset = httpx.post(f"{live_server.base_url}/api/v1/sessions/{session['id']}/reset",
                        json={}, headers=live_server.auth_headers, timeout=120,
                        trust_env=False)
@@ -307,8 +307,8 @@ def test_the_rewind_button_goes_back_and_shows_a_refusal(browser, live_server, s
     try:
         # This wait timed out in whole-module runs, never alone: the fresh episode had been
         # abandoned (`operator_lost`) by the grace period an earlier test's page left on the
-        # module's session. A reset now stops a pending grace (OperatorSeat.episode_replaced)
-        # and `_open` resets once its page holds the seat; a failure says what it saw.
+        # module's session. The grace now abandons only the episode its operator left, and
+        # `_open` resets once its page holds the seat; a failure says what it saw.
         def seen() -> str:
             detail = httpx.get(f"{live_server.base_url}/api/v1/sessions/{session['id']}",
                                headers=live_server.auth_headers, timeout=30,

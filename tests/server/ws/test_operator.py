@@ -374,3 +374,20 @@ def test_a_reset_after_the_operator_left_outlives_their_grace_period(live_server
     episode = next(e for e in detail["episodes"] if e["index"] == fresh)
     assert episode["status"] == "running", episode
     assert detail["episode"] == fresh
+
+
+def test_the_episode_an_operator_left_is_abandoned_when_their_grace_ends(live_server, session
+                                                                        ) -> None:
+    with api_client(live_server) as api:
+        api.post(f"/api/v1/sessions/{session['id']}/reset", json={}).raise_for_status()
+        left = api.get(f"/api/v1/sessions/{session['id']}").json()["episode"]
+
+        async def scenario() -> None:
+            operator = await join(live_server, session)
+            await operator.close()  # the grace period starts (3 s on the test server)
+
+        run(scenario())
+        time.sleep(4.0)
+        detail = api.get(f"/api/v1/sessions/{session['id']}").json()
+    episode = next(e for e in detail["episodes"] if e["index"] == left)
+    assert (episode["status"], episode["reason"]) == ("aborted", "operator_lost"), episode
