@@ -117,6 +117,11 @@ class ControlSource(StrEnum):
     POLICY_HAND = "policy:hand"  # the copilot's hand policy: it drives the hand, not the arm
 
 
+POLICY_SOURCES: frozenset[ControlSource] = frozenset(
+    source for source in ControlSource if source.startswith("policy:"))
+"""The sources that are a policy (a segment they drive names the version that drove it)."""
+
+
 class BodyPart(StrEnum):
     """The parts of the robot whose commands may come from different sources on one step (the
     copilot: the human's arm, the hand policy's hand). A recorded step names each part's
@@ -350,6 +355,7 @@ __all__ = [
     "FINAL_SESSION_STATUSES",
     "LEGACY_EVENT_KINDS",
     "LIVE_SESSION_STATUSES",
+    "POLICY_SOURCES",
     "TRIGGER_PATTERN",
     "BodyPart",
     "ControlSource",

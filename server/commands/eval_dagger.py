@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from server.evaluation.dagger import RoundResult
 
 Progress = Callable[[str], None]
 
@@ -61,24 +64,16 @@ def add_eval_dagger_parser(which: argparse._SubParsersAction,
 
 
 def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
-    from server.evaluation.dagger import (
-        DaggerConfig,
-        RoundResult,
-        dagger_table,
-        plot_rounds,
-        read_rounds,
-        run_dagger,
-    )
+    from server.evaluation.dagger import DaggerConfig, read_rounds, run_dagger
     from server.evaluation.errors import EvaluationError
 
-    results: list[RoundResult]
     if args.render:
         try:
-            results = read_rounds(args.out)
+            rounds = read_rounds(args.out)
         except EvaluationError as exc:
             print(f"tandem eval dagger --render: {exc}")
             return 2
-        return _report(args, results, plot_rounds, dagger_table)
+        return _report(args, rounds)
     if args.rounds < 1 or args.episodes < 1:
         print("--rounds and --episodes must be at least 1")
         return 2
@@ -96,11 +91,13 @@ def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
         print(f"tandem eval dagger stopped: {exc} (what was measured is in "
               f"{args.out / 'dagger.json'})")
         return 1
-    return _report(args, results, plot_rounds, dagger_table)
+    return _report(args, results)
 
 
-def _report(args: argparse.Namespace, results: list[Any], plot_rounds: Callable[..., Path],
-            dagger_table: Callable[..., str]) -> int:
+def _report(args: argparse.Namespace, results: Sequence[RoundResult]) -> int:
+    """The rounds' table and plot (and JSON with --json), after a run or for --render."""
+    from server.evaluation.dagger import dagger_table, plot_rounds
+
     plot = plot_rounds(results, args.plot or args.out / "dagger.png")
     print(dagger_table(results))
     print(f"rounds: {len(results) - 1}; figures in {args.out / 'dagger.json'}; plot {plot}")

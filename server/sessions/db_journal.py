@@ -72,6 +72,10 @@ _DB_STATUS = {"starting": None, "ready": None, "running": "running", "paused": "
 # A worker's control event fields that the control segment itself stores ("previous" is the
 # segment before it; the part sources are the segment's own columns); the rest are details of
 # the change.
+CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous", "sim_time", "arm_source",
+                                 "hand_source"})
+
+
 def _driving_version(tx: Session, source: ControlSource, parts: PartSources,
                      policies: PolicyVersions | None) -> uuid.UUID | None:
     """The registered version of the policy that drives a segment (the whole robot or a part
@@ -81,10 +85,6 @@ def _driving_version(tx: Session, source: ControlSource, parts: PartSources,
         return None
     return driving_version_id(tx, policies.policy_version, source.value, parts.arm.value,
                               parts.hand.value)
-
-
-CONTROL_CORE_FIELDS = frozenset({"source", "trigger", "previous", "sim_time", "arm_source",
-                                 "hand_source"})
 
 
 @dataclass

@@ -9,6 +9,7 @@ from typing import Any
 
 from sqlalchemy import func, select
 
+from protocol.vocabulary import POLICY_SOURCES
 from storage.db.database import Transaction
 from storage.db.models import PolicyVersion
 from storage.db.rows import fetch, insert, json_object
@@ -80,20 +81,20 @@ def registered_version(tx: Transaction, label: str | None) -> PolicyVersion | No
     """The registered version a ``kind@N`` label names, or None: no label, another form (a
     shipped checkpoint's ``kind@shipped+<digest>``, a file's own version) or no such row. What
     a session reports it ran is any of these; only a registered one has a row to point at."""
-    if not label:
+    kind, _, number = (label or "").partition("@")
+    if not kind or not number.isdigit():
         return None
-    kind, _, number = label.partition("@")
-    if not number.isdigit() or not kind:
+    try:
+        return find_policy_version(tx, kind, int(number))
+    except NotFoundError:
         return None
-    return tx.scalars(select(PolicyVersion).where(
-        PolicyVersion.kind == kind, PolicyVersion.version == int(number))).one_or_none()
 
 
 def driving_version_id(tx: Transaction, label: str | None, *sources: str) -> uuid.UUID | None:
     """The registered version that drove a control segment whose overall, arm and hand sources
-    are `sources`, when one of them is a policy (``policy:...``) and `label` names a registered
-    version; else None (a person or hold drove it, or a shipped checkpoint did)."""
-    if not any(str(source).startswith("policy:") for source in sources):
+    are `sources`, when one of them is a policy (`POLICY_SOURCES`) and `label` names a
+    registered version; else None (a person or hold drove it, or a shipped checkpoint did)."""
+    if POLICY_SOURCES.isdisjoint(sources):
         return None
     row = registered_version(tx, label)
     return None if row is None else row.id

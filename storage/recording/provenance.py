@@ -109,7 +109,7 @@ def control_runs(rows: Sequence[ProvenanceRow], period_s: float) -> list[Control
     runs: list[ControlRun] = []
     first = 0
     for i in range(1, len(steps) + 1):
-        if i < len(steps) and steps[i][3:7] == steps[first][3:7]:
+        if i < len(steps) and _run_key(steps[i]) == _run_key(steps[first]):
             continue
         last = steps[i - 1]
         if i < len(steps):  # the run ends where the next one starts
@@ -126,6 +126,12 @@ def control_runs(rows: Sequence[ProvenanceRow], period_s: float) -> list[Control
                                policy_version=start.policy_version))
         first = i
     return runs
+
+
+def _run_key(step: StepProvenance) -> tuple[str, str, str, str]:
+    """What a run shares: a change in any of these starts a new one (the policy version is
+    carried, not compared: an episode runs one version)."""
+    return step.control_source, step.trigger, step.arm_source, step.hand_source
 
 
 def _full(row: ProvenanceRow) -> StepProvenance:

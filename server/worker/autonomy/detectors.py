@@ -39,16 +39,12 @@ def _target(obs: Observation) -> np.ndarray:
     return np.asarray(obs.objects[obs.target_object][:3], dtype=np.float64)
 
 
-def _goal_xy_distance(obs: Observation) -> float | None:
+def _goal_distance(obs: Observation, axes: slice = slice(0, 3)) -> float | None:
+    """The target's distance from its goal (`axes`: ``slice(0, 2)`` for the horizontal one);
+    None for a task without one goal place."""
     if obs.goal_pose is None:
         return None
-    return float(np.linalg.norm((_target(obs) - np.asarray(obs.goal_pose[:3]))[:2]))
-
-
-def _goal_distance(obs: Observation) -> float | None:
-    if obs.goal_pose is None:
-        return None
-    return float(np.linalg.norm(_target(obs) - np.asarray(obs.goal_pose[:3])))
+    return float(np.linalg.norm((_target(obs) - np.asarray(obs.goal_pose[:3]))[axes]))
 
 
 @dataclass
@@ -74,7 +70,7 @@ class DropDetector:
             return None
         if not self._held:
             return None
-        over_goal = _goal_xy_distance(obs)
+        over_goal = _goal_distance(obs, slice(0, 2))
         if over_goal is not None and over_goal < c.at_goal_m:
             return None
         if height < c.fallen_below_m or to_hand > c.left_hand_m:
