@@ -11,7 +11,8 @@ The open posture is the top cage grip's (`sim.scripted.grasps.ability_cage_presh
 opposed like a post, fingers straight), the grip operators come down onto an object with when
 they teleoperate. The object-specific preshape of the scripted grasps (fingers part-flexed, the
 thumb flexed under the palm for a low object) strikes the object's top when the operator comes
-down from above (docs/benchmarks.md, "Copilot vs teleop", what changed).
+down from above (docs/benchmarks-history.md, "Copilot vs teleop: what changed since the
+scripted preshape").
 
 A step whose sensing is unusable (non-finite or absurd contact forces: a simulator glitch)
 holds the last command; `last.reason` says why, and the step's record carries it.
