@@ -121,6 +121,10 @@ POLICY_SOURCES: frozenset[ControlSource] = frozenset(
     source for source in ControlSource if source.startswith("policy:"))
 """The sources that are a policy (a segment they drive names the version that drove it)."""
 
+HUMAN_SOURCES: frozenset[ControlSource] = frozenset(
+    source for source in ControlSource if source.startswith("human"))
+"""The sources that are the human (teleoperating, or correcting a policy)."""
+
 
 class BodyPart(StrEnum):
     """The parts of the robot whose commands may come from different sources on one step (the
@@ -353,6 +357,7 @@ __all__ = [
     "EVENT_KIND_PATTERN",
     "FAILURE_REASON_PATTERN",
     "FINAL_SESSION_STATUSES",
+    "HUMAN_SOURCES",
     "LEGACY_EVENT_KINDS",
     "LIVE_SESSION_STATUSES",
     "POLICY_SOURCES",

@@ -31,13 +31,13 @@ from policies.task.dataset import Demonstration
 from policies.task.features import TaskFrame
 from policies.task.recorded import _target_of
 from policies.task.weighting import step_class, steps_by_class
+from protocol.vocabulary import HUMAN_SOURCES
 from sim.robots.specs import get_robot_spec
 
 if TYPE_CHECKING:
     from storage.objectstore import ObjectStore
 
 Progress = Callable[[str], None]
-HUMAN_SOURCES = frozenset({"human", "human:correction"})
 
 
 @dataclass

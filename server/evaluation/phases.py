@@ -20,7 +20,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from protocol.vocabulary import ControlSource
+from protocol.vocabulary import POLICY_SOURCES, ControlSource
 from server.evaluation.errors import EvaluationError
 from server.evaluation.records import EpisodeRecord
 from storage.recording import RecordingError, read_meta
@@ -43,11 +43,11 @@ class EpisodePhases:
 
 def split_phases(runs: Sequence[ControlRun], control_hz: float) -> dict[str, float]:
     """Simulated seconds per phase of one episode's control runs (see the module docstring)."""
-    policy_at = [i for i, run in enumerate(runs) if run.source.startswith("policy:")]
+    policy_at = [i for i, run in enumerate(runs) if run.source in POLICY_SOURCES]
     first, last = (policy_at[0], policy_at[-1]) if policy_at else (len(runs), len(runs))
     seconds = dict.fromkeys(PHASES, 0.0)
     for i, run in enumerate(runs):
-        if run.source.startswith("policy:"):
+        if run.source in POLICY_SOURCES:
             phase = "policy"
         elif run.source == ControlSource.HOLD:
             phase = "hold"

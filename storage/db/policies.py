@@ -9,12 +9,11 @@ from typing import Any
 
 from sqlalchemy import func, select
 
-from protocol.vocabulary import POLICY_SOURCES
 from storage.db.database import Transaction
 from storage.db.models import PolicyVersion
 from storage.db.rows import fetch, insert, json_object
 from storage.db.types import require_utc, utc_now
-from storage.db.vocabulary import validate_identifier
+from storage.db.vocabulary import POLICY_SOURCES, validate_identifier
 from storage.errors import ConflictError, InvalidValueError, NotFoundError
 
 _REGISTER_ATTEMPTS = 3  # the lock below makes a lost race rare; retry covers the rest
