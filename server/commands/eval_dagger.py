@@ -96,10 +96,15 @@ def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
 
 def _report(args: argparse.Namespace, results: Sequence[RoundResult]) -> int:
     """The rounds' table and plot (and JSON with --json), after a run or for --render."""
+    from server.evaluation.by_object import dagger_objects_table
     from server.evaluation.dagger import dagger_table, plot_rounds
 
     plot = plot_rounds(results, args.plot or args.out / "dagger.png")
     print(dagger_table(results))
+    print("\nby object, weakest collection first: each round's collection successes/episodes "
+          "(of the corrected episodes), then the policy each round ends with on the report "
+          "seeds\n")
+    print(dagger_objects_table(args.out, results))
     print(f"rounds: {len(results) - 1}; figures in {args.out / 'dagger.json'}; plot {plot}")
     if args.json:
         print(json.dumps([r.as_dict() for r in results], indent=2))

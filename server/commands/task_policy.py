@@ -274,6 +274,8 @@ def _eval_policy(args: argparse.Namespace, progress: Progress) -> int:
               f"[Wilson 95 %: {100 * rate['low']:.0f}, {100 * rate['high']:.0f}]; mean steps to "
               f"success {row['mean_success_steps'] or '-'}")
         print(f"  failures: {', '.join(f'{k} {v}' for k, v in row['failures'].items()) or 'none'}")
+        print("  by object, weakest first: " + ", ".join(
+            f"{name} {t['successes']}/{t['episodes']}" for name, t in row["by_object"].items()))
         u = row["uncertainty"]
         print(f"  disagreement per step, failures / successes: all steps "
               f"{_fmt(u['mean_failure_steps'])} / {_fmt(u['mean_success_steps'])}; last "
@@ -294,6 +296,7 @@ def _fmt(value: float | None) -> str:
 
 def _row(policy: TaskPolicy, results: list[Rollout]) -> dict[str, Any]:
     from policies.task.evaluation import uncertainty_summary
+    from server.evaluation.by_object import policy_by_object
     from server.evaluation.stats import wilson_interval
 
     wins = [r for r in results if r.success]
@@ -306,7 +309,9 @@ def _row(policy: TaskPolicy, results: list[Rollout]) -> dict[str, Any]:
             "successes": len(wins),
             "success_rate": wilson_interval(len(wins), len(results)).as_dict(),
             "mean_success_steps": round(sum(r.steps for r in wins) / len(wins)) if wins else None,
-            "failures": failures, "uncertainty": uncertainty_summary(results)}
+            "failures": failures, "uncertainty": uncertainty_summary(results),
+            "by_object": {name: {"successes": t.successes, "episodes": t.episodes}
+                          for name, t in policy_by_object(r.as_dict() for r in results).items()}}
 
 
 def _paired(runs: list[tuple[TaskPolicy, list[Rollout]]]) -> list[dict[str, Any]]:

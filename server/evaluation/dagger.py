@@ -87,17 +87,21 @@ class PolicyScore:
     label: str
     successes: int
     episodes: int
-    per_seed: dict[int, bool] = field(default_factory=dict)
+    per_seed: list[dict[str, Any]] = field(default_factory=list)
+    """``seed``, ``object_id``, ``success`` per evaluation seed (empty in a ``dagger.json``
+    written before they were kept)."""
 
     def as_dict(self) -> dict[str, Any]:
         return {"label": self.label, "successes": self.successes, "episodes": self.episodes,
-                "success": wilson_interval(self.successes, self.episodes).as_dict()}
+                "success": wilson_interval(self.successes, self.episodes).as_dict(),
+                "per_seed": self.per_seed}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> PolicyScore | None:
         if data is None:
             return None
-        return cls(str(data["label"]), int(data["successes"]), int(data["episodes"]))
+        return cls(str(data["label"]), int(data["successes"]), int(data["episodes"]),
+                   list(data.get("per_seed") or []))
 
 
 @dataclass
@@ -120,7 +124,7 @@ class RoundResult:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RoundResult:
-        """A round as `as_dict` wrote it (``dagger.json``; per-seed outcomes are not kept)."""
+        """A round as `as_dict` wrote it (``dagger.json``)."""
         return cls(int(data["round"]), dict(data.get("collected") or {}),
                    dict(data.get("dataset") or {}), dict(data.get("job") or {}),
                    PolicyScore.from_dict(data.get("promoted")),
@@ -151,7 +155,8 @@ def score_checkpoint(path: Path, label: str, seeds: Sequence[int], max_steps: in
     policy = TaskPolicy.load(path)
     rollouts = evaluate_policy(policy, seeds, max_steps=max_steps)
     score = PolicyScore(label, sum(r.success for r in rollouts), len(rollouts),
-                        {r.seed: r.success for r in rollouts})
+                        [{"seed": r.seed, "object_id": r.object_id, "success": r.success}
+                         for r in rollouts])
     progress(f"  {label}: {score.successes}/{score.episodes} autonomous on the report seeds")
     return score
 

@@ -34,7 +34,8 @@ def _side(label: str, outcomes: Sequence[dict[str, Any]]) -> dict[str, Any]:
     successes = sum(bool(o["success"]) for o in outcomes)
     return {"label": label, "successes": successes, "episodes": len(outcomes),
             "success_rate": successes / len(outcomes) if outcomes else 0.0,
-            "per_seed": [{"seed": o["seed"], "success": bool(o["success"]),
+            "per_seed": [{"seed": o["seed"], "object_id": o.get("object_id"),
+                          "success": bool(o["success"]),
                           "failure": o.get("failure"), "steps": o.get("steps")}
                          for o in outcomes]}
 

@@ -58,6 +58,10 @@ def test_eval_policy_runs_the_shipped_policy_on_two_seeds(capsys) -> None:
     assert set(row["success_rate"]) == {"estimate", "low", "high"}
     assert row["uncertainty"]["failures"] + row["uncertainty"]["successes"] == 2
     assert all(e["steps"] <= 60 for e in report["episodes"][0])
+    objects = {e["object_id"] for e in report["episodes"][0]}
+    assert set(row["by_object"]) == objects
+    assert sum(t["episodes"] for t in row["by_object"].values()) == 2
+    assert sum(t["successes"] for t in row["by_object"].values()) == row["successes"]
 
 
 @pytest.mark.slow

@@ -75,6 +75,7 @@ def test_render_prints_the_table_of_a_run_without_running_it(tmp_path: Path) -> 
     done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert dagger_table(_rounds()) in done.stdout and "rounds: 2" in done.stdout
+    assert "by object, weakest collection first" in done.stdout
     assert (tmp_path / "dagger.png").is_file()
     missing = subprocess.run([*command[:-1], str(tmp_path / "none")], cwd=ROOT,
                              capture_output=True, text=True, timeout=300)

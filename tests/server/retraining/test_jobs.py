@@ -100,6 +100,8 @@ def test_a_regression_is_refused_with_both_sets_of_figures(scheduler: RetrainSch
         assert refused.action == "refused" and refused.job_id == queued.id
         assert refused.figures["incumbent"]["per_seed"][0]["success"] is True
         assert refused.figures["candidate"]["per_seed"][0]["success"] is False
+        # Each outcome names the seed's object: where the gate's failures cluster.
+        assert refused.figures["incumbent"]["per_seed"][0]["object_id"] == "superellipsoid_00"
 
 
 def test_a_killed_job_process_is_failed_and_nothing_is_promoted(
