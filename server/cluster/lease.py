@@ -13,7 +13,9 @@ closed and reconciled as after any end.
 
 The first renewal runs as soon as the lease task starts, and the lease was taken at the end of
 start-up's storage preparation: on a loaded host the rest of start-up (keys, policies) must not
-eat into the lease before the first renewal.
+eat into the lease before the first renewal. Renewals run on a thread of their own, not the
+event loop's shared pool: a burst of blocking request work (key checks, listings) queued there
+must not delay a renewal past the lease on a loaded host.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections.abc import Awaitable, Callable
+from concurrent.futures import ThreadPoolExecutor
 
 from server.settings import TandemSettings
 from storage.db import Database, reap_expired_servers, register_server, renew_lease, stop_server
@@ -42,6 +45,7 @@ class ServerLease:
         self.lease_s = settings.lease_s
         self.renew_s = settings.lease_renew_s
         self.reaped_servers = 0
+        self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="lease")
 
     def register(self) -> None:
         with self.database.transaction() as tx:
@@ -70,7 +74,8 @@ class ServerLease:
     async def run(self) -> None:
         while True:
             try:
-                was_reaped = await asyncio.to_thread(self.tick)
+                was_reaped = await asyncio.get_running_loop().run_in_executor(self._thread,
+                                                                              self.tick)
             except (StorageError, OSError) as exc:
                 log.warning("server %s: lease renewal failed: %s", self.server_id, exc)
             except Exception:  # the database driver's own errors: keep trying
@@ -82,5 +87,6 @@ class ServerLease:
 
     def stop(self) -> None:
         """A clean shutdown: the lease ends now (the server ended its own sessions)."""
+        self._thread.shutdown(wait=True, cancel_futures=True)  # no renewal after the end
         with self.database.transaction() as tx:
             stop_server(tx, self.server_id)
