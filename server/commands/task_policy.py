@@ -26,7 +26,7 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -59,6 +59,17 @@ def _seeds(text: str) -> list[int]:
     if not seeds or min(seeds) < 0:
         raise argparse.ArgumentTypeError(f"no non-negative seeds in {text!r}")
     return seeds
+
+
+def seeds_text(seeds: Sequence[int]) -> str:
+    """`seeds` as `_seeds` reads them, consecutive runs as ``A-B``: ``22000-22049,23000-23049``."""
+    runs: list[list[int]] = []
+    for seed in seeds:
+        if runs and seed == runs[-1][1] + 1:
+            runs[-1][1] = seed
+        else:
+            runs.append([seed, seed])
+    return ",".join(f"{a}-{b}" if b > a else str(a) for a, b in runs)
 
 
 def add_train_policy_parser(which: argparse._SubParsersAction, register: Register,
@@ -256,8 +267,7 @@ def _eval_policy(args: argparse.Namespace, progress: Progress) -> int:
         print(f"tandem eval policy: {exc}", file=sys.stderr)
         return 1
     rows = [_row(policy, results) for policy, results in runs]
-    seeds = f"{args.seeds[0]}-{args.seeds[-1]}" if args.seeds == list(
-        range(args.seeds[0], args.seeds[-1] + 1)) else ",".join(map(str, args.seeds))
+    seeds = seeds_text(args.seeds)
     paired = _paired(runs) if len(runs) > 1 else None
     if args.json:
         print(json.dumps({"task": args.task, "robot": args.robot, "seeds": args.seeds,

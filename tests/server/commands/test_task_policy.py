@@ -73,3 +73,13 @@ def test_train_policy_on_scripted_demonstrations(tmp_path: Path, capsys) -> None
     assert code == 0, captured.err
     assert "scripted attempts 2/2: 2 succeeded" in captured.out and out.is_file()
     assert "task policy training (pick_place, xarm7_ability)" in captured.out
+
+
+def test_seeds_read_back_as_they_are_written() -> None:
+    from server.commands.task_policy import _seeds, seeds_text
+
+    seeds = _seeds("22000-22049,23000-23049,7,9")
+    assert len(seeds) == 102
+    assert seeds_text(seeds) == "22000-22049,23000-23049,7,9"
+    assert _seeds(seeds_text(seeds)) == seeds
+    assert seeds_text([5]) == "5" and seeds_text([]) == ""
