@@ -21,7 +21,11 @@ from server.launcher import ServerProcess
 from tests.fixtures.postgres import PostgresServer
 from tests.server.operator_socket import OperatorSocket
 
-LEASE_S = 6.0  # short for the test, long enough for a loaded 2-core machine's stalls
+# Short for the test, long enough for a loaded 2-core machine's stalls. 6 s was not: in 4 of 7
+# runs a live server lost its lease (c, the last to start, within seconds of its session
+# starting while three servers and their workers started at once; once a or b, after c's kill),
+# and the test found a session interrupted or ended that should have run on.
+LEASE_S = 12.0
 RENEW_S = 1.0
 REAP_DEADLINE_S = LEASE_S + RENEW_S + 10.0  # + a loaded machine's slack
 
