@@ -89,13 +89,10 @@ def objects_table(collections: Sequence[Mapping[str, CollectionTally]],
     for table in [*collections, *(p for p in policies if p is not None)]:
         names.update(table)
 
-    def overall(name: str) -> tuple[float, str]:
-        total = Tally()
-        for table in collections:
-            if name in table:
-                total.successes += table[name].all.successes
-                total.episodes += table[name].all.episodes
-        return (total.rate if total.episodes else 2.0, name)
+    def overall(name: str) -> tuple[float, str]:  # never collected on: last
+        rounds = [table[name].all for table in collections if name in table]
+        episodes = sum(t.episodes for t in rounds)
+        return (sum(t.successes for t in rounds) / episodes if episodes else 2.0, name)
 
     header = (["object"] + [f"round {r} collection (corrected)"
                             for r in range(1, len(collections) + 1)]

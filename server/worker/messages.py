@@ -117,7 +117,7 @@ class Command:
     """``rewind``: how far back."""
     episode: int | None = None
     """``rewind``: the episode the caller means (None: the running one); ``abandon``: the
-    episode to end, if it is still the running one."""
+    episode to end, ended only if it is still the running one."""
 
 
 @dataclass(frozen=True)

@@ -155,7 +155,7 @@ class SessionRuntime:
                 except SimError as exc:  # e.g. an object the task cannot take: refuse, live on
                     ok, error = False, f"reset refused: {exc}"
         elif command.kind == "abandon":
-            if command.episode is None or command.episode == self._episode_index():
+            if command.episode == self._episode_index():  # not one a reset began since
                 self._end_episode(EpisodeOutcome.ABORTED, "operator_lost")
         elif command.kind == "end":
             self.end_session("session_end")

@@ -109,10 +109,6 @@ def get_episode(tx: Transaction, episode_id: uuid.UUID | str) -> EpisodeRow:
     return fetch(tx, EpisodeRow, episode_id)
 
 
-# The overall sources under which a person drove: the human share and interventions count these.
-_HUMAN = sorted(HUMAN_SOURCES)
-
-
 def list_episodes(tx: Transaction, criteria: EpisodeFilter | None = None, *,
                   cursor: Cursor | None = None) -> list[EpisodeRow]:
     """Episodes matching ``criteria``, sorted and paged as it says; with a ``cursor``
@@ -405,7 +401,7 @@ def _where_control(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
     if criteria.min_interventions is not None or criteria.max_interventions is not None:
         count = (select(func.count()).where(ControlSegment.episode_id == EpisodeRow.id,
                                             ControlSegment.ordinal > 0,
-                                            ControlSegment.source.in_(_HUMAN))
+                                            ControlSegment.source.in_(HUMAN_SOURCES))
                  .scalar_subquery())
         if criteria.min_interventions is not None:
             query = query.where(count >= criteria.min_interventions)
@@ -416,7 +412,7 @@ def _where_control(query: Select[Any], criteria: EpisodeFilter) -> Select[Any]:
                                                - ControlSegment.start_step), 0))
                  .where(ControlSegment.episode_id == EpisodeRow.id,
                         ControlSegment.end_step.is_not(None),
-                        ControlSegment.source.in_(_HUMAN))
+                        ControlSegment.source.in_(HUMAN_SOURCES))
                  .scalar_subquery())
         # share * steps, not human / steps: no division, and an episode of 0 steps has share 0.
         if criteria.min_human_share is not None:

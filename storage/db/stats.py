@@ -135,7 +135,7 @@ def episode_stats(tx: Transaction, criteria: EpisodeFilter, group_by: str) -> li
     chosen, key = _grouped(select(EpisodeRow.id.label("episode_id")), group_by, dialect)
     chosen = where_matching(chosen.add_columns(key.label("key")), criteria).cte("chosen")
     chosen = chosen.prefix_with("MATERIALIZED")  # filter each episode once, not per segment
-    human = ControlSegment.source.in_(sorted(HUMAN_SOURCES))
+    human = ControlSegment.source.in_(HUMAN_SOURCES)
     switch = ControlSegment.ordinal > 0
     closed = cast(func.coalesce(ControlSegment.end_step - ControlSegment.start_step, 0), Integer)
     segments = (select(chosen.c.key, ControlSegment.trigger, switch, human, func.count(),
