@@ -125,6 +125,20 @@ HUMAN_SOURCES: frozenset[ControlSource] = frozenset(
     source for source in ControlSource if source.startswith("human"))
 """The sources that are the human (teleoperating, or correcting a policy)."""
 
+AUTONOMY_MODE = "autonomy"
+"""The session mode in which a task policy drives and a human corrects it."""
+CORRECTION_SOURCES: frozenset[ControlSource] = frozenset(
+    {ControlSource.HUMAN_CORRECTION, ControlSource.POLICY_GRASP})
+"""What an ``autonomy`` step under a correction records: the correcting human, or the grasp
+policy they handed the grasp to (a correction is the only way to it in that mode)."""
+
+
+def is_correction_step(mode: str, source: str) -> bool:
+    """Whether a step recorded under `source` in a `mode` episode is part of a correction."""
+    if mode == AUTONOMY_MODE:
+        return source in CORRECTION_SOURCES
+    return source == ControlSource.HUMAN_CORRECTION
+
 
 class BodyPart(StrEnum):
     """The parts of the robot whose commands may come from different sources on one step (the
@@ -358,6 +372,9 @@ __all__ = [
     "FAILURE_REASON_PATTERN",
     "FINAL_SESSION_STATUSES",
     "HUMAN_SOURCES",
+    "AUTONOMY_MODE",
+    "CORRECTION_SOURCES",
+    "is_correction_step",
     "LEGACY_EVENT_KINDS",
     "LIVE_SESSION_STATUSES",
     "POLICY_SOURCES",

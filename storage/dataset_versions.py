@@ -4,8 +4,10 @@ A version is what a retraining round learns from (issue 27, item 1): the **whole
 episode whose outcome is one of ``outcomes`` (default ``succeeded``: the demonstrations, and the
 autonomy episodes that reached the goal with or without help), plus, from episodes that ended
 otherwise (default ``failed``, ``aborted``, ``interrupted``), only their **corrective segments**
-(steps under ``human:correction``) with each take-over's **pre-intervention window** (the
-policy's steps the recording's ``takeover`` event marks, `storage.recording.interventions`).
+(steps under ``human:correction``, and in ``autonomy`` the ``policy:grasp`` steps of the grasps
+a correction handed to the grasp policy: `protocol.vocabulary.is_correction_step`) with each
+take-over's **pre-intervention window** (the policy's steps the recording's ``takeover`` event
+marks, `storage.recording.interventions`).
 Steps under ``hold`` never count: holding still is the server's safety rule, not behaviour.
 Rewound branches (status ``rewound``) are in neither list, so they never join a version unless
 asked for by name.
@@ -38,7 +40,7 @@ from typing import Any
 from storage.db import Database, EpisodeFilter, list_episodes
 from storage.db.datasets import create_dataset_version, find_dataset_by_hash
 from storage.db.models import Dataset, EpisodeRow
-from storage.db.vocabulary import ControlSource
+from storage.db.vocabulary import ControlSource, is_correction_step
 from storage.errors import ConflictError, InvalidValueError
 from storage.objectstore import ObjectStore
 from storage.recording.interventions import takeover_windows
@@ -49,7 +51,7 @@ MANIFEST_FORMAT = 1  # in the hash: a change to what a manifest says is a new ve
 WHOLE, CORRECTION = "episode", "correction"  # why an episode is in a version
 WHOLE_OUTCOMES = ("succeeded",)
 CORRECTION_OUTCOMES = ("failed", "aborted", "interrupted")
-_HOLD, _CORRECTION = ControlSource.HOLD.value, ControlSource.HUMAN_CORRECTION.value
+_HOLD = ControlSource.HOLD.value
 
 
 @dataclass(frozen=True)
@@ -194,15 +196,15 @@ def content_hash(manifest: Mapping[str, Any]) -> str:
 
 
 def included_ranges(sources: Sequence[tuple[int, str]], windows: Iterable[tuple[int, int]],
-                    whole: bool) -> list[tuple[int, int]]:
+                    whole: bool, mode: str) -> list[tuple[int, int]]:
     """The [start, end) ranges of episode_step numbers that count: every non-hold step of a
-    whole episode; else the corrective steps and each take-over's window. `sources` are
-    (episode_step, control source) in file order."""
+    whole episode; else the corrective steps (of a `mode` episode) and each take-over's
+    window. `sources` are (episode_step, control source) in file order."""
     if whole:
         keep = [step for step, source in sources if source != _HOLD]
     else:
         present = {step: source for step, source in sources}
-        wanted = {step for step, source in sources if source == _CORRECTION}
+        wanted = {step for step, source in sources if is_correction_step(mode, source)}
         for start, end in windows:
             wanted.update(s for s in range(start, end) if present.get(s, _HOLD) != _HOLD)
         keep = sorted(wanted)
@@ -241,7 +243,7 @@ def _entry(row: EpisodeRow, spec: DatasetSpec, store: ObjectStore, tmp: Path
         windows = takeover_windows(read_events(local, "takeover"))
     finally:
         local.unlink(missing_ok=True)
-    ranges = included_ranges(sources, windows, whole)
+    ranges = included_ranges(sources, windows, whole, row.mode)
     if not ranges:
         return None, "no corrective steps" if not whole else "no step a human or policy drove"
     inside = _membership(ranges)
@@ -251,7 +253,8 @@ def _entry(row: EpisodeRow, spec: DatasetSpec, store: ObjectStore, tmp: Path
             by_source[source] = by_source.get(source, 0) + 1
     source_of = dict(sources)
     pre = len({s for start, end in windows for s in range(start, end) if inside(s)
-               and source_of.get(s) not in (None, _CORRECTION, _HOLD)})
+               and source_of.get(s) not in (None, _HOLD)
+               and not is_correction_step(row.mode, source_of[s])})
     return EpisodeEntry(str(row.id), row.recording_key, digest, len(sources),
                         WHOLE if whole else CORRECTION, ranges, by_source, pre), "in"
 

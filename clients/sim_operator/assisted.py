@@ -231,6 +231,31 @@ async def assisted_pick_and_place(
     return report
 
 
+async def grasp_by_request(runtime: OperatorRuntime, controls: ControlLog,
+                           strategy: GraspStrategy, report: PlanReport, target: str,
+                           habits: AssistHabits = AssistHabits()) -> bool:
+    """One ``assist-manual``-style hand-over on its own (an ``autonomy`` correction's grasp):
+    the gross approach, the press, watching the policy. True when it holds the object (the
+    operator then grips along and drives the arm again); after a failure the operator drives
+    again with the hand open, backed off the object."""
+    await runtime.hesitate()
+    mark = controls.mark()
+    if habits.press_at == "object":
+        await _hover_over_object(runtime, strategy, habits, target, report,
+                                 lead_s=habits.press_lead_s)
+    else:
+        _, rotation, pregrasp, above = aim_grasp(runtime, target, strategy, report)
+        await _gross_approach(runtime, habits, above, pregrasp, rotation)
+    report.grasp_requests += 1
+    await runtime.client.send_intent(IntentKind.REQUEST_GRASP, source="button")
+    status = await _follow_policy(runtime, controls, mark, habits, requested=True)
+    if status.outcome == HandOver.HELD:
+        await _take_the_held_object(runtime, strategy, report)
+        return True
+    await _after_policy_failure(runtime, strategy, report, status, report.grasp_requests)
+    return False
+
+
 def _hover_over_object(runtime: OperatorRuntime, strategy: GraspStrategy,
                        habits: AssistHabits, target: str, report: PlanReport,
                        *, lead_s: float) -> Coroutine[Any, Any, Any]:
@@ -379,9 +404,7 @@ async def _teleop_or_policy(runtime: OperatorRuntime, controls: ControlLog,
         return bool(grasped and grasped[0])
     status = await _follow_policy(runtime, controls, mark, habits, requested=False)
     if status.outcome == HandOver.HELD:
-        report.policy_lifts += 1
-        report.grasped = True
-        await grip_along(runtime, strategy)
+        await _take_the_held_object(runtime, strategy, report)
         return True
     report.policy_failures.append(status.trigger or _UNKNOWN_FAILURE)
     await runtime.resume_driving()
@@ -439,10 +462,15 @@ async def grip_along(runtime: OperatorRuntime, strategy: GraspStrategy) -> None:
 
 async def _carry_away(runtime: OperatorRuntime, layout: TaskLayout, target: str,
                       strategy: GraspStrategy, report: PlanReport) -> None:
+    await _take_the_held_object(runtime, strategy, report)
+    await place(runtime, layout, target, strategy, report)
+
+
+async def _take_the_held_object(runtime: OperatorRuntime, strategy: GraspStrategy,
+                                report: PlanReport) -> None:
     report.policy_lifts += 1
     report.grasped = True
     await grip_along(runtime, strategy)
-    await place(runtime, layout, target, strategy, report)
 
 
 async def _after_policy_failure(runtime: OperatorRuntime, strategy: GraspStrategy,

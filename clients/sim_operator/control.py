@@ -21,7 +21,10 @@ from protocol import ControlSource, TriggerKind
 from protocol.vocabulary import trigger_kind
 
 POLICY_SOURCE = ControlSource.POLICY_GRASP
-HELD_STATE = "human+grasp_held"  # the arbiter's state (server.arbiter.ControlState), not a source
+# The arbiter's states (server.arbiter.ControlState), not sources: the grasp policy driving,
+# and the hand holding its grasp after it, in the assisted modes and in an autonomy correction.
+GRASP_STATES = frozenset({"policy:grasp", "correction+policy:grasp"})
+HELD_STATES = frozenset({"human+grasp_held", "human:correction+grasp_held"})
 
 
 @dataclass(frozen=True)
@@ -113,9 +116,9 @@ def hand_over_outcome(changes: list[ControlChange]) -> HandOverStatus:
             if change.source == POLICY_SOURCE:
                 started = change.trigger
             continue
-        if change.previous_state != POLICY_SOURCE:
+        if change.previous_state not in GRASP_STATES:
             continue  # e.g. a hold while the grasp is held: not the policy's answer
-        if change.state == HELD_STATE:
+        if change.state in HELD_STATES:
             return HandOverStatus(HandOver.HELD, change.trigger, started)
         kind = trigger_kind(change.trigger)
         if kind is TriggerKind.TAKEOVER:

@@ -18,7 +18,10 @@ aims, mistakes and retries as in ``teleop``: `plans.teleop_grasp`, `plans.place`
 robot holds the object when they get it, they close their own hand to match before engaging
 (else the hand would open with theirs) and carry it to the box themselves. Otherwise they open
 the hand, lift clear, and grasp; with the object up they let go of the clutch and hand back
-(``hand_back``) so the policy carries on from there: the correction is the grasp. After
+(``hand_back``) so the policy carries on from there: the correction is the grasp. With
+`CorrectorHabits.grasp_assist` they grasp as an ``assist-manual`` operator does, handing the
+grasp to the grasp policy (``request_grasp``, `assisted.grasp_by_request`), and after
+`AssistHabits.policy_requests` failures in an episode grasp by teleoperation. After
 `CorrectorHabits.hand_backs` hand-backs they stop trusting the policy for this episode and
 finish the task themselves. What they see is the server's state, late by their reaction delay;
 they never read the simulator.
@@ -36,18 +39,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from clients.sim_operator.assisted import AssistHabits, grasp_by_request
 from clients.sim_operator.control import ControlChange, ControlLog
 from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.grasp import GraspStrategy
 from clients.sim_operator.plans import PlanReport, TaskLayout, hand_posture, place, teleop_grasp
 from clients.sim_operator.runtime import OperatorRuntime
 from protocol import IntentKind
+from protocol.vocabulary import AUTONOMY_MODE
 
 log = logging.getLogger(__name__)
 
-AUTONOMY = "autonomy"
+AUTONOMY = AUTONOMY_MODE
 POLICY = "policy:task"
-CORRECTION_STATES = ("human:correction", "hold:correction")
+# The arbiter's states in which a correction has the robot (server.arbiter.CORRECTION_STATES).
+CORRECTION_STATES = ("human:correction", "hold:correction", "correction+policy:grasp",
+                     "human:correction+grasp_held", "hold:correction+grasp_held")
 HELD_LIFT_M = 0.03  # the object this far above where it rested, near the hand: the robot holds it
 HELD_NEAR_M = 0.12
 CLEAR_M = 0.05  # how far a person lifts the open hand off the object before aiming again
@@ -72,6 +79,10 @@ class CorrectorHabits:
     """How long the policy may drive without the object coming up before they step in."""
     hand_backs: int = 1
     """Hand-backs per episode; after that many, a correction finishes the task itself."""
+    grasp_assist: bool = True
+    """Grasp by handing the grasp to the grasp policy, as in ``assist-manual`` (a person told
+    the mode has a grasp button uses it), until it has failed `AssistHabits.policy_requests`
+    times this episode; False: every correction's grasp is teleoperated."""
 
     def __post_init__(self) -> None:
         if min(self.away_window_s, self.away_m, self.grasp_patience_s) <= 0:
@@ -84,6 +95,7 @@ EXPERT = CorrectorHabits()
 NOVICE = CorrectorHabits(name="novice", away_window_s=2.5, away_m=0.08, grasp_patience_s=18.0,
                          hand_backs=1)
 NEVER = CorrectorHabits(name="never", takes_over=False, judge=False)
+ASSIST = AssistHabits()  # how a correction's grasp is handed over: as in assist-manual
 CORRECTORS: dict[str, CorrectorHabits] = {c.name: c for c in (EXPERT, NOVICE, NEVER)}
 
 
@@ -188,7 +200,8 @@ async def watch_autonomy(runtime: OperatorRuntime, layout: TaskLayout, strategy:
         else:
             continue
         finish = hand_backs >= habits.hand_backs
-        if await correct(runtime, layout, strategy, report, target, rest_z, finish=finish):
+        if await correct(runtime, layout, strategy, report, target, rest_z, finish=finish,
+                         controls=controls if habits.grasp_assist else None):
             hand_backs += 1
             report.corrector_hand_backs += 1
             await runtime.client.send_intent(IntentKind.HAND_BACK, source="button")
@@ -210,9 +223,13 @@ async def _wait_for(runtime: OperatorRuntime, done: Callable[[], bool], timeout_
 
 
 async def correct(runtime: OperatorRuntime, layout: TaskLayout, strategy: GraspStrategy,
-                  report: PlanReport, target: str, rest_z: float, *, finish: bool) -> bool:
-    """One correction by teleoperation; True when it ends by handing back (the object is up
-    and `finish` is off), False when the person finished the task (the episode ends)."""
+                  report: PlanReport, target: str, rest_z: float, *, finish: bool,
+                  controls: ControlLog | None = None,
+                  assist: AssistHabits = ASSIST) -> bool:
+    """One correction; True when it ends by handing back (the object is up and `finish` is
+    off), False when the person finished the task (the episode ends). With `controls` its grasp
+    is handed to the grasp policy (until `assist.policy_requests` failures this episode), else
+    teleoperated."""
     report.corrections += 1
     held = _held(runtime, target, rest_z)
     # Match the robot's hand before engaging, or the clutch would open it with ours.
@@ -224,7 +241,11 @@ async def correct(runtime: OperatorRuntime, layout: TaskLayout, strategy: GraspS
             position, rotation = runtime.goal
             await runtime.move_to(position + np.array([0.0, 0.0, CLEAR_M]), rotation,
                                   settle=False)
-            held = await teleop_grasp(runtime, target, strategy, report)
+            if controls is not None and len(report.policy_failures) < assist.policy_requests:
+                held = await grasp_by_request(runtime, controls, strategy, report, target,
+                                              assist)
+            else:
+                held = await teleop_grasp(runtime, target, strategy, report)
             if not held:
                 continue  # out of attempts: look again (the episode's end stops this)
             if not finish:

@@ -92,7 +92,7 @@ def demonstrations_from_entry(path: str | os.PathLike[str], entry: Mapping[str, 
         run.frames.append(TaskFrame(qpos[arm], qpos[hand], np.asarray(step.ee_pose, np.float64),
                                     objects, target, step.points, command))
         run.actions.append(action)
-        run.classes.append(int(step_class(step.control_source, bool(in_window))))
+        run.classes.append(int(step_class(step.control_source, bool(in_window), meta.mode)))
         proposal = step.policy_proposal
         usable = (step.control_source in HUMAN_SOURCES and proposal is not None
                   and np.shape(proposal) == action.shape)

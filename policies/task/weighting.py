@@ -6,7 +6,8 @@ whether it lies in a take-over's pre-intervention window:
 - ``DEMO``: a human (or the grasp or hand policy serving them) drove it outside autonomy's
   corrections: teleoperation and the assisted modes;
 - ``ROBOT``: the task policy drove it (``policy:task``), outside any window;
-- ``INTERVENTION``: the human's correction (``human:correction``);
+- ``INTERVENTION``: the human's correction (``human:correction``, and in ``autonomy`` the
+  grasp policy's steps of a grasp the correction handed to it);
 - ``PRE_INTERVENTION``: the task policy drove it in the last seconds before a take-over (the
   behaviour the human stepped in to stop).
 
@@ -34,6 +35,7 @@ from typing import Literal
 import numpy as np
 
 from policies.errors import PolicyConfigError
+from protocol.vocabulary import is_correction_step
 
 Weighting = Literal["iwr", "sirius", "uniform"]
 WEIGHTINGS: tuple[Weighting, ...] = ("iwr", "sirius", "uniform")
@@ -50,9 +52,9 @@ class StepClass(IntEnum):
     PRE_INTERVENTION = 3
 
 
-def step_class(source: str, pre_intervention: bool) -> StepClass:
-    """The class of a step recorded under `source`."""
-    if source == "human:correction":
+def step_class(source: str, pre_intervention: bool, mode: str) -> StepClass:
+    """The class of a step recorded under `source` in a `mode` episode."""
+    if is_correction_step(mode, source):
         return StepClass.INTERVENTION
     if source == "policy:task":
         return StepClass.PRE_INTERVENTION if pre_intervention else StepClass.ROBOT

@@ -43,12 +43,19 @@ from server.arbiter.rules import (
     corrective_rules,
     rules_for,
 )
-from server.arbiter.states import LIVENESS_SIGNALS, SOURCE_OF, ControlState, Signal
+from server.arbiter.states import (
+    CORRECTION_STATES,
+    LIVENESS_SIGNALS,
+    SOURCE_OF,
+    ControlState,
+    Signal,
+)
 
 __all__ = [
     "ACTION_ANSWERS",
     "ASSISTED_MODES",
     "AVAILABLE_MODES",
+    "CORRECTION_STATES",
     "HAND_HELD_STATES",
     "HAND_POLICY_MODES",
     "LIVENESS_SIGNALS",

@@ -100,7 +100,8 @@ class ControlArbiter:
 
     @property
     def policy_drives(self) -> bool:
-        return self.state in (ControlState.POLICY_GRASP, ControlState.POLICY_TASK)
+        return self.state in (ControlState.POLICY_GRASP, ControlState.POLICY_TASK,
+                              ControlState.CORRECTION_GRASP)
 
     @property
     def hand_held(self) -> bool:

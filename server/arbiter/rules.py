@@ -74,6 +74,8 @@ _A = Action
 SUPERSTATE_OF: Mapping[ControlState, Superstate] = {
     ControlState.GRASP_HELD: Superstate.HAND_HELD,
     ControlState.GRASP_HELD_HOLD: Superstate.HAND_HELD,
+    ControlState.CORRECTION_GRASP_HELD: Superstate.HAND_HELD,
+    ControlState.CORRECTION_GRASP_HOLD: Superstate.HAND_HELD,
     ControlState.HAND_POLICY: Superstate.HAND_POLICY,
     ControlState.HAND_POLICY_HOLD: Superstate.HAND_POLICY,
 }
@@ -95,6 +97,11 @@ STATE_ACTIONS: Mapping[ControlState | Superstate, StateActions] = {
                                            exit=(_A.ADOPT_POLICY_TARGETS,)),
     ControlState.HUMAN_CORRECTION: StateActions(entry=(_A.JUDGE_INPUT,)),
     ControlState.CORRECTION_HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
+    # The grasp policy inside a correction enters and leaves as in the assisted modes.
+    ControlState.CORRECTION_GRASP: StateActions(entry=(_A.OPEN_CLUTCH, _A.START_GRASP),
+                                                exit=(_A.ADOPT_POLICY_TARGETS, _A.STOP_GRASP)),
+    ControlState.CORRECTION_GRASP_HELD: StateActions(entry=(_A.JUDGE_INPUT,)),
+    ControlState.CORRECTION_GRASP_HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
     # Entering the grip (hand at the object, or request_grasp) closes the hand; leaving it for
     # whatever reason (the operator's release, the episode's end) opens it. An input loss or a
     # pause stays inside it: the arm stops, the grip goes on, the object does not drop.
@@ -262,6 +269,41 @@ def corrective_rules() -> dict[tuple[ControlState, Signal], Rule]:
         # Control stays the human's: the policy does not resume behind their back.
         rules[(_C.HUMAN_CORRECTION, signal)] = Rule(_C.CORRECTION_HOLD, _HOLD_REASONS[signal])
         rules[(_C.CORRECTION_HOLD, signal)] = Rule(_C.CORRECTION_HOLD, _HOLD_REASONS[signal])
+    rules.update(_correction_grasp_rules())
+    return rules
+
+
+def _correction_grasp_rules() -> dict[tuple[ControlState, Signal], Rule]:
+    """A correction may hand the grasp to the grasp policy (``request_grasp``), as the assisted
+    modes do: human:correction -> the grasp policy -> (success) the human's arm with the hand
+    holding the grasp -> hand_back to the task policy, or the operator's open hand back to their
+    own correction. A failure or a take-over gives the correction back to the human at once;
+    nobody there, or a pause, holds with control still the human's."""
+    rules: dict[tuple[ControlState, Signal], Rule] = {
+        (_C.HUMAN_CORRECTION, Signal.GRASP_REQUESTED): Rule(_C.CORRECTION_GRASP, MANUAL),
+        (_C.CORRECTION_GRASP, Signal.GRASP_SUCCEEDED): Rule(_C.CORRECTION_GRASP_HELD, MANUAL),
+        (_C.CORRECTION_GRASP, Signal.GRASP_FAILED): Rule(_C.HUMAN_CORRECTION, FAILURE),
+        (_C.CORRECTION_GRASP, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN_CORRECTION,
+                                                             TAKEOVER_BUTTON),
+        (_C.CORRECTION_GRASP, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN_CORRECTION,
+                                                             TAKEOVER_MOTION),
+        (_C.CORRECTION_GRASP, Signal.HAND_BACK): Rule(_C.POLICY_TASK, MANUAL),
+        (_C.CORRECTION_GRASP, Signal.OPERATOR_LEFT): Rule(
+            _C.CORRECTION_HOLD, _HOLD_REASONS[Signal.OPERATOR_LEFT]),
+        (_C.CORRECTION_GRASP, Signal.PAUSED): Rule(_C.CORRECTION_HOLD, MANUAL),
+        (_C.CORRECTION_GRASP, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.CORRECTION_GRASP_HELD, Signal.HAND_BACK): Rule(_C.POLICY_TASK, MANUAL),
+        (_C.CORRECTION_GRASP_HOLD, Signal.HAND_BACK): Rule(_C.POLICY_TASK, MANUAL),
+        (_C.CORRECTION_GRASP_HELD, Signal.HAND_RELEASED): Rule(_C.HUMAN_CORRECTION, MANUAL),
+        (_C.CORRECTION_GRASP_HOLD, Signal.INPUT_FRESH): Rule(_C.CORRECTION_GRASP_HELD, MANUAL),
+        (_C.CORRECTION_GRASP_HELD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.CORRECTION_GRASP_HOLD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+    }
+    for signal in (*_INPUT_LOSS, Signal.OPERATOR_LEFT, Signal.PAUSED):
+        # The arm stops, the hand keeps its grasp: the object does not drop for a late packet.
+        reason = _HOLD_REASONS[signal]
+        rules[(_C.CORRECTION_GRASP_HELD, signal)] = Rule(_C.CORRECTION_GRASP_HOLD, reason)
+        rules[(_C.CORRECTION_GRASP_HOLD, signal)] = Rule(_C.CORRECTION_GRASP_HOLD, reason)
     return rules
 
 

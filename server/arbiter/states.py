@@ -52,6 +52,12 @@ class ControlState(StrEnum):
     # Control is the human's (a take-over happened) but their input stopped or never came:
     # the robot holds until they drive or hand back, not until the policy resumes on its own.
     CORRECTION_HOLD = "hold:correction"
+    # The correcting human asked for the grasp policy (``request_grasp``): it grasps as in the
+    # assisted modes, and on success gives the arm back to the correcting human with the hand
+    # holding its grasp (and holding it through an input loss).
+    CORRECTION_GRASP = "correction+policy:grasp"
+    CORRECTION_GRASP_HELD = "human:correction+grasp_held"
+    CORRECTION_GRASP_HOLD = "hold:correction+grasp_held"
 
 
 SOURCE_OF: Mapping[ControlState, ControlSource] = {
@@ -69,7 +75,15 @@ SOURCE_OF: Mapping[ControlState, ControlSource] = {
     ControlState.POLICY_TASK: ControlSource.POLICY_TASK,
     ControlState.HUMAN_CORRECTION: ControlSource.HUMAN_CORRECTION,
     ControlState.CORRECTION_HOLD: ControlSource.HOLD,
+    ControlState.CORRECTION_GRASP: ControlSource.POLICY_GRASP,
+    ControlState.CORRECTION_GRASP_HELD: ControlSource.HUMAN_CORRECTION,
+    ControlState.CORRECTION_GRASP_HOLD: ControlSource.HOLD,
 }
+CORRECTION_STATES = frozenset({ControlState.HUMAN_CORRECTION, ControlState.CORRECTION_HOLD,
+                               ControlState.CORRECTION_GRASP, ControlState.CORRECTION_GRASP_HELD,
+                               ControlState.CORRECTION_GRASP_HOLD})
+"""``autonomy``'s states in which control is the correcting human's (whoever moves the robot:
+them, or the grasp policy they asked for)."""
 LIVENESS_SIGNALS = frozenset({Signal.INPUT_FRESH, Signal.INPUT_STALE, Signal.NO_INPUT,
                               Signal.TRACKING_LOST, Signal.OPERATOR_LEFT})
 """How the worker judged the operator's input at a control step (one of these every step)."""

@@ -75,12 +75,13 @@ def _required(mode: str, hand_policy: str, task: str | None) -> dict[str, bool]:
     """Kinds `mode` loads -> whether it cannot run without it. assist-manual records the
     switcher's probability as a label when a switcher exists, but never needs it; copilot
     needs a hand checkpoint only for the learned hand policy (the force controller is its
-    constants); autonomy needs its task's task policy (kind ``task_<task>``)."""
+    constants); autonomy needs its task's task policy (kind ``task_<task>``), and runs the
+    grasp policy for corrections that ask for it when there is one."""
     if mode in TASK_POLICY_MODES:
         if task is None:
             raise PolicyUnavailable(f"mode {mode!r} needs the session's task to find its "
                                     "task policy")
-        return {task_kind(task): True}
+        return {task_kind(task): True, GRASP: False}
     if mode in HAND_POLICY_MODES:
         return {HAND: True} if hand_policy == LEARNED else {}
     if mode not in ASSISTED_MODES:

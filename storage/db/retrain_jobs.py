@@ -32,6 +32,7 @@ from storage.db.release_models import ACTIVE_JOB_STATUSES, RetrainJob, RetrainSc
 from storage.db.rows import as_uuid, fetch, insert, json_object
 from storage.db.types import utc_now
 from storage.db.vocabulary import (
+    AUTONOMY_MODE,
     FINISHED_TRAINING_STATUSES,
     ControlSource,
     EpisodeStatus,
@@ -45,7 +46,6 @@ from storage.errors import InvalidValueError, NotFoundError
 LOG_TAIL_CHARS = 8000
 """How much of a job's log its row keeps (the end of it)."""
 
-AUTONOMY_MODE = "autonomy"
 
 
 # ---------------------------------------------------------------------------- schedules

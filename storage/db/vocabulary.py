@@ -13,6 +13,7 @@ from enum import StrEnum
 from typing import TypeVar
 
 from protocol.vocabulary import (
+    AUTONOMY_MODE,
     EVENT_KIND_PATTERN,
     FINAL_SESSION_STATUSES,
     HUMAN_SOURCES,
@@ -31,6 +32,7 @@ from protocol.vocabulary import (
     TrainingRunStatus,
     canonical_event_kind,
     event_kind_spellings,
+    is_correction_step,
     is_recorded_trigger,
     part_source_fields,
 )
@@ -100,7 +102,9 @@ __all__ = [
     "FINAL_SESSION_STATUSES",
     "FINISHED_EPISODE_STATUSES",
     "FINISHED_TRAINING_STATUSES",
+    "AUTONOMY_MODE",
     "HUMAN_SOURCES",
+    "is_correction_step",
     "IDENTIFIER_PATTERN",
     "LIVE_SESSION_STATUSES",
     "POLICY_SOURCES",

@@ -7,6 +7,7 @@ import pytest
 
 from protocol import ControlSource
 from server.arbiter import (
+    CORRECTION_STATES,
     ACTION_ANSWERS,
     AVAILABLE_MODES,
     LIVENESS_SIGNALS,
@@ -294,7 +295,70 @@ def test_a_correction_without_input_holds_until_the_human_drives_or_hands_back()
 
 def test_the_autonomy_table_is_the_modes_table() -> None:
     assert MODE_RULES["autonomy"] == corrective_rules()
-    assert {state for state, _ in corrective_rules()} == {S.HOLD, T, HC, CH}
+    assert {state for state, _ in corrective_rules()} == {S.HOLD, T, HC, CH, CG, CGH, CGW}
+    assert {HC, CH, CG, CGH, CGW} == CORRECTION_STATES
+
+
+CG, CGH, CGW = S.CORRECTION_GRASP, S.CORRECTION_GRASP_HELD, S.CORRECTION_GRASP_HOLD
+
+
+def _correcting() -> ControlArbiter:
+    arbiter = _autonomy()
+    _states(arbiter, Signal.INPUT_FRESH, Signal.TAKE_OVER_BUTTON)
+    assert arbiter.state == HC
+    return arbiter
+
+
+def test_a_correction_hands_the_grasp_to_the_grasp_policy_and_back_to_the_task_policy() -> None:
+    arbiter = _correcting()
+    assert _states(arbiter, Signal.GRASP_REQUESTED) == [
+        ("human:correction", "correction+policy:grasp", "manual",
+         ("open_clutch", "start_grasp"))]
+    assert arbiter.policy_drives and not arbiter.human_drives
+    assert SOURCE_OF[CG] == ControlSource.POLICY_GRASP
+    # Input does not matter to the grasp policy; its success gives the arm back, hand held.
+    assert _states(arbiter, Signal.INPUT_STALE, Signal.GRASP_SUCCEEDED) == [
+        ("correction+policy:grasp", "human:correction+grasp_held", "manual",
+         ("adopt_policy_targets", "stop_grasp", "hold_hand", "judge_input"))]
+    assert arbiter.hand_held and arbiter.human_drives
+    assert SOURCE_OF[CGH] == ControlSource.HUMAN_CORRECTION
+    # An input loss holds the arm and keeps the grasp; the operator's input resumes it.
+    assert _states(arbiter, Signal.NO_INPUT, Signal.INPUT_FRESH) == [
+        ("human:correction+grasp_held", "hold:correction+grasp_held", "failure:no_input",
+         ("open_clutch",)),
+        ("hold:correction+grasp_held", "human:correction+grasp_held", "manual",
+         ("judge_input",))]
+    assert _states(arbiter, Signal.HAND_BACK) == [
+        ("human:correction+grasp_held", "policy:task", "manual",
+         ("free_hand", "open_clutch", "start_task_policy"))]
+
+
+@pytest.mark.parametrize(("signal", "target", "trigger"), [
+    ((Signal.GRASP_FAILED, "not_lifted"), "human:correction", "failure:not_lifted"),
+    (Signal.TAKE_OVER_MOTION, "human:correction", "takeover:motion"),
+    (Signal.TAKE_OVER_BUTTON, "human:correction", "takeover:button"),
+    (Signal.PAUSED, "hold:correction", "manual"),
+    (Signal.OPERATOR_LEFT, "hold:correction", "failure:operator_disconnected"),
+    (Signal.HAND_BACK, "policy:task", "manual"),
+    (Signal.EPISODE_OVER, "hold", "episode_end"),
+])
+def test_a_correction_grasp_that_ends_otherwise_stops_the_grasp_policy(
+        signal: Signal | tuple[Signal, str], target: str, trigger: str) -> None:
+    arbiter = _correcting()
+    _states(arbiter, Signal.GRASP_REQUESTED)
+    [(_, state, why, actions)] = _states(arbiter, signal)
+    assert (state, why) == (target, trigger)
+    assert actions[:2] == ("adopt_policy_targets", "stop_grasp")
+
+
+def test_an_open_hand_releases_a_correction_grasp_to_the_correcting_human() -> None:
+    arbiter = _correcting()
+    _states(arbiter, Signal.GRASP_REQUESTED, Signal.GRASP_SUCCEEDED)
+    assert _states(arbiter, Signal.HAND_RELEASED) == [
+        ("human:correction+grasp_held", "human:correction", "manual",
+         ("free_hand", "judge_input"))]
+    # The policy driving has no grasp to be asked for; the grasp is the correction's.
+    assert not _autonomy().accepts(Signal.GRASP_REQUESTED)
 
 
 # --------------------------------------------------------------------------- hand-over actions

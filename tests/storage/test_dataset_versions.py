@@ -31,11 +31,23 @@ def _freeze(storage: Storage, spec: DatasetSpec = SPEC, name: str | None = None)
 def test_included_ranges_take_corrections_and_windows_and_never_holds() -> None:
     sources = [(s, "hold") for s in range(2)] + [(s, "policy:task") for s in range(2, 22)] + [
         (s, "human:correction") for s in range(22, 30)] + [(s, "hold") for s in range(30, 33)]
-    assert included_ranges(sources, [(17, 22)], whole=True) == [(2, 30)]
-    assert included_ranges(sources, [(17, 22)], whole=False) == [(17, 30)]
-    assert included_ranges(sources, [], whole=False) == [(22, 30)]
+    assert included_ranges(sources, [(17, 22)], True, "autonomy") == [(2, 30)]
+    assert included_ranges(sources, [(17, 22)], False, "autonomy") == [(17, 30)]
+    assert included_ranges(sources, [], False, "autonomy") == [(22, 30)]
     # a window reaching back over held steps takes only the policy's
-    assert included_ranges(sources, [(0, 4)], whole=False) == [(2, 4), (22, 30)]
+    assert included_ranges(sources, [(0, 4)], False, "autonomy") == [(2, 4), (22, 30)]
+
+
+def test_a_grasp_a_correction_asked_for_is_part_of_the_correction() -> None:
+    sources = [(s, "policy:task") for s in range(10)] + [
+        (s, "human:correction") for s in range(10, 14)] + [
+        (s, "policy:grasp") for s in range(14, 20)] + [(s, "human:correction") for s in
+                                                       range(20, 24)]
+    assert included_ranges(sources, [(8, 10)], False, "autonomy") == [(8, 24)]
+    # outside autonomy a grasp policy's steps serve a human's demonstration, not a correction
+    grasp = [(s, "human") for s in range(6)] + [(s, "policy:grasp") for s in range(6, 12)]
+    assert included_ranges(grasp, [], False, "assist-manual") == []
+    assert included_ranges(grasp, [], True, "assist-manual") == [(0, 12)]
 
 
 def test_a_version_holds_successes_whole_and_failures_corrective_part(tmp_path: Path) -> None:

@@ -10,6 +10,9 @@ records. Without a label a shipped checkpoint records ``kind@shipped+<sha256[:8]
 other file its content hash (``kind-<sha256[:12]>``), so a recording always names the exact
 model.
 
+``autonomy`` loads the grasp policy alone, when it can (a correcting operator may hand it the
+grasp); a session without it runs, and its grasp requests fail with the reason.
+
 `missing_checkpoints` names missing files and the command that makes them; the REST API refuses
 a session whose policies cannot load before it spawns a worker (through the resolver, which
 also checks that each file reads as a checkpoint of its kind), so it fails with a message
@@ -23,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from policies.checkpoints import default_checkpoint_path
+from server.arbiter import TASK_POLICY_MODES
 from server.errors import ServerError
 
 if TYPE_CHECKING:
@@ -47,7 +51,8 @@ def checkpoints_for(mode: str, grasp: str | None = None, switcher: str | None = 
                     ) -> AssistCheckpoints:
     grasp_path = Path(grasp) if grasp else default_checkpoint_path("grasp")
     switcher_path = Path(switcher) if switcher else default_checkpoint_path("switcher")
-    if mode == "assist-manual" and not switcher_path.is_file():
+    if mode in TASK_POLICY_MODES or (mode == "assist-manual" and not switcher_path.is_file()):
+        # A correction's grasp (autonomy) is asked for by the operator: no switcher.
         return AssistCheckpoints(grasp_path, None)
     return AssistCheckpoints(grasp_path, switcher_path)
 

@@ -25,7 +25,7 @@ from policies.switcher.features import camera_pose_of
 from protocol import IntentKind
 from server.arbiter import Action, ControlState, Signal
 from server.worker.assist.controller import AssistController
-from server.worker.events import GraspHandOver, PolicyVersions
+from server.worker.events import PolicyVersions
 from server.worker.messages import WorkerConfig
 from server.worker.metrics import PolicyTimings
 from server.worker.modes.base import (
@@ -33,10 +33,10 @@ from server.worker.modes.base import (
     ActionResult,
     Control,
     ControlMode,
-    ModeError,
     Proposal,
     StepInput,
 )
+from server.worker.modes.grasping import grasp_step, start_grasp
 from server.worker.recording import StepAnnotation
 from server.worker.scene import Scene
 from server.worker.teleop import TeleopMapper
@@ -49,7 +49,6 @@ _INTENT_SIGNALS = {IntentKind.REQUEST_GRASP: Signal.GRASP_REQUESTED,
 class AssistedMode(ControlMode):
     def __init__(self, mapper: TeleopMapper, scene: Scene, assist: AssistController) -> None:
         self.assist = assist
-        self._control_dt = 1.0 / scene.control_hz
         self._switch_prob: float | None = None
         super().__init__(mapper, scene)
 
@@ -100,15 +99,9 @@ class AssistedMode(ControlMode):
         arbiter, whose table hands control back (judging the operator's input at once), and
         this step is the human's or a hold."""
         if control.policy_drives:
-            tick = self.assist.policy_step(self.scene.obs)
-            if not tick.done:
-                if tick.action is None:
-                    raise ModeError("the grasp policy went on without an action")
-                return Proposal.of(tick.action, self._n_arm)
-            if tick.success:
-                control.raise_signal(Signal.GRASP_SUCCEEDED)
-            else:
-                control.raise_signal(Signal.GRASP_FAILED, tick.reason)
+            proposal = grasp_step(self.assist, self.scene, control, self._n_arm)
+            if proposal is not None:
+                return proposal
         return super().propose(step, control)
 
     def annotate(self, control: Control) -> StepAnnotation:
@@ -140,16 +133,7 @@ class AssistedMode(ControlMode):
                 Action.STOP_GRASP: self._stop_grasp, Action.REARM_SWITCHER: self._rearm_switcher}
 
     def _start_grasp(self) -> ActionResult:
-        result = self.assist.hand_over(self.scene.policy_points(), self.scene.obs,
-                                       self._control_dt)
-        plan = result.plan
-        hand_over = GraspHandOver(
-            plan_ms=result.seconds * 1000.0,
-            grasp=tuple(float(v) for v in plan.as_vector()) if plan is not None else None,
-            plan=plan.details if plan is not None else None)
-        if result.failure is not None:
-            return ActionResult(Signal.GRASP_FAILED, result.failure, hand_over)
-        return ActionResult(hand_over=hand_over)
+        return start_grasp(self.assist, self.scene)
 
     def _adopt_policy_targets(self) -> ActionResult:
         grasp = self.assist.grasp

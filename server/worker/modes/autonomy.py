@@ -20,17 +20,27 @@ restarts (``start_task_policy``: its plans and detectors afresh) from the target
 left in force. An operator handed a robot who never drives it leaves it holding; after
 `AutonomyConfig.no_correction_s` the episode ends ``failed`` (``no_correction``).
 
+A correction may hand the grasp to the grasp policy (``request_grasp``), as in the assisted
+modes (`server.worker.modes.grasping`): ``correction+policy:grasp`` records ``policy:grasp``; on
+success the correcting human has the arm and the hand holds the grasp
+(``human:correction+grasp_held``) until they hand back to the task policy or open their hand;
+a failure or a take-over gives them the correction back. Its steps belong to the correction
+(`storage.dataset_versions`). A session whose grasp policy cannot load runs without it, and
+such a request fails (``failure:grasp_unavailable``).
+
 Each take-over also records a ``takeover`` event naming its pre-intervention window (the steps
 of the last `AutonomyConfig.pre_intervention_s` before it; docs/protocol.md).
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Mapping, Sequence
-from typing import Self
+from typing import TYPE_CHECKING, Self
 
 import numpy as np
 
+from policies.switcher.features import camera_pose_of
 from protocol import IntentKind
 from protocol.vocabulary import EpisodeOutcome, EventKind
 from server.arbiter import Action, ControlState, Signal, Transition
@@ -42,23 +52,34 @@ from server.worker.autonomy.reload import PolicyReloader
 from server.worker.events import PolicyVersions
 from server.worker.messages import PolicyUpdate, WorkerConfig
 from server.worker.modes.base import DONE, ActionResult, Control, ControlMode, Proposal, StepInput
+from server.worker.modes.grasping import grasp_step, start_grasp
 from server.worker.recording import StepAnnotation
 from server.worker.scene import Scene
 from server.worker.teleop import TeleopMapper
 
+if TYPE_CHECKING:
+    from server.worker.assist.controller import AssistController
+
+log = logging.getLogger("tandem.worker")
 _INTENT_SIGNALS = {IntentKind.TAKE_OVER: Signal.TAKE_OVER_BUTTON,
-                   IntentKind.HAND_BACK: Signal.HAND_BACK}
+                   IntentKind.HAND_BACK: Signal.HAND_BACK,
+                   IntentKind.REQUEST_GRASP: Signal.GRASP_REQUESTED}
 _TAKEOVER_SIGNALS = frozenset({Signal.TAKE_OVER_BUTTON, Signal.TAKE_OVER_MOTION,
                                Signal.TASK_POLICY_FAILED})
 NO_CORRECTION = "no_correction"
+GRASP_UNAVAILABLE = "grasp_unavailable"
+_WAITING_STATES = frozenset({ControlState.CORRECTION_HOLD, ControlState.CORRECTION_GRASP_HOLD})
 
 
 class AutonomyMode(ControlMode):
     name = "autonomy"
 
     def __init__(self, mapper: TeleopMapper, scene: Scene, loaded: LoadedTaskPolicy,
-                 config: AutonomyConfig | None = None) -> None:
+                 config: AutonomyConfig | None = None,
+                 assist: AssistController | None = None) -> None:
         self.config = config or AutonomyConfig()
+        self.assist = assist  # the grasp policy a correction may call (None: not loaded)
+        self._grasping = False
         self._use(loaded, scene)
         self.reloader = PolicyReloader(self.name, loaded.policy.task, loaded.policy.robot)
         self.motion = MotionTakeover(self.config.takeover_motion_m)
@@ -77,7 +98,7 @@ class AutonomyMode(ControlMode):
 
         loaded = load_task_policy(cls.name, config.task, config.robot, config.task_checkpoint,
                                   config.task_label)
-        return cls(mapper, scene, loaded, config.autonomy)
+        return cls(mapper, scene, loaded, config.autonomy, _correction_grasp(config, scene))
 
     def _use(self, loaded: LoadedTaskPolicy, scene: Scene) -> None:
         """Run `loaded` (its label on the steps; its threshold unless the config names one)."""
@@ -105,6 +126,9 @@ class AutonomyMode(ControlMode):
         self.policy.reset()
         self.detectors.reset(obs)
         self.motion.reset()
+        if self.assist is not None:
+            self.assist.reset(camera_pose=camera_pose_of(camera))
+        self._grasping = False
         self._in_force = np.concatenate([obs.arm_q, obs.hand_q]).astype(np.float64)
         self._proposal, self._invalid, self.uncertainty = None, None, None
         self._waiting_since, self._ended = None, None
@@ -134,6 +158,7 @@ class AutonomyMode(ControlMode):
                 control.raise_signal(Signal.TAKE_OVER_MOTION)
         else:
             self.motion.reset()
+            self._watch_correction_grasp(step, control)
         self._watch_correction(control.state, obs.sim_time)
 
     def _query(self) -> None:
@@ -157,8 +182,21 @@ class AutonomyMode(ControlMode):
         assert self._in_force is not None
         return self._in_force[:self._n_arm]
 
+    def _watch_correction_grasp(self, step: StepInput, control: Control) -> None:
+        """A correction's grasp: the clutched device moving takes it back; once it holds, the
+        operator's open hand releases it."""
+        sample, assist = step.fresh_sample, self.assist
+        if sample is None or assist is None:
+            return
+        if control.state == ControlState.CORRECTION_GRASP and assist.takeover_detector.update(
+                self.mapper.device_position(sample), self.mapper.clutch_wanted(sample)):
+            control.raise_signal(Signal.TAKE_OVER_MOTION)
+        elif control.state == ControlState.CORRECTION_GRASP_HELD and \
+                assist.release_detector.update(self.mapper.operator_closure(sample)):
+            control.raise_signal(Signal.HAND_RELEASED)
+
     def _watch_correction(self, state: ControlState, now: float) -> None:
-        if state != ControlState.CORRECTION_HOLD:
+        if state not in _WAITING_STATES:
             self._waiting_since = None
         elif self._waiting_since is None:
             self._waiting_since = now
@@ -168,9 +206,13 @@ class AutonomyMode(ControlMode):
     def propose(self, step: StepInput, control: Control) -> Proposal:
         """The policy's proposal while it drives (validated in `raise_signals`, which handed
         over otherwise), else the human's input or a hold."""
-        if control.policy_drives and self._proposal is not None and self._invalid is None:
+        proposal = None
+        if control.state == ControlState.CORRECTION_GRASP and self.assist is not None:
+            proposal = grasp_step(self.assist, self.scene, control, self._n_arm)
+        elif (control.state == ControlState.POLICY_TASK and self._proposal is not None
+                and self._invalid is None):
             proposal = Proposal.of(self._proposal.copy(), self._n_arm)
-        else:
+        if proposal is None:
             proposal = super().propose(step, control)
         self._in_force = proposal.action
         return proposal
@@ -207,13 +249,18 @@ class AutonomyMode(ControlMode):
                                   "uncertainty": uncertainty}),)
 
     def versions(self) -> PolicyVersions:
+        """The task policy's; the grasp policy's while a correction's grasp runs (the segment
+        it drives names it)."""
+        if self._grasping and self.assist is not None:
+            return PolicyVersions(self.assist.policy_version, None)
         return PolicyVersions(self.version, None)
 
     # ------------------------------------------------------------------ hand-over actions
 
     def actions(self) -> Mapping[Action, Callable[[], ActionResult]]:
         return {**super().actions(), Action.START_TASK_POLICY: self._start_task_policy,
-                Action.ADOPT_POLICY_TARGETS: self._adopt_policy_targets}
+                Action.ADOPT_POLICY_TARGETS: self._adopt_policy_targets,
+                Action.START_GRASP: self._start_grasp, Action.STOP_GRASP: self._stop_grasp}
 
     def _start_task_policy(self) -> ActionResult:
         # From the targets in force (the human's last, at a hand-back): no old plan survives.
@@ -229,3 +276,28 @@ class AutonomyMode(ControlMode):
                 else self.scene.obs.hand_q)
         self.mapper.adopt(np.concatenate([self.scene.obs.arm_q, hand]))
         return DONE
+
+    def _start_grasp(self) -> ActionResult:
+        if self.assist is None:
+            return ActionResult(Signal.GRASP_FAILED, GRASP_UNAVAILABLE)
+        self._grasping = True
+        return start_grasp(self.assist, self.scene)
+
+    def _stop_grasp(self) -> ActionResult:
+        if self.assist is not None:
+            self.assist.end_grasp()
+        self._grasping = False
+        return DONE
+
+
+def _correction_grasp(config: WorkerConfig, scene: Scene) -> AssistController | None:
+    """The grasp policy for corrections, or None (logged) when this robot has none or its
+    checkpoint cannot load: the session runs without it."""
+    from server.worker.assist.loading import PolicyUnavailable, load_assist_controller
+
+    try:
+        return load_assist_controller(AutonomyMode.name, scene.workcell.spec,
+                                      config.grasp_checkpoint, grasp_label=config.grasp_label)
+    except PolicyUnavailable as exc:
+        log.warning("autonomy without a correction grasp: %s", exc)
+        return None

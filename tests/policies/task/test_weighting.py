@@ -22,12 +22,14 @@ CLASSES = np.array([StepClass.DEMO] * 60 + [StepClass.ROBOT] * 30
 
 
 def test_steps_are_classed_by_source_and_window() -> None:
-    assert step_class("human:correction", False) is StepClass.INTERVENTION
-    assert step_class("human:correction", True) is StepClass.INTERVENTION
-    assert step_class("policy:task", False) is StepClass.ROBOT
-    assert step_class("policy:task", True) is StepClass.PRE_INTERVENTION
-    assert step_class("human", False) is StepClass.DEMO
-    assert step_class("policy:grasp", False) is StepClass.DEMO
+    assert step_class("human:correction", False, "autonomy") is StepClass.INTERVENTION
+    assert step_class("human:correction", True, "autonomy") is StepClass.INTERVENTION
+    assert step_class("policy:task", False, "autonomy") is StepClass.ROBOT
+    assert step_class("policy:task", True, "autonomy") is StepClass.PRE_INTERVENTION
+    assert step_class("human", False, "teleop") is StepClass.DEMO
+    assert step_class("policy:grasp", False, "assist-manual") is StepClass.DEMO
+    # in autonomy the grasp policy only ever runs for a correction that asked for it
+    assert step_class("policy:grasp", False, "autonomy") is StepClass.INTERVENTION
 
 
 def test_iwr_gives_the_corrections_half_the_mass() -> None:

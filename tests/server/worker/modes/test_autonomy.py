@@ -53,7 +53,7 @@ def test_the_policy_drives_arm_and_hand_and_the_intents_mean_take_over_and_hand_
     mode = session.mode
     assert [mode.intent_signal(i) for i in (IntentKind.TAKE_OVER, IntentKind.HAND_BACK,
                                             IntentKind.REQUEST_GRASP)] == [
-        Signal.TAKE_OVER_BUTTON, Signal.HAND_BACK, None]
+        Signal.TAKE_OVER_BUTTON, Signal.HAND_BACK, Signal.GRASP_REQUESTED]
     # What ran is what the policy proposed, step after step.
     annotation = mode.annotate(session.runtime.control)
     assert annotation.policy_proposal is not None
@@ -100,6 +100,59 @@ def test_take_over_by_button_then_hand_back_without_a_jump(pick_place: Workcell,
     # targets, an ordinary step.
     assert taken <= 2.0 * ordinary
     assert handed <= 2.0 * ordinary
+
+
+def test_a_correction_hands_the_grasp_to_the_grasp_policy_and_records_its_steps_as_such(
+        pick_place: Workcell, task_checkpoint: Path, tmp_path: Path) -> None:
+    session = autonomy_session(pick_place, task_checkpoint, tmp_path)
+    assert session.mode.assist is not None  # the shipped grasp policy, for corrections
+    _run_policy(session, 5)
+    operator = session.operator
+    session.intent("take_over", operator.controller(STILL, grip=0.0))
+    session.tick(operator.controller(STILL, grip=0.0))
+    task_version = session.mode.versions().policy_version
+    session.intent("request_grasp", operator.controller(STILL, grip=0.0))
+    assert session.controls()[-1] == ("human:correction", "correction+policy:grasp", "manual")
+    # The segment names the grasp policy's version, not the task policy's.
+    grasp_version = session.last_control().policies.policy_version
+    assert grasp_version.startswith("grasp@") and task_version.startswith("task_pick_place@")
+    parts = session.runtime.control.parts
+    assert (parts.arm.value, parts.hand.value) == ("policy:grasp", "policy:grasp")
+    for _ in range(30):
+        session.tick(operator.controller(STILL, grip=0.0))
+    # What ran is the grasp being executed, moving the arm (not a hold, nor the task policy).
+    moved = max_change(session.actions[-1], session.actions[-30], N_ARM)
+    assert moved > 0.01, moved
+    # A take-over by button gives the correction back to the human, the grasp stopped.
+    session.intent("take_over", operator.controller(STILL, grip=0.0))
+    assert session.controls()[-1] == ("correction+policy:grasp", "human:correction",
+                                      "takeover:button")
+    assert session.mode.assist.grasp is None
+    assert session.mode.versions().policy_version == task_version
+    session.intent("hand_back", operator.controller(STILL, grip=0.0))
+    assert session.state == "policy:task"
+    session.end()
+    closed = session.outlet.events(RecordingClosed)
+    assert closed and closed[0].totals is not None
+    _, steps_iter, _ = read_episode(closed[0].totals.path)
+    sources = [s.control_source for s in steps_iter]
+    assert sources.count("policy:grasp") == 31
+    first_grasp = sources.index("policy:grasp")
+    assert set(sources[first_grasp - 2:first_grasp]) == {"human:correction"}
+
+
+def test_without_a_grasp_policy_a_correction_grasp_request_fails_with_the_reason(
+        pick_place: Workcell, task_checkpoint: Path) -> None:
+    session = autonomy_session(pick_place, task_checkpoint)
+    session.mode.assist = None
+    _run_policy(session, 3)
+    operator = session.operator
+    session.intent("take_over", operator.controller(STILL, grip=0.0))
+    session.intent("request_grasp", operator.controller(STILL, grip=0.0))
+    assert session.controls()[-2:] == [
+        ("human:correction", "correction+policy:grasp", "manual"),
+        ("correction+policy:grasp", "human:correction", "failure:grasp_unavailable")]
+    assert session.state == "human:correction"
 
 
 def test_take_over_by_moving_the_clutched_device(pick_place: Workcell,
