@@ -26,7 +26,8 @@ grasp to the grasp policy (``request_grasp``, `assisted.grasp_by_request`), and 
 finish the task themselves. What they see is the server's state, late by their reaction delay;
 they never read the simulator.
 
-`CORRECTORS` holds the two presets (``expert``, ``novice``: the skill presets' names); a
+`CORRECTORS` holds the two presets (``expert``, ``novice``: the skill presets' names), each also
+as ``<name>-teleop``, teleoperating every correction's grasp; a
 ``never`` watcher (`NEVER`) never takes over, for an evaluation's interventions-off arm.
 """
 
@@ -35,7 +36,7 @@ from __future__ import annotations
 import logging
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -66,6 +67,8 @@ class CorrectorHabits:
     """When a person watching the task policy steps in, and how far they trust it after."""
 
     name: str = "expert"
+    skill: str = "expert"
+    """The skill preset (`clients.sim_operator.skill`) the person moves with."""
     takes_over: bool = True
     """False: a watcher who never steps in, not even when handed the robot."""
     judge: bool = True
@@ -92,11 +95,18 @@ class CorrectorHabits:
 
 
 EXPERT = CorrectorHabits()
-NOVICE = CorrectorHabits(name="novice", away_window_s=2.5, away_m=0.08, grasp_patience_s=18.0,
-                         hand_backs=1)
+NOVICE = CorrectorHabits(name="novice", skill="novice", away_window_s=2.5, away_m=0.08,
+                         grasp_patience_s=18.0, hand_backs=1)
 NEVER = CorrectorHabits(name="never", takes_over=False, judge=False)
+# The same people grasping every correction by teleoperation (as before the grasp policy could
+# be called from a correction): the comparison arm for what handing the grasp over changes.
+EXPERT_TELEOP = replace(EXPERT, name="expert-teleop", grasp_assist=False)
+NOVICE_TELEOP = replace(NOVICE, name="novice-teleop", grasp_assist=False)
 ASSIST = AssistHabits()  # how a correction's grasp is handed over: as in assist-manual
-CORRECTORS: dict[str, CorrectorHabits] = {c.name: c for c in (EXPERT, NOVICE, NEVER)}
+CORRECTORS: dict[str, CorrectorHabits] = {
+    c.name: c for c in (EXPERT, NOVICE, EXPERT_TELEOP, NOVICE_TELEOP, NEVER)}
+CORRECTING = tuple(name for name, c in CORRECTORS.items() if c.takes_over)
+"""The presets that correct (every one but ``never``)."""
 
 
 def get_corrector(name: str) -> CorrectorHabits:

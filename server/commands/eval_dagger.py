@@ -9,6 +9,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from clients.sim_operator.corrector import CORRECTING
+
 if TYPE_CHECKING:
     from server.evaluation.dagger import RoundResult
 
@@ -40,7 +42,9 @@ def add_eval_dagger_parser(which: argparse._SubParsersAction,
                     help=f"report seeds, interventions off (default {report})")
     ev.add_argument("--gate-seeds", type=_seeds, default=None,
                     help="the gate's seeds (default: the server's)")
-    ev.add_argument("--corrector", default="expert", choices=("expert", "novice"))
+    ev.add_argument("--corrector", default="expert", choices=CORRECTING,
+                    help="the simulated corrector's preset (-teleop: every correction's grasp "
+                         "teleoperated, never handed to the grasp policy)")
     ev.add_argument("--weighting", default="iwr", choices=("iwr", "sirius", "uniform"))
     ev.add_argument("--no-uniform", action="store_true", help="skip the uniform-weighting arm")
     ev.add_argument("--retrain-arg", action="append", default=[], metavar="ARG",

@@ -68,7 +68,7 @@ class AutonomyEvalConfig:
     """The corrector arms' uncertainty threshold (None: the checkpoint's, else the default)."""
     device: str = "controller"
     skill_of_corrector: bool = True
-    """Each corrector moves with the skill preset of its name (expert, novice)."""
+    """Each corrector moves with its own skill preset (expert, novice; False: expert)."""
     concurrency: int = 1
     block: int = 5
     time_limit_s: float = DEFAULT_TIME_LIMIT_S
@@ -142,7 +142,7 @@ async def _play_job(job: Job, config: AutonomyEvalConfig, server: str, results: 
                     collected: list[EpisodeRecord], errors: list[dict[str, Any]],
                     progress: Progress, counter: Iterator[int], total: int) -> None:
     corrector = NEVER if job.arm == OFF else get_corrector(job.arm)
-    skill = job.arm if job.arm != OFF and config.skill_of_corrector else "expert"
+    skill = corrector.skill if job.arm != OFF and config.skill_of_corrector else "expert"
     cell = arm_cell(job.arm, config.device)
     operator = OperatorConfig(
         server=server, api_key=config.api_key, task=config.task, mode="autonomy",

@@ -7,9 +7,9 @@ import pytest
 
 from protocol import ControlSource
 from server.arbiter import (
-    CORRECTION_STATES,
     ACTION_ANSWERS,
     AVAILABLE_MODES,
+    CORRECTION_STATES,
     LIVENESS_SIGNALS,
     MODE_RULES,
     SOURCE_OF,

@@ -1,7 +1,8 @@
 """The simulated corrector in autonomy sessions through a real `tandem serve`: each failure
 detector hands the robot over in a real session (the shipped pick_place task policy driving),
 and the corrector takes over, corrects by teleoperation and hands back; on its own judgement it
-presses "take over" itself.
+presses "take over" itself. A correction hands its grasp to the grasp policy (the corrector's
+default) or teleoperates it.
 
 The detectors are made to fire by the session's ``autonomy`` settings at creation (a threshold
 the ordinary run crosses at once: the arm lags its targets by more than 0.1 mrad, the
@@ -95,11 +96,28 @@ def test_a_drop_hands_over_to_the_corrector(server: LiveServer) -> None:
 
 def test_the_corrector_takes_over_on_its_own_judgement(server: LiveServer) -> None:
     # No detector: the corrector presses take over when the policy's grasp is not happening.
-    impatient = replace(EXPERT, grasp_patience_s=1.0, away_m=1.0)
+    # Its correction is teleoperated here (no grasp policy asked for).
+    impatient = replace(EXPERT, grasp_patience_s=1.0, away_m=1.0, grasp_assist=False)
     result = corrected_episode(server, 3, {"detectors": False}, impatient)
     assert takeovers(result)[0] == "takeover:button"
     assert result.plan.own_takeovers[0] == "no_grasp"
     assert_corrected_and_handed_back(result, "takeover:button")
+    assert result.plan.grasp_requests == 0
+    assert not any(c["source"] == "policy:grasp" for c in result.controls)
+
+
+def test_a_correction_hands_its_grasp_to_the_grasp_policy_and_back_to_the_task_policy(
+        server: LiveServer) -> None:
+    result = corrected_episode(server, 3, {**QUIET, "no_progress_s": 0.5})
+    assert_corrected_and_handed_back(result, "failure:no_progress")
+    states = [c["state"] for c in result.controls]
+    assert "correction+policy:grasp" in states, result.controls
+    assert result.plan.grasp_requests >= 1
+    # The grasp policy lifted it (within the corrector's two tries), the hand held it, and
+    # the corrector handed back to the task policy from there.
+    held = states.index("human:correction+grasp_held")
+    assert result.plan.policy_lifts >= 1
+    assert states[held + 1] == "policy:task", result.controls
 
 
 @pytest.fixture(scope="module")

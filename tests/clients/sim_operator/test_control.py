@@ -68,3 +68,15 @@ def test_policy_takeovers_counts_every_announced_take_over() -> None:
                ("human", "manual", "human", "human"))
     assert log.policy_takeovers() == ["switcher", "manual"]
     assert ControlLog().policy_takeovers() == []
+
+
+def test_a_correction_grasp_reads_as_a_hand_over_in_autonomy() -> None:
+    grasp = ("policy:grasp", "manual", "correction+policy:grasp", "human:correction")
+    held = _log(("human:correction", "takeover:button", "human:correction", "policy:task"),
+                grasp, ("human:correction", "manual", "human:correction+grasp_held",
+                        "correction+policy:grasp"))
+    assert hand_over_outcome(held.since(1)).outcome == HandOver.HELD
+    failed = _log(grasp, ("human:correction", "failure:not_lifted", "human:correction",
+                          "correction+policy:grasp"))
+    status = hand_over_outcome(failed.since(0))
+    assert status.outcome == HandOver.FAILED and status.trigger == "failure:not_lifted"
