@@ -36,7 +36,7 @@ from server.worker.modes.base import (
     Proposal,
     StepInput,
 )
-from server.worker.modes.grasping import grasp_step, start_grasp
+from server.worker.modes.grasping import grasp_step, start_grasp, watch_grasp_gestures
 from server.worker.recording import StepAnnotation
 from server.worker.scene import Scene
 from server.worker.teleop import TeleopMapper
@@ -84,15 +84,9 @@ class AssistedMode(ControlMode):
         if decision is not None and decision.fire and control.accepts(Signal.SWITCH_FIRED):
             control.raise_signal(Signal.SWITCH_FIRED)
         sample = step.fresh_sample
-        if sample is None:
-            return
-        state = control.state
-        if state == ControlState.POLICY_GRASP and assist.takeover_detector.update(
-                self.mapper.device_position(sample), self.mapper.clutch_wanted(sample)):
-            control.raise_signal(Signal.TAKE_OVER_MOTION)
-        elif state == ControlState.GRASP_HELD and assist.release_detector.update(
-                self.mapper.operator_closure(sample)):
-            control.raise_signal(Signal.HAND_RELEASED)
+        if sample is not None:
+            watch_grasp_gestures(assist, self.mapper, sample, control,
+                                 ControlState.POLICY_GRASP, ControlState.GRASP_HELD)
 
     def propose(self, step: StepInput, control: Control) -> Proposal:
         """The grasp policy's action while it drives. Once it is done its outcome goes to the

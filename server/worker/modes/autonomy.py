@@ -52,7 +52,7 @@ from server.worker.autonomy.reload import PolicyReloader
 from server.worker.events import PolicyVersions
 from server.worker.messages import PolicyUpdate, WorkerConfig
 from server.worker.modes.base import DONE, ActionResult, Control, ControlMode, Proposal, StepInput
-from server.worker.modes.grasping import grasp_step, start_grasp
+from server.worker.modes.grasping import grasp_step, start_grasp, watch_grasp_gestures
 from server.worker.recording import StepAnnotation
 from server.worker.scene import Scene
 from server.worker.teleop import TeleopMapper
@@ -79,7 +79,6 @@ class AutonomyMode(ControlMode):
                  assist: AssistController | None = None) -> None:
         self.config = config or AutonomyConfig()
         self.assist = assist  # the grasp policy a correction may call (None: not loaded)
-        self._grasping = False
         self._use(loaded, scene)
         self.reloader = PolicyReloader(self.name, loaded.policy.task, loaded.policy.robot)
         self.motion = MotionTakeover(self.config.takeover_motion_m)
@@ -128,7 +127,6 @@ class AutonomyMode(ControlMode):
         self.motion.reset()
         if self.assist is not None:
             self.assist.reset(camera_pose=camera_pose_of(camera))
-        self._grasping = False
         self._in_force = np.concatenate([obs.arm_q, obs.hand_q]).astype(np.float64)
         self._proposal, self._invalid, self.uncertainty = None, None, None
         self._waiting_since, self._ended = None, None
@@ -185,15 +183,11 @@ class AutonomyMode(ControlMode):
     def _watch_correction_grasp(self, step: StepInput, control: Control) -> None:
         """A correction's grasp: the clutched device moving takes it back; once it holds, the
         operator's open hand releases it."""
-        sample, assist = step.fresh_sample, self.assist
-        if sample is None or assist is None:
-            return
-        if control.state == ControlState.CORRECTION_GRASP and assist.takeover_detector.update(
-                self.mapper.device_position(sample), self.mapper.clutch_wanted(sample)):
-            control.raise_signal(Signal.TAKE_OVER_MOTION)
-        elif control.state == ControlState.CORRECTION_GRASP_HELD and \
-                assist.release_detector.update(self.mapper.operator_closure(sample)):
-            control.raise_signal(Signal.HAND_RELEASED)
+        sample = step.fresh_sample
+        if sample is not None and self.assist is not None:
+            watch_grasp_gestures(self.assist, self.mapper, sample, control,
+                                 ControlState.CORRECTION_GRASP,
+                                 ControlState.CORRECTION_GRASP_HELD)
 
     def _watch_correction(self, state: ControlState, now: float) -> None:
         if state not in _WAITING_STATES:
@@ -251,7 +245,7 @@ class AutonomyMode(ControlMode):
     def versions(self) -> PolicyVersions:
         """The task policy's; the grasp policy's while a correction's grasp runs (the segment
         it drives names it)."""
-        if self._grasping and self.assist is not None:
+        if self.assist is not None and self.assist.grasp is not None:
             return PolicyVersions(self.assist.policy_version, None)
         return PolicyVersions(self.version, None)
 
@@ -280,13 +274,11 @@ class AutonomyMode(ControlMode):
     def _start_grasp(self) -> ActionResult:
         if self.assist is None:
             return ActionResult(Signal.GRASP_FAILED, GRASP_UNAVAILABLE)
-        self._grasping = True
         return start_grasp(self.assist, self.scene)
 
     def _stop_grasp(self) -> ActionResult:
         if self.assist is not None:
             self.assist.end_grasp()
-        self._grasping = False
         return DONE
 
 

@@ -7,11 +7,13 @@ Shared by the assisted modes (the grasp is the human's whole reason to hand over
 
 from __future__ import annotations
 
-from server.arbiter import Signal
+from server.arbiter import ControlState, Signal
 from server.worker.assist.controller import AssistController
 from server.worker.events import GraspHandOver
+from server.worker.messages import OperatorSample
 from server.worker.modes.base import ActionResult, Control, ModeError, Proposal
 from server.worker.scene import Scene
+from server.worker.teleop import TeleopMapper
 
 
 def start_grasp(assist: AssistController, scene: Scene) -> ActionResult:
@@ -26,6 +28,19 @@ def start_grasp(assist: AssistController, scene: Scene) -> ActionResult:
     if result.failure is not None:
         return ActionResult(Signal.GRASP_FAILED, result.failure, hand_over)
     return ActionResult(hand_over=hand_over)
+
+
+def watch_grasp_gestures(assist: AssistController, mapper: TeleopMapper, sample: OperatorSample,
+                         control: Control, grasping: ControlState, held: ControlState) -> None:
+    """The operator's gestures around a grasp: moving the clutched device while the grasp
+    policy drives (state `grasping`) takes over; opening the hand while it holds (`held`)
+    releases it."""
+    if control.state == grasping and assist.takeover_detector.update(
+            mapper.device_position(sample), mapper.clutch_wanted(sample)):
+        control.raise_signal(Signal.TAKE_OVER_MOTION)
+    elif control.state == held and assist.release_detector.update(
+            mapper.operator_closure(sample)):
+        control.raise_signal(Signal.HAND_RELEASED)
 
 
 def grasp_step(assist: AssistController, scene: Scene, control: Control, n_arm: int
