@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from policies.errors import PolicyInputError
+from policies.task.grasp_handoff import GraspHandoff, HandoffPhase
 from policies.task.policy import TaskPolicy
 from policies.task.sim_demos import look
 from sim.errors import NonFiniteStateError
@@ -42,6 +43,8 @@ class Rollout:
     steps: int
     failure: str | None  # task failure, "timeout", "policy_invalid: ...", "sim: ..."
     uncertainty: list[float] = field(default_factory=list)  # per step
+    handoff_events: list[str] = field(default_factory=list)  # with a handoff, what it did
+    grasp_steps: int = 0  # steps the grasp policy drove (the handoff's grasp phase)
 
     def as_dict(self) -> dict[str, object]:
         """JSON-able summary (the per-step uncertainty as its mean and max)."""
@@ -49,26 +52,42 @@ class Rollout:
         return {"seed": self.seed, "object_id": self.object_id, "success": self.success,
                 "steps": self.steps, "failure": self.failure,
                 "uncertainty_mean": float(u.mean()) if u.size else None,
-                "uncertainty_max": float(u.max()) if u.size else None}
+                "uncertainty_max": float(u.max()) if u.size else None,
+                "handoff_events": self.handoff_events, "grasp_steps": self.grasp_steps}
 
 
-def rollout(workcell: Workcell, policy: TaskPolicy, seed: int, max_steps: int = MAX_STEPS
-            ) -> Rollout:
-    """One autonomous episode of `policy` from `seed`."""
+def rollout(workcell: Workcell, policy: TaskPolicy, seed: int, max_steps: int = MAX_STEPS,
+            handoff: GraspHandoff | None = None) -> Rollout:
+    """One autonomous episode of `policy` from `seed`; with `handoff`, the task policy hands
+    its grasps to the grasp policy (`policies.task.grasp_handoff`)."""
     obs = workcell.reset(seed)
     policy.reset()
+    if handoff is not None:
+        handoff.reset()
     rng = np.random.default_rng([seed, 1])
     uncertainty: list[float] = []
     failure: str | None = "timeout"
     steps = 0
+    applied: np.ndarray | None = None
+    events: list[str] = []
+    grasp_steps = 0
     while steps < max_steps:
         steps += 1
+        points = look(workcell, rng)
         try:
-            action, u = policy.act(obs, look(workcell, rng))
+            action, u = policy.act(obs, points, applied)
         except PolicyInputError as exc:
             failure = f"policy_input: {exc}"
             break
         uncertainty.append(u)
+        if handoff is not None:
+            step = handoff.step(obs, points, action, policy.last_closure)
+            if step.event is not None:
+                events.append(f"{steps}:{step.event}")
+            if step.action is not None:
+                action = step.action
+            grasp_steps += step.phase == HandoffPhase.GRASP
+        applied = action
         reason = policy.validate(action)
         if reason is not None:
             failure = f"policy_invalid: {reason}"
@@ -84,22 +103,24 @@ def rollout(workcell: Workcell, policy: TaskPolicy, seed: int, max_steps: int = 
         if obs.failure is not None:
             failure = obs.failure
             break
-    return Rollout(seed, obs.target_object, failure is None, steps, failure, uncertainty)
+    return Rollout(seed, obs.target_object, failure is None, steps, failure, uncertainty,
+                   events, grasp_steps)
 
 
 def evaluate_policy(policy: TaskPolicy, seeds: Sequence[int], max_steps: int = MAX_STEPS,
-                    object_split: str = "train", progress: Progress | None = None
-                    ) -> list[Rollout]:
-    """One rollout per seed, in one workcell."""
+                    object_split: str = "train", progress: Progress | None = None,
+                    handoff: GraspHandoff | None = None) -> list[Rollout]:
+    """One rollout per seed, in one workcell (`handoff`: see `rollout`)."""
     results: list[Rollout] = []
     with Workcell(policy.task, policy.robot, object_split=object_split) as workcell:
         policy.check_observation(workcell.reset(int(seeds[0])))
         for n, seed in enumerate(seeds, start=1):
-            results.append(rollout(workcell, policy, int(seed), max_steps))
+            results.append(rollout(workcell, policy, int(seed), max_steps, handoff))
             if progress is not None:
                 r = results[-1]
                 progress(f"[policy] {n}/{len(seeds)} seed {seed} ({r.object_id}): "
-                         f"{'succeeded' if r.success else r.failure} in {r.steps} steps; "
+                         + (f"[{' '.join(r.handoff_events)}] " if r.handoff_events else "")
+                         + f"{'succeeded' if r.success else r.failure} in {r.steps} steps; "
                          f"{sum(x.success for x in results)}/{n} so far")
     return results
 

@@ -116,8 +116,12 @@ class TaskPolicy:
         """The next action and its uncertainty (see the module's docstring)."""
         if command is None:
             command = self._command
-        elif self._command is None or not np.allclose(command, self._command, atol=1e-9):
-            self._plans.reset()  # someone else drove: the old plans start from elsewhere
+        elif self._command is None or not np.allclose(command[:self.ensemble.spec.n_arm],
+                                                      self._command[:self.ensemble.spec.n_arm],
+                                                      atol=1e-9):
+            # Someone else drove the arm: the old plans start from elsewhere. (A hand someone
+            # else holds, `policies.task.grasp_handoff`, leaves the arm's plans valid.)
+            self._plans.reset()
         frame = self.frame_of(obs, points, command)
         spec = self.ensemble.spec
         cloud = None

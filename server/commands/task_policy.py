@@ -245,6 +245,11 @@ def add_eval_policy_parser(which: argparse._SubParsersAction,
     ev.add_argument("--max-steps", type=int, default=None,
                     help="step limit per episode (default 600: 30 s at 20 Hz)")
     ev.add_argument("--object-split", default="train", choices=("train", "held_out"))
+    ev.add_argument("--grasp-handoff", action="store_true",
+                    help="the task policy hands its grasps to the grasp policy, as autonomy "
+                         "sessions with a grasp checkpoint do (policies.task.grasp_handoff)")
+    ev.add_argument("--grasp-checkpoint", default=None,
+                    help="grasp policy for --grasp-handoff (default: the shipped one)")
     ev.add_argument("--json", action="store_true")
     ev.set_defaults(func=lambda args: _eval_policy(args, progress(args)))
 
@@ -253,6 +258,7 @@ def _eval_policy(args: argparse.Namespace, progress: Progress) -> int:
     from policies.errors import PolicyError
     from policies.runtime import limit_torch_threads
     from policies.task.evaluation import MAX_STEPS, evaluate_policy
+    from policies.task.grasp_handoff import load_grasp_handoff
     from policies.task.policy import TaskPolicy
     from sim.errors import SimError
 
@@ -261,8 +267,11 @@ def _eval_policy(args: argparse.Namespace, progress: Progress) -> int:
     paths = args.checkpoint or [None]
     try:
         policies = [TaskPolicy.load(p, args.task, args.robot) for p in paths]
+        handoff = (load_grasp_handoff(args.grasp_checkpoint, args.robot)
+                   if args.grasp_handoff else None)
         runs = [(policy, evaluate_policy(policy, args.seeds, args.max_steps or MAX_STEPS,
-                                         args.object_split, progress)) for policy in policies]
+                                         args.object_split, progress, handoff))
+                for policy in policies]
     except (PolicyError, SimError) as exc:
         print(f"tandem eval policy: {exc}", file=sys.stderr)
         return 1
