@@ -43,13 +43,14 @@ def stored_demonstrations(database: Database, object_store: ObjectStore, task: s
 
 
 def sim_demonstrations(task: str, robot: str, attempts: int, first_seed: int = SIM_FIRST_SEED,
-                       progress: Progress | None = None
+                       progress: Progress | None = None, wanted: int | None = None
                        ) -> tuple[list[Demonstration], dict[str, Any]]:
-    """Scripted demonstrations over `attempts` consecutive seeds."""
+    """Scripted demonstrations over `attempts` consecutive seeds (`wanted`: the first that
+    many successful ones)."""
     from policies.task.sim_demos import scripted_demonstrations
 
     return scripted_demonstrations(task, robot, range(first_seed, first_seed + attempts),
-                                   progress=progress)
+                                   progress=progress, wanted=wanted)
 
 
 def train_and_save(demos: Sequence[Demonstration], data: dict[str, Any], task: str, robot: str,

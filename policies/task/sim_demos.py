@@ -68,22 +68,31 @@ def scripted_demonstration(workcell: Workcell, seed: int, max_steps: int = MAX_S
 
 
 def scripted_demonstrations(task: str, robot: str, seeds: Sequence[int],
-                            object_split: str = "train", progress: Progress | None = None
+                            object_split: str = "train", progress: Progress | None = None,
+                            wanted: int | None = None
                             ) -> tuple[list[Demonstration], dict[str, Any]]:
-    """The successful scripted attempts over `seeds`, and a description of them."""
+    """The successful scripted attempts over `seeds` (`wanted`: stop after that many), and a
+    description of them. Which seeds the scripted controller solves is deterministic on one
+    machine but not across CPUs (the physics' floating point), so a caller that needs a few
+    demonstrations asks for them by count over a range of seeds, not by seed."""
     demos: list[Demonstration] = []
+    tried: list[int] = []
     with Workcell(task, robot, object_split=object_split) as workcell:
         for n, seed in enumerate(seeds, start=1):
+            tried.append(int(seed))
             try:
                 demo = scripted_demonstration(workcell, int(seed))
             except SimError:
                 demo = None  # a simulator failure is a failed attempt, not a broken run
             if demo is not None:
                 demos.append(demo)
-            if progress is not None and (n % 10 == 0 or n == len(seeds)):
+            done = wanted is not None and len(demos) >= wanted
+            if progress is not None and (n % 10 == 0 or n == len(seeds) or done):
                 progress(f"[policy] scripted attempts {n}/{len(seeds)}: {len(demos)} succeeded")
+            if done:
+                break
     if not demos:
-        raise DatasetError(f"none of {len(seeds)} scripted {task} attempts succeeded")
+        raise DatasetError(f"none of {len(tried)} scripted {task} attempts succeeded")
     return demos, {"source": "scripted", "task": task, "robot": robot,
-                   "object_split": object_split, "attempts": len(seeds),
-                   "succeeded": len(demos), "seeds": [int(s) for s in seeds]}
+                   "object_split": object_split, "attempts": len(tried),
+                   "succeeded": len(demos), "seeds": tried}

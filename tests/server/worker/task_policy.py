@@ -15,7 +15,8 @@ TASK, ROBOT = "pick_place", "xarm7_ability"
 
 
 def train_tiny_task_policy(out: Path) -> Path:
-    demos, data = sim_demonstrations(TASK, ROBOT, 3)
+    # Three successful demonstrations, whichever seeds give them on this machine's physics.
+    demos, data = sim_demonstrations(TASK, ROBOT, 30, wanted=3)
     config = TaskTrainConfig(epochs=3, object_input="pose",
                              net=NetConfig(widths=(32,), head_width=16, part_width=8, members=3))
     return Path(train_and_save(demos, data, TASK, ROBOT, config, out).path)
