@@ -63,7 +63,7 @@ def rollout(workcell: Workcell, policy: TaskPolicy, seed: int, max_steps: int = 
     obs = workcell.reset(seed)
     policy.reset()
     if handoff is not None:
-        handoff.reset()
+        handoff.reset(seed)
     rng = np.random.default_rng([seed, 1])
     uncertainty: list[float] = []
     failure: str | None = "timeout"

@@ -25,11 +25,13 @@ measured in process is what a session runs.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import TYPE_CHECKING
 
 import numpy as np
+import torch
 
 from policies.errors import NoFeasibleGraspError, PolicyInputError
 from policies.geometry import pose7_to_matrix
@@ -78,83 +80,127 @@ class HandoffStep:
     # "released": what changed on this step
 
 
+class HandoffRule:
+    """When the task policy hands its grasp over, and when, holding, it lets go: the decision
+    alone, shared by the in-process `GraspHandoff` and by sessions (which run the grasp through
+    the assisted modes' controller, `server.worker.modes.autonomy`), so both decide alike."""
+
+    def __init__(self, spec: RobotSpec, config: HandoffConfig | None = None) -> None:
+        self.spec = spec
+        self.config = config or HandoffConfig()
+        self.attempts = 0
+        self._armed = True  # may hand over (the hand has opened since the last attempt)
+
+    def reset(self) -> None:
+        self.attempts, self._armed = 0, True
+
+    def wants_grasp(self, obs: Observation, look: Callable[[], np.ndarray | None],
+                    closure: float | None) -> bool:
+        """Whether the task policy, driving, hands its grasp over this step: it wants to close
+        its hand (`closure` above the threshold) near the object (`look`: its cloud, None if
+        never seen; asked only then), has opened its hand since its last attempt, and has
+        attempts left. True counts an attempt."""
+        cfg = self.config
+        if closure is None or closure <= cfg.closure:
+            self._armed = True
+            return False
+        if not self._armed or self.attempts >= cfg.max_attempts:
+            return False
+        points = look()
+        if points is None or len(points) == 0 or _palm_distance(obs, points) > cfg.reach_m:
+            return False
+        self.attempts += 1
+        self._armed = False
+        return True
+
+    def wants_release(self, hand: np.ndarray, held: np.ndarray, closure: float | None
+                      ) -> bool:
+        """Whether the task policy, carrying with `held` (hand targets) in its hand, lets go:
+        its closure head below `release_closure`, or the `hand` it proposes opened below
+        `release_openness` of the grip (`openness`)."""
+        cfg = self.config
+        return ((closure is not None and closure < cfg.release_closure)
+                or self.openness(hand, held) < cfg.release_openness)
+
+    def openness(self, hand: np.ndarray, held: np.ndarray) -> float:
+        """How far `hand` (targets) is flexed from the open hand, as a share of the held grip
+        `held`'s flexion: the median over the joints the grip flexes (by more than 0.2 rad).
+        The closure head alone does not say "let go" while the hand is held: it follows the
+        hand it sees closed, while the hand the policy proposes opens as over its
+        demonstrations' releases."""
+        rest = np.asarray(self.spec.rest_hand_q, dtype=np.float64)
+        grip = np.abs(np.asarray(held, dtype=np.float64) - rest)
+        flexed = grip > 0.2
+        if not flexed.any():
+            return 1.0
+        return float(np.median(np.abs(np.asarray(hand) - rest)[flexed] / grip[flexed]))
+
+
+def _palm_distance(obs: Observation, points: np.ndarray) -> float:
+    palm = np.asarray(obs.ee_pose[:3], dtype=np.float64)
+    return float(np.min(np.linalg.norm(np.asarray(points)[:, :3] - palm, axis=1)))
+
+
 class GraspHandoff:
-    """One robot's grasp hand-over; `reset` each episode, `step` once per control step."""
+    """One robot's grasp hand-over in process (`HandoffRule` deciding, `GraspRun` grasping);
+    `reset` each episode, `step` once per control step."""
 
     def __init__(self, grasp_policy: GraspPolicy, spec: RobotSpec,
                  config: HandoffConfig | None = None) -> None:
         self.grasp_policy = grasp_policy
         self.spec = spec
-        self.config = config or HandoffConfig()
+        self.rule = HandoffRule(spec, config)
+        self.config = self.rule.config
         self.ik = ArmIK(spec)
         self._executor = GraspExecutor.for_planning(spec, ik=self.ik)
         self.phase = HandoffPhase.TASK
-        self.attempts = 0
         self._run: GraspRun | None = None
         self._held_hand: np.ndarray | None = None
         self._grip: np.ndarray | None = None  # the running grasp's last hand target
-        self._armed = True  # may hand over (the hand has opened since the last attempt)
+        self._generator: torch.Generator | None = None
 
     @property
     def version(self) -> str:
         return self.grasp_policy.version
 
-    def reset(self) -> None:
+    @property
+    def attempts(self) -> int:
+        return self.rule.attempts
+
+    def reset(self, seed: int | None = None) -> None:
+        """A new episode; `seed` fixes the grasp policy's samples for it (an evaluation
+        repeats), None leaves them to torch's global generator."""
         self.phase = HandoffPhase.TASK
-        self.attempts = 0
-        self._run, self._held_hand, self._armed = None, None, True
+        self.rule.reset()
+        self._run, self._held_hand = None, None
+        self._generator = None if seed is None else torch.Generator().manual_seed(int(seed))
 
     def step(self, obs: Observation, points: np.ndarray | None, proposal: np.ndarray,
              closure: float | None) -> HandoffStep:
         """This step's action given the task policy's `proposal` (arm then hand) and closure
         probability; `points` is the target's cloud this step (None: not seen)."""
-        cfg = self.config
-        wants_closed = closure is not None and closure > cfg.closure
         if self.phase == HandoffPhase.HELD:
             assert self._held_hand is not None
             n_arm = len(proposal) - len(self._held_hand)
-            if ((closure is not None and closure < cfg.release_closure)
-                    or self.openness(proposal[n_arm:]) < cfg.release_openness):
+            if self.rule.wants_release(proposal[n_arm:], self._held_hand, closure):
                 self.phase, self._held_hand = HandoffPhase.TASK, None
                 return HandoffStep(None, HandoffPhase.TASK, "released")
             return HandoffStep(np.concatenate([proposal[:n_arm], self._held_hand]),
                                HandoffPhase.HELD)
         if self.phase == HandoffPhase.GRASP:
             return self._grasp_step(obs, proposal)
-        if not wants_closed:
-            self._armed = True
+        if not self.rule.wants_grasp(obs, lambda: points, closure):
             return HandoffStep(None, HandoffPhase.TASK)
-        if (not self._armed or self.attempts >= cfg.max_attempts or points is None
-                or len(points) == 0 or self._palm_distance(obs, points) > cfg.reach_m):
-            return HandoffStep(None, HandoffPhase.TASK)
+        assert points is not None
         return self._start(obs, points, proposal)
-
-    def openness(self, hand: np.ndarray) -> float:
-        """How far `hand` (targets) is flexed from the open hand, as a share of the held grip's
-        flexion: the median over the joints the grip flexes (by more than 0.2 rad). The
-        closure head alone does not say "let go" while the hand is held: it follows the hand
-        it sees closed, while the hand the policy proposes opens as over its demonstrations'
-        releases."""
-        assert self._held_hand is not None
-        rest = np.asarray(self.spec.rest_hand_q, dtype=np.float64)
-        grip = np.abs(self._held_hand - rest)
-        flexed = grip > 0.2
-        if not flexed.any():
-            return 1.0
-        return float(np.median(np.abs(np.asarray(hand) - rest)[flexed] / grip[flexed]))
-
-    def _palm_distance(self, obs: Observation, points: np.ndarray) -> float:
-        palm = np.asarray(obs.ee_pose[:3], dtype=np.float64)
-        return float(np.min(np.linalg.norm(np.asarray(points)[:, :3] - palm, axis=1)))
 
     def _start(self, obs: Observation, points: np.ndarray, task_proposal: np.ndarray
                ) -> HandoffStep:
-        self.attempts += 1
-        self._armed = False
         try:
             proposal = self.grasp_policy.propose(np.asarray(points, dtype=np.float64),
                                                  pose7_to_matrix(obs.ee_pose),
-                                                 k=self.config.samples, arm_q=obs.arm_q)
+                                                 k=self.config.samples, arm_q=obs.arm_q,
+                                                 generator=self._generator)
         except NoFeasibleGraspError:
             return HandoffStep(None, HandoffPhase.TASK, "grasp_failed:no_candidate")
         except PolicyInputError:
@@ -191,7 +237,6 @@ class GraspHandoff:
             failure = outcome.reason
         self.phase, self._run = HandoffPhase.TASK, None
         return HandoffStep(None, HandoffPhase.TASK, f"grasp_failed:{failure}")
-
 
 
 def load_grasp_handoff(grasp_checkpoint: str | None, robot: str,

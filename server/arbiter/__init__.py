@@ -44,6 +44,7 @@ from server.arbiter.rules import (
     rules_for,
 )
 from server.arbiter.states import (
+    AUTONOMOUS_STATES,
     CORRECTION_STATES,
     LIVENESS_SIGNALS,
     SOURCE_OF,
@@ -54,6 +55,7 @@ from server.arbiter.states import (
 __all__ = [
     "ACTION_ANSWERS",
     "ASSISTED_MODES",
+    "AUTONOMOUS_STATES",
     "AVAILABLE_MODES",
     "CORRECTION_STATES",
     "HAND_HELD_STATES",

@@ -15,7 +15,7 @@ from server.arbiter.rules import (
     Table,
     rules_for,
 )
-from server.arbiter.states import SOURCE_OF, ControlState, Signal
+from server.arbiter.states import AUTONOMOUS_STATES, SOURCE_OF, ControlState, Signal
 
 
 @dataclass(frozen=True)
@@ -100,8 +100,8 @@ class ControlArbiter:
 
     @property
     def policy_drives(self) -> bool:
-        return self.state in (ControlState.POLICY_GRASP, ControlState.POLICY_TASK,
-                              ControlState.CORRECTION_GRASP)
+        return self.state in (ControlState.POLICY_GRASP, ControlState.CORRECTION_GRASP,
+                              *AUTONOMOUS_STATES)
 
     @property
     def hand_held(self) -> bool:

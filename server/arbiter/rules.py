@@ -76,6 +76,7 @@ SUPERSTATE_OF: Mapping[ControlState, Superstate] = {
     ControlState.GRASP_HELD_HOLD: Superstate.HAND_HELD,
     ControlState.CORRECTION_GRASP_HELD: Superstate.HAND_HELD,
     ControlState.CORRECTION_GRASP_HOLD: Superstate.HAND_HELD,
+    ControlState.POLICY_TASK_GRASP_HELD: Superstate.HAND_HELD,
     ControlState.HAND_POLICY: Superstate.HAND_POLICY,
     ControlState.HAND_POLICY_HOLD: Superstate.HAND_POLICY,
 }
@@ -102,6 +103,14 @@ STATE_ACTIONS: Mapping[ControlState | Superstate, StateActions] = {
                                                 exit=(_A.ADOPT_POLICY_TARGETS, _A.STOP_GRASP)),
     ControlState.CORRECTION_GRASP_HELD: StateActions(entry=(_A.JUDGE_INPUT,)),
     ControlState.CORRECTION_GRASP_HOLD: StateActions(entry=(_A.OPEN_CLUTCH,)),
+    # The task policy's own grasp: the grasp policy enters and leaves as in a correction; the
+    # task policy then carries as from a hand-back (its plans afresh, from where the grasp left
+    # the robot), and leaving the carry stops the arm where it is, the hand still held.
+    ControlState.POLICY_TASK_GRASP: StateActions(entry=(_A.OPEN_CLUTCH, _A.START_GRASP),
+                                                 exit=(_A.ADOPT_POLICY_TARGETS, _A.STOP_GRASP)),
+    ControlState.POLICY_TASK_GRASP_HELD: StateActions(entry=(_A.OPEN_CLUTCH,
+                                                             _A.START_TASK_POLICY),
+                                                      exit=(_A.ADOPT_POLICY_TARGETS,)),
     # Entering the grip (hand at the object, or request_grasp) closes the hand; leaving it for
     # whatever reason (the operator's release, the episode's end) opens it. An input loss or a
     # pause stays inside it: the arm stops, the grip goes on, the object does not drop.
@@ -270,6 +279,7 @@ def corrective_rules() -> dict[tuple[ControlState, Signal], Rule]:
         rules[(_C.HUMAN_CORRECTION, signal)] = Rule(_C.CORRECTION_HOLD, _HOLD_REASONS[signal])
         rules[(_C.CORRECTION_HOLD, signal)] = Rule(_C.CORRECTION_HOLD, _HOLD_REASONS[signal])
     rules.update(_correction_grasp_rules())
+    rules.update(_task_grasp_rules())
     return rules
 
 
@@ -304,6 +314,45 @@ def _correction_grasp_rules() -> dict[tuple[ControlState, Signal], Rule]:
         reason = _HOLD_REASONS[signal]
         rules[(_C.CORRECTION_GRASP_HELD, signal)] = Rule(_C.CORRECTION_GRASP_HOLD, reason)
         rules[(_C.CORRECTION_GRASP_HOLD, signal)] = Rule(_C.CORRECTION_GRASP_HOLD, reason)
+    return rules
+
+
+def _task_grasp_rules() -> dict[tuple[ControlState, Signal], Rule]:
+    """The task policy hands its own grasp to the grasp policy (`policies.task.grasp_handoff`):
+    its closure head asking to close near the object is ``autonomy``'s switch
+    (``SWITCH_FIRED``, trigger ``switcher``): policy:task -> the grasp policy -> (success) the
+    task policy's arm with the hand holding the grasp -> (the task policy opens its hand:
+    ``HAND_RELEASED``) policy:task. A failed grasp gives the task policy the robot back
+    (``failure:<reason>``); a take-over or a failure detector gives the human a correction,
+    with the hand still holding if it held. Nobody supervising, or a pause, holds; a carry
+    holds its grasp through it, and resumes when someone supervises again."""
+    hold = _HOLD_REASONS
+    rules: dict[tuple[ControlState, Signal], Rule] = {
+        (_C.POLICY_TASK, Signal.SWITCH_FIRED): Rule(_C.POLICY_TASK_GRASP, SWITCHER),
+        (_C.POLICY_TASK_GRASP, Signal.GRASP_SUCCEEDED): Rule(_C.POLICY_TASK_GRASP_HELD, MANUAL),
+        (_C.POLICY_TASK_GRASP, Signal.GRASP_FAILED): Rule(_C.POLICY_TASK, FAILURE),
+        (_C.POLICY_TASK_GRASP, Signal.TAKE_OVER_BUTTON): Rule(_C.HUMAN_CORRECTION,
+                                                              TAKEOVER_BUTTON),
+        (_C.POLICY_TASK_GRASP, Signal.TAKE_OVER_MOTION): Rule(_C.HUMAN_CORRECTION,
+                                                              TAKEOVER_MOTION),
+        (_C.POLICY_TASK_GRASP_HELD, Signal.HAND_RELEASED): Rule(_C.POLICY_TASK, MANUAL),
+        (_C.POLICY_TASK_GRASP_HELD, Signal.TAKE_OVER_BUTTON): Rule(_C.CORRECTION_GRASP_HELD,
+                                                                   TAKEOVER_BUTTON),
+        (_C.POLICY_TASK_GRASP_HELD, Signal.TAKE_OVER_MOTION): Rule(_C.CORRECTION_GRASP_HELD,
+                                                                   TAKEOVER_MOTION),
+        (_C.POLICY_TASK_GRASP_HELD, Signal.TASK_POLICY_FAILED): Rule(_C.CORRECTION_GRASP_HELD,
+                                                                     FAILURE),
+        (_C.POLICY_TASK_GRASP_HELD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+        (_C.GRASP_HELD_HOLD, Signal.EPISODE_OVER): Rule(_C.HOLD, EPISODE_END),
+    }
+    for signal in (Signal.OPERATOR_LEFT, Signal.PAUSED, Signal.EPISODE_OVER):
+        rules[(_C.POLICY_TASK_GRASP, signal)] = Rule(_C.HOLD, hold[signal])
+    for signal in (Signal.OPERATOR_LEFT, Signal.PAUSED):
+        rules[(_C.POLICY_TASK_GRASP_HELD, signal)] = Rule(_C.GRASP_HELD_HOLD, hold[signal])
+        rules[(_C.GRASP_HELD_HOLD, signal)] = Rule(_C.GRASP_HELD_HOLD, hold[signal])
+    for signal in (Signal.INPUT_FRESH, *_INPUT_LOSS):
+        # As from the plain hold: the policy needs someone supervising, not their input.
+        rules[(_C.GRASP_HELD_HOLD, signal)] = Rule(_C.POLICY_TASK_GRASP_HELD, MANUAL)
     return rules
 
 

@@ -58,6 +58,12 @@ class ControlState(StrEnum):
     CORRECTION_GRASP = "correction+policy:grasp"
     CORRECTION_GRASP_HELD = "human:correction+grasp_held"
     CORRECTION_GRASP_HOLD = "hold:correction+grasp_held"
+    # The task policy hands its own grasp to the grasp policy (its closure head asks to close
+    # near the object, `policies.task.grasp_handoff`): the grasp policy drives both parts, then
+    # the task policy's arm carries while the hand holds the grasp policy's grip, until the
+    # task policy opens its hand. Both are autonomous: no correction, no human step.
+    POLICY_TASK_GRASP = "policy:task>policy:grasp"
+    POLICY_TASK_GRASP_HELD = "policy:task+grasp_held"
 
 
 SOURCE_OF: Mapping[ControlState, ControlSource] = {
@@ -78,12 +84,21 @@ SOURCE_OF: Mapping[ControlState, ControlSource] = {
     ControlState.CORRECTION_GRASP: ControlSource.POLICY_GRASP,
     ControlState.CORRECTION_GRASP_HELD: ControlSource.HUMAN_CORRECTION,
     ControlState.CORRECTION_GRASP_HOLD: ControlSource.HOLD,
+    # The task policy's own hand-overs record as the task policy's steps (autonomous, not a
+    # correction: `protocol.vocabulary.is_correction_step`); the parts name the grasp policy
+    # (`AutonomyMode.part_sources`).
+    ControlState.POLICY_TASK_GRASP: ControlSource.POLICY_TASK,
+    ControlState.POLICY_TASK_GRASP_HELD: ControlSource.POLICY_TASK,
 }
 CORRECTION_STATES = frozenset({ControlState.HUMAN_CORRECTION, ControlState.CORRECTION_HOLD,
                                ControlState.CORRECTION_GRASP, ControlState.CORRECTION_GRASP_HELD,
                                ControlState.CORRECTION_GRASP_HOLD})
 """``autonomy``'s states in which control is the correcting human's (whoever moves the robot:
 them, or the grasp policy they asked for)."""
+AUTONOMOUS_STATES = frozenset({ControlState.POLICY_TASK, ControlState.POLICY_TASK_GRASP,
+                               ControlState.POLICY_TASK_GRASP_HELD})
+"""``autonomy``'s states in which the task policy has control (its grasp policy driving or
+holding too): leaving one for a human is a take-over, with its pre-intervention window."""
 LIVENESS_SIGNALS = frozenset({Signal.INPUT_FRESH, Signal.INPUT_STALE, Signal.NO_INPUT,
                               Signal.TRACKING_LOST, Signal.OPERATOR_LEFT})
 """How the worker judged the operator's input at a control step (one of these every step)."""

@@ -126,6 +126,11 @@ class TeleopMapper:
         after `adopt` took the policy's hand)."""
         self._held_hand = self._command[self._n_arm:].copy()
 
+    @property
+    def held_hand(self) -> np.ndarray | None:
+        """The hand posture `hold_hand` keeps (None: the operator's hand drives it)."""
+        return None if self._held_hand is None else self._held_hand.copy()
+
     def free_hand(self) -> None:
         """The operator's hand drives the hand again."""
         self._held_hand = None

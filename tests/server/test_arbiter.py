@@ -8,6 +8,7 @@ import pytest
 from protocol import ControlSource
 from server.arbiter import (
     ACTION_ANSWERS,
+    AUTONOMOUS_STATES,
     AVAILABLE_MODES,
     CORRECTION_STATES,
     LIVENESS_SIGNALS,
@@ -295,11 +296,14 @@ def test_a_correction_without_input_holds_until_the_human_drives_or_hands_back()
 
 def test_the_autonomy_table_is_the_modes_table() -> None:
     assert MODE_RULES["autonomy"] == corrective_rules()
-    assert {state for state, _ in corrective_rules()} == {S.HOLD, T, HC, CH, CG, CGH, CGW}
+    assert {state for state, _ in corrective_rules()} == {S.HOLD, T, HC, CH, CG, CGH, CGW,
+                                                          TG, TGH, S.GRASP_HELD_HOLD}
     assert {HC, CH, CG, CGH, CGW} == CORRECTION_STATES
+    assert {T, TG, TGH} == AUTONOMOUS_STATES
 
 
 CG, CGH, CGW = S.CORRECTION_GRASP, S.CORRECTION_GRASP_HELD, S.CORRECTION_GRASP_HOLD
+TG, TGH = S.POLICY_TASK_GRASP, S.POLICY_TASK_GRASP_HELD
 
 
 def _correcting() -> ControlArbiter:
@@ -522,3 +526,70 @@ def test_a_rewound_autonomy_branch_starts_in_the_humans_hands() -> None:
     for mode in ("teleop", "assist-manual", "assist-neural", "copilot"):
         assert not ControlArbiter(mode, initial_trigger="failure:no_input").accepts(
             Signal.REWOUND)
+
+
+# ---------------------------------------------------------------- the task policy's grasp
+
+
+def _task_grasping() -> ControlArbiter:
+    arbiter = _autonomy()
+    _states(arbiter, Signal.INPUT_FRESH)
+    assert _states(arbiter, Signal.SWITCH_FIRED) == [
+        ("policy:task", "policy:task>policy:grasp", "switcher",
+         ("adopt_policy_targets", "open_clutch", "start_grasp"))]
+    return arbiter
+
+
+def test_the_task_policy_hands_its_grasp_over_and_carries_with_the_hand_held() -> None:
+    arbiter = _task_grasping()
+    # Autonomous throughout: the task policy's authority, never a correction step.
+    assert SOURCE_OF[TG] == SOURCE_OF[TGH] == ControlSource.POLICY_TASK
+    assert arbiter.policy_drives and not arbiter.human_drives
+    assert _states(arbiter, Signal.INPUT_STALE, Signal.GRASP_SUCCEEDED) == [
+        ("policy:task>policy:grasp", "policy:task+grasp_held", "manual",
+         ("adopt_policy_targets", "stop_grasp", "hold_hand", "open_clutch",
+          "start_task_policy"))]
+    assert arbiter.hand_held and arbiter.policy_drives
+    # Nobody supervising holds the arm and keeps the grasp; someone back resumes the carry.
+    assert _states(arbiter, Signal.OPERATOR_LEFT, Signal.NO_INPUT) == [
+        ("policy:task+grasp_held", "hold+grasp_held", "failure:operator_disconnected",
+         ("adopt_policy_targets", "open_clutch")),
+        ("hold+grasp_held", "policy:task+grasp_held", "manual",
+         ("open_clutch", "start_task_policy"))]
+    # The task policy opening its hand lets the grasp go: the hand is its own again.
+    assert _states(arbiter, Signal.HAND_RELEASED) == [
+        ("policy:task+grasp_held", "policy:task", "manual",
+         ("adopt_policy_targets", "free_hand", "open_clutch", "start_task_policy"))]
+    assert not arbiter.hand_held
+
+
+@pytest.mark.parametrize(("signal", "target", "trigger"), [
+    ((Signal.GRASP_FAILED, "not_lifted"), "policy:task", "failure:not_lifted"),
+    (Signal.TAKE_OVER_MOTION, "human:correction", "takeover:motion"),
+    (Signal.TAKE_OVER_BUTTON, "human:correction", "takeover:button"),
+    (Signal.PAUSED, "hold", "manual"),
+    (Signal.OPERATOR_LEFT, "hold", "failure:operator_disconnected"),
+    (Signal.EPISODE_OVER, "hold", "episode_end"),
+])
+def test_a_task_policy_grasp_that_ends_otherwise_stops_the_grasp_policy(
+        signal: Signal | tuple[Signal, str], target: str, trigger: str) -> None:
+    arbiter = _task_grasping()
+    [(_, state, why, actions)] = _states(arbiter, signal)
+    assert (state, why) == (target, trigger)
+    assert actions[:2] == ("adopt_policy_targets", "stop_grasp")
+
+
+@pytest.mark.parametrize(("signal", "trigger"), [
+    (Signal.TAKE_OVER_BUTTON, "takeover:button"),
+    (Signal.TAKE_OVER_MOTION, "takeover:motion"),
+    ((Signal.TASK_POLICY_FAILED, "no_progress"), "failure:no_progress"),
+])
+def test_taking_over_a_carry_keeps_the_grasp_held(signal: Signal | tuple[Signal, str],
+                                                  trigger: str) -> None:
+    arbiter = _task_grasping()
+    _states(arbiter, Signal.GRASP_SUCCEEDED)
+    assert _states(arbiter, signal) == [
+        ("policy:task+grasp_held", "human:correction+grasp_held", trigger,
+         ("adopt_policy_targets", "judge_input"))]
+    assert arbiter.hand_held and arbiter.human_drives
+    assert not _autonomy().accepts(Signal.HAND_RELEASED)  # only a held grasp is let go

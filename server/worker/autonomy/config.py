@@ -21,6 +21,10 @@ class AutonomyConfig:
     evaluation's interventions-off arm, `tandem eval autonomy`); a proposal `TaskPolicy.validate`
     refuses still holds and hands over (``policy_invalid``), since it must never run."""
 
+    grasp_handoff: bool = True
+    """The task policy hands its grasps to the grasp policy (`policies.task.grasp_handoff`)
+    when the session has one; False: the task policy grasps itself."""
+
     # --- take-over by the operator's motion (the assisted modes' detector, same deadzone)
     takeover_motion_m: float = TAKEOVER_MOTION_M
     """The clutched device moving this far (device metres) while the policy runs takes over."""

@@ -41,15 +41,16 @@ from typing import TYPE_CHECKING, Self
 import numpy as np
 
 from policies.switcher.features import camera_pose_of
-from protocol import IntentKind
+from policies.task.grasp_handoff import HandoffRule
+from protocol import ControlSource, IntentKind
 from protocol.vocabulary import EpisodeOutcome, EventKind
-from server.arbiter import Action, ControlState, Signal, Transition
+from server.arbiter import AUTONOMOUS_STATES, SOURCE_OF, Action, ControlState, Signal, Transition
 from server.worker.assist.gestures import MotionTakeover
 from server.worker.autonomy.config import DEFAULT_UNCERTAINTY_THRESHOLD, AutonomyConfig
 from server.worker.autonomy.detectors import POLICY_INVALID, FailureDetectors
 from server.worker.autonomy.loading import LoadedTaskPolicy
 from server.worker.autonomy.reload import PolicyReloader
-from server.worker.events import PolicyVersions
+from server.worker.events import PartSources, PolicyVersions
 from server.worker.messages import PolicyUpdate, WorkerConfig
 from server.worker.modes.base import DONE, ActionResult, Control, ControlMode, Proposal, StepInput
 from server.worker.modes.grasping import grasp_step, start_grasp, watch_grasp_gestures
@@ -69,6 +70,7 @@ _TAKEOVER_SIGNALS = frozenset({Signal.TAKE_OVER_BUTTON, Signal.TAKE_OVER_MOTION,
 NO_CORRECTION = "no_correction"
 GRASP_UNAVAILABLE = "grasp_unavailable"
 _WAITING_STATES = frozenset({ControlState.CORRECTION_HOLD, ControlState.CORRECTION_GRASP_HOLD})
+_GRASPING_STATES = frozenset({ControlState.CORRECTION_GRASP, ControlState.POLICY_TASK_GRASP})
 
 
 class AutonomyMode(ControlMode):
@@ -79,6 +81,9 @@ class AutonomyMode(ControlMode):
                  assist: AssistController | None = None) -> None:
         self.config = config or AutonomyConfig()
         self.assist = assist  # the grasp policy a correction may call (None: not loaded)
+        # When the task policy hands its own grasps to it (None: it grasps itself).
+        self.handoff = (HandoffRule(scene.workcell.spec)
+                        if assist is not None and self.config.grasp_handoff else None)
         self._use(loaded, scene)
         self.reloader = PolicyReloader(self.name, loaded.policy.task, loaded.policy.robot)
         self.motion = MotionTakeover(self.config.takeover_motion_m)
@@ -127,6 +132,8 @@ class AutonomyMode(ControlMode):
         self.motion.reset()
         if self.assist is not None:
             self.assist.reset(camera_pose=camera_pose_of(camera))
+        if self.handoff is not None:
+            self.handoff.reset()
         self._in_force = np.concatenate([obs.arm_q, obs.hand_q]).astype(np.float64)
         self._proposal, self._invalid, self.uncertainty = None, None, None
         self._waiting_since, self._ended = None, None
@@ -135,29 +142,53 @@ class AutonomyMode(ControlMode):
         return _INTENT_SIGNALS.get(intent)
 
     def raise_signals(self, step: StepInput, control: Control) -> None:
-        """Ask the policy (every step: the DAgger label), then, while it drives, its validity,
-        the failure detectors and the operator's motion; while the human has the robot but does
-        not drive it, how long that has lasted."""
+        """Ask the policy (every step: the DAgger label), then, while it has control, its
+        validity, the failure detectors, the operator's motion, and whether it hands its grasp
+        over or lets a held one go; while the human has the robot but does not drive it, how
+        long that has lasted."""
         obs = self.scene.obs
         self._query()
         state = control.state
-        if state == ControlState.POLICY_TASK:
+        if state in AUTONOMOUS_STATES:
             sample = step.fresh_sample
-            # What the scene shows first (the arm at a limit also makes the policy's next
-            # target a jump from it): the reason an operator can act on.
-            reason = (self.detectors.update(obs, self._arm_in_force(), self.uncertainty or 0.0)
-                      if self.config.detectors else None)
-            if reason is None and self._invalid is not None:
-                reason = POLICY_INVALID
+            reason = None
+            if state != ControlState.POLICY_TASK_GRASP:
+                # While the grasp policy grasps, the task policy's detectors wait: the grasp
+                # moves as no task policy would (its own outcome ends it).
+                # What the scene shows first (the arm at a limit also makes the policy's next
+                # target a jump from it): the reason an operator can act on.
+                reason = (self.detectors.update(obs, self._arm_in_force(),
+                                                self.uncertainty or 0.0)
+                          if self.config.detectors else None)
+                if reason is None and self._invalid is not None:
+                    reason = POLICY_INVALID
             if reason is not None:
                 control.raise_signal(Signal.TASK_POLICY_FAILED, reason)
             elif sample is not None and self.motion.update(
                     self.mapper.device_position(sample), self.mapper.clutch_wanted(sample)):
                 control.raise_signal(Signal.TAKE_OVER_MOTION)
+            else:
+                self._watch_handoff(state, control)
         else:
             self.motion.reset()
             self._watch_correction_grasp(step, control)
         self._watch_correction(control.state, obs.sim_time)
+
+    def _watch_handoff(self, state: ControlState, control: Control) -> None:
+        """The task policy handing its grasp over (`HandoffRule.wants_grasp`) or, carrying,
+        letting the held grasp go (`HandoffRule.wants_release`)."""
+        rule = self.handoff
+        if rule is None or self._proposal is None:
+            return
+        closure = self.policy.last_closure
+        if state == ControlState.POLICY_TASK:
+            if rule.wants_grasp(self.scene.obs, self.scene.policy_points, closure):
+                control.raise_signal(Signal.SWITCH_FIRED)
+        elif state == ControlState.POLICY_TASK_GRASP_HELD:
+            held = self.mapper.held_hand
+            if held is not None and rule.wants_release(self._proposal[self._n_arm:], held,
+                                                       closure):
+                control.raise_signal(Signal.HAND_RELEASED)
 
     def _query(self) -> None:
         from policies.errors import PolicyError
@@ -198,14 +229,20 @@ class AutonomyMode(ControlMode):
             self._ended = (EpisodeOutcome.FAILED, NO_CORRECTION)
 
     def propose(self, step: StepInput, control: Control) -> Proposal:
-        """The policy's proposal while it drives (validated in `raise_signals`, which handed
-        over otherwise), else the human's input or a hold."""
+        """The policy's proposal while it has control (validated in `raise_signals`, which
+        handed over otherwise): the grasp policy's while it grasps, the task policy's arm with
+        the held hand while it carries; else the human's input or a hold."""
         proposal = None
-        if control.state == ControlState.CORRECTION_GRASP and self.assist is not None:
+        if control.state in _GRASPING_STATES and self.assist is not None:
+            # None once the grasp is done: its outcome moved control on, within this step.
             proposal = grasp_step(self.assist, self.scene, control, self._n_arm)
-        elif (control.state == ControlState.POLICY_TASK and self._proposal is not None
-                and self._invalid is None):
-            proposal = Proposal.of(self._proposal.copy(), self._n_arm)
+        if proposal is None and self._proposal is not None and self._invalid is None:
+            if control.state == ControlState.POLICY_TASK:
+                proposal = Proposal.of(self._proposal.copy(), self._n_arm)
+            elif control.state == ControlState.POLICY_TASK_GRASP_HELD:
+                held = self.mapper.held_hand
+                if held is not None:
+                    proposal = Proposal(self._proposal[:self._n_arm].copy(), held)
         if proposal is None:
             proposal = super().propose(step, control)
         self._in_force = proposal.action
@@ -231,7 +268,7 @@ class AutonomyMode(ControlMode):
                           ) -> Sequence[tuple[EventKind, dict[str, object]]]:
         """A take-over's ``takeover`` event: the step control passed at (the first that is
         not the policy's) and its pre-intervention window, ``[window_start_step, step)``."""
-        if (transition.previous_state != ControlState.POLICY_TASK
+        if (transition.previous_state not in AUTONOMOUS_STATES
                 or transition.signal not in _TAKEOVER_SIGNALS):
             return ()
         window = int(round(self.config.pre_intervention_s * self.scene.control_hz))
@@ -242,9 +279,18 @@ class AutonomyMode(ControlMode):
                                   "trigger": transition.trigger,
                                   "uncertainty": uncertainty}),)
 
+    def part_sources(self, state: ControlState) -> PartSources:
+        """The task policy's own grasp hand-over names the grasp policy's parts under the task
+        policy's authority: both while it grasps, the hand while the task policy carries."""
+        if state == ControlState.POLICY_TASK_GRASP:
+            return PartSources.whole(ControlSource.POLICY_GRASP)
+        if state == ControlState.POLICY_TASK_GRASP_HELD:
+            return PartSources(SOURCE_OF[state], ControlSource.POLICY_GRASP)
+        return super().part_sources(state)
+
     def versions(self) -> PolicyVersions:
-        """The task policy's; the grasp policy's while a correction's grasp runs (the segment
-        it drives names it)."""
+        """The task policy's; the grasp policy's while a grasp runs, a correction's or the task
+        policy's own (the segment it drives names it)."""
         if self.assist is not None and self.assist.grasp is not None:
             return PolicyVersions(self.assist.policy_version, None)
         return PolicyVersions(self.version, None)

@@ -73,12 +73,12 @@ class AutonomySession:
 
 
 def autonomy_session(workcell: Workcell, checkpoint: Path, tmp_path: Path | None = None,
-                     **autonomy: Any) -> AutonomySession:
-    """A started autonomy session on seed 3, an operator connected; `autonomy` overrides
+                     seed: int = 3, **autonomy: Any) -> AutonomySession:
+    """A started autonomy session on `seed`, an operator connected; `autonomy` overrides
     `AutonomyConfig` (the uncertainty threshold defaults to `NEVER`)."""
     outlet = Collector()
     config = WorkerConfig(
-        session_id="auto", task="pick_place", robot="xarm7_ability", mode="autonomy", seed=3,
+        session_id="auto", task="pick_place", robot="xarm7_ability", mode="autonomy", seed=seed,
         limits=Limits(), episode_time_limit_s=120.0,
         recordings_dir=str(tmp_path) if tmp_path is not None else None, record_points=32,
         task_checkpoint=str(checkpoint),

@@ -247,3 +247,47 @@ def test_an_operator_who_never_corrects_fails_the_episode_after_the_documented_t
     ended = session.outlet.events(EpisodeEnded)
     assert [(e.outcome, e.reason) for e in ended] == [("failed", "no_correction")]
     np.testing.assert_allclose(session.actions[-1], held)
+
+
+@pytest.mark.slow
+def test_the_task_policy_hands_its_grasp_to_the_grasp_policy_and_carries_it(
+        pick_place: Workcell, tmp_path: Path) -> None:
+    """The shipped task policy on a tuning seed: its closure head asks to close near the object,
+    the grasp policy grasps and lifts, the task policy carries with the hand held and opens it
+    over the box; every step is the task policy's authority (no correction), and the parts name
+    the grasp policy where it drove."""
+    import torch
+
+    from policies.task.checkpoint import default_task_path
+    from protocol.vocabulary import is_correction_step
+
+    torch.manual_seed(0)  # the grasp planner's CVAE samples: the same plan on every run
+    session = autonomy_session(pick_place, default_task_path("pick_place"), tmp_path,
+                               seed=21013, detectors=False)
+    assert session.mode.handoff is not None
+    operator = session.operator
+    for _ in range(500):
+        session.tick(operator.controller(STILL, grip=0.0))  # supervising, not driving
+        if session.outlet.events(EpisodeEnded):
+            break
+    controls = session.controls()
+    assert controls[:4] == [
+        ("hold", "policy:task", "manual"),
+        ("policy:task", "policy:task>policy:grasp", "switcher"),
+        ("policy:task>policy:grasp", "policy:task+grasp_held", "manual"),
+        ("policy:task+grasp_held", "policy:task", "manual")], controls
+    assert session.outlet.events(EpisodeEnded)[0].outcome == "succeeded"
+    session.end()
+    closed = session.outlet.events(RecordingClosed)
+    _, steps_iter, _ = read_episode(closed[0].totals.path)
+    steps = list(steps_iter)
+    assert {s.control_source for s in steps} == {"policy:task"}
+    assert not any(is_correction_step("autonomy", s.control_source) for s in steps)
+    parts = [s.part_sources for s in steps]
+    grasping = parts.index(("policy:grasp", "policy:grasp"))
+    held = parts.index(("policy:task", "policy:grasp"))
+    assert 0 < grasping < held < parts.index(("policy:task", "policy:task"), held)
+    # The grasp's segment names the grasp policy's version, the carry's the task policy's.
+    changes = session.outlet.controls()
+    assert changes[1].policies.policy_version.startswith("grasp@")
+    assert changes[2].policies.policy_version.startswith("task")
