@@ -134,6 +134,28 @@ def _auroc(failures: Sequence[float], successes: Sequence[float]) -> float | Non
     return float(((f > s).sum() + 0.5 * (f == s).sum()) / (f.size * s.size))
 
 
+def handoff_summary(results: Sequence[Rollout]) -> dict[str, object]:
+    """What the grasp hand-over did over `results`: grasps started, lifted and failed (by
+    reason), releases, and the episodes it lifted in that succeeded."""
+    counts = {"started": 0, "lifted": 0, "released": 0}
+    failed: dict[str, int] = {}
+    lifted_episodes = lifted_successes = 0
+    for r in results:
+        events = [e.split(":", 1)[1] for e in r.handoff_events]
+        counts["started"] += events.count("grasp_started")
+        counts["lifted"] += events.count("grasp_succeeded")
+        counts["released"] += events.count("released")
+        for e in events:
+            if e.startswith("grasp_failed:"):
+                why = e.split(":", 1)[1]
+                failed[why] = failed.get(why, 0) + 1
+        if "grasp_succeeded" in events:
+            lifted_episodes += 1
+            lifted_successes += r.success
+    return {**counts, "failed": failed, "episodes_lifted": lifted_episodes,
+            "episodes_lifted_succeeded": lifted_successes}
+
+
 def uncertainty_summary(results: Sequence[Rollout], window: int = WINDOW_STEPS
                         ) -> dict[str, float | int | None]:
     """Disagreement on failed against successful rollouts (means over steps and rollouts)."""

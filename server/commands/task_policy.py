@@ -280,6 +280,7 @@ def _eval_policy(args: argparse.Namespace, progress: Progress) -> int:
     paired = _paired(runs) if len(runs) > 1 else None
     if args.json:
         print(json.dumps({"task": args.task, "robot": args.robot, "seeds": args.seeds,
+                          "grasp_handoff": handoff.version if handoff else None,
                           "object_split": args.object_split, "rows": rows, "paired": paired,
                           "episodes": [[r.as_dict() for r in results] for _, results in runs],
                           "seconds": round(time.perf_counter() - started, 1)}, indent=2))
@@ -293,6 +294,13 @@ def _eval_policy(args: argparse.Namespace, progress: Progress) -> int:
               f"[Wilson 95 %: {100 * rate['low']:.0f}, {100 * rate['high']:.0f}]; mean steps to "
               f"success {row['mean_success_steps'] or '-'}")
         print(f"  failures: {', '.join(f'{k} {v}' for k, v in row['failures'].items()) or 'none'}")
+        h = row["handoff"]
+        if h is not None:
+            print(f"  grasp hand-overs ({handoff.version if handoff else '-'}): {h['started']} "
+                  f"started, {h['lifted']} lifted, {h['released']} released; failed: "
+                  + (", ".join(f"{k} {v}" for k, v in h["failed"].items()) or "none")
+                  + f"; {h['episodes_lifted_succeeded']}/{h['episodes_lifted']} episodes with "
+                  "a lift succeeded")
         print("  by object, weakest first: " + ", ".join(
             f"{name} {t['successes']}/{t['episodes']}" for name, t in row["by_object"].items()))
         u = row["uncertainty"]
@@ -314,7 +322,7 @@ def _fmt(value: float | None) -> str:
 
 
 def _row(policy: TaskPolicy, results: list[Rollout]) -> dict[str, Any]:
-    from policies.task.evaluation import uncertainty_summary
+    from policies.task.evaluation import handoff_summary, uncertainty_summary
     from server.evaluation.by_object import policy_by_object
     from server.evaluation.stats import wilson_interval
 
@@ -329,6 +337,8 @@ def _row(policy: TaskPolicy, results: list[Rollout]) -> dict[str, Any]:
             "success_rate": wilson_interval(len(wins), len(results)).as_dict(),
             "mean_success_steps": round(sum(r.steps for r in wins) / len(wins)) if wins else None,
             "failures": failures, "uncertainty": uncertainty_summary(results),
+            "handoff": (handoff_summary(results) if any(r.handoff_events for r in results)
+                        else None),
             "by_object": {name: {"successes": t.successes, "episodes": t.episodes}
                           for name, t in policy_by_object(r.as_dict() for r in results).items()}}
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -62,6 +63,19 @@ def test_eval_policy_runs_the_shipped_policy_on_two_seeds(capsys) -> None:
     assert set(row["by_object"]) == objects
     assert sum(t["episodes"] for t in row["by_object"].values()) == 2
     assert sum(t["successes"] for t in row["by_object"].values()) == row["successes"]
+
+
+@pytest.mark.slow
+def test_eval_policy_with_the_grasp_handoff_counts_what_the_grasp_policy_did(capsys) -> None:
+    code = tandem(["eval", "policy", "--seeds", "21013", "--grasp-handoff"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "grasp_started" in captured.out  # the progress line names the hand-over's events
+    assert re.search(r"grasp hand-overs \(grasp\S+\): 1 started, 1 lifted, 1 released; "
+                     r"failed: none; 1/1 episodes with a lift succeeded", captured.out), captured.out
+    missing = tandem(["eval", "policy", "--seeds", "21013", "--grasp-handoff",
+                      "--grasp-checkpoint", "/nonexistent/grasp.pt"])
+    assert missing == 1 and "/nonexistent/grasp.pt" in capsys.readouterr().err
 
 
 @pytest.mark.slow
