@@ -71,8 +71,9 @@ def test_eval_policy_with_the_grasp_handoff_counts_what_the_grasp_policy_did(cap
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert "grasp_started" in captured.out  # the progress line names the hand-over's events
-    assert re.search(r"grasp hand-overs \(grasp\S+\): 1 started, 1 lifted, 1 released; "
-                     r"failed: none; 1/1 episodes with a lift succeeded", captured.out), captured.out
+    summary = (r"grasp hand-overs \(grasp\S+\): 1 started, 1 lifted, 1 released; "
+               r"failed: none; 1/1 episodes with a lift succeeded")
+    assert re.search(summary, captured.out), captured.out
     missing = tandem(["eval", "policy", "--seeds", "21013", "--grasp-handoff",
                       "--grasp-checkpoint", "/nonexistent/grasp.pt"])
     assert missing == 1 and "/nonexistent/grasp.pt" in capsys.readouterr().err
