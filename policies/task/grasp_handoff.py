@@ -59,6 +59,9 @@ class HandoffConfig:
     release_openness: float = 0.7  # or: its proposed hand flexed less than this share of the grip
     reach_m: float = 0.10  # palm to the cloud's nearest point, at most, to hand over
     max_attempts: int = 3  # grasp hand-overs an episode
+    regrasp_reach_m: float = 0.30  # after a grasp that ran and failed: hand over again at once
+    # if the palm is this near (the task policy, given back a lifted, open hand beside an
+    # object it never saw lifted, hovers rather than reaches again)
     samples: int = 128  # CVAE grasp samples a plan draws
     grasp_timeout_steps: int = 240  # 12 s at 20 Hz
 
@@ -66,7 +69,8 @@ class HandoffConfig:
         if not all(0.0 < x < 1.0 for x in (self.closure, self.release_closure,
                                             self.release_openness)):
             raise PolicyInputError(f"closure thresholds must lie in (0, 1): {self}")
-        if self.reach_m <= 0.0 or self.max_attempts < 0 or self.samples < 1:
+        if (self.reach_m <= 0.0 or self.regrasp_reach_m < 0.0 or self.max_attempts < 0
+                or self.samples < 1):
             raise PolicyInputError(f"reach, attempts and samples must be positive: {self}")
 
 
@@ -90,25 +94,42 @@ class HandoffRule:
         self.config = config or HandoffConfig()
         self.attempts = 0
         self._armed = True  # may hand over (the hand has opened since the last attempt)
+        self._regrasp = False  # the last grasp ran and failed: try again at once if near
 
     def reset(self) -> None:
-        self.attempts, self._armed = 0, True
+        self.attempts, self._armed, self._regrasp = 0, True, False
+
+    def grasp_failed(self) -> None:
+        """The grasp policy's grasp ran and failed (not a grasp that could not be planned):
+        the next `wants_grasp` hands over again, whatever the closure head says, if the palm
+        is within `regrasp_reach_m` and attempts are left."""
+        self._regrasp = True
 
     def wants_grasp(self, obs: Observation, look: Callable[[], np.ndarray | None],
                     closure: float | None) -> bool:
         """Whether the task policy, driving, hands its grasp over this step: it wants to close
         its hand (`closure` above the threshold) near the object (`look`: its cloud, None if
         never seen; asked only then), has opened its hand since its last attempt, and has
-        attempts left. True counts an attempt."""
+        attempts left; or the last grasp failed and the palm is still near (`grasp_failed`).
+        True counts an attempt."""
         cfg = self.config
+        if self._regrasp:
+            self._regrasp = False
+            if self._within(obs, look, cfg.regrasp_reach_m):
+                return self._attempt()
         if closure is None or closure <= cfg.closure:
             self._armed = True
             return False
-        if not self._armed or self.attempts >= cfg.max_attempts:
+        return self._armed and self._within(obs, look, cfg.reach_m) and self._attempt()
+
+    def _within(self, obs: Observation, look: Callable[[], np.ndarray | None],
+                reach_m: float) -> bool:
+        if self.attempts >= self.config.max_attempts:
             return False
         points = look()
-        if points is None or len(points) == 0 or _palm_distance(obs, points) > cfg.reach_m:
-            return False
+        return points is not None and len(points) > 0 and _palm_distance(obs, points) <= reach_m
+
+    def _attempt(self) -> bool:
         self.attempts += 1
         self._armed = False
         return True
@@ -236,6 +257,7 @@ class GraspHandoff:
                                    HandoffPhase.HELD, "grasp_succeeded")
             failure = outcome.reason
         self.phase, self._run = HandoffPhase.TASK, None
+        self.rule.grasp_failed()
         return HandoffStep(None, HandoffPhase.TASK, f"grasp_failed:{failure}")
 
 

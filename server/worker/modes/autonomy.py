@@ -235,7 +235,12 @@ class AutonomyMode(ControlMode):
         proposal = None
         if control.state in _GRASPING_STATES and self.assist is not None:
             # None once the grasp is done: its outcome moved control on, within this step.
+            grasping = control.state
             proposal = grasp_step(self.assist, self.scene, control, self._n_arm)
+            if (proposal is None and self.handoff is not None
+                    and grasping == ControlState.POLICY_TASK_GRASP
+                    and control.state == ControlState.POLICY_TASK):
+                self.handoff.grasp_failed()  # its grasp ran and failed: regrasp if still near
         if proposal is None and self._proposal is not None and self._invalid is None:
             if control.state == ControlState.POLICY_TASK:
                 proposal = Proposal.of(self._proposal.copy(), self._n_arm)

@@ -20,7 +20,8 @@ if TYPE_CHECKING:
 
 @pytest.mark.parametrize("bad", [dict(closure=0.0), dict(release_closure=1.0),
                                  dict(release_openness=-0.1), dict(reach_m=0.0),
-                                 dict(max_attempts=-1), dict(samples=0)])
+                                 dict(max_attempts=-1), dict(samples=0),
+                                 dict(regrasp_reach_m=-0.1)])
 def test_a_config_out_of_range_is_refused(bad: dict[str, float]) -> None:
     with pytest.raises(PolicyInputError):
         HandoffConfig(**bad)  # type: ignore[arg-type]
@@ -58,6 +59,29 @@ def test_it_hands_over_near_the_object_once_per_opening_and_at_most_max_attempts
     assert not rule.wants_grasp(obs, look(near), 0.9)  # no attempts left this episode
     rule.reset()
     assert rule.wants_grasp(obs, look(near), 0.9) and rule.attempts == 1
+
+
+def test_after_a_grasp_that_failed_it_hands_over_again_at_once_while_the_palm_is_near() -> None:
+    rule = HandoffRule(SPEC, HandoffConfig(max_attempts=3, regrasp_reach_m=0.25))
+    obs, near = _palm_and_cloud(0.05)
+    _, beside = _palm_and_cloud(0.20)  # where a failed lift leaves the palm
+    _, far = _palm_and_cloud(0.40)
+    assert rule.wants_grasp(obs, lambda: near, 0.9) and rule.attempts == 1
+    rule.grasp_failed()
+    # At once, with the hand open (the closure head says nothing of a grasp) and 20 cm off.
+    assert rule.wants_grasp(obs, lambda: beside, 0.0) and rule.attempts == 2
+    assert not rule.wants_grasp(obs, lambda: beside, 0.0)  # once per failure
+    rule.grasp_failed()
+    assert not rule.wants_grasp(obs, lambda: far, 0.0)  # too far: the task policy goes on
+    assert not rule.wants_grasp(obs, lambda: beside, 0.0)  # ... and the chance has passed
+    rule.grasp_failed()
+    assert rule.wants_grasp(obs, lambda: beside, 0.0) and rule.attempts == 3
+    rule.grasp_failed()
+    assert not rule.wants_grasp(obs, lambda: near, 0.9)  # no attempts left
+    rule.grasp_failed()
+    rule.reset()
+    assert not rule.wants_grasp(obs, lambda: beside, 0.0)  # a failure ends with its episode
+    assert rule.attempts == 0
 
 
 def test_a_held_grasp_is_let_go_when_the_policy_opens_its_hand() -> None:
