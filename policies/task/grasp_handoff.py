@@ -13,14 +13,18 @@ compose an operator's reach with the grasp policy's grasp:
   executes it (`GraspRun`: approach, close, lift), one action per step;
 - **held**: after a lift the task policy drives the arm again, carrying, while the hand holds
   the grasp policy's grip, until the task policy wants to open (closure below
-  `release_closure`): the hand is the task policy's again, and the object is released where
-  the task policy releases it.
+  `release_closure`, or the hand it proposes opened below `release_openness` of the grip): the
+  hand is the task policy's again, and the object is released where the task policy releases
+  it.
 
 A grasp that fails (nothing to plan, not lifted, IK failure) gives the task policy the robot
-back at once; it may hand over again after its hand has opened, at most `max_attempts` times an
-episode. The handoff is a policy in its own right, the same in evaluation
-(`policies.task.evaluation`) and in sessions (`server.worker.modes.autonomy`), so a figure
-measured in process is what a session runs.
+back at once. One that ran and failed is handed over again on the next step while the palm is
+within `regrasp_reach_m` (the task policy, handed back a lifted open hand beside an object it
+never saw lifted, hovers rather than reaching again); otherwise the task policy may hand over
+again after its hand has opened; at most `max_attempts` times an episode. `HandoffRule` is the
+decision alone, shared by `GraspHandoff` here (evaluation, `policies.task.evaluation`) and by
+sessions (`server.worker.modes.autonomy`, which run the grasp through the assisted modes'
+controller), so a figure measured in process is what a session runs.
 """
 
 from __future__ import annotations

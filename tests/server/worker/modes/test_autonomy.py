@@ -291,3 +291,36 @@ def test_the_task_policy_hands_its_grasp_to_the_grasp_policy_and_carries_it(
     changes = session.outlet.controls()
     assert changes[1].policies.policy_version.startswith("grasp@")
     assert changes[2].policies.policy_version.startswith("task")
+
+
+@pytest.mark.slow
+def test_a_grasp_that_did_not_lift_is_handed_over_again_at_once(pick_place: Workcell,
+                                                                tmp_path: Path) -> None:
+    """Tuning seed 21011 (`convex_hull_03`, a flat hull the grasp policy fails to lift from the
+    task policy's approach): after each failed lift the mode hands the grasp over again on the
+    next step, with the task policy's hand open, up to the episode's attempts."""
+    import torch
+
+    from policies.task.checkpoint import default_task_path
+
+    torch.manual_seed(0)
+    session = autonomy_session(pick_place, default_task_path("pick_place"), tmp_path,
+                               seed=21011, detectors=False)
+    assert session.mode.handoff is not None
+    attempts = session.mode.handoff.config.max_attempts
+    operator = session.operator
+    for _ in range(600):
+        session.tick(operator.controller(STILL, grip=0.0))
+        if session.outlet.events(EpisodeEnded) or session.mode.handoff.attempts == attempts:
+            break
+    changes = session.outlet.controls()
+    failed = [n for n, c in enumerate(changes) if c.trigger == "failure:not_lifted"]
+    regrasps = [n + 1 for n in failed if n + 1 < len(changes)]
+    assert regrasps, session.controls()  # a lift failed with attempts left
+    for n in regrasps:
+        before, regrasp = changes[n - 1], changes[n]
+        assert before.state.value == "policy:task"
+        assert (regrasp.state.value, regrasp.trigger) == ("policy:task>policy:grasp",
+                                                         "switcher"), session.controls()
+        assert regrasp.step is not None and before.step is not None
+        assert regrasp.step - before.step <= 1
