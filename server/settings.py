@@ -102,6 +102,10 @@ class RetrainSettings(BaseModel):
     """How much lower a new version's gate success rate may be and still be promoted."""
     gate_max_steps: int = Field(600, gt=0)
     """Step limit of one gate episode (600: 30 s at 20 Hz, as `tandem eval policy`)."""
+    gate_grasp_handoff: bool = True
+    """The gate runs both versions as autonomy sessions run them by default: handing their
+    grasps to the promoted grasp policy (`AutonomyConfig.grasp_handoff`); False: the task
+    policy grasps itself, as sessions created with ``grasp_handoff: false`` run it."""
 
     @field_validator("gate_seeds", mode="before")
     @classmethod

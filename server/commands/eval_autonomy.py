@@ -37,6 +37,9 @@ def add_eval_autonomy_parser(which: argparse._SubParsersAction,
     ev.add_argument("--uncertainty-threshold", type=float, default=None,
                     help="the corrector arms' uncertainty threshold (`tandem autonomy threshold "
                          "--budget` on tuning seeds); default: the checkpoint's, else 1.0")
+    ev.add_argument("--no-grasp-handoff", action="store_true",
+                    help="the task policy grasps itself (sessions' default: it hands its "
+                         "grasps to the grasp policy)")
     ev.add_argument("--device", default="controller", choices=("controller", "vr"))
     ev.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT_S,
                     help="simulated seconds per episode (the server started here)")
@@ -63,7 +66,8 @@ def _eval_autonomy(args: argparse.Namespace, progress: Progress) -> int:
             seeds=tuple(args.seeds), task=args.task,
             correctors=tuple(c.strip() for c in args.correctors.split(",") if c.strip()),
             off=not args.no_off, uncertainty_threshold=args.uncertainty_threshold,
-            device=args.device, concurrency=args.concurrency, block=args.block,
+            grasp_handoff=not args.no_grasp_handoff, device=args.device,
+            concurrency=args.concurrency, block=args.block,
             time_limit_s=args.time_limit, results_path=Path(args.results), resume=args.resume,
             server=args.server, api_key=args.api_key,
             data_dir=Path(args.data_dir) if args.data_dir else None)

@@ -51,6 +51,10 @@ def add_eval_dagger_parser(which: argparse._SubParsersAction,
                     help="one more `tandem retrain` argument each round (repeat; e.g. "
                          "--retrain-arg=--epochs --retrain-arg=20)")
     ev.add_argument("--max-steps", type=int, default=600, help="steps per evaluation episode")
+    ev.add_argument("--no-grasp-handoff", action="store_true",
+                    help="the task policy grasps itself in the sessions, the gate and the "
+                         "scores (default: it hands its grasps to the grasp policy, as "
+                         "sessions do)")
     ev.add_argument("--concurrency", type=int, default=1, help="collection sessions at once")
     ev.add_argument("--block", type=int, default=5, help="episodes per collection session")
     ev.add_argument("--initial-data", type=Path, default=None,
@@ -88,7 +92,7 @@ def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
         retrain_args=tuple(args.retrain_arg),
         gate_seeds=None if args.gate_seeds is None else tuple(args.gate_seeds),
         concurrency=args.concurrency, block=args.block, max_steps=args.max_steps,
-        initial_data=args.initial_data)
+        grasp_handoff=not args.no_grasp_handoff, initial_data=args.initial_data)
     try:
         results = run_dagger(config, progress)
     except EvaluationError as exc:

@@ -66,6 +66,9 @@ class AutonomyEvalConfig:
     """Play the interventions-off arm (its outcomes are the detectors' counterfactuals)."""
     uncertainty_threshold: float | None = None
     """The corrector arms' uncertainty threshold (None: the checkpoint's, else the default)."""
+    grasp_handoff: bool = True
+    """The task policy hands its grasps to the grasp policy, as sessions do by default
+    (`AutonomyConfig.grasp_handoff`); False: every arm's sessions are created without."""
     device: str = "controller"
     skill_of_corrector: bool = True
     """Each corrector moves with its own skill preset (expert, novice; False: expert)."""
@@ -101,11 +104,13 @@ class AutonomyEvalConfig:
 
     def session_settings(self, arm: str) -> dict[str, bool | int | float]:
         """The ``autonomy`` settings an arm's sessions are created with."""
+        settings: dict[str, bool | int | float] = (
+            {} if self.grasp_handoff else {"grasp_handoff": False})
         if arm == OFF:
-            return {"detectors": False}
-        if self.uncertainty_threshold is None:
-            return {}
-        return {"uncertainty_threshold": self.uncertainty_threshold}
+            return {**settings, "detectors": False}
+        if self.uncertainty_threshold is not None:
+            settings["uncertainty_threshold"] = self.uncertainty_threshold
+        return settings
 
 
 @dataclass(frozen=True)

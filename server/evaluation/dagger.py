@@ -70,6 +70,10 @@ class DaggerConfig:
     concurrency: int = 1
     block: int = 5
     max_steps: int = 600
+    grasp_handoff: bool = True
+    """The task policy hands its grasps to the grasp policy in the collection sessions, in the
+    gate (`RetrainSettings.gate_grasp_handoff`) and in the report scores, as sessions run it
+    by default; False: it grasps itself in all three."""
     job_timeout_s: float = 3600.0
     initial_data: Path | None = None
     """A Tandem data directory holding the demonstrations the starting policy learned from
@@ -145,15 +149,19 @@ def read_rounds(out_dir: Path) -> list[RoundResult]:
     return [RoundResult.from_dict(row) for row in rows]
 
 
-def score_checkpoint(path: Path, label: str, seeds: Sequence[int], max_steps: int,
-                     progress: Progress) -> PolicyScore:
-    """Autonomous success with interventions off (in this process, `tandem eval policy`'s
-    protocol)."""
+def score_checkpoint(path: Path, label: str, config: DaggerConfig, progress: Progress
+                     ) -> PolicyScore:
+    """Autonomous success with interventions off on the report seeds (in this process,
+    `tandem eval policy`'s protocol; with the shipped grasp policy taking the grasps if
+    `config.grasp_handoff`, as the run's sessions and gate have it)."""
     from policies.task.evaluation import evaluate_policy
+    from policies.task.grasp_handoff import load_grasp_handoff
     from policies.task.policy import TaskPolicy
 
     policy = TaskPolicy.load(path)
-    rollouts = evaluate_policy(policy, seeds, max_steps=max_steps)
+    handoff = load_grasp_handoff(None, config.robot) if config.grasp_handoff else None
+    rollouts = evaluate_policy(policy, config.report_seeds, max_steps=config.max_steps,
+                               handoff=handoff)
     score = PolicyScore(label, sum(r.success for r in rollouts), len(rollouts),
                         [{"seed": r.seed, "object_id": r.object_id, "success": r.success}
                          for r in rollouts])
@@ -321,7 +329,8 @@ def run_dagger(config: DaggerConfig, progress: Progress = print) -> list[RoundRe
     if config.initial_data is not None:
         copy_initial_data(config.initial_data, data_dir, progress)
     env = {"TANDEM_RETRAIN__SCHEDULER": "true", "TANDEM_RETRAIN__POLL_S": "2",
-           "TANDEM_EPISODE_TIME_LIMIT_S": "30", "TANDEM_MAX_LIVE_SESSIONS": "8"}
+           "TANDEM_EPISODE_TIME_LIMIT_S": "30", "TANDEM_MAX_LIVE_SESSIONS": "8",
+           "TANDEM_RETRAIN__GATE_GRASP_HANDOFF": str(config.grasp_handoff).lower()}
     results: list[RoundResult] = []
     with ServerProcess(data_dir, env).running() as server:
         if server.api_key is None:
@@ -330,8 +339,7 @@ def run_dagger(config: DaggerConfig, progress: Progress = print) -> list[RoundRe
         dagger = Dagger(config, server.base_url, server.api_key, data_dir, progress)
         path, label = dagger.current()
         progress(f"round 0: {label}")
-        start = RoundResult(0, promoted=score_checkpoint(path, label, config.report_seeds,
-                                                         config.max_steps, progress))
+        start = RoundResult(0, promoted=score_checkpoint(path, label, config, progress))
         results.append(start)
         _write(config.out_dir, results)
         for number in range(1, config.rounds + 1):
@@ -349,7 +357,7 @@ def _round(dagger: Dagger, number: int, server_url: str, api_key: str, data_dir:
              f"{config.corrector} corrector")
     collect = AutonomyEvalConfig(
         seeds=seeds, task=config.task, correctors=(config.corrector,), off=False,
-        concurrency=config.concurrency, block=config.block,
+        grasp_handoff=config.grasp_handoff, concurrency=config.concurrency, block=config.block,
         results_path=config.out_dir / f"round_{number}.jsonl", server=server_url,
         api_key=api_key, data_dir=data_dir)
     started = datetime.now(UTC)
@@ -365,8 +373,7 @@ def _round(dagger: Dagger, number: int, server_url: str, api_key: str, data_dir:
              f"{result.dataset['episodes']} episodes, {result.dataset['steps']} steps")
     if config.compare_uniform:
         path, label = dagger.retrain_uniform(result.dataset["id"])
-        result.uniform = score_checkpoint(path, f"{label} (uniform)", config.report_seeds,
-                                          config.max_steps, progress)
+        result.uniform = score_checkpoint(path, f"{label} (uniform)", config, progress)
     job = dagger.request_job()
     result.job = {key: job.get(key) for key in ("id", "status", "promoted", "error",
                                                 "policy_version_id", "dataset_id")}
@@ -375,12 +382,11 @@ def _round(dagger: Dagger, number: int, server_url: str, api_key: str, data_dir:
         raise EvaluationError(f"round {number}: retraining job {job['id']} {job['status']}: "
                               f"{job.get('error')}")
     path, label = dagger.current()
-    result.promoted = score_checkpoint(path, label, config.report_seeds, config.max_steps,
-                                       progress)
+    result.promoted = score_checkpoint(path, label, config, progress)
     if not job.get("promoted") and job.get("policy_version_id"):
         refused, refused_label = dagger.version_checkpoint(str(job["policy_version_id"]))
-        result.candidate = score_checkpoint(refused, f"{refused_label} (refused)",
-                                            config.report_seeds, config.max_steps, progress)
+        result.candidate = score_checkpoint(refused, f"{refused_label} (refused)", config,
+                                            progress)
     return result
 
 

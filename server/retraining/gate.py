@@ -2,7 +2,9 @@
 
 Both run autonomously (interventions off: no human, no detector hands over) on the fixed gate
 seeds (`RetrainSettings.gate_seeds`, never trained on), one episode per seed, in one workcell,
-as `tandem eval policy` runs them (`policies.task.evaluation.rollout`); an episode in which a
+as `tandem eval policy` runs them (`policies.task.evaluation.rollout`), and, as autonomy
+sessions run them by default, handing their grasps to the grasp policy
+(`RetrainSettings.gate_grasp_handoff`; the same grasp policy on both sides); an episode in which a
 policy raises (a broken network's NaNs in the pose fit) is a failed episode of that policy, not
 a failed gate. The comparison is paired: the same
 seed gives both policies the same object, pose and goal, so the figures say on which seeds
@@ -65,14 +67,19 @@ def decide(candidate_label: str, candidate: Sequence[dict[str, Any]], incumbent_
 
 def run_gate(candidate_path: Path, candidate_label: str, incumbent_path: Path,
              incumbent_label: str, *, task: str, robot: str, seeds: Sequence[int],
-             margin: float, max_steps: int, progress: Progress | None = None) -> GateDecision:
-    """Evaluate both checkpoints on `seeds` and apply the rule."""
+             margin: float, max_steps: int, grasp_path: Path | None = None,
+             grasp_label: str | None = None, progress: Progress | None = None
+             ) -> GateDecision:
+    """Evaluate both checkpoints on `seeds` and apply the rule; with `grasp_path`, both hand
+    their grasps to that grasp policy (`grasp_label`, kept in the figures)."""
     from policies.runtime import limit_torch_threads
     from policies.task.evaluation import rollout
+    from policies.task.grasp_handoff import load_grasp_handoff
     from policies.task.policy import TaskPolicy
     from sim.workcell import Workcell
 
     limit_torch_threads(1)
+    handoff = (load_grasp_handoff(str(grasp_path), robot) if grasp_path is not None else None)
     outcomes = []
     with Workcell(task, robot) as workcell:
         for label, path in ((candidate_label, candidate_path),
@@ -82,7 +89,8 @@ def run_gate(candidate_path: Path, candidate_label: str, incumbent_path: Path,
             side = []
             for n, seed in enumerate(seeds, start=1):
                 try:
-                    result = rollout(workcell, policy, int(seed), max_steps).as_dict()
+                    result = rollout(workcell, policy, int(seed), max_steps,
+                                     handoff).as_dict()
                 except Exception as exc:  # a policy that breaks fails that episode, no more
                     result = {"seed": int(seed), "success": False, "steps": None,
                               "failure": f"error: {type(exc).__name__}: {exc}"}
@@ -91,4 +99,10 @@ def run_gate(candidate_path: Path, candidate_label: str, incumbent_path: Path,
                     progress(f"{label}: {n}/{len(seeds)} seed {seed}: "
                              f"{'succeeded' if result['success'] else result['failure']}")
             outcomes.append(side)
-    return decide(candidate_label, outcomes[0], incumbent_label, outcomes[1], margin)
+    decision = decide(candidate_label, outcomes[0], incumbent_label, outcomes[1], margin)
+    if handoff is None:
+        return GateDecision(decision.promote, decision.reason,
+                            {**decision.figures, "grasp_handoff": None})
+    version = grasp_label or handoff.version
+    return GateDecision(decision.promote, f"{decision.reason}; grasps handed to {version}",
+                        {**decision.figures, "grasp_handoff": version})

@@ -204,7 +204,7 @@ def _judge(database: Database, store: ObjectStore, settings: TandemSettings,
            version_id: str, log: JobLog) -> tuple[dict[str, Any], bool]:
     """Gate the candidate at `path` and promote it or record its refusal: (the gate's part of
     the job's result, whether it was promoted)."""
-    from server.policies.resolver import PolicyResolver
+    from server.policies.resolver import GRASP, PolicyResolver
     from server.retraining.gate import run_gate
     from server.worker.autonomy.loading import task_kind
     from storage.db import PolicyRelease
@@ -224,6 +224,10 @@ def _judge(database: Database, store: ObjectStore, settings: TandemSettings,
     incumbent = resolver.resolve(kind, "autonomy", robot=ROBOT)
     assert incumbent is not None  # required: the shipped file at least, or PolicyUnavailable
     seeds = config.get("gate_seeds") or retrain.gate_seeds
+    # What sessions would run the winner with: the promoted grasp policy, if any, takes the
+    # task policy's grasps (none: the gate runs without, as such a session would).
+    grasp = (resolver.resolve(GRASP, "autonomy", required=False, robot=ROBOT)
+             if bool(config.get("gate_grasp_handoff", retrain.gate_grasp_handoff)) else None)
     done = [0]
 
     def progress(text: str) -> None:
@@ -234,6 +238,8 @@ def _judge(database: Database, store: ObjectStore, settings: TandemSettings,
                         seeds=seeds, margin=float(config.get("gate_margin",
                                                              retrain.gate_margin)),
                         max_steps=int(config.get("gate_max_steps", retrain.gate_max_steps)),
+                        grasp_path=grasp.path if grasp is not None else None,
+                        grasp_label=grasp.label if grasp is not None else None,
                         progress=progress)
     with database.transaction() as tx:
         release = get_release(tx, kind, for_update=True)

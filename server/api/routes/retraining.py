@@ -2,7 +2,8 @@
 
 - ``PUT /retraining/schedules/{task}``: when the task retrains by itself (``corrective_episodes``
   K, a 5-field UTC ``cron``, ``enabled``) and the jobs' ``config`` (``retrain_args``,
-  ``gate_seeds``, ``gate_margin``, ``gate_max_steps``); ``GET /retraining/schedules``.
+  ``gate_seeds``, ``gate_margin``, ``gate_max_steps``, ``gate_grasp_handoff``);
+  ``GET /retraining/schedules``.
 - ``POST /retraining/jobs`` ``{"task"}``: a job now (409 while the task has one queued or
   running); ``GET /retraining/jobs``, ``GET /retraining/jobs/{id}`` (progress, log tail,
   outcome, error); ``POST /retraining/jobs/{id}/cancel``.
@@ -54,6 +55,9 @@ class JobConfig(BaseModel):
                                          description="Default: the server's.")
     gate_margin: float | None = Field(None, ge=0, le=1)
     gate_max_steps: int | None = Field(None, gt=0, le=10000)
+    gate_grasp_handoff: bool | None = Field(
+        None, description="Whether the gate hands the task policy's grasps to the grasp "
+                          "policy, as autonomy sessions do by default. Default: the server's.")
 
 
     @field_validator("retrain_args")

@@ -58,3 +58,18 @@ def test_a_tiny_run_prints_its_summary_and_records_every_episode(tmp_path: Path)
     if corrected:  # each take-over's counterfactual is the off run: checked, and said
         assert any("determinism up to the first take-over" in line for line in lines)
     assert lines[-1].startswith("0 run errors")
+
+
+def test_each_arm_creates_its_sessions_with_its_autonomy_settings() -> None:
+    from server.evaluation.autonomy import OFF, AutonomyEvalConfig
+    from server.worker.autonomy.config import autonomy_config
+
+    default = AutonomyEvalConfig(seeds=(21000,))
+    assert default.session_settings(OFF) == {"detectors": False}
+    assert default.session_settings("expert") == {}  # sessions' defaults: grasps handed over
+    own = AutonomyEvalConfig(seeds=(21000,), grasp_handoff=False, uncertainty_threshold=0.5)
+    assert own.session_settings(OFF) == {"grasp_handoff": False, "detectors": False}
+    assert own.session_settings("expert") == {"grasp_handoff": False,
+                                              "uncertainty_threshold": 0.5}
+    # What a session makes of them (a wrong name or kind would be refused there).
+    assert autonomy_config(own.session_settings("expert")).grasp_handoff is False

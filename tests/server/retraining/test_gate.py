@@ -37,6 +37,27 @@ def test_the_margin_allows_a_small_drop() -> None:
                       margin=0.25).promote
 
 
+@pytest.mark.slow  # a workcell and four episodes (~40 s)
+def test_the_gate_runs_both_sides_with_the_grasp_hand_over_when_given_a_grasp_policy() -> None:
+    from policies.grasp.checkpoint import default_grasp_path
+    from policies.task.checkpoint import default_task_path
+    from server.retraining.gate import run_gate
+
+    task = default_task_path("pick_place")
+    # Tuning seed 21013 (cylinder_00): the shipped task policy alone closes beside the
+    # cylinder until time runs out; handing its grasp over, it succeeds (docs/benchmarks.md).
+    common = dict(task="pick_place", robot="xarm7_ability", seeds=[21013], margin=0.0,
+                  max_steps=600)
+    plain = run_gate(task, "a@2", task, "a@1", **common)  # type: ignore[arg-type]
+    handed = run_gate(task, "a@2", task, "a@1", grasp_path=default_grasp_path(),
+                      grasp_label="grasp@7", **common)  # type: ignore[arg-type]
+    assert plain.figures["grasp_handoff"] is None and "grasps handed" not in plain.reason
+    assert handed.figures["grasp_handoff"] == "grasp@7"
+    assert handed.reason.endswith("grasps handed to grasp@7")
+    assert [plain.figures[side]["successes"] for side in ("candidate", "incumbent")] == [0, 0]
+    assert [handed.figures[side]["successes"] for side in ("candidate", "incumbent")] == [1, 1]
+
+
 def test_a_comparison_on_other_seeds_is_refused() -> None:
     with pytest.raises(ValueError, match="same non-empty seeds"):
         decide("a@2", outcomes([1]), "a@1", outcomes([1, 0]), margin=0.0)

@@ -76,6 +76,10 @@ def test_a_job_freezes_retrains_gates_and_promotes(scheduler: RetrainScheduler) 
     assert gate["seeds"] == [23000]
     assert gate["candidate"]["label"] == "task_pick_place@1"
     assert gate["incumbent"]["label"].startswith("task_pick_place@shipped")
+    # Both sides ran as sessions run them: grasps handed to the promoted (here shipped) grasp
+    # policy.
+    assert gate["grasp_handoff"].startswith("grasp@shipped"), gate
+    assert f"grasps handed to {gate['grasp_handoff']}" in gate["reason"]
     assert "progress 2/2 retrain: registered task_pick_place@1" in row.log_tail
     with scheduler.database.read() as tx:
         current = promoted_version(tx, KIND)

@@ -57,10 +57,14 @@ def test_schedules_and_jobs_refuse_bad_input(live_server: LiveServer) -> None:
                 "--epochs", "3", "--database-url=sqlite:////tmp/elsewhere.db"]}}), 422)
         saved = client.put("/api/v1/retraining/schedules/insertion",
                            json={"enabled": False, "corrective_episodes": 5,
-                                 "cron": "0  3 * * 1", "config": {"gate_margin": 0.05}})
+                                 "cron": "0  3 * * 1", "config": {
+                                     "gate_margin": 0.05, "gate_grasp_handoff": False}})
         assert saved.status_code == 200, saved.text
         assert saved.json()["cron"] == "0 3 * * 1"
-        assert saved.json()["config"]["gate_margin"] == 0.05
+        assert saved.json()["config"] == {"retrain_args": [], "gate_margin": 0.05,
+                                          "gate_grasp_handoff": False}
+        _error(client.put("/api/v1/retraining/schedules/insertion",
+                          json={"config": {"gate_grasp_handoff": "no"}}), 422)
         job = client.post("/api/v1/retraining/jobs", json={"task": "insertion"})
         if job.status_code == 409:  # the matrix's job of this task, on the shared server
             job_id = client.get("/api/v1/retraining/jobs",
