@@ -75,14 +75,18 @@ class AutonomySession:
 def autonomy_session(workcell: Workcell, checkpoint: Path, tmp_path: Path | None = None,
                      seed: int = 3, **autonomy: Any) -> AutonomySession:
     """A started autonomy session on `seed`, an operator connected; `autonomy` overrides
-    `AutonomyConfig` (the uncertainty threshold defaults to `NEVER`)."""
+    `AutonomyConfig` (the uncertainty threshold defaults to `NEVER`, and the grasp hand-over to
+    off: the tiny test policy's closure head fires wherever its few demonstrations closed, so
+    a test of take-overs or detectors would find the grasp policy driving; the hand-over's own
+    tests run the shipped policy and ask for it)."""
     outlet = Collector()
     config = WorkerConfig(
         session_id="auto", task="pick_place", robot="xarm7_ability", mode="autonomy", seed=seed,
         limits=Limits(), episode_time_limit_s=120.0,
         recordings_dir=str(tmp_path) if tmp_path is not None else None, record_points=32,
         task_checkpoint=str(checkpoint),
-        autonomy=AutonomyConfig(**{"uncertainty_threshold": NEVER, **autonomy}))
+        autonomy=AutonomyConfig(**{"uncertainty_threshold": NEVER, "grasp_handoff": False,
+                                   **autonomy}))
     mapper = TeleopMapper(workcell.spec, 1.0 / workcell.control_hz)
     runtime = build_runtime(config, workcell, mapper, outlet)
     runtime.tick(MailboxBatch(None, presence=[OperatorPresence(True, connection_id=1)],

@@ -60,9 +60,12 @@ def test_the_policy_drives_arm_and_hand_and_the_intents_mean_take_over_and_hand_
     np.testing.assert_allclose(session.actions[-1], annotation.policy_proposal)
 
 
-def test_take_over_by_button_then_hand_back_without_a_jump(pick_place: Workcell,
-                                                           task_checkpoint: Path) -> None:
-    session = autonomy_session(pick_place, task_checkpoint)
+def test_take_over_by_button_then_hand_back_without_a_jump(pick_place: Workcell) -> None:
+    from policies.task.checkpoint import default_task_path
+
+    # The shipped policy: how far its first step from a human's targets goes is a property of
+    # what it learned (the tiny test policy, from 3 demonstrations, pulls straight back to them).
+    session = autonomy_session(pick_place, default_task_path("pick_place"))
     _run_policy(session, 20)
     ordinary = max(max_change(a, b, N_ARM)
                    for a, b in zip(session.actions[1:], session.actions[2:], strict=False))
@@ -263,7 +266,8 @@ def test_the_task_policy_hands_its_grasp_to_the_grasp_policy_and_carries_it(
 
     torch.manual_seed(0)  # the grasp planner's CVAE samples: the same plan on every run
     session = autonomy_session(pick_place, default_task_path("pick_place"), tmp_path,
-                               seed=21013, detectors=False)
+                               seed=21013, detectors=False,
+                               grasp_handoff=True)
     assert session.mode.handoff is not None
     operator = session.operator
     for _ in range(500):
@@ -305,7 +309,8 @@ def test_a_grasp_that_did_not_lift_is_handed_over_again_at_once(pick_place: Work
 
     torch.manual_seed(0)
     session = autonomy_session(pick_place, default_task_path("pick_place"), tmp_path,
-                               seed=21011, detectors=False)
+                               seed=21011, detectors=False,
+                               grasp_handoff=True)
     assert session.mode.handoff is not None
     attempts = session.mode.handoff.config.max_attempts
     operator = session.operator
