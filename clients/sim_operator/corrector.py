@@ -53,6 +53,11 @@ log = logging.getLogger(__name__)
 
 AUTONOMY = AUTONOMY_MODE
 POLICY = "policy:task"
+# The task policy's own grasp hand-over (server.arbiter.ControlState): the grasp policy grasps
+# for it, then its arm carries while the grasp policy's grip holds. Its authority throughout.
+POLICY_GRASPING = "policy:task>policy:grasp"
+POLICY_CARRYING = "policy:task+grasp_held"
+TASK_POLICY_STATES = (POLICY, POLICY_GRASPING, POLICY_CARRYING)
 # The arbiter's states in which a correction has the robot (server.arbiter.CORRECTION_STATES).
 CORRECTION_STATES = ("human:correction", "hold:correction", "correction+policy:grasp",
                      "human:correction+grasp_held", "hold:correction+grasp_held")
@@ -119,11 +124,12 @@ def get_corrector(name: str) -> CorrectorHabits:
 
 def handed_over(changes: list[ControlChange]) -> ControlChange | None:
     """The change that gave the operator the robot, if control is theirs now (the latest
-    change left ``policy:task`` for a correction state, or stayed in one)."""
+    change left the task policy (`TASK_POLICY_STATES`) for a correction state, or stayed in
+    one)."""
     for change in reversed(changes):
         if change.state not in CORRECTION_STATES:
             return None
-        if change.previous_state == POLICY:
+        if change.previous_state in TASK_POLICY_STATES:
             return change
     return None
 
@@ -191,6 +197,11 @@ async def watch_autonomy(runtime: OperatorRuntime, layout: TaskLayout, strategy:
             # A detector's hand-over (or our own press): seen a reaction delay after it came.
             if runtime.clock() - change.received_at < runtime.skill.reaction_delay_s:
                 continue
+        elif _policy_grasping(controls):
+            # The grasp policy grasps for the task policy: it moves as no task policy would
+            # (it backs off to approach); a person judges the carry and what follows afresh.
+            judgement.restart(rest_z, runtime.clock())
+            continue
         elif habits.judge and _policy_drives(controls):
             view = runtime.seen()
             if view.state.control.source != POLICY:
@@ -220,7 +231,12 @@ async def watch_autonomy(runtime: OperatorRuntime, layout: TaskLayout, strategy:
 
 
 def _policy_drives(controls: ControlLog) -> bool:
-    return bool(controls.changes) and controls.changes[-1].state == POLICY
+    """The task policy drives the arm: alone, or carrying what the grasp policy grasped."""
+    return bool(controls.changes) and controls.changes[-1].state in (POLICY, POLICY_CARRYING)
+
+
+def _policy_grasping(controls: ControlLog) -> bool:
+    return bool(controls.changes) and controls.changes[-1].state == POLICY_GRASPING
 
 
 async def _wait_for(runtime: OperatorRuntime, done: Callable[[], bool], timeout_s: float) -> bool:

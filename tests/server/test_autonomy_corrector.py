@@ -86,12 +86,29 @@ def test_a_detector_hands_over_and_the_corrector_corrects_and_hands_back(
 
 
 def test_a_drop_hands_over_to_the_corrector(server: LiveServer) -> None:
-    # Seed 21000: the shipped policy lets the object go beside the box, more than 5 cm from its
-    # goal: a drop by the detector's rule. The corrector takes the robot (the object may land in
-    # the box meanwhile: then the episode succeeds before there is anything to hand back).
-    result = corrected_episode(server, 21000, QUIET)
+    # Seed 21000: the shipped policy grasping by itself lets the object go beside the box, more
+    # than 5 cm from its goal: a drop by the detector's rule. The corrector takes the robot (the
+    # object may land in the box meanwhile: then the episode succeeds before there is anything
+    # to hand back).
+    result = corrected_episode(server, 21000, {**QUIET, "grasp_handoff": False})
     assert takeovers(result)[0] == "failure:object_dropped"
     assert result.plan.corrections >= 1
+
+
+def test_the_corrector_lets_the_task_policy_hand_its_grasp_over_and_carry(
+        server: LiveServer) -> None:
+    # Tuning seed 21013 (`cylinder_00`, which the task policy alone fails to grasp), the grasp
+    # handed to the grasp policy (sessions' default): the grasp policy backs off to approach,
+    # grasps and lifts, the task policy carries and places it. A person watching sees a grasp
+    # happen: neither the grasp's approach nor the carry is "heading away", and the patience
+    # for a grasp is spent on none of it.
+    result = corrected_episode(server, 21013, QUIET)
+    states = [c["state"] for c in result.controls]
+    assert "policy:task>policy:grasp" in states and "policy:task+grasp_held" in states, (
+        [(c["state"], c.get("sim_time"), c.get("step")) for c in result.controls],
+        result.plan.own_takeovers)
+    assert result.plan.own_takeovers == [] and result.plan.corrections == 0, result.controls
+    assert result.success, result.controls
 
 
 def test_the_corrector_takes_over_on_its_own_judgement(server: LiveServer) -> None:
