@@ -3,26 +3,18 @@
 from __future__ import annotations
 
 from clients.sim_operator.control import ControlLog, HandOver, hand_over_outcome
-
-
-def _log(*changes: tuple[str, str, str, str]) -> ControlLog:
-    log = ControlLog()
-    for i, (source, trigger, state, previous) in enumerate(changes):
-        log.record({"source": source, "trigger": trigger, "state": state,
-                    "previous_state": previous, "signal": "x"}, float(i))
-    return log
-
+from tests.clients.sim_operator.control_logs import control_log
 
 HANDOVER = ("policy:grasp", "manual", "policy:grasp", "human")
 
 
 def test_nothing_happened_yet() -> None:
-    log = _log(("human", "manual", "human", "hold"))
+    log = control_log(("human", "manual", "human", "hold"))
     assert hand_over_outcome(log.since(0)).outcome == HandOver.NONE
 
 
 def test_running_then_held_then_released() -> None:
-    log = _log(HANDOVER)
+    log = control_log(HANDOVER)
     status = hand_over_outcome(log.since(0))
     assert status.outcome == HandOver.RUNNING and status.started_trigger == "manual"
     log.record({"source": "human", "trigger": "manual", "state": "human+grasp_held",
@@ -36,7 +28,7 @@ def test_running_then_held_then_released() -> None:
 
 def test_failure_in_the_same_step_as_the_hand_over() -> None:
     # No feasible grasp: both transitions arrive together; the state stream never showed it.
-    log = _log(("human", "manual", "human", "hold"), HANDOVER,
+    log = control_log(("human", "manual", "human", "hold"), HANDOVER,
                ("human", "failure:no_candidate", "human", "policy:grasp"))
     mark = 1
     status = hand_over_outcome(log.since(mark))
@@ -44,14 +36,14 @@ def test_failure_in_the_same_step_as_the_hand_over() -> None:
 
 
 def test_switcher_hand_over_and_take_over() -> None:
-    log = _log(("policy:grasp", "switcher", "policy:grasp", "human"),
+    log = control_log(("policy:grasp", "switcher", "policy:grasp", "human"),
                ("human", "takeover:motion", "human", "policy:grasp"))
     status = hand_over_outcome(log.since(0))
     assert status.outcome == HandOver.TAKEN_OVER and status.started_trigger == "switcher"
 
 
 def test_a_mark_hides_earlier_hand_overs() -> None:
-    log = _log(HANDOVER, ("human", "failure:not_lifted", "human", "policy:grasp"))
+    log = control_log(HANDOVER, ("human", "failure:not_lifted", "human", "policy:grasp"))
     mark = log.mark()
     assert hand_over_outcome(log.since(mark)).outcome == HandOver.NONE
     log.clear()
@@ -61,7 +53,7 @@ def test_a_mark_hides_earlier_hand_overs() -> None:
 def test_policy_takeovers_counts_every_announced_take_over() -> None:
     # A switcher take-over, a brief manual one that failed at once, and the policy's own
     # follow-up change within one take-over (not a second take-over).
-    log = _log(("policy:grasp", "switcher", "policy:grasp", "human"),
+    log = control_log(("policy:grasp", "switcher", "policy:grasp", "human"),
                ("human", "takeover:motion", "human", "policy:grasp"),
                HANDOVER, ("policy:grasp", "manual", "policy:grasp", "policy:grasp"),
                ("human", "failure:no_candidate", "human", "policy:grasp"),
@@ -72,11 +64,11 @@ def test_policy_takeovers_counts_every_announced_take_over() -> None:
 
 def test_a_correction_grasp_reads_as_a_hand_over_in_autonomy() -> None:
     grasp = ("policy:grasp", "manual", "correction+policy:grasp", "human:correction")
-    held = _log(("human:correction", "takeover:button", "human:correction", "policy:task"),
+    held = control_log(("human:correction", "takeover:button", "human:correction", "policy:task"),
                 grasp, ("human:correction", "manual", "human:correction+grasp_held",
                         "correction+policy:grasp"))
     assert hand_over_outcome(held.since(1)).outcome == HandOver.HELD
-    failed = _log(grasp, ("human:correction", "failure:not_lifted", "human:correction",
+    failed = control_log(grasp, ("human:correction", "failure:not_lifted", "human:correction",
                           "correction+policy:grasp"))
     status = hand_over_outcome(failed.since(0))
     assert status.outcome == HandOver.FAILED and status.trigger == "failure:not_lifted"
