@@ -18,13 +18,14 @@ from enum import StrEnum
 from typing import Any
 
 from protocol import ControlSource, TriggerKind
+from protocol.control_states import ControlState
 from protocol.vocabulary import trigger_kind
 
 POLICY_SOURCE = ControlSource.POLICY_GRASP
-# The arbiter's states (server.arbiter.ControlState), not sources: the grasp policy driving,
-# and the hand holding its grasp after it, in the assisted modes and in an autonomy correction.
-GRASP_STATES = frozenset({"policy:grasp", "correction+policy:grasp"})
-HELD_STATES = frozenset({"human+grasp_held", "human:correction+grasp_held"})
+# States, not sources: the grasp policy driving at a request (the assisted modes, an autonomy
+# correction), and the hand holding its grasp after it while the operator drives the arm.
+GRASP_STATES = frozenset({ControlState.POLICY_GRASP, ControlState.CORRECTION_GRASP})
+HELD_STATES = frozenset({ControlState.GRASP_HELD, ControlState.CORRECTION_GRASP_HELD})
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,11 @@ class ControlLog:
 
     def clear(self) -> None:
         self.changes.clear()
+
+    @property
+    def state(self) -> str | None:
+        """The arbiter's state since the latest change (None: no change yet, or unnamed)."""
+        return self.changes[-1].state if self.changes else None
 
     def policy_takeovers(self) -> list[str]:
         """Why the grasp policy took the robot, once per take-over (``manual``, ``switcher``),

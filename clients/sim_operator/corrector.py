@@ -46,21 +46,13 @@ from clients.sim_operator.errors import SimOperatorError
 from clients.sim_operator.grasp import GraspStrategy
 from clients.sim_operator.plans import PlanReport, TaskLayout, hand_posture, place, teleop_grasp
 from clients.sim_operator.runtime import OperatorRuntime
-from protocol import IntentKind
+from protocol import ControlSource, IntentKind
+from protocol.control_states import AUTONOMOUS_STATES, CORRECTION_STATES, ControlState
 from protocol.vocabulary import AUTONOMY_MODE
 
 log = logging.getLogger(__name__)
 
 AUTONOMY = AUTONOMY_MODE
-POLICY = "policy:task"
-# The task policy's own grasp hand-over (server.arbiter.ControlState): the grasp policy grasps
-# for it, then its arm carries while the grasp policy's grip holds. Its authority throughout.
-POLICY_GRASPING = "policy:task>policy:grasp"
-POLICY_CARRYING = "policy:task+grasp_held"
-TASK_POLICY_STATES = (POLICY, POLICY_GRASPING, POLICY_CARRYING)
-# The arbiter's states in which a correction has the robot (server.arbiter.CORRECTION_STATES).
-CORRECTION_STATES = ("human:correction", "hold:correction", "correction+policy:grasp",
-                     "human:correction+grasp_held", "hold:correction+grasp_held")
 HELD_LIFT_M = 0.03  # the object this far above where it rested, near the hand: the robot holds it
 HELD_NEAR_M = 0.12
 CLEAR_M = 0.05  # how far a person lifts the open hand off the object before aiming again
@@ -124,12 +116,11 @@ def get_corrector(name: str) -> CorrectorHabits:
 
 def handed_over(changes: list[ControlChange]) -> ControlChange | None:
     """The change that gave the operator the robot, if control is theirs now (the latest
-    change left the task policy (`TASK_POLICY_STATES`) for a correction state, or stayed in
-    one)."""
+    change left one of the task policy's states for a correction state, or stayed in one)."""
     for change in reversed(changes):
         if change.state not in CORRECTION_STATES:
             return None
-        if change.previous_state in TASK_POLICY_STATES:
+        if change.previous_state in AUTONOMOUS_STATES:
             return change
     return None
 
@@ -204,7 +195,7 @@ async def watch_autonomy(runtime: OperatorRuntime, layout: TaskLayout, strategy:
             continue
         elif habits.judge and _policy_drives(controls):
             view = runtime.seen()
-            if view.state.control.source != POLICY:
+            if view.state.control.source != ControlSource.POLICY_TASK:
                 continue
             ee, obj = view.ee.position, view.object(target).position
             goal = view.object(layout.goal).position
@@ -232,11 +223,12 @@ async def watch_autonomy(runtime: OperatorRuntime, layout: TaskLayout, strategy:
 
 def _policy_drives(controls: ControlLog) -> bool:
     """The task policy drives the arm: alone, or carrying what the grasp policy grasped."""
-    return bool(controls.changes) and controls.changes[-1].state in (POLICY, POLICY_CARRYING)
+    return controls.state in (ControlState.POLICY_TASK, ControlState.POLICY_TASK_GRASP_HELD)
 
 
 def _policy_grasping(controls: ControlLog) -> bool:
-    return bool(controls.changes) and controls.changes[-1].state == POLICY_GRASPING
+    """The grasp policy grasps for the task policy (its own hand-over)."""
+    return controls.state == ControlState.POLICY_TASK_GRASP
 
 
 async def _wait_for(runtime: OperatorRuntime, done: Callable[[], bool], timeout_s: float) -> bool:

@@ -22,6 +22,7 @@ that cannot be planned fails at once; `ACTION_ANSWERS`), which the machine then 
 this same table: no transition is ever applied behind it.
 """
 
+from protocol.control_states import AUTONOMOUS_STATES, CORRECTION_STATES, ControlState
 from server.arbiter.machine import ControlArbiter, Transition
 from server.arbiter.rules import (
     ACTION_ANSWERS,
@@ -43,14 +44,7 @@ from server.arbiter.rules import (
     corrective_rules,
     rules_for,
 )
-from server.arbiter.states import (
-    AUTONOMOUS_STATES,
-    CORRECTION_STATES,
-    LIVENESS_SIGNALS,
-    SOURCE_OF,
-    ControlState,
-    Signal,
-)
+from server.arbiter.states import LIVENESS_SIGNALS, SOURCE_OF, Signal
 
 __all__ = [
     "ACTION_ANSWERS",

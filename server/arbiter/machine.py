@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from protocol import ControlSource
+from protocol.control_states import AUTONOMOUS_STATES, ControlState
 from server.arbiter.rules import (
     HAND_HELD_STATES,
     STATE_ACTIONS,
@@ -15,7 +16,7 @@ from server.arbiter.rules import (
     Table,
     rules_for,
 )
-from server.arbiter.states import AUTONOMOUS_STATES, SOURCE_OF, ControlState, Signal
+from server.arbiter.states import SOURCE_OF, Signal
 
 
 @dataclass(frozen=True)

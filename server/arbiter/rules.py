@@ -17,8 +17,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
 
+from protocol.control_states import ControlState
 from protocol.vocabulary import TakeoverMethod, Trigger, TriggerKind
-from server.arbiter.states import LIVENESS_SIGNALS, ControlState, Signal
+from server.arbiter.states import LIVENESS_SIGNALS, Signal
 from server.errors import ServerError
 
 # --------------------------------------------------------------------------- hand-over actions

@@ -35,9 +35,8 @@ import numpy as np
 from clients.sim_operator import OperatorConfig
 from clients.sim_operator.corrector import NEVER, get_corrector
 from clients.sim_operator.episode import EpisodeLimits
+from protocol.control_states import AUTONOMOUS_STATES, CORRECTION_STATES
 from protocol.vocabulary import ControlSource
-from server.arbiter import AUTONOMOUS_STATES
-from server.arbiter import CORRECTION_STATES as ARBITER_CORRECTION_STATES
 from server.evaluation.cells import Cell, seed_blocks
 from server.evaluation.errors import EvaluationError
 from server.evaluation.play import episode_counter, in_lanes, play_block
@@ -50,9 +49,6 @@ DEFAULT_TIME_LIMIT_S = 30.0
 through a server (the policy's own successes take 8-25 s, its first hand-overs come at 3-8 s)."""
 JOB_STARTUP_S = 180.0
 EPISODE_MARGIN_S = 60.0
-CORRECTION_STATES = frozenset(str(s) for s in ARBITER_CORRECTION_STATES)
-POLICY_STATES = frozenset(str(s) for s in AUTONOMOUS_STATES)
-"""The task policy's states: alone, or with its grasp handed to the grasp policy."""
 
 
 def arm_cell(arm: str, device: str) -> Cell:
@@ -179,7 +175,7 @@ def takeover_changes(record: EpisodeRecord) -> list[dict[str, Any]]:
     """The control changes that took the robot from the task policy (grasping or carrying
     included) for a correction, in order."""
     return [c for c in record.autonomy.get("controls", [])
-            if c.get("previous_state") in POLICY_STATES and c.get("state") in CORRECTION_STATES]
+            if c.get("previous_state") in AUTONOMOUS_STATES and c.get("state") in CORRECTION_STATES]
 
 
 def run_autonomy_eval(config: AutonomyEvalConfig, progress: Progress = print) -> AutonomyRun:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from server.evaluation.autonomy import CORRECTION_STATES, POLICY_STATES
+from protocol.control_states import AUTONOMOUS_STATES, CORRECTION_STATES
 from server.evaluation.stats import wilson_interval
 
 REPO = Path(__file__).resolve().parents[3]
@@ -36,7 +36,7 @@ def test_a_tiny_run_prints_its_summary_and_records_every_episode(tmp_path: Path)
         controls = record["autonomy"]["controls"]
         assert controls[0]["state"] == "policy:task" and controls[0]["step"] == 0
         assert record["loop_overruns"] is not None and record["steps"] > 0
-        taken = [c for c in controls if c["previous_state"] in POLICY_STATES
+        taken = [c for c in controls if c["previous_state"] in AUTONOMOUS_STATES
                  and c["state"] in CORRECTION_STATES]
         if record["cell"] == "autonomy-off":  # no detector, a watcher who never takes over
             assert taken == [] and record["autonomy"]["corrections"] == 0
@@ -53,7 +53,8 @@ def test_a_tiny_run_prints_its_summary_and_records_every_episode(tmp_path: Path)
         overruns = sum(r["loop_overruns"] for r in mine)
         assert row.split()[-1] == str(overruns)
     corrected = [r for r in records if r["cell"] == "autonomy-expert"
-                 and any(c["previous_state"] in POLICY_STATES and c["state"] in CORRECTION_STATES
+                 and any(c["previous_state"] in AUTONOMOUS_STATES
+                         and c["state"] in CORRECTION_STATES
                          for c in r["autonomy"]["controls"])]
     if corrected:  # each take-over's counterfactual is the off run: checked, and said
         assert any("determinism up to the first take-over" in line for line in lines)
