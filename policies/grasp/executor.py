@@ -247,7 +247,11 @@ class GraspExecutor:
                 yield GraspTarget(phase, b, hand_of(1.0))
 
         if not from_pregrasp:
-            hand_now = np.asarray(start_hand, dtype=np.float64)
+            # The measured joints may sit a hair beyond a limit (the solver's contact
+            # resolution: -1e-4 rad seen on thumb_q2), which a blend from them would command,
+            # and the task policy's validity check refuses (a lost episode in an evaluation).
+            hand_now = np.clip(np.asarray(start_hand, dtype=np.float64),
+                               self.spec.hand_lower, self.spec.hand_upper)
             for a, b, t0, t1 in self._transit_legs(start_pose, pregrasp):
                 n = self._transit_steps(a, b)
                 yield from segment("transit", a, b, n, lambda t, t0=t0, t1=t1: (

@@ -115,6 +115,22 @@ def test_the_transit_turns_the_palm_no_faster_than_its_turn_speed() -> None:
     assert rotation_angle(targets[-1].palm[:3, :3], wrist[:3, :3]) < 1e-6
 
 
+def test_a_hand_measured_a_hair_beyond_its_limits_is_never_commanded_there() -> None:
+    from policies.grasp.hand_pose import HandPose
+    from sim.robots.specs import get_robot_spec
+
+    spec = get_robot_spec("xarm7_ability")
+    executor = GraspExecutor.for_planning(spec)
+    start = executor.ik.forward(np.asarray(spec.rest_arm_q, dtype=np.float64))
+    wrist = start.copy()
+    wrist[:3, 3] += (0.2, 0.0, -0.1)
+    grasp = HandPose(wrist, np.clip(0.8, spec.hand_lower, spec.hand_upper))
+    measured = np.asarray(spec.hand_lower, dtype=np.float64) - 1e-4  # the solver's overshoot
+    hands = np.stack([t.hand for t in executor.plan(grasp, start, measured)])
+    assert np.all(hands >= np.asarray(spec.hand_lower)) and np.all(
+        hands <= np.asarray(spec.hand_upper))
+
+
 def test_an_executor_that_only_plans_refuses_to_execute() -> None:
     from policies.errors import PolicyInputError
     from policies.grasp.hand_pose import HandPose
