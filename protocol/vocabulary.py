@@ -140,6 +140,13 @@ def is_correction_step(mode: str, source: str) -> bool:
     return source == ControlSource.HUMAN_CORRECTION
 
 
+def is_handed_over_step(source: str, hand_source: str) -> bool:
+    """Whether a step recorded under `source`, its hand under `hand_source`, is one of the task
+    policy's own grasp hand-overs: its authority, the grasp policy grasping for it (both parts)
+    or holding its grip while the task policy's arm carries."""
+    return source == ControlSource.POLICY_TASK and hand_source == ControlSource.POLICY_GRASP
+
+
 class BodyPart(StrEnum):
     """The parts of the robot whose commands may come from different sources on one step (the
     copilot: the human's arm, the hand policy's hand). A recorded step names each part's

@@ -12,6 +12,16 @@ not reach into what the policy did after the hand-back), all of one episode in o
 Per step the demonstration carries its `policies.task.weighting.StepClass` (from the recorded
 control source and the recording's take-over windows) and, on the human's steps, the policy's
 recorded proposal (the DAgger label; NaN where none).
+
+The steps of the task policy's own grasp hand-overs (`protocol.vocabulary.is_handed_over_step`:
+the grasp policy grasping for it, then holding its grip while it carries) are left out, as holds
+are, and cut the runs around them. Their actions are the grasp policy's, which backs off to its
+pre-grasp before it closes: an approach's action chunks that reached into them, and their
+closure labels (open, while the grasp policy approaches), taught the task policy to back away
+where it had asked to close, and a version retrained on its own hand-over episodes handed over
+later or never (26 of 50 gate seeds against the incumbent's 42; without them, 36:
+docs/benchmarks.md, "DAgger: what trains the task policy"). What the task policy does there is
+the grasp policy's job whenever a session hands over.
 """
 
 from __future__ import annotations
@@ -31,7 +41,7 @@ from policies.task.dataset import Demonstration
 from policies.task.features import TaskFrame
 from policies.task.recorded import _target_of
 from policies.task.weighting import step_class, steps_by_class
-from protocol.vocabulary import HUMAN_SOURCES
+from protocol.vocabulary import HUMAN_SOURCES, is_handed_over_step
 from sim.robots.specs import get_robot_spec
 
 if TYPE_CHECKING:
@@ -80,7 +90,8 @@ def demonstrations_from_entry(path: str | os.PathLike[str], entry: Mapping[str, 
     previous_step: int | None = None
     for step, in_window in zip(steps, pre, strict=True):
         action = np.asarray(step.action, dtype=np.float64)
-        if step.control_source == "hold" or not inside(step.episode_step):
+        if (step.control_source == "hold" or not inside(step.episode_step)
+                or is_handed_over_step(step.control_source, step.part_sources[1])):
             command, previous_step = action, None
             continue
         if previous_step is None or step.episode_step != previous_step + 1:

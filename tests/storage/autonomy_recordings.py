@@ -29,6 +29,12 @@ _HUMAN = SyntheticControl(ControlSource.HUMAN, TriggerKind.MANUAL, ControlSource
                           ControlSource.HUMAN)
 _GRASP = SyntheticControl(ControlSource.POLICY_GRASP, TriggerKind.MANUAL,
                           ControlSource.POLICY_GRASP, ControlSource.POLICY_GRASP)
+# The task policy's own grasp hand-over: the grasp policy grasps for it, then its grip holds
+# while the task policy's arm carries (the task policy's authority throughout).
+_HANDED_OVER = SyntheticControl(ControlSource.POLICY_TASK, TriggerKind.SWITCHER,
+                                ControlSource.POLICY_GRASP, ControlSource.POLICY_GRASP)
+_CARRY = SyntheticControl(ControlSource.POLICY_TASK, TriggerKind.MANUAL,
+                          ControlSource.POLICY_TASK, ControlSource.POLICY_GRASP)
 _CORRECTION = SyntheticControl(ControlSource.HUMAN_CORRECTION,
                                str(Trigger.takeover(TakeoverMethod.BUTTON)),
                                ControlSource.HUMAN_CORRECTION, ControlSource.HUMAN_CORRECTION)
@@ -117,7 +123,7 @@ def _write(path: Path, meta: object, plan: Plan, rng: np.random.Generator) -> in
     from storage.recording import EpisodeRecorder
 
     controls = {"hold": _HOLD, "policy": _POLICY, "human": _HUMAN, "correction": _CORRECTION,
-                "grasp": _GRASP}
+                "grasp": _GRASP, "handed_over": _HANDED_OVER, "carry": _CARRY}
     step = 0
     previous = None
     with EpisodeRecorder(path, meta, fsync=False) as recorder:  # type: ignore[arg-type]

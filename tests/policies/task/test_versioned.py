@@ -56,6 +56,20 @@ def test_a_version_reads_as_classed_demonstrations_with_labels(tmp_path: Path) -
     assert data["steps_by_class"] == {"robot": 25, "intervention": 24, "pre_intervention": 10}
 
 
+def test_the_task_policys_own_hand_overs_are_left_out_and_cut_the_runs(tmp_path: Path) -> None:
+    """The grasp policy's steps under the task policy's authority (grasping for it, then
+    holding its grip while it carries) teach the task policy nothing: its approach ends where
+    it handed over, and what follows the release is a run of its own."""
+    storage = Storage(tmp_path)
+    episode, = storage.record(Plan(runs=((2, "hold"), (10, "policy"), (6, "handed_over"),
+                                         (8, "carry"), (4, "policy"))))
+    demos, data = version_demonstrations(open_object_store(storage.store_url), _version(storage))
+    assert [(d.episode_id, d.n_steps) for d in demos] == [(f"{episode}@2", 10),
+                                                          (f"{episode}@26", 4)]
+    assert {d.split_group for d in demos} == {episode}
+    assert data["steps"] == 14 and data["steps_by_class"] == {"robot": 14}
+
+
 def test_a_recording_changed_since_the_freeze_is_refused(tmp_path: Path) -> None:
     storage = Storage(tmp_path)
     episode, = storage.record(FAILED)
