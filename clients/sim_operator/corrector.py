@@ -55,6 +55,7 @@ log = logging.getLogger(__name__)
 AUTONOMY = AUTONOMY_MODE
 HELD_LIFT_M = 0.03  # the object this far above where it rested, near the hand: the robot holds it
 HELD_NEAR_M = 0.12
+OVER_BOX_M = 0.05  # the object this near the box's centre (horizontally): lowering, not carrying
 CLEAR_M = 0.05  # how far a person lifts the open hand off the object before aiming again
 HAND_OVER_WAIT_S = 2.0  # after pressing "take over", how long before pressing again
 
@@ -77,6 +78,11 @@ class CorrectorHabits:
     it must get within that window."""
     grasp_patience_s: float = 12.0
     """How long the policy may drive without the object coming up before they step in."""
+    carry_patience_s: float = 8.0
+    """How long a carry may go without bringing the object `carry_gain_m` nearer the box
+    before they step in (a robot crawling towards the box, a few cm in 10 s, outlasts the
+    episode and the server's no-progress detector, whose bar is lower)."""
+    carry_gain_m: float = 0.05
     hand_backs: int = 1
     """Hand-backs per episode; after that many, a correction finishes the task itself."""
     grasp_assist: bool = True
@@ -85,7 +91,8 @@ class CorrectorHabits:
     times this episode; False: every correction's grasp is teleoperated."""
 
     def __post_init__(self) -> None:
-        if min(self.away_window_s, self.away_m, self.grasp_patience_s) <= 0:
+        if min(self.away_window_s, self.away_m, self.grasp_patience_s, self.carry_patience_s,
+               self.carry_gain_m) <= 0:
             raise SimOperatorError("corrector windows and distances must be > 0")
         if self.hand_backs < 0:
             raise SimOperatorError("hand_backs must be >= 0")
@@ -93,7 +100,7 @@ class CorrectorHabits:
 
 EXPERT = CorrectorHabits()
 NOVICE = CorrectorHabits(name="novice", skill="novice", away_window_s=2.5, away_m=0.08,
-                         grasp_patience_s=18.0, hand_backs=1)
+                         grasp_patience_s=18.0, carry_patience_s=12.0, hand_backs=1)
 NEVER = CorrectorHabits(name="never", takes_over=False, judge=False)
 # The same people grasping every correction by teleoperation (as before the grasp policy could
 # be called from a correction): the comparison arm for what handing the grasp over changes.
@@ -133,15 +140,17 @@ class Judgement:
         self.rest_z = rest_z
         self.started = started
         self._seen: deque[tuple[float, bool, float]] = deque()  # (time, held, distance)
+        self._carry: tuple[float, float] | None = None  # (since, nearest) of the held carry
 
     def restart(self, rest_z: float, now: float) -> None:
         """The policy (re)starts from here: judge it afresh."""
         self.rest_z, self.started = rest_z, now
         self._seen.clear()
+        self._carry = None
 
     def update(self, now: float, ee: np.ndarray, obj: np.ndarray, goal: np.ndarray,
                held: bool) -> str | None:
-        """Why to take over now (``away``, ``no_grasp``), or None."""
+        """Why to take over now (``away``, ``no_grasp``, ``stalled``), or None."""
         h = self.habits
         if held:
             distance = float(np.linalg.norm((obj - goal)[:2]))
@@ -154,12 +163,26 @@ class Judgement:
         if len(same) >= 2 and now - self._seen[0][0] >= 0.8 * h.away_window_s \
                 and distance - min(same) > h.away_m:
             return "away"
+        if self._stalled(now, held, distance):
+            return "stalled"
         lifted = obj[2] - self.rest_z > HELD_LIFT_M
         if not lifted and now - self.started > h.grasp_patience_s:
             return "no_grasp"
         if lifted:
             self.started = now  # patience is for a grasp that is not happening
         return None
+
+
+    def _stalled(self, now: float, held: bool, distance: float) -> bool:
+        """A held carry, not yet over the box, that has not come `carry_gain_m` nearer it in
+        `carry_patience_s`."""
+        if not held:
+            self._carry = None
+            return False
+        if self._carry is None or distance < self._carry[1] - self.habits.carry_gain_m:
+            self._carry = (now, distance)
+            return False
+        return distance > OVER_BOX_M and now - self._carry[0] > self.habits.carry_patience_s
 
 
 def _held(runtime: OperatorRuntime, target: str, rest_z: float) -> bool:

@@ -1,9 +1,12 @@
 """`handed_over`: when the simulated corrector concludes the robot is theirs, including a
-take-over from the task policy's own grasp hand-over (grasping or carrying)."""
+take-over from the task policy's own grasp hand-over (grasping or carrying); and `Judgement`,
+when they step in on their own: a carry that crawls."""
 
 from __future__ import annotations
 
-from clients.sim_operator.corrector import handed_over
+import numpy as np
+
+from clients.sim_operator.corrector import EXPERT, Judgement, handed_over
 from tests.clients.sim_operator.control_logs import control_log
 
 RUNNING = ("policy:task", "manual", "policy:task", "hold")
@@ -35,3 +38,29 @@ def test_a_take_over_while_the_grasp_policy_grasps_is_theirs() -> None:
     assert change is not None and change.trigger == "takeover:motion"
     back = ("policy:task", "manual", "policy:task", "human:correction")
     assert handed_over(control_log(RUNNING, GRASPING, taken, back).changes) is None
+
+
+GOAL = np.array([0.5, 0.2, 0.05])
+
+
+def _carry(speed_m_s: float, seconds: float, start_m: float = 0.4) -> list[str | None]:
+    """Judge a held object carried straight at the box at `speed_m_s` (20 Hz), each step."""
+    judgement = Judgement(EXPERT, rest_z=0.02, started=0.0)
+    verdicts = []
+    for step in range(int(seconds * 20)):
+        t = step / 20
+        obj = GOAL + np.array([max(start_m - speed_m_s * t, 0.0), 0.0, 0.10])
+        verdicts.append(judgement.update(t, obj + (0.0, 0.0, 0.05), obj, GOAL, held=True))
+    return verdicts
+
+
+def test_a_carry_that_crawls_towards_the_box_is_taken_over() -> None:
+    verdicts = _carry(0.003, 20.0)  # 3 cm in 10 s
+    first = next(i for i, v in enumerate(verdicts) if v is not None)
+    assert verdicts[first] == "stalled"
+    assert EXPERT.carry_patience_s < first / 20 < EXPERT.carry_patience_s + 10.0
+
+
+def test_a_carry_that_gets_there_or_waits_over_the_box_is_left_alone() -> None:
+    # 5 cm/s to the box, then held over it (lowering, releasing) for the rest of the 20 s
+    assert set(_carry(0.05, 20.0)) == {None}
