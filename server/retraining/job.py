@@ -37,7 +37,7 @@ from typing import Any
 
 from server.settings import RetrainSettings, TandemSettings
 from storage.db import Database
-from storage.errors import StorageError
+from storage.errors import NotFoundError, StorageError
 from storage.objectstore import ObjectStore
 
 TOO_SMALL = 2
@@ -87,8 +87,11 @@ class JobLog:
 def _watch_parent(on_gone: Callable[[], None]) -> None:
     """Call `on_gone` when the server's end of our stdin closes."""
     def wait() -> None:
+        # The descriptor, not `sys.stdin.buffer`: a daemon thread blocked in a buffered read
+        # holds that reader's lock, and the interpreter, closing stdin as it exits, aborts on it
+        # (SIGABRT, "Fatal Python error: _enter_buffered_busy") after every job.
         try:
-            while sys.stdin.buffer.read(1):
+            while os.read(sys.stdin.fileno(), 1):
                 pass
         except (OSError, ValueError):
             pass
@@ -328,7 +331,11 @@ def main(argv: list[str] | None = None) -> int:
 
     _watch_parent(gone)
     signal.signal(signal.SIGTERM, lambda *_: gone())
-    run_job(uuid.UUID(args[0]), TandemSettings(), stop)
+    try:
+        run_job(uuid.UUID(args[0]), TandemSettings(), stop)
+    except NotFoundError as exc:  # e.g. a wrong job id (by hand): said in one line, no trace
+        print(f"python -m server.retraining.job: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -204,3 +204,27 @@ def test_the_real_retrain_command_refuses_an_empty_dataset(tmp_path: Path) -> No
     assert row.error is not None and row.error.startswith("dataset too small"), row.error
     with Database.open(settings.database_url) as again, again.read() as tx:
         assert promoted_version(tx, KIND) is None
+
+
+def test_a_job_process_exits_cleanly_with_its_parent_still_watching(tmp_path: Path) -> None:
+    """With the server's end of its stdin still open at exit, a job process ends with its own
+    status. Its parent-watch thread once blocked in a buffered read of stdin, and the
+    interpreter aborted on that reader's lock at shutdown (SIGABRT) after every job."""
+    import subprocess
+    import sys
+
+    upgrade_database(f"sqlite:///{tmp_path / 'tandem.db'}")
+    missing = uuid.uuid4()
+    child = subprocess.Popen([sys.executable, "-m", "server.retraining.job", str(missing)],
+                             stdin=subprocess.PIPE, stderr=subprocess.PIPE,
+                             env={**os.environ, "TANDEM_DATA_DIR": str(tmp_path)})
+    try:
+        code = child.wait(timeout=120)
+        assert child.stderr is not None
+        err = child.stderr.read().decode()
+    finally:
+        assert child.stdin is not None
+        child.stdin.close()
+    assert code == 2, err
+    assert "Fatal Python error" not in err
+    assert err.strip() == f"python -m server.retraining.job: no retrain job with id {missing}"
