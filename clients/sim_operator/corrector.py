@@ -172,7 +172,6 @@ class Judgement:
             self.started = now  # patience is for a grasp that is not happening
         return None
 
-
     def _stalled(self, now: float, held: bool, distance: float) -> bool:
         """A held carry, not yet over the box, that has not come `carry_gain_m` nearer it in
         `carry_patience_s`."""
