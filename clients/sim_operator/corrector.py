@@ -11,7 +11,9 @@ and steps in in two ways:
   (before the grasp the end effector moves away from the object, after it the object moves
   away from the box, by `CorrectorHabits.away_m` within `CorrectorHabits.away_window_s`), or
   *the grasp is not happening* (the policy has driven `CorrectorHabits.grasp_patience_s`
-  without the object coming up); they press "take over" (``take_over``).
+  without the object coming up); they press "take over" (``take_over``). Once the policy
+  has let go of the object inside the box they judge nothing: a hand rising from a placed
+  object is not heading away.
 
 The correction is their teleoperation, with the skill of their preset (the same reaches,
 aims, mistakes and retries as in ``teleop``: `plans.teleop_grasp`, `plans.place`). If the
@@ -56,6 +58,7 @@ AUTONOMY = AUTONOMY_MODE
 HELD_LIFT_M = 0.03  # the object this far above where it rested, near the hand: the robot holds it
 HELD_NEAR_M = 0.12
 OVER_BOX_M = 0.05  # the object this near the box's centre (horizontally): lowering, not carrying
+IN_BOX_M = 0.07  # let go this near the box's centre (inside its walls): placed, settling
 CLEAR_M = 0.05  # how far a person lifts the open hand off the object before aiming again
 HAND_OVER_WAIT_S = 2.0  # after pressing "take over", how long before pressing again
 
@@ -152,6 +155,11 @@ class Judgement:
                held: bool) -> str | None:
         """Why to take over now (``away``, ``no_grasp``, ``stalled``), or None."""
         h = self.habits
+        if not held and float(np.linalg.norm((obj - goal)[:2])) < IN_BOX_M:
+            # Placed: the hand lifting clear while the object settles is the task finishing.
+            self._seen.clear()
+            self._carry = None
+            return None
         if held:
             distance = float(np.linalg.norm((obj - goal)[:2]))
         else:
@@ -162,6 +170,9 @@ class Judgement:
         same = [d for t, was_held, d in self._seen if was_held == held]
         if len(same) >= 2 and now - self._seen[0][0] >= 0.8 * h.away_window_s \
                 and distance - min(same) > h.away_m:
+            log.info("heading away: %s %.3f m, %.3f m at nearest in the last %.1f s",
+                     "object to box" if held else "hand to object", distance, min(same),
+                     h.away_window_s)
             return "away"
         if self._stalled(now, held, distance):
             return "stalled"

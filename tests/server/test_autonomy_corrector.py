@@ -104,11 +104,12 @@ def test_the_corrector_lets_the_task_policy_hand_its_grasp_over_and_carry(
     # for a grasp is spent on none of it.
     result = corrected_episode(server, 21013, QUIET)
     states = [c["state"] for c in result.controls]
+    timeline = [(c["state"], c["trigger"], c.get("step")) for c in result.controls]
     assert "policy:task>policy:grasp" in states and "policy:task+grasp_held" in states, (
-        [(c["state"], c.get("sim_time"), c.get("step")) for c in result.controls],
-        result.plan.own_takeovers)
-    assert result.plan.own_takeovers == [] and result.plan.corrections == 0, result.controls
-    assert result.success, result.controls
+        timeline, result.plan.own_takeovers)
+    # Nor is the hand rising from the object it let go of in the box (once seen as "away").
+    assert result.plan.own_takeovers == [] and result.plan.corrections == 0, timeline
+    assert result.success, timeline
 
 
 def test_the_corrector_takes_over_on_its_own_judgement(server: LiveServer) -> None:

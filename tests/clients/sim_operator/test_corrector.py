@@ -64,3 +64,19 @@ def test_a_carry_that_crawls_towards_the_box_is_taken_over() -> None:
 def test_a_carry_that_gets_there_or_waits_over_the_box_is_left_alone() -> None:
     # 5 cm/s to the box, then held over it (lowering, releasing) for the rest of the 20 s
     assert set(_carry(0.05, 20.0)) == {None}
+
+
+def _rise_from(obj: np.ndarray) -> list[str | None]:
+    """Judge the hand letting go of an object resting at `obj` and rising 10 cm a second."""
+    judgement = Judgement(EXPERT, rest_z=0.02, started=0.0)
+    return [judgement.update(step / 20, obj + (0.0, 0.0, 0.05 + 0.1 * step / 20), obj, GOAL,
+                             held=False) for step in range(60)]
+
+
+def test_a_hand_rising_from_an_object_it_placed_in_the_box_is_left_alone() -> None:
+    assert set(_rise_from(GOAL + (0.03, -0.02, 0.0))) == {None}
+
+
+def test_a_hand_rising_from_an_object_it_dropped_outside_the_box_heads_away() -> None:
+    verdicts = _rise_from(GOAL + (0.15, 0.0, -0.03))
+    assert "away" in verdicts and "stalled" not in verdicts
