@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 export MS_ASSET_DIR=${MS_ASSET_DIR:-$PWD/.tandem/ms_assets}
 ./scripts/check.sh
 checks=$?
-.venv/bin/python -m pytest -q "$@"
+.venv/bin/python -m pytest -q --durations=30 "$@"  # the slowest 30: where the suite's time goes
 tests=$?
 if [ "$checks" -ne 0 ]; then
   echo "[test] the static checks failed (see [check] above)" >&2
