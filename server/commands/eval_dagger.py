@@ -21,6 +21,7 @@ def add_eval_dagger_parser(which: argparse._SubParsersAction,
                            progress: Callable[[argparse.Namespace], Progress]) -> None:
     """Add `tandem eval dagger` under `which` (the `tandem eval` subcommands)."""
     from policies.task.constants import REPORT_SEEDS
+    from policies.task.weighting import WEIGHTINGS
     from server.commands.task_policy import _seeds
 
     report = f"{REPORT_SEEDS[0]}-{REPORT_SEEDS[0] + 49}"
@@ -30,7 +31,8 @@ def add_eval_dagger_parser(which: argparse._SubParsersAction,
                        "round (Wilson 95 %%), human share, interventions, operator time",
         description="Starts a tandem serve with its scheduler in --out/server, then per round: "
                     "autonomy sessions with the corrector on that round's collection seeds, "
-                    "the dataset version frozen, a uniform-weighting arm retrained beside it, "
+                    "the dataset version frozen, a comparison arm (another weighting, uniform "
+                    "by default) retrained beside it, "
                     "the retraining job requested over REST (freeze, retrain, gate, promote), "
                     "and every policy evaluated with interventions off on the report seeds.")
     ev.add_argument("--task", default="pick_place")
@@ -45,8 +47,13 @@ def add_eval_dagger_parser(which: argparse._SubParsersAction,
     ev.add_argument("--corrector", default="expert", choices=CORRECTING,
                     help="the simulated corrector's preset (-teleop: every correction's grasp "
                          "teleoperated, never handed to the grasp policy)")
-    ev.add_argument("--weighting", default="iwr", choices=("iwr", "sirius", "uniform"))
-    ev.add_argument("--no-uniform", action="store_true", help="skip the uniform-weighting arm")
+    ev.add_argument("--weighting", default="iwr", choices=WEIGHTINGS,
+                    help="the retraining job's weighting: what the gate may promote")
+    ev.add_argument("--compare", default=None, choices=WEIGHTINGS,
+                    help="the comparison arm's weighting, retrained on the same dataset "
+                         "version each round, never promoted (default uniform; iwr when "
+                         "--weighting is uniform)")
+    ev.add_argument("--no-compare", action="store_true", help="no comparison arm")
     ev.add_argument("--retrain-arg", action="append", default=[], metavar="ARG",
                     help="one more `tandem retrain` argument each round (repeat; e.g. "
                          "--retrain-arg=--epochs --retrain-arg=20)")
@@ -85,10 +92,16 @@ def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
     if args.rounds < 1 or args.episodes < 1:
         print("--rounds and --episodes must be at least 1")
         return 2
+    compare = None if args.no_compare else (
+        args.compare or ("iwr" if args.weighting == "uniform" else "uniform"))
+    if compare == args.weighting:
+        print(f"--compare {compare} is the run's own --weighting: compare another weighting, "
+              "or give --no-compare")
+        return 2
     config = DaggerConfig(
         out_dir=args.out, task=args.task, rounds=args.rounds, episodes_per_round=args.episodes,
         first_collect_seed=args.first_seed, report_seeds=tuple(args.seeds),
-        corrector=args.corrector, weighting=args.weighting, compare_uniform=not args.no_uniform,
+        corrector=args.corrector, weighting=args.weighting, compare=compare,
         retrain_args=tuple(args.retrain_arg),
         gate_seeds=None if args.gate_seeds is None else tuple(args.gate_seeds),
         concurrency=args.concurrency, block=args.block, max_steps=args.max_steps,

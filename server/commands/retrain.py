@@ -36,6 +36,7 @@ TOO_SMALL = 2
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
+    from policies.task.weighting import WEIGHTINGS
     from server.training.retrain import DEFAULT_MIN_EPISODES, DEFAULT_MIN_STEPS
 
     parser = subparsers.add_parser(
@@ -47,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="the dataset version: name, id or content-hash prefix")
     parser.add_argument("--init", choices=("current", "scratch"), default="current",
                         help="fine-tune the current version (default) or start anew")
-    parser.add_argument("--weighting", choices=("iwr", "sirius", "uniform"), default="iwr",
+    parser.add_argument("--weighting", choices=WEIGHTINGS, default="iwr",
                         help="step sampling: iwr (corrections half the mass, default), sirius "
                              "(iwr + pre-intervention steps at 0.1), uniform")
     parser.add_argument("--dagger-weight", type=float, default=0.0,

@@ -10,14 +10,15 @@ One real `tandem serve` (its own data directory, scheduler on) holds everything.
 2. **Freeze** the task's dataset version (`storage.dataset_versions`): every successful
    episode and every corrective segment collected so far (DAgger aggregates); the job below
    freezes the same data and finds this version by its content hash.
-3. **Uniform arm** (when compared): `tandem retrain --weighting uniform` on that version,
-   fine-tuned from the same starting policy; registered, never promoted.
+3. **Comparison arm** (when compared): `tandem retrain` with another weighting (uniform by
+   default) on that version, fine-tuned from the same starting policy; registered, never
+   promoted.
 4. **Retrain through the scheduler**: a job requested over REST (``POST
    /api/v1/retraining/jobs``) runs in its own process: freeze, `tandem retrain` with the
    round's weighting (IWR by default), the gate on the gate seeds, promote or refuse.
 5. **Evaluate** with interventions off, on the report seeds, in this process (the protocol of
    `tandem eval policy`: one episode per seed, 600 steps): the promoted policy, the job's
-   candidate when it was refused, and the uniform arm's.
+   candidate when it was refused, and the comparison arm's.
 
 Seeds: collection seeds (one block per round), gate seeds (the server's) and report seeds are
 disjoint; a job whose dataset held a gate seed would be refused. The corrector was tuned on
@@ -62,7 +63,8 @@ class DaggerConfig:
     report_seeds: tuple[int, ...] = tuple(range(22000, 22050))
     corrector: str = "expert"
     weighting: str = "iwr"
-    compare_uniform: bool = True
+    compare: str | None = "uniform"
+    """The comparison arm's weighting (None: no arm); never the run's own `weighting`."""
     retrain_args: tuple[str, ...] = ()
     """More `tandem retrain` options for every round (e.g. ``--epochs 20``)."""
     gate_seeds: tuple[int, ...] | None = None
@@ -80,6 +82,11 @@ class DaggerConfig:
     (its index, recordings, secret and admin key): the server starts on a copy of it, so every
     round's dataset aggregates them with the corrections (DAgger's D0 + D1 + ...). None: the
     corrections alone."""
+
+    def __post_init__(self) -> None:
+        if self.compare is not None and self.compare == self.weighting:
+            raise EvaluationError(f"the comparison arm's weighting ({self.compare}) is the "
+                                  "run's own: compare another, or none")
 
     def collect_seeds(self, round_number: int) -> tuple[int, ...]:
         first = self.first_collect_seed + (round_number - 1) * self.episodes_per_round
@@ -116,24 +123,33 @@ class RoundResult:
     job: dict[str, Any] = field(default_factory=dict)
     promoted: PolicyScore | None = None
     candidate: PolicyScore | None = None
-    uniform: PolicyScore | None = None
+    arm: PolicyScore | None = None
+    """The comparison arm: the same dataset version retrained with `arm_weighting`."""
+    weighting: str | None = None
+    """The job's weighting (None: round 0, or a run written before it was kept)."""
+    arm_weighting: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return {"round": self.round, "collected": self.collected, "dataset": self.dataset,
-                "job": self.job,
+                "job": self.job, "weighting": self.weighting,
+                "arm_weighting": self.arm_weighting,
                 **{name: None if score is None else score.as_dict()
                    for name, score in (("promoted", self.promoted),
                                        ("candidate", self.candidate),
-                                       ("uniform", self.uniform))}}
+                                       ("arm", self.arm))}}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RoundResult:
-        """A round as `as_dict` wrote it (``dagger.json``)."""
+        """A round as `as_dict` wrote it (``dagger.json``). A run written when the arm was
+        always uniform keeps it under ``uniform``."""
+        legacy = data.get("uniform")
+        arm = data.get("arm", legacy)
         return cls(int(data["round"]), dict(data.get("collected") or {}),
                    dict(data.get("dataset") or {}), dict(data.get("job") or {}),
                    PolicyScore.from_dict(data.get("promoted")),
                    PolicyScore.from_dict(data.get("candidate")),
-                   PolicyScore.from_dict(data.get("uniform")))
+                   PolicyScore.from_dict(arm), data.get("weighting"),
+                   data.get("arm_weighting") or ("uniform" if legacy is not None else None))
 
 
 def read_rounds(out_dir: Path) -> list[RoundResult]:
@@ -254,16 +270,18 @@ class Dagger:
             database.close()
 
     # ----------------------------------------------------------------- training
-    def retrain_uniform(self, dataset_id: str) -> tuple[Path, str]:
+    def retrain_arm(self, dataset_id: str, weighting: str) -> tuple[Path, str]:
+        """The comparison arm: `tandem retrain --weighting <weighting>` on the round's version,
+        registered and never promoted (no gate runs for it)."""
         command = [sys.executable, "-m", "server.cli", "retrain", "--task", self.config.task,
-                   "--dataset", dataset_id, "--weighting", "uniform",
+                   "--dataset", dataset_id, "--weighting", weighting,
                    "--database-url", self.database_url, "--object-store-url", str(self.data_dir),
                    *self.config.retrain_args]
-        self.progress("  uniform arm: tandem retrain --weighting uniform")
+        self.progress(f"  {weighting} arm: tandem retrain --weighting {weighting}")
         done = subprocess.run(command, capture_output=True, text=True, env={**os.environ})
         if done.returncode != 0:
-            raise EvaluationError(f"the uniform retrain failed (exit {done.returncode}): "
-                                  f"{done.stderr.strip()[-1500:]}")
+            raise EvaluationError(f"the {weighting} arm's retrain failed (exit "
+                                  f"{done.returncode}): {done.stderr.strip()[-1500:]}")
         answer = json.loads(done.stdout.strip().splitlines()[-1])
         return self.version_checkpoint(str(answer["policy_version_id"]))
 
@@ -371,9 +389,11 @@ def _round(dagger: Dagger, number: int, server_url: str, api_key: str, data_dir:
     result.dataset = dagger.freeze()
     progress(f"  dataset {result.dataset['name']} ({result.dataset['content_hash'][:12]}): "
              f"{result.dataset['episodes']} episodes, {result.dataset['steps']} steps")
-    if config.compare_uniform:
-        path, label = dagger.retrain_uniform(result.dataset["id"])
-        result.uniform = score_checkpoint(path, f"{label} (uniform)", config, progress)
+    result.weighting = config.weighting
+    if config.compare is not None:
+        path, label = dagger.retrain_arm(result.dataset["id"], config.compare)
+        result.arm = score_checkpoint(path, f"{label} ({config.compare})", config, progress)
+        result.arm_weighting = config.compare
     job = dagger.request_job()
     result.job = {key: job.get(key) for key in ("id", "status", "promoted", "error",
                                                 "policy_version_id", "dataset_id")}
@@ -402,6 +422,12 @@ def _pct(score: PolicyScore | None) -> str:
             f"[{100 * (interval.low or 0):.0f}, {100 * (interval.high or 0):.0f}]")
 
 
+def _arm(result: RoundResult) -> str:
+    if result.arm is None:
+        return "–"
+    return f"{result.arm_weighting or '?'}: {_pct(result.arm)}"
+
+
 def _gate(job: dict[str, Any]) -> str:
     gate = job.get("gate") or {}
     if not gate:
@@ -427,11 +453,11 @@ def _collected(collected: dict[str, Any]) -> str:
 
 def dagger_table(results: Sequence[RoundResult]) -> str:
     """The per-round table (markdown): the policy each round ends with and its autonomous
-    success, the job's candidate when the gate refused it, the uniform arm, the gate's paired
+    success, the job's candidate when the gate refused it, the comparison arm, the gate's paired
     figures, the collection (corrector success, human-step share, interventions and operator
     seconds per episode) and the dataset version."""
     lines = ["| round | policy the round ends with | **autonomous success** [Wilson 95 %] | "
-             "refused candidate | uniform arm | gate (paired, gate seeds) | collection: "
+             "refused candidate | comparison arm | gate (paired, gate seeds) | collection: "
              "success / human-step share / interventions per episode / operator time per "
              "episode | dataset (episodes, hash) |",
              "|---:|---|---:|---:|---:|---|---|---|"]
@@ -440,21 +466,25 @@ def dagger_table(results: Sequence[RoundResult]) -> str:
         dataset = f"{r.dataset.get('episodes')}, `{digest[:12]}`" if digest else "–"
         lines.append(
             f"| {r.round} | {r.promoted.label if r.promoted else '–'} | "
-            f"**{_pct(r.promoted)}** | {_pct(r.candidate)} | {_pct(r.uniform)} | "
+            f"**{_pct(r.promoted)}** | {_pct(r.candidate)} | {_arm(r)} | "
             f"{_gate(r.job)} | {_collected(r.collected)} | {dataset} |")
     return "\n".join(lines)
 
 
 def plot_rounds(results: Sequence[RoundResult], path: Path) -> Path:
-    """Success per round with its 95 % intervals (IWR promoted, uniform arm), as a PNG."""
+    """Success per round with its 95 % intervals (the promoted policy, the comparison arm),
+    as a PNG; each line named by its weighting where the run kept it."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     figure, axes = plt.subplots(figsize=(5.5, 3.6), dpi=120)
-    for name, pick, marker in (("promoted (IWR)", lambda r: r.promoted, "o"),
-                               ("uniform arm", lambda r: r.uniform, "s")):
+    weighting = next((r.weighting for r in results if r.weighting), None)
+    arm = next((r.arm_weighting for r in results if r.arm_weighting), "comparison")
+    for name, pick, marker in ((f"promoted ({weighting})" if weighting else "promoted",
+                                lambda r: r.promoted, "o"),
+                               (f"{arm} arm", lambda r: r.arm, "s")):
         points = [(r.round, pick(r)) for r in results if pick(r) is not None]
         if not points:
             continue

@@ -34,7 +34,8 @@ def test_two_short_rounds_collect_retrain_promote_and_the_next_round_runs_it(tmp
         job, dataset = first["job"], first["dataset"]
         assert job["status"] == "succeeded" and job["dataset_id"] == dataset["id"]
         hashes.append(dataset["content_hash"])
-        assert first["uniform"]["episodes"] == 1 and first["promoted"]["episodes"] == 1
+        assert first["arm"]["episodes"] == 1 and first["promoted"]["episodes"] == 1
+        assert (first["weighting"], first["arm_weighting"]) == ("iwr", "uniform")
         assert first["collected"]["episodes"] == 2
         if second is not None and job["promoted"]:
             # The next round's sessions run what this round's job promoted.

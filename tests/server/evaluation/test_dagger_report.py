@@ -1,6 +1,7 @@
-"""The DAgger demonstration's report: a run's ``dagger.json`` read back into rounds, its table
-(one row per round: success with its interval, the gate's paired figures, the collection, the
-dataset) and its plot, and `tandem eval dagger --render` on a run's directory."""
+"""The DAgger demonstration's report: a run's ``dagger.json`` read back into rounds (an older
+run's uniform arm included), its table (one row per round: success with its interval, the
+comparison arm, the gate's paired figures, the collection, the dataset) and its plot, and
+`tandem eval dagger --render` on a run's directory."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from server.evaluation.dagger import (
+    DaggerConfig,
     PolicyScore,
     RoundResult,
     dagger_table,
@@ -35,7 +37,8 @@ def _rounds() -> list[RoundResult]:
                     dataset={"content_hash": "bbcdb55fbad7c888", "episodes": 119},
                     job={"promoted": True, "gate": gate},
                     promoted=PolicyScore("task_pick_place@2", 37, 50),
-                    uniform=PolicyScore("task_pick_place@1", 30, 50)),
+                    arm=PolicyScore("task_pick_place@1", 30, 50), weighting="iwr",
+                    arm_weighting="uniform"),
         RoundResult(2, job={"promoted": False, "gate": {**gate, "candidate": {
                         "label": "task_pick_place@4", "successes": 20, "episodes": 50}}},
                     promoted=PolicyScore("task_pick_place@2", 37, 50),
@@ -51,13 +54,35 @@ def test_a_run_reads_back_into_the_same_table(tmp_path: Path) -> None:
     rows = dagger_table(rounds).splitlines()
     assert len(rows) == 2 + 3
     assert "**34/50 = 68 % [54, 79]**" in rows[2]
-    assert ("| 1 | task_pick_place@2 | **37/50 = 74 % [60, 84]** | – | 30/50 = 60 % [46, 72] | "
+    assert ("| 1 | task_pick_place@2 | **37/50 = 74 % [60, 84]** | – | uniform: 30/50 = 60 % "
+            "[46, 72] | "
             "task_pick_place@2 26/50 vs task_pick_place@shipped+ab 23/50: promoted | "
             "48/60 / 40.8 % / 0.70 / 6.0 s | 119, `bbcdb55fbad7` |") == rows[3]
     assert "33/50 = 66 %" in rows[4] and "task_pick_place@4 20/50" in rows[4]
     assert rows[4].count("refused") == 1
     plot = plot_rounds(again, tmp_path / "rounds.png")
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_run_written_when_the_arm_was_always_uniform_reads_its_arm_as_uniform(
+        tmp_path: Path) -> None:
+    rows = [r.as_dict() for r in _rounds()]
+    for row in rows:
+        row["uniform"] = row.pop("arm")
+        del row["weighting"], row["arm_weighting"]
+    (tmp_path / "dagger.json").write_text(json.dumps(rows))
+    again = read_rounds(tmp_path)
+    assert again[1].arm == _rounds()[1].arm and again[1].arm_weighting == "uniform"
+    assert again[2].arm is None and again[2].arm_weighting is None
+    assert again[1].weighting is None  # not kept then: the plot says "promoted" alone
+    assert "| uniform: 30/50 = 60 % [46, 72] |" in dagger_table(again)
+
+
+def test_the_comparison_arm_is_never_the_runs_own_weighting(tmp_path: Path) -> None:
+    with pytest.raises(EvaluationError, match="comparison arm's weighting .iwr. is the run's"):
+        DaggerConfig(out_dir=tmp_path, weighting="iwr", compare="iwr")
+    assert DaggerConfig(out_dir=tmp_path, weighting="uniform", compare="iwr").compare == "iwr"
+    assert DaggerConfig(out_dir=tmp_path, weighting="iwr", compare=None).compare is None
 
 
 def test_a_missing_or_broken_run_is_a_clear_error(tmp_path: Path) -> None:
