@@ -95,9 +95,10 @@ class RetrainSettings(BaseModel):
     ``--dataset`` and the job's ``retrain_args``, prints ``progress <done>/<total> <text>``
     lines and, last, a JSON object naming the version it registered."""
     gate_seeds: Annotated[list[int], NoDecode] = Field(
-        default_factory=lambda: _seed_range("23000-23049"))
+        default_factory=lambda: _seed_range("23000-23099"))
     """Gate seeds (``A-B`` or ``a,b,c``): none of the demonstration (20000s), tuning (21000s)
-    or report (22000s) seeds of `policies.task.constants`."""
+    or report (22000s) seeds of `policies.task.constants`. A hundred: two versions a few
+    points apart differ on only ~10 of 50 seeds, too few for the paired rule to tell them."""
     gate_margin: float = Field(0.0, ge=0, le=1)
     """How much lower a new version's gate success rate may be and still be promoted."""
     gate_max_steps: int = Field(600, gt=0)

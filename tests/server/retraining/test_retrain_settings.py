@@ -11,7 +11,7 @@ from server.settings import TandemSettings
 def test_defaults_and_overrides(monkeypatch: pytest.MonkeyPatch) -> None:
     defaults = TandemSettings().retrain
     assert defaults.scheduler and defaults.gate_margin == 0.0
-    assert defaults.gate_seeds == list(range(23000, 23050))
+    assert defaults.gate_seeds == list(range(23000, 23100))
     assert defaults.command == ["{python}", "-m", "server.cli", "retrain"]
     monkeypatch.setenv("TANDEM_RETRAIN__GATE_SEEDS", "23000-23002,23010")
     monkeypatch.setenv("TANDEM_RETRAIN__GATE_MARGIN", "0.05")
