@@ -11,10 +11,12 @@ from pathlib import Path
 
 import pytest
 
+from clients.sim_operator.skill import get_skill
 from protocol.control_states import AUTONOMOUS_STATES, CORRECTION_STATES
 from server.evaluation.stats import wilson_interval
 
 REPO = Path(__file__).resolve().parents[3]
+EXPERT_REACTION_S = get_skill("expert").reaction_delay_s
 
 
 @pytest.mark.slow
@@ -41,7 +43,12 @@ def test_a_tiny_run_prints_its_summary_and_records_every_episode(tmp_path: Path)
         if record["cell"] == "autonomy-off":  # no detector, a watcher who never takes over
             assert taken == [] and record["autonomy"]["corrections"] == 0
         else:
-            assert record["autonomy"]["corrections"] == len(taken)
+            # Every take-over is corrected, unless the episode ended before the corrector could
+            # react to it (a hand-over in its last second: once seen in CI, `failure:uncertain`).
+            late = [c for c in taken
+                    if record["sim_time_s"] - c["sim_time"] < EXPERT_REACTION_S + 1.0]
+            assert len(taken) - len(late) <= record["autonomy"]["corrections"] <= len(taken), (
+                [(c["trigger"], c["sim_time"]) for c in taken], record["sim_time_s"])
     lines = done.stdout.splitlines()
     for arm in ("off", "expert"):
         mine = [r for r in records if r["cell"] == f"autonomy-{arm}"]
