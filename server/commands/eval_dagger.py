@@ -94,18 +94,18 @@ def _eval_dagger(args: argparse.Namespace, progress: Progress) -> int:
         return 2
     compare = None if args.no_compare else (
         args.compare or ("iwr" if args.weighting == "uniform" else "uniform"))
-    if compare == args.weighting:
-        print(f"--compare {compare} is the run's own --weighting: compare another weighting, "
-              "or give --no-compare")
+    try:  # DaggerConfig refuses a comparison arm with the run's own weighting
+        config = DaggerConfig(
+            out_dir=args.out, task=args.task, rounds=args.rounds,
+            episodes_per_round=args.episodes, first_collect_seed=args.first_seed,
+            report_seeds=tuple(args.seeds), corrector=args.corrector, weighting=args.weighting,
+            compare=compare, retrain_args=tuple(args.retrain_arg),
+            gate_seeds=None if args.gate_seeds is None else tuple(args.gate_seeds),
+            concurrency=args.concurrency, block=args.block, max_steps=args.max_steps,
+            grasp_handoff=not args.no_grasp_handoff, initial_data=args.initial_data)
+    except EvaluationError as exc:
+        print(f"tandem eval dagger: {exc} (--compare, or --no-compare)")
         return 2
-    config = DaggerConfig(
-        out_dir=args.out, task=args.task, rounds=args.rounds, episodes_per_round=args.episodes,
-        first_collect_seed=args.first_seed, report_seeds=tuple(args.seeds),
-        corrector=args.corrector, weighting=args.weighting, compare=compare,
-        retrain_args=tuple(args.retrain_arg),
-        gate_seeds=None if args.gate_seeds is None else tuple(args.gate_seeds),
-        concurrency=args.concurrency, block=args.block, max_steps=args.max_steps,
-        grasp_handoff=not args.no_grasp_handoff, initial_data=args.initial_data)
     try:
         results = run_dagger(config, progress)
     except EvaluationError as exc:

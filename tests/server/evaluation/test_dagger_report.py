@@ -105,3 +105,12 @@ def test_render_prints_the_table_of_a_run_without_running_it(tmp_path: Path) -> 
     missing = subprocess.run([*command[:-1], str(tmp_path / "none")], cwd=ROOT,
                              capture_output=True, text=True, timeout=300)
     assert missing.returncode == 2 and "no " in missing.stdout
+
+
+def test_the_command_refuses_a_comparison_arm_with_the_runs_own_weighting(
+        tmp_path: Path) -> None:
+    done = subprocess.run([sys.executable, "-m", "server.cli", "eval", "dagger", "--weighting",
+                           "uniform", "--compare", "uniform", "--out", str(tmp_path / "run")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2 and "is the run's own" in done.stdout, done.stdout
+    assert not (tmp_path / "run").exists()  # refused before anything started
